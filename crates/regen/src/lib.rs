@@ -1,0 +1,2 @@
+//! (skeleton)
+#![deny(missing_docs)]

@@ -1,0 +1,170 @@
+//! The template database type: meshes in correspondence, identity × expression.
+
+use crate::TemplateError;
+use dlm::LANDMARK_COUNT;
+
+/// A template face database: `identities × expressions` meshes sharing one
+/// topology, in one head frame (metres; +y up, +z out of the face, +x towards
+/// the subject's left, i.e. glTF axes with the face looking down +z), with the
+/// vertex index of each of the 68 iBUG landmarks.
+///
+/// Mesh (i, e) is identity `i` wearing expression `e`; expression 0 is neutral.
+#[derive(Debug, Clone)]
+pub struct TemplateDb {
+    name: String,
+    source: String,
+    identity_names: Vec<String>,
+    expression_names: Vec<String>,
+    triangles: Vec<[u32; 3]>,
+    uvs: Option<Vec<[f32; 2]>>,
+    vertex_count: usize,
+    /// Identity-major: mesh (i, e) is `positions[(i * E + e) * V ..][..V]`.
+    positions: Vec<[f32; 3]>,
+    landmark_vertices: [u32; LANDMARK_COUNT],
+    /// `landmarks[i * E + e]`: the 68 landmark vertices of mesh (i, e), f64.
+    landmarks: Vec<[[f64; 3]; LANDMARK_COUNT]>,
+}
+
+impl TemplateDb {
+    /// Builds a database from its parts; the landmark configurations are read
+    /// off the meshes at `landmark_vertices`.
+    ///
+    /// # Errors
+    /// [`TemplateError::Inconsistent`] when counts disagree, a triangle or a
+    /// landmark index is out of range, or a position is not finite.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        name: String,
+        source: String,
+        identity_names: Vec<String>,
+        expression_names: Vec<String>,
+        triangles: Vec<[u32; 3]>,
+        uvs: Option<Vec<[f32; 2]>>,
+        vertex_count: usize,
+        positions: Vec<[f32; 3]>,
+        landmark_vertices: [u32; LANDMARK_COUNT],
+    ) -> Result<Self, TemplateError> {
+        let bad = |m: String| Err(TemplateError::Inconsistent(m));
+        let (ni, ne) = (identity_names.len(), expression_names.len());
+        if ni == 0 || ne == 0 || vertex_count == 0 {
+            return bad(format!("{ni} identities × {ne} expressions × {vertex_count} vertices"));
+        }
+        if positions.len() != ni * ne * vertex_count {
+            return bad(format!(
+                "{} positions for {ni} × {ne} meshes of {vertex_count} vertices",
+                positions.len()
+            ));
+        }
+        if let Some(t) = triangles.iter().position(|t| t.iter().any(|&v| v as usize >= vertex_count)) {
+            return bad(format!("triangle {t} has a vertex index ≥ {vertex_count}"));
+        }
+        if let Some(uv) = &uvs {
+            if uv.len() != vertex_count {
+                return bad(format!("{} texture coordinates for {vertex_count} vertices", uv.len()));
+            }
+        }
+        if let Some(l) = landmark_vertices.iter().position(|&v| v as usize >= vertex_count) {
+            return bad(format!("landmark {l} is vertex {} ≥ {vertex_count}", landmark_vertices[l]));
+        }
+        if let Some(p) = positions.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return bad(format!("position {p} is not finite"));
+        }
+        let landmarks = positions
+            .chunks_exact(vertex_count)
+            .map(|mesh| {
+                landmark_vertices.map(|v| {
+                    let p = mesh[v as usize];
+                    [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
+                })
+            })
+            .collect();
+        Ok(Self {
+            name,
+            source,
+            identity_names,
+            expression_names,
+            triangles,
+            uvs,
+            vertex_count,
+            positions,
+            landmark_vertices,
+            landmarks,
+        })
+    }
+
+    /// Short name, e.g. `default`, `synthetic:150x20:7`.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Where it came from (a path, a wheel, a seed).
+    #[must_use]
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+    /// Identity names, one per identity.
+    #[must_use]
+    pub fn identity_names(&self) -> &[String] {
+        &self.identity_names
+    }
+    /// Expression names, one per expression; 0 is neutral.
+    #[must_use]
+    pub fn expression_names(&self) -> &[String] {
+        &self.expression_names
+    }
+    /// Number of identities.
+    #[must_use]
+    pub fn identity_count(&self) -> usize {
+        self.identity_names.len()
+    }
+    /// Number of expressions.
+    #[must_use]
+    pub fn expression_count(&self) -> usize {
+        self.expression_names.len()
+    }
+    /// Vertices per mesh.
+    #[must_use]
+    pub fn vertex_count(&self) -> usize {
+        self.vertex_count
+    }
+    /// The shared triangles (counter-clockwise seen from outside).
+    #[must_use]
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+    /// Per-vertex texture coordinates, when the source has them.
+    #[must_use]
+    pub fn uvs(&self) -> Option<&[[f32; 2]]> {
+        self.uvs.as_deref()
+    }
+    /// The vertex of each iBUG landmark (0-based scheme of `dlm`).
+    #[must_use]
+    pub fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
+        &self.landmark_vertices
+    }
+    /// Vertex positions of mesh (identity, expression).
+    ///
+    /// # Panics
+    /// When an index is out of range.
+    #[must_use]
+    pub fn vertices(&self, identity: usize, expression: usize) -> &[[f32; 3]] {
+        let k = self.mesh_index(identity, expression);
+        &self.positions[k * self.vertex_count..(k + 1) * self.vertex_count]
+    }
+    /// The 68 landmarks of mesh (identity, expression) in the head frame.
+    ///
+    /// # Panics
+    /// When an index is out of range.
+    #[must_use]
+    pub fn landmarks(&self, identity: usize, expression: usize) -> &[[f64; 3]; LANDMARK_COUNT] {
+        &self.landmarks[self.mesh_index(identity, expression)]
+    }
+
+    fn mesh_index(&self, identity: usize, expression: usize) -> usize {
+        assert!(
+            identity < self.identity_count() && expression < self.expression_count(),
+            "mesh ({identity}, {expression}) out of range"
+        );
+        identity * self.expression_count() + expression
+    }
+}
