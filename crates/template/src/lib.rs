@@ -4,8 +4,11 @@
 //! the path search and the regeneration code against.)
 #![deny(missing_docs)]
 
+pub mod anny;
 mod db;
 mod error;
+mod progress;
 
 pub use db::TemplateDb;
 pub use error::TemplateError;
+pub use progress::{NoProgress, Progress};
