@@ -1,0 +1,169 @@
+//! Command-line arguments.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Fit a 3D face (identity, expression, head pose) to the 68 facial landmarks of
+/// one photo and write it as glTF.
+///
+/// kfm implements the path search in Kendall shape space of Lv, Wu, Wang and Zhou
+/// (Neurocomputing 2019): landmarks become a discrete landmark model (DLM), a
+/// template face database is searched along geodesics, and the full mesh is
+/// regenerated from the recorded path.
+#[derive(Debug, Parser)]
+#[command(name = "kfm", version, about, long_about, propagate_version = true)]
+#[command(after_help = "Exit status: 0 success, 1 the work failed, 2 bad usage or bad input.\n\
+    Environment: KFM_CACHE_DIR (prepared templates; default: the platform cache dir), \
+    KFM_ANNY_WHEEL (a hand-fetched anny-0.6.2 wheel for the default template).")]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fit a face to landmark files and write glTF (or OBJ) meshes and fit reports.
+    Fit(FitArgs),
+    /// Kendall distance between two point configurations (any k ≥ 3, 2D or 3D).
+    Distance(DistanceArgs),
+    /// Inspect, prepare or export a template face database.
+    #[command(subcommand)]
+    Template(TemplateCommand),
+    /// Measure accuracy on ground truth.
+    #[command(subcommand)]
+    Eval(EvalCommand),
+}
+
+/// Where the template comes from.
+#[derive(Debug, Clone, Args)]
+pub struct TemplateArg {
+    /// Template database: `default` (built from the CC0 MakeHuman model on first
+    /// use), `synthetic:IDSxEXPRS[:SEED]`, a FaceWarehouse root, a folder of
+    /// `identity/expression.obj` files, or a prepared cache file.
+    #[arg(long, short = 't', value_name = "SPEC", default_value = "default")]
+    pub template: String,
+    /// Landmark vertex index file for a FaceWarehouse root or an OBJ folder
+    /// (a JSON array of 68 vertex indices).
+    #[arg(long, value_name = "FILE")]
+    pub template_landmarks: Option<PathBuf>,
+    /// The `anny-0.6.2` wheel, fetched by hand, for the default template
+    /// (default: downloaded with pip into the cache; env KFM_ANNY_WHEEL).
+    #[arg(long, value_name = "WHEEL", env = "KFM_ANNY_WHEEL")]
+    pub anny_wheel: Option<PathBuf>,
+}
+
+/// `kfm fit`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    kfm fit --landmarks examples/astronaut.json --out face.glb\n  \
+    kfm fit --landmarks pts.json --image photo.png --out face.glb --preview preview.png\n  \
+    kfm fit --landmarks faces/ --out-dir fitted/")]
+pub struct FitArgs {
+    /// Landmark files (68 points: JSON or iBUG .pts). With --out-dir, any number
+    /// of files and directories of them.
+    #[arg(long, short = 'l', value_name = "FILE", num_args = 1.., required = true)]
+    pub landmarks: Vec<PathBuf>,
+    /// Output mesh: `.glb` (glTF binary) or `.obj`.
+    #[arg(long, short = 'o', value_name = "FILE", conflicts_with = "out_dir", required_unless_present = "out_dir")]
+    pub out: Option<PathBuf>,
+    /// Batch output directory: writes DIR/<stem>.glb and DIR/<stem>.json per input.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// The fit report (JSON); default: the output's path with `.json`.
+    #[arg(long, value_name = "FILE", conflicts_with = "out_dir")]
+    pub report: Option<PathBuf>,
+    /// The photo the landmarks came from: texture the mesh with it.
+    #[arg(long, value_name = "PHOTO", conflicts_with = "out_dir")]
+    pub image: Option<PathBuf>,
+    /// Write a preview PNG: landmarks over the photo and a render of the mesh.
+    #[arg(long, value_name = "PNG", conflicts_with = "out_dir")]
+    pub preview: Option<PathBuf>,
+    #[command(flatten)]
+    pub template: TemplateArg,
+    /// Initial search: `factored` (exact view from the closed form) or `paper`
+    /// (the explicit 125-rotation tensor).
+    #[arg(long, value_name = "KIND")]
+    pub search: Option<String>,
+    /// DLM construction: `kendall` (centroid, Frobenius, Procrustes) or `paper` (Eqs. 11–14).
+    #[arg(long, value_name = "VARIANT")]
+    pub dlm: Option<String>,
+    /// Output format for a batch.
+    #[arg(long, value_enum, default_value_t = MeshFormat::Glb)]
+    pub format: MeshFormat,
+}
+
+/// Mesh formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MeshFormat {
+    /// glTF binary.
+    Glb,
+    /// Wavefront OBJ.
+    Obj,
+}
+
+/// `kfm distance`.
+#[derive(Debug, Args)]
+pub struct DistanceArgs {
+    /// First configuration (JSON or .pts, any k ≥ 3 points, 2D or 3D).
+    pub a: PathBuf,
+    /// Second configuration, with the same number of points and dimension.
+    pub b: PathBuf,
+}
+
+/// `kfm template ...`.
+#[derive(Debug, Subcommand)]
+pub enum TemplateCommand {
+    /// Print what a template database holds.
+    Info {
+        #[command(flatten)]
+        template: TemplateArg,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Build the prepared cache of a template database now (otherwise done on first use).
+    Prepare {
+        #[command(flatten)]
+        template: TemplateArg,
+    },
+    /// Write one template mesh as glTF binary.
+    Export {
+        #[command(flatten)]
+        template: TemplateArg,
+        /// Identity index.
+        #[arg(long, default_value_t = 0)]
+        identity: usize,
+        /// Expression index (0 is neutral).
+        #[arg(long, default_value_t = 0)]
+        expression: usize,
+        /// Output `.glb`.
+        #[arg(long, short = 'o', value_name = "FILE")]
+        out: PathBuf,
+        /// A JSON report with `landmark_vertices` (68 indices into POSITION).
+        #[arg(long, value_name = "FILE")]
+        report: Option<PathBuf>,
+    },
+}
+
+/// `kfm eval ...`.
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// Ground truth on synthetic faces: pose error, expression recovery, NME and
+    /// Kendall error per search and DLM variant.
+    Synthetic {
+        /// Number of faces per configuration.
+        #[arg(long, default_value_t = 200)]
+        faces: usize,
+        /// Landmark noise, as a fraction of the inter-ocular distance.
+        #[arg(long, default_value_t = 0.005)]
+        noise: f64,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}

@@ -1,0 +1,7 @@
+//! Integration tests of the `kfm` binary: one test binary, a temp-dir helper,
+//! the real executable run as a user would.
+
+mod util;
+
+mod distance;
+mod usage;

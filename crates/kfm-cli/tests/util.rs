@@ -1,0 +1,142 @@
+//! Helpers: a temporary working directory and a way to run `kfm` in it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A temporary directory, removed on drop, in which `kfm` runs.
+pub struct Dir {
+    dir: tempfile::TempDir,
+}
+
+impl Dir {
+    pub fn new() -> Self {
+        Self { dir: tempfile::tempdir().expect("create a temp dir") }
+    }
+
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Writes `contents` to `name` in the directory and returns its path.
+    pub fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
+        let path = self.join(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).expect("create parent dirs");
+        }
+        std::fs::write(&path, contents).expect("write a test file");
+        path
+    }
+
+    /// `kfm ARGS` with this directory as the working directory and a private
+    /// cache for templates (the default template's wheel is passed through).
+    pub fn kfm(&self, args: &[&str]) -> Run {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_kfm"));
+        cmd.args(args).current_dir(self.path()).env("KFM_CACHE_DIR", self.join(".cache"));
+        let output = cmd.output().expect("run kfm");
+        Run { output }
+    }
+
+    /// Names of the files in the directory, sorted (hidden ones left out).
+    pub fn files(&self) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(self.path())
+            .expect("list the temp dir")
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| !n.starts_with('.'))
+            .collect();
+        names.sort();
+        names
+    }
+}
+
+/// The outcome of one `kfm` run.
+pub struct Run {
+    pub output: Output,
+}
+
+impl Run {
+    pub fn code(&self) -> i32 {
+        self.output.status.code().expect("kfm exited by a signal")
+    }
+    pub fn stdout(&self) -> String {
+        String::from_utf8_lossy(&self.output.stdout).into_owned()
+    }
+    pub fn stderr(&self) -> String {
+        String::from_utf8_lossy(&self.output.stderr).into_owned()
+    }
+    /// Asserts success and returns stdout.
+    #[track_caller]
+    pub fn ok(&self) -> String {
+        assert_eq!(self.code(), 0, "kfm failed:\nstdout: {}\nstderr: {}", self.stdout(), self.stderr());
+        self.stdout()
+    }
+    /// Asserts exit 2 with one stderr line that contains every needle, and nothing on stdout.
+    #[track_caller]
+    pub fn bad_input(&self, needles: &[&str]) {
+        assert_eq!(self.code(), 2, "expected exit 2:\nstdout: {}\nstderr: {}", self.stdout(), self.stderr());
+        let err = self.stderr();
+        assert_eq!(err.trim_end().lines().count(), 1, "expected one line on stderr, got: {err}");
+        for n in needles {
+            assert!(err.contains(n), "stderr {err:?} does not mention {n:?}");
+        }
+        assert!(self.stdout().is_empty(), "unexpected stdout: {}", self.stdout());
+    }
+}
+
+/// A face-like 68-point configuration (pixels), deterministic: a rough frontal
+/// face, jittered by `seed`.
+pub fn face_points(seed: u64) -> Vec<[f64; 2]> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        // xorshift64*: small, deterministic, good enough for jitter.
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut points = Vec::with_capacity(68);
+    for i in 0..17 {
+        let t = std::f64::consts::PI * (i as f64 / 16.0);
+        points.push([200.0 - 90.0 * t.cos(), 200.0 + 100.0 * t.sin()]);
+    }
+    for i in 0..5 {
+        points.push([130.0 + 12.0 * i as f64, 150.0 - 4.0 * (i as f64 - 2.0).abs()]);
+    }
+    for i in 0..5 {
+        points.push([222.0 + 12.0 * i as f64, 150.0 - 4.0 * (i as f64 - 2.0).abs()]);
+    }
+    for i in 0..4 {
+        points.push([200.0, 165.0 + 12.0 * i as f64]);
+    }
+    for i in 0..5 {
+        points.push([184.0 + 8.0 * i as f64, 218.0 - 3.0 * (2.0 - (i as f64 - 2.0).abs())]);
+    }
+    for (cx, _) in [(155.0, 0), (245.0, 1)] {
+        for i in 0..6 {
+            let a = std::f64::consts::TAU * i as f64 / 6.0;
+            points.push([cx - 14.0 * a.cos(), 170.0 - 6.0 * a.sin()]);
+        }
+    }
+    for i in 0..12 {
+        let a = std::f64::consts::TAU * i as f64 / 12.0;
+        points.push([200.0 - 32.0 * a.cos(), 250.0 - 12.0 * a.sin()]);
+    }
+    for i in 0..8 {
+        let a = std::f64::consts::TAU * i as f64 / 8.0;
+        points.push([200.0 - 22.0 * a.cos(), 250.0 - 5.0 * a.sin()]);
+    }
+    for p in &mut points {
+        p[0] += 2.0 * next();
+        p[1] += 2.0 * next();
+    }
+    points
+}
+
+/// `points` as the JSON array form of a landmark file.
+pub fn json_points(points: &[[f64; 2]]) -> String {
+    serde_json::to_string(points).expect("serialise points")
+}
