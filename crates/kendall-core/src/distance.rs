@@ -1,8 +1,26 @@
-//! Kendall distance in the chord form.
+//! The Kendall distance in the chord form, and alignment with its distance.
 
-use crate::{KendallError, PreShape, try_optimal_rotation};
+use crate::error::check_counts;
+use crate::numeric::chord_to_angle;
+use crate::rotation::{chord, rotation_of};
+use crate::{KendallError, Point, PreShape, Rotation, planar};
 
-/// ρ = 2·asin(‖Z_a − Z_b R‖_F / 2) ∈ [0, π/2].
+/// The Kendall (Procrustes geodesic) distance ρ ∈ [0, π/2] between two shapes.
+///
+/// ρ = min over R ∈ SO(M) of the great-circle angle between Z_a and Z_b·R
+/// (Eqs. 7–9), computed in the chord form
+///
+/// ```text
+/// ρ = 2·asin(½ ‖Z_a − Z_b·R*‖_F) ,   R* = optimal_rotation(a, b) ,
+/// ```
+///
+/// which equals arccos Σᵢ σᵢ (the paper's Eq. 9, σᵢ the singular values of
+/// Z_aᵀZ_b with the smallest negated when a reflection would be needed) but is
+/// accurate near 0: arccos of a number within 1e-16 of 1 is only good to ~1e-8.
+///
+/// 2D uses the closed form of [`crate::planar::distance`] (no SVD); 3D the SVD.
+/// The distance is symmetric, invariant to translation, scale and rotation of
+/// either configuration, and a metric (triangle inequality) on shapes.
 ///
 /// # Panics
 /// When the point counts differ; see [`try_distance`].
@@ -19,13 +37,50 @@ pub fn distance<const M: usize>(a: &PreShape<M>, b: &PreShape<M>) -> f64 {
 /// # Errors
 /// [`KendallError::PointCountMismatch`].
 pub fn try_distance<const M: usize>(a: &PreShape<M>, b: &PreShape<M>) -> Result<f64, KendallError> {
-    let r = try_optimal_rotation(a, b)?;
-    let chord = a
-        .points()
-        .iter()
-        .zip(b.points())
-        .map(|(pa, pb)| (pa - (pb.transpose() * r).transpose()).norm_squared())
-        .sum::<f64>()
-        .sqrt();
-    Ok(2.0 * (chord / 2.0).min(1.0).asin())
+    check_counts(a.len(), b.len())?;
+    Ok(distance_of(a.points(), b.points()))
+}
+
+/// [`distance`] on equal-length pre-shape slices (unchecked).
+pub(crate) fn distance_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64 {
+    if M == 2 {
+        planar::distance_of(a, b)
+    } else {
+        chord_to_angle(chord(a, b, &rotation_of(a, b)))
+    }
+}
+
+/// The optimal rotation of b onto a together with the distance it achieves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment<const M: usize> {
+    /// R ∈ SO(M) with a ≈ b·R (see [`crate::optimal_rotation`]).
+    pub rotation: Rotation<M>,
+    /// The Kendall distance ρ = 2·asin(½‖Z_a − Z_b·R‖_F) (see [`distance`]).
+    pub distance: f64,
+}
+
+/// [`crate::optimal_rotation`] and [`distance`] in one pass over the SVD.
+///
+/// # Panics
+/// When the point counts differ; see [`try_align`].
+#[must_use]
+pub fn align<const M: usize>(a: &PreShape<M>, b: &PreShape<M>) -> Alignment<M> {
+    match try_align(a, b) {
+        Ok(al) => al,
+        Err(e) => panic!("align: {e}"),
+    }
+}
+
+/// [`align`] that reports mismatched point counts as an error.
+///
+/// # Errors
+/// [`KendallError::PointCountMismatch`].
+pub fn try_align<const M: usize>(
+    a: &PreShape<M>,
+    b: &PreShape<M>,
+) -> Result<Alignment<M>, KendallError> {
+    check_counts(a.len(), b.len())?;
+    let rotation = rotation_of(a.points(), b.points());
+    let distance = chord_to_angle(chord(a.points(), b.points(), &rotation));
+    Ok(Alignment { rotation, distance })
 }

@@ -1,8 +1,27 @@
-//! Optimal Procrustes rotation in SO(M) (Eqs. 8–9).
+//! Optimal Procrustes rotation in SO(M) (Eqs. 8–9), dispatched per dimension.
+//!
+//! Conventions: a configuration is a k×M matrix with one point per row, and a
+//! rotation R acts on the right, X ↦ X·R, i.e. on each point (a column vector
+//! here) as p ↦ Rᵀ·p. In 2D, R is the matrix of the angle θ returned by
+//! [`crate::planar::rotation_angle`]: R = [[cos θ, −sin θ], [sin θ, cos θ]].
 
-use crate::{KendallError, PreShape, Rotation};
+use crate::error::check_counts;
+use crate::{KendallError, Point, PreShape, Rotation, planar, spatial};
 
-/// The rotation R in SO(M) minimising ‖a − b R‖_F (rows are points), never a reflection.
+/// The rotation R ∈ SO(M) minimising ‖Z_a − Z_b·R‖_F, so that a ≈ b·R (rows are points).
+///
+/// With the cross-covariance H = Z_bᵀ Z_a = Σⱼ z_b,j z_a,jᵀ and its SVD
+/// H = U Σ Vᵀ, the minimiser over O(M) is U Vᵀ; when det(U Vᵀ) < 0 that is a
+/// reflection, and the minimiser over SO(M) flips the singular vector of the
+/// smallest singular value: R = U diag(1, …, 1, −1) Vᵀ (Kabsch). The result is
+/// never a reflection, also when b is a mirror image of a.
+///
+/// - 2D uses the closed form (no SVD): R is the rotation by
+///   θ = arg Σⱼ conj(z_a,j) z_b,j ([`crate::planar`]).
+/// - 3D uses the SVD of the 3×3 matrix H.
+///
+/// When H = 0 (in 2D: a and b orthogonal for every rotation) every rotation is
+/// optimal and the identity is returned.
 ///
 /// # Panics
 /// When the point counts differ; see [`try_optimal_rotation`].
@@ -22,23 +41,35 @@ pub fn try_optimal_rotation<const M: usize>(
     a: &PreShape<M>,
     b: &PreShape<M>,
 ) -> Result<Rotation<M>, KendallError> {
-    if a.len() != b.len() {
-        return Err(KendallError::PointCountMismatch { left: a.len(), right: b.len() });
+    check_counts(a.len(), b.len())?;
+    Ok(rotation_of(a.points(), b.points()))
+}
+
+/// The optimal rotation of two equally long point slices (pre-shapes, unchecked).
+///
+/// `M` is a constant, so the branch is resolved at compile time.
+pub(crate) fn rotation_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> Rotation<M> {
+    if M == 2 {
+        let (re, im) = planar::inner_of(a, b);
+        let (c, s) = planar::unit_phase(re, im);
+        let r2 = [[c, -s], [s, c]];
+        Rotation::<M>::from_fn(|i, j| r2[i][j])
+    } else {
+        let r3 = spatial::rotation_of(a, b);
+        Rotation::<M>::from_fn(|i, j| r3[(i, j)])
     }
-    // M = Z_bᵀ Z_a = Σ b_j a_jᵀ; R = U diag(1,…,det) Vᵀ maps b onto a as b R.
-    let mut m = Rotation::<M>::zeros();
-    for (pa, pb) in a.points().iter().zip(b.points()) {
-        m += pb * pa.transpose();
-    }
-    // (skeleton: a dynamic SVD; const-generic SVD needs per-dimension impls.)
-    let svd = nalgebra::DMatrix::from_fn(M, M, |i, j| m[(i, j)]).svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Ok(Rotation::<M>::identity());
-    };
-    let mut d = nalgebra::DMatrix::<f64>::identity(M, M);
-    if (&u * &v_t).determinant() < 0.0 {
-        d[(M - 1, M - 1)] = -1.0;
-    }
-    let r = u * d * v_t;
-    Ok(Rotation::<M>::from_fn(|i, j| r[(i, j)]))
+}
+
+/// The rows of `points` times R: each point p becomes Rᵀ·p.
+pub(crate) fn apply<const M: usize>(points: &[Point<M>], r: &Rotation<M>) -> Vec<Point<M>> {
+    points.iter().map(|p| r.tr_mul(p)).collect()
+}
+
+/// ‖Z_a − Z_b·R‖_F, the chord between a and the rotated b.
+pub(crate) fn chord<const M: usize>(a: &[Point<M>], b: &[Point<M>], r: &Rotation<M>) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(pa, pb)| (pa - r.tr_mul(pb)).norm_squared())
+        .sum::<f64>()
+        .sqrt()
 }

@@ -1,0 +1,199 @@
+//! Planar (2D) shapes in closed form: the hot path, no SVD and no allocation.
+//!
+//! Identify a planar point (x, y) with the complex number z = x + i·y. For two
+//! pre-shapes the Hermitian inner product is
+//!
+//! ```text
+//! ⟨z_a, z_b⟩ = Σⱼ conj(z_a,j)·z_b,j = Σⱼ (a·b)ⱼ + i·Σⱼ (a×b)ⱼ ,
+//! ```
+//!
+//! with a·b = aₓbₓ + a_y b_y and a×b = aₓb_y − a_y bₓ. Writing ⟨z_a, z_b⟩ = r·e^{iθ}:
+//!
+//! - cos ρ = r, where ρ is the Kendall distance (computed here in the chord form
+//!   for accuracy near 0, see [`distance`]);
+//! - θ is the optimal rotation angle.
+//!
+//! **Angle convention.** [`rotation_angle`]`(a, b)` returns θ ∈ (−π, π] such that
+//! b ≈ R(θ)·a, where R(θ) = [[cos θ, −sin θ], [sin θ, cos θ]] rotates counter-clockwise
+//! in the configuration's own axes (from +x towards +y). A set and a copy of it
+//! rotated by +30° therefore give θ = +30°, and rotating b by −θ aligns it to a.
+//! (In image coordinates with y pointing down, "counter-clockwise in the file's
+//! axes" looks clockwise on screen.) The matrix [`crate::optimal_rotation`]`(a, b)`
+//! for 2D is R(θ) itself, because it acts on rows: a ≈ b·R(θ) ⟺ aⱼ ≈ R(−θ)·bⱼ.
+
+use crate::error::check_counts;
+use crate::{KendallError, Point, PreShape2, preshape::frobenius_norm};
+
+/// The Hermitian inner product ⟨z_a, z_b⟩ = Σⱼ conj(z_a,j)·z_b,j as (re, im).
+///
+/// `re = Σ aₓbₓ + a_y b_y`, `im = Σ aₓb_y − a_y bₓ`. Works on any point slices
+/// (not only pre-shapes) and allocates nothing.
+///
+/// # Panics
+/// When the slices have different lengths.
+#[must_use]
+#[inline]
+pub fn inner(a: &[Point<2>], b: &[Point<2>]) -> (f64, f64) {
+    assert_eq!(a.len(), b.len(), "planar::inner: point counts differ");
+    inner_of(a, b)
+}
+
+/// [`inner`] for any M ≥ 2 (reads the first two coordinates); lengths unchecked.
+#[inline]
+pub(crate) fn inner_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64) {
+    let mut re = 0.0;
+    let mut im = 0.0;
+    for (p, q) in a.iter().zip(b) {
+        re += p[0] * q[0] + p[1] * q[1];
+        im += p[0] * q[1] - p[1] * q[0];
+    }
+    (re, im)
+}
+
+/// (cos θ, sin θ) of θ = arg(re + i·im); (1, 0) for 0, where every angle is optimal.
+#[inline]
+pub(crate) fn unit_phase(re: f64, im: f64) -> (f64, f64) {
+    // |⟨z_a, z_b⟩| ≤ ‖a‖‖b‖, so for pre-shapes no overflow is possible.
+    let r = (re * re + im * im).sqrt();
+    if r > 0.0 {
+        (re / r, im / r)
+    } else {
+        (1.0, 0.0)
+    }
+}
+
+/// The optimal rotation angle θ = arg⟨z_a, z_b⟩ ∈ (−π, π], with b ≈ R(θ)·a.
+///
+/// See the module docs for the convention. 0 when every angle is optimal
+/// (⟨z_a, z_b⟩ = 0).
+///
+/// # Panics
+/// When the point counts differ; see [`try_rotation_angle`].
+#[must_use]
+pub fn rotation_angle(a: &PreShape2, b: &PreShape2) -> f64 {
+    match try_rotation_angle(a, b) {
+        Ok(t) => t,
+        Err(e) => panic!("planar::rotation_angle: {e}"),
+    }
+}
+
+/// [`rotation_angle`] that reports mismatched point counts as an error.
+///
+/// # Errors
+/// [`KendallError::PointCountMismatch`].
+pub fn try_rotation_angle(a: &PreShape2, b: &PreShape2) -> Result<f64, KendallError> {
+    check_counts(a.len(), b.len())?;
+    let (re, im) = inner_of(a.points(), b.points());
+    Ok(im.atan2(re))
+}
+
+/// The Kendall distance of two planar pre-shapes in closed form.
+///
+/// With (c, s) = ⟨z_a, z_b⟩ / |⟨z_a, z_b⟩|, the aligned b has points R(−θ)·bⱼ and
+///
+/// ```text
+/// ρ = 2·asin(½ ‖Z_a − Z_b·R(θ)‖_F) ∈ [0, π/2] ,
+/// ```
+///
+/// which equals arccos |⟨z_a, z_b⟩| but keeps full precision near ρ = 0 (where
+/// arccos loses half the digits) and near π/2. Two passes over the points, no
+/// allocation.
+///
+/// # Panics
+/// When the point counts differ; see [`try_distance`].
+#[must_use]
+pub fn distance(a: &PreShape2, b: &PreShape2) -> f64 {
+    match try_distance(a, b) {
+        Ok(d) => d,
+        Err(e) => panic!("planar::distance: {e}"),
+    }
+}
+
+/// [`distance`] that reports mismatched point counts as an error.
+///
+/// # Errors
+/// [`KendallError::PointCountMismatch`].
+pub fn try_distance(a: &PreShape2, b: &PreShape2) -> Result<f64, KendallError> {
+    check_counts(a.len(), b.len())?;
+    Ok(distance_of(a.points(), b.points()))
+}
+
+/// [`distance`] on raw point slices that already are pre-shapes (centred, unit
+/// Frobenius norm), for hot loops over buffers; the pre-shape property is not
+/// checked.
+///
+/// # Panics
+/// When the slices have different lengths.
+#[must_use]
+#[inline]
+pub fn distance_points(a: &[Point<2>], b: &[Point<2>]) -> f64 {
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "planar::distance_points: point counts differ"
+    );
+    distance_of(a, b)
+}
+
+/// The closed-form distance for any M ≥ 2 reading two coordinates; lengths unchecked.
+#[inline]
+pub(crate) fn distance_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64 {
+    let (re, im) = inner_of(a, b);
+    let (c, s) = unit_phase(re, im);
+    // Point of b·R(θ): (bₓc + b_y s, −bₓs + b_y c).
+    let mut chord2 = 0.0;
+    for (p, q) in a.iter().zip(b) {
+        let dx = p[0] - (q[0] * c + q[1] * s);
+        let dy = p[1] - (q[1] * c - q[0] * s);
+        chord2 += dx * dx + dy * dy;
+    }
+    crate::numeric::chord_to_angle(chord2.sqrt())
+}
+
+/// Rotates every point counter-clockwise by θ in place: p ↦ R(θ)·p.
+///
+/// Rotating b by −[`rotation_angle`]`(a, b)` aligns it to a.
+pub fn rotate_points(points: &mut [Point<2>], theta: f64) {
+    let (s, c) = theta.sin_cos();
+    for p in points {
+        *p = Point::<2>::new(c * p[0] - s * p[1], s * p[0] + c * p[1]);
+    }
+}
+
+/// The point γ(t) of the shape-space geodesic from a to b (Eq. 10), written into `out`.
+///
+/// a and b must be pre-shapes (not checked); b is aligned to a in closed form
+/// first, then γ(t) = [sin((1−t)ρ)·Z_a + sin(tρ)·Z_b·R] / sin ρ, with the linear
+/// limit (1−t)·Z_a + t·Z_b·R as ρ → 0 (see [`crate::geodesic`]). No allocation;
+/// the result is renormalised to unit Frobenius norm.
+///
+/// # Panics
+/// When `a`, `b` and `out` do not all have the same length.
+pub fn geodesic_into(a: &[Point<2>], b: &[Point<2>], t: f64, out: &mut [Point<2>]) {
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "planar::geodesic_into: point counts differ"
+    );
+    assert_eq!(
+        a.len(),
+        out.len(),
+        "planar::geodesic_into: output length differs"
+    );
+    let (re, im) = inner_of(a, b);
+    let (c, s) = unit_phase(re, im);
+    let mut chord2 = 0.0;
+    for ((p, q), o) in a.iter().zip(b).zip(out.iter_mut()) {
+        *o = Point::<2>::new(q[0] * c + q[1] * s, q[1] * c - q[0] * s);
+        chord2 += (p - *o).norm_squared();
+    }
+    let rho = crate::numeric::chord_to_angle(chord2.sqrt());
+    let (wa, wb) = crate::numeric::slerp_weights(rho, t);
+    for (p, o) in a.iter().zip(out.iter_mut()) {
+        *o = p * wa + *o * wb;
+    }
+    let norm = frobenius_norm(out);
+    if norm > 0.0 {
+        out.iter_mut().for_each(|o| *o /= norm);
+    }
+}
