@@ -1,0 +1,167 @@
+//! The iBUG `.pts` format (300-W, Multi-PIE, Helen, LFPW annotations).
+//!
+//! ```text
+//! version: 1
+//! n_points: 68
+//! {
+//! 446.000 91.000
+//! …
+//! }
+//! ```
+//!
+//! Header lines are `key: value` (only `n_points` is required and read; the
+//! others, `version` included, are ignored). Each point line holds 2 (or, for
+//! 3D annotations, 3) numbers. Coordinates are 1-based pixels — the centre of
+//! the top-left pixel is (1, 1) — so x and y are shifted by −1 to the crate's
+//! 0-based convention; z, when present, is kept as written.
+
+use crate::InputError;
+use crate::input::{RawDocument, RawPoints};
+use std::path::Path;
+
+enum State {
+    Header,
+    Points,
+    Done,
+}
+
+pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError> {
+    let syntax = |line: usize, problem: String| InputError::Pts {
+        path: origin.to_path_buf(),
+        line,
+        problem,
+    };
+    let mut state = State::Header;
+    let mut n_points: Option<usize> = None;
+    let mut planar: Vec<[f64; 2]> = Vec::new();
+    let mut spatial: Vec<[f64; 3]> = Vec::new();
+    let mut dimension = 0;
+    let mut last_line = 0;
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i + 1;
+        last_line = line_no;
+        let line = raw.trim();
+        if line.is_empty() {
+            continue;
+        }
+        match state {
+            State::Header => {
+                if line == "{" {
+                    state = State::Points;
+                    continue;
+                }
+                let Some((key, value)) = line.split_once(':') else {
+                    return Err(syntax(
+                        line_no,
+                        format!(
+                            "expected a \"key: value\" header line or \"{{\", found {:?}",
+                            clip(line)
+                        ),
+                    ));
+                };
+                if key.trim().eq_ignore_ascii_case("n_points") {
+                    let value = value.trim();
+                    n_points = Some(value.parse().map_err(|_| {
+                        syntax(
+                            line_no,
+                            format!("n_points must be a whole number, found {:?}", clip(value)),
+                        )
+                    })?);
+                }
+            }
+            State::Points => {
+                if line == "}" {
+                    state = State::Done;
+                    continue;
+                }
+                let mut xyz = [0.0; 3];
+                let mut n = 0;
+                for token in line.split_whitespace() {
+                    if n == 3 {
+                        return Err(syntax(
+                            line_no,
+                            "a point line holds 2 or 3 numbers, found more".to_owned(),
+                        ));
+                    }
+                    xyz[n] = token.parse().map_err(|_| {
+                        syntax(line_no, format!("{:?} is not a number", clip(token)))
+                    })?;
+                    n += 1;
+                }
+                if n < 2 {
+                    return Err(syntax(
+                        line_no,
+                        format!("a point line holds 2 or 3 numbers, found {n}"),
+                    ));
+                }
+                let index = planar.len() + spatial.len();
+                if index == 0 {
+                    dimension = n;
+                } else if n != dimension {
+                    return Err(InputError::MixedDimensions {
+                        path: origin.to_path_buf(),
+                        index,
+                        expected: dimension,
+                        found: n,
+                    });
+                }
+                // 1-based pixels → 0-based.
+                let (x, y) = (xyz[0] - 1.0, xyz[1] - 1.0);
+                if n == 2 {
+                    planar.push([x, y]);
+                } else {
+                    spatial.push([x, y, xyz[2]]);
+                }
+            }
+            State::Done => {
+                return Err(syntax(
+                    line_no,
+                    format!("text after the closing \"}}\": {:?}", clip(line)),
+                ));
+            }
+        }
+    }
+    match state {
+        State::Header => {
+            return Err(syntax(
+                last_line.max(1),
+                "no \"{\" opens the point list".to_owned(),
+            ));
+        }
+        State::Points => {
+            return Err(syntax(
+                last_line,
+                "no \"}\" closes the point list".to_owned(),
+            ));
+        }
+        State::Done => {}
+    }
+    let Some(header) = n_points else {
+        return Err(syntax(1, "no \"n_points:\" header".to_owned()));
+    };
+    let listed = planar.len() + spatial.len();
+    if listed != header {
+        return Err(InputError::PtsCount {
+            path: origin.to_path_buf(),
+            header,
+            listed,
+        });
+    }
+    let points = if dimension == 3 {
+        RawPoints::Spatial(spatial)
+    } else {
+        RawPoints::Planar(planar)
+    };
+    Ok(RawDocument {
+        points,
+        image: None,
+    })
+}
+
+/// At most 40 characters of a line, for messages (on a char boundary).
+fn clip(s: &str) -> &str {
+    match s.char_indices().nth(40) {
+        Some((at, _)) => &s[..at],
+        None => s,
+    }
+}
