@@ -1,9 +1,50 @@
-//! Path search in Kendall shape space (PSKS).
+//! Path search in Kendall shape space (PSKS): Section 5 of Lv et al. 2019.
 //!
-//! (skeleton; the psks work fills this in. [`Fit`] is the contract the
-//! regeneration codes against.)
+//! Given the 68 landmarks of a face in an image and a template database
+//! (identities × expressions, one head frame), find identity weights α,
+//! expression weights β and a head pose whose projected landmark set is
+//! closest to the image's in shape space (the energy of Eq. 15):
+//!
+//! 1. **Initial search** (Algorithm 3, step 4): either the paper's explicit DLM
+//!    tensor (every template under 125 rotations, exhaustive; [`SearchKind::Paper`])
+//!    or the factored search ([`SearchKind::Factored`]), which uses the closed form
+//!    of the energy in the view direction (see the `energy` module docs) and
+//!    searches the view sphere continuously.
+//! 2. **Path search** (Algorithms 1 and 3): geodesic steps of Eq. 10 along the
+//!    expression and identity directions, each of which is exactly a new pair of
+//!    weight vectors, alternating with the exact best view (rotation direction).
+//! 3. **The fit** ([`Fit`]): α, β, pose, scale and translation into pixels, the
+//!    path list, energies, Kendall error and NME. [`regenerate`] has the blend and
+//!    the camera that reproduce the fitted landmarks.
+//!
+//! ```no_run
+//! # fn demo(db: &template::TemplateDb, faces: &[dlm::Landmarks]) -> Result<(), psks::FitError> {
+//! let fitter = psks::Fitter::try_new(db, &psks::FitOptions::default())?;
+//! for face in faces {
+//!     let fit = fitter.fit(face)?;
+//!     println!("{:?} kendall error {:.4}", fit.pose, fit.kendall_error);
+//! }
+//! # Ok(()) }
+//! ```
 #![deny(missing_docs)]
 
+mod energy;
+mod error;
+pub mod eval;
+mod factored;
 mod fit;
+mod fitter;
+mod metrics;
+mod options;
+mod path;
+mod pose;
+pub mod regenerate;
+mod tensor;
+mod view;
 
+pub use error::FitError;
 pub use fit::{Direction, FIT_FORMAT_VERSION, Fit, PathStep, Pose, Timings};
+pub use fitter::{Fitter, InitialDlm, fit};
+pub use metrics::{kendall_distance_2d, normalised_mean_error};
+pub use options::{FitOptions, ParseSearchKindError, RotationGrid, SearchKind, ViewGrid};
+pub use pose::{head_rotation, rotation_angle_between, yaw_pitch_roll};

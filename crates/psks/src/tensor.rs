@@ -1,0 +1,136 @@
+//! The paper's explicit DLM tensor (rotation × template) and its exhaustive search.
+//!
+//! Every template landmark set X_{i,e} is posed by every rotation R of the grid,
+//! projected orthographically (`p_j = P·F·R·X_j`) and turned into a 2D DLM of the
+//! chosen variant (the same construction as the source DLM). Storage is f32,
+//! one entry of `2 × 72` values per (rotation, template): the a column then the b
+//! column, each padded from 68 to 72 with zeros so that the dot products run in
+//! fixed chunks of 8 lanes. Entry `(r, t)` is at `(r · T + t) · 144`.
+//!
+//! The search scores every entry against the source DLM — Kendall:
+//! `|⟨z_s, z_t⟩|² = (a·a' + b·b')² + (a·b' − b·a')²`; paper: `a·a' + b·b'` — rayon
+//! over rotations, and keeps the highest score, the lower index on ties, so the
+//! result does not depend on the thread count.
+
+use crate::energy::{K, Source};
+use crate::pose::{Mat3, camera_from_head, dot3, head_rotation};
+use crate::{FitError, RotationGrid};
+use dlm::DlmVariant;
+use rayon::prelude::*;
+use template::TemplateDb;
+
+/// Padded column length.
+const KP: usize = 72;
+/// f32 values per tensor entry.
+const ENTRY: usize = 2 * KP;
+
+/// The DLM tensor of one template database under one rotation grid.
+#[derive(Debug, Clone)]
+pub(crate) struct DlmTensor {
+    variant: DlmVariant,
+    /// Head rotations of the grid.
+    pub rotations: Vec<Mat3>,
+    templates: usize,
+    data: Vec<f32>,
+}
+
+/// The winner of an exhaustive search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TensorHit {
+    pub rotation: usize,
+    pub template: usize,
+}
+
+impl DlmTensor {
+    /// Renders the tensor; rayon over rotations.
+    pub(crate) fn build(db: &TemplateDb, grid: &RotationGrid, variant: DlmVariant) -> Self {
+        let rotations: Vec<Mat3> = (0..grid.len())
+            .map(|r| {
+                let (y, p, ro) = grid.angles(r);
+                head_rotation(y.to_radians(), p.to_radians(), ro.to_radians())
+            })
+            .collect();
+        let (ni, ne) = (db.identity_count(), db.expression_count());
+        let templates = ni * ne;
+        let mut data = vec![0f32; rotations.len() * templates * ENTRY];
+        data.par_chunks_mut(templates * ENTRY).zip(&rotations).for_each(|(block, r)| {
+            let q = camera_from_head(r);
+            for (t, entry) in block.chunks_exact_mut(ENTRY).enumerate() {
+                let x = db.landmarks(t / ne, t % ne);
+                let p = x.map(|x| [dot3(q[0], x), dot3(q[1], x)]);
+                // A template that has no DLM under this rotation stays all zeros: score 0.
+                if let Ok(s) = Source::try_new(&p, variant) {
+                    for j in 0..K {
+                        entry[j] = s.a[j] as f32;
+                        entry[KP + j] = s.b[j] as f32;
+                    }
+                }
+            }
+        });
+        Self { variant, rotations, templates, data }
+    }
+
+    /// Number of f32 values stored.
+    #[cfg(test)]
+    pub(crate) fn len(&self) -> usize {
+        self.data.len()
+    }
+
+    /// The exhaustive search for the highest-scoring entry.
+    pub(crate) fn search(&self, source: &Source) -> Result<TensorHit, FitError> {
+        let mut sa = [0f32; KP];
+        let mut sb = [0f32; KP];
+        for j in 0..K {
+            sa[j] = source.a[j] as f32;
+            sb[j] = source.b[j] as f32;
+        }
+        let kendall = self.variant == DlmVariant::Kendall;
+        let t_count = self.templates;
+        let best = self
+            .data
+            .par_chunks(t_count * ENTRY)
+            .enumerate()
+            .map(|(r, block)| {
+                let mut best = (f32::NEG_INFINITY, usize::MAX);
+                for (t, entry) in block.chunks_exact(ENTRY).enumerate() {
+                    let s = entry_score(&sa, &sb, entry, kendall);
+                    if s > best.0 {
+                        best = (s, r * t_count + t);
+                    }
+                }
+                best
+            })
+            .reduce(|| (f32::NEG_INFINITY, usize::MAX), better);
+        if best.1 == usize::MAX {
+            return Err(FitError::DegenerateLandmarks("no tensor entry scores finitely".into()));
+        }
+        Ok(TensorHit { rotation: best.1 / t_count, template: best.1 % t_count })
+    }
+}
+
+/// The higher score, the lower index on ties: associative and commutative, so
+/// any reduction tree gives the same winner.
+fn better(a: (f32, usize), b: (f32, usize)) -> (f32, usize) {
+    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a }
+}
+
+#[inline]
+fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> f32 {
+    let (ta, tb) = entry.split_at(KP);
+    let mut re = [0f32; 8];
+    let mut im = [0f32; 8];
+    for c in 0..KP / 8 {
+        for l in 0..8 {
+            let j = c * 8 + l;
+            re[l] += sa[j] * ta[j] + sb[j] * tb[j];
+            im[l] += sa[j] * tb[j] - sb[j] * ta[j];
+        }
+    }
+    let re: f32 = re.iter().sum();
+    if kendall {
+        let im: f32 = im.iter().sum();
+        re * re + im * im
+    } else {
+        re
+    }
+}
