@@ -1,2 +1,33 @@
-//! (skeleton)
+//! Mesh regeneration from a kfm fit (Section 5.2 and Algorithm 2 of the paper),
+//! posing into the photo's camera frame, texture projection from the photo, and
+//! the writers: binary glTF, OBJ and preview pictures, all written atomically.
+//!
+//! ```text
+//! fit (α, β, R_head, s, t) ──► regenerate ──► FaceMesh (posed, normals, morph targets)
+//!                                               ├─► write_glb / write_obj (+ photo)
+//!                                               └─► write_preview
+//! ```
+//!
+//! The math of regeneration and the camera are in [`mod@mesh`]; how a photo
+//! becomes a texture in [`photo`]; the glTF layout in [`glb`].
 #![deny(missing_docs)]
+
+mod atomic;
+mod error;
+pub mod glb;
+pub mod mesh;
+pub mod obj;
+pub mod photo;
+pub mod preview;
+mod raster;
+
+pub use atomic::{write_atomically, write_bytes_atomically};
+pub use error::RegenError;
+pub use glb::{glb_bytes, write_glb, write_mesh_glb};
+pub use mesh::{
+    FaceMesh, ImageFromModel, MorphTargets, RegenOptions, image_from_model, project, regenerate,
+    regenerate_with, vertex_normals,
+};
+pub use obj::write_obj;
+pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};
+//PREVIEW

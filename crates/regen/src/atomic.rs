@@ -1,0 +1,86 @@
+//! Atomic file output: a file appears complete under its name, or not at all.
+
+use crate::RegenError;
+use std::fs;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Writes a file atomically: `write` fills a temporary file in the same
+/// directory as `path`, which is then flushed, synced to disk and renamed onto
+/// `path` (replacing an existing file).
+///
+/// The output is buffered, so `write` may issue many small writes. Readers
+/// never see a partial file: on any error (from `write`, the flush, the sync or
+/// the rename) the temporary file is removed and `path` is left as it was.
+///
+/// # Errors
+/// [`RegenError::Write`] naming `path`, when the directory does not exist or is
+/// not writable, or any step above fails.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), RegenError> {
+    let fail = |source: io::Error| RegenError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = parent_dir(path);
+    let name = path.file_name().ok_or_else(|| {
+        fail(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "the path names no file",
+        ))
+    })?;
+    // The prefix makes a stray temporary file (after a crash) recognisable.
+    let mut prefix = std::ffi::OsString::from(".");
+    prefix.push(name);
+    prefix.push(".");
+    let temp = tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(fail)?;
+    // `temp` deletes the file when dropped, so every early return below cleans up.
+    {
+        let mut out = BufWriter::with_capacity(1 << 16, temp.as_file());
+        write(&mut out).map_err(fail)?;
+        out.flush().map_err(fail)?;
+    }
+    temp.as_file().sync_all().map_err(fail)?;
+    temp.persist(path).map_err(|e| fail(e.error))?;
+    sync_dir(&dir);
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically; see [`write_atomically`].
+///
+/// # Errors
+/// As [`write_atomically`].
+pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> Result<(), RegenError> {
+    write_atomically(path, |w| w.write_all(bytes))
+}
+
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Makes the rename durable. Best effort: some file systems refuse to open or
+/// sync a directory, and the file itself is already complete and synced.
+fn sync_dir(dir: &Path) {
+    #[cfg(unix)]
+    if let Ok(d) = fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    #[cfg(not(unix))]
+    let _ = dir;
+}
+
+/// Removes files written earlier in a multi-file output after a later one failed.
+pub(crate) fn remove_quietly(paths: &[PathBuf]) {
+    for p in paths {
+        let _ = fs::remove_file(p);
+    }
+}

@@ -1,0 +1,446 @@
+//! Regeneration (Algorithm 2): the mesh of a fit, posed into the photo's camera frame.
+//!
+//! # The regenerated mesh
+//! With identity weights α (one per template identity) and expression weights β
+//! (one per template expression), the fitted mesh in the template head frame is
+//!
+//! ```text
+//! M(α, β) = Σ_i Σ_e α_i β_e V_{i,e}
+//! ```
+//!
+//! where `V_{i,e}` are the vertices of template mesh (identity i, expression e).
+//! This is Algorithm 2's replay in closed form: every geodesic step of the path
+//! search is a step of the weight vectors (see `DESIGN.md`), so the recorded
+//! path ends at exactly these weights. The bilinear form factors as
+//! `M = Σ_e β_e B_e` with the *identity blends* `B_e = Σ_i α_i V_{i,e}` —
+//! Algorithm 2's "facial expression set FL" of the fitted identity — which are
+//! also the mesh's morph targets.
+//!
+//! # Posing
+//! The output mesh lives in the photo's camera frame in glTF axes (+x right,
+//! +y up, +z toward the camera, metres): `v_out = R_head · v`. With the camera
+//! convention of [`psks::Fit`] (`pixel = s · P · F · R_head · X + t`,
+//! `F = diag(1, −1, −1)`), an output vertex `(x, y, z)` lands on pixel
+//! `(s·x + t_x, −s·y + t_y)`: that is [`image_from_model`].
+//!
+//! # Precision
+//! Positions are stored as f32 (what glTF stores); the 68 landmark vertices are
+//! also kept in f64 ([`FaceMesh::landmarks`]), accumulated from the template's
+//! f64 landmarks, so the fitted landmarks are reproduced to rounding error.
+
+use crate::RegenError;
+use dlm::LANDMARK_COUNT;
+use psks::Fit;
+use std::borrow::Cow;
+use template::TemplateDb;
+
+/// A 2×4 matrix taking a homogeneous output-mesh vertex `(x, y, z, 1)` to image pixels.
+pub type ImageFromModel = [[f64; 4]; 2];
+
+/// The fitted identity's expressions as morph targets of the output mesh.
+///
+/// Target `e` is the POSITION delta `R_head · (B_e − M)` of the identity blend
+/// `B_e = Σ_i α_i V_{i,e}` from the base mesh `M`, so with the default weights
+/// β (which sum to 1) `M + Σ_e β_e · delta_e = Σ_e β_e B_e = M`, the base mesh
+/// itself, and the weight vector "1 on expression e" shows the fitted identity
+/// wearing expression e.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MorphTargets {
+    names: Vec<String>,
+    weights: Vec<f32>,
+    deltas: Vec<Vec<[f32; 3]>>,
+}
+
+impl MorphTargets {
+    /// Target names (the template's expression names).
+    #[must_use]
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+    /// Default weights (the fitted β).
+    #[must_use]
+    pub fn weights(&self) -> &[f32] {
+        &self.weights
+    }
+    /// Per target, one POSITION delta per vertex (posed, metres).
+    #[must_use]
+    pub fn deltas(&self) -> &[Vec<[f32; 3]>] {
+        &self.deltas
+    }
+    /// Number of targets.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+    /// True when there are no targets.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+}
+
+/// A triangle mesh ready to be written: the regenerated face of a fit (posed
+/// into the photo's camera frame), or a plain template mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceMesh<'a> {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    triangles: Cow<'a, [[u32; 3]]>,
+    uvs: Option<Cow<'a, [[f32; 2]]>>,
+    landmark_vertices: [u32; LANDMARK_COUNT],
+    landmarks: [[f64; 3]; LANDMARK_COUNT],
+    image_from_model: Option<ImageFromModel>,
+    morph_targets: Option<MorphTargets>,
+}
+
+impl<'a> FaceMesh<'a> {
+    /// The unposed mesh (identity, expression) of a template, in the head frame,
+    /// without a camera or morph targets (for `kfm template export`).
+    ///
+    /// # Panics
+    /// When an index is out of range.
+    #[must_use]
+    pub fn from_template(template: &'a TemplateDb, identity: usize, expression: usize) -> Self {
+        let positions = template.vertices(identity, expression).to_vec();
+        let normals = vertex_normals(&positions, template.triangles());
+        Self {
+            positions,
+            normals,
+            triangles: Cow::Borrowed(template.triangles()),
+            uvs: template.uvs().map(Cow::Borrowed),
+            landmark_vertices: *template.landmark_vertices(),
+            landmarks: *template.landmarks(identity, expression),
+            image_from_model: None,
+            morph_targets: None,
+        }
+    }
+
+    /// Vertex positions, metres (f32).
+    #[must_use]
+    pub fn positions(&self) -> &[[f32; 3]] {
+        &self.positions
+    }
+    /// Unit vertex normals (area-weighted average of the adjacent face normals).
+    #[must_use]
+    pub fn normals(&self) -> &[[f32; 3]] {
+        &self.normals
+    }
+    /// Triangles, counter-clockwise seen from outside.
+    #[must_use]
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+    /// The template's texture coordinates, when it has them.
+    #[must_use]
+    pub fn uvs(&self) -> Option<&[[f32; 2]]> {
+        self.uvs.as_deref()
+    }
+    /// The vertex of each iBUG landmark: 68 indices into [`FaceMesh::positions`].
+    #[must_use]
+    pub fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
+        &self.landmark_vertices
+    }
+    /// The 68 landmark vertices in f64 (same frame as the positions).
+    #[must_use]
+    pub fn landmarks(&self) -> &[[f64; 3]; LANDMARK_COUNT] {
+        &self.landmarks
+    }
+    /// The camera: output vertex → image pixels, when the mesh comes from a fit.
+    #[must_use]
+    pub fn image_from_model(&self) -> Option<&ImageFromModel> {
+        self.image_from_model.as_ref()
+    }
+    /// The morph targets, when regenerated with them.
+    #[must_use]
+    pub fn morph_targets(&self) -> Option<&MorphTargets> {
+        self.morph_targets.as_ref()
+    }
+    /// The landmarks projected into the image (the fitted landmarks), pixels.
+    #[must_use]
+    pub fn projected_landmarks(&self) -> Option<[[f64; 2]; LANDMARK_COUNT]> {
+        let m = self.image_from_model?;
+        Some(self.landmarks.map(|p| project(&m, p)))
+    }
+}
+
+/// Options of [`regenerate_with`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RegenOptions {
+    /// Compute the fitted identity's expressions as morph targets (costs one
+    /// identity blend per template expression instead of per used expression).
+    pub morph_targets: bool,
+}
+
+impl Default for RegenOptions {
+    fn default() -> Self {
+        Self {
+            morph_targets: true,
+        }
+    }
+}
+
+/// The camera of a fit: the 2×4 scaled orthographic projection taking a
+/// homogeneous output-mesh vertex to image pixels,
+/// `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (rows orthogonal, of equal norm `s`).
+///
+/// It is `s · P · F` of the [`psks::Fit`] convention applied after posing:
+/// the output mesh is already `R_head · X`, and `F = diag(1, −1, −1)` turns
+/// glTF's +y up into the image's +y down.
+#[must_use]
+pub fn image_from_model(fit: &Fit) -> ImageFromModel {
+    let s = fit.scale;
+    let [tx, ty] = fit.translation;
+    [[s, 0.0, 0.0, tx], [0.0, -s, 0.0, ty]]
+}
+
+/// Applies a 2×4 camera to a point: `m · (p, 1)`.
+#[must_use]
+pub fn project(m: &ImageFromModel, p: [f64; 3]) -> [f64; 2] {
+    let row = |r: &[f64; 4]| r[0] * p[0] + r[1] * p[1] + r[2] * p[2] + r[3];
+    [row(&m[0]), row(&m[1])]
+}
+
+/// Regenerates the mesh of a fit with the default [`RegenOptions`] (with morph targets).
+///
+/// # Errors
+/// As [`regenerate_with`].
+pub fn regenerate<'a>(template: &'a TemplateDb, fit: &Fit) -> Result<FaceMesh<'a>, RegenError> {
+    regenerate_with(template, fit, &RegenOptions::default())
+}
+
+/// Regenerates the mesh of a fit: `R_head · Σ_i Σ_e α_i β_e V_{i,e}` with its
+/// vertex normals, the template's triangles, texture coordinates and landmark
+/// vertices, the camera [`image_from_model`], and (optionally) the fitted
+/// identity's expressions as morph targets. See the module docs.
+///
+/// Zero weights are skipped, so a sparse fit costs only its used meshes.
+///
+/// # Errors
+/// - [`RegenError::WeightCount`] when α or β do not match the template's counts;
+/// - [`RegenError::NameMismatch`] when the fit lists identity or expression names
+///   that differ from the template's;
+/// - [`RegenError::InvalidFit`] for a non-finite weight, a scale that is not
+///   positive and finite, a non-finite translation, or a `rotation` that is not
+///   a rotation (‖RᵀR − I‖ > 1e-6 or det R < 0).
+pub fn regenerate_with<'a>(
+    template: &'a TemplateDb,
+    fit: &Fit,
+    options: &RegenOptions,
+) -> Result<FaceMesh<'a>, RegenError> {
+    check_fit(template, fit)?;
+    let r = fit.rotation;
+    let v = template.vertex_count();
+    let used_alpha: Vec<(usize, f64)> = fit
+        .alpha
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|&(_, a)| a != 0.0)
+        .collect();
+    let used_beta: Vec<(usize, f64)> = fit
+        .beta
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|&(_, b)| b != 0.0)
+        .collect();
+
+    let mut base = vec![[0.0f32; 3]; v];
+    let mut morph_targets = None;
+    if options.morph_targets {
+        // Identity blends B_e for every expression, then M = Σ_e β_e B_e.
+        let blends: Vec<Vec<[f32; 3]>> = (0..template.expression_count())
+            .map(|e| {
+                let mut b = vec![[0.0f32; 3]; v];
+                for &(i, a) in &used_alpha {
+                    axpy(
+                        b.as_flattened_mut(),
+                        a as f32,
+                        template.vertices(i, e).as_flattened(),
+                    );
+                }
+                b
+            })
+            .collect();
+        for &(e, b) in &used_beta {
+            axpy(base.as_flattened_mut(), b as f32, blends[e].as_flattened());
+        }
+        let deltas = blends
+            .into_iter()
+            .map(|mut b| {
+                for (d, m) in b.iter_mut().zip(&base) {
+                    *d = rotate_f32(&r, [d[0] - m[0], d[1] - m[1], d[2] - m[2]]);
+                }
+                b
+            })
+            .collect();
+        morph_targets = Some(MorphTargets {
+            names: template.expression_names().to_vec(),
+            weights: fit.beta.iter().map(|&b| b as f32).collect(),
+            deltas,
+        });
+    } else {
+        for &(e, b) in &used_beta {
+            for &(i, a) in &used_alpha {
+                let w = (a * b) as f32;
+                axpy(
+                    base.as_flattened_mut(),
+                    w,
+                    template.vertices(i, e).as_flattened(),
+                );
+            }
+        }
+    }
+    for p in &mut base {
+        *p = rotate_f32(&r, *p);
+    }
+    let normals = vertex_normals(&base, template.triangles());
+
+    // The landmarks in f64 from the template's f64 landmark configurations.
+    let mut landmarks = [[0.0f64; 3]; LANDMARK_COUNT];
+    for &(e, b) in &used_beta {
+        for &(i, a) in &used_alpha {
+            let w = a * b;
+            for (l, x) in landmarks.iter_mut().zip(template.landmarks(i, e)) {
+                for c in 0..3 {
+                    l[c] += w * x[c];
+                }
+            }
+        }
+    }
+    let landmarks = landmarks.map(|l| rotate(&r, l));
+
+    Ok(FaceMesh {
+        positions: base,
+        normals,
+        triangles: Cow::Borrowed(template.triangles()),
+        uvs: template.uvs().map(Cow::Borrowed),
+        landmark_vertices: *template.landmark_vertices(),
+        landmarks,
+        image_from_model: Some(image_from_model(fit)),
+        morph_targets,
+    })
+}
+
+/// `y += a · x`, written so that it vectorises.
+fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += a * x;
+    }
+}
+
+fn rotate(r: &[[f64; 3]; 3], p: [f64; 3]) -> [f64; 3] {
+    r.map(|row| row[0] * p[0] + row[1] * p[1] + row[2] * p[2])
+}
+
+fn rotate_f32(r: &[[f64; 3]; 3], p: [f32; 3]) -> [f32; 3] {
+    rotate(r, p.map(f64::from)).map(|c| c as f32)
+}
+
+/// Area-weighted unit vertex normals: the sum of the (unnormalised) cross
+/// products of the adjacent triangles, normalised. A vertex that no triangle
+/// with area uses gets +z (glTF requires unit normals).
+#[must_use]
+pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
+    let mut acc = vec![[0.0f32; 3]; positions.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let w = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        // |u × w| is twice the area: the weighting the doc promises.
+        let n = [
+            u[1] * w[2] - u[2] * w[1],
+            u[2] * w[0] - u[0] * w[2],
+            u[0] * w[1] - u[1] * w[0],
+        ];
+        for &i in t {
+            let s = &mut acc[i as usize];
+            s[0] += n[0];
+            s[1] += n[1];
+            s[2] += n[2];
+        }
+    }
+    for n in &mut acc {
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        *n = if len > 0.0 && len.is_finite() {
+            [n[0] / len, n[1] / len, n[2] / len]
+        } else {
+            [0.0, 0.0, 1.0]
+        };
+    }
+    acc
+}
+
+fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
+    let (ni, ne) = (template.identity_count(), template.expression_count());
+    if fit.alpha.len() != ni || fit.beta.len() != ne {
+        return Err(RegenError::WeightCount {
+            template: template.name().to_owned(),
+            alpha: fit.alpha.len(),
+            beta: fit.beta.len(),
+            identities: ni,
+            expressions: ne,
+        });
+    }
+    for (kind, names, expected) in [
+        ("identity", &fit.identity_names, template.identity_names()),
+        (
+            "expression",
+            &fit.expression_names,
+            template.expression_names(),
+        ),
+    ] {
+        // An empty list means "not recorded" (e.g. a hand-written fit).
+        if names.is_empty() {
+            continue;
+        }
+        let first_diff =
+            (0..names.len().max(expected.len())).find(|&k| names.get(k) != expected.get(k));
+        if let Some(index) = first_diff {
+            return Err(RegenError::NameMismatch {
+                kind,
+                index,
+                fit: names.get(index).cloned().unwrap_or_default(),
+                expected: expected.get(index).cloned().unwrap_or_default(),
+                template: template.name().to_owned(),
+            });
+        }
+    }
+    let invalid = |m: String| Err(RegenError::InvalidFit(m));
+    if let Some(i) = fit.alpha.iter().position(|a| !a.is_finite()) {
+        return invalid(format!(
+            "identity weight α[{i}] = {} is not finite",
+            fit.alpha[i]
+        ));
+    }
+    if let Some(e) = fit.beta.iter().position(|b| !b.is_finite()) {
+        return invalid(format!(
+            "expression weight β[{e}] = {} is not finite",
+            fit.beta[e]
+        ));
+    }
+    if !(fit.scale.is_finite() && fit.scale > 0.0) {
+        return invalid(format!("scale {} is not a positive number", fit.scale));
+    }
+    if !fit.translation.iter().all(|t| t.is_finite()) {
+        return invalid(format!("translation {:?} is not finite", fit.translation));
+    }
+    let r = fit.rotation;
+    let mut err = 0.0f64;
+    for a in 0..3 {
+        for b in 0..3 {
+            let dot: f64 = (0..3).map(|k| r[k][a] * r[k][b]).sum();
+            err = err.max((dot - if a == b { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    // `!(err <= tol)` also rejects NaN.
+    if !(err <= 1e-6) || det < 0.0 {
+        return invalid(format!(
+            "rotation {r:?} is not a rotation (‖RᵀR − I‖ = {err:.1e}, det = {det:.3})"
+        ));
+    }
+    Ok(())
+}
