@@ -1,4 +1,5 @@
 //! Every operation refuses bad input with a typed error and never returns NaN.
+#![allow(clippy::unwrap_used)] // tests may unwrap
 
 use kendall_core::*;
 use proptest::prelude::*;
@@ -46,8 +47,14 @@ proptest! {
 
 #[test]
 fn too_few_points() {
-    assert_eq!(PreShape::<2>::try_new(&[]), Err(KendallError::TooFewPoints { needed: 2, got: 0 }));
-    assert_eq!(PreShape::try_new(&pts2(&[[1.0, 2.0]])), Err(KendallError::TooFewPoints { needed: 2, got: 1 }));
+    assert_eq!(
+        PreShape::<2>::try_new(&[]),
+        Err(KendallError::TooFewPoints { needed: 2, got: 0 })
+    );
+    assert_eq!(
+        PreShape::try_new(&pts2(&[[1.0, 2.0]])),
+        Err(KendallError::TooFewPoints { needed: 2, got: 1 })
+    );
 }
 
 #[test]
@@ -77,7 +84,10 @@ fn mismatched_point_counts() {
     assert_eq!(planar::try_rotation_angle(&a, &b), Err(e.clone()));
     assert_eq!(try_exp(&a, &Tangent::zero(4)), Err(e.clone()));
     assert_eq!(try_horizontal_part(&a, &Tangent::zero(4)), Err(e.clone()));
-    assert_eq!(a.try_aligned_to(&b), Err(KendallError::PointCountMismatch { left: 4, right: 3 }));
+    assert_eq!(
+        a.try_aligned_to(&b),
+        Err(KendallError::PointCountMismatch { left: 4, right: 3 })
+    );
     assert_eq!(try_frechet_mean(&[a, b], FrechetOptions::default()), Err(e));
 }
 
@@ -90,25 +100,50 @@ fn distance_panics_on_mismatch() {
 #[test]
 fn non_finite_geodesic_parameter() {
     for t in [f64::NAN, f64::INFINITY] {
-        assert!(matches!(try_geodesic(&tri(), &tri(), t), Err(KendallError::InvalidParameter { name: "t", .. })));
+        assert!(matches!(
+            try_geodesic(&tri(), &tri(), t),
+            Err(KendallError::InvalidParameter { name: "t", .. })
+        ));
     }
 }
 
 #[test]
 fn non_finite_tangent() {
     let v = vec![Point::<2>::zeros(), Point::<2>::new(0.0, f64::NAN)];
-    assert_eq!(Tangent::try_new(v), Err(KendallError::NonFinite { index: 1 }));
+    assert_eq!(
+        Tangent::try_new(v),
+        Err(KendallError::NonFinite { index: 1 })
+    );
 }
 
 #[test]
 fn frechet_mean_errors() {
-    assert_eq!(try_frechet_mean::<2>(&[], FrechetOptions::default()), Err(KendallError::EmptySet));
-    let bad_tol = FrechetOptions { tolerance: f64::NAN, ..FrechetOptions::default() };
-    assert!(matches!(try_frechet_mean(&[tri()], bad_tol), Err(KendallError::InvalidParameter { name: "tolerance", .. })));
+    assert_eq!(
+        try_frechet_mean::<2>(&[], FrechetOptions::default()),
+        Err(KendallError::EmptySet)
+    );
+    let bad_tol = FrechetOptions {
+        tolerance: f64::NAN,
+        ..FrechetOptions::default()
+    };
+    assert!(matches!(
+        try_frechet_mean(&[tri()], bad_tol),
+        Err(KendallError::InvalidParameter {
+            name: "tolerance",
+            ..
+        })
+    ));
     let other = PreShape::new(&pts2(&[[0.0, 0.0], [3.0, 0.0], [0.0, 1.0]]));
-    let no_steps = FrechetOptions { max_iterations: 0, ..FrechetOptions::default() };
+    let no_steps = FrechetOptions {
+        max_iterations: 0,
+        ..FrechetOptions::default()
+    };
     match try_frechet_mean(&[tri(), other], no_steps) {
-        Err(KendallError::NotConverged { iterations: 0, residual, .. }) => assert!(residual > 0.0),
+        Err(KendallError::NotConverged {
+            iterations: 0,
+            residual,
+            ..
+        }) => assert!(residual > 0.0),
         r => panic!("expected NotConverged, got {r:?}"),
     }
     // A single shape is its own mean at once.
@@ -120,15 +155,29 @@ fn frechet_mean_errors() {
 fn degenerate_configurations_give_finite_results() {
     // Collinear points in 3D (the rotation about their line is free) and
     // identical shapes: every output is finite.
-    let line: Vec<Point<3>> = (0..5).map(|j| Point::<3>::new(j as f64, 2.0 * j as f64, -(j as f64))).collect();
-    let other: Vec<Point<3>> = (0..5).map(|j| Point::<3>::new((j * j) as f64, 1.0, j as f64)).collect();
+    let line: Vec<Point<3>> = (0..5)
+        .map(|j| Point::<3>::new(j as f64, 2.0 * j as f64, -(j as f64)))
+        .collect();
+    let other: Vec<Point<3>> = (0..5)
+        .map(|j| Point::<3>::new((j * j) as f64, 1.0, j as f64))
+        .collect();
     let (a, b) = (PreShape::new(&line), PreShape::new(&other));
     for (p, q) in [(&a, &a), (&a, &b), (&b, &a)] {
         let al = align(p, q);
         assert!(al.distance.is_finite() && al.rotation.iter().all(|c| c.is_finite()));
         assert!((al.rotation.determinant() - 1.0).abs() < 1e-12);
-        assert!(log(p, q).vectors().iter().all(|v| v.iter().all(|c| c.is_finite())));
-        assert!(geodesic(p, q, 0.3).points().iter().all(|v| v.iter().all(|c| c.is_finite())));
+        assert!(
+            log(p, q)
+                .vectors()
+                .iter()
+                .all(|v| v.iter().all(|c| c.is_finite()))
+        );
+        assert!(
+            geodesic(p, q, 0.3)
+                .points()
+                .iter()
+                .all(|v| v.iter().all(|c| c.is_finite()))
+        );
         let h = horizontal_part(p, &log(p, q));
         assert!(h.vectors().iter().all(|v| v.iter().all(|c| c.is_finite())));
     }

@@ -1,9 +1,12 @@
 //! The 2D closed forms against the SVD route of Eqs. 8–9, and the angle convention.
+#![allow(clippy::unwrap_used)] // tests may unwrap
 
 mod common;
 
 use common::*;
-use kendall_core::{Point, PreShape2, Rotation, align, distance, geodesic, optimal_rotation, planar};
+use kendall_core::{
+    Point, PreShape2, Rotation, align, distance, geodesic, optimal_rotation, planar,
+};
 use nalgebra::Matrix2;
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -101,10 +104,16 @@ fn thirty_degrees_scaled_and_shifted_is_distance_zero() {
     let a: Vec<Point<2>> = (0..68)
         .map(|j| {
             let t = j as f64 * 0.37;
-            Point::<2>::new(100.0 * t.cos() + 13.0 * (3.1 * t).sin(), 80.0 * t.sin() + 7.0 * (1.7 * t).cos())
+            Point::<2>::new(
+                100.0 * t.cos() + 13.0 * (3.1 * t).sin(),
+                80.0 * t.sin() + 7.0 * (1.7 * t).cos(),
+            )
         })
         .collect();
-    let b: Vec<Point<2>> = rotate(&a, 30f64.to_radians()).iter().map(|p| p * 2.5 + Point::<2>::new(400.0, -120.0)).collect();
+    let b: Vec<Point<2>> = rotate(&a, 30f64.to_radians())
+        .iter()
+        .map(|p| p * 2.5 + Point::<2>::new(400.0, -120.0))
+        .collect();
     let (za, zb) = (pre(&a), pre(&b));
     let al = align(&za, &zb);
     assert!(al.distance < 1e-14, "chord form gives {}", al.distance);
@@ -116,8 +125,18 @@ fn thirty_degrees_scaled_and_shifted_is_distance_zero() {
 #[test]
 fn orthogonal_shapes_are_at_a_right_angle() {
     // ⟨z_a, z_b⟩ = 0 for every rotation: distance π/2, any rotation optimal (identity).
-    let a = pre(&[Point::<2>::new(1.0, 0.0), Point::<2>::new(-1.0, 0.0), Point::<2>::new(0.0, 0.0), Point::<2>::new(0.0, 0.0)]);
-    let b = pre(&[Point::<2>::new(0.0, 0.0), Point::<2>::new(0.0, 0.0), Point::<2>::new(1.0, 0.0), Point::<2>::new(-1.0, 0.0)]);
+    let a = pre(&[
+        Point::<2>::new(1.0, 0.0),
+        Point::<2>::new(-1.0, 0.0),
+        Point::<2>::new(0.0, 0.0),
+        Point::<2>::new(0.0, 0.0),
+    ]);
+    let b = pre(&[
+        Point::<2>::new(0.0, 0.0),
+        Point::<2>::new(0.0, 0.0),
+        Point::<2>::new(1.0, 0.0),
+        Point::<2>::new(-1.0, 0.0),
+    ]);
     assert!((distance(&a, &b) - PI / 2.0).abs() < 1e-15);
     assert_eq!(optimal_rotation(&a, &b), Rotation::<2>::identity());
     assert_eq!(planar::rotation_angle(&a, &b), 0.0);

@@ -1,4 +1,5 @@
 //! Properties of Kendall shape space, written once and run for 2D and 3D.
+#![allow(clippy::unwrap_used)] // tests may unwrap
 
 mod common;
 
@@ -21,17 +22,31 @@ fn check_preshape<const M: usize>(x: &[Point<M>]) -> R {
     prop_assert!((norm2 - 1.0).abs() < 1e-14);
     // Point order is preserved: z_j = (x_j − x̄)/s for the same j.
     let mean = x.iter().sum::<Point<M>>() / x.len() as f64;
-    let s = x.iter().map(|p| (p - mean).norm_squared()).sum::<f64>().sqrt();
+    let s = x
+        .iter()
+        .map(|p| (p - mean).norm_squared())
+        .sum::<f64>()
+        .sqrt();
     let expect: Vec<Point<M>> = x.iter().map(|p| (p - mean) / s).collect();
     prop_assert!(max_diff(z.points(), &expect) < 1e-12);
     Ok(())
 }
 
-fn check_invariance<const M: usize>(x: &[Point<M>], y: &[Point<M>], gx: &Similarity<M>, gy: &Similarity<M>) -> R {
+fn check_invariance<const M: usize>(
+    x: &[Point<M>],
+    y: &[Point<M>],
+    gx: &Similarity<M>,
+    gy: &Similarity<M>,
+) -> R {
     let (zx, zy) = (pre(x), pre(y));
     let (zgx, zgy) = (pre(&gx.apply(x)), pre(&gy.apply(y)));
     let d = distance(&zx, &zy);
-    prop_assert!((distance(&zgx, &zgy) - d).abs() < EPS, "{} vs {}", distance(&zgx, &zgy), d);
+    prop_assert!(
+        (distance(&zgx, &zgy) - d).abs() < EPS,
+        "{} vs {}",
+        distance(&zgx, &zgy),
+        d
+    );
     prop_assert!(distance(&zx, &zgx) < EPS, "copy at {}", distance(&zx, &zgx));
     // The alignment recovers the transform's rotation: Z_x ≈ Z_gx·R with R = Q (rows act by Qᵀ).
     let r = optimal_rotation(&zx, &zgx);
@@ -43,7 +58,12 @@ fn check_invariance<const M: usize>(x: &[Point<M>], y: &[Point<M>], gx: &Similar
 
 fn check_metric<const M: usize>(x: &[Point<M>], y: &[Point<M>], w: &[Point<M>]) -> R {
     let (a, b, c) = (pre(x), pre(y), pre(w));
-    let (ab, ba, bc, ac) = (distance(&a, &b), distance(&b, &a), distance(&b, &c), distance(&a, &c));
+    let (ab, ba, bc, ac) = (
+        distance(&a, &b),
+        distance(&b, &a),
+        distance(&b, &c),
+        distance(&a, &c),
+    );
     prop_assert!((ab - ba).abs() < 1e-12, "asymmetric {ab} {ba}");
     prop_assert!((0.0..=std::f64::consts::FRAC_PI_2).contains(&ab));
     prop_assert!(ac <= ab + bc + 1e-12, "triangle {ac} > {ab} + {bc}");
@@ -68,7 +88,11 @@ fn check_rotation<const M: usize>(x: &[Point<M>], y: &[Point<M>], q: &Rotation<M
         prop_assert!((det(&r) - 1.0).abs() < 1e-12, "det {}", det(&r));
         // Optimality: no other rotation brings `other` closer (rows times Q).
         let chord = |rot: &Rotation<M>| {
-            a.points().iter().zip(other.points()).map(|(p, o)| (p - rot.tr_mul(o)).norm_squared()).sum::<f64>()
+            a.points()
+                .iter()
+                .zip(other.points())
+                .map(|(p, o)| (p - rot.tr_mul(o)).norm_squared())
+                .sum::<f64>()
         };
         prop_assert!(chord(&r) <= chord(q) + 1e-12);
         // align agrees with the separate calls.
@@ -91,7 +115,11 @@ fn check_geodesic<const M: usize>(x: &[Point<M>], y: &[Point<M>], s: f64, t: f64
     prop_assert!(distance(&g1, &b) < EPS);
     let (gs, gt) = (geodesic(&a, &b, s), geodesic(&a, &b, t));
     let d = distance(&gs, &gt);
-    prop_assert!((d - (s - t).abs() * rho).abs() < EPS, "speed: {d} vs {}", (s - t).abs() * rho);
+    prop_assert!(
+        (d - (s - t).abs() * rho).abs() < EPS,
+        "speed: {d} vs {}",
+        (s - t).abs() * rho
+    );
     prop_assert!((distance(&a, &gt) - t * rho).abs() < EPS);
     Ok(())
 }
@@ -103,7 +131,12 @@ fn check_log_exp<const M: usize>(x: &[Point<M>], y: &[Point<M>]) -> R {
     // v is tangent to the pre-shape sphere (centred, orthogonal to Z_a) ...
     let sum = v.vectors().iter().sum::<Point<M>>();
     prop_assert!(sum.amax() < 1e-13);
-    let along: f64 = a.points().iter().zip(v.vectors()).map(|(p, q)| p.dot(q)).sum();
+    let along: f64 = a
+        .points()
+        .iter()
+        .zip(v.vectors())
+        .map(|(p, q)| p.dot(q))
+        .sum();
     prop_assert!(along.abs() < 1e-13);
     // ... and horizontal: orthogonal to every rotation of a, Σ a_j × v_j = 0.
     let m = angular_momentum(a.points(), v.vectors());
@@ -146,7 +179,8 @@ fn check_horizontal<const M: usize>(x: &[Point<M>], v: &[Point<M>]) -> R {
 fn check_frechet_of_copies<const M: usize>(x: &[Point<M>], gs: &[Similarity<M>]) -> R {
     let z = pre(x);
     let copies: Vec<PreShape<M>> = gs.iter().map(|g| pre(&g.apply(x))).collect();
-    let m = try_frechet_mean(&copies, FrechetOptions::default()).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let m = try_frechet_mean(&copies, FrechetOptions::default())
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
     prop_assert!(distance(&m.mean, &z) < EPS);
     Ok(())
 }

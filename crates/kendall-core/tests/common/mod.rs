@@ -14,7 +14,10 @@ pub fn config<const M: usize>(k: usize) -> impl Strategy<Value = Vec<Point<M>>> 
 }
 
 /// `n` configurations sharing one random point count in `3..=max_k`.
-pub fn configs<const M: usize>(n: usize, max_k: usize) -> impl Strategy<Value = Vec<Vec<Point<M>>>> {
+pub fn configs<const M: usize>(
+    n: usize,
+    max_k: usize,
+) -> impl Strategy<Value = Vec<Vec<Point<M>>>> {
     (3..=max_k).prop_flat_map(move |k| prop::collection::vec(config::<M>(k), n))
 }
 
@@ -26,8 +29,8 @@ pub fn rotation<const M: usize>() -> impl Strategy<Value = Rotation<M>> {
 
 fn orthonormalise<const M: usize>(rows: &[[f64; M]; M]) -> Option<Rotation<M>> {
     let mut q = Rotation::<M>::zeros();
-    for j in 0..M {
-        let mut v = Point::<M>::from(rows[j]);
+    for (j, row) in rows.iter().enumerate() {
+        let mut v = Point::<M>::from(*row);
         for i in 0..j {
             let u: Point<M> = q.column(i).into_owned();
             v -= u * u.dot(&v);
@@ -60,17 +63,25 @@ impl<const M: usize> Similarity<M> {
 
 /// Scales 1e-3..1e3 (log-uniform), shifts up to ±1e3, any rotation.
 pub fn similarity<const M: usize>() -> impl Strategy<Value = Similarity<M>> {
-    (rotation::<M>(), -3.0..3.0f64, prop::array::uniform::<_, M>(-1e3..1e3f64)).prop_map(|(q, e, t)| Similarity {
-        q,
-        s: 10f64.powf(e),
-        t: Point::<M>::from(t),
-    })
+    (
+        rotation::<M>(),
+        -3.0..3.0f64,
+        prop::array::uniform::<_, M>(-1e3..1e3f64),
+    )
+        .prop_map(|(q, e, t)| Similarity {
+            q,
+            s: 10f64.powf(e),
+            t: Point::<M>::from(t),
+        })
 }
 
 /// Pointwise max |a_j − b_j|.
 pub fn max_diff<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(p, q)| (p - q).amax()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).amax())
+        .fold(0.0, f64::max)
 }
 
 /// Σ_j a_j × v_j as a 3-vector (2D: only the z component is non-zero).
