@@ -298,12 +298,6 @@ pub enum DlmError {
         /// Points given.
         got: usize,
     },
-    /// The paper variant is defined for planar and spatial points only.
-    #[error("the paper DLM is defined in 2D and 3D, not in {dimension}D")]
-    UnsupportedDimension {
-        /// The dimension M asked for.
-        dimension: usize,
-    },
     /// A coordinate is NaN or infinite.
     #[error("point {index} has a non-finite coordinate")]
     NonFinite {

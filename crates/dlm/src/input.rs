@@ -1,7 +1,7 @@
 //! Reading landmark files: size limit, text decoding, format detection.
 //!
-//! The format is chosen by content: text starting with `[` or `{` is JSON
-//! (see [`crate::json`]); text starting with a `version:` or `n_points:`
+//! The format is chosen by content: text starting with `[` or `{`, or any
+//! text in a file named `*.json`, is JSON (see [`crate::json`]); text starting with a `version:` or `n_points:`
 //! header, or any text in a file named `*.pts`, is iBUG `.pts` (see
 //! [`crate::pts`]). A UTF-8 byte-order mark is skipped.
 
@@ -115,8 +115,11 @@ fn parse_document(bytes: &[u8], origin: &Path) -> Result<RawDocument, InputError
     }
     let doc = if start.starts_with(['[', '{']) {
         json::parse(text, origin)?
-    } else if looks_like_pts_header(start) || has_pts_extension(origin) {
+    } else if looks_like_pts_header(start) || has_extension(origin, "pts") {
         pts::parse(text, origin)?
+    } else if has_extension(origin, "json") {
+        // Let the JSON parser say what is wrong with a file that claims to be JSON.
+        json::parse(text, origin)?
     } else {
         return Err(InputError::UnknownFormat {
             path: origin.to_path_buf(),
@@ -135,9 +138,9 @@ fn looks_like_pts_header(start: &str) -> bool {
         || head.eq_ignore_ascii_case("n_points")
 }
 
-fn has_pts_extension(path: &Path) -> bool {
+fn has_extension(path: &Path, extension: &str) -> bool {
     path.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("pts"))
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension))
 }
 
 /// The file's bytes, refusing non-files and files over [`MAX_INPUT_BYTES`]

@@ -11,6 +11,7 @@
 //!   paper's construction or Kendall's ([`DlmVariant`]).
 #![deny(missing_docs)]
 
+mod dlm;
 mod error;
 mod input;
 pub mod json;
@@ -19,6 +20,7 @@ pub mod pts;
 pub mod scheme;
 mod variant;
 
+pub use dlm::{Dlm, Dlm2, Dlm3};
 pub use error::{DlmError, InputError};
 pub use input::{
     MAX_INPUT_BYTES, parse_configuration, parse_landmarks, read_configuration, read_landmarks,
