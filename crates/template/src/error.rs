@@ -16,4 +16,7 @@ pub enum TemplateError {
         /// The cause.
         source: std::io::Error,
     },
+    /// A synthetic database cannot be generated.
+    #[error(transparent)]
+    Synthetic(#[from] crate::synthetic::SyntheticSpecError),
 }

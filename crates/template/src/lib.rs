@@ -8,6 +8,7 @@ pub mod anny;
 mod db;
 mod error;
 mod progress;
+pub mod synthetic;
 
 pub use db::TemplateDb;
 pub use error::TemplateError;
