@@ -1,0 +1,17 @@
+//! Runs the ground-truth benchmark: `cargo run --release -p psks --example eval_synthetic -- [faces] [noise] [json]`.
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let mut o = psks::eval::SyntheticEvalOptions::default();
+    if let Some(f) = args.get(1).and_then(|s| s.parse().ok()) {
+        o.faces = f;
+    }
+    if let Some(n) = args.get(2).and_then(|s| s.parse().ok()) {
+        o.noise_iod = n;
+    }
+    let r = psks::eval::run_synthetic(&o);
+    if args.iter().any(|a| a == "json") {
+        println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
+    } else {
+        print!("{}", r.to_table());
+    }
+}
