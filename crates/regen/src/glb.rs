@@ -246,8 +246,8 @@ fn build(
             .collect::<Vec<_>>()
     });
 
-    // Triangle groups: (indices, material).
-    let mut groups: Vec<(Vec<u32>, json::Material)> = Vec::new();
+    // Triangle groups: (indices, material, whether it reads TEXCOORD_0).
+    let mut groups: Vec<(Vec<u32>, json::Material, bool)> = Vec::new();
     match texture {
         Some((photo, projection)) => {
             let (mut seen, mut unseen) = (Vec::new(), Vec::new());
@@ -279,12 +279,18 @@ fn build(
             });
             let skin = projection.skin().map(linear);
             if !seen.is_empty() {
-                groups.push((seen, material("photo", [1.0, 1.0, 1.0, 1.0], Some(tex))));
+                groups.push((
+                    seen,
+                    material("photo", [1.0, 1.0, 1.0, 1.0], Some(tex)),
+                    true,
+                ));
             }
             if !unseen.is_empty() {
+                // Plain colour: no texture coordinates (the photo's would be meaningless here).
                 groups.push((
                     unseen,
                     material("skin", [skin[0], skin[1], skin[2], 1.0], None),
+                    false,
                 ));
             }
         }
@@ -293,19 +299,21 @@ fn build(
             groups.push((
                 mesh.triangles().as_flattened().to_vec(),
                 material("skin", [skin[0], skin[1], skin[2], 1.0], None),
+                // The template's own coordinates, for a texture a user may add.
+                true,
             ));
         }
     }
 
     let mut primitives = Vec::new();
-    for (indices, mat) in groups {
+    for (indices, mat, uses_uvs) in groups {
         let v = bin.view(&u32_bytes(&indices), Some(Target::ElementArrayBuffer));
         let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
         let material = bin.root.push(mat);
         let mut attributes = BTreeMap::new();
         attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
         attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
-        if let Some(t) = texcoords {
+        if let (Some(t), true) = (texcoords, uses_uvs) {
             attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), t);
         }
         primitives.push(json::mesh::Primitive {

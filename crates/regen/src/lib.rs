@@ -14,6 +14,7 @@
 
 mod atomic;
 mod error;
+mod font;
 pub mod glb;
 pub mod mesh;
 pub mod obj;
@@ -30,4 +31,4 @@ pub use mesh::{
 };
 pub use obj::write_obj;
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};
-//PREVIEW
+pub use preview::{PreviewInput, preview, write_preview};
