@@ -41,9 +41,10 @@ const FRAME_TOLERANCE: f64 = 1e-9;
 ///   first), normalised: +x points from the subject's right wing to the left one;
 ///   e_z = e_x × e_y, so (e_x, e_y, e_z) is right-handed. For a head in the
 ///   template frame (+y up, +z out of the face, +x to the subject's left) this
-///   is the camera-like frame x right, y down, z into the face, so the
-///   orthographic projection (drop z) of a frontal 3D DLM is in the same frame as
-///   the 2D DLM of a frontal photo.
+///   is the camera-like frame x right, y down, z into the face. When the four
+///   nose points lie in a plane parallel to the image (a frontal head), dropping
+///   z of the 3D DLM gives the 2D DLM of its orthographic image up to scale;
+///   otherwise the two frames differ by the tilt of the nose.
 ///
 /// T(v) = (v·e_x, v·e_y[, v·e_z]). Because the frame is made of the points
 /// themselves, the paper DLM is invariant to translation, scale and any
@@ -176,7 +177,7 @@ impl<const M: usize> Dlm<M> {
 
     /// The distance between two DLMs of the same construction and size.
     ///
-    /// `paper`: Eq. 14 on Frobenius-normalised DLMs, 2·asin(½‖â − b̂‖_F) ∈ [0, π].
+    /// `paper`: Eq. 14 on Frobenius-normalised DLMs, 2·asin(½‖â − b̂‖_F) ∈ [0, π).
     /// `kendall`: the Kendall distance [`kendall_core::distance`] ∈ [0, π/2].
     /// Both are symmetric and 0 for identical DLMs.
     ///

@@ -9,6 +9,29 @@
 //!   is at fault, the point. No input panics.
 //! - [`Dlm`]: the paper's discrete landmark model L_sr (Eqs. 11–14), in the
 //!   paper's construction or Kendall's ([`DlmVariant`]).
+//!
+//! ```
+//! use dlm::{Dlm, DlmVariant, parse_landmarks};
+//! use std::path::Path;
+//!
+//! // 68 points of some face, as a detector might write them.
+//! let points: Vec<[f64; 2]> = (0..68)
+//!     .map(|i| {
+//!         let t = i as f64 * 0.37;
+//!         [320.0 + 80.0 * t.cos() + i as f64, 240.0 + 100.0 * t.sin()]
+//!     })
+//!     .collect();
+//! let json = serde_json::json!({ "landmarks": points, "image": { "width": 640, "height": 480 } });
+//! let landmarks = parse_landmarks(json.to_string().as_bytes(), Path::new("face.json"))?;
+//! assert_eq!(landmarks.image_size().map(|s| s.width), Some(640));
+//!
+//! let a = Dlm::try_from_landmarks(&landmarks, DlmVariant::Paper)?;
+//! assert!(a.distance(&a) == 0.0);
+//!
+//! let e = parse_landmarks(b"[[1, 2], [3, 4]]", Path::new("face.json")).unwrap_err();
+//! assert_eq!(e.to_string(), "face.json: expected 68 points, found 2");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![deny(missing_docs)]
 
 mod dlm;

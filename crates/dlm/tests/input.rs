@@ -84,7 +84,7 @@ fn pts_coordinates_are_shifted_to_zero_based() {
     for i in 0..68 {
         text.push_str(&format!("{} {}\n", 1 + i, 1 + (i * i) % 17));
     }
-    text.push_str("}");
+    text.push('}');
     let l = landmarks(&text).unwrap();
     assert_eq!(l.points()[0].x, 0.0);
     assert_eq!(l.points()[0].y, 0.0);
@@ -500,9 +500,6 @@ fn pts_syntax_errors_name_the_line() {
             ..
         }
     ));
-    let e = rejected(
-        landmarks(&pts(&f[..67]).replace("n_points: 67", "n_points: 67")),
-        &["expected 68 points, found 67"],
-    );
+    let e = rejected(landmarks(&pts(&f[..67])), &["expected 68 points, found 67"]);
     assert!(matches!(e, InputError::WrongPointCount { .. }));
 }

@@ -55,15 +55,15 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     // Bytes that matter to the grammars, plus anything.
     let special = prop::sample::select(b"[]{},:.-+eE0123456789 \n\"\\nai\xff\xc3".to_vec());
     prop_oneof![
-        (at.clone(), 1u8..).prop_map(|(at, mask)| Mutation::Flip { at, mask }),
-        (at.clone(), special.clone()).prop_map(|(at, byte)| Mutation::Set { at, byte }),
-        at.clone().prop_map(|at| Mutation::Truncate { at }),
+        (at, 1u8..).prop_map(|(at, mask)| Mutation::Flip { at, mask }),
+        (at, special.clone()).prop_map(|(at, byte)| Mutation::Set { at, byte }),
+        at.prop_map(|at| Mutation::Truncate { at }),
         (
-            at.clone(),
+            at,
             prop::collection::vec(prop_oneof![special, any::<u8>()], 1..40)
         )
             .prop_map(|(at, bytes)| Mutation::Insert { at, bytes }),
-        (at.clone(), 1usize..400, any::<usize>()).prop_map(|(at, len, to)| Mutation::Duplicate {
+        (at, 1usize..400, any::<usize>()).prop_map(|(at, len, to)| Mutation::Duplicate {
             at,
             len,
             to

@@ -42,9 +42,9 @@ const HALF: &[(usize, [f64; 2])] = &[
 /// 68 points of an upright frontal face, x right, y down, 0-based pixels.
 pub fn face() -> [[f64; 2]; 68] {
     let mut p = [[f64::NAN; 2]; 68];
-    for i in 0..=8 {
+    for (i, q) in p.iter_mut().enumerate().take(9) {
         let t = std::f64::consts::PI * i as f64 / 16.0;
-        p[i] = [200.0 - 100.0 * t.cos(), 180.0 + 120.0 * t.sin()];
+        *q = [200.0 - 100.0 * t.cos(), 180.0 + 120.0 * t.sin()];
     }
     for &(i, q) in HALF {
         p[i] = q;
