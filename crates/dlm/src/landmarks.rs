@@ -80,7 +80,6 @@ impl Landmarks {
                 expected: LANDMARK_COUNT,
             });
         };
-        check_coordinates(pairs, origin)?;
         Self::validated(pairs.map(Point::<2>::from), image_size, origin)
     }
 
