@@ -17,10 +17,11 @@ MIRROR = DATA + "mpfb2/mesh_metadata/hm08.mirror"
 WEIGHTS = DATA + "mpfb2/rigs/standard/weights.default.json"
 MACRO = DATA + "mpfb2/targets/macrodetails/"
 FACEUNITS = DATA + "faceunits01/targets/faceunits/"
+SEGMENTATION = DATA + "segmentation/body_parts_segmentation.png"
+#: Colours of body_parts_segmentation.yaml (looked up by texture coordinate).
+MOUTH_CAVITY = (112, 172, 255)
+EYE_CAVITY = ((253, 249, 16), (249, 108, 136))
 
-#: The body group of hm08: vertices 0..13379 (the rest is helper geometry
-#: and joint cubes, see basemesh_vertex_groups.json).
-BODY_VERTICES = 13380
 #: Rig bones (of rigs/standard/weights.default.json) whose weights make the
 #: head region: the head, the jaw, the eyes and the facial bones.
 HEAD_BONES = ("head", "jaw", "eye.", "levator", "oculi", "orbicularis", "oris",
@@ -100,14 +101,19 @@ class Wheel:
         return out
 
 
-def head_faces(faces, hw):
-    """Body faces whose vertices are all head-weighted, triangulated (fan)."""
+def head_faces(faces, hw, with_source=False):
+    """Body faces whose vertices are all head-weighted, triangulated (fan);
+    with_source: also the index of each triangle's quad in `faces`."""
     tris = []
-    for ids, _uv, _g in faces:
-        if max(ids) >= BODY_VERTICES:
+    src = []
+    for q, (ids, _uv, g) in enumerate(faces):
+        if g != "body":
             continue
         if min(hw[i] for i in ids) < HEAD_WEIGHT:
             continue
         for k in range(1, len(ids) - 1):
             tris.append((ids[0], ids[k], ids[k + 1]))
+            src.append(q)
+    if with_source:
+        return np.array(tris), np.array(src)
     return np.array(tris)

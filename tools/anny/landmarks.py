@@ -17,8 +17,11 @@ docs/default-landmarks.png):
  3. Each predicted point is back-projected to the nearest visible head vertex
     (z-buffer).
  4. Consensus: the jaw outline 0–16 comes from the frontal view alone (it is
-    the frontal silhouette); every other landmark is the medoid, in 3D, of its
-    vertices over all views.
+    the frontal silhouette), each point snapped to the nearest vertex of the
+    face's frontal contour generator; every other landmark is the medoid, in
+    3D, of its vertices over all views. The inner-lip points 61–63, 65–67 come
+    from extra renders with the mouth opened by the jawOpen face unit (on the
+    closed mouth both lips meet in one crease).
  5. Symmetrise with the mesh's mirror map: a left/right pair becomes
     (v, mirror(v)) with v the vertex nearest to the mean of one side's point
     and the other side's reflected point; a midline landmark becomes the
@@ -43,6 +46,13 @@ WORK = os.environ.get("KFM_LANDMARK_WORK", "/tmp/kfm-anny-landmarks")
 VERSION = 1
 SIZE = 512
 YAWS = (0, -10, 10, -20, 20)
+#: The inner-lip points 61-63 and 65-67 come from renders with the mouth
+#: opened by the jawOpen face unit at this weight, at these yaws: on the
+#: closed mouth, upper and lower inner lip meet in one crease and the
+#: detector's points there back-project onto the same vertices.
+INNER_LIP = (61, 62, 63, 65, 66, 67)
+OPEN_WEIGHT = 0.4
+OPEN_YAWS = (0, -10, 10)
 
 #: iBUG 68 left/right pairs (0-based) and midline points.
 PAIRS = [(i, 16 - i) for i in range(8)] + [(17 + i, 26 - i) for i in range(5)] + [
@@ -50,16 +60,35 @@ PAIRS = [(i, 16 - i) for i in range(8)] + [(17 + i, 26 - i) for i in range(5)] +
     (48, 54), (49, 53), (50, 52), (59, 55), (58, 56), (60, 64), (61, 63), (67, 65)]
 MIDLINE = [8, 27, 28, 29, 30, 33, 51, 57, 62, 66]
 
+#: Jaw outline: each of 0-16 snaps to the nearest (in the frontal image)
+#: vertex on the frontal contour generator of the face: visible, normal
+#: nearly perpendicular to the view (|n_z| <= CONTOUR_NZ), and in front of the
+#: ears (z >= CONTOUR_MIN_Z dm, relative to the head's bounding-box centre).
+CONTOUR_NZ = 0.35
+CONTOUR_MIN_Z = 0.3
+
 #: Hand corrections: landmark -> (original base.obj vertex, reason). Applied
 #: after symmetrisation (a pair's partner is set to the mirror vertex).
 HAND = {}
 
 
 def scene(wheel):
-    v, faces, _uv = wheel.obj()
+    v, faces, uv = wheel.obj()
     hw = wheel.head_weight(len(v))
-    tris = anny_data.head_faces(faces, hw)
+    tris, src = anny_data.head_faces(faces, hw, with_source=True)
     avg = wheel.average(v)
+    # per-triangle body part from the segmentation image, looked up at the
+    # quad's mean texture coordinate (as anny's face_segmentation.py does)
+    import io
+    seg = np.asarray(Image.open(io.BytesIO(wheel.zip.read(anny_data.SEGMENTATION))).convert("RGB"))
+    part = []
+    for q in src:
+        u, w = uv[faces[q][1]].mean(0)
+        x = min(int(round(u * seg.shape[1])), seg.shape[1] - 1)
+        y = min(int(round((1 - w) * seg.shape[0])), seg.shape[0] - 1)
+        part.append(tuple(int(c) for c in seg[y, x]))
+    global PARTS
+    PARTS = part
     eye = []
     for ids, _u, g in faces:
         if g in ("helper-l-eye", "helper-r-eye"):
@@ -67,8 +96,15 @@ def scene(wheel):
     return avg, tris, np.array(eye)
 
 
+PARTS = []
+MOUTH = np.array([0.25, 0.06, 0.06])
+
+
 def colours(avg, tris, eye):
     col = np.tile(render.SKIN, (len(tris), 1))
+    for k, p in enumerate(PARTS):
+        if p == anny_data.MOUTH_CAVITY:
+            col[k] = MOUTH
     ecol = []
     for t in eye:
         # iris/pupil where the eyeball faces forward, sclera elsewhere
@@ -128,26 +164,30 @@ def main(wheel_path):
     predictor = dlib.shape_predictor(face_recognition_models.pose_predictor_model_location())
     light = (0.3, 0.4, 1.0)
 
+    opened = avg + OPEN_WEIGHT * wheel.target(anny_data.FACEUNITS + "jawOpen.target", len(avg))
     per_view = {}
     fallback = None
-    for yaw in YAWS:
-        img, pix, vis, scale = view(avg, tris, eye, col, ecol, yaw, light)
+    for yaw in YAWS + tuple(f"open{y:+d}" for y in OPEN_YAWS):
+        mesh = opened if isinstance(yaw, str) else avg
+        deg = int(yaw[4:]) if isinstance(yaw, str) else yaw
+        img, pix, vis, scale = view(mesh, tris, eye, col, ecol, deg, light)
         if fallback is None:
             # the frontal face box: ear-less face width, brows to chin
             fallback = dlib.rectangle(int(SIZE * 0.3), int(SIZE * 0.3), int(SIZE * 0.7), int(SIZE * 0.75))
         pts, box, found = detect(img, detector, predictor, fallback)
-        Image.fromarray(img).save(os.path.join(WORK, f"view{yaw:+d}.png"))
+        tag = yaw if isinstance(yaw, str) else f"{yaw:+d}"
+        Image.fromarray(img).save(os.path.join(WORK, f"view{tag}.png"))
         # back-project: nearest visible vertex in the image
         d = np.linalg.norm(pix[vis, None, :2] - pts[None], axis=2)
         per_view[yaw] = vis[d.argmin(0)]
-        print(f"yaw {yaw:+d}: detector {'found' if found else 'fallback box'} {box}, "
+        print(f"yaw {tag}: detector {'found' if found else 'fallback box'} {box}, "
               f"mean back-projection distance {d.min(0).mean():.2f} px", file=sys.stderr)
         dbg = Image.fromarray(img)
         dr = ImageDraw.Draw(dbg)
         for i, (x, y) in enumerate(pts):
             dr.ellipse([x - 2, y - 2, x + 2, y + 2], fill=(0, 255, 0))
         dr.rectangle([box.left(), box.top(), box.right(), box.bottom()], outline=(255, 0, 0))
-        dbg.save(os.path.join(WORK, f"dlib{yaw:+d}.png"))
+        dbg.save(os.path.join(WORK, f"dlib{tag}.png"))
 
     # consensus
     chosen = np.zeros(68, dtype=np.int64)
@@ -155,23 +195,41 @@ def main(wheel_path):
         if i <= 16:
             chosen[i] = per_view[0][i]
             continue
-        cand = np.array([per_view[y][i] for y in YAWS])
+        views = [f"open{y:+d}" for y in OPEN_YAWS] if i in INNER_LIP else YAWS
+        cand = np.array([per_view[y][i] for y in views])
         d = np.linalg.norm(avg[cand, None] - avg[None, cand], axis=2).sum(1)
         chosen[i] = cand[d.argmin()]
+    head = np.unique(tris)
+    # jaw outline on the frontal contour generator
+    normals = np.zeros_like(avg)
+    fn = np.cross(avg[tris[:, 1]] - avg[tris[:, 0]], avg[tris[:, 2]] - avg[tris[:, 0]])
+    for k in range(3):
+        np.add.at(normals, tris[:, k], fn)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True) + 1e-12
+    _img, pix0, vis0, _s = view(avg, tris, eye, col, ecol, 0, light)
+    centre_z = (avg[head, 2].min() + avg[head, 2].max()) / 2
+    contour = vis0[(np.abs(normals[vis0, 2]) <= CONTOUR_NZ) & (avg[vis0, 2] - centre_z >= CONTOUR_MIN_Z)]
+    global CONTOUR
+    CONTOUR = contour
+    for i in range(17):
+        d = np.linalg.norm(pix0[contour, :2] - pix0[chosen[i], :2], axis=1)
+        chosen[i] = contour[d.argmin()]
     raw = chosen.copy()
 
-    # symmetrise
-    head = np.unique(tris)
+    # symmetrise (inner-lip points on the opened mesh they were detected on)
     flip = np.array([-1.0, 1.0, 1.0])
+    at = lambda i: opened if i in INNER_LIP else avg  # noqa: E731
+    rights = head[[side[h] == "r" for h in head]]
     for i, j in PAIRS:
         # i is on the subject's right (x < 0)
-        target = (avg[chosen[i]] + avg[chosen[j]] * flip) / 2
-        cands = head[[side[h] == "r" for h in head]]
-        v = cands[np.linalg.norm(avg[cands] - target, axis=1).argmin()]
+        m = at(i)
+        target = (m[chosen[i]] + m[chosen[j]] * flip) / 2
+        v = rights[np.linalg.norm(m[rights] - target, axis=1).argmin()]
         chosen[i], chosen[j] = v, mirror[v]
     mids = head[[side[h] == "m" for h in head]]
     for i in MIDLINE:
-        chosen[i] = mids[np.linalg.norm(avg[mids] - avg[chosen[i]], axis=1).argmin()]
+        m = at(i)
+        chosen[i] = mids[np.linalg.norm(m[mids] - m[chosen[i]], axis=1).argmin()]
     for i, (v, _why) in HAND.items():
         chosen[i] = v
         for a, b in PAIRS:
@@ -185,15 +243,18 @@ def main(wheel_path):
     pair_err = max(np.linalg.norm(avg[chosen[i]] * flip - avg[chosen[j]]) for i, j in PAIRS) / jaw
     mid_err = max(abs(avg[chosen[i], 0]) for i in MIDLINE) / jaw
     moved = [i for i in range(68) if raw[i] != chosen[i]]
+    print("after the jaw refinement (before symmetrisation):", list(raw), file=sys.stderr)
     print(f"jaw width {jaw:.3f} dm; max pair error {pair_err:.4f}, max midline {mid_err:.4f}; "
           f"symmetrisation moved {len(moved)} landmarks", file=sys.stderr)
 
     doc = {
         "version": VERSION,
         "mesh": "MakeHuman hm08 base.obj from anny==0.6.2 (0-based vertex ids of the original numbering)",
-        "procedure": "tools/anny/landmarks.py: average head rendered at yaw 0, ±10°, ±20°; dlib 68-point "
-                     "predictor; nearest visible vertex; jaw 0-16 from the frontal view, others the 3D medoid "
-                     "over views; symmetrised with hm08.mirror; hand corrections listed in the script",
+        "procedure": "tools/anny/landmarks.py: average head rendered at yaw 0, ±10°, ±20° (inner lips: "
+                     "mouth opened by jawOpen 0.4, yaw 0, ±10°); dlib 68-point predictor; nearest visible vertex; "
+                     "jaw 0-16 from the frontal view snapped to the frontal contour generator, others the 3D "
+                     "medoid over views; symmetrised with "
+                     "hm08.mirror; hand corrections listed in the script",
         "hand_corrections": {str(k): v[1] for k, v in HAND.items()},
         "vertices": [int(x) for x in chosen],
     }
