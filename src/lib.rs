@@ -1,4 +1,33 @@
-//! kfm: a 3D face from the 68 facial landmarks of one photo.
+//! kfm: a 3D face — identity, expression and head pose — from the 68 facial
+//! landmarks of one photo.
+//!
+//! kfm implements the method of Lv, Wu, Wang and Zhou, "3D facial expression
+//! modeling based on facial landmarks in single image" (Neurocomputing 2019):
+//! the landmarks become a discrete landmark model (DLM) in Kendall shape space,
+//! a template face database is searched along geodesics (PSKS) in the
+//! expression, identity and rotation directions, and the mesh is regenerated
+//! from the recorded path.
+//!
+//! This crate is a thin facade over the workspace's crates:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`kendall_core`] | pre-shapes, Procrustes, Kendall distance, geodesics, exp/log, Fréchet mean |
+//! | [`dlm`] | the iBUG 68-point scheme, landmark files, the DLM |
+//! | [`template`] | template face databases, the default model, the prepared cache |
+//! | [`psks`] | the DLM tensor, the initial search, the path search, the fit result |
+//! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//!
+//! ```no_run
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use kfm::template::{LoadOptions, NoProgress, TemplateSpec};
+//! let template = kfm::template::load(&TemplateSpec::Default, &LoadOptions::from_env(), &NoProgress)?;
+//! let landmarks = kfm::dlm::read_landmarks("pts.json".as_ref())?;
+//! let fit = kfm::fit(&template, &landmarks, &kfm::FitOptions::default())?;
+//! let mesh = kfm::regen::regenerate(&template, &fit)?;
+//! kfm::regen::write_glb("face.glb".as_ref(), &mesh, None)?;
+//! # Ok(()) }
+//! ```
 #![deny(missing_docs)]
 
 pub use dlm;
@@ -6,3 +35,5 @@ pub use kendall_core;
 pub use psks;
 pub use regen;
 pub use template;
+
+pub use psks::{Fit, FitError, FitOptions, Fitter, fit};

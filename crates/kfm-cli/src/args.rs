@@ -12,9 +12,11 @@ use std::path::PathBuf;
 /// regenerated from the recorded path.
 #[derive(Debug, Parser)]
 #[command(name = "kfm", version, about, long_about, propagate_version = true)]
-#[command(after_help = "Exit status: 0 success, 1 the work failed, 2 bad usage or bad input.\n\
+#[command(
+    after_help = "Exit status: 0 success, 1 the work failed, 2 bad usage or bad input.\n\
     Environment: KFM_CACHE_DIR (prepared templates; default: the platform cache dir), \
-    KFM_ANNY_WHEEL (a hand-fetched anny-0.6.2 wheel for the default template).")]
+    KFM_ANNY_WHEEL (a hand-fetched anny-0.6.2 wheel for the default template)."
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -66,7 +68,13 @@ pub struct FitArgs {
     #[arg(long, short = 'l', value_name = "FILE", num_args = 1.., required = true)]
     pub landmarks: Vec<PathBuf>,
     /// Output mesh: `.glb` (glTF binary) or `.obj`.
-    #[arg(long, short = 'o', value_name = "FILE", conflicts_with = "out_dir", required_unless_present = "out_dir")]
+    #[arg(
+        long,
+        short = 'o',
+        value_name = "FILE",
+        conflicts_with = "out_dir",
+        required_unless_present = "out_dir"
+    )]
     pub out: Option<PathBuf>,
     /// Batch output directory: writes DIR/<stem>.glb and DIR/<stem>.json per input.
     #[arg(long, value_name = "DIR")]

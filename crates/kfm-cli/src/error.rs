@@ -46,15 +46,20 @@ impl fmt::Display for CliError {
         let e = match self {
             Self::Input(e) | Self::Failure(e) => e,
         };
-        let mut first = true;
+        // Errors that already quote their source in their own message are
+        // not repeated.
+        let mut shown = String::new();
         for cause in e.chain() {
-            if !first {
-                f.write_str(": ")?;
+            let text = cause.to_string().replace('\n', " ");
+            if shown.contains(&text) {
+                continue;
             }
-            first = false;
-            write!(f, "{}", cause.to_string().replace('\n', " "))?;
+            if !shown.is_empty() {
+                shown.push_str(": ");
+            }
+            shown.push_str(&text);
         }
-        Ok(())
+        f.write_str(&shown)
     }
 }
 

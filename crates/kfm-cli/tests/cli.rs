@@ -4,4 +4,6 @@
 mod util;
 
 mod distance;
+mod fit;
+mod template;
 mod usage;

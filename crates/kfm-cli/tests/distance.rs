@@ -6,7 +6,12 @@ fn transformed(points: &[[f64; 2]], degrees: f64, scale: f64, shift: [f64; 2]) -
     let (s, c) = degrees.to_radians().sin_cos();
     points
         .iter()
-        .map(|p| [scale * (c * p[0] - s * p[1]) + shift[0], scale * (s * p[0] + c * p[1]) + shift[1]])
+        .map(|p| {
+            [
+                scale * (c * p[0] - s * p[1]) + shift[0],
+                scale * (s * p[0] + c * p[1]) + shift[1],
+            ]
+        })
         .collect()
 }
 
@@ -23,7 +28,10 @@ fn rotated_scaled_shifted_copy_is_at_distance_zero_and_30_degrees() {
     dir.write("b.json", json_points(&b));
     let v = distance_json(&dir.kfm(&["distance", "a.json", "b.json"]).ok());
     assert!(v["kendall_distance"].as_f64().unwrap().abs() < 1e-12, "{v}");
-    assert!((v["rotation_deg"].as_f64().unwrap() - 30.0).abs() < 1e-9, "{v}");
+    assert!(
+        (v["rotation_deg"].as_f64().unwrap() - 30.0).abs() < 1e-9,
+        "{v}"
+    );
     assert_eq!(v["points"], 68);
 }
 
@@ -87,7 +95,8 @@ fn bad_inputs_exit_2_naming_the_file() {
         dir.kfm(&["distance", name, "good.json"]).bad_input(&[name]);
         dir.kfm(&["distance", "good.json", name]).bad_input(&[name]);
     }
-    dir.kfm(&["distance", "missing.json", "good.json"]).bad_input(&["missing.json"]);
+    dir.kfm(&["distance", "missing.json", "good.json"])
+        .bad_input(&["missing.json"]);
     dir.kfm(&["distance", ".", "good.json"]).bad_input(&["."]);
 }
 
@@ -97,6 +106,8 @@ fn mismatched_configurations_exit_2_naming_both() {
     dir.write("a.json", json_points(&face_points(1)));
     dir.write("five.json", "[[0,0],[1,0],[0,1],[1,1],[2,3]]");
     dir.write("three-d.json", "[[0,0,0],[1,0,0],[0,1,0],[0,0,1],[1,1,1]]");
-    dir.kfm(&["distance", "a.json", "five.json"]).bad_input(&["a.json", "five.json", "68", "5"]);
-    dir.kfm(&["distance", "five.json", "three-d.json"]).bad_input(&["five.json", "three-d.json", "2D", "3D"]);
+    dir.kfm(&["distance", "a.json", "five.json"])
+        .bad_input(&["a.json", "five.json", "68", "5"]);
+    dir.kfm(&["distance", "five.json", "three-d.json"])
+        .bad_input(&["five.json", "three-d.json", "2D", "3D"]);
 }

@@ -10,7 +10,9 @@ pub struct Dir {
 
 impl Dir {
     pub fn new() -> Self {
-        Self { dir: tempfile::tempdir().expect("create a temp dir") }
+        Self {
+            dir: tempfile::tempdir().expect("create a temp dir"),
+        }
     }
 
     pub fn path(&self) -> &Path {
@@ -34,8 +36,15 @@ impl Dir {
     /// `kfm ARGS` with this directory as the working directory and a private
     /// cache for templates (the default template's wheel is passed through).
     pub fn kfm(&self, args: &[&str]) -> Run {
+        self.kfm_with_cache(args, &self.join(".cache"))
+    }
+
+    /// `kfm ARGS` with the template cache in `cache`.
+    pub fn kfm_with_cache(&self, args: &[&str], cache: &Path) -> Run {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_kfm"));
-        cmd.args(args).current_dir(self.path()).env("KFM_CACHE_DIR", self.join(".cache"));
+        cmd.args(args)
+            .current_dir(self.path())
+            .env("KFM_CACHE_DIR", cache);
         let output = cmd.output().expect("run kfm");
         Run { output }
     }
@@ -71,19 +80,39 @@ impl Run {
     /// Asserts success and returns stdout.
     #[track_caller]
     pub fn ok(&self) -> String {
-        assert_eq!(self.code(), 0, "kfm failed:\nstdout: {}\nstderr: {}", self.stdout(), self.stderr());
+        assert_eq!(
+            self.code(),
+            0,
+            "kfm failed:\nstdout: {}\nstderr: {}",
+            self.stdout(),
+            self.stderr()
+        );
         self.stdout()
     }
     /// Asserts exit 2 with one stderr line that contains every needle, and nothing on stdout.
     #[track_caller]
     pub fn bad_input(&self, needles: &[&str]) {
-        assert_eq!(self.code(), 2, "expected exit 2:\nstdout: {}\nstderr: {}", self.stdout(), self.stderr());
+        assert_eq!(
+            self.code(),
+            2,
+            "expected exit 2:\nstdout: {}\nstderr: {}",
+            self.stdout(),
+            self.stderr()
+        );
         let err = self.stderr();
-        assert_eq!(err.trim_end().lines().count(), 1, "expected one line on stderr, got: {err}");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "expected one line on stderr, got: {err}"
+        );
         for n in needles {
             assert!(err.contains(n), "stderr {err:?} does not mention {n:?}");
         }
-        assert!(self.stdout().is_empty(), "unexpected stdout: {}", self.stdout());
+        assert!(
+            self.stdout().is_empty(),
+            "unexpected stdout: {}",
+            self.stdout()
+        );
     }
 }
 
@@ -104,16 +133,25 @@ pub fn face_points(seed: u64) -> Vec<[f64; 2]> {
         points.push([200.0 - 90.0 * t.cos(), 200.0 + 100.0 * t.sin()]);
     }
     for i in 0..5 {
-        points.push([130.0 + 12.0 * i as f64, 150.0 - 4.0 * (i as f64 - 2.0).abs()]);
+        points.push([
+            130.0 + 12.0 * i as f64,
+            150.0 - 4.0 * (i as f64 - 2.0).abs(),
+        ]);
     }
     for i in 0..5 {
-        points.push([222.0 + 12.0 * i as f64, 150.0 - 4.0 * (i as f64 - 2.0).abs()]);
+        points.push([
+            222.0 + 12.0 * i as f64,
+            150.0 - 4.0 * (i as f64 - 2.0).abs(),
+        ]);
     }
     for i in 0..4 {
         points.push([200.0, 165.0 + 12.0 * i as f64]);
     }
     for i in 0..5 {
-        points.push([184.0 + 8.0 * i as f64, 218.0 - 3.0 * (2.0 - (i as f64 - 2.0).abs())]);
+        points.push([
+            184.0 + 8.0 * i as f64,
+            218.0 - 3.0 * (2.0 - (i as f64 - 2.0).abs()),
+        ]);
     }
     for (cx, _) in [(155.0, 0), (245.0, 1)] {
         for i in 0..6 {
@@ -139,4 +177,58 @@ pub fn face_points(seed: u64) -> Vec<[f64; 2]> {
 /// `points` as the JSON array form of a landmark file.
 pub fn json_points(points: &[[f64; 2]]) -> String {
     serde_json::to_string(points).expect("serialise points")
+}
+
+/// The workspace root (examples/, tools/).
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs Khronos' glTF validator on `glb` and asserts 0 errors. Without the
+/// validator installed the check is skipped with a notice — except under CI,
+/// where a missing validator fails the test (so CI can never skip it).
+#[track_caller]
+pub fn validate_glb(glb: &Path) {
+    let tool = repo_root().join("tools/gltf-validate");
+    if !tool.join("node_modules/gltf-validator").exists() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but the glTF validator is not installed: npm ci --prefix tools/gltf-validate"
+        );
+        eprintln!("skipping the glTF validator: npm ci --prefix tools/gltf-validate to enable it");
+        return;
+    }
+    let out = Command::new("node")
+        .arg(tool.join("validate.mjs"))
+        .arg(glb)
+        .output()
+        .expect("run node (the glTF validator needs it)");
+    assert!(
+        out.status.success(),
+        "{} does not validate:\n{}{}",
+        glb.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A template cache shared by the tests that use the default template, so the
+/// default model is built once per test run, not once per test.
+pub fn shared_cache() -> PathBuf {
+    let dir = repo_root().join("target/kfm-test-cache");
+    std::fs::create_dir_all(&dir).expect("create the shared test cache");
+    dir
+}
+
+/// Whether the default template can be built here: a wheel was given
+/// (KFM_ANNY_WHEEL, as .ci/run does) or CI demands it. Elsewhere the tests of the
+/// default template are skipped with a notice rather than downloading a wheel.
+pub fn default_template_available() -> bool {
+    if std::env::var_os("KFM_ANNY_WHEEL").is_some() || std::env::var_os("CI").is_some() {
+        return true;
+    }
+    eprintln!(
+        "skipping a default-template test: set KFM_ANNY_WHEEL to an anny-0.6.2 wheel to run it"
+    );
+    false
 }

@@ -74,8 +74,7 @@ fn pre_shapes<const M: usize>(
         )));
     }
     let pre_shape = |points: &[kc::Point<M>], path: &Path| {
-        PreShape::try_new(points)
-            .map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))
+        PreShape::try_new(points).map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))
     };
     Ok((pre_shape(a, path_a)?, pre_shape(b, path_b)?))
 }

@@ -5,7 +5,12 @@ use crate::error::{CliError, CliResult};
 
 pub fn run(command: EvalCommand) -> CliResult<()> {
     match command {
-        EvalCommand::Synthetic { faces, noise, seed, json } => {
+        EvalCommand::Synthetic {
+            faces,
+            noise,
+            seed,
+            json,
+        } => {
             if !(0.0..=0.2).contains(&noise) {
                 return Err(CliError::input(anyhow::anyhow!(
                     "--noise {noise}: give a fraction of the inter-ocular distance in [0, 0.2]"
@@ -13,11 +18,11 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
             }
             let options = kfm::psks::eval::SyntheticEvalOptions {
                 faces,
-                noise,
+                noise_iod: noise,
                 seed,
                 ..Default::default()
             };
-            let report = kfm::psks::eval::run_synthetic(&options).map_err(CliError::failure)?;
+            let report = kfm::psks::eval::try_run_synthetic(&options).map_err(CliError::failure)?;
             if json {
                 print!("{}", super::to_json_line(&report)?);
             } else {

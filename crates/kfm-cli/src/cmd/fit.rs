@@ -48,25 +48,37 @@ pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
             let db = super::template::load(&args.template)?;
             let fitter = new_fitter(&db, &options)?;
             let fit = fitter.fit(&points).map_err(|e| fit_error(landmarks, e))?;
-            let report = args.report.clone().unwrap_or_else(|| out.with_extension("json"));
-            let job = Job { input: landmarks, mesh: out, report: &report, format };
+            let report = args
+                .report
+                .clone()
+                .unwrap_or_else(|| out.with_extension("json"));
+            refuse_overwriting_input(landmarks, &[out, &report])?;
+            let job = Job {
+                input: landmarks,
+                landmarks: &points,
+                mesh: out,
+                report: &report,
+                preview: args.preview.as_deref(),
+                format,
+            };
             write_outputs(&db, &fit, &job, photo.as_ref())?;
-            if let Some(preview) = &args.preview {
-                kfm::regen::write_preview(&db, &fit, &points, photo.as_ref(), preview)
-                    .map_err(CliError::failure)?;
-            }
+            println!("{}: {}", out.display(), summary(&fit));
             Ok(ExitCode::SUCCESS)
         }
         (None, Some(dir)) => batch(args, dir, &options),
-        _ => Err(CliError::input(anyhow!("give either --out FILE or --out-dir DIR"))),
+        _ => Err(CliError::input(anyhow!(
+            "give either --out FILE or --out-dir DIR"
+        ))),
     }
 }
 
 /// Where one fit's outputs go.
 struct Job<'a> {
     input: &'a Path,
+    landmarks: &'a kfm::dlm::Landmarks,
     mesh: &'a Path,
     report: &'a Path,
+    preview: Option<&'a Path>,
     format: MeshFormat,
 }
 
@@ -78,13 +90,39 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
             .map_err(|e| CliError::input(anyhow!("--search {search}: {e}")))?;
     }
     if let Some(dlm) = &args.dlm {
-        options.dlm = dlm.parse().map_err(|e| CliError::input(anyhow!("--dlm {dlm}: {e}")))?;
+        options.dlm = dlm
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--dlm {dlm}: {e}")))?;
     }
     Ok(options)
 }
 
 fn new_fitter<'a>(db: &'a TemplateDb, options: &FitOptions) -> CliResult<Fitter<'a>> {
-    Fitter::new(db, options).map_err(CliError::failure)
+    Fitter::try_new(db, options).map_err(CliError::failure)
+}
+
+/// One line on what was fitted: errors, pose, the strongest expression, time.
+fn summary(fit: &Fit) -> String {
+    format!("{}, {:.2} ms", caption(fit), fit.timings_ms.total)
+}
+
+/// [`summary`] without the time, for the preview picture.
+fn caption(fit: &Fit) -> String {
+    let (expression, weight) = fit
+        .beta
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+        .map_or(("?", 0.0), |(e, &w)| (fit.expression_names[e].as_str(), w));
+    format!(
+        "Kendall error {:.4}, NME {:.4}, yaw {:.1}° pitch {:.1}° roll {:.1}°, {expression} {:.0}%",
+        fit.kendall_error,
+        fit.nme,
+        fit.pose.yaw_deg,
+        fit.pose.pitch_deg,
+        fit.pose.roll_deg,
+        100.0 * weight
+    )
 }
 
 fn fit_error(input: &Path, e: kfm::psks::FitError) -> CliError {
@@ -92,7 +130,12 @@ fn fit_error(input: &Path, e: kfm::psks::FitError) -> CliError {
 }
 
 fn format_of(out: &Path) -> CliResult<MeshFormat> {
-    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("glb") => Ok(MeshFormat::Glb),
         Some("obj") => Ok(MeshFormat::Obj),
         _ => Err(CliError::input(anyhow!(
@@ -106,19 +149,17 @@ fn read_photo(path: &Path) -> CliResult<kfm::regen::Photo> {
     kfm::regen::Photo::open(path).map_err(CliError::input)
 }
 
-/// Regenerates the mesh and writes it and the report, each atomically.
-fn write_outputs(
-    db: &TemplateDb,
+/// Regenerates the mesh and writes it and the report (and the preview), each
+/// atomically. Everything that can fail is computed before the first write, and
+/// a failed write removes what this fit already wrote: after an error, none of
+/// its outputs exist.
+fn write_outputs<'a>(
+    db: &'a TemplateDb,
     fit: &Fit,
     job: &Job<'_>,
     photo: Option<&kfm::regen::Photo>,
-) -> CliResult<()> {
+) -> CliResult<kfm::regen::FaceMesh<'a>> {
     let mesh = kfm::regen::regenerate(db, fit).map_err(CliError::failure)?;
-    match job.format {
-        MeshFormat::Glb => kfm::regen::write_glb(&mesh, fit, photo, job.mesh),
-        MeshFormat::Obj => kfm::regen::write_obj(&mesh, fit, photo, job.mesh),
-    }
-    .map_err(CliError::failure)?;
     let report = Report {
         fit,
         input: job.input,
@@ -126,7 +167,91 @@ fn write_outputs(
         landmark_vertices: mesh.landmark_vertices(),
         image_from_model: kfm::regen::image_from_model(fit),
     };
-    super::write_text(job.report, &super::to_json_line(&report)?)
+    let report = super::to_json_line(&report)?;
+    let preview = match job.preview {
+        Some(path) => {
+            let caption = caption(fit);
+            let input = kfm::regen::PreviewInput {
+                mesh: &mesh,
+                input_landmarks: &job.landmarks.to_arrays(),
+                photo,
+                caption: Some(&caption),
+            };
+            let image = kfm::regen::preview(&input).map_err(CliError::failure)?;
+            Some((path, png_bytes(&image, path)?))
+        }
+        None => None,
+    };
+    let mut written = Written::default();
+    match job.format {
+        MeshFormat::Glb => {
+            let bytes = kfm::regen::glb_bytes(&mesh, photo).map_err(CliError::failure)?;
+            written.write(job.mesh, &bytes)?;
+        }
+        MeshFormat::Obj => {
+            kfm::regen::write_obj(job.mesh, &mesh, photo).map_err(CliError::failure)?;
+            written.obj(job.mesh);
+        }
+    }
+    written.write(job.report, report.as_bytes())?;
+    if let Some((path, bytes)) = preview {
+        written.write(path, &bytes)?;
+    }
+    written.keep();
+    Ok(mesh)
+}
+
+fn png_bytes(image: &image::RgbImage, path: &Path) -> CliResult<Vec<u8>> {
+    let mut bytes = Vec::new();
+    image
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .with_context(|| format!("{}: cannot encode the preview", path.display()))
+        .map_err(CliError::failure)?;
+    Ok(bytes)
+}
+
+/// The outputs of one fit written so far; removed on drop unless kept, so a
+/// failure part-way leaves none of them behind.
+#[derive(Default)]
+struct Written {
+    paths: Vec<PathBuf>,
+    kept: bool,
+}
+
+impl Written {
+    fn write(&mut self, path: &Path, bytes: &[u8]) -> CliResult<()> {
+        kfm::regen::write_bytes_atomically(path, bytes).map_err(CliError::failure)?;
+        self.paths.push(path.to_path_buf());
+        Ok(())
+    }
+
+    /// An OBJ with its material and texture siblings (see `regen::write_obj`).
+    fn obj(&mut self, obj: &Path) {
+        self.paths.push(obj.to_path_buf());
+        for ext in ["mtl", "png", "jpg"] {
+            let sibling = obj.with_extension(ext);
+            if sibling.exists() {
+                self.paths.push(sibling);
+            }
+        }
+    }
+
+    fn keep(mut self) {
+        self.kept = true;
+    }
+}
+
+impl Drop for Written {
+    fn drop(&mut self) {
+        if !self.kept {
+            for path in &self.paths {
+                let _ = std::fs::remove_file(path);
+            }
+        }
+    }
 }
 
 /// Landmark files named on the command line, directories expanded to the
@@ -144,7 +269,10 @@ fn collect_inputs(paths: &[PathBuf]) -> CliResult<Vec<PathBuf>> {
                 .filter(|p| {
                     p.is_file()
                         && matches!(
-                            p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(),
+                            p.extension()
+                                .and_then(|e| e.to_str())
+                                .map(str::to_ascii_lowercase)
+                                .as_deref(),
                             Some("json" | "pts")
                         )
                 })
@@ -196,10 +324,18 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
             let stem = stem_of(input)?;
             let mesh = dir.join(format!("{stem}.{extension}"));
             let report = dir.join(format!("{stem}.json"));
+            refuse_overwriting_input(input, &[&mesh, &report])?;
             let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
             let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
-            let job = Job { input, mesh: &mesh, report: &report, format: args.format };
-            write_outputs(&db, &fit, &job, None)
+            let job = Job {
+                input,
+                landmarks: &points,
+                mesh: &mesh,
+                report: &report,
+                preview: None,
+                format: args.format,
+            };
+            write_outputs(&db, &fit, &job, None).map(drop)
         })();
         if let Err(e) = result {
             failed.fetch_add(1, Ordering::Relaxed);
@@ -214,9 +350,34 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
         inputs.len() - failed,
         inputs.len(),
         dir.display(),
-        if failed > 0 { format!(", {failed} failed") } else { String::new() }
+        if failed > 0 {
+            format!(", {failed} failed")
+        } else {
+            String::new()
+        }
     );
-    Ok(if failed > 0 { ExitCode::from(EXIT_FAILURE) } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 {
+        ExitCode::from(EXIT_FAILURE)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// An output that would replace the input file loses the user's data: refuse.
+fn refuse_overwriting_input(input: &Path, outputs: &[&Path]) -> CliResult<()> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    for output in outputs {
+        if same(input, output) {
+            return Err(CliError::input(anyhow!(
+                "{}: the output would overwrite this input file; pass --out and --report with other names",
+                output.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn stem_of(input: &Path) -> CliResult<String> {
@@ -224,5 +385,10 @@ fn stem_of(input: &Path) -> CliResult<String> {
         .file_stem()
         .and_then(|s| s.to_str())
         .map(str::to_owned)
-        .ok_or_else(|| CliError::input(anyhow!("{}: not a file name kfm can name outputs after", input.display())))
+        .ok_or_else(|| {
+            CliError::input(anyhow!(
+                "{}: not a file name kfm can name outputs after",
+                input.display()
+            ))
+        })
 }

@@ -30,7 +30,12 @@ pub(crate) fn load(arg: &TemplateArg) -> CliResult<TemplateDb> {
 /// Template errors: a spec that names nothing usable is the user's input; the
 /// rest (a failed download, an unwritable cache) is a failure of the work.
 pub(crate) fn template_error(e: kfm::template::TemplateError) -> CliError {
-    if e.is_input_error() { CliError::input(e) } else { CliError::failure(e) }
+    use kfm::template::TemplateError as E;
+    match &e {
+        E::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => CliError::input(e),
+        E::Io { .. } | E::DefaultModel(_) => CliError::failure(e),
+        _ => CliError::input(e),
+    }
 }
 
 /// What `kfm template info --json` prints.
@@ -78,7 +83,11 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                 println!("name         {}", info.name);
                 println!("source       {}", info.source);
                 println!("identities   {}", info.identities);
-                println!("expressions  {}: {}", info.expressions, info.expression_names.join(", "));
+                println!(
+                    "expressions  {}: {}",
+                    info.expressions,
+                    info.expression_names.join(", ")
+                );
                 println!("vertices     {}", info.vertices);
                 println!("triangles    {}", info.triangles);
                 println!("landmarks    {}", info.landmarks);
@@ -90,11 +99,20 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
             let bar = Bar::new();
             let prepared = kfm::template::prepare(&spec, &options, &bar).map_err(template_error);
             bar.finish();
-            let path = prepared?;
+            prepared?;
+            let path = kfm::template::cache_path(&spec, &options)
+                .map_err(template_error)?
+                .unwrap_or_else(|| std::path::PathBuf::from(&template.template));
             println!("{}", path.display());
             Ok(())
         }
-        TemplateCommand::Export { template, identity, expression, out, report } => {
+        TemplateCommand::Export {
+            template,
+            identity,
+            expression,
+            out,
+            report,
+        } => {
             let db = load(&template)?;
             if identity >= db.identity_count() {
                 return Err(CliError::input(anyhow::anyhow!(
@@ -108,7 +126,7 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                     db.expression_count()
                 )));
             }
-            kfm::regen::write_template_glb(&db, identity, expression, &out)
+            kfm::regen::write_mesh_glb(&out, &db, identity, expression)
                 .map_err(CliError::failure)?;
             if let Some(report) = report {
                 let r = ExportReport {

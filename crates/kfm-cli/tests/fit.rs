@@ -1,0 +1,382 @@
+//! `kfm fit`: single faces, batches, bad input, outputs.
+
+use crate::util::{Dir, face_points, json_points, repo_root, validate_glb};
+use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
+use kfm::template::synthetic::{SyntheticSpec, generate};
+use serde_json::Value;
+use std::path::Path;
+
+/// The synthetic template the tests fit against: small, so the tests stay fast.
+const TEMPLATE: &str = "synthetic:12x20:5";
+
+/// Landmarks of `faces` synthetic faces of held-out identities of `TEMPLATE`'s
+/// generator (seed 5, identities 12 and up are not in the template).
+fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
+    let spec: SyntheticSpec = "16x20:5".parse().expect("spec");
+    let db = generate(&spec);
+    let options = SyntheticEvalOptions {
+        faces,
+        noise_iod: 0.005,
+        seed: 9,
+        ..Default::default()
+    };
+    ground_truth_faces(&db, 12..16, &options)
+        .into_iter()
+        .map(|f| f.landmarks)
+        .collect()
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+/// The glb's first primitive's POSITION values.
+fn glb_positions(path: &Path) -> Vec<[f32; 3]> {
+    let (doc, buffers, _) =
+        gltf::import(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mesh = doc.meshes().next().expect("a mesh");
+    let prim = mesh.primitives().next().expect("a primitive");
+    let reader = prim.reader(|b| Some(&buffers[b.index()]));
+    reader.read_positions().expect("positions").collect()
+}
+
+#[test]
+fn synthetic_face_glb_agrees_with_its_report() {
+    let dir = Dir::new();
+    let face = &synthetic_faces(1)[0];
+    dir.write("face.json", json_points(face));
+    // The default report, face.json, would overwrite the input: refused.
+    dir.kfm(&[
+        "fit",
+        "--template",
+        TEMPLATE,
+        "--landmarks",
+        "face.json",
+        "--out",
+        "face.glb",
+    ])
+    .bad_input(&["face.json", "--report"]);
+    assert_eq!(dir.files(), ["face.json"]);
+
+    let dir = Dir::new();
+    dir.write("in.json", json_points(face));
+    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "-o", "face.glb"])
+        .ok();
+    assert_eq!(dir.files(), ["face.glb", "face.json", "in.json"]);
+    let report = read_json(&dir.join("face.json"));
+    let m: Vec<Vec<f64>> = report["image_from_model"]
+        .as_array()
+        .expect("2x4")
+        .iter()
+        .map(f64s)
+        .collect();
+    assert_eq!((m.len(), m[0].len()), (2, 4));
+    // A scaled orthographic camera: orthogonal rows of equal norm.
+    let dot: f64 = (0..3).map(|c| m[0][c] * m[1][c]).sum();
+    let n0: f64 = (0..3).map(|c| m[0][c] * m[0][c]).sum::<f64>().sqrt();
+    let n1: f64 = (0..3).map(|c| m[1][c] * m[1][c]).sum::<f64>().sqrt();
+    assert!(
+        dot.abs() < 1e-9 * n0 * n1 && (n0 - n1).abs() < 1e-9 * n0,
+        "{m:?}"
+    );
+
+    let positions = glb_positions(&dir.join("face.glb"));
+    let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(f64s)
+        .collect();
+    let vertices: Vec<usize> = report["landmark_vertices"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(|v| v.as_u64().expect("index") as usize)
+        .collect();
+    assert_eq!((fitted.len(), vertices.len()), (68, 68));
+    for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
+        let p = positions[v].map(f64::from);
+        let px: Vec<f64> = (0..2)
+            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
+            .collect();
+        let err = (px[0] - f[0]).hypot(px[1] - f[1]);
+        assert!(
+            err < 0.5,
+            "landmark {j}: vertex {v} projects to {px:?}, the report says {f:?} ({err} px)"
+        );
+    }
+    // The fit is good: the input is a face of the same family.
+    assert!(
+        report["nme"].as_f64().expect("nme") < 0.05,
+        "{}",
+        report["nme"]
+    );
+    for key in [
+        "alpha",
+        "beta",
+        "pose",
+        "path",
+        "energy_history",
+        "kendall_error",
+        "timings_ms",
+    ] {
+        assert!(!report[key].is_null(), "report lacks {key}");
+    }
+    validate_glb(&dir.join("face.glb"));
+}
+
+#[test]
+fn obj_output_preview_and_explicit_report() {
+    let dir = Dir::new();
+    dir.write("in.json", json_points(&synthetic_faces(1)[0]));
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "face.obj",
+        "--report",
+        "r.json",
+        "--preview",
+        "p.png",
+    ])
+    .ok();
+    let files = dir.files();
+    for f in ["face.obj", "r.json", "p.png"] {
+        assert!(files.contains(&f.to_owned()), "{files:?} lacks {f}");
+    }
+    let obj = std::fs::read_to_string(dir.join("face.obj")).expect("obj");
+    assert!(obj.lines().filter(|l| l.starts_with("v ")).count() > 100);
+    assert!(obj.lines().any(|l| l.starts_with("f ")));
+    let png = std::fs::read(dir.join("p.png")).expect("png");
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn textured_fit_of_the_example_photo_validates() {
+    let dir = Dir::new();
+    let examples = repo_root().join("examples");
+    let landmarks = examples.join("astronaut.json");
+    let image = examples.join("astronaut.png");
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        landmarks.to_str().expect("utf-8"),
+        "--image",
+        image.to_str().expect("utf-8"),
+        "-o",
+        "astronaut.glb",
+        "--preview",
+        "astronaut.png",
+    ])
+    .ok();
+    validate_glb(&dir.join("astronaut.glb"));
+    let (doc, _, images) = gltf::import(dir.join("astronaut.glb")).expect("import");
+    assert_eq!(images.len(), 1, "the photo is embedded");
+    assert!(
+        doc.materials()
+            .any(|m| m.pbr_metallic_roughness().base_color_texture().is_some())
+    );
+}
+
+#[test]
+fn batch_fits_the_good_files_and_reports_the_bad_one() {
+    let dir = Dir::new();
+    for (i, face) in synthetic_faces(3).iter().enumerate() {
+        dir.write(&format!("in/face{i}.json"), json_points(face));
+    }
+    dir.write("in/broken.json", "[[1, 2], [3, 4]]");
+    let run = dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in", "--out-dir", "out"]);
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    let err = run.stderr();
+    assert!(err.contains("broken.json"), "{err}");
+    assert!(err.contains("fitted 3 of 4"), "{err}");
+    let mut out: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .expect("out dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    out.sort();
+    assert_eq!(
+        out,
+        [
+            "face0.glb",
+            "face0.json",
+            "face1.glb",
+            "face1.json",
+            "face2.glb",
+            "face2.json"
+        ]
+    );
+    validate_glb(&dir.join("out/face1.glb"));
+}
+
+#[test]
+fn batch_of_good_files_exits_0() {
+    let dir = Dir::new();
+    let mut args = vec!["fit", "-t", TEMPLATE, "--out-dir", "out", "-l"];
+    let names: Vec<String> = (0..2).map(|i| format!("f{i}.pts")).collect();
+    for (name, face) in names.iter().zip(synthetic_faces(2)) {
+        let mut s = String::from("version: 1\nn_points: 68\n{\n");
+        for p in face {
+            s.push_str(&format!("{} {}\n", p[0] + 1.0, p[1] + 1.0));
+        }
+        s.push_str("}\n");
+        dir.write(name, s);
+    }
+    args.extend(names.iter().map(String::as_str));
+    let run = dir.kfm(&args);
+    assert_eq!(run.code(), 0, "{}", run.stderr());
+    assert!(run.stderr().contains("fitted 2 of 2"));
+}
+
+/// Every bad landmark input of the foundation issue, through `kfm fit`: exit 2,
+/// one line naming the file, and no output at all.
+#[test]
+fn bad_landmark_files_exit_2_and_write_nothing() {
+    let dir = Dir::new();
+    let mut face = face_points(4);
+    let good = json_points(&face);
+    let mut absurd = face.clone();
+    absurd[7][1] = 1e12;
+    face.pop();
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("count.json", json_points(&face).into_bytes()),
+        ("flat.json", b"[1, 2, 3]".to_vec()),
+        ("absurd.json", json_points(&absurd).into_bytes()),
+        (
+            "coincident.json",
+            json_points(&vec![[5.0, 5.0]; 68]).into_bytes(),
+        ),
+        (
+            "collinear.json",
+            json_points(
+                &(0..68)
+                    .map(|i| [i as f64, 2.0 * i as f64])
+                    .collect::<Vec<_>>(),
+            )
+            .into_bytes(),
+        ),
+        (
+            "utf8.pts",
+            b"version: 1\nn_points: 68\n{\n\xfe\xff\n}\n".to_vec(),
+        ),
+        (
+            "nested.json",
+            format!("{{\"landmarks\": [{good}]}}").into_bytes(),
+        ),
+        ("garbage.json", b"{not json".to_vec()),
+        ("empty.pts", Vec::new()),
+    ];
+    for (name, bytes) in &cases {
+        dir.write(name, bytes);
+        dir.kfm(&["fit", "-t", TEMPLATE, "-l", name, "-o", "face.glb"])
+            .bad_input(&[name]);
+        assert!(
+            !dir.join("face.glb").exists() && !dir.join("face.json").exists(),
+            "{name} left output"
+        );
+    }
+    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "nope.json", "-o", "face.glb"])
+        .bad_input(&["nope.json"]);
+    let big = vec![b' '; 17 << 20];
+    dir.write("big.json", big);
+    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "big.json", "-o", "face.glb"])
+        .bad_input(&["big.json"]);
+    let leftovers: Vec<String> = dir
+        .files()
+        .into_iter()
+        .filter(|f| f.starts_with("face"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn unwritable_output_fails_and_leaves_nothing() {
+    let dir = Dir::new();
+    dir.write("in.json", json_points(&synthetic_faces(1)[0]));
+    dir.write("file", "a file, not a directory");
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "file/face.glb",
+    ]);
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    assert!(run.stderr().contains("file/face.glb"), "{}", run.stderr());
+    // The report's location is fine, but it must not be left alone either.
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "face.glb",
+        "--report",
+        "file/r.json",
+    ]);
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    assert!(run.stderr().contains("file/r.json"), "{}", run.stderr());
+    assert_eq!(
+        dir.files(),
+        ["file", "in.json"],
+        "no output may be left behind"
+    );
+}
+
+#[test]
+fn wrong_extension_and_missing_template_are_bad_input() {
+    let dir = Dir::new();
+    dir.write("in.json", json_points(&face_points(1)));
+    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "-o", "face.fbx"])
+        .bad_input(&["face.fbx", ".glb"]);
+    dir.kfm(&[
+        "fit",
+        "-t",
+        "no/such/template",
+        "-l",
+        "in.json",
+        "-o",
+        "face.glb",
+    ])
+    .bad_input(&["no/such/template"]);
+    dir.kfm(&[
+        "fit",
+        "-t",
+        "synthetic:0x3",
+        "-l",
+        "in.json",
+        "-o",
+        "face.glb",
+    ])
+    .bad_input(&["synthetic:0x3"]);
+    dir.kfm(&[
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--search", "fast",
+    ])
+    .bad_input(&["--search", "fast"]);
+    dir.kfm(&[
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--dlm", "x",
+    ])
+    .bad_input(&["--dlm"]);
+    dir.kfm(&[
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--image", "nope.png",
+    ])
+    .bad_input(&["nope.png"]);
+    assert_eq!(dir.files(), ["in.json"]);
+}
