@@ -2,6 +2,9 @@
 
 use crate::TemplateError;
 use dlm::LANDMARK_COUNT;
+use memmap2::Mmap;
+use std::ops::Range;
+use std::sync::Arc;
 
 /// A template face database: `identities × expressions` meshes sharing one
 /// topology, in one head frame (metres; +y up, +z out of the face, +x towards
@@ -18,11 +21,28 @@ pub struct TemplateDb {
     triangles: Vec<[u32; 3]>,
     uvs: Option<Vec<[f32; 2]>>,
     vertex_count: usize,
-    /// Identity-major: mesh (i, e) is `positions[(i * E + e) * V ..][..V]`.
-    positions: Vec<[f32; 3]>,
     landmark_vertices: [u32; LANDMARK_COUNT],
-    /// `landmarks[i * E + e]`: the 68 landmark vertices of mesh (i, e), f64.
-    landmarks: Vec<[[f64; 3]; LANDMARK_COUNT]>,
+    /// Positions (identity-major: mesh (i, e) is `positions[(i * E + e) * V ..][..V]`)
+    /// and the landmark configurations (`landmarks[i * E + e]`, f64).
+    storage: Storage,
+}
+
+/// Where the positions and landmark configurations live.
+#[derive(Debug, Clone)]
+enum Storage {
+    /// In memory, built by [`TemplateDb::from_parts`].
+    Owned {
+        positions: Vec<[f32; 3]>,
+        landmarks: Vec<[[f64; 3]; LANDMARK_COUNT]>,
+    },
+    /// In a memory-mapped prepared cache: byte ranges of its sections. The
+    /// ranges were checked against the map's length and alignment when the
+    /// cache was opened (see `crate::cache`).
+    Mapped {
+        map: Arc<Mmap>,
+        positions: Range<usize>,
+        landmarks: Range<usize>,
+    },
 }
 
 impl TemplateDb {
@@ -47,7 +67,9 @@ impl TemplateDb {
         let bad = |m: String| Err(TemplateError::Inconsistent(m));
         let (ni, ne) = (identity_names.len(), expression_names.len());
         if ni == 0 || ne == 0 || vertex_count == 0 {
-            return bad(format!("{ni} identities × {ne} expressions × {vertex_count} vertices"));
+            return bad(format!(
+                "{ni} identities × {ne} expressions × {vertex_count} vertices"
+            ));
         }
         if positions.len() != ni * ne * vertex_count {
             return bad(format!(
@@ -55,18 +77,33 @@ impl TemplateDb {
                 positions.len()
             ));
         }
-        if let Some(t) = triangles.iter().position(|t| t.iter().any(|&v| v as usize >= vertex_count)) {
+        if let Some(t) = triangles
+            .iter()
+            .position(|t| t.iter().any(|&v| v as usize >= vertex_count))
+        {
             return bad(format!("triangle {t} has a vertex index ≥ {vertex_count}"));
         }
         if let Some(uv) = &uvs {
             if uv.len() != vertex_count {
-                return bad(format!("{} texture coordinates for {vertex_count} vertices", uv.len()));
+                return bad(format!(
+                    "{} texture coordinates for {vertex_count} vertices",
+                    uv.len()
+                ));
             }
         }
-        if let Some(l) = landmark_vertices.iter().position(|&v| v as usize >= vertex_count) {
-            return bad(format!("landmark {l} is vertex {} ≥ {vertex_count}", landmark_vertices[l]));
+        if let Some(l) = landmark_vertices
+            .iter()
+            .position(|&v| v as usize >= vertex_count)
+        {
+            return bad(format!(
+                "landmark {l} is vertex {} ≥ {vertex_count}",
+                landmark_vertices[l]
+            ));
         }
-        if let Some(p) = positions.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        if let Some(p) = positions
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
             return bad(format!("position {p} is not finite"));
         }
         let landmarks = positions
@@ -86,9 +123,11 @@ impl TemplateDb {
             triangles,
             uvs,
             vertex_count,
-            positions,
             landmark_vertices,
-            landmarks,
+            storage: Storage::Owned {
+                positions,
+                landmarks,
+            },
         })
     }
 
@@ -149,7 +188,7 @@ impl TemplateDb {
     #[must_use]
     pub fn vertices(&self, identity: usize, expression: usize) -> &[[f32; 3]] {
         let k = self.mesh_index(identity, expression);
-        &self.positions[k * self.vertex_count..(k + 1) * self.vertex_count]
+        &self.positions()[k * self.vertex_count..(k + 1) * self.vertex_count]
     }
     /// The 68 landmarks of mesh (identity, expression) in the head frame.
     ///
@@ -157,7 +196,75 @@ impl TemplateDb {
     /// When an index is out of range.
     #[must_use]
     pub fn landmarks(&self, identity: usize, expression: usize) -> &[[f64; 3]; LANDMARK_COUNT] {
-        &self.landmarks[self.mesh_index(identity, expression)]
+        let k = self.mesh_index(identity, expression);
+        match &self.storage {
+            Storage::Owned { landmarks, .. } => &landmarks[k],
+            Storage::Mapped { map, landmarks, .. } => {
+                let all: &[[[f64; 3]; LANDMARK_COUNT]] =
+                    bytemuck::cast_slice(&map[landmarks.clone()]);
+                &all[k]
+            }
+        }
+    }
+
+    /// All vertex positions, identity-major: mesh (i, e) is
+    /// `positions()[(i·E + e)·V ..][..V]` with `E` expressions of `V` vertices.
+    #[must_use]
+    pub fn positions(&self) -> &[[f32; 3]] {
+        match &self.storage {
+            Storage::Owned { positions, .. } => positions,
+            Storage::Mapped { map, positions, .. } => bytemuck::cast_slice(&map[positions.clone()]),
+        }
+    }
+
+    /// Whether the positions are memory-mapped from a prepared cache (so
+    /// they occupy memory only as far as they are read).
+    #[must_use]
+    pub fn is_memory_mapped(&self) -> bool {
+        matches!(self.storage, Storage::Mapped { .. })
+    }
+
+    /// All landmark configurations as one flat slice: mesh `k = i·E + e` owns
+    /// points `k·68 .. (k + 1)·68`.
+    #[must_use]
+    pub(crate) fn landmark_points(&self) -> &[[f64; 3]] {
+        match &self.storage {
+            Storage::Owned { landmarks, .. } => landmarks.as_flattened(),
+            Storage::Mapped { map, landmarks, .. } => bytemuck::cast_slice(&map[landmarks.clone()]),
+        }
+    }
+
+    /// Assembles a database over a memory-mapped prepared cache; `crate::cache`
+    /// has checked every count, range, alignment and the metadata checksum.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn from_mapped(
+        name: String,
+        source: String,
+        identity_names: Vec<String>,
+        expression_names: Vec<String>,
+        triangles: Vec<[u32; 3]>,
+        uvs: Option<Vec<[f32; 2]>>,
+        vertex_count: usize,
+        landmark_vertices: [u32; LANDMARK_COUNT],
+        map: Arc<Mmap>,
+        positions: Range<usize>,
+        landmarks: Range<usize>,
+    ) -> Self {
+        Self {
+            name,
+            source,
+            identity_names,
+            expression_names,
+            triangles,
+            uvs,
+            vertex_count,
+            landmark_vertices,
+            storage: Storage::Mapped {
+                map,
+                positions,
+                landmarks,
+            },
+        }
     }
 
     fn mesh_index(&self, identity: usize, expression: usize) -> usize {

@@ -16,7 +16,94 @@ pub enum TemplateError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The file is not a kfm prepared cache (wrong magic bytes).
+    #[error("{}: not a kfm prepared template cache", path.display())]
+    NotACache {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The cache was written by another version of kfm's cache format (or on
+    /// a machine of the other byte order); it must be prepared again.
+    #[error("{}: prepared template cache of format {found}, this kfm reads format {expected}; prepare it again", path.display())]
+    CacheStale {
+        /// The file.
+        path: PathBuf,
+        /// The format version found (`u64::MAX` for the other byte order).
+        found: u64,
+        /// The format version this build reads and writes.
+        expected: u64,
+    },
+    /// The cache is damaged: truncated, a checksum mismatch, or contents
+    /// that contradict its header.
+    #[error("{}: corrupt prepared template cache: {reason}; prepare it again", path.display())]
+    CacheCorrupt {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A landmark index file cannot be used.
+    #[error("{}: landmark index file: {reason}", path.display())]
+    LandmarkFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A template source needs a landmark index file and none was given.
+    #[error("{}: no landmark index file: pass one (a JSON array of 68 vertex indices, or one index per line){hint}", path.display())]
+    MissingLandmarks {
+        /// The database root.
+        path: PathBuf,
+        /// Where kfm looked.
+        hint: String,
+    },
+    /// An OBJ file cannot be parsed.
+    #[error("{}:{line}: {reason}", path.display())]
+    Obj {
+        /// The file.
+        path: PathBuf,
+        /// The line (1-based; 0 for the whole file).
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A mesh's topology differs from the database's first mesh.
+    #[error("{}: topology differs from {}: {reason}", path.display(), reference.display())]
+    Topology {
+        /// The mismatching file.
+        path: PathBuf,
+        /// The first mesh, which defines the topology.
+        reference: PathBuf,
+        /// How it differs.
+        reason: String,
+    },
+    /// An expected file or folder is missing, or a folder holds no meshes.
+    #[error("{}: {reason}", path.display())]
+    Missing {
+        /// The missing (or empty) path.
+        path: PathBuf,
+        /// What was expected.
+        reason: String,
+    },
+    /// A template spec cannot be parsed.
+    #[error("template `{spec}`: {reason}")]
+    Spec {
+        /// The text given.
+        spec: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The default model cannot be built.
+    #[error("default template: {0}")]
+    DefaultModel(#[source] Box<crate::anny::AnnyError>),
     /// A synthetic database cannot be generated.
     #[error(transparent)]
     Synthetic(#[from] crate::synthetic::SyntheticSpecError),
+}
+
+impl From<crate::anny::AnnyError> for TemplateError {
+    fn from(e: crate::anny::AnnyError) -> Self {
+        Self::DefaultModel(Box::new(e))
+    }
 }

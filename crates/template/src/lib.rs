@@ -1,15 +1,31 @@
-//! Template face databases for kfm.
+//! Template face databases for kfm: meshes in correspondence (one topology),
+//! organised as identity × expression, with the vertex of each of the 68 iBUG
+//! landmarks ([`TemplateDb`]).
 //!
-//! (skeleton; the template work fills this in. [`TemplateDb`] is the contract
-//! the path search and the regeneration code against.)
+//! Sources ([`TemplateSpec`]): the default CC0 model ([`anny`]), FaceWarehouse
+//! as distributed ([`facewarehouse`]), any folder of OBJ files
+//! `identity/expression.obj` ([`obj`], [`landmark_file`]) and a seeded
+//! synthetic database of any size ([`synthetic`]). [`load`] builds a source
+//! once and keeps it as a prepared cache ([`cache`]) that later loads map in
+//! milliseconds.
 #![deny(missing_docs)]
 
 pub mod anny;
+pub mod cache;
+mod checksum;
 mod db;
 mod error;
+pub mod facewarehouse;
+mod folder;
+pub mod landmark_file;
+mod load;
+pub mod obj;
 mod progress;
+mod spec;
 pub mod synthetic;
 
 pub use db::TemplateDb;
 pub use error::TemplateError;
+pub use load::{LoadOptions, cache_path, load, prepare};
+pub use spec::TemplateSpec;
 pub use progress::{NoProgress, Progress};

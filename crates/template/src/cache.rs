@@ -1,0 +1,435 @@
+//! The prepared cache: a template database in one file that loads in
+//! milliseconds by memory-mapping it.
+//!
+//! # Format (version [`FORMAT_VERSION`])
+//!
+//! A 128-byte header of sixteen native-endian u64 words, then sections, each
+//! starting at a multiple of 64 bytes (so the map can be cast in place):
+//!
+//! | word | holds |
+//! |---|---|
+//! | 0 | magic `KFMTPLDB` |
+//! | 1 | format version |
+//! | 2 | byte-order mark `0x0102030405060708` |
+//! | 3, 4, 5, 6 | identities `I`, expressions `E`, vertices `V`, triangles `T` |
+//! | 7 | 1 when the file has texture coordinates |
+//! | 8 | length of the metadata section |
+//! | 9 | length of the file |
+//! | 10 | checksum of the positions section |
+//! | 11–14 | zero |
+//! | 15 | checksum of the header (with this word zero), metadata, triangles, uvs and landmarks |
+//!
+//! Sections: metadata (JSON: name, source, identity and expression names, the
+//! 68 landmark vertices, the key of the spec it was prepared from), triangles
+//! (`T × 3` u32), uvs (`V × 2` f32, when present), landmarks (`I·E × 68 × 3`
+//! f64), positions (`I·E × V × 3` f32, identity-major).
+//!
+//! # What opening checks, and what it does not
+//!
+//! Opening checks the magic, the version, the byte order, that the file is
+//! exactly as long as its header implies (so truncation is always caught),
+//! the checksum over everything except the positions, every count and index,
+//! and that the landmarks of the first and the last mesh are the positions at
+//! the landmark vertices. It does **not** hash the positions: at the paper's
+//! scale they are 414 MB, and hashing them would cost more than the 50 ms
+//! load budget and page the whole file into memory (the mapped database
+//! otherwise stays far below 300 MB resident). [`verify_cache`] checks the
+//! positions checksum too; kfm runs it right after writing a cache.
+
+use crate::checksum::{Checksum, checksum};
+use crate::{Progress, TemplateDb, TemplateError};
+use dlm::LANDMARK_COUNT;
+use memmap2::Mmap;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Version of the prepared-cache format this build reads and writes.
+pub const FORMAT_VERSION: u64 = 1;
+const MAGIC: [u8; 8] = *b"KFMTPLDB";
+const BYTE_ORDER: u64 = 0x0102_0304_0506_0708;
+const HEADER: usize = 128;
+const ALIGN: usize = 64;
+const SEED_META: u64 = 0x6b66_6d2d_6d65_7461;
+const SEED_POSITIONS: u64 = 0x6b66_6d2d_706f_7373;
+
+#[derive(Serialize, Deserialize)]
+struct Metadata {
+    name: String,
+    source: String,
+    identity_names: Vec<String>,
+    expression_names: Vec<String>,
+    landmark_vertices: Vec<u32>,
+    #[serde(default)]
+    key: String,
+}
+
+/// Byte ranges of the sections of a cache with the given counts.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Layout {
+    metadata: Range<usize>,
+    triangles: Range<usize>,
+    uvs: Range<usize>,
+    landmarks: Range<usize>,
+    positions: Range<usize>,
+    total: usize,
+}
+
+impl Layout {
+    /// `None` when the sizes overflow.
+    fn new(meshes: u64, vertices: u64, triangles: u64, uvs: bool, metadata: u64) -> Option<Self> {
+        let mut at = HEADER;
+        let mut section = |bytes: u64| -> Option<Range<usize>> {
+            let start = at.checked_next_multiple_of(ALIGN)?;
+            let end = start.checked_add(usize::try_from(bytes).ok()?)?;
+            at = end;
+            Some(start..end)
+        };
+        let metadata = section(metadata)?;
+        let triangles = section(triangles.checked_mul(12)?)?;
+        let uvs = section(if uvs { vertices.checked_mul(8)? } else { 0 })?;
+        let landmarks = section(meshes.checked_mul(LANDMARK_COUNT as u64 * 24)?)?;
+        let positions = section(meshes.checked_mul(vertices)?.checked_mul(12)?)?;
+        Some(Self {
+            metadata,
+            triangles,
+            uvs,
+            landmarks,
+            positions,
+            total: at,
+        })
+    }
+}
+
+fn header_bytes(words: &[u64; 16]) -> [u8; HEADER] {
+    let mut out = [0u8; HEADER];
+    for (chunk, w) in out.chunks_exact_mut(8).zip(words) {
+        chunk.copy_from_slice(&w.to_ne_bytes());
+    }
+    out
+}
+
+fn meta_checksum(header: &[u8; HEADER], sections: [&[u8]; 4]) -> u64 {
+    let mut c = Checksum::new(SEED_META);
+    let mut h = *header;
+    h[120..].fill(0);
+    c.update(&h);
+    for s in sections {
+        c.update(s);
+    }
+    c.finish()
+}
+
+/// Writes `db` as a prepared cache at `path`, atomically: into a temporary
+/// file in the same directory, flushed to disk, then renamed over `path`, so
+/// readers see the old file or the complete new one and two processes
+/// preparing the same cache at once both leave a valid file. `key` is stored
+/// in the metadata (kfm's own caches record the spec they were prepared from).
+///
+/// # Errors
+/// [`TemplateError::Io`] naming the file or the directory.
+pub fn write_cache(
+    db: &TemplateDb,
+    path: &Path,
+    key: &str,
+    progress: &dyn Progress,
+) -> Result<(), TemplateError> {
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| TemplateError::Io { path: p, source }
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let meta = Metadata {
+        name: db.name().to_owned(),
+        source: db.source().to_owned(),
+        identity_names: db.identity_names().to_vec(),
+        expression_names: db.expression_names().to_vec(),
+        landmark_vertices: db.landmark_vertices().to_vec(),
+        key: key.to_owned(),
+    };
+    let meta = serde_json::to_vec(&meta).map_err(|e| TemplateError::Io {
+        path: path.to_path_buf(),
+        source: e.into(),
+    })?;
+    let meshes = (db.identity_count() * db.expression_count()) as u64;
+    let (v, t) = (db.vertex_count() as u64, db.triangles().len() as u64);
+    let uvs: &[u8] = db.uvs().map_or(&[], bytemuck::cast_slice);
+    let layout =
+        Layout::new(meshes, v, t, db.uvs().is_some(), meta.len() as u64).ok_or_else(|| {
+            TemplateError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::other("database too large for a cache file"),
+            }
+        })?;
+    let triangles: &[u8] = bytemuck::cast_slice(db.triangles());
+    let landmarks: &[u8] = bytemuck::cast_slice(db.landmark_points());
+    let positions: &[u8] = bytemuck::cast_slice(db.positions());
+
+    progress.stage("writing the prepared cache", layout.total as u64);
+    let mut words = [0u64; 16];
+    words[0] = u64::from_ne_bytes(MAGIC);
+    words[1] = FORMAT_VERSION;
+    words[2] = BYTE_ORDER;
+    words[3] = db.identity_count() as u64;
+    words[4] = db.expression_count() as u64;
+    words[5] = v;
+    words[6] = t;
+    words[7] = u64::from(db.uvs().is_some());
+    words[8] = meta.len() as u64;
+    words[9] = layout.total as u64;
+    words[10] = checksum(SEED_POSITIONS, positions);
+    words[15] = meta_checksum(&header_bytes(&words), [&meta, triangles, uvs, landmarks]);
+
+    let tmp = tempfile::Builder::new()
+        .prefix(".kfm-template-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(io(&dir))?;
+    let tmp_path = tmp.path().to_path_buf();
+    let mut out = BufWriter::with_capacity(1 << 20, tmp.as_file());
+    let mut at = 0usize;
+    let mut put = |bytes: &[u8], start: usize, out: &mut BufWriter<&File>| -> std::io::Result<()> {
+        out.write_all(&vec![0u8; start - at])?;
+        for chunk in bytes.chunks(1 << 24) {
+            out.write_all(chunk)?;
+            progress.advance(chunk.len() as u64);
+        }
+        at = start + bytes.len();
+        Ok(())
+    };
+    let written = (|| -> std::io::Result<()> {
+        put(&header_bytes(&words), 0, &mut out)?;
+        put(&meta, layout.metadata.start, &mut out)?;
+        put(triangles, layout.triangles.start, &mut out)?;
+        put(uvs, layout.uvs.start, &mut out)?;
+        put(landmarks, layout.landmarks.start, &mut out)?;
+        put(positions, layout.positions.start, &mut out)?;
+        out.flush()?;
+        drop(out);
+        tmp.as_file().sync_all()
+    })();
+    written.map_err(io(&tmp_path))?;
+    tmp.persist(path).map_err(|e| TemplateError::Io {
+        path: path.to_path_buf(),
+        source: e.error,
+    })?;
+    Ok(())
+}
+
+/// The header and layout of a mapped cache, after the cheap checks.
+struct Opened {
+    map: Arc<Mmap>,
+    words: [u64; 16],
+    layout: Layout,
+}
+
+fn open(path: &Path) -> Result<Opened, TemplateError> {
+    let corrupt = |reason: String| TemplateError::CacheCorrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let file = File::open(path).map_err(|source| TemplateError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let len = file
+        .metadata()
+        .map_err(|source| TemplateError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .len();
+    if len < HEADER as u64 {
+        if len >= 8 {
+            // Too short for a header, but say "not a cache" for foreign files.
+            let mut magic = [0u8; 8];
+            std::io::Read::read_exact(&mut &file, &mut magic).map_err(|source| {
+                TemplateError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?;
+            if magic != MAGIC {
+                return Err(TemplateError::NotACache {
+                    path: path.to_path_buf(),
+                });
+            }
+        }
+        return Err(corrupt(format!(
+            "truncated: {len} bytes, the header alone is {HEADER}"
+        )));
+    }
+    // SAFETY: the map is only ever read, through bounds-checked slices. kfm's
+    // caches are private files that are never modified in place: they are
+    // written to a temporary file and renamed over the old one, so a reader's
+    // mapping keeps the complete file it opened. Their metadata and landmarks
+    // are checksummed and their length checked below before any use; a user
+    // who edits a mapped cache file in place while kfm runs may see torn
+    // values, never out-of-bounds access.
+    #[allow(unsafe_code)]
+    let map = unsafe { Mmap::map(&file) }.map_err(|source| TemplateError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut words = [0u64; 16];
+    for (w, chunk) in words.iter_mut().zip(map[..HEADER].chunks_exact(8)) {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(chunk);
+        *w = u64::from_ne_bytes(b);
+    }
+    if map[..8] != MAGIC {
+        return Err(TemplateError::NotACache {
+            path: path.to_path_buf(),
+        });
+    }
+    if words[2] != BYTE_ORDER {
+        return Err(TemplateError::CacheStale {
+            path: path.to_path_buf(),
+            found: u64::MAX,
+            expected: FORMAT_VERSION,
+        });
+    }
+    if words[1] != FORMAT_VERSION {
+        return Err(TemplateError::CacheStale {
+            path: path.to_path_buf(),
+            found: words[1],
+            expected: FORMAT_VERSION,
+        });
+    }
+    let [_, _, _, ni, ne, v, t, uvs, meta, total, ..] = words;
+    if ni == 0 || ne == 0 || v == 0 || v > u64::from(u32::MAX) || uvs > 1 {
+        return Err(corrupt(format!(
+            "header counts {ni} × {ne} × {v} (uvs {uvs})"
+        )));
+    }
+    let layout = ni
+        .checked_mul(ne)
+        .and_then(|m| Layout::new(m, v, t, uvs == 1, meta))
+        .ok_or_else(|| corrupt(format!("header sizes {ni} × {ne} × {v} overflow")))?;
+    if layout.total as u64 != total || total != len {
+        return Err(corrupt(format!(
+            "{len} bytes, its header expects {} (truncated or overwritten)",
+            layout.total
+        )));
+    }
+    Ok(Opened {
+        map: Arc::new(map),
+        words,
+        layout,
+    })
+}
+
+/// Opens a prepared cache by memory-mapping it; the positions are read from
+/// the file only as they are used.
+///
+/// # Errors
+/// [`TemplateError::Io`] when the file cannot be read,
+/// [`TemplateError::NotACache`], [`TemplateError::CacheStale`] for another
+/// format version, [`TemplateError::CacheCorrupt`] when it is truncated, a
+/// checksum fails or its contents contradict the header (see the module docs
+/// for what is checked).
+pub fn open_cache(path: &Path) -> Result<TemplateDb, TemplateError> {
+    open_cache_with_key(path).map(|(db, _)| db)
+}
+
+/// [`open_cache`], also returning the key the cache was prepared under.
+pub(crate) fn open_cache_with_key(path: &Path) -> Result<(TemplateDb, String), TemplateError> {
+    let corrupt = |reason: String| TemplateError::CacheCorrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let Opened { map, words, layout } = open(path)?;
+    let header: [u8; HEADER] = header_bytes(&words);
+    let sections = [
+        &layout.metadata,
+        &layout.triangles,
+        &layout.uvs,
+        &layout.landmarks,
+    ]
+    .map(|r| &map[r.clone()]);
+    if meta_checksum(&header, sections) != words[15] {
+        return Err(corrupt(
+            "checksum mismatch in the header, names, topology or landmarks".into(),
+        ));
+    }
+    let meta: Metadata = serde_json::from_slice(sections[0])
+        .map_err(|e| corrupt(format!("unreadable metadata: {e}")))?;
+    let (ni, ne, nv) = (words[3] as usize, words[4] as usize, words[5] as usize);
+    if meta.identity_names.len() != ni || meta.expression_names.len() != ne {
+        return Err(corrupt("name counts disagree with the header".into()));
+    }
+    let landmark_vertices: [u32; LANDMARK_COUNT] =
+        meta.landmark_vertices.as_slice().try_into().map_err(|_| {
+            corrupt(format!(
+                "{} landmark vertices, not {LANDMARK_COUNT}",
+                meta.landmark_vertices.len()
+            ))
+        })?;
+    if landmark_vertices.iter().any(|&l| l as usize >= nv) {
+        return Err(corrupt("a landmark vertex is out of range".into()));
+    }
+    let triangles: Vec<[u32; 3]> = bytemuck::cast_slice(sections[1]).to_vec();
+    if triangles.iter().flatten().any(|&i| i as usize >= nv) {
+        return Err(corrupt("a triangle vertex is out of range".into()));
+    }
+    let uvs = (words[7] == 1).then(|| bytemuck::cast_slice::<u8, [f32; 2]>(sections[2]).to_vec());
+    let db = TemplateDb::from_mapped(
+        meta.name,
+        meta.source,
+        meta.identity_names,
+        meta.expression_names,
+        triangles,
+        uvs,
+        nv,
+        landmark_vertices,
+        Arc::clone(&map),
+        layout.positions.clone(),
+        layout.landmarks.clone(),
+    );
+    // Spot check of the unhashed positions (first and last mesh only, so the
+    // check touches a few pages).
+    for (i, e) in [(0, 0), (ni - 1, ne - 1)] {
+        let mesh = db.vertices(i, e);
+        let agree = db
+            .landmarks(i, e)
+            .iter()
+            .zip(&landmark_vertices)
+            .all(|(l, &v)| *l == mesh[v as usize].map(f64::from));
+        if !agree {
+            return Err(corrupt(format!(
+                "positions of mesh ({i}, {e}) disagree with its landmarks"
+            )));
+        }
+    }
+    Ok((db, meta.key))
+}
+
+/// Fully checks a prepared cache, including the checksum of the positions
+/// (reads the whole file).
+///
+/// # Errors
+/// As [`open_cache`], and [`TemplateError::CacheCorrupt`] when the positions
+/// checksum fails or a position is not finite.
+pub fn verify_cache(path: &Path) -> Result<(), TemplateError> {
+    let db = open_cache(path)?;
+    let Opened { map, words, layout } = open(path)?;
+    let positions = &map[layout.positions.clone()];
+    let corrupt = |reason: &str| TemplateError::CacheCorrupt {
+        path: path.to_path_buf(),
+        reason: reason.to_owned(),
+    };
+    if checksum(SEED_POSITIONS, positions) != words[10] {
+        return Err(corrupt("checksum mismatch in the positions"));
+    }
+    if !db.positions().iter().flatten().all(|c| c.is_finite()) {
+        return Err(corrupt("a position is not finite"));
+    }
+    Ok(())
+}

@@ -1,0 +1,229 @@
+//! The prepared cache: round trips, corruption, staleness, concurrent writers.
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
+use std::path::Path;
+use template::cache::{FORMAT_VERSION, open_cache, verify_cache, write_cache};
+use template::synthetic::{SyntheticSpec, generate};
+use template::{NoProgress, TemplateDb, TemplateError};
+
+fn small() -> TemplateDb {
+    generate(&SyntheticSpec::new(3, 4, 11).with_vertices(600))
+}
+
+fn assert_same(a: &TemplateDb, b: &TemplateDb) {
+    assert_eq!(a.name(), b.name());
+    assert_eq!(a.source(), b.source());
+    assert_eq!(a.identity_names(), b.identity_names());
+    assert_eq!(a.expression_names(), b.expression_names());
+    assert_eq!(a.vertex_count(), b.vertex_count());
+    assert_eq!(a.triangles(), b.triangles());
+    assert_eq!(a.uvs(), b.uvs());
+    assert_eq!(a.landmark_vertices(), b.landmark_vertices());
+    assert_eq!(a.positions(), b.positions());
+    for i in 0..a.identity_count() {
+        for e in 0..a.expression_count() {
+            assert_eq!(a.vertices(i, e), b.vertices(i, e));
+            assert_eq!(a.landmarks(i, e), b.landmarks(i, e));
+        }
+    }
+}
+
+fn write(db: &TemplateDb, path: &Path) {
+    write_cache(db, path, "test", &NoProgress).unwrap();
+}
+
+#[test]
+fn round_trip_is_identical_and_mapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sub/db.kfmt");
+    let db = small();
+    write(&db, &path);
+    let back = open_cache(&path).unwrap();
+    assert!(back.is_memory_mapped() && !db.is_memory_mapped());
+    assert_same(&db, &back);
+    verify_cache(&path).unwrap();
+    // A mapped database writes back to an identical file.
+    let again = dir.path().join("again.kfmt");
+    write(&back, &again);
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
+    // No temporary files are left behind.
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("sub")).unwrap().count(),
+        1
+    );
+}
+
+#[test]
+fn round_trip_without_uvs() {
+    let db = small();
+    let no_uvs = TemplateDb::from_parts(
+        "x".into(),
+        "y".into(),
+        db.identity_names().to_vec(),
+        db.expression_names().to_vec(),
+        db.triangles().to_vec(),
+        None,
+        db.vertex_count(),
+        db.positions().to_vec(),
+        *db.landmark_vertices(),
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&no_uvs, &path);
+    assert_same(&no_uvs, &open_cache(&path).unwrap());
+}
+
+fn corrupt_reason(path: &Path) -> String {
+    match open_cache(path)
+        .map(|_| ())
+        .and_then(|()| verify_cache(path))
+    {
+        Err(TemplateError::CacheCorrupt { path: p, reason }) => {
+            assert_eq!(p, path);
+            reason
+        }
+        other => panic!("expected a corrupt cache, got {other:?}"),
+    }
+}
+
+#[test]
+fn every_flipped_byte_is_detected() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&small(), &path);
+    let good = std::fs::read(&path).unwrap();
+    // Flip one byte at many places across every section (header words that
+    // only hold the checksums themselves included).
+    let step = (good.len() / 211).max(1);
+    let mut checked = 0;
+    for at in (0..good.len())
+        .step_by(step)
+        .chain([8, 16, 80, 120, good.len() - 1])
+    {
+        let mut bad = good.clone();
+        bad[at] ^= 0x20;
+        std::fs::write(&path, &bad).unwrap();
+        let result = open_cache(&path)
+            .map(|_| ())
+            .and_then(|()| verify_cache(&path));
+        match result {
+            Err(
+                TemplateError::CacheCorrupt { .. }
+                | TemplateError::CacheStale { .. }
+                | TemplateError::NotACache { .. },
+            ) => {
+                checked += 1;
+            }
+            // Padding between sections is not covered by any checksum.
+            Ok(()) => assert!(
+                is_padding(&good, at),
+                "flip at byte {at} of {} undetected",
+                good.len()
+            ),
+            Err(e) => panic!("flip at {at}: unexpected {e}"),
+        }
+    }
+    assert!(checked > 150);
+}
+
+fn is_padding(file: &[u8], at: usize) -> bool {
+    file[at] == 0 && at >= 128
+}
+
+#[test]
+fn truncation_is_detected_without_reading_positions() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&small(), &path);
+    let good = std::fs::read(&path).unwrap();
+    for len in [good.len() - 1, good.len() / 2, 200, 127, 9] {
+        std::fs::write(&path, &good[..len]).unwrap();
+        assert!(
+            matches!(open_cache(&path), Err(TemplateError::CacheCorrupt { .. })),
+            "truncated to {len}"
+        );
+        assert!(corrupt_reason(&path).contains("bytes"));
+    }
+    let mut longer = good.clone();
+    longer.extend_from_slice(&[0; 64]);
+    std::fs::write(&path, &longer).unwrap();
+    assert!(matches!(
+        open_cache(&path),
+        Err(TemplateError::CacheCorrupt { .. })
+    ));
+}
+
+#[test]
+fn stale_and_foreign_files_are_typed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&small(), &path);
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[8..16].copy_from_slice(&(FORMAT_VERSION + 1).to_ne_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    match open_cache(&path) {
+        Err(TemplateError::CacheStale {
+            found, expected, ..
+        }) => assert_eq!((found, expected), (FORMAT_VERSION + 1, FORMAT_VERSION)),
+        other => panic!("{other:?}"),
+    }
+    std::fs::write(&path, b"v 0 0 0\nv 1 0 0\nf 1 2 3\n this is an OBJ, not a cache, and long enough for a header.......................................................").unwrap();
+    assert!(matches!(
+        open_cache(&path),
+        Err(TemplateError::NotACache { .. })
+    ));
+    std::fs::write(&path, b"# short text").unwrap();
+    assert!(matches!(
+        open_cache(&path),
+        Err(TemplateError::NotACache { .. })
+    ));
+    let missing = dir.path().join("none.kfmt");
+    match open_cache(&missing) {
+        Err(TemplateError::Io { path, .. }) => assert_eq!(path, missing),
+        other => panic!("{other:?}"),
+    }
+    let message = open_cache(&missing).unwrap_err().to_string();
+    assert!(message.contains("none.kfmt"), "{message}");
+}
+
+#[test]
+fn concurrent_writers_leave_a_valid_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    let dbs = [
+        small(),
+        generate(&SyntheticSpec::new(2, 5, 3).with_vertices(900)),
+    ];
+    std::thread::scope(|s| {
+        for db in &dbs {
+            let path = &path;
+            s.spawn(move || {
+                for _ in 0..4 {
+                    write_cache(db, path, "race", &NoProgress).unwrap();
+                }
+            });
+        }
+        // Readers racing the writers see either no file or a complete one.
+        s.spawn(|| {
+            for _ in 0..40 {
+                match open_cache(&path) {
+                    Ok(db) => assert!(dbs.iter().any(|d| d.positions() == db.positions())),
+                    Err(TemplateError::Io { .. }) => {}
+                    Err(e) => panic!("a reader saw a broken cache: {e}"),
+                }
+            }
+        });
+    });
+    verify_cache(&path).unwrap();
+    let back = open_cache(&path).unwrap();
+    assert!(dbs.iter().any(|d| d.positions() == back.positions()));
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "temporary files left behind"
+    );
+}
