@@ -322,10 +322,41 @@ fn identities_differ_and_stay_plausible() {
 #[test]
 fn build_is_deterministic() {
     let Some(db) = db() else { return };
+    let t = std::time::Instant::now();
     let again = build(&options(), &NoProgress).unwrap();
+    eprintln!("default model build: {:.2} s", t.elapsed().as_secs_f64());
     assert_eq!(again.triangles(), db.triangles());
     assert_eq!(again.landmark_vertices(), db.landmark_vertices());
     for (i, e) in [(0, 0), (5, 3), (149, 19)] {
         assert_eq!(again.vertices(i, e), db.vertices(i, e));
     }
+}
+
+/// Not a check: writes OBJ files of some meshes for `tools/anny/sheet.py`
+/// (which made `docs/default-expressions.png`). Run with
+/// `KFM_ANNY_DUMP=DIR cargo test -p kfm-template dump_meshes -- --ignored`.
+#[test]
+#[ignore = "a tool: writes files into $KFM_ANNY_DUMP"]
+fn dump_meshes_for_the_preview_sheet() {
+    use std::fmt::Write;
+    let dir =
+        PathBuf::from(std::env::var_os("KFM_ANNY_DUMP").expect("set KFM_ANNY_DUMP to a directory"));
+    let db = db().expect("no anny wheel");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut meshes: Vec<(usize, usize)> = (0..20).map(|e| (0, e)).collect();
+    meshes.extend((1..10).map(|i| (i, 0)));
+    meshes.push((7, 17));
+    for (i, e) in meshes {
+        let mut s = String::new();
+        for p in db.vertices(i, e) {
+            writeln!(s, "v {} {} {}", p[0], p[1], p[2]).unwrap();
+        }
+        for t in db.triangles() {
+            writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+        }
+        std::fs::write(dir.join(format!("m{i}_{e}.obj")), s).unwrap();
+    }
+    let lm: Vec<String> = db.landmark_vertices().iter().map(u32::to_string).collect();
+    std::fs::write(dir.join("lm.txt"), lm.join(" ")).unwrap();
+    std::fs::write(dir.join("names.txt"), db.expression_names().join("\n")).unwrap();
 }

@@ -96,7 +96,7 @@ fn download(dir: &Path) -> Result<(), AnnyError> {
         .map_or(0, |d| d.subsec_nanos());
     let tmp = dir.join(format!(".download-{}-{nanos}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let result = run_pip(&tmp).and_then(|()| {
+    let result = run_pip(&tmp, dir).and_then(|()| {
         let got = tmp.join(WHEEL_FILE);
         std::fs::rename(&got, dir.join(WHEEL_FILE)).map_err(io(&got))
     });
@@ -105,9 +105,10 @@ fn download(dir: &Path) -> Result<(), AnnyError> {
     result
 }
 
-/// `python3 -m pip download …`, falling back to `pip download …` when
-/// python3 or its pip module is missing.
-fn run_pip(into: &Path) -> Result<(), AnnyError> {
+/// `python3 -m pip download … -d into`, falling back to `pip download …` when
+/// python3 or its pip module is missing; errors name `dir`, the directory the
+/// wheel was meant for (`into` is a temporary directory inside it).
+fn run_pip(into: &Path, dir: &Path) -> Result<(), AnnyError> {
     let args = [
         "download",
         "--no-deps",
@@ -136,8 +137,8 @@ fn run_pip(into: &Path) -> Result<(), AnnyError> {
                 let tail: Vec<&str> = stderr.lines().rev().take(6).collect();
                 let tail: Vec<&str> = tail.into_iter().rev().collect();
                 return Err(AnnyError::DownloadFailed {
-                    dir: into.to_path_buf(),
-                    command: format!("{line} {} {}", args.join(" "), into.display()),
+                    dir: dir.to_path_buf(),
+                    command: format!("{line} {} {}", args.join(" "), dir.display()),
                     stderr: tail.join("\n"),
                 });
             }
