@@ -289,3 +289,124 @@ pub fn bone_weight(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+pub(crate) mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::io::Write;
+
+    /// A zip archive (stored, uncompressed) holding `files`.
+    pub(crate) fn zip_of(files: &[(&str, &[u8])]) -> Vec<u8> {
+        let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
+        for (name, bytes) in files {
+            w.start_file(*name, opts).unwrap();
+            w.write_all(bytes).unwrap();
+        }
+        w.finish().unwrap().into_inner()
+    }
+
+    fn gzip(text: &str) -> Vec<u8> {
+        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        e.write_all(text.as_bytes()).unwrap();
+        e.finish().unwrap()
+    }
+
+    const QUAD_OBJ: &str = "# comment\ng body\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+                            f 1/1 2/2 3/3 4/4\ng helper-tongue\nf 1 2 3\n";
+
+    #[test]
+    fn reads_plain_and_gzipped_entries_and_names_missing_ones() {
+        let bytes = zip_of(&[
+            ("a/x.target", b"1 0.5 0 0\n"),
+            ("a/y.target.gz", &gzip("# c\n2 0 1 0\n")),
+        ]);
+        let mut w = Wheel::open(&bytes, "w.whl".into()).unwrap();
+        assert_eq!(
+            w.names_under("a/"),
+            vec!["a/x.target".to_string(), "a/y.target.gz".to_string()]
+        );
+        let t = w.text("a/y.target.gz").unwrap();
+        assert_eq!(
+            parse_target(&w, "a/y.target.gz", &t).unwrap(),
+            vec![(2, [0.0, 1.0, 0.0])]
+        );
+        let err = w.text("a/missing.target").unwrap_err();
+        assert!(
+            err.to_string().contains("a/missing.target") && err.to_string().contains("w.whl"),
+            "{err}"
+        );
+        let err = Wheel::open(b"not a zip", "bad.whl".into()).unwrap_err();
+        assert!(err.to_string().contains("bad.whl"), "{err}");
+    }
+
+    #[test]
+    fn parses_obj_groups_faces_and_uvs() {
+        let bytes = zip_of(&[]);
+        let w = Wheel::open(&bytes, "w".into()).unwrap();
+        let obj = parse_obj(&w, QUAD_OBJ).unwrap();
+        assert_eq!(obj.positions.len(), 4);
+        assert_eq!(obj.uvs.len(), 4);
+        assert_eq!(
+            obj.groups,
+            vec!["body".to_string(), "helper-tongue".to_string()]
+        );
+        assert_eq!(obj.faces[0].vertices, vec![0, 1, 2, 3]);
+        assert_eq!(obj.faces[0].uvs, vec![0, 1, 2, 3]);
+        assert_eq!((obj.faces[0].group, obj.faces[1].group), (0, 1));
+        let err = parse_obj(&w, "v 0 0 0\nf 1 2 3\n").unwrap_err();
+        assert!(matches!(err, AnnyError::Parse { .. }), "{err}");
+        let err = parse_obj(&w, "v 0 0\n").unwrap_err();
+        assert!(matches!(err, AnnyError::Parse { line: 1, .. }), "{err}");
+    }
+
+    #[test]
+    fn mirror_lines_parse_and_bad_ones_are_reported() {
+        let bytes = zip_of(&[]);
+        let w = Wheel::open(&bytes, "w".into()).unwrap();
+        let m = parse_mirror(&w, "0 1 r\n1 0 l\n2 2 m\n").unwrap();
+        assert_eq!(m[&0], (1, Side::Right));
+        assert_eq!(m[&2], (2, Side::Middle));
+        assert!(matches!(
+            parse_mirror(&w, "0 1 r\n0 x\n"),
+            Err(AnnyError::Parse { line: 2, .. })
+        ));
+    }
+
+    #[test]
+    fn bone_weights_sum_over_matching_prefixes() {
+        let bytes = zip_of(&[]);
+        let w = Wheel::open(&bytes, "w".into()).unwrap();
+        let json = r#"{"weights": {"head": [[0, 0.5], [1, 1.0]], "jaw": [[0, 0.25]], "neck01": [[0, 0.25], [2, 1.0]]}}"#;
+        let v = bone_weight(&w, json, &["head", "jaw"], 3).unwrap();
+        assert_eq!(v, vec![0.75, 1.0, 0.0]);
+        assert!(bone_weight(&w, "{", &["head"], 3).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        #[test]
+        fn targets_round_trip(entries in proptest::collection::vec((0u32..20_000, [-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0]), 0..40)) {
+            let bytes = zip_of(&[]);
+            let w = Wheel::open(&bytes, "w".into()).unwrap();
+            let mut text = String::from("# a target\n\n");
+            for (v, d) in &entries {
+                text += &format!("{v} {} {} {}\n", d[0], d[1], d[2]);
+            }
+            prop_assert_eq!(parse_target(&w, "t", &text).unwrap(), entries);
+        }
+
+        #[test]
+        fn a_bad_target_line_is_reported_with_its_number(good in 0usize..10) {
+            let bytes = zip_of(&[]);
+            let w = Wheel::open(&bytes, "w".into()).unwrap();
+            let text = "1 0 0 0\n".repeat(good) + "1 0 zero 0\n";
+            let err = parse_target(&w, "t.target", &text).unwrap_err();
+            let ok = matches!(err, AnnyError::Parse { line, .. } if line == good + 1);
+            prop_assert!(ok, "{}", err);
+        }
+    }
+}

@@ -98,3 +98,54 @@ pub fn select(obj: &Obj, weight: &[f64]) -> Head {
         uvs,
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::anny::assets::{Obj, ObjFace};
+
+    /// Two quads in the body (one of them on a low-weight vertex) and a helper quad.
+    fn obj() -> Obj {
+        let face = |v: [u32; 4], group| ObjFace {
+            vertices: v.to_vec(),
+            uvs: v.to_vec(),
+            group,
+        };
+        Obj {
+            positions: (0..8).map(|i| [f64::from(i), 0.0, 0.0]).collect(),
+            uvs: (0..8).map(|i| [i as f32 / 8.0, 0.0]).collect(),
+            groups: vec!["body".into(), "helper-tongue".into()],
+            faces: vec![
+                face([2, 3, 4, 5], 0),
+                face([4, 5, 6, 7], 0),
+                face([0, 1, 2, 3], 1),
+            ],
+        }
+    }
+
+    #[test]
+    fn keeps_head_weighted_body_faces_compactly() {
+        let weight = [1.0, 1.0, 1.0, 1.0, 0.9, 0.6, 0.5, 0.1];
+        let h = select(&obj(), &weight);
+        // the helper face is dropped; the second quad has vertex 7 below the threshold
+        assert_eq!(h.vertices, vec![2, 3, 4, 5]);
+        assert_eq!(h.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(h.compact[2], 0);
+        assert_eq!(h.compact[7], NOT_IN_HEAD);
+        assert_eq!(h.uvs.unwrap()[1], [3.0 / 8.0, 0.0]);
+    }
+
+    #[test]
+    fn everything_kept_when_all_weights_pass() {
+        let h = select(&obj(), &[1.0; 8]);
+        assert_eq!(h.vertices, vec![2, 3, 4, 5, 6, 7]);
+        assert_eq!(h.triangles.len(), 4);
+        assert!(
+            h.triangles
+                .iter()
+                .flatten()
+                .all(|&v| (v as usize) < h.vertices.len())
+        );
+    }
+}
