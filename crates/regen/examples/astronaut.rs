@@ -1,6 +1,7 @@
 //! Fits the example astronaut landmarks (`examples/astronaut.json` at the repo
 //! root) with a synthetic template database and writes the textured glb, the
 //! OBJ and the preview: `cargo run -p kfm-regen --example astronaut -- DIR`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
 use psks::{FitOptions, Fitter};
 use regen::{Photo, PreviewInput, regenerate, write_glb, write_obj, write_preview};
 use std::path::{Path, PathBuf};

@@ -1,6 +1,7 @@
 //! Writes every output of this crate for a hand-made fit of the small test
 //! head into a directory: `cargo run -p kfm-regen --example demo -- DIR`.
 //! (Look at DIR/preview.png; validate the glbs with tools/gltf-validate.)
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
 #[path = "../tests/common/mod.rs"]
 mod common;
 

@@ -5,9 +5,25 @@ use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// Writes a file atomically: `write` fills a temporary file in the same
-/// directory as `path`, which is then flushed, synced to disk and renamed onto
-/// `path` (replacing an existing file).
+/// How durable [`write_atomically_with`] makes an output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Durability {
+    /// fsync the file before the rename and the directory after it: the
+    /// output survives a crash or power loss once the call returns. Costs
+    /// about 10 ms per file on a typical disk.
+    #[default]
+    Sync,
+    /// Rename without fsync: readers still never see a partial file, but a
+    /// power loss shortly after may leave the old file (or none). For batch
+    /// runs that write many files and can be repeated; the operating system
+    /// writes them back on its own.
+    NoSync,
+}
+
+/// Writes a file atomically and durably: `write` fills a temporary file in the
+/// same directory as `path`, which is then flushed, synced to disk and renamed
+/// onto `path` (replacing an existing file). [`Durability::Sync`] of
+/// [`write_atomically_with`].
 ///
 /// The output is buffered, so `write` may issue many small writes. Readers
 /// never see a partial file: on any error (from `write`, the flush, the sync or
@@ -18,6 +34,18 @@ use std::path::{Path, PathBuf};
 /// not writable, or any step above fails.
 pub fn write_atomically(
     path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), RegenError> {
+    write_atomically_with(path, Durability::Sync, write)
+}
+
+/// [`write_atomically`] with a choice of [`Durability`].
+///
+/// # Errors
+/// As [`write_atomically`].
+pub fn write_atomically_with(
+    path: &Path,
+    durability: Durability,
     write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> Result<(), RegenError> {
     let fail = |source: io::Error| RegenError::Write {
@@ -51,9 +79,13 @@ pub fn write_atomically(
         write(&mut out).map_err(fail)?;
         out.flush().map_err(fail)?;
     }
-    temp.as_file().sync_all().map_err(fail)?;
+    if durability == Durability::Sync {
+        temp.as_file().sync_all().map_err(fail)?;
+    }
     temp.persist(path).map_err(|e| fail(e.error))?;
-    sync_dir(&dir);
+    if durability == Durability::Sync {
+        sync_dir(&dir);
+    }
     Ok(())
 }
 

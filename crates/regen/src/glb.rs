@@ -44,6 +44,14 @@ const ZERO_DELTA: f32 = 1e-7;
 /// [`RegenError::Gltf`] when the mesh has no triangles or the asset would not
 /// fit glb's 32-bit sizes.
 pub fn glb_bytes(mesh: &FaceMesh<'_>, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
+    let glb = assemble(mesh, photo)?;
+    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
+}
+
+fn assemble(
+    mesh: &FaceMesh<'_>,
+    photo: Option<&Photo>,
+) -> Result<gltf::binary::Glb<'static>, RegenError> {
     let projection = photo.map(|p| project_photo(mesh, p)).transpose()?;
     let texture = photo.zip(projection.as_ref());
     build(mesh, texture)
@@ -58,8 +66,9 @@ pub fn write_glb(
     mesh: &FaceMesh<'_>,
     photo: Option<&Photo>,
 ) -> Result<(), RegenError> {
-    let bytes = glb_bytes(mesh, photo)?;
-    write_atomically(path, |w| w.write_all(&bytes))
+    let glb = assemble(mesh, photo)?;
+    // Straight into the file: no copy of the whole asset in memory.
+    write_atomically(path, |w| glb.to_writer(w).map_err(std::io::Error::other))
 }
 
 /// Writes template mesh (identity, expression), unposed in the head frame and
@@ -147,15 +156,34 @@ impl Bin {
     }
 }
 
-fn f32_bytes<const N: usize>(data: &[[f32; N]]) -> Vec<u8> {
-    data.as_flattened()
-        .iter()
-        .flat_map(|x| x.to_le_bytes())
-        .collect()
+/// glTF buffers are little-endian: on such targets the bytes are the memory itself.
+fn le_bytes<T: bytemuck::Pod>(data: &[T]) -> Cow<'_, [u8]> {
+    #[cfg(target_endian = "little")]
+    {
+        Cow::Borrowed(bytemuck::cast_slice(data))
+    }
+    #[cfg(not(target_endian = "little"))]
+    {
+        // Every element type here is built of 4-byte words: swap each.
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        Cow::Owned(
+            bytes
+                .chunks_exact(4)
+                .flat_map(|w| [w[3], w[2], w[1], w[0]])
+                .collect(),
+        )
+    }
 }
 
-fn u32_bytes(data: &[u32]) -> Vec<u8> {
-    data.iter().flat_map(|x| x.to_le_bytes()).collect()
+fn f32_bytes<const N: usize>(data: &[[f32; N]]) -> Cow<'_, [u8]>
+where
+    [f32; N]: bytemuck::Pod,
+{
+    le_bytes(data)
+}
+
+fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
+    le_bytes(data)
 }
 
 fn bounds(data: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
@@ -206,7 +234,7 @@ fn material(
 fn build(
     mesh: &FaceMesh<'_>,
     texture: Option<(&Photo, &PhotoProjection)>,
-) -> Result<Vec<u8>, RegenError> {
+) -> Result<gltf::binary::Glb<'static>, RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if mesh.triangles().is_empty() {
@@ -369,7 +397,8 @@ fn build(
         extras: Default::default(),
     });
     let json = json::serialize::to_vec(&bin.root).map_err(|e| RegenError::Gltf(e.to_string()))?;
-    let glb = gltf::binary::Glb {
+    // `to_writer` computes the header's lengths itself.
+    Ok(gltf::binary::Glb {
         header: gltf::binary::Header {
             magic: *b"glTF",
             version: 2,
@@ -377,9 +406,7 @@ fn build(
         },
         json: Cow::Owned(json),
         bin: Some(Cow::Owned(bin.bytes)),
-    };
-    // `to_writer` computes the lengths itself.
-    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
+    })
 }
 
 fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {

@@ -22,7 +22,7 @@ pub mod photo;
 pub mod preview;
 mod raster;
 
-pub use atomic::{write_atomically, write_bytes_atomically};
+pub use atomic::{Durability, write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::RegenError;
 pub use glb::{glb_bytes, write_glb, write_mesh_glb};
 pub use mesh::{

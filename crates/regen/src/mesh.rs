@@ -265,11 +265,14 @@ pub fn regenerate_with<'a>(
         for &(e, b) in &used_beta {
             axpy(base.as_flattened_mut(), b as f32, blends[e].as_flattened());
         }
+        // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
+        let r32 = r.map(|row| row.map(|c| c as f32));
         let deltas = blends
             .into_iter()
             .map(|mut b| {
                 for (d, m) in b.iter_mut().zip(&base) {
-                    *d = rotate_f32(&r, [d[0] - m[0], d[1] - m[1], d[2] - m[2]]);
+                    let x = [d[0] - m[0], d[1] - m[1], d[2] - m[2]];
+                    *d = r32.map(|row| row[0] * x[0] + row[1] * x[1] + row[2] * x[2]);
                 }
                 b
             })
@@ -437,7 +440,7 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
         - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
         + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
     // `!(err <= tol)` also rejects NaN.
-    if !(err <= 1e-6) || det < 0.0 {
+    if err.is_nan() || err > 1e-6 || det.is_nan() || det < 0.0 {
         return invalid(format!(
             "rotation {r:?} is not a rotation (‖RᵀR − I‖ = {err:.1e}, det = {det:.3})"
         ));

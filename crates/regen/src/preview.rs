@@ -309,16 +309,16 @@ impl View {
             k: f64::from(PANEL) / side,
         }
     }
-    fn to_panel(&self, p: [f64; 2]) -> [f64; 2] {
+    fn to_panel(self, p: [f64; 2]) -> [f64; 2] {
         [
             (p[0] + 0.5 - self.x0) * self.k,
             (p[1] + 0.5 - self.y0) * self.k,
         ]
     }
-    fn to_image(&self, q: [f64; 2]) -> [f64; 2] {
+    fn to_image(self, q: [f64; 2]) -> [f64; 2] {
         [q[0] / self.k + self.x0 - 0.5, q[1] / self.k + self.y0 - 0.5]
     }
-    fn metres_per_panel_pixel(&self, pixels_per_metre: f64) -> f64 {
+    fn metres_per_panel_pixel(self, pixels_per_metre: f64) -> f64 {
         1.0 / (pixels_per_metre * self.k)
     }
 }

@@ -1,5 +1,6 @@
 //! glb output: read back with the `gltf` crate, and checked by the Khronos
 //! validator (`tools/gltf-validate`) when it is installed — required when `CI` is set.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
 mod common;
 
 use regen::{

@@ -1,5 +1,6 @@
 //! Regeneration: the landmark vertices reproduce the fitted landmarks, the
 //! posed mesh is R_head · Σ α β V, normals, morph targets, fit validation.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::needless_range_loop)] // tests may unwrap; index loops mirror the math
 mod common;
 
 use proptest::prelude::*;

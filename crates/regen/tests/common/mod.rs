@@ -5,7 +5,7 @@
 //! Expressions move only the front of the face, so the back keeps exactly the
 //! same positions (the sparse morph-target path gets exercised). The 68
 //! landmarks sit on a face-like layout on the front.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used)]
 
 use psks::{Fit, Pose, Timings};
 use template::TemplateDb;

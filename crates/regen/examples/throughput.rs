@@ -1,0 +1,84 @@
+//! Times regeneration and the writers at the paper's database scale
+//! (150 identities × 20 expressions, ~11.5k vertices):
+//! `cargo run --release -p kfm-regen --example throughput -- [DIR]`.
+//! The fit is made by hand with as many used weights as a path search leaves
+//! (a few identities, a few expressions); nothing here is asserted.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
+use regen::{
+    Durability, RegenOptions, glb_bytes, regenerate_with, write_atomically_with, write_glb,
+};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut out = f();
+    let t = Instant::now();
+    for _ in 0..reps {
+        out = f();
+    }
+    (t.elapsed().as_secs_f64() * 1e3 / reps as f64, out)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .unwrap_or_else(|| std::env::temp_dir().display().to_string()),
+    );
+    let db = template::synthetic::generate(&template::synthetic::SyntheticSpec::new(150, 20, 7));
+    for (na, nb) in [(1, 1), (4, 3), (10, 6), (150, 20)] {
+        let mut alpha = vec![0.0; 150];
+        let mut beta = vec![0.0; 20];
+        (0..na).for_each(|i| alpha[i * 150 / na] = 1.0 / na as f64);
+        (0..nb).for_each(|e| beta[e] = 1.0 / nb as f64);
+        let fit = psks::Fit {
+            version: psks::FIT_FORMAT_VERSION,
+            template: db.name().into(),
+            alpha,
+            beta,
+            identity_names: vec![],
+            expression_names: vec![],
+            pose: psks::Pose {
+                yaw_deg: 0.0,
+                pitch_deg: 0.0,
+                roll_deg: 0.0,
+            },
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            scale: 1500.0,
+            translation: [200.0, 200.0],
+            path: vec![],
+            energy_history: vec![],
+            kendall_error: 0.0,
+            nme: 0.0,
+            fitted_landmarks: vec![],
+            timings_ms: psks::Timings::default(),
+        };
+        for morph in [false, true] {
+            let opts = RegenOptions {
+                morph_targets: morph,
+            };
+            let (t_regen, mesh) = time(50, || regenerate_with(&db, &fit, &opts));
+            let mesh = mesh?;
+            let (t_bytes, bytes) = time(50, || glb_bytes(&mesh, None));
+            let size = bytes?.len();
+            let path = dir.join("throughput.glb");
+            let (t_write, r) = time(20, || write_glb(&path, &mesh, None));
+            r?;
+            let (t_nosync, r) = time(50, || {
+                let bytes = glb_bytes(&mesh, None)?;
+                write_atomically_with(&path, Durability::NoSync, |w| w.write_all(&bytes))
+            });
+            r?;
+            println!(
+                "{na:>3} ids × {nb:>2} exprs, morph {morph:5}: regenerate {t_regen:6.3} ms, glb bytes {t_bytes:6.3} ms ({:.2} MB), write_glb (fsync) {t_write:6.3} ms, bytes + write (no fsync) {t_nosync:6.3} ms",
+                size as f64 / 1e6
+            );
+        }
+    }
+    println!(
+        "{} vertices, {} triangles",
+        db.vertex_count(),
+        db.triangles().len()
+    );
+    Ok(())
+}
