@@ -87,22 +87,20 @@ def scene(wheel):
         x = min(int(round(u * seg.shape[1])), seg.shape[1] - 1)
         y = min(int(round((1 - w) * seg.shape[0])), seg.shape[0] - 1)
         part.append(tuple(int(c) for c in seg[y, x]))
-    global PARTS
-    PARTS = part
     eye = []
     for ids, _u, g in faces:
         if g in ("helper-l-eye", "helper-r-eye"):
             eye += [(ids[0], ids[1], ids[2]), (ids[0], ids[2], ids[3])]
-    return avg, tris, np.array(eye)
+    return avg, tris, np.array(eye), part
 
 
-PARTS = []
 MOUTH = np.array([0.25, 0.06, 0.06])
 
 
-def colours(avg, tris, eye):
+def colours(avg, tris, eye, parts):
+    """Skin, a dark mouth cavity, and eyeballs with a dark iris."""
     col = np.tile(render.SKIN, (len(tris), 1))
-    for k, p in enumerate(PARTS):
+    for k, p in enumerate(parts):
         if p == anny_data.MOUTH_CAVITY:
             col[k] = MOUTH
     ecol = []
@@ -143,7 +141,6 @@ def view(avg, tris, eye, col, ecol, yaw, light):
 
 
 def detect(img, detector, predictor, fallback):
-    import dlib
     dets = detector(img, 1)
     box = max(dets, key=lambda r: r.area()) if len(dets) else fallback
     shape = predictor(img, box)
@@ -157,8 +154,8 @@ def main(wheel_path):
 
     os.makedirs(WORK, exist_ok=True)
     wheel = anny_data.Wheel(wheel_path)
-    avg, tris, eye = scene(wheel)
-    col, ecol = colours(avg, tris, eye)
+    avg, tris, eye, parts = scene(wheel)
+    col, ecol = colours(avg, tris, eye, parts)
     mirror, side = wheel.mirror()
     detector = dlib.get_frontal_face_detector()
     predictor = dlib.shape_predictor(face_recognition_models.pose_predictor_model_location())
@@ -209,8 +206,6 @@ def main(wheel_path):
     _img, pix0, vis0, _s = view(avg, tris, eye, col, ecol, 0, light)
     centre_z = (avg[head, 2].min() + avg[head, 2].max()) / 2
     contour = vis0[(np.abs(normals[vis0, 2]) <= CONTOUR_NZ) & (avg[vis0, 2] - centre_z >= CONTOUR_MIN_Z)]
-    global CONTOUR
-    CONTOUR = contour
     for i in range(17):
         d = np.linalg.norm(pix0[contour, :2] - pix0[chosen[i], :2], axis=1)
         chosen[i] = contour[d.argmin()]

@@ -137,6 +137,11 @@ pub enum AnnyError {
 
 /// The database's name.
 pub const NAME: &str = "default";
+/// Version of what [`build`] makes from a given wheel and landmark file (the
+/// head selection, the identity sampler, the expression table, the frame).
+/// Bumped whenever the output changes, so prepared caches keyed on it are
+/// rebuilt.
+pub const MODEL_VERSION: u32 = 1;
 /// Decimetres (MakeHuman units) to metres.
 const METRES_PER_UNIT: f64 = 0.1;
 
