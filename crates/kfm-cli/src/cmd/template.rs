@@ -8,10 +8,7 @@ use serde::Serialize;
 
 /// Parses the spec and the load options of a `--template` argument.
 pub(crate) fn spec_and_options(arg: &TemplateArg) -> CliResult<(TemplateSpec, LoadOptions)> {
-    let spec: TemplateSpec = arg
-        .template
-        .parse()
-        .map_err(|e| CliError::input(anyhow::anyhow!("--template {}: {e}", arg.template)))?;
+    let spec: TemplateSpec = arg.template.parse().map_err(|e| spec_error(arg, e))?;
     let mut options = LoadOptions::from_env();
     options.landmarks.clone_from(&arg.template_landmarks);
     options.anny_wheel.clone_from(&arg.anny_wheel);
@@ -22,9 +19,23 @@ pub(crate) fn spec_and_options(arg: &TemplateArg) -> CliResult<(TemplateSpec, Lo
 pub(crate) fn load(arg: &TemplateArg) -> CliResult<TemplateDb> {
     let (spec, options) = spec_and_options(arg)?;
     let bar = Bar::new();
-    let db = kfm::template::load(&spec, &options, &bar).map_err(template_error);
+    let db = kfm::template::load(&spec, &options, &bar).map_err(|e| spec_error(arg, e));
     bar.finish();
     db
+}
+
+/// A template error, prefixed with the spec unless the message already names it.
+fn spec_error(arg: &TemplateArg, e: kfm::template::TemplateError) -> CliError {
+    let named = e.to_string().contains(&arg.template);
+    match template_error(e) {
+        CliError::Input(e) if !named => {
+            CliError::Input(e.context(format!("--template {}", arg.template)))
+        }
+        CliError::Failure(e) if !named => {
+            CliError::Failure(e.context(format!("--template {}", arg.template)))
+        }
+        other => other,
+    }
 }
 
 /// Template errors: a spec that names nothing usable is the user's input; the
@@ -97,7 +108,8 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
         TemplateCommand::Prepare { template } => {
             let (spec, options) = spec_and_options(&template)?;
             let bar = Bar::new();
-            let prepared = kfm::template::prepare(&spec, &options, &bar).map_err(template_error);
+            let prepared =
+                kfm::template::prepare(&spec, &options, &bar).map_err(|e| spec_error(&template, e));
             bar.finish();
             prepared?;
             let path = kfm::template::cache_path(&spec, &options)

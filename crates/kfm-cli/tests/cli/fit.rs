@@ -1,6 +1,6 @@
 //! `kfm fit`: single faces, batches, bad input, outputs.
 
-use crate::util::{Dir, face_points, json_points, repo_root, validate_glb};
+use crate::util::{Dir, face_points, json_points, read_glb, repo_root, validate_glb};
 use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
 use kfm::template::synthetic::{SyntheticSpec, generate};
 use serde_json::Value;
@@ -37,16 +37,6 @@ fn f64s(v: &Value) -> Vec<f64> {
         .iter()
         .map(|x| x.as_f64().expect("number"))
         .collect()
-}
-
-/// The glb's first primitive's POSITION values.
-fn glb_positions(path: &Path) -> Vec<[f32; 3]> {
-    let (doc, buffers, _) =
-        gltf::import(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mesh = doc.meshes().next().expect("a mesh");
-    let prim = mesh.primitives().next().expect("a primitive");
-    let reader = prim.reader(|b| Some(&buffers[b.index()]));
-    reader.read_positions().expect("positions").collect()
 }
 
 #[test]
@@ -89,7 +79,7 @@ fn synthetic_face_glb_agrees_with_its_report() {
         "{m:?}"
     );
 
-    let positions = glb_positions(&dir.join("face.glb"));
+    let positions = read_glb(&dir.join("face.glb")).positions();
     let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
         .as_array()
         .expect("68")
@@ -184,8 +174,8 @@ fn textured_fit_of_the_example_photo_validates() {
     ])
     .ok();
     validate_glb(&dir.join("astronaut.glb"));
-    let (doc, _, images) = gltf::import(dir.join("astronaut.glb")).expect("import");
-    assert_eq!(images.len(), 1, "the photo is embedded");
+    let doc = read_glb(&dir.join("astronaut.glb")).doc;
+    assert_eq!(doc.images().count(), 1, "the photo is embedded");
     assert!(
         doc.materials()
             .any(|m| m.pbr_metallic_roughness().base_color_texture().is_some())

@@ -232,3 +232,30 @@ pub fn default_template_available() -> bool {
     );
     false
 }
+
+/// A parsed glb: the document and its binary chunk.
+pub struct Glb {
+    pub doc: gltf::Document,
+    pub blob: Vec<u8>,
+}
+
+/// Reads and parses a `.glb`.
+pub fn read_glb(path: &Path) -> Glb {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let gltf = gltf::Gltf::from_slice(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let blob = gltf.blob.clone().expect("a glb binary chunk");
+    Glb {
+        doc: gltf.document,
+        blob,
+    }
+}
+
+impl Glb {
+    /// POSITION of the first primitive of the first mesh.
+    pub fn positions(&self) -> Vec<[f32; 3]> {
+        let mesh = self.doc.meshes().next().expect("a mesh");
+        let prim = mesh.primitives().next().expect("a primitive");
+        let reader = prim.reader(|_| Some(&self.blob[..]));
+        reader.read_positions().expect("positions").collect()
+    }
+}

@@ -1,6 +1,8 @@
 //! `kfm template info | prepare | export`, and the default template end to end.
 
-use crate::util::{Dir, default_template_available, repo_root, shared_cache, validate_glb};
+use crate::util::{
+    Dir, default_template_available, read_glb, repo_root, shared_cache, validate_glb,
+};
 use serde_json::Value;
 
 #[test]
@@ -85,8 +87,8 @@ fn export_writes_a_valid_glb_and_its_landmark_vertices() {
             .expect("JSON");
     let vertices = report["landmark_vertices"].as_array().expect("indices");
     assert_eq!(vertices.len(), 68);
-    let (doc, _, _) = gltf::import(dir.join("t.glb")).expect("import");
-    let count = doc
+    let count = read_glb(&dir.join("t.glb"))
+        .doc
         .meshes()
         .next()
         .expect("mesh")
