@@ -8,7 +8,7 @@
 //!
 //! # Hidden parts
 //! A triangle takes its colour from the photo only when the photo saw it: it
-//! faces the camera (its posed normal has z > 0), its three vertices pass a
+//! faces the camera (its posed unit normal has z > [`MIN_FACING`]), its three vertices pass a
 //! z-buffer test against the mesh itself (nothing of the face is in front of
 //! them) and they project inside the photo. Every other triangle would smear
 //! the pixels of whatever covers it, so it gets a neutral skin colour instead —
@@ -22,6 +22,11 @@ use crate::raster::DepthBuffer;
 use crate::{FaceMesh, RegenError, project};
 use image::{ImageFormat, RgbImage};
 use std::path::Path;
+
+/// A triangle takes the photo only when its posed unit normal has z above
+/// this (it faces the camera by less than ~78°): beyond that, one photo pixel
+/// would be stretched across a large part of the triangle.
+pub const MIN_FACING: f64 = 0.2;
 
 /// Neutral skin colour (sRGB) for hidden parts when the photo offers none.
 pub const DEFAULT_SKIN: [u8; 3] = [205, 160, 135];
@@ -232,10 +237,19 @@ pub fn project_photo(mesh: &FaceMesh<'_>, photo: &Photo) -> Result<PhotoProjecti
         .triangles()
         .iter()
         .map(|t| {
-            let [a, b, c] = t.map(|i| pixels[i as usize]);
-            // z of the posed normal = the screen-space winding (x right, y down flips it).
-            let nz = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-            nz < 0.0 && t.iter().all(|&i| seen[i as usize])
+            let [a, b, c] = t.map(|i| mesh.positions()[i as usize].map(f64::from));
+            let (u, w) = (
+                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+            );
+            let n = [
+                u[1] * w[2] - u[2] * w[1],
+                u[2] * w[0] - u[0] * w[2],
+                u[0] * w[1] - u[1] * w[0],
+            ];
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            // Toward the camera, and not so grazing that a pixel smears over the triangle.
+            n[2] > MIN_FACING * len && t.iter().all(|&i| seen[i as usize])
         })
         .collect();
     let skin = cheek_colour(mesh, &m, photo).unwrap_or(DEFAULT_SKIN);
