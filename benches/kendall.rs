@@ -1,2 +1,90 @@
-//! (skeleton)
-fn main() {}
+//! Kendall shape-space kernels on 68 landmarks (kendall-core).
+//!
+//! Inputs are the real dlib landmarks of examples/astronaut.json and
+//! examples/camera.json; the 3D sets lift them with a fixed pseudo-random depth.
+//! Pre-shapes are built once, outside the timed loops.
+
+use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use kfm::kendall_core::{self as kc, Point, PreShape, planar};
+
+fn landmarks(json: &str) -> Vec<Point<2>> {
+    let doc: serde_json::Value = serde_json::from_str(json).expect("example file is JSON");
+    doc["landmarks"]
+        .as_array()
+        .expect("landmarks")
+        .iter()
+        .map(|p| Point::<2>::new(p[0].as_f64().expect("x"), p[1].as_f64().expect("y")))
+        .collect()
+}
+
+/// Deterministic depth in [−20, 20) (splitmix64), so the 3D sets are not planar.
+fn lift(points: &[Point<2>], seed: u64) -> Vec<Point<3>> {
+    let mut state = seed;
+    points
+        .iter()
+        .map(|p| {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            let depth = (z >> 11) as f64 / (1u64 << 53) as f64 * 40.0 - 20.0;
+            Point::<3>::new(p.x, p.y, depth)
+        })
+        .collect()
+}
+
+fn kendall(c: &mut Criterion) {
+    let astronaut = landmarks(include_str!("../examples/astronaut.json"));
+    let camera = landmarks(include_str!("../examples/camera.json"));
+    assert_eq!((astronaut.len(), camera.len()), (68, 68));
+    let (a2, b2) = (PreShape::new(&astronaut), PreShape::new(&camera));
+    let (a3, b3) = (
+        PreShape::new(&lift(&astronaut, 1)),
+        PreShape::new(&lift(&camera, 2)),
+    );
+
+    let mut g = c.benchmark_group("kendall");
+    g.bench_function("distance_2d_68", |bench| {
+        bench.iter(|| kc::distance(black_box(&a2), black_box(&b2)))
+    });
+    g.bench_function("planar_distance_points_2d_68", |bench| {
+        bench.iter(|| planar::distance_points(black_box(a2.points()), black_box(b2.points())))
+    });
+    g.bench_function("rotation_angle_2d_68", |bench| {
+        bench.iter(|| planar::rotation_angle(black_box(&a2), black_box(&b2)))
+    });
+    g.bench_function("align_3d_68", |bench| {
+        bench.iter(|| kc::align(black_box(&a3), black_box(&b3)))
+    });
+    g.bench_function("distance_3d_68", |bench| {
+        bench.iter(|| kc::distance(black_box(&a3), black_box(&b3)))
+    });
+    g.bench_function("geodesic_point_2d_68", |bench| {
+        bench.iter(|| kc::geodesic(black_box(&a2), black_box(&b2), black_box(0.3)))
+    });
+    let mut out = vec![Point::<2>::zeros(); 68];
+    g.bench_function("planar_geodesic_into_2d_68", |bench| {
+        bench.iter(|| {
+            planar::geodesic_into(
+                black_box(a2.points()),
+                black_box(b2.points()),
+                black_box(0.3),
+                &mut out,
+            )
+        })
+    });
+    g.bench_function("geodesic_point_3d_68", |bench| {
+        bench.iter(|| kc::geodesic(black_box(&a3), black_box(&b3), black_box(0.3)))
+    });
+    g.bench_function("preshape_2d_68", |bench| {
+        bench.iter(|| PreShape::new(black_box(&astronaut)))
+    });
+    g.bench_function("log_exp_2d_68", |bench| {
+        bench.iter(|| kc::exp(black_box(&a2), &kc::log(black_box(&a2), black_box(&b2))))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, kendall);
+criterion_main!(benches);

@@ -59,7 +59,8 @@ pub struct Alignment<const M: usize> {
     pub distance: f64,
 }
 
-/// [`crate::optimal_rotation`] and [`distance`] in one pass over the SVD.
+/// [`crate::optimal_rotation`] and [`distance`] together, sharing the SVD (3D) or
+/// the inner product (2D); the results equal those of the separate calls.
 ///
 /// # Panics
 /// When the point counts differ; see [`try_align`].
@@ -80,7 +81,17 @@ pub fn try_align<const M: usize>(
     b: &PreShape<M>,
 ) -> Result<Alignment<M>, KendallError> {
     check_counts(a.len(), b.len())?;
-    let rotation = rotation_of(a.points(), b.points());
-    let distance = chord_to_angle(chord(a.points(), b.points(), &rotation));
+    let (a, b) = (a.points(), b.points());
+    if M == 2 {
+        // The closed form, bit for bit what `distance` returns.
+        let (c, s, distance) = planar::align_of(a, b);
+        let r2 = [[c, -s], [s, c]];
+        return Ok(Alignment {
+            rotation: Rotation::<M>::from_fn(|i, j| r2[i][j]),
+            distance,
+        });
+    }
+    let rotation = rotation_of(a, b);
+    let distance = chord_to_angle(chord(a, b, &rotation));
     Ok(Alignment { rotation, distance })
 }

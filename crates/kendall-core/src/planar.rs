@@ -39,15 +39,56 @@ pub fn inner(a: &[Point<2>], b: &[Point<2>]) -> (f64, f64) {
 }
 
 /// [`inner`] for any M ≥ 2 (reads the first two coordinates); lengths unchecked.
+///
+/// Four independent partial sums break the floating-point add chain (the loop
+/// is latency-bound otherwise) and let the compiler use SIMD lanes.
 #[inline]
 pub(crate) fn inner_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64) {
-    let mut re = 0.0;
-    let mut im = 0.0;
-    for (p, q) in a.iter().zip(b) {
-        re += p[0] * q[0] + p[1] * q[1];
-        im += p[0] * q[1] - p[1] * q[0];
+    let mut re = [0.0; LANES];
+    let mut im = [0.0; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (pa, pb) in ca.zip(cb) {
+        for l in 0..LANES {
+            let (p, q) = (&pa[l], &pb[l]);
+            re[l] += p[0] * q[0] + p[1] * q[1];
+            im[l] += p[0] * q[1] - p[1] * q[0];
+        }
     }
-    (re, im)
+    for (l, (p, q)) in ra.iter().zip(rb).enumerate() {
+        re[l] += p[0] * q[0] + p[1] * q[1];
+        im[l] += p[0] * q[1] - p[1] * q[0];
+    }
+    (
+        (re[0] + re[1]) + (re[2] + re[3]),
+        (im[0] + im[1]) + (im[2] + im[3]),
+    )
+}
+
+/// Partial sums in the reductions above.
+const LANES: usize = 4;
+
+/// ‖Z_a − Z_b·R(θ)‖²_F for (c, s) = (cos θ, sin θ), with [`LANES`] partial sums.
+#[inline]
+fn chord_squared<const M: usize>(a: &[Point<M>], b: &[Point<M>], c: f64, s: f64) -> f64 {
+    // Point of b·R(θ): (bₓc + b_y s, −bₓs + b_y c).
+    let term = |p: &Point<M>, q: &Point<M>| {
+        let dx = p[0] - (q[0] * c + q[1] * s);
+        let dy = p[1] - (q[1] * c - q[0] * s);
+        dx * dx + dy * dy
+    };
+    let mut acc = [0.0; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (pa, pb) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += term(&pa[l], &pb[l]);
+        }
+    }
+    for (l, (p, q)) in ra.iter().zip(rb).enumerate() {
+        acc[l] += term(p, q);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// (cos θ, sin θ) of θ = arg(re + i·im); (1, 0) for 0, where every angle is optimal.
@@ -138,16 +179,19 @@ pub fn distance_points(a: &[Point<2>], b: &[Point<2>]) -> f64 {
 /// The closed-form distance for any M ≥ 2 reading two coordinates; lengths unchecked.
 #[inline]
 pub(crate) fn distance_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64 {
+    align_of(a, b).2
+}
+
+/// (cos θ, sin θ, ρ) of the optimal rotation and the distance; lengths unchecked.
+#[inline]
+pub(crate) fn align_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64, f64) {
     let (re, im) = inner_of(a, b);
     let (c, s) = unit_phase(re, im);
-    // Point of b·R(θ): (bₓc + b_y s, −bₓs + b_y c).
-    let mut chord2 = 0.0;
-    for (p, q) in a.iter().zip(b) {
-        let dx = p[0] - (q[0] * c + q[1] * s);
-        let dy = p[1] - (q[1] * c - q[0] * s);
-        chord2 += dx * dx + dy * dy;
-    }
-    crate::numeric::chord_to_angle(chord2.sqrt())
+    (
+        c,
+        s,
+        crate::numeric::chord_to_angle(chord_squared(a, b, c, s).sqrt()),
+    )
 }
 
 /// Rotates every point counter-clockwise by θ in place: p ↦ R(θ)·p.
