@@ -259,3 +259,12 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+    #[test]
+    fn spec_text_round_trips(ids in 1usize..100_000, exprs in 1usize..1000, vertices in 1usize..1_000_000, seed in any::<u64>()) {
+        let spec = SyntheticSpec::new(ids, exprs, seed).with_vertices(vertices);
+        prop_assert_eq!(spec.to_string().parse::<SyntheticSpec>(), Ok(spec));
+    }
+}
