@@ -198,6 +198,30 @@ fn check_frechet_of_two<const M: usize>(x: &[Point<M>], y: &[Point<M>]) -> R {
     Ok(())
 }
 
+fn check_frechet_minimises<const M: usize>(sets: &[Vec<Point<M>>], gs: &[Similarity<M>]) -> R {
+    // Noisy copies of one base configuration, each moved by its own similarity.
+    let (base, noise) = sets.split_first().expect("at least two sets");
+    let shapes: Vec<PreShape<M>> = noise
+        .iter()
+        .zip(gs)
+        .map(|(n, g)| {
+            let x: Vec<Point<M>> = base.iter().zip(n).map(|(p, q)| p + q * 0.05).collect();
+            pre(&g.apply(&x))
+        })
+        .collect();
+    let m = try_frechet_mean(&shapes, FrechetOptions::default())
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let cost = |z: &PreShape<M>| shapes.iter().map(|s| distance(z, s).powi(2)).sum::<f64>();
+    let best = cost(&m.mean);
+    for s in &shapes {
+        // No input shape, and no point a little towards one, does better than the mean.
+        prop_assert!(best <= cost(s) + 1e-12);
+        prop_assert!(best <= cost(&geodesic(&m.mean, s, 0.05)) + 1e-12);
+        prop_assert!(best <= cost(&geodesic(&m.mean, s, -0.05)) + 1e-12);
+    }
+    Ok(())
+}
+
 macro_rules! shape_space_properties {
     ($name:ident, $m:literal) => {
         mod $name {
@@ -253,6 +277,13 @@ macro_rules! shape_space_properties {
                     gs in prop::collection::vec(similarity::<$m>(), 1..8)
                 ) {
                     check_frechet_of_copies::<$m>(&x, &gs)?;
+                }
+
+                #[test]
+                fn frechet_mean_minimises_the_sum_of_squares(
+                    sets in configs::<$m>(6, 30), gs in prop::collection::vec(similarity::<$m>(), 5)
+                ) {
+                    check_frechet_minimises::<$m>(&sets, &gs)?;
                 }
 
                 #[test]
