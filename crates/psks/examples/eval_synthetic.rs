@@ -1,4 +1,5 @@
-//! Runs the ground-truth benchmark: `cargo run --release -p psks --example eval_synthetic -- [faces] [noise] [json]`.
+//! Runs the ground-truth benchmark:
+//! `cargo run --release -p psks --example eval_synthetic -- [faces] [noise] [step_halvings] [json]`.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mut o = psks::eval::SyntheticEvalOptions::default();
@@ -7,6 +8,9 @@ fn main() {
     }
     if let Some(n) = args.get(2).and_then(|s| s.parse().ok()) {
         o.noise_iod = n;
+    }
+    if let Some(h) = args.get(3).and_then(|s| s.parse().ok()) {
+        o.fit.step_halvings = h;
     }
     let r = psks::eval::run_synthetic(&o);
     if args.iter().any(|a| a == "json") {

@@ -88,7 +88,10 @@ impl Source {
                 let tip = points[NOSE_TIP];
                 let d = [tip[0] - points[NOSE_TOP][0], tip[1] - points[NOSE_TOP][1]];
                 let dn = d[0].hypot(d[1]);
-                let size = points.iter().map(|p| (p[0] - tip[0]).hypot(p[1] - tip[1])).sum::<f64>();
+                let size = points
+                    .iter()
+                    .map(|p| (p[0] - tip[0]).hypot(p[1] - tip[1]))
+                    .sum::<f64>();
                 if !(dn > 1e-9 * size.max(1e-300)) {
                     return Err(FitError::DegenerateLandmarks(
                         "the nose axis (landmarks 27 → 30) has zero length".into(),
@@ -104,9 +107,14 @@ impl Source {
             }
         }
         let norm = (dot68(&a, &a) + dot68(&b, &b)).sqrt();
-        let scale = points.iter().flat_map(|p| p.iter()).fold(1.0f64, |m, c| m.max(c.abs()));
+        let scale = points
+            .iter()
+            .flat_map(|p| p.iter())
+            .fold(1.0f64, |m, c| m.max(c.abs()));
         if !(norm > 1e-12 * scale) || !norm.is_finite() {
-            return Err(FitError::DegenerateLandmarks("all landmarks coincide".into()));
+            return Err(FitError::DegenerateLandmarks(
+                "all landmarks coincide".into(),
+            ));
         }
         a.iter_mut().chain(b.iter_mut()).for_each(|x| *x /= norm);
         Ok(Self { variant, a, b })
@@ -193,7 +201,12 @@ pub(crate) fn linear_moments(source: &Source, x: &Shape) -> (Vec3, Vec3, Vec3) {
 /// All moments of a relative shape.
 pub(crate) fn moments(source: &Source, x: &Shape) -> Moments {
     let (u, w, n) = linear_moments(source, x);
-    Moments { u, w, n, c: gram_self(x) }
+    Moments {
+        u,
+        w,
+        n,
+        c: gram_self(x),
+    }
 }
 
 #[inline]
@@ -276,7 +289,12 @@ pub(crate) fn blend_moments(ma: &Moments, mb: &Moments, c_ab: &Mat3, lambda: f64
                 + lambda * lambda * mb.c[i][j];
         }
     }
-    Moments { u: lin(ma.u, mb.u), w: lin(ma.w, mb.w), n: lin(ma.n, mb.n), c }
+    Moments {
+        u: lin(ma.u, mb.u),
+        w: lin(ma.w, mb.w),
+        n: lin(ma.n, mb.n),
+        c,
+    }
 }
 
 /// `(1 − λ) A + λ B` for shapes in place on A.
@@ -306,7 +324,11 @@ pub(crate) mod tests {
         let mut x = [[0.0; 3]; K];
         for (j, p) in x.iter_mut().enumerate() {
             let t = j as f64 * 0.37;
-            *p = [0.07 * t.cos() + 0.02 * next(), 0.09 * (t * 1.3).sin() + 0.02 * next(), 0.05 + 0.03 * next()];
+            *p = [
+                0.07 * t.cos() + 0.02 * next(),
+                0.09 * (t * 1.3).sin() + 0.02 * next(),
+                0.05 + 0.03 * next(),
+            ];
         }
         x[NOSE_TOP] = [0.0, 0.014, 0.097];
         x[NOSE_TIP] = [0.0 + 0.003 * next(), -0.028, 0.119];
@@ -318,7 +340,10 @@ pub(crate) mod tests {
     }
 
     fn pre(points: &[[f64; 2]; K]) -> PreShape2 {
-        let pts: Vec<_> = points.iter().map(|p| kendall_core::Point::<2>::new(p[0], p[1])).collect();
+        let pts: Vec<_> = points
+            .iter()
+            .map(|p| kendall_core::Point::<2>::new(p[0], p[1]))
+            .collect();
         PreShape2::try_new(&pts).unwrap()
     }
 

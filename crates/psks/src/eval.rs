@@ -13,7 +13,9 @@
 //! between the true and the fitted head rotation, and per Euler angle), expression
 //! top-1 (argmax β = the true expression), NME and Kendall error.
 
-use crate::{FitError, FitOptions, Fitter, SearchKind, head_rotation, rotation_angle_between, yaw_pitch_roll};
+use crate::{
+    FitError, FitOptions, Fitter, SearchKind, head_rotation, rotation_angle_between, yaw_pitch_roll,
+};
 use dlm::DlmVariant;
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -128,20 +130,32 @@ pub fn ground_truth_faces(
     identities: Range<usize>,
     options: &SyntheticEvalOptions,
 ) -> Vec<GroundTruthFace> {
-    assert!(!identities.is_empty() && identities.end <= db.identity_count(), "bad identity range");
-    let mut rng = Rng(options.seed ^ 0x5EED_FACE_0F_0001);
+    assert!(
+        !identities.is_empty() && identities.end <= db.identity_count(),
+        "bad identity range"
+    );
+    let mut rng = Rng(options.seed ^ 0x005E_EDFA_CE0F_0001);
     (0..options.faces)
         .map(|_| {
             let identity = identities.start + rng.index(identities.len());
             let expression = rng.index(db.expression_count().min(options.expressions.max(1)));
-            let yaw = rng.range(-options.max_yaw_deg, options.max_yaw_deg).to_radians();
-            let pitch = rng.range(-options.max_pitch_deg, options.max_pitch_deg).to_radians();
-            let roll = rng.range(-options.max_roll_deg, options.max_roll_deg).to_radians();
+            let yaw = rng
+                .range(-options.max_yaw_deg, options.max_yaw_deg)
+                .to_radians();
+            let pitch = rng
+                .range(-options.max_pitch_deg, options.max_pitch_deg)
+                .to_radians();
+            let roll = rng
+                .range(-options.max_roll_deg, options.max_roll_deg)
+                .to_radians();
             let rotation = head_rotation(yaw, pitch, roll);
             let x = db.landmarks(identity, expression);
             let q = [rotation[0], rotation[1].map(|c| -c)];
             let mut p = x.map(|x| [0, 1].map(|r| q[r][0] * x[0] + q[r][1] * x[1] + q[r][2] * x[2]));
-            let iod3 = (0..3).map(|c| (x[36][c] - x[45][c]).powi(2)).sum::<f64>().sqrt();
+            let iod3 = (0..3)
+                .map(|c| (x[36][c] - x[45][c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
             let scale = rng.range(120.0, 360.0) / iod3.max(1e-12);
             let t = [rng.range(200.0, 800.0), rng.range(200.0, 800.0)];
             for pt in &mut p {
@@ -152,7 +166,13 @@ pub fn ground_truth_faces(
                 pt[0] += options.noise_iod * iod * rng.normal();
                 pt[1] += options.noise_iod * iod * rng.normal();
             }
-            GroundTruthFace { identity, expression, rotation, landmarks: p, inter_ocular: iod }
+            GroundTruthFace {
+                identity,
+                expression,
+                rotation,
+                landmarks: p,
+                inter_ocular: iod,
+            }
         })
         .collect()
 }
@@ -270,9 +290,12 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
         ));
     }
     if !(o.noise_iod >= 0.0 && o.noise_iod.is_finite()) {
-        return Err(FitError::InvalidOptions("noise_iod must be finite and ≥ 0".into()));
+        return Err(FitError::InvalidOptions(
+            "noise_iod must be finite and ≥ 0".into(),
+        ));
     }
-    let spec = SyntheticSpec::new(o.identities + o.held_out, o.expressions, o.seed).with_vertices(o.vertices);
+    let spec = SyntheticSpec::new(o.identities + o.held_out, o.expressions, o.seed)
+        .with_vertices(o.vertices);
     let full = template::synthetic::try_generate(&spec)
         .map_err(|e| FitError::InvalidOptions(format!("synthetic database: {e}")))?;
     let db = identity_subset(&full, 0..o.identities)?;
@@ -280,16 +303,28 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
     let mut rows = Vec::new();
     for &search in &o.searches {
         for &variant in &o.variants {
-            let fo = FitOptions { search, dlm: variant, ..o.fit.clone() };
+            let fo = FitOptions {
+                search,
+                dlm: variant,
+                ..o.fit.clone()
+            };
             let fitter = Fitter::try_new(&db, &fo)?;
             rows.push(evaluate(&fitter, &faces, search, variant));
         }
     }
-    Ok(EvalReport { options: o.clone(), rows })
+    Ok(EvalReport {
+        options: o.clone(),
+        rows,
+    })
 }
 
 /// Fits every face and summarises.
-fn evaluate(fitter: &Fitter<'_>, faces: &[GroundTruthFace], search: SearchKind, dlm: DlmVariant) -> EvalRow {
+fn evaluate(
+    fitter: &Fitter<'_>,
+    faces: &[GroundTruthFace],
+    search: SearchKind,
+    dlm: DlmVariant,
+) -> EvalRow {
     let (mut pose, mut yaw, mut pitch, mut roll) = (vec![], vec![], vec![], vec![]);
     let (mut nme, mut ke, mut ms, mut steps) = (vec![], vec![], vec![], vec![]);
     let (mut hits, mut failures) = (0usize, 0usize);
@@ -304,7 +339,14 @@ fn evaluate(fitter: &Fitter<'_>, faces: &[GroundTruthFace], search: SearchKind, 
         yaw.push(angle_diff_deg(ty, fy));
         pitch.push(angle_diff_deg(tp, fp));
         roll.push(angle_diff_deg(tr, fr));
-        let top = fit.beta.iter().enumerate().fold((0, f64::NEG_INFINITY), |b, (i, &x)| if x > b.1 { (i, x) } else { b });
+        let top = fit
+            .beta
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |b, (i, &x)| if x > b.1 { (i, x) } else { b },
+            );
         hits += usize::from(top.0 == f.expression);
         nme.push(fit.nme);
         ke.push(fit.kendall_error);
@@ -322,7 +364,11 @@ fn evaluate(fitter: &Fitter<'_>, faces: &[GroundTruthFace], search: SearchKind, 
         yaw_error_median_deg: quantile(yaw, 0.5),
         pitch_error_median_deg: quantile(pitch, 0.5),
         roll_error_median_deg: quantile(roll, 0.5),
-        expression_top1: if fitted == 0 { 0.0 } else { hits as f64 / fitted as f64 },
+        expression_top1: if fitted == 0 {
+            0.0
+        } else {
+            hits as f64 / fitted as f64
+        },
         nme_median: quantile(nme, 0.5),
         kendall_error_median: quantile(ke, 0.5),
         fit_ms_median: quantile(ms, 0.5),
@@ -352,7 +398,19 @@ impl EvalReport {
         let _ = writeln!(
             s,
             "{:<9} {:<8} {:>9} {:>9} {:>6} {:>6} {:>6} {:>8} {:>7} {:>8} {:>6} {:>8} {:>5}",
-            "search", "dlm", "pose med", "pose p90", "yaw", "pitch", "roll", "expr@1", "NME", "Kendall", "steps", "ms/fit", "fail"
+            "search",
+            "dlm",
+            "pose med",
+            "pose p90",
+            "yaw",
+            "pitch",
+            "roll",
+            "expr@1",
+            "NME",
+            "Kendall",
+            "steps",
+            "ms/fit",
+            "fail"
         );
         for r in &self.rows {
             let _ = writeln!(

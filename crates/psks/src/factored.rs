@@ -1,19 +1,24 @@
 //! The factored initial search: the closed-form energy of [`crate::energy`] per
 //! template, searched over the view sphere instead of a rotation tensor.
 //!
-//! 1. For every template t compute its moments u_t, w_t (2 × 68 × 3 multiply-adds;
-//!    C_t and the nose axis are precomputed) and score a coarse grid of views
-//!    (a few dozen flops each); roll is the phase of the complex inner product and
-//!    scale cancels, so neither is searched.
-//! 2. Refine the view of the `refine_top` best templates by Newton's method on
-//!    the sphere ([`crate::view`]); the best refined view v* is then close to the
-//!    optimum of every template.
-//! 3. Score all templates at v*, refine the `refine_top` best again, keep the best.
+//! Roll is the phase of the complex inner product and scale cancels, so only
+//! the view direction v is searched, and for a template with moments u, w, C a
+//! view costs a few dozen flops.
 //!
-//! rayon runs over chunks of templates; every selection orders by (score
-//! descending, template index ascending), so the result is deterministic.
+//! 1. The mean template (the average of all relative landmark sets, prepared
+//!    once) is scored on the coarse view grid and its best view refined by
+//!    Newton's method on the sphere ([`crate::view`]): v₁, close to the pose of
+//!    every template because they share one head frame.
+//! 2. Every template's u, w (2 × 68 × 3 multiply-adds, f32 over an f32 copy of the
+//!    landmark sets, rayon over chunks) are scored at v₁ with its precomputed C.
+//! 3. The `refine_top` best are refined from v₁ in f64; the best refined view v₂
+//!    re-scores all templates (u, w are view-independent, so this is cheap) and
+//!    any new member of the top set is refined too.
+//!
+//! Every selection orders by (score descending, template index ascending), so
+//! the result is deterministic.
 
-use crate::energy::{Moments, Source, linear_moments, score};
+use crate::energy::{K, Moments, Source, linear_moments, score};
 use crate::fitter::Prepared;
 use crate::pose::Vec3;
 use rayon::prelude::*;
@@ -21,7 +26,7 @@ use rayon::prelude::*;
 /// Newton iterations per refined view.
 const REFINE_ITERATIONS: usize = 30;
 /// Templates per rayon task.
-const CHUNK: usize = 64;
+const CHUNK: usize = 128;
 
 /// A template with its best view and score.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,53 +37,121 @@ pub(crate) struct Candidate {
 }
 
 fn order(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
-    b.score.total_cmp(&a.score).then(a.template.cmp(&b.template))
+    b.score
+        .total_cmp(&a.score)
+        .then(a.template.cmp(&b.template))
+}
+
+#[inline]
+fn dot68_f32(a: &[f32], b: &[f32]) -> f32 {
+    let (a, b) = (&a[..K], &b[..K]);
+    let mut acc = [0f32; 4];
+    for (ca, cb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        for l in 0..4 {
+            acc[l] += ca[l] * cb[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// The best template and view for a source DLM.
 pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) -> Candidate {
     let variant = source.variant;
-    let count = p.rel.len();
-    // Moments of every template against this source.
-    let moments: Vec<Moments> = (0..count)
-        .into_par_iter()
+    let top = top.max(1);
+    let refine = |m: &Moments, v0: Vec3| {
+        crate::view::refine(|v| score(variant, m, v), v0, REFINE_ITERATIONS)
+    };
+
+    // 1. The mean template on the coarse grid, refined.
+    let mean = {
+        let (u, w, n) = linear_moments(source, &p.mean);
+        Moments {
+            u,
+            w,
+            n,
+            c: p.mean_gram,
+        }
+    };
+    let start = views
+        .iter()
+        .fold((views[0], f64::NEG_INFINITY), |b, &v| {
+            let s = score(variant, &mean, v);
+            if s > b.1 { (v, s) } else { b }
+        })
+        .0;
+    let v1 = refine(&mean, start).0;
+
+    // 2. Every template's linear moments (f32), scored at v1.
+    let (a32, b32): (Vec<f32>, Vec<f32>) = source
+        .a
+        .iter()
+        .zip(&source.b)
+        .map(|(&a, &b)| (a as f32, b as f32))
+        .unzip();
+    let moments: Vec<Moments> = p
+        .rel32
+        .par_iter()
         .with_min_len(CHUNK)
-        .map(|t| {
-            let (u, w, _) = linear_moments(source, &p.rel[t]);
-            Moments { u, w, n: p.nose[t], c: p.gram[t] }
+        .enumerate()
+        .map(|(t, x)| {
+            let col = |c: usize| &x[c * K..(c + 1) * K];
+            let u = [0, 1, 2].map(|c| f64::from(dot68_f32(&a32, col(c))));
+            let w = [0, 1, 2].map(|c| f64::from(dot68_f32(&b32, col(c))));
+            Moments {
+                u,
+                w,
+                n: p.nose[t],
+                c: p.gram[t],
+            }
         })
         .collect();
-    let best_on = |views: &[Vec3]| -> Vec<Candidate> {
-        (0..count)
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .map(|t| {
-                let mut best = Candidate { template: t, view: views[0], score: f64::NEG_INFINITY };
-                for &v in views {
-                    let s = score(variant, &moments[t], v);
-                    if s > best.score {
-                        best = Candidate { template: t, view: v, score: s };
-                    }
+    let top_at = |v: Vec3| -> Vec<usize> {
+        let mut all: Vec<Candidate> = moments
+            .iter()
+            .enumerate()
+            .map(|(t, m)| Candidate {
+                template: t,
+                view: v,
+                score: score(variant, m, v),
+            })
+            .collect();
+        let k = top.min(all.len());
+        all.select_nth_unstable_by(k - 1, order);
+        all.truncate(k);
+        all.sort_by(order);
+        all.into_iter().map(|c| c.template).collect()
+    };
+    // 3. Exact (f64) moments and Newton refinement of the best few.
+    let refine_set = |set: &[usize], v0: Vec3| -> Vec<Candidate> {
+        set.par_iter()
+            .map(|&t| {
+                let (u, w, n) = linear_moments(source, &p.rel[t]);
+                let m = Moments {
+                    u,
+                    w,
+                    n,
+                    c: p.gram[t],
+                };
+                let (v, s) = refine(&m, v0);
+                Candidate {
+                    template: t,
+                    view: v,
+                    score: s,
                 }
-                best
             })
             .collect()
     };
-    let refine_best = |mut all: Vec<Candidate>| -> Candidate {
-        all.sort_by(order);
-        all.truncate(top.max(1));
-        let mut refined: Vec<Candidate> = all
-            .par_iter()
-            .map(|c| {
-                let m = &moments[c.template];
-                let (v, s) = crate::view::refine(|v| score(variant, m, v), c.view, REFINE_ITERATIONS);
-                Candidate { template: c.template, view: v, score: s }
-            })
-            .collect();
+    let first_set = top_at(v1);
+    let mut refined = refine_set(&first_set, v1);
+    refined.sort_by(order);
+    let v2 = refined[0].view;
+    let fresh: Vec<usize> = top_at(v2)
+        .into_iter()
+        .filter(|t| !first_set.contains(t))
+        .collect();
+    if !fresh.is_empty() {
+        refined.extend(refine_set(&fresh, v2));
         refined.sort_by(order);
-        refined[0]
-    };
-    let first = refine_best(best_on(views));
-    let second = refine_best(best_on(&[first.view]));
-    if order(&second, &first).is_le() { second } else { first }
+    }
+    refined[0]
 }

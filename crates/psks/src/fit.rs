@@ -14,6 +14,24 @@
 //! so `image_from_model = [scale · (F R_head)_{0..2} | translation]` for a point in
 //! the template frame, and a mesh posed as `R_head · X` (glTF camera axes: +y up,
 //! +z toward the camera) projects with `scale · diag(1, −1) · [x y] + translation`.
+//!
+//! # Weights
+//! `alpha` and `beta` weigh the **raw** template vertices `V_{i,e}` (head frame,
+//! as stored in the `TemplateDb`, not pre-shape normalised): the fitted mesh is
+//!
+//! ```text
+//! mesh = Σ_i Σ_e alpha[i] · beta[e] · V_{i,e}        (alpha, beta ≥ 0, each summing to 1)
+//! ```
+//!
+//! and its 68 landmark vertices, posed and projected with `rotation`, `scale` and
+//! `translation` as above, are `fitted_landmarks` (to rounding). The path search
+//! works on these raw weights directly: a geodesic step of Eq. 10 between
+//! pre-shapes is, up to translation and scale, a convex blend of the raw shapes,
+//! so no conversion is needed (see `psks::regenerate`).
+//!
+//! # Determinism
+//! The same template, options and landmarks give the same `Fit` bit for bit,
+//! except `timings_ms`, which is wall-clock time.
 
 use serde::{Deserialize, Serialize};
 
@@ -85,9 +103,12 @@ pub struct Fit {
     pub translation: [f64; 2],
     /// The accepted steps, in order.
     pub path: Vec<PathStep>,
-    /// Energy after the initial search and after every accepted step.
+    /// Energy (Eq. 15 in the chosen DLM variant, radians) after the initial
+    /// search and after every accepted step: `energy_history[k]` is
+    /// `path[k].energy_before`, and `path[k].energy_after` is `energy_history[k + 1]`.
     pub energy_history: Vec<f64>,
-    /// Kendall distance between the input landmarks and the fitted projection.
+    /// Kendall distance (radians, full Procrustes in 2D, whatever the DLM variant)
+    /// between the input landmarks and `fitted_landmarks`.
     pub kendall_error: f64,
     /// Mean landmark error in pixels / outer inter-ocular distance (36–45).
     pub nme: f64,

@@ -1,7 +1,10 @@
 //! [`Fitter`]: everything per template computed once, then fits of many faces.
 
 use crate::energy::{K, Shape, Source, energy_of_score, gram_self, moments, relative_shape, score};
-use crate::pose::{Mat3, Vec3, camera_from_head, camera_of_view, dot3, head_from_camera, view_of_head, yaw_pitch_roll};
+use crate::pose::{
+    Mat3, Vec3, camera_from_head, camera_of_view, dot3, head_from_camera, view_of_head,
+    yaw_pitch_roll,
+};
 use crate::tensor::DlmTensor;
 use crate::{FIT_FORMAT_VERSION, Fit, FitError, FitOptions, Pose, SearchKind, Timings};
 use std::time::Instant;
@@ -18,6 +21,12 @@ pub(crate) struct Prepared {
     pub gram: Vec<Mat3>,
     /// Nose axis `X₃₀ − X₂₇`.
     pub nose: Vec<Vec3>,
+    /// `rel` in f32, for the bulk scoring of the factored search.
+    pub rel32: Vec<[f32; 3 * K]>,
+    /// The mean of `rel` over all templates.
+    pub mean: Shape,
+    /// `C` of `mean`.
+    pub mean_gram: Mat3,
 }
 
 /// The initial DLM (Algorithm 3, step 4): a template and a head rotation.
@@ -75,25 +84,39 @@ impl<'a> Fitter<'a> {
             rel: Vec::with_capacity(ni * ne),
             gram: Vec::with_capacity(ni * ne),
             nose: Vec::with_capacity(ni * ne),
+            rel32: Vec::with_capacity(ni * ne),
+            mean: [0.0; 3 * K],
+            mean_gram: [[0.0; 3]; 3],
         };
         for i in 0..ni {
             for e in 0..ne {
                 let x = db.landmarks(i, e);
                 let rel = relative_shape(variant, x);
                 let c = gram_self(&rel);
-                let nose = [0, 1, 2].map(|c| x[crate::energy::NOSE_TIP][c] - x[crate::energy::NOSE_TOP][c]);
-                let bad = |problem: String| FitError::DegenerateTemplate { name: db.name().to_owned(), problem };
+                let nose = [0, 1, 2]
+                    .map(|c| x[crate::energy::NOSE_TIP][c] - x[crate::energy::NOSE_TOP][c]);
+                let bad = |problem: String| FitError::DegenerateTemplate {
+                    name: db.name().to_owned(),
+                    problem,
+                };
                 if !(c[0][0] + c[1][1] + c[2][2] > 0.0) {
-                    return Err(bad(format!("the landmarks of mesh ({i}, {e}) all coincide")));
+                    return Err(bad(format!(
+                        "the landmarks of mesh ({i}, {e}) all coincide"
+                    )));
                 }
                 if variant == dlm::DlmVariant::Paper && dot3(nose, nose) == 0.0 {
                     return Err(bad(format!("mesh ({i}, {e}) has a zero-length nose axis")));
+                }
+                prepared.rel32.push(rel.map(|x| x as f32));
+                for (m, x) in prepared.mean.iter_mut().zip(&rel) {
+                    *m += x / (ni * ne) as f64;
                 }
                 prepared.rel.push(rel);
                 prepared.gram.push(c);
                 prepared.nose.push(nose);
             }
         }
+        prepared.mean_gram = gram_self(&prepared.mean);
         let tensor = (options.search == SearchKind::Paper)
             .then(|| DlmTensor::build(db, &options.rotation_grid, variant));
         let views = options
@@ -102,11 +125,21 @@ impl<'a> Fitter<'a> {
             .iter()
             .flat_map(|&y| {
                 options.view_grid.pitch_deg.iter().map(move |&p| {
-                    view_of_head(&crate::pose::head_rotation(y.to_radians(), p.to_radians(), 0.0))
+                    view_of_head(&crate::pose::head_rotation(
+                        y.to_radians(),
+                        p.to_radians(),
+                        0.0,
+                    ))
                 })
             })
             .collect();
-        Ok(Self { db, options: options.clone(), prepared, tensor, views })
+        Ok(Self {
+            db,
+            options: options.clone(),
+            prepared,
+            tensor,
+            views,
+        })
     }
 
     /// The options this fitter was prepared with.
@@ -161,13 +194,26 @@ impl<'a> Fitter<'a> {
                 (hit.template, tensor.rotations[hit.rotation])
             }
             None => {
-                let c = crate::factored::search(&self.prepared, &source, &self.views, self.options.refine_top);
+                let c = crate::factored::search(
+                    &self.prepared,
+                    &source,
+                    &self.views,
+                    self.options.refine_top,
+                );
                 (c.template, head_from_camera(&camera_of_view(c.view)))
             }
         };
         let m = moments(&source, &self.prepared.rel[template]);
-        let energy = energy_of_score(source.variant, score(source.variant, &m, view_of_head(&rotation)));
-        Ok(InitialDlm { identity: template / ne, expression: template % ne, rotation, energy })
+        let energy = energy_of_score(
+            source.variant,
+            score(source.variant, &m, view_of_head(&rotation)),
+        );
+        Ok(InitialDlm {
+            identity: template / ne,
+            expression: template % ne,
+            rotation,
+            energy,
+        })
     }
 
     /// The path search from an initial DLM, and the [`Fit`] it ends in
@@ -176,7 +222,11 @@ impl<'a> Fitter<'a> {
     /// # Errors
     /// [`FitError::DegenerateLandmarks`]; [`FitError::InvalidOptions`] when the
     /// initial DLM indexes no template.
-    pub fn path_search(&self, points: &[[f64; 2]; K], initial: &InitialDlm) -> Result<Fit, FitError> {
+    pub fn path_search(
+        &self,
+        points: &[[f64; 2]; K],
+        initial: &InitialDlm,
+    ) -> Result<Fit, FitError> {
         let source = Source::try_new(points, self.options.dlm)?;
         let (ni, ne) = (self.prepared.identities, self.prepared.expressions);
         if initial.identity >= ni || initial.expression >= ne {
@@ -196,7 +246,11 @@ impl<'a> Fitter<'a> {
     }
 
     /// The fitted landmark set, pose, scale and translation, and the metrics.
-    fn assemble(&self, points: &[[f64; 2]; K], out: crate::path::PathOutcome) -> Result<Fit, FitError> {
+    fn assemble(
+        &self,
+        points: &[[f64; 2]; K],
+        out: crate::path::PathOutcome,
+    ) -> Result<Fit, FitError> {
         let db = self.db;
         let x = crate::regenerate::blend_landmarks(db, &out.alpha, &out.beta);
         // Procrustes in the image plane: pixel ≈ λ·y with complex λ = s·e^{iψ}.
@@ -216,19 +270,29 @@ impl<'a> Fitter<'a> {
             yy += y0 * y0 + y1 * y1;
         }
         if !(yy > 0.0) {
-            return Err(FitError::DegenerateLandmarks("the fitted projection has zero size".into()));
+            return Err(FitError::DegenerateLandmarks(
+                "the fitted projection has zero size".into(),
+            ));
         }
         let scale = re.hypot(im) / yy;
         let (sp, cp) = im.atan2(re).sin_cos();
         let q1 = [0, 1, 2].map(|c| cp * q0[0][c] - sp * q0[1][c]);
         let q2 = [0, 1, 2].map(|c| sp * q0[0][c] + cp * q0[1][c]);
         let q: Mat3 = [q1, q2, q0[2]];
-        let xm = x.iter().fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]]).map(|c| c / K as f64);
+        let xm = x
+            .iter()
+            .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
+            .map(|c| c / K as f64);
         let translation = [sm[0] - scale * dot3(q1, xm), sm[1] - scale * dot3(q2, xm)];
         let rotation = head_from_camera(&q);
         let fitted: Vec<[f64; 2]> = x
             .iter()
-            .map(|p| [scale * dot3(q1, *p) + translation[0], scale * dot3(q2, *p) + translation[1]])
+            .map(|p| {
+                [
+                    scale * dot3(q1, *p) + translation[0],
+                    scale * dot3(q2, *p) + translation[1],
+                ]
+            })
             .collect();
         let (yaw, pitch, roll) = yaw_pitch_roll(&rotation);
         debug_assert!({
@@ -250,7 +314,11 @@ impl<'a> Fitter<'a> {
             beta: out.beta,
             identity_names: db.identity_names().to_vec(),
             expression_names: db.expression_names().to_vec(),
-            pose: Pose { yaw_deg: yaw.to_degrees(), pitch_deg: pitch.to_degrees(), roll_deg: roll.to_degrees() },
+            pose: Pose {
+                yaw_deg: yaw.to_degrees(),
+                pitch_deg: pitch.to_degrees(),
+                roll_deg: roll.to_degrees(),
+            },
             rotation,
             scale,
             translation,
@@ -269,6 +337,10 @@ impl<'a> Fitter<'a> {
 ///
 /// # Errors
 /// See [`Fitter::try_new`] and [`Fitter::fit`].
-pub fn fit(template: &TemplateDb, landmarks: &dlm::Landmarks, options: &FitOptions) -> Result<Fit, FitError> {
+pub fn fit(
+    template: &TemplateDb,
+    landmarks: &dlm::Landmarks,
+    options: &FitOptions,
+) -> Result<Fit, FitError> {
     Fitter::try_new(template, options)?.fit(landmarks)
 }

@@ -27,6 +27,11 @@
 //! # Ok(()) }
 //! ```
 #![deny(missing_docs)]
+// `!(x > t)` is deliberate throughout: it rejects NaN along with small values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over the 3 coordinates and the 68 landmarks read like the math.
+#![allow(clippy::needless_range_loop)]
+#![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod energy;
 mod error;

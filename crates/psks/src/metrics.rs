@@ -27,7 +27,10 @@ pub fn kendall_distance_2d(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
     // |ẑ_a − e^{iφ} ẑ_b|² = 2 − 2 cos ρ = 4 sin²(ρ/2), computed without cancellation
     // from the residual of the optimal alignment.
     let (sa, sb) = (aa.sqrt(), bb.sqrt());
-    let phase = (re / re.hypot(im).max(f64::MIN_POSITIVE), im / re.hypot(im).max(f64::MIN_POSITIVE));
+    let phase = (
+        re / re.hypot(im).max(f64::MIN_POSITIVE),
+        im / re.hypot(im).max(f64::MIN_POSITIVE),
+    );
     let mut chord2 = 0.0;
     for (p, q) in a.iter().zip(b) {
         let (a0, a1) = ((p[0] - ma[0]) / sa, (p[1] - ma[1]) / sa);
@@ -42,5 +45,9 @@ pub fn kendall_distance_2d(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
 /// Landmark-wise mean Euclidean distance divided by `norm`.
 #[must_use]
 pub fn normalised_mean_error(a: &[[f64; 2]], b: &[[f64; 2]], norm: f64) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).sum::<f64>() / (a.len() as f64 * norm)
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+        .sum::<f64>()
+        / (a.len() as f64 * norm)
 }

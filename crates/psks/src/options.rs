@@ -8,7 +8,9 @@ use std::str::FromStr;
 /// How the initial DLM is found (Algorithm 3, step 4).
 ///
 /// Serialised in snake case (`"paper"`, `"factored"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum SearchKind {
     /// The paper's explicit DLM tensor: every template under every rotation of
@@ -74,7 +76,11 @@ impl Default for RotationGrid {
     /// The paper's 125 rotations: each angle in {−30, −15, 0, 15, 30}°.
     fn default() -> Self {
         let g = vec![-30.0, -15.0, 0.0, 15.0, 30.0];
-        Self { yaw_deg: g.clone(), pitch_deg: g.clone(), roll_deg: g }
+        Self {
+            yaw_deg: g.clone(),
+            pitch_deg: g.clone(),
+            roll_deg: g,
+        }
     }
 }
 
@@ -97,9 +103,17 @@ impl RotationGrid {
     /// When `index ≥ len()`.
     #[must_use]
     pub fn angles(&self, index: usize) -> (f64, f64, f64) {
-        assert!(index < self.len(), "rotation {index} out of a grid of {}", self.len());
+        assert!(
+            index < self.len(),
+            "rotation {index} out of a grid of {}",
+            self.len()
+        );
         let (np, nr) = (self.pitch_deg.len(), self.roll_deg.len());
-        (self.yaw_deg[index / (np * nr)], self.pitch_deg[(index / nr) % np], self.roll_deg[index % nr])
+        (
+            self.yaw_deg[index / (np * nr)],
+            self.pitch_deg[(index / nr) % np],
+            self.roll_deg[index % nr],
+        )
     }
 }
 
@@ -129,12 +143,16 @@ impl Default for ViewGrid {
 pub struct FitOptions {
     /// The initial search.
     pub search: SearchKind,
-    /// The DLM construction the energy uses.
+    /// The DLM construction the energy uses. Default [`DlmVariant::Kendall`]:
+    /// on the ground-truth benchmark (0.5 % IOD noise) it gives ~30 % lower pose
+    /// error and ~10 % lower NME than the paper's nose-frame DLM.
     pub dlm: DlmVariant,
     /// Geodesic step k of Eq. 10, in (0, 1]; the paper's 0.1.
     pub step: f64,
     /// How many times k is halved when no direction lowers the energy any more
-    /// (0: the paper's fixed step).
+    /// (0: the paper's fixed step). Default 1: on the ground-truth benchmark one
+    /// halving lowers the Kendall error by ~2 % and the p90 pose error by ~0.1°;
+    /// more halvings gain little more and cost ~3× the path-search time.
     pub step_halvings: usize,
     /// At most this many accepted steps in the path search.
     pub max_iterations: usize,
@@ -156,7 +174,7 @@ impl Default for FitOptions {
             search: SearchKind::default(),
             dlm: DlmVariant::Kendall,
             step: 0.1,
-            step_halvings: 3,
+            step_halvings: 1,
             max_iterations: 2000,
             tolerance: 1e-12,
             rotation_grid: RotationGrid::default(),
@@ -188,9 +206,17 @@ impl FitOptions {
         {
             return bad("view_grid is empty");
         }
-        let grid = [&self.rotation_grid.yaw_deg, &self.rotation_grid.pitch_deg, &self.rotation_grid.roll_deg];
+        let grid = [
+            &self.rotation_grid.yaw_deg,
+            &self.rotation_grid.pitch_deg,
+            &self.rotation_grid.roll_deg,
+        ];
         let views = [&self.view_grid.yaw_deg, &self.view_grid.pitch_deg];
-        if grid.iter().chain(views.iter()).any(|g| g.iter().any(|a| !a.is_finite())) {
+        if grid
+            .iter()
+            .chain(views.iter())
+            .any(|g| g.iter().any(|a| !a.is_finite()))
+        {
             return bad("grid angles must be finite");
         }
         if self.view_grid.pitch_deg.iter().any(|p| p.abs() >= 90.0) {

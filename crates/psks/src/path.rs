@@ -16,7 +16,9 @@
 //! nothing; then optionally halve k and go on. Rotation is the exact best view for
 //! the current shape ([`crate::view`]), recomputed after every accepted step.
 
-use crate::energy::{Moments, Shape, Source, blend_into, blend_moments, energy_of_score, gram, moments, score};
+use crate::energy::{
+    Moments, Shape, Source, blend_into, blend_moments, energy_of_score, gram, moments, score,
+};
 use crate::fitter::Prepared;
 use crate::pose::{Vec3, dot3};
 use crate::{Direction, FitOptions, PathStep};
@@ -24,8 +26,11 @@ use rayon::prelude::*;
 
 /// Newton iterations of one rotation refinement.
 const ROTATION_ITERATIONS: usize = 20;
-/// Candidate sets at least this large are scored in parallel.
-const PARALLEL_CANDIDATES: usize = 64;
+/// Candidate sets are scored in parallel only from this size: a step's work
+/// (~150 candidates × ~200 flops) is shorter than a rayon fork-join on a busy
+/// machine, so the path search runs on the caller's thread (batch callers
+/// parallelise over faces instead; [`crate::Fitter`] is `Sync`).
+const PARALLEL_CANDIDATES: usize = 4096;
 
 /// The outcome of a path search.
 #[derive(Debug, Clone)]
@@ -33,7 +38,6 @@ pub(crate) struct PathOutcome {
     pub alpha: Vec<f64>,
     pub beta: Vec<f64>,
     pub view: Vec3,
-    pub energy: f64,
     pub path: Vec<PathStep>,
     pub history: Vec<f64>,
 }
@@ -85,7 +89,11 @@ impl State<'_> {
         self.path.push(PathStep {
             direction,
             candidate,
-            k: if direction == Direction::Rotation { 0.0 } else { self.k },
+            k: if direction == Direction::Rotation {
+                0.0
+            } else {
+                self.k
+            },
             theta,
             energy_before: self.energy,
             energy_after: e,
@@ -95,28 +103,57 @@ impl State<'_> {
     }
 
     /// Algorithm 1 along one direction with fixed candidates; true when a step was kept.
+    ///
+    /// The cross moments `C_{X,B_i}` of the current shape X with every candidate are
+    /// kept up to date instead of recomputed: a step `X ← (1 − λ) X + λ B_c` turns
+    /// them into `(1 − λ) C_{X,B_i} + λ C_{B_c,B_i}`, and the row `C_{B_c,·}` is
+    /// computed once per candidate that is ever chosen (the same few are chosen
+    /// again and again), so a step costs O(candidates), not O(candidates × 68).
     fn direction(&mut self, direction: Direction, candidates: &[(Box<Shape>, Moments)]) -> bool {
+        let n = candidates.len();
+        let par = n >= PARALLEL_CANDIDATES;
+        let shape = &*self.shape;
+        let mut cross: Vec<[[f64; 3]; 3]> = if par {
+            candidates
+                .par_iter()
+                .with_min_len(16)
+                .map(|(b, _)| gram(shape, b))
+                .collect()
+        } else {
+            candidates.iter().map(|(b, _)| gram(shape, b)).collect()
+        };
+        let mut rows: Vec<Option<Vec<[[f64; 3]; 3]>>> = vec![None; n];
         let mut any = false;
         while !self.full() {
             let variant = self.source.variant;
-            let (shape, m, view, k) = (&*self.shape, &self.m, self.view, self.k);
+            let (m, view, k) = (&self.m, self.view, self.k);
             let tr = |c: &[[f64; 3]; 3]| c[0][0] + c[1][1] + c[2][2];
-            let eval = |(i, (b, mb)): (usize, &(Box<Shape>, Moments))| {
-                let c_ab = gram(shape, b);
-                match crate::energy::geodesic_blend(tr(&m.c), tr(&mb.c), tr(&c_ab), k) {
+            let cross_ref = &cross;
+            let eval = |(i, (_, mb)): (usize, &(Box<Shape>, Moments))| {
+                let c_ab = &cross_ref[i];
+                match crate::energy::geodesic_blend(tr(&m.c), tr(&mb.c), tr(c_ab), k) {
                     Some((lambda, theta)) => {
-                        let mm = blend_moments(m, mb, &c_ab, lambda);
+                        let mm = blend_moments(m, mb, c_ab, lambda);
                         (score(variant, &mm, view), i, lambda, theta)
                     }
                     None => (f64::NEG_INFINITY, i, 0.0, 0.0),
                 }
             };
             let pick = |a: (f64, usize, f64, f64), b: (f64, usize, f64, f64)| {
-                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a }
+                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                    b
+                } else {
+                    a
+                }
             };
             let none = (f64::NEG_INFINITY, usize::MAX, 0.0, 0.0);
-            let best = if candidates.len() >= PARALLEL_CANDIDATES {
-                candidates.par_iter().enumerate().with_min_len(16).map(eval).reduce(|| none, pick)
+            let best = if par {
+                candidates
+                    .par_iter()
+                    .enumerate()
+                    .with_min_len(32)
+                    .map(eval)
+                    .reduce(|| none, pick)
             } else {
                 candidates.iter().enumerate().map(eval).fold(none, pick)
             };
@@ -135,6 +172,25 @@ impl State<'_> {
             weights.iter_mut().for_each(|x| *x *= 1.0 - lambda);
             weights[c] += lambda;
             blend_into(&mut self.shape[..], &candidates[c].0[..], lambda);
+            let row = rows[c].get_or_insert_with(|| {
+                let bc = &*candidates[c].0;
+                if par {
+                    candidates
+                        .par_iter()
+                        .with_min_len(16)
+                        .map(|(b, _)| gram(bc, b))
+                        .collect()
+                } else {
+                    candidates.iter().map(|(b, _)| gram(bc, b)).collect()
+                }
+            });
+            for (x, r) in cross.iter_mut().zip(row.iter()) {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        x[i][j] = (1.0 - lambda) * x[i][j] + lambda * r[i][j];
+                    }
+                }
+            }
             self.m = moments(self.source, &self.shape);
             self.score = score(variant, &self.m, self.view);
             let e = self.energy_of(self.score);
@@ -201,12 +257,15 @@ pub(crate) fn search(
     loop {
         let before = st.path.len();
         // Expression direction: candidates Σ_i α_i X_{i,e}, fixed while α is.
-        let expr: Vec<_> =
-            (0..ne).map(|e| blend_set(p, source, &st.alpha, |i| i * ne + e)).collect();
+        let expr: Vec<_> = (0..ne)
+            .map(|e| blend_set(p, source, &st.alpha, |i| i * ne + e))
+            .collect();
         st.direction(Direction::Expression, &expr);
         // Identity direction: candidates Σ_e β_e X_{i,e}, fixed while β is.
         let ids: Vec<_> = if ni > 1 {
-            (0..ni).into_par_iter().with_min_len(16).map(|i| blend_set(p, source, &st.beta, |e| i * ne + e)).collect()
+            (0..ni)
+                .map(|i| blend_set(p, source, &st.beta, |e| i * ne + e))
+                .collect()
         } else {
             Vec::new()
         };
@@ -227,7 +286,6 @@ pub(crate) fn search(
         alpha: st.alpha,
         beta: st.beta,
         view: st.view,
-        energy: st.energy,
         path: st.path,
         history: st.history,
     }

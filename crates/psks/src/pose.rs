@@ -18,7 +18,11 @@ pub(crate) fn dot3(a: Vec3, b: Vec3) -> f64 {
 
 #[inline]
 pub(crate) fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -52,11 +56,6 @@ pub(crate) fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
         }
     }
     m
-}
-
-/// `Aᵀ`.
-pub(crate) fn transpose(a: &Mat3) -> Mat3 {
-    [[a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], [a[0][2], a[1][2], a[2][2]]]
 }
 
 /// Rotation about +x by `a` radians.
@@ -161,7 +160,7 @@ mod tests {
             let (y2, p2, r2) = yaw_pitch_roll(&m);
             prop_assert!((y - y2).abs() < 1e-9 && (p - p2).abs() < 1e-9 && (r - r2).abs() < 1e-9);
             // Orthonormal with det +1.
-            let mt = transpose(&m);
+            let mt = [[m[0][0], m[1][0], m[2][0]], [m[0][1], m[1][1], m[2][1]], [m[0][2], m[1][2], m[2][2]]];
             let i = mat_mul(&m, &mt);
             for a in 0..3 { for b in 0..3 {
                 prop_assert!((i[a][b] - f64::from(u8::from(a == b))).abs() < 1e-12);
@@ -181,7 +180,8 @@ mod tests {
         fn angle_between_matches_trace_form(y in -1.0f64..1.0, p in -1.0f64..1.0, r in -1.0f64..1.0) {
             let a = head_rotation(y, p, r);
             let b = head_rotation(0.2, -0.1, 0.05);
-            let m = mat_mul(&a, &transpose(&b));
+            let bt = [[b[0][0], b[1][0], b[2][0]], [b[0][1], b[1][1], b[2][1]], [b[0][2], b[1][2], b[2][2]]];
+            let m = mat_mul(&a, &bt);
             let c = ((m[0][0] + m[1][1] + m[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0);
             prop_assert!((rotation_angle_between(&a, &b) - c.acos()).abs() < 1e-7);
         }

@@ -46,7 +46,12 @@ pub fn blend_landmarks(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> [[f64; 3
 pub fn image_from_model(fit: &Fit) -> [[f64; 4]; 2] {
     let q = camera_from_head(&fit.rotation);
     let row = |r: usize| {
-        [fit.scale * q[r][0], fit.scale * q[r][1], fit.scale * q[r][2], fit.translation[r]]
+        [
+            fit.scale * q[r][0],
+            fit.scale * q[r][1],
+            fit.scale * q[r][2],
+            fit.translation[r],
+        ]
     };
     [row(0), row(1)]
 }

@@ -3,9 +3,10 @@
 //! Every template landmark set X_{i,e} is posed by every rotation R of the grid,
 //! projected orthographically (`p_j = P·F·R·X_j`) and turned into a 2D DLM of the
 //! chosen variant (the same construction as the source DLM). Storage is f32,
-//! one entry of `2 × 72` values per (rotation, template): the a column then the b
-//! column, each padded from 68 to 72 with zeros so that the dot products run in
-//! fixed chunks of 8 lanes. Entry `(r, t)` is at `(r · T + t) · 144`.
+//! one entry of `2 × 68` values per (rotation, template): the a column then the b
+//! column, so that the dot products run in 17 fixed chunks of 4 lanes. Entry
+//! `(r, t)` is at `(r · T + t) · 136`. At 150 × 20 templates and 125 rotations
+//! that is 204 MB, streamed once per search: the search is memory-bound.
 //!
 //! The search scores every entry against the source DLM — Kendall:
 //! `|⟨z_s, z_t⟩|² = (a·a' + b·b')² + (a·b' − b·a')²`; paper: `a·a' + b·b'` — rayon
@@ -19,8 +20,8 @@ use dlm::DlmVariant;
 use rayon::prelude::*;
 use template::TemplateDb;
 
-/// Padded column length.
-const KP: usize = 72;
+/// Column length.
+const KP: usize = K;
 /// f32 values per tensor entry.
 const ENTRY: usize = 2 * KP;
 
@@ -53,27 +54,28 @@ impl DlmTensor {
         let (ni, ne) = (db.identity_count(), db.expression_count());
         let templates = ni * ne;
         let mut data = vec![0f32; rotations.len() * templates * ENTRY];
-        data.par_chunks_mut(templates * ENTRY).zip(&rotations).for_each(|(block, r)| {
-            let q = camera_from_head(r);
-            for (t, entry) in block.chunks_exact_mut(ENTRY).enumerate() {
-                let x = db.landmarks(t / ne, t % ne);
-                let p = x.map(|x| [dot3(q[0], x), dot3(q[1], x)]);
-                // A template that has no DLM under this rotation stays all zeros: score 0.
-                if let Ok(s) = Source::try_new(&p, variant) {
-                    for j in 0..K {
-                        entry[j] = s.a[j] as f32;
-                        entry[KP + j] = s.b[j] as f32;
+        data.par_chunks_mut(templates * ENTRY)
+            .zip(&rotations)
+            .for_each(|(block, r)| {
+                let q = camera_from_head(r);
+                for (t, entry) in block.chunks_exact_mut(ENTRY).enumerate() {
+                    let x = db.landmarks(t / ne, t % ne);
+                    let p = x.map(|x| [dot3(q[0], x), dot3(q[1], x)]);
+                    // A template that has no DLM under this rotation stays all zeros: score 0.
+                    if let Ok(s) = Source::try_new(&p, variant) {
+                        for j in 0..K {
+                            entry[j] = s.a[j] as f32;
+                            entry[KP + j] = s.b[j] as f32;
+                        }
                     }
                 }
-            }
-        });
-        Self { variant, rotations, templates, data }
-    }
-
-    /// Number of f32 values stored.
-    #[cfg(test)]
-    pub(crate) fn len(&self) -> usize {
-        self.data.len()
+            });
+        Self {
+            variant,
+            rotations,
+            templates,
+            data,
+        }
     }
 
     /// The exhaustive search for the highest-scoring entry.
@@ -102,35 +104,52 @@ impl DlmTensor {
             })
             .reduce(|| (f32::NEG_INFINITY, usize::MAX), better);
         if best.1 == usize::MAX {
-            return Err(FitError::DegenerateLandmarks("no tensor entry scores finitely".into()));
+            return Err(FitError::DegenerateLandmarks(
+                "no tensor entry scores finitely".into(),
+            ));
         }
-        Ok(TensorHit { rotation: best.1 / t_count, template: best.1 % t_count })
+        Ok(TensorHit {
+            rotation: best.1 / t_count,
+            template: best.1 % t_count,
+        })
     }
 }
 
 /// The higher score, the lower index on ties: associative and commutative, so
 /// any reduction tree gives the same winner.
 fn better(a: (f32, usize), b: (f32, usize)) -> (f32, usize) {
-    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a }
+    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+        b
+    } else {
+        a
+    }
 }
 
 #[inline]
 fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> f32 {
     let (ta, tb) = entry.split_at(KP);
-    let mut re = [0f32; 8];
-    let mut im = [0f32; 8];
-    for c in 0..KP / 8 {
-        for l in 0..8 {
-            let j = c * 8 + l;
-            re[l] += sa[j] * ta[j] + sb[j] * tb[j];
-            im[l] += sa[j] * tb[j] - sb[j] * ta[j];
-        }
-    }
-    let re: f32 = re.iter().sum();
+    let mut re = [0f32; 4];
     if kendall {
-        let im: f32 = im.iter().sum();
+        let mut im = [0f32; 4];
+        for c in 0..KP / 4 {
+            for l in 0..4 {
+                let j = c * 4 + l;
+                re[l] += sa[j] * ta[j] + sb[j] * tb[j];
+                im[l] += sa[j] * tb[j] - sb[j] * ta[j];
+            }
+        }
+        let (re, im) = (
+            (re[0] + re[1]) + (re[2] + re[3]),
+            (im[0] + im[1]) + (im[2] + im[3]),
+        );
         re * re + im * im
     } else {
-        re
+        for c in 0..KP / 4 {
+            for l in 0..4 {
+                let j = c * 4 + l;
+                re[l] += sa[j] * ta[j] + sb[j] * tb[j];
+            }
+        }
+        (re[0] + re[1]) + (re[2] + re[3])
     }
 }

@@ -44,7 +44,10 @@ pub(crate) fn refine<F: Fn(Vec3) -> f64>(score: F, v0: Vec3, max_iterations: usi
         // Newton for a maximum needs H negative definite; otherwise ascend the gradient
         // with a step scaled by the largest curvature.
         let mut step = if h11 < 0.0 && det > 0.0 {
-            [-(h22 * g[0] - h12 * g[1]) / det, -(-h12 * g[0] + h11 * g[1]) / det]
+            [
+                -(h22 * g[0] - h12 * g[1]) / det,
+                -(-h12 * g[0] + h11 * g[1]) / det,
+            ]
         } else {
             let curv = h11.abs().max(h22.abs()).max(h12.abs()).max(1e-3);
             [g[0] / curv, g[1] / curv]

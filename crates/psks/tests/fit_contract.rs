@@ -1,4 +1,5 @@
 //! The contract of a fit: regeneration, camera, path list, serde, determinism.
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use dlm::DlmVariant;
 use psks::eval::{GroundTruthFace, SyntheticEvalOptions, ground_truth_faces, identity_subset};
@@ -20,12 +21,21 @@ fn template_db() -> &'static TemplateDb {
 }
 
 fn faces(n: usize, noise: f64, seed: u64) -> Vec<GroundTruthFace> {
-    let o = SyntheticEvalOptions { faces: n, noise_iod: noise, seed, ..SyntheticEvalOptions::default() };
+    let o = SyntheticEvalOptions {
+        faces: n,
+        noise_iod: noise,
+        seed,
+        ..SyntheticEvalOptions::default()
+    };
     ground_truth_faces(full_db(), 6..8, &o)
 }
 
 fn options(search: SearchKind, dlm: DlmVariant) -> FitOptions {
-    FitOptions { search, dlm, ..FitOptions::default() }
+    FitOptions {
+        search,
+        dlm,
+        ..FitOptions::default()
+    }
 }
 
 fn all_options() -> Vec<FitOptions> {
@@ -64,13 +74,19 @@ fn regenerated_mesh_reproduces_the_fitted_landmarks() {
             for j in 0..68 {
                 let p = project(&fit, blended[j]);
                 for c in 0..2 {
-                    assert!((regen[j][c] - fit.fitted_landmarks[j][c]).abs() < 1e-8, "{j} {c}");
+                    assert!(
+                        (regen[j][c] - fit.fitted_landmarks[j][c]).abs() < 1e-8,
+                        "{j} {c}"
+                    );
                     assert!((p[c] - fit.fitted_landmarks[j][c]).abs() < 1e-9);
                 }
             }
             // image_from_model is the scaled F·R_head plus translation.
             let m = image_from_model(&fit);
-            assert!((m[0][3] - fit.translation[0]).abs() == 0.0 && (m[1][3] - fit.translation[1]).abs() == 0.0);
+            assert!(
+                (m[0][3] - fit.translation[0]).abs() == 0.0
+                    && (m[1][3] - fit.translation[1]).abs() == 0.0
+            );
         }
     }
 }
@@ -83,7 +99,11 @@ fn rotation_matches_pose_and_weights_are_convex() {
         for f in faces(4, 0.005, 6) {
             let fit = fitter.fit_points(&f.landmarks).unwrap();
             let p = fit.pose;
-            let r = head_rotation(p.yaw_deg.to_radians(), p.pitch_deg.to_radians(), p.roll_deg.to_radians());
+            let r = head_rotation(
+                p.yaw_deg.to_radians(),
+                p.pitch_deg.to_radians(),
+                p.roll_deg.to_radians(),
+            );
             for i in 0..3 {
                 for j in 0..3 {
                     assert!((r[i][j] - fit.rotation[i][j]).abs() < 1e-12);
@@ -115,15 +135,25 @@ fn path_list_is_a_chain_of_falling_energies() {
                 assert!(s.energy_after < s.energy_before);
                 match s.direction {
                     Direction::Rotation => assert_eq!(s.k, 0.0),
-                    Direction::Expression => assert!(s.candidate < 20 && s.k > 0.0 && s.k <= o.step),
+                    Direction::Expression => {
+                        assert!(s.candidate < 20 && s.k > 0.0 && s.k <= o.step)
+                    }
                     Direction::Identity => assert!(s.candidate < 6 && s.k > 0.0 && s.k <= o.step),
                 }
             }
-            assert!(fit.path.iter().any(|s| s.direction == Direction::Expression));
+            assert!(
+                fit.path
+                    .iter()
+                    .any(|s| s.direction == Direction::Expression)
+            );
             // The Kendall variant's energy is the Kendall error of the placed landmarks.
             if o.dlm == DlmVariant::Kendall {
                 let last = *fit.energy_history.last().unwrap();
-                assert!((last - fit.kendall_error).abs() < 1e-9, "{last} vs {}", fit.kendall_error);
+                assert!(
+                    (last - fit.kendall_error).abs() < 1e-9,
+                    "{last} vs {}",
+                    fit.kendall_error
+                );
             }
             let first = psks::kendall_distance_2d(&f.landmarks, &fit.fitted_landmarks);
             assert!((first - fit.kendall_error).abs() < 1e-15);
@@ -146,7 +176,9 @@ fn template_faces_are_recovered_exactly() {
         [2500.0 * q[0] + 400.0, 2500.0 * q[1] + 300.0]
     });
     for dlm in DlmVariant::ALL {
-        let fit = Fitter::new(db, &options(SearchKind::Factored, dlm)).fit_points(&pts).unwrap();
+        let fit = Fitter::new(db, &options(SearchKind::Factored, dlm))
+            .fit_points(&pts)
+            .unwrap();
         assert!(fit.kendall_error < 1e-6, "{dlm}: {}", fit.kendall_error);
         assert!(psks::rotation_angle_between(&fit.rotation, &r).to_degrees() < 1e-3);
         assert!((fit.scale - 2500.0).abs() < 1e-3);
@@ -157,16 +189,30 @@ fn template_faces_are_recovered_exactly() {
 #[test]
 fn the_tensor_finds_a_template_on_the_grid() {
     let db = template_db();
-    let r = head_rotation(15f64.to_radians(), (-30f64).to_radians(), 15f64.to_radians());
+    let r = head_rotation(
+        15f64.to_radians(),
+        (-30f64).to_radians(),
+        15f64.to_radians(),
+    );
     let x = db.landmarks(4, 3);
-    let pts: [[f64; 2]; 68] =
-        x.map(|p| [0, 1].map(|row| (1.0 - 2.0 * row as f64) * (r[row][0] * p[0] + r[row][1] * p[1] + r[row][2] * p[2]) * 1000.0));
+    let pts: [[f64; 2]; 68] = x.map(|p| {
+        [0, 1].map(|row| {
+            (1.0 - 2.0 * row as f64)
+                * (r[row][0] * p[0] + r[row][1] * p[1] + r[row][2] * p[2])
+                * 1000.0
+        })
+    });
     for dlm in DlmVariant::ALL {
-        let init = Fitter::new(db, &options(SearchKind::Paper, dlm)).initial_search(&pts).unwrap();
+        let init = Fitter::new(db, &options(SearchKind::Paper, dlm))
+            .initial_search(&pts)
+            .unwrap();
         assert_eq!((init.identity, init.expression), (4, 3), "{dlm}");
         assert!(init.energy < 1e-3, "{dlm}: {}", init.energy);
         // Roll drops out of the energy, so only the view must match.
-        assert!((init.rotation[2][0] - r[2][0]).abs() < 1e-9 && (init.rotation[2][2] - r[2][2]).abs() < 1e-9);
+        assert!(
+            (init.rotation[2][0] - r[2][0]).abs() < 1e-9
+                && (init.rotation[2][2] - r[2][2]).abs() < 1e-9
+        );
     }
 }
 
@@ -180,7 +226,10 @@ fn fits_are_deterministic() {
             let mut y = b.fit_points(&f.landmarks).unwrap();
             x.timings_ms = psks::Timings::default();
             y.timings_ms = psks::Timings::default();
-            assert_eq!(serde_json::to_string(&x).unwrap(), serde_json::to_string(&y).unwrap());
+            assert_eq!(
+                serde_json::to_string(&x).unwrap(),
+                serde_json::to_string(&y).unwrap()
+            );
         }
     }
 }
@@ -192,8 +241,12 @@ fn close(a: &serde_json::Value, b: &serde_json::Value) -> bool {
             let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
             (x - y).abs() <= 1e-15 * x.abs().max(y.abs()).max(1e-300)
         }
-        (V::Array(x), V::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(x, y)| close(x, y)),
-        (V::Object(x), V::Object(y)) => x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w))),
+        (V::Array(x), V::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(x, y)| close(x, y))
+        }
+        (V::Object(x), V::Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w)))
+        }
         _ => a == b,
     }
 }
@@ -201,10 +254,15 @@ fn close(a: &serde_json::Value, b: &serde_json::Value) -> bool {
 #[test]
 fn fit_round_trips_through_json() {
     let db = template_db();
-    let fit = Fitter::new(db, &FitOptions::default()).fit_points(&faces(1, 0.01, 9)[0].landmarks).unwrap();
+    let fit = Fitter::new(db, &FitOptions::default())
+        .fit_points(&faces(1, 0.01, 9)[0].landmarks)
+        .unwrap();
     let json = serde_json::to_string_pretty(&fit).unwrap();
     let back: Fit = serde_json::from_str(&json).unwrap();
-    assert!(close(&serde_json::to_value(&fit).unwrap(), &serde_json::to_value(&back).unwrap()));
+    assert!(close(
+        &serde_json::to_value(&fit).unwrap(),
+        &serde_json::to_value(&back).unwrap()
+    ));
     assert_eq!(back.path.len(), fit.path.len());
     assert!(json.contains("\"direction\": \"expression\""));
 }
@@ -225,17 +283,39 @@ fn convenience_fit_equals_the_fitter() {
 fn bad_inputs_are_errors() {
     let db = template_db();
     for step in [0.0, -0.1, 1.5, f64::NAN] {
-        let o = FitOptions { step, ..FitOptions::default() };
-        assert!(matches!(Fitter::try_new(db, &o), Err(FitError::InvalidOptions(_))));
+        let o = FitOptions {
+            step,
+            ..FitOptions::default()
+        };
+        assert!(matches!(
+            Fitter::try_new(db, &o),
+            Err(FitError::InvalidOptions(_))
+        ));
     }
-    let o = FitOptions { search: SearchKind::Paper, rotation_grid: psks::RotationGrid { yaw_deg: vec![], ..Default::default() }, ..FitOptions::default() };
-    assert!(matches!(Fitter::try_new(db, &o), Err(FitError::InvalidOptions(_))));
+    let o = FitOptions {
+        search: SearchKind::Paper,
+        rotation_grid: psks::RotationGrid {
+            yaw_deg: vec![],
+            ..Default::default()
+        },
+        ..FitOptions::default()
+    };
+    assert!(matches!(
+        Fitter::try_new(db, &o),
+        Err(FitError::InvalidOptions(_))
+    ));
     let fitter = Fitter::new(db, &FitOptions::default());
-    assert!(matches!(fitter.fit_points(&[[3.0, 4.0]; 68]), Err(FitError::DegenerateLandmarks(_))));
+    assert!(matches!(
+        fitter.fit_points(&[[3.0, 4.0]; 68]),
+        Err(FitError::DegenerateLandmarks(_))
+    ));
     let mut nose = faces(1, 0.0, 12)[0].landmarks;
     nose[27] = nose[30];
     let paper = Fitter::new(db, &options(SearchKind::Factored, DlmVariant::Paper));
-    assert!(matches!(paper.fit_points(&nose), Err(FitError::DegenerateLandmarks(_))));
+    assert!(matches!(
+        paper.fit_points(&nose),
+        Err(FitError::DegenerateLandmarks(_))
+    ));
 }
 
 #[test]
@@ -246,7 +326,13 @@ fn search_kind_names_round_trip() {
         assert_eq!(json, format!("\"{k}\""));
         assert_eq!(serde_json::from_str::<SearchKind>(&json).unwrap(), k);
     }
-    assert!("exhaustive".parse::<SearchKind>().unwrap_err().to_string().contains("exhaustive"));
+    assert!(
+        "exhaustive"
+            .parse::<SearchKind>()
+            .unwrap_err()
+            .to_string()
+            .contains("exhaustive")
+    );
     assert_eq!(SearchKind::default(), SearchKind::Factored);
     assert_eq!(FitOptions::default().dlm, DlmVariant::Kendall);
 }
