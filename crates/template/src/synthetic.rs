@@ -1,14 +1,14 @@
 //! A synthetic template database of any size, seeded, needing nobody's data.
 //!
-//! The mean head ([`head`]) is a closed star-shaped surface about 24 cm tall
+//! The mean head (`head`) is a closed star-shaped surface about 25 cm tall
 //! whose face passes through a hand-written 68-point mean face
-//! ([`mean_face`]); the 68 landmark vertices are the mesh vertices nearest to
+//! (`mean_face`); the 68 landmark vertices are the mesh vertices nearest to
 //! those points, so landmarks follow every deformation of the mesh.
 //!
 //! Mesh (i, e) is `I_i(p + E_e(p))` for every mean-head vertex `p`: the
-//! expression field `E_e` ([`expression`], FaceWarehouse's 20 expressions,
+//! expression field `E_e` (`expression`, FaceWarehouse's 20 expressions,
 //! then seeded blends of two of them when more are asked for) moves the mean
-//! face, and the linear identity model `I_i` ([`identity`], seeded smooth
+//! face, and the linear identity model `I_i` (`identity`, seeded smooth
 //! low-frequency deformations; identity 0 is the mean) reshapes the result.
 //! Identities and expressions are drawn from separate streams of the seed, so
 //! `10x20:7` holds the first ten identities of `150x20:7`.
@@ -36,7 +36,7 @@ pub const DEFAULT_VERTICES: usize = 11_500;
 
 /// Version of the generator; bumped whenever the same spec would generate
 /// different meshes (prepared caches of synthetic databases key on it).
-pub const GENERATOR_VERSION: u32 = 1;
+pub const GENERATOR_VERSION: u32 = 2;
 
 /// The size and seed of a synthetic database.
 ///

@@ -48,7 +48,7 @@ pub(crate) struct Regions {
     pub eyes: f64,
     /// Forehead.
     pub forehead: f64,
-    /// −1 on the subject's right (x < 0), +1 on the left.
+    /// −1 on the subject's right (x < 0), +1 on the left, 0 on the midline.
     pub side: f64,
 }
 
@@ -56,7 +56,9 @@ impl Regions {
     /// The region weights at point `p` of the mean head.
     pub(crate) fn at(p: &Vector3<f64>) -> Self {
         let ax = p.x.abs();
-        let side = if p.x < 0.0 { -1.0 } else { 1.0 };
+        // A smooth sign, 0 on the midline, so that left/right motions are
+        // exactly mirror-symmetric and continuous across it.
+        let side = (p.x / 0.004).tanh();
         let both = |c: [f64; 2], s: [f64; 2]| gauss2(p, [-c[0], c[1]], s) + gauss2(p, c, s);
         // The mouth line (between the inner lips) rises towards the jaw hinge
         // beyond the mouth corners; the jaw region is everything below it on

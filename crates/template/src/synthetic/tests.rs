@@ -268,3 +268,21 @@ proptest! {
         prop_assert_eq!(spec.to_string().parse::<SyntheticSpec>(), Ok(spec));
     }
 }
+
+#[test]
+fn the_mean_face_mesh_is_mirror_symmetric() {
+    let db = generate(&SyntheticSpec::new(1, 20, 0));
+    for e in [0, 1, 2, 19] {
+        let l = db.landmarks(0, e);
+        let worst = (0..68)
+            .map(|k| {
+                let m = l[MIRROR[k]];
+                dist(&l[k], &[-m[0], m[1], m[2]])
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-6,
+            "expression {e}: landmarks mirrored within {worst} m"
+        );
+    }
+}
