@@ -377,6 +377,27 @@ pub(crate) mod tests {
             }
         }
 
+        /// The closed form is the distance of `dlm::Dlm` (the dlm crate's own
+        /// construction of both variants) between the source and the projection.
+        #[test]
+        fn closed_form_is_the_dlm_crate_distance(
+            seed in 0u64..1000, y in -1.2f64..1.2, p in -0.8f64..0.8, r in -0.6f64..0.6, r2 in -3.0f64..3.0,
+        ) {
+            let qs = camera_from_head(&head_rotation(0.3, -0.2, r2));
+            let src = project(&random_face(seed + 11), &qs).map(|q| [500.0 * q[0] + 20.0, 500.0 * q[1] + 90.0]);
+            let q = camera_from_head(&head_rotation(y, p, r));
+            let x = random_face(seed);
+            let proj = project(&x, &q);
+            let pts = |v: &[[f64; 2]; K]| v.iter().map(|p| kendall_core::Point::<2>::new(p[0], p[1])).collect::<Vec<_>>();
+            for variant in [DlmVariant::Kendall, DlmVariant::Paper] {
+                let s = Source::try_new(&src, variant).unwrap();
+                let m = moments(&s, &relative_shape(variant, &x));
+                let closed = energy_of_score(variant, score(variant, &m, q[2]));
+                let theirs = dlm::Dlm2::new(&pts(&src), variant).distance(&dlm::Dlm2::new(&pts(&proj), variant));
+                prop_assert!((closed - theirs).abs() < 1e-12, "{variant}: {closed} vs {theirs}");
+            }
+        }
+
         /// Blended moments equal the moments of the blended shape.
         #[test]
         fn blend_moments_are_exact(sa in 0u64..500, sb in 500u64..1000, lambda in 0.0f64..1.0) {
