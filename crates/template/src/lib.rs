@@ -27,5 +27,5 @@ pub mod synthetic;
 pub use db::TemplateDb;
 pub use error::TemplateError;
 pub use load::{LoadOptions, cache_path, load, prepare};
-pub use spec::TemplateSpec;
 pub use progress::{NoProgress, Progress};
+pub use spec::TemplateSpec;
