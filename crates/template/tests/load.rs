@@ -252,3 +252,47 @@ fn the_default_model_error_is_wrapped() {
     let e = load(&TemplateSpec::Default, &o, &NoProgress).unwrap_err();
     assert!(matches!(e, TemplateError::DefaultModel(_)), "{e}");
 }
+
+/// Two kfm processes preparing the same cache at once: this test re-runs its
+/// own binary twice as children (marked by an environment variable), each
+/// preparing the spec into a shared cache directory, then checks the result.
+#[test]
+fn concurrent_prepares_from_two_processes() {
+    let spec = TemplateSpec::Synthetic(SyntheticSpec::new(4, 8, 2).with_vertices(3000));
+    if let Some(dir) = std::env::var_os("KFM_TEMPLATE_TEST_CHILD") {
+        let db = prepare(&spec, &opts(Path::new(&dir)), &NoProgress).unwrap();
+        assert_eq!(db.identity_count(), 4);
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let exe = std::env::current_exe().unwrap();
+    let children: Vec<_> = (0..2)
+        .map(|_| {
+            std::process::Command::new(&exe)
+                .args([
+                    "--exact",
+                    "concurrent_prepares_from_two_processes",
+                    "--test-threads",
+                    "1",
+                ])
+                .env("KFM_TEMPLATE_TEST_CHILD", dir.path())
+                .stdout(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut c in children {
+        assert!(c.wait().unwrap().success());
+    }
+    let o = opts(dir.path());
+    let path = cache_path(&spec, &o).unwrap().unwrap();
+    let db = prepare(&TemplateSpec::Cache(path.clone()), &o, &NoProgress).unwrap();
+    assert_eq!(
+        db.positions(),
+        template::synthetic::generate(&SyntheticSpec::new(4, 8, 2).with_vertices(3000)).positions()
+    );
+    assert_eq!(
+        std::fs::read_dir(path.parent().unwrap()).unwrap().count(),
+        1
+    );
+}
