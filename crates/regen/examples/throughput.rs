@@ -1,6 +1,7 @@
 //! Times regeneration and the writers at the paper's database scale
 //! (150 identities × 20 expressions, ~11.5k vertices):
-//! `cargo run --release -p kfm-regen --example throughput -- [DIR]`.
+//! `cargo run --release -p kfm-regen --example throughput -- [DIR [IDS EXPRS]]`
+//! (IDS EXPRS: time only that many used identities and expressions).
 //! The fit is made by hand with as many used weights as a path search leaves
 //! (a few identities, a few expressions); nothing here is asserted.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
@@ -26,7 +27,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or_else(|| std::env::temp_dir().display().to_string()),
     );
     let db = template::synthetic::generate(&template::synthetic::SyntheticSpec::new(150, 20, 7));
-    for (na, nb) in [(1, 1), (4, 3), (10, 6), (150, 20)] {
+    let arg = |k: usize| {
+        std::env::args()
+            .nth(k)
+            .and_then(|a| a.parse::<usize>().ok())
+    };
+    let cases = match (arg(2), arg(3)) {
+        (Some(na), Some(nb)) if (1..=150).contains(&na) && (1..=20).contains(&nb) => vec![(na, nb)],
+        _ => vec![(1, 1), (4, 3), (10, 6), (150, 20)],
+    };
+    for (na, nb) in cases {
         let mut alpha = vec![0.0; 150];
         let mut beta = vec![0.0; 20];
         (0..na).for_each(|i| alpha[i * 150 / na] = 1.0 / na as f64);

@@ -186,13 +186,16 @@ fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
     le_bytes(data)
 }
 
+/// Per-component min and max. The data are finite (checked upstream), so plain
+/// comparisons do; they compile to min/max instructions, where `f32::min`'s NaN
+/// handling costs several times more on this hot path.
 fn bounds(data: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     for p in data {
         for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
+            lo[k] = if p[k] < lo[k] { p[k] } else { lo[k] };
+            hi[k] = if p[k] > hi[k] { p[k] } else { hi[k] };
         }
     }
     (lo, hi)
@@ -241,8 +244,15 @@ fn build(
         return Err(RegenError::Gltf("the mesh has no triangles".to_owned()));
     }
     let n = mesh.positions().len();
+    // An upper bound of the BIN chunk, so it is never reallocated (and copied):
+    // positions, normals, uvs, indices, dense targets, the photo, alignment.
+    let targets = mesh.morph_targets().map_or(0, |m| m.len());
+    let capacity = n * (12 + 12 + 8 + 12 * targets)
+        + mesh.triangles().len() * 12
+        + texture.map_or(0, |(p, _)| p.encoded().len())
+        + 4 * (8 + 2 * targets);
     let mut bin = Bin {
-        bytes: Vec::with_capacity(n * 40),
+        bytes: Vec::with_capacity(capacity),
         root: json::Root::default(),
     };
     bin.root.asset.generator = Some(concat!("kfm-regen ", env!("CARGO_PKG_VERSION")).to_owned());
@@ -418,14 +428,13 @@ fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
         .filter(|(_, d)| d.iter().any(|c| c.abs() > ZERO_DELTA))
         .map(|(i, _)| i as u32)
         .collect();
-    // min/max cover every value the accessor yields, the implicit zeros too.
-    let (mut lo, mut hi) = bounds(deltas);
     let accessor = if moving.is_empty() {
         bin.accessor(None, n, C::F32, T::Vec3, Some(([0.0; 3], [0.0; 3])), None)
     } else if moving.len() * 16 < n * 12 {
         // Sparse: 4 index + 12 value bytes per moving vertex against 12 per vertex.
         let values: Vec<[f32; 3]> = moving.iter().map(|&i| deltas[i as usize]).collect();
-        (lo, hi) = bounds(&values);
+        // min/max cover every value the accessor yields, the implicit zeros too.
+        let (mut lo, mut hi) = bounds(&values);
         for k in 0..3 {
             lo[k] = lo[k].min(0.0);
             hi[k] = hi[k].max(0.0);
@@ -452,6 +461,7 @@ fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
         };
         bin.accessor(None, n, C::F32, T::Vec3, Some((lo, hi)), Some(sparse))
     } else {
+        let (lo, hi) = bounds(deltas);
         let v = bin.view(&f32_bytes(deltas), Some(json::buffer::Target::ArrayBuffer));
         bin.accessor(Some(v), n, C::F32, T::Vec3, Some((lo, hi)), None)
     };
