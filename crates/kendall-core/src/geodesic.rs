@@ -3,7 +3,7 @@
 use crate::error::check_counts;
 use crate::numeric::{chord_to_angle, slerp_weights};
 use crate::rotation::{apply, rotation_of};
-use crate::{KendallError, PreShape, preshape::frobenius_norm};
+use crate::{KendallError, Point, PreShape, planar, preshape::frobenius_norm};
 
 /// The point γ(t) of the shape-space geodesic from a (t = 0) to b (t = 1), Eq. 10.
 ///
@@ -48,6 +48,11 @@ pub fn try_geodesic<const M: usize>(
             value: t,
             expected: "a finite number",
         });
+    }
+    if M == 2 {
+        let mut out = vec![Point::<M>::zeros(); a.len()];
+        planar::geodesic_of(a.points(), b.points(), t, &mut out);
+        return Ok(PreShape::from_unit(out));
     }
     let r = rotation_of(a.points(), b.points());
     let mut out = apply(b.points(), &r);

@@ -22,7 +22,7 @@
 //! for 2D is R(θ) itself, because it acts on rows: a ≈ b·R(θ) ⟺ aⱼ ≈ R(−θ)·bⱼ.
 
 use crate::error::check_counts;
-use crate::{KendallError, Point, PreShape2, preshape::frobenius_norm};
+use crate::{KendallError, Point, PreShape2};
 
 /// The Hermitian inner product ⟨z_a, z_b⟩ = Σⱼ conj(z_a,j)·z_b,j as (re, im).
 ///
@@ -136,9 +136,10 @@ pub fn try_rotation_angle(a: &PreShape2, b: &PreShape2) -> Result<f64, KendallEr
 /// ρ = 2·asin(½ ‖Z_a − Z_b·R(θ)‖_F) ∈ [0, π/2] ,
 /// ```
 ///
-/// which equals arccos |⟨z_a, z_b⟩| but keeps full precision near ρ = 0 (where
-/// arccos loses half the digits) and near π/2. Two passes over the points, no
-/// allocation.
+/// which equals arccos |⟨z_a, z_b⟩| but keeps full precision near ρ = 0, where
+/// arccos loses half the digits. For ρ ≥ 0.1 (|⟨z_a, z_b⟩| ≤ 0.995) arccos is well
+/// conditioned and is used directly (one pass over the points, error ≲ 2e-14);
+/// closer shapes take a second pass for the chord. No allocation.
 ///
 /// # Panics
 /// When the point counts differ; see [`try_distance`].
@@ -182,16 +183,35 @@ pub(crate) fn distance_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64
     align_of(a, b).2
 }
 
+/// Above this |⟨z_a, z_b⟩| (ρ < 0.1) the distance takes the second, chord pass.
+///
+/// Below it arccos is well conditioned (|dρ/dr| = 1/sin ρ ≤ 10), so
+/// ρ = arccos |⟨z_a, z_b⟩| is as accurate as the chord (≲ 2e-14 absolute for 68
+/// points) and the second pass over the points is skipped.
+const ARCCOS_MAX: f64 = 0.995;
+
 /// (cos θ, sin θ, ρ) of the optimal rotation and the distance; lengths unchecked.
+///
+/// Relies on the pre-shape norms being 1 on the fast path (ρ ≥ 0.1).
 #[inline]
 pub(crate) fn align_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64, f64) {
     let (re, im) = inner_of(a, b);
-    let (c, s) = unit_phase(re, im);
-    (
-        c,
-        s,
-        crate::numeric::chord_to_angle(chord_squared(a, b, c, s).sqrt()),
-    )
+    let r = (re * re + im * im).sqrt();
+    if r == 0.0 {
+        // Every rotation is optimal; the identity keeps the result deterministic.
+        return (
+            1.0,
+            0.0,
+            crate::numeric::chord_to_angle(chord_squared(a, b, 1.0, 0.0).sqrt()),
+        );
+    }
+    let (c, s) = (re / r, im / r);
+    let rho = if r <= ARCCOS_MAX {
+        r.acos()
+    } else {
+        crate::numeric::chord_to_angle(chord_squared(a, b, c, s).sqrt())
+    };
+    (c, s, rho)
 }
 
 /// Rotates every point counter-clockwise by θ in place: p ↦ R(θ)·p.
@@ -224,20 +244,30 @@ pub fn geodesic_into(a: &[Point<2>], b: &[Point<2>], t: f64, out: &mut [Point<2>
         out.len(),
         "planar::geodesic_into: output length differs"
     );
-    let (re, im) = inner_of(a, b);
-    let (c, s) = unit_phase(re, im);
-    let mut chord2 = 0.0;
-    for ((p, q), o) in a.iter().zip(b).zip(out.iter_mut()) {
-        *o = Point::<2>::new(q[0] * c + q[1] * s, q[1] * c - q[0] * s);
-        chord2 += (p - *o).norm_squared();
-    }
-    let rho = crate::numeric::chord_to_angle(chord2.sqrt());
+    geodesic_of(a, b, t, out);
+}
+
+/// [`geodesic_into`] for any M ≥ 2 reading two coordinates; lengths unchecked.
+pub(crate) fn geodesic_of<const M: usize>(
+    a: &[Point<M>],
+    b: &[Point<M>],
+    t: f64,
+    out: &mut [Point<M>],
+) {
+    let (c, s, rho) = align_of(a, b);
     let (wa, wb) = crate::numeric::slerp_weights(rho, t);
-    for (p, o) in a.iter().zip(out.iter_mut()) {
-        *o = p * wa + *o * wb;
+    // γ = w_a·a + w_b·(b rotated by −θ), and its norm, in one pass.
+    let mut norm2 = 0.0;
+    for ((p, q), o) in a.iter().zip(b).zip(out.iter_mut()) {
+        let x = wa * p[0] + wb * (q[0] * c + q[1] * s);
+        let y = wa * p[1] + wb * (q[1] * c - q[0] * s);
+        norm2 += x * x + y * y;
+        o[0] = x;
+        o[1] = y;
     }
-    let norm = frobenius_norm(out);
-    if norm > 0.0 {
-        out.iter_mut().for_each(|o| *o /= norm);
+    // |γ| = 1 analytically; dividing by the computed norm removes rounding drift.
+    if norm2 > 0.0 {
+        let inv = 1.0 / norm2.sqrt();
+        out.iter_mut().for_each(|o| *o *= inv);
     }
 }

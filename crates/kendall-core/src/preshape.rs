@@ -106,6 +106,12 @@ impl<const M: usize> PreShape<M> {
         Self { points }
     }
 
+    /// A pre-shape from points that are centred and of unit norm already.
+    pub(crate) fn from_unit(points: Vec<Point<M>>) -> Self {
+        debug_assert!((frobenius_norm(&points) - 1.0).abs() < 1e-9);
+        Self { points }
+    }
+
     /// The points zⱼ of the pre-shape, in input order.
     #[must_use]
     pub fn points(&self) -> &[Point<M>] {

@@ -56,9 +56,24 @@ proptest! {
         if re.hypot(im) > 1e-6 {
             prop_assert!((optimal_rotation(&a, &b) - r_svd).amax() < 1e-9);
         }
+        // The chord of the SVD route: the fast arccos path agrees to rounding.
+        let chord: f64 = a.points().iter().zip(b.points()).map(|(p, q)| (p - r_svd.tr_mul(q)).norm_squared()).sum();
+        prop_assert!((rho - 2.0 * (chord.sqrt() / 2.0).asin()).abs() < 1e-12);
         prop_assert_eq!(planar::distance(&a, &b), rho);
         prop_assert_eq!(planar::distance_points(a.points(), b.points()), rho);
         prop_assert!((re.hypot(im).min(1.0).acos() - rho).abs() < 1e-6);
+    }
+
+    #[test]
+    fn closed_form_is_accurate_around_its_arccos_threshold(x in (3usize..68).prop_flat_map(config::<2>), noise in (3usize..68).prop_flat_map(config::<2>), e in -2.5..-0.3f64) {
+        // Pairs at ρ ≈ 0.003 … 0.5 cross the closed form's switch from chord to arccos at 0.1.
+        let k = x.len().min(noise.len());
+        let y: Vec<Point<2>> = x[..k].iter().zip(&noise[..k]).map(|(p, q)| p + q * 10f64.powf(e)).collect();
+        let (a, b) = (pre(&x[..k]), pre(&y));
+        let (r_svd, _) = svd_rotation(&a, &b);
+        let chord: f64 = a.points().iter().zip(b.points()).map(|(p, q)| (p - r_svd.tr_mul(q)).norm_squared()).sum();
+        let rho = distance(&a, &b);
+        prop_assert!((rho - 2.0 * (chord.sqrt() / 2.0).asin()).abs() < 1e-13, "{rho}");
     }
 
     #[test]
@@ -77,11 +92,22 @@ proptest! {
     }
 
     #[test]
-    fn geodesic_into_matches_geodesic(xy in configs::<2>(2, 68), t in -0.5..1.5f64) {
+    fn geodesic_into_is_eq_10(xy in configs::<2>(2, 68), t in -0.5..1.5f64) {
         let (a, b) = (pre(&xy[0]), pre(&xy[1]));
         let mut out = vec![Point::<2>::zeros(); a.len()];
         planar::geodesic_into(a.points(), b.points(), t, &mut out);
-        prop_assert!(max_diff(&out, geodesic(&a, &b, t).points()) < 1e-12);
+        prop_assert_eq!(&out[..], geodesic(&a, &b, t).points());
+        // Eq. 10 literally, with b aligned to a by the SVD route.
+        let rho = distance(&a, &b);
+        prop_assume!(rho > 1e-3);
+        let (r_svd, _) = svd_rotation(&a, &b);
+        let eq10: Vec<Point<2>> = a
+            .points()
+            .iter()
+            .zip(b.points())
+            .map(|(p, q)| (p * ((1.0 - t) * rho).sin() + r_svd.tr_mul(q) * (t * rho).sin()) / rho.sin())
+            .collect();
+        prop_assert!(max_diff(&out, &eq10) < 1e-10);
     }
 
     #[test]
