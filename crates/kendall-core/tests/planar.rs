@@ -96,7 +96,8 @@ proptest! {
         let (a, b) = (pre(&xy[0]), pre(&xy[1]));
         let mut out = vec![Point::<2>::zeros(); a.len()];
         planar::geodesic_into(a.points(), b.points(), t, &mut out);
-        prop_assert_eq!(&out[..], geodesic(&a, &b, t).points());
+        let g = geodesic(&a, &b, t);
+        prop_assert_eq!(&out[..], g.points());
         // Eq. 10 literally, with b aligned to a by the SVD route.
         let rho = distance(&a, &b);
         prop_assume!(rho > 1e-3);
