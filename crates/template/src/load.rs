@@ -229,9 +229,10 @@ impl Source {
                     kind: Kind::Default,
                     identity: "default".into(),
                     key: format!(
-                        "{base} default {} sha256 {} landmarks {:016x}",
+                        "{base} default {} sha256 {} model {} landmarks {:016x}",
                         anny::wheel::REQUIREMENT,
                         anny::wheel::WHEEL_SHA256,
+                        anny::MODEL_VERSION,
                         c.finish()
                     ),
                 })
