@@ -1,6 +1,7 @@
-//! Fits the example astronaut landmarks (`examples/astronaut.json` at the repo
-//! root) with a synthetic template database and writes the textured glb, the
-//! OBJ and the preview: `cargo run -p kfm-regen --example astronaut -- DIR`.
+//! Fits an example landmark file (`examples/NAME.json` with `examples/NAME.png`
+//! at the repo root; NAME defaults to `astronaut`) with a synthetic template
+//! database and writes the textured glb, the OBJ and the preview:
+//! `cargo run -p kfm-regen --example astronaut -- DIR [NAME]`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
 use psks::{FitOptions, Fitter};
 use regen::{Photo, PreviewInput, regenerate, write_glb, write_obj, write_preview};
@@ -15,8 +16,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     std::fs::create_dir_all(&dir)?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let landmarks = dlm::read_landmarks(&root.join("examples/astronaut.json"))?;
-    let photo = Photo::open(&root.join("examples/astronaut.png"))?;
+    let name = std::env::args()
+        .nth(2)
+        .unwrap_or_else(|| "astronaut".into());
+    let landmarks = dlm::read_landmarks(&root.join(format!("examples/{name}.json")))?;
+    let photo = Photo::open(&root.join(format!("examples/{name}.png")))?;
     let db = template::synthetic::generate(&template::synthetic::SyntheticSpec::new(20, 20, 7));
     let fitter = Fitter::new(&db, &FitOptions::default());
     let fit = fitter.fit(&landmarks)?;
@@ -24,9 +28,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mesh = regenerate(&db, &fit)?;
     let regen_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    write_glb(&dir.join("astronaut.glb"), &mesh, Some(&photo))?;
+    write_glb(&dir.join(format!("{name}.glb")), &mesh, Some(&photo))?;
     let glb_ms = t.elapsed().as_secs_f64() * 1e3;
-    write_obj(&dir.join("astronaut.obj"), &mesh, Some(&photo))?;
+    write_obj(&dir.join(format!("{name}.obj")), &mesh, Some(&photo))?;
     let input: Vec<[f64; 2]> = landmarks.points().iter().map(|p| [p[0], p[1]]).collect();
     let caption = format!(
         "kendall error {:.4}  nme {:.3}  yaw {:.1}  pitch {:.1}  roll {:.1}",
@@ -38,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         photo: Some(&photo),
         caption: Some(&caption),
     };
-    write_preview(&dir.join("astronaut-preview.png"), &preview)?;
+    write_preview(&dir.join(format!("{name}-preview.png")), &preview)?;
     println!(
         "{caption}\nregenerate {regen_ms:.2} ms, textured glb {glb_ms:.2} ms; wrote {}",
         dir.display()
