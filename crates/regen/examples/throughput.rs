@@ -5,9 +5,7 @@
 //! The fit is made by hand with as many used weights as a path search leaves
 //! (a few identities, a few expressions); nothing here is asserted.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
-use regen::{
-    Durability, RegenOptions, glb_bytes, regenerate_with, write_atomically_with, write_glb,
-};
+use regen::{Durability, RegenOptions, glb_bytes, regenerate_with, write_glb, write_glb_with};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -75,12 +73,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (t_write, r) = time(20, || write_glb(&path, &mesh, None));
             r?;
             let (t_nosync, r) = time(50, || {
-                let bytes = glb_bytes(&mesh, None)?;
-                write_atomically_with(&path, Durability::NoSync, |w| w.write_all(&bytes))
+                write_glb_with(&path, &mesh, None, Durability::NoSync)
             });
             r?;
             println!(
-                "{na:>3} ids × {nb:>2} exprs, morph {morph:5}: regenerate {t_regen:6.3} ms, glb bytes {t_bytes:6.3} ms ({:.2} MB), write_glb (fsync) {t_write:6.3} ms, bytes + write (no fsync) {t_nosync:6.3} ms",
+                "{na:>3} ids × {nb:>2} exprs, morph {morph:5}: regenerate {t_regen:6.3} ms, glb bytes {t_bytes:6.3} ms ({:.2} MB), write_glb (fsync) {t_write:6.3} ms, write_glb_with NoSync {t_nosync:6.3} ms",
                 size as f64 / 1e6
             );
         }

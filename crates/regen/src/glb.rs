@@ -22,7 +22,7 @@
 //!
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices.
 
-use crate::atomic::write_atomically;
+use crate::atomic::{Durability, write_atomically_with};
 use crate::photo::{Photo, PhotoProjection, project_photo};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
@@ -57,7 +57,7 @@ fn assemble(
     build(mesh, texture)
 }
 
-/// Writes [`glb_bytes`] to `path` atomically ([`crate::write_atomically`]).
+/// Writes [`glb_bytes`] to `path` atomically and durably ([`crate::write_atomically`]).
 ///
 /// # Errors
 /// As [`glb_bytes`], and [`RegenError::Write`] naming `path`.
@@ -66,9 +66,24 @@ pub fn write_glb(
     mesh: &FaceMesh<'_>,
     photo: Option<&Photo>,
 ) -> Result<(), RegenError> {
+    write_glb_with(path, mesh, photo, Durability::Sync)
+}
+
+/// [`write_glb`] with a choice of [`Durability`] (batch runs skip the fsync).
+///
+/// # Errors
+/// As [`write_glb`].
+pub fn write_glb_with(
+    path: &Path,
+    mesh: &FaceMesh<'_>,
+    photo: Option<&Photo>,
+    durability: Durability,
+) -> Result<(), RegenError> {
     let glb = assemble(mesh, photo)?;
     // Straight into the file: no copy of the whole asset in memory.
-    write_atomically(path, |w| glb.to_writer(w).map_err(std::io::Error::other))
+    write_atomically_with(path, durability, |w| {
+        glb.to_writer(w).map_err(std::io::Error::other)
+    })
 }
 
 /// Writes template mesh (identity, expression), unposed in the head frame and

@@ -24,7 +24,7 @@ mod raster;
 
 pub use atomic::{Durability, write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::RegenError;
-pub use glb::{glb_bytes, write_glb, write_mesh_glb};
+pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
 pub use mesh::{
     FaceMesh, ImageFromModel, MorphTargets, RegenOptions, image_from_model, project, regenerate,
     regenerate_with, vertex_normals,
