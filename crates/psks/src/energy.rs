@@ -45,7 +45,11 @@ pub(crate) type Shape = [f64; 3 * K];
 pub(crate) fn dot68(a: &[f64], b: &[f64]) -> f64 {
     let (a, b) = (&a[..K], &b[..K]);
     let mut acc = [0.0; 4];
+    // Fixed-size chunks let the compiler drop the bounds checks and vectorise.
     for (ca, cb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        let (Ok(ca), Ok(cb)) = (<&[f64; 4]>::try_from(ca), <&[f64; 4]>::try_from(cb)) else {
+            continue;
+        };
         for l in 0..4 {
             acc[l] += ca[l] * cb[l];
         }

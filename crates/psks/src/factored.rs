@@ -47,6 +47,9 @@ fn dot68_f32(a: &[f32], b: &[f32]) -> f32 {
     let (a, b) = (&a[..K], &b[..K]);
     let mut acc = [0f32; 4];
     for (ca, cb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        let (Ok(ca), Ok(cb)) = (<&[f32; 4]>::try_from(ca), <&[f32; 4]>::try_from(cb)) else {
+            continue;
+        };
         for l in 0..4 {
             acc[l] += ca[l] * cb[l];
         }

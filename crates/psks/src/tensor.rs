@@ -125,17 +125,24 @@ fn better(a: (f32, usize), b: (f32, usize)) -> (f32, usize) {
     }
 }
 
+/// Four lanes of f32.
+type Lanes = [f32; 4];
+
+#[inline]
+fn lanes(v: &[f32]) -> impl Iterator<Item = &Lanes> {
+    v.chunks_exact(4).filter_map(|c| <&Lanes>::try_from(c).ok())
+}
+
 #[inline]
 fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> f32 {
     let (ta, tb) = entry.split_at(KP);
-    let mut re = [0f32; 4];
+    let mut re: Lanes = [0.0; 4];
     if kendall {
-        let mut im = [0f32; 4];
-        for c in 0..KP / 4 {
+        let mut im: Lanes = [0.0; 4];
+        for (((a, b), x), y) in lanes(sa).zip(lanes(sb)).zip(lanes(ta)).zip(lanes(tb)) {
             for l in 0..4 {
-                let j = c * 4 + l;
-                re[l] += sa[j] * ta[j] + sb[j] * tb[j];
-                im[l] += sa[j] * tb[j] - sb[j] * ta[j];
+                re[l] += a[l] * x[l] + b[l] * y[l];
+                im[l] += a[l] * y[l] - b[l] * x[l];
             }
         }
         let (re, im) = (
@@ -144,10 +151,9 @@ fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> 
         );
         re * re + im * im
     } else {
-        for c in 0..KP / 4 {
+        for (((a, b), x), y) in lanes(sa).zip(lanes(sb)).zip(lanes(ta)).zip(lanes(tb)) {
             for l in 0..4 {
-                let j = c * 4 + l;
-                re[l] += sa[j] * ta[j] + sb[j] * tb[j];
+                re[l] += a[l] * x[l] + b[l] * y[l];
             }
         }
         (re[0] + re[1]) + (re[2] + re[3])
