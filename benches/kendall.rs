@@ -17,20 +17,25 @@ fn landmarks(json: &str) -> Vec<Point<2>> {
         .collect()
 }
 
-/// Deterministic depth in [−20, 20) (splitmix64), so the 3D sets are not planar.
-fn lift(points: &[Point<2>], seed: u64) -> Vec<Point<3>> {
+/// Deterministic uniform numbers in [−1, 1) (splitmix64).
+fn noise(seed: u64) -> impl FnMut() -> f64 {
     let mut state = seed;
+    move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// A depth in [−20, 20) per point, so the 3D sets are not planar.
+fn lift(points: &[Point<2>], seed: u64) -> Vec<Point<3>> {
+    let mut depth = noise(seed);
     points
         .iter()
-        .map(|p| {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            let depth = (z >> 11) as f64 / (1u64 << 53) as f64 * 40.0 - 20.0;
-            Point::<3>::new(p.x, p.y, depth)
-        })
+        .map(|p| Point::<3>::new(p.x, p.y, 20.0 * depth()))
         .collect()
 }
 
@@ -43,10 +48,21 @@ fn kendall(c: &mut Criterion) {
         PreShape::new(&lift(&astronaut, 1)),
         PreShape::new(&lift(&camera, 2)),
     );
+    // A near pair (ρ ≈ 0.01): the closed form takes its second, chord pass below ρ = 0.1.
+    let mut jitter = noise(3);
+    let near: Vec<Point<2>> = astronaut
+        .iter()
+        .map(|p| p + Point::<2>::new(jitter(), jitter()))
+        .collect();
+    let near2 = PreShape::new(&near);
+    assert!(kc::distance(&a2, &near2) < 0.1);
 
     let mut g = c.benchmark_group("kendall");
     g.bench_function("distance_2d_68", |bench| {
         bench.iter(|| kc::distance(black_box(&a2), black_box(&b2)))
+    });
+    g.bench_function("distance_2d_68_near", |bench| {
+        bench.iter(|| kc::distance(black_box(&a2), black_box(&near2)))
     });
     g.bench_function("planar_distance_points_2d_68", |bench| {
         bench.iter(|| planar::distance_points(black_box(a2.points()), black_box(b2.points())))

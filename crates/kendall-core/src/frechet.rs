@@ -45,9 +45,11 @@ pub struct FrechetMean<const M: usize> {
 /// until ‖V‖ ≤ tolerance. log is horizontal ([`crate::log`]), so each xᵢ is aligned
 /// to the current μ and the iteration runs on shapes, not on poses; the mean is
 /// returned in the frame of x₀ (shape-space means are defined only up to
-/// rotation). For sets inside a ball of radius < π/4 the mean is unique and the
-/// iteration converges; for the concentrated sets of landmark data it does so
-/// in a few steps.
+/// rotation). The mean is unique and the iteration converges for concentrated
+/// sets — the classical sufficient condition for planar shape space, whose
+/// sectional curvature lies in [1, 4], is that all shapes lie in a ball of radius
+/// below π/8 — which landmark sets of faces are; it then takes a few steps.
+/// Widely spread sets may end in [`KendallError::NotConverged`].
 ///
 /// # Panics
 /// On any error of [`try_frechet_mean`].

@@ -21,7 +21,11 @@ const ZERO_SIZE_RELATIVE: f64 = 1e-12;
 /// rotation, which the distance ([`crate::distance`]) quotients out. The points
 /// keep their order: `points()[j]` comes from input point `j`.
 ///
-/// Only M = 2 and M = 3 are supported; any other M is rejected at compile time.
+/// Only M = 2 and M = 3 are supported; any other M is rejected at compile time:
+///
+/// ```compile_fail
+/// let _ = kendall_core::PreShape::<4>::try_new(&[]);
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreShape<const M: usize> {
     points: Vec<Point<M>>,
