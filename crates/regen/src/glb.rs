@@ -15,8 +15,8 @@
 //!   (the convention Blender and three.js read), the default weights in
 //!   `mesh.weights` are the fitted β. A target that leaves most vertices in
 //!   place is stored as a sparse accessor (indices + values of the moving
-//!   vertices only); a target that moves none has neither buffer view nor
-//!   sparse part (all zeros, as the glTF spec defines). Targets carry no normal
+//!   vertices only); a target that moves none is a one-entry sparse zero
+//!   (readers reject the spec's bare all-zero accessor). Targets carry no normal
 //!   deltas: viewers recompute nothing, so shading of a re-animated face uses
 //!   the base normals.
 //!
@@ -437,15 +437,20 @@ fn build(
 fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
     use json::accessor::{ComponentType as C, Type as T};
     let n = deltas.len();
-    let moving: Vec<u32> = deltas
+    let mut moving: Vec<u32> = deltas
         .iter()
         .enumerate()
         .filter(|(_, d)| d.iter().any(|c| c.abs() > ZERO_DELTA))
         .map(|(i, _)| i as u32)
         .collect();
-    let accessor = if moving.is_empty() {
-        bin.accessor(None, n, C::F32, T::Vec3, Some(([0.0; 3], [0.0; 3])), None)
-    } else if moving.len() * 16 < n * 12 {
+    if moving.is_empty() {
+        // A target that moves nothing (the fitted expression itself, at β = 1).
+        // glTF allows an accessor with neither buffer view nor sparse part, but
+        // common readers (the Rust `gltf` crate among them) reject it; a
+        // one-entry sparse zero means the same and is read everywhere.
+        moving.push(0);
+    }
+    let accessor = if moving.len() * 16 < n * 12 {
         // Sparse: 4 index + 12 value bytes per moving vertex against 12 per vertex.
         let values: Vec<[f32; 3]> = moving.iter().map(|&i| deltas[i as usize]).collect();
         // min/max cover every value the accessor yields, the implicit zeros too.

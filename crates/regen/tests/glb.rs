@@ -280,3 +280,31 @@ fn a_photo_needs_a_camera() {
         Err(regen::RegenError::NoCamera(_))
     ));
 }
+
+/// At β = one expression, that expression's target moves nothing: the glb must
+/// still be read by strict readers (the `gltf` crate) and the validator.
+#[test]
+fn an_all_zero_morph_target_is_readable() {
+    let db = common::template();
+    let one_hot = common::fit(
+        &db,
+        vec![1.0, 0.0, 0.0],
+        vec![0.0, 1.0, 0.0, 0.0],
+        [0.0; 3],
+        1000.0,
+        [0.0; 2],
+    );
+    let mesh = regenerate(&db, &one_hot).unwrap();
+    let bytes = glb_bytes(&mesh, None).unwrap();
+    let doc = read_back(&bytes);
+    let blob = doc.blob.as_deref().unwrap();
+    let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
+    let targets: Vec<_> = prim.reader(|_| Some(blob)).read_morph_targets().collect();
+    let zero: Vec<[f32; 3]> = targets.into_iter().nth(1).unwrap().0.unwrap().collect();
+    assert_eq!(zero.len(), mesh.positions().len());
+    assert!(zero.iter().all(|d| *d == [0.0; 3]));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("zero.glb");
+    regen::write_bytes_atomically(&path, &bytes).unwrap();
+    validate(&path);
+}
