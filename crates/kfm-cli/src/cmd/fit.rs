@@ -5,6 +5,7 @@ use crate::error::{CliError, CliResult, EXIT_FAILURE};
 use crate::progress::Bar;
 use anyhow::{Context, anyhow};
 use kfm::psks::{Fit, FitOptions, Fitter};
+use kfm::regen::Durability;
 use kfm::template::TemplateDb;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -60,6 +61,7 @@ pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
                 report: &report,
                 preview: args.preview.as_deref(),
                 format,
+                durability: Durability::Sync,
             };
             write_outputs(&db, &fit, &job, photo.as_ref())?;
             println!("{}: {}", out.display(), summary(&fit));
@@ -80,6 +82,9 @@ struct Job<'a> {
     report: &'a Path,
     preview: Option<&'a Path>,
     format: MeshFormat,
+    /// A batch skips fsync: at ~11 ms a file it would dominate the per-face
+    /// cost, and the rename still guarantees that no reader sees a partial file.
+    durability: Durability,
 }
 
 fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
@@ -182,7 +187,7 @@ fn write_outputs<'a>(
         }
         None => None,
     };
-    let mut written = Written::default();
+    let mut written = Written::new(job.durability);
     match job.format {
         MeshFormat::Glb => {
             let bytes = kfm::regen::glb_bytes(&mesh, photo).map_err(CliError::failure)?;
@@ -215,15 +220,24 @@ fn png_bytes(image: &image::RgbImage, path: &Path) -> CliResult<Vec<u8>> {
 
 /// The outputs of one fit written so far; removed on drop unless kept, so a
 /// failure part-way leaves none of them behind.
-#[derive(Default)]
 struct Written {
     paths: Vec<PathBuf>,
+    durability: Durability,
     kept: bool,
 }
 
 impl Written {
+    fn new(durability: Durability) -> Self {
+        Self {
+            paths: Vec::new(),
+            durability,
+            kept: false,
+        }
+    }
+
     fn write(&mut self, path: &Path, bytes: &[u8]) -> CliResult<()> {
-        kfm::regen::write_bytes_atomically(path, bytes).map_err(CliError::failure)?;
+        kfm::regen::write_atomically_with(path, self.durability, |w| w.write_all(bytes))
+            .map_err(CliError::failure)?;
         self.paths.push(path.to_path_buf());
         Ok(())
     }
@@ -334,6 +348,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
                 report: &report,
                 preview: None,
                 format: args.format,
+                durability: Durability::NoSync,
             };
             write_outputs(&db, &fit, &job, None).map(drop)
         })();
