@@ -11,7 +11,9 @@
 //! `noise_iod` × inter-ocular distance per coordinate. Every face is fitted once per
 //! (search kind, DLM variant); the report gives pose error (the geodesic angle
 //! between the true and the fitted head rotation, and per Euler angle), expression
-//! top-1 (argmax β = the true expression), NME and Kendall error.
+//! top-1 (argmax β = the true expression), NME, Kendall error, and the mean 3D
+//! vertex error of the regenerated mesh `Σ α_i β_e V_{i,e}` against the true mesh
+//! (same head frame, no alignment) over the true outer inter-ocular distance.
 
 use crate::{
     FitError, FitOptions, Fitter, SearchKind, head_rotation, rotation_angle_between, yaw_pitch_roll,
@@ -240,6 +242,9 @@ pub struct EvalRow {
     pub fit_ms_median: f64,
     /// Median number of accepted path steps.
     pub steps_median: f64,
+    /// Median over faces of the mean 3D vertex error of the regenerated mesh,
+    /// relative to the true inter-ocular distance.
+    pub vertex_error_median: f64,
 }
 
 /// The report of [`run_synthetic`].
@@ -309,7 +314,7 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
                 ..o.fit.clone()
             };
             let fitter = Fitter::try_new(&db, &fo)?;
-            rows.push(evaluate(&fitter, &faces, search, variant));
+            rows.push(evaluate(&fitter, &full, &faces, search, variant));
         }
     }
     Ok(EvalReport {
@@ -321,12 +326,14 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
 /// Fits every face and summarises.
 fn evaluate(
     fitter: &Fitter<'_>,
+    truth: &TemplateDb,
     faces: &[GroundTruthFace],
     search: SearchKind,
     dlm: DlmVariant,
 ) -> EvalRow {
+    let db = fitter.template();
     let (mut pose, mut yaw, mut pitch, mut roll) = (vec![], vec![], vec![], vec![]);
-    let (mut nme, mut ke, mut ms, mut steps) = (vec![], vec![], vec![], vec![]);
+    let (mut nme, mut ke, mut ms, mut steps, mut vert) = (vec![], vec![], vec![], vec![], vec![]);
     let (mut hits, mut failures) = (0usize, 0usize);
     for f in faces {
         let Ok(fit) = fitter.fit_points(&f.landmarks) else {
@@ -352,6 +359,7 @@ fn evaluate(
         ke.push(fit.kendall_error);
         ms.push(fit.timings_ms.total);
         steps.push(fit.path.len() as f64);
+        vert.push(vertex_error(db, &fit.alpha, &fit.beta, truth, f));
     }
     let fitted = faces.len() - failures;
     EvalRow {
@@ -373,7 +381,48 @@ fn evaluate(
         kendall_error_median: quantile(ke, 0.5),
         fit_ms_median: quantile(ms, 0.5),
         steps_median: quantile(steps, 0.5),
+        vertex_error_median: quantile(vert, 0.5),
     }
+}
+
+/// Mean distance between the vertices of `Σ α_i β_e V_{i,e}` and the true mesh, over
+/// the true 3D outer inter-ocular distance.
+fn vertex_error(
+    db: &TemplateDb,
+    alpha: &[f64],
+    beta: &[f64],
+    truth: &TemplateDb,
+    f: &GroundTruthFace,
+) -> f64 {
+    let mut mesh = vec![[0.0f64; 3]; db.vertex_count()];
+    for (i, &a) in alpha.iter().enumerate() {
+        for (e, &b) in beta.iter().enumerate() {
+            if a * b != 0.0 {
+                for (m, p) in mesh.iter_mut().zip(db.vertices(i, e)) {
+                    for c in 0..3 {
+                        m[c] += a * b * f64::from(p[c]);
+                    }
+                }
+            }
+        }
+    }
+    let lm = truth.landmarks(f.identity, f.expression);
+    let iod = (0..3)
+        .map(|c| (lm[36][c] - lm[45][c]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let true_mesh = truth.vertices(f.identity, f.expression);
+    let sum: f64 = mesh
+        .iter()
+        .zip(true_mesh)
+        .map(|(m, t)| {
+            (0..3)
+                .map(|c| (m[c] - f64::from(t[c])).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .sum();
+    sum / (mesh.len() as f64 * iod)
 }
 
 impl EvalReport {
@@ -397,7 +446,7 @@ impl EvalReport {
         );
         let _ = writeln!(
             s,
-            "{:<9} {:<8} {:>9} {:>9} {:>6} {:>6} {:>6} {:>8} {:>7} {:>8} {:>6} {:>8} {:>5}",
+            "{:<9} {:<8} {:>9} {:>9} {:>6} {:>6} {:>6} {:>8} {:>7} {:>8} {:>7} {:>6} {:>8} {:>5}",
             "search",
             "dlm",
             "pose med",
@@ -408,6 +457,7 @@ impl EvalReport {
             "expr@1",
             "NME",
             "Kendall",
+            "vert3D",
             "steps",
             "ms/fit",
             "fail"
@@ -415,7 +465,7 @@ impl EvalReport {
         for r in &self.rows {
             let _ = writeln!(
                 s,
-                "{:<9} {:<8} {:>8.2}° {:>8.2}° {:>5.2}° {:>5.2}° {:>5.2}° {:>7.1}% {:>7.4} {:>8.4} {:>6.0} {:>8.3} {:>5}",
+                "{:<9} {:<8} {:>8.2}° {:>8.2}° {:>5.2}° {:>5.2}° {:>5.2}° {:>7.1}% {:>7.4} {:>8.4} {:>7.4} {:>6.0} {:>8.3} {:>5}",
                 r.search.to_string(),
                 r.dlm.to_string(),
                 r.pose_error_median_deg,
@@ -426,6 +476,7 @@ impl EvalReport {
                 100.0 * r.expression_top1,
                 r.nme_median,
                 r.kendall_error_median,
+                r.vertex_error_median,
                 r.steps_median,
                 r.fit_ms_median,
                 r.failures
