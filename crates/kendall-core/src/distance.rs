@@ -18,7 +18,8 @@ use crate::{KendallError, Point, PreShape, Rotation, planar};
 /// Z_aᵀZ_b with the smallest negated when a reflection would be needed) but is
 /// accurate near 0: arccos of a number within 1e-16 of 1 is only good to ~1e-8.
 ///
-/// 2D uses the closed form of [`crate::planar::distance`] (no SVD); 3D the SVD.
+/// 2D uses the closed form of [`crate::planar::distance`] (no SVD); 3D the 3×3
+/// rotation of [`crate::optimal_rotation`].
 /// The distance is symmetric, invariant to translation, scale and rotation of
 /// either configuration, and a metric (triangle inequality) on shapes.
 ///
@@ -59,7 +60,7 @@ pub struct Alignment<const M: usize> {
     pub distance: f64,
 }
 
-/// [`crate::optimal_rotation`] and [`distance`] together, sharing the SVD (3D) or
+/// [`crate::optimal_rotation`] and [`distance`] together, sharing the 3×3 rotation (3D) or
 /// the inner product (2D); the results equal those of the separate calls.
 ///
 /// # Panics

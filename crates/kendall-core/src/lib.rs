@@ -17,7 +17,7 @@
 //! [`planar`] has the closed forms of the 2D case through complex numbers (no SVD,
 //! no allocation) and its rotation-angle convention: `rotation_angle(a, b) = θ`
 //! with b ≈ R(θ)·a, counter-clockwise positive. The generic functions use those
-//! closed forms for m = 2 and the SVD of a 3×3 matrix for m = 3; other m do not
+//! closed forms for m = 2 and the polar factor (or SVD) of a 3×3 matrix for m = 3; other m do not
 //! compile.
 //!
 //! ```

@@ -18,7 +18,8 @@ use crate::{KendallError, Point, PreShape, Rotation, planar, spatial};
 ///
 /// - 2D uses the closed form (no SVD): R is the rotation by
 ///   θ = arg Σⱼ conj(z_a,j) z_b,j ([`crate::planar`]).
-/// - 3D uses the SVD of the 3×3 matrix H.
+/// - 3D uses the polar factor of the 3×3 matrix H by Newton iteration when
+///   det H > 0 (then U Vᵀ is already proper), and the SVD otherwise.
 ///
 /// When H = 0 (in 2D: a and b orthogonal for every rotation) every rotation is
 /// optimal and the identity is returned.
@@ -66,10 +67,20 @@ pub(crate) fn apply<const M: usize>(points: &[Point<M>], r: &Rotation<M>) -> Vec
 }
 
 /// ‖Z_a − Z_b·R‖_F, the chord between a and the rotated b.
+///
+/// Four partial sums: a single accumulator would make the loop latency-bound.
 pub(crate) fn chord<const M: usize>(a: &[Point<M>], b: &[Point<M>], r: &Rotation<M>) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(pa, pb)| (pa - r.tr_mul(pb)).norm_squared())
-        .sum::<f64>()
-        .sqrt()
+    const LANES: usize = 4;
+    let mut acc = [0.0; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (pa, pb) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += (pa[l] - r.tr_mul(&pb[l])).norm_squared();
+        }
+    }
+    for (l, (pa, pb)) in ra.iter().zip(rb).enumerate() {
+        acc[l] += (pa - r.tr_mul(pb)).norm_squared();
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])).sqrt()
 }

@@ -1,4 +1,9 @@
-//! The 3D Procrustes rotation through the SVD of the 3×3 cross-covariance.
+//! The 3D Procrustes rotation from the 3×3 cross-covariance H.
+//!
+//! When det H > 0 (the usual case: b is not closer to a mirror image of a) the
+//! optimal rotation is the orthogonal polar factor of H, found by a few scaled
+//! Newton steps (about twice as fast as the SVD); otherwise, and for nearly
+//! rank-deficient H, the SVD with Kabsch's reflection fix.
 
 use nalgebra::{Matrix3, linalg::SVD};
 
@@ -20,6 +25,13 @@ pub(crate) fn rotation_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> Mat
         }
     }
     let h = Matrix3::from_fn(|i, j| h[i][j]);
+    polar_rotation(&h).unwrap_or_else(|| svd_rotation(&h))
+}
+
+/// R = U diag(1, 1, ±1) Vᵀ from the SVD H = U Σ Vᵀ: the general case, also for
+/// det H ≤ 0 and rank-deficient H.
+fn svd_rotation(h: &Matrix3<f64>) -> Matrix3<f64> {
+    let h = *h;
     // Unordered: we only need the index of the smallest singular value.
     let svd = SVD::new_unordered(h, true, true);
     let (Some(mut u), Some(v_t)) = (svd.u, svd.v_t) else {
@@ -39,4 +51,86 @@ pub(crate) fn rotation_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> Mat
         u.column_mut(smallest).neg_mut();
     }
     u * v_t
+}
+
+/// The orthogonal polar factor U Vᵀ of H when det H > 0 (then it is the optimal
+/// rotation itself, no reflection to remove), by scaled Newton iteration
+/// X ← (γX + X⁻ᵀ/γ)/2, γ = (‖X⁻¹‖/‖X‖)^½ (Higham 1986): quadratic convergence,
+/// a handful of 3×3 inversions instead of an SVD.
+///
+/// None — and the caller takes the SVD — when det H ≤ 0 (a reflection would be
+/// nearer, the smallest singular direction must flip), when H is close to
+/// singular, or if the iteration does not settle.
+fn polar_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let scale = h.norm();
+    // det H = σ₁σ₂σ₃ ≤ ‖H‖³; far below it, H is near rank-deficient and the
+    // rotation ill-determined: the SVD handles that case.
+    // H is finite (so is its determinant): the comparison is total.
+    if h.determinant() <= 1e-9 * scale * scale * scale {
+        return None;
+    }
+    let mut x = h / scale;
+    for _ in 0..MAX_NEWTON {
+        // X⁻ᵀ = cof(X) / det X, with det X = Σⱼ x₀ⱼ cof₀ⱼ.
+        let cof = cofactors(&x);
+        let det = x.row(0).dot(&cof.row(0));
+        if det <= 0.0 {
+            return None;
+        }
+        let inv_t = cof * (1.0 / det);
+        // γ = (‖X⁻¹‖/‖X‖)^½ from squared norms: one double square root.
+        let gamma = (inv_t.norm_squared() / x.norm_squared()).sqrt().sqrt();
+        let next = (x * gamma + inv_t * (1.0 / gamma)) * 0.5;
+        let step2 = (next - x).norm_squared();
+        x = next;
+        if step2 < 1e-30 {
+            return Some(x);
+        }
+    }
+    None
+}
+
+/// The cofactor matrix C of X, Cᵢⱼ = (−1)^{i+j} minorᵢⱼ (so X⁻¹ = Cᵀ / det X).
+fn cofactors(x: &Matrix3<f64>) -> Matrix3<f64> {
+    let m = |r0: usize, r1: usize, c0: usize, c1: usize| {
+        x[(r0, c0)] * x[(r1, c1)] - x[(r0, c1)] * x[(r1, c0)]
+    };
+    Matrix3::new(
+        m(1, 2, 1, 2),
+        -m(1, 2, 0, 2),
+        m(1, 2, 0, 1),
+        -m(0, 2, 1, 2),
+        m(0, 2, 0, 2),
+        -m(0, 2, 0, 1),
+        m(0, 1, 1, 2),
+        -m(0, 1, 0, 2),
+        m(0, 1, 0, 1),
+    )
+}
+
+/// Newton steps before giving up on [`polar_rotation`]; ~10 suffice for any
+/// condition number the determinant test lets through.
+const MAX_NEWTON: usize = 20;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(512))]
+
+        #[test]
+        fn polar_iteration_equals_the_svd_rotation(v in prop::array::uniform9(-1.0..1.0f64), e in -6.0..0.0f64) {
+            // Random H, with its third column shrunk to spread the condition numbers.
+            let mut h = Matrix3::from_column_slice(&v);
+            h.column_mut(2).scale_mut(10f64.powf(e));
+            let by_svd = svd_rotation(&h);
+            match polar_rotation(&h) {
+                Some(r) => prop_assert!((r - by_svd).amax() < 1e-9, "{r} vs {by_svd}"),
+                None => prop_assert!(h.determinant() <= 1e-9 * h.norm().powi(3)),
+            }
+            prop_assert!((by_svd.determinant() - 1.0).abs() < 1e-12);
+        }
+    }
 }
