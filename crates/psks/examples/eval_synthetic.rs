@@ -1,5 +1,5 @@
 //! Runs the ground-truth benchmark:
-//! `cargo run --release -p psks --example eval_synthetic -- [faces] [noise] [step_halvings] [json]`.
+//! `cargo run --release -p psks --example eval_synthetic -- [faces] [noise] [step_halvings] [identities] [json]`.
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mut o = psks::eval::SyntheticEvalOptions::default();
@@ -11,6 +11,9 @@ fn main() {
     }
     if let Some(h) = args.get(3).and_then(|s| s.parse().ok()) {
         o.fit.step_halvings = h;
+    }
+    if let Some(i) = args.get(4).and_then(|s| s.parse().ok()) {
+        o.identities = i;
     }
     let r = psks::eval::run_synthetic(&o);
     if args.iter().any(|a| a == "json") {

@@ -53,11 +53,13 @@ pub enum Direction {
 /// One accepted step of the path search (an entry of the path list).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PathStep {
-    /// Which direction the step went.
+    /// Which direction the step went. An expression or identity step with
+    /// candidate c and blend λ (see `psks::regenerate`) maps β ← (1 − λ)·β + λ·δ_c
+    /// (or α likewise); a rotation step re-optimises the view direction.
     pub direction: Direction,
     /// The candidate expression or identity index (rotation: 0).
     pub candidate: usize,
-    /// Geodesic parameter k of Eq. 10.
+    /// Geodesic parameter k of Eq. 10 (rotation: 0).
     pub k: f64,
     /// Geodesic angle θ between the start and the candidate (rotation: the angle turned, radians).
     pub theta: f64,

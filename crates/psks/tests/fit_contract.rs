@@ -336,3 +336,25 @@ fn search_kind_names_round_trip() {
     assert_eq!(SearchKind::default(), SearchKind::Factored);
     assert_eq!(FitOptions::default().dlm, DlmVariant::Kendall);
 }
+
+#[test]
+fn options_round_trip_through_json() {
+    let o = FitOptions {
+        search: SearchKind::Paper,
+        dlm: DlmVariant::Paper,
+        step: 0.05,
+        ..FitOptions::default()
+    };
+    let json = serde_json::to_string(&o).unwrap();
+    assert!(json.contains("\"search\":\"paper\""), "{json}");
+    assert_eq!(serde_json::from_str::<FitOptions>(&json).unwrap(), o);
+    // Missing fields take their defaults.
+    let partial: FitOptions = serde_json::from_str(r#"{"step": 0.2}"#).unwrap();
+    assert_eq!(
+        partial,
+        FitOptions {
+            step: 0.2,
+            ..FitOptions::default()
+        }
+    );
+}
