@@ -358,3 +358,24 @@ fn options_round_trip_through_json() {
         }
     );
 }
+
+#[test]
+fn a_fitter_is_shared_across_threads() {
+    fn shared<T: Sync + Send>() {}
+    shared::<Fitter<'static>>();
+    let db = template_db();
+    let fitter = Fitter::new(db, &FitOptions::default());
+    let fs = faces(4, 0.01, 13);
+    let serial: Vec<_> = fs
+        .iter()
+        .map(|f| fitter.fit_points(&f.landmarks).unwrap().alpha)
+        .collect();
+    let parallel: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = fs
+            .iter()
+            .map(|f| s.spawn(|| fitter.fit_points(&f.landmarks).unwrap().alpha))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(serial, parallel);
+}
