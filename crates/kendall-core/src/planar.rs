@@ -24,40 +24,88 @@
 use crate::error::check_counts;
 use crate::{KendallError, Point, PreShape2};
 
+/// A planar point as the closed forms read it: (x, y) in f64.
+///
+/// Implemented for [`Point<M>`] (M ≥ 2: the first two coordinates, i.e. the
+/// orthographic view along z for 3D points), `[f64; 2]`, and `[f32; 2]` (widened
+/// to f64, for compact f32 storage in hot loops; the results are then only as
+/// accurate as the f32 inputs). The slice functions of this module are generic
+/// over it, so each side of a comparison can be stored in its own form.
+pub trait Xy: Copy {
+    /// The coordinates (x, y).
+    fn xy(self) -> [f64; 2];
+}
+
+impl<const M: usize> Xy for &Point<M> {
+    #[inline]
+    fn xy(self) -> [f64; 2] {
+        const {
+            assert!(
+                M >= 2,
+                "planar closed forms need points with at least two coordinates"
+            )
+        };
+        [self[0], self[1]]
+    }
+}
+
+impl<const M: usize> Xy for Point<M> {
+    #[inline]
+    fn xy(self) -> [f64; 2] {
+        (&self).xy()
+    }
+}
+
+impl Xy for [f64; 2] {
+    #[inline]
+    fn xy(self) -> [f64; 2] {
+        self
+    }
+}
+
+impl Xy for [f32; 2] {
+    #[inline]
+    fn xy(self) -> [f64; 2] {
+        [f64::from(self[0]), f64::from(self[1])]
+    }
+}
+
 /// The Hermitian inner product ⟨z_a, z_b⟩ = Σⱼ conj(z_a,j)·z_b,j as (re, im).
 ///
 /// `re = Σ aₓbₓ + a_y b_y`, `im = Σ aₓb_y − a_y bₓ`. Works on any point slices
-/// (not only pre-shapes) and allocates nothing.
+/// (not only pre-shapes: `&[Point<2>]`, `&[[f64; 2]]`, `&[[f32; 2]]`, see [`Xy`])
+/// and allocates nothing.
 ///
 /// # Panics
 /// When the slices have different lengths.
 #[must_use]
 #[inline]
-pub fn inner(a: &[Point<2>], b: &[Point<2>]) -> (f64, f64) {
+pub fn inner<P: Xy, Q: Xy>(a: &[P], b: &[Q]) -> (f64, f64) {
     assert_eq!(a.len(), b.len(), "planar::inner: point counts differ");
     inner_of(a, b)
 }
 
-/// [`inner`] for any M ≥ 2 (reads the first two coordinates); lengths unchecked.
+/// [`inner`] with the lengths unchecked.
 ///
 /// Four independent partial sums break the floating-point add chain (the loop
 /// is latency-bound otherwise) and let the compiler use SIMD lanes.
 #[inline]
-pub(crate) fn inner_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64) {
+pub(crate) fn inner_of<P: Xy, Q: Xy>(a: &[P], b: &[Q]) -> (f64, f64) {
     let mut re = [0.0; LANES];
     let mut im = [0.0; LANES];
     let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (pa, pb) in ca.zip(cb) {
         for l in 0..LANES {
-            let (p, q) = (&pa[l], &pb[l]);
-            re[l] += p[0] * q[0] + p[1] * q[1];
-            im[l] += p[0] * q[1] - p[1] * q[0];
+            let ([px, py], [qx, qy]) = (pa[l].xy(), pb[l].xy());
+            re[l] += px * qx + py * qy;
+            im[l] += px * qy - py * qx;
         }
     }
     for (l, (p, q)) in ra.iter().zip(rb).enumerate() {
-        re[l] += p[0] * q[0] + p[1] * q[1];
-        im[l] += p[0] * q[1] - p[1] * q[0];
+        let ([px, py], [qx, qy]) = (p.xy(), q.xy());
+        re[l] += px * qx + py * qy;
+        im[l] += px * qy - py * qx;
     }
     (
         (re[0] + re[1]) + (re[2] + re[3]),
@@ -70,11 +118,12 @@ const LANES: usize = 4;
 
 /// ‖Z_a − Z_b·R(θ)‖²_F for (c, s) = (cos θ, sin θ), with [`LANES`] partial sums.
 #[inline]
-fn chord_squared<const M: usize>(a: &[Point<M>], b: &[Point<M>], c: f64, s: f64) -> f64 {
+fn chord_squared<P: Xy, Q: Xy>(a: &[P], b: &[Q], c: f64, s: f64) -> f64 {
     // Point of b·R(θ): (bₓc + b_y s, −bₓs + b_y c).
-    let term = |p: &Point<M>, q: &Point<M>| {
-        let dx = p[0] - (q[0] * c + q[1] * s);
-        let dy = p[1] - (q[1] * c - q[0] * s);
+    let term = |p: P, q: Q| {
+        let ([px, py], [qx, qy]) = (p.xy(), q.xy());
+        let dx = px - (qx * c + qy * s);
+        let dy = py - (qy * c - qx * s);
         dx * dx + dy * dy
     };
     let mut acc = [0.0; LANES];
@@ -82,11 +131,11 @@ fn chord_squared<const M: usize>(a: &[Point<M>], b: &[Point<M>], c: f64, s: f64)
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (pa, pb) in ca.zip(cb) {
         for l in 0..LANES {
-            acc[l] += term(&pa[l], &pb[l]);
+            acc[l] += term(pa[l], pb[l]);
         }
     }
     for (l, (p, q)) in ra.iter().zip(rb).enumerate() {
-        acc[l] += term(p, q);
+        acc[l] += term(*p, *q);
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
@@ -162,13 +211,15 @@ pub fn try_distance(a: &PreShape2, b: &PreShape2) -> Result<f64, KendallError> {
 
 /// [`distance`] on raw point slices that already are pre-shapes (centred, unit
 /// Frobenius norm), for hot loops over buffers; the pre-shape property is not
-/// checked.
+/// checked (the ρ ≥ 0.1 path relies on the unit norms). Either side may be
+/// `&[Point<2>]`, `&[[f64; 2]]` or `&[[f32; 2]]` ([`Xy`]); with f32 the result is
+/// good to about 1e-7.
 ///
 /// # Panics
 /// When the slices have different lengths.
 #[must_use]
 #[inline]
-pub fn distance_points(a: &[Point<2>], b: &[Point<2>]) -> f64 {
+pub fn distance_points<P: Xy, Q: Xy>(a: &[P], b: &[Q]) -> f64 {
     assert_eq!(
         a.len(),
         b.len(),
@@ -177,9 +228,9 @@ pub fn distance_points(a: &[Point<2>], b: &[Point<2>]) -> f64 {
     distance_of(a, b)
 }
 
-/// The closed-form distance for any M ≥ 2 reading two coordinates; lengths unchecked.
+/// The closed-form distance; lengths unchecked.
 #[inline]
-pub(crate) fn distance_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> f64 {
+pub(crate) fn distance_of<P: Xy, Q: Xy>(a: &[P], b: &[Q]) -> f64 {
     align_of(a, b).2
 }
 
@@ -194,7 +245,7 @@ const ARCCOS_MAX: f64 = 0.995;
 ///
 /// Relies on the pre-shape norms being 1 on the fast path (ρ ≥ 0.1).
 #[inline]
-pub(crate) fn align_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> (f64, f64, f64) {
+pub(crate) fn align_of<P: Xy, Q: Xy>(a: &[P], b: &[Q]) -> (f64, f64, f64) {
     let (re, im) = inner_of(a, b);
     let r = (re * re + im * im).sqrt();
     if r == 0.0 {
@@ -226,14 +277,14 @@ pub fn rotate_points(points: &mut [Point<2>], theta: f64) {
 
 /// The point γ(t) of the shape-space geodesic from a to b (Eq. 10), written into `out`.
 ///
-/// a and b must be pre-shapes (not checked); b is aligned to a in closed form
+/// a and b must be pre-shapes (not checked; any [`Xy`] storage); b is aligned to a in closed form
 /// first, then γ(t) = [sin((1−t)ρ)·Z_a + sin(tρ)·Z_b·R] / sin ρ, with the linear
 /// limit (1−t)·Z_a + t·Z_b·R as ρ → 0 (see [`crate::geodesic`]). No allocation;
 /// the result is renormalised to unit Frobenius norm.
 ///
 /// # Panics
 /// When `a`, `b` and `out` do not all have the same length.
-pub fn geodesic_into(a: &[Point<2>], b: &[Point<2>], t: f64, out: &mut [Point<2>]) {
+pub fn geodesic_into<P: Xy, Q: Xy>(a: &[P], b: &[Q], t: f64, out: &mut [Point<2>]) {
     assert_eq!(
         a.len(),
         b.len(),
@@ -247,10 +298,10 @@ pub fn geodesic_into(a: &[Point<2>], b: &[Point<2>], t: f64, out: &mut [Point<2>
     geodesic_of(a, b, t, out);
 }
 
-/// [`geodesic_into`] for any M ≥ 2 reading two coordinates; lengths unchecked.
-pub(crate) fn geodesic_of<const M: usize>(
-    a: &[Point<M>],
-    b: &[Point<M>],
+/// [`geodesic_into`] writing the first two coordinates of any M ≥ 2; lengths unchecked.
+pub(crate) fn geodesic_of<P: Xy, Q: Xy, const M: usize>(
+    a: &[P],
+    b: &[Q],
     t: f64,
     out: &mut [Point<M>],
 ) {
@@ -259,8 +310,9 @@ pub(crate) fn geodesic_of<const M: usize>(
     // γ = w_a·a + w_b·(b rotated by −θ), and its norm, in one pass.
     let mut norm2 = 0.0;
     for ((p, q), o) in a.iter().zip(b).zip(out.iter_mut()) {
-        let x = wa * p[0] + wb * (q[0] * c + q[1] * s);
-        let y = wa * p[1] + wb * (q[1] * c - q[0] * s);
+        let ([px, py], [qx, qy]) = (p.xy(), q.xy());
+        let x = wa * px + wb * (qx * c + qy * s);
+        let y = wa * py + wb * (qy * c - qx * s);
         norm2 += x * x + y * y;
         o[0] = x;
         o[1] = y;

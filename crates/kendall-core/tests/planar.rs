@@ -112,6 +112,23 @@ proptest! {
     }
 
     #[test]
+    fn slice_functions_accept_array_and_f32_storage(xy in configs::<2>(2, 68), t in 0.0..1.0f64) {
+        let (a, b) = (pre(&xy[0]), pre(&xy[1]));
+        let a64: Vec<[f64; 2]> = a.points().iter().map(|p| [p.x, p.y]).collect();
+        let b32: Vec<[f32; 2]> = b.points().iter().map(|p| [p.x as f32, p.y as f32]).collect();
+        let rho = distance(&a, &b);
+        prop_assert_eq!(planar::distance_points(&a64, b.points()), rho);
+        prop_assert_eq!(planar::inner(&a64, b.points()), planar::inner(a.points(), b.points()));
+        prop_assert!((planar::distance_points(&a64, &b32) - rho).abs() < 1e-5);
+        let (mut g64, mut g32) = (vec![Point::<2>::zeros(); a.len()], vec![Point::<2>::zeros(); a.len()]);
+        planar::geodesic_into(&a64, b.points(), t, &mut g64);
+        planar::geodesic_into(a.points(), &b32, t, &mut g32);
+        let g = geodesic(&a, &b, t);
+        prop_assert_eq!(&g64[..], g.points());
+        prop_assert!(max_diff(&g32, &g64) < 1e-5);
+    }
+
+    #[test]
     fn inner_is_the_hermitian_product(xy in configs::<2>(1, 20)) {
         let (a, b) = (&xy[0], &xy[0].iter().rev().copied().collect::<Vec<_>>());
         let (re, im) = planar::inner(a, b);
