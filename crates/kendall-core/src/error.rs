@@ -4,7 +4,9 @@
 ///
 /// The library does not know where a configuration came from; callers that read
 /// files (the `dlm` crate, the CLI) wrap these with the file name.
+/// Non-exhaustive: new operations may add causes.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum KendallError {
     /// The configuration has fewer points than a pre-shape needs (two: with one
     /// point nothing is left after removing the translation).
