@@ -19,6 +19,9 @@ Conventions (kendall-core's):
   ``align(pre(b), pre(a)) = pre(b) @ Q`` (solved for Q by least squares);
 * ``rotation_deg`` (2D) is θ with b ≈ R(θ)·a, counter-clockwise positive:
   Q = [[cos θ, −sin θ], [sin θ, cos θ]];
+* ``geodesic_point`` (some cases) is geomstats' quotient geodesic from pre(a)
+  to pre(b) at ``geodesic_t``, ``log`` its ``quotient.metric.log(pre(b), pre(a))``:
+  both horizontal, in the frame of pre(a);
 * ``distance`` is ``quotient.metric.dist`` (geomstats: arccos of the aligned
   inner product, which is only good to ~1e-8 near 0); ``distance_chord`` is
   2·asin(‖pre(a) − align(pre(b), pre(a))‖_F / 2) from the same alignment.
@@ -39,6 +42,7 @@ import sys
 import numpy as np
 
 SEED = 20261213
+GEODESIC_T = 0.3
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 OUT = ROOT / "crates" / "kendall-core" / "tests" / "data" / "geomstats_reference.json"
 
@@ -129,6 +133,12 @@ def main() -> int:
         }
         if m == 2:
             case["rotation_deg"] = math.degrees(math.atan2(q[1, 0], q[0, 0]))
+        if not name.startswith("random") or name.endswith(("-0", "-1")):
+            # Geodesic and log of the quotient metric (horizontal, in pre(a)'s frame).
+            metric = space.quotient.metric
+            case["geodesic_t"] = GEODESIC_T
+            case["geodesic_point"] = np.asarray(metric.geodesic(initial_point=pa, end_point=pb)(GEODESIC_T))[0].tolist()
+            case["log"] = np.asarray(metric.log(pb, pa)).tolist()
         out.append(case)
         print(f"{name}: distance {dist:.17g}, chord {case['distance_chord']:.17g}", file=sys.stderr)
 

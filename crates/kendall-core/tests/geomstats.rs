@@ -2,7 +2,9 @@
 //! tools/geomstats_reference.py) on random and real-face pairs, to 1e-9.
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
-use kendall_core::{Point, PreShape, Rotation, align, distance, optimal_rotation, planar};
+use kendall_core::{
+    Point, PreShape, Rotation, align, distance, geodesic, log, optimal_rotation, planar,
+};
 use serde_json::Value;
 
 const TOLERANCE: f64 = 1e-9;
@@ -31,7 +33,8 @@ fn matrix<const M: usize>(v: &Value) -> Rotation<M> {
     Rotation::<M>::from_fn(|i, j| v[i][j].as_f64().expect("matrix entry"))
 }
 
-fn check<const M: usize>(case: &Value) -> usize {
+fn check<const M: usize>(case: &Value) -> (usize, usize) {
+    let mut checked_geodesics = 0;
     let name = case["name"].as_str().expect("name");
     let (a, b) = (
         PreShape::<M>::new(&points(&case["a"])),
@@ -63,6 +66,31 @@ fn check<const M: usize>(case: &Value) -> usize {
         (r - q).amax() <= TOLERANCE,
         "{name}: rotation\n{r}\nvs geomstats\n{q}"
     );
+    if let Some(t) = case["geodesic_t"].as_f64() {
+        // Geodesic point and log: both horizontal and in pre(a)'s frame, so they agree point by point.
+        let g = geodesic(&a, &b, t);
+        let expected = points::<M>(&case["geodesic_point"]);
+        let diff = g
+            .points()
+            .iter()
+            .zip(&expected)
+            .map(|(p, q)| (p - q).amax())
+            .fold(0.0, f64::max);
+        assert!(
+            diff <= TOLERANCE,
+            "{name}: geodesic point differs by {diff}"
+        );
+        let v = log(&a, &b);
+        let expected = points::<M>(&case["log"]);
+        let diff = v
+            .vectors()
+            .iter()
+            .zip(&expected)
+            .map(|(p, q)| (p - q).amax())
+            .fold(0.0, f64::max);
+        assert!(diff <= TOLERANCE, "{name}: log differs by {diff}");
+        checked_geodesics += 1;
+    }
     if M == 2 {
         let a2 = PreShape::<2>::new(&points(&case["a"]));
         let b2 = PreShape::<2>::new(&points(&case["b"]));
@@ -73,7 +101,7 @@ fn check<const M: usize>(case: &Value) -> usize {
             "{name}: {theta}° vs geomstats {expected}°"
         );
     }
-    1
+    (1, checked_geodesics)
 }
 
 #[test]
@@ -81,16 +109,21 @@ fn agrees_with_geomstats() {
     let doc = reference();
     assert_eq!(doc["geomstats_version"], "2.8.0");
     let cases = doc["cases"].as_array().expect("cases");
-    let mut checked = 0;
+    let (mut checked, mut geodesics) = (0, 0);
     for case in cases {
-        checked += match case["dim"].as_u64() {
+        let (c, g) = match case["dim"].as_u64() {
             Some(2) => check::<2>(case),
             Some(3) => check::<3>(case),
             d => panic!("unexpected dim {d:?}"),
         };
+        checked += c;
+        geodesics += g;
     }
     assert_eq!(checked, cases.len());
-    assert!(checked >= 20);
+    assert!(
+        checked >= 20 && geodesics >= 10,
+        "{checked} cases, {geodesics} geodesics"
+    );
 }
 
 #[test]
