@@ -18,8 +18,9 @@ pub enum SearchKind {
     Paper,
     /// The factored search: per template the closed-form score on a coarse view
     /// grid, then Newton refinement of the best templates' view directions;
-    /// roll and scale are analytic. The default: as accurate as the tensor on the
-    /// ground-truth benchmark (it finds the same or a better initial DLM) and ~100× faster.
+    /// roll and scale are analytic. The default: on the ground-truth benchmark it
+    /// ties with the tensor in accuracy (median pose error 0.70° vs 0.74° at a
+    /// 150 × 20 template, 0.5 % IOD noise) and is ~60× faster.
     #[default]
     Factored,
 }
@@ -144,8 +145,9 @@ pub struct FitOptions {
     /// The initial search.
     pub search: SearchKind,
     /// The DLM construction the energy uses. Default [`DlmVariant::Kendall`]:
-    /// on the ground-truth benchmark (0.5 % IOD noise) it gives ~30 % lower pose
-    /// error and ~10 % lower NME than the paper's nose-frame DLM.
+    /// on the ground-truth benchmark (0.5 % IOD noise) it gives 40 % lower pose
+    /// error (0.70° vs 1.23° median) and ~20 % lower NME than the paper's
+    /// nose-frame DLM.
     pub dlm: DlmVariant,
     /// Geodesic step k of Eq. 10, in (0, 1]; the paper's 0.1.
     pub step: f64,
