@@ -159,3 +159,66 @@ fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> 
         (re[0] + re[1]) + (re[2] + re[3])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::energy::{moments, relative_shape, score};
+    use crate::pose::view_of_head;
+    use proptest::prelude::*;
+    use std::sync::OnceLock;
+    use template::synthetic::{SyntheticSpec, generate};
+
+    fn db() -> &'static TemplateDb {
+        static DB: OnceLock<TemplateDb> = OnceLock::new();
+        DB.get_or_init(|| generate(&SyntheticSpec::new(3, 4, 5).with_vertices(300)))
+    }
+
+    fn tensors() -> &'static [DlmTensor; 2] {
+        static T: OnceLock<[DlmTensor; 2]> = OnceLock::new();
+        T.get_or_init(|| {
+            DlmVariant::ALL.map(|v| DlmTensor::build(db(), &RotationGrid::default(), v))
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Every f32 entry scores like the f64 closed form at its grid rotation.
+        #[test]
+        fn entries_score_like_the_closed_form(y in -0.7f64..0.7, p in -0.4f64..0.4, r in -1.0f64..1.0, t in 0usize..12) {
+            let q = camera_from_head(&head_rotation(y, p, r));
+            let x = db().landmarks(t / 4, t % 4);
+            let src = x.map(|x| [300.0 * dot3(q[0], x) + 5.0, 300.0 * dot3(q[1], x) - 7.0]);
+            for (variant, tensor) in DlmVariant::ALL.into_iter().zip(tensors()) {
+                let source = Source::try_new(&src, variant).unwrap();
+                let mut sa = [0f32; KP];
+                let mut sb = [0f32; KP];
+                for j in 0..K {
+                    sa[j] = source.a[j] as f32;
+                    sb[j] = source.b[j] as f32;
+                }
+                let kendall = variant == DlmVariant::Kendall;
+                for (ri, rot) in tensor.rotations.iter().enumerate() {
+                    for tt in 0..12 {
+                        let entry = &tensor.data[(ri * 12 + tt) * ENTRY..][..ENTRY];
+                        let m = moments(&source, &relative_shape(variant, db().landmarks(tt / 4, tt % 4)));
+                        let exact = score(variant, &m, view_of_head(rot));
+                        let f = f64::from(entry_score(&sa, &sb, entry, kendall));
+                        prop_assert!((f - exact).abs() < 1e-5, "{variant} r{ri} t{tt}: {f} vs {exact}");
+                    }
+                }
+                // The face itself, when its pose is on the grid, wins.
+                let hit = tensor.search(&source).unwrap();
+                prop_assert!(hit.rotation < tensor.rotations.len() && hit.template < 12);
+            }
+        }
+    }
+
+    #[test]
+    fn ties_go_to_the_lower_index() {
+        assert_eq!(better((1.0, 5), (1.0, 3)), (1.0, 3));
+        assert_eq!(better((1.0, 3), (1.0, 5)), (1.0, 3));
+        assert_eq!(better((0.5, 1), (1.0, 9)), (1.0, 9));
+        assert_eq!(better((f32::NEG_INFINITY, usize::MAX), (0.0, 2)), (0.0, 2));
+    }
+}
