@@ -111,3 +111,39 @@ fn mismatched_configurations_exit_2_naming_both() {
     dir.kfm(&["distance", "five.json", "three-d.json"])
         .bad_input(&["five.json", "three-d.json", "2D", "3D"]);
 }
+
+/// `kfm distance` agrees with geomstats 2.8.0 to 1e-9 on every committed
+/// reference pair (random, rotated, perturbed, mirrored and real faces; see
+/// tools/geomstats_reference.py). Near 0, geomstats' arccos form loses digits,
+/// so the chord form of its alignment is the reference there.
+#[test]
+fn agrees_with_geomstats_on_the_reference_pairs() {
+    let path =
+        crate::util::repo_root().join("crates/kendall-core/tests/data/geomstats_reference.json");
+    let reference: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("reference file"))
+            .expect("JSON");
+    let cases = reference["cases"].as_array().expect("cases");
+    assert!(cases.len() >= 20);
+    let dir = Dir::new();
+    for case in cases {
+        let name = case["name"].as_str().expect("name");
+        dir.write("a.json", case["a"].to_string());
+        dir.write("b.json", case["b"].to_string());
+        let v = distance_json(&dir.kfm(&["distance", "a.json", "b.json"]).ok());
+        let rho = v["kendall_distance"].as_f64().expect("distance");
+        let want = case["distance_chord"].as_f64().expect("chord distance");
+        assert!(
+            (rho - want).abs() <= 1e-9,
+            "{name}: kfm {rho}, geomstats {want}"
+        );
+        if let Some(deg) = case["rotation_deg"].as_f64() {
+            let got = v["rotation_deg"].as_f64().expect("2D rotation");
+            let diff = (got - deg + 180.0).rem_euclid(360.0) - 180.0;
+            assert!(
+                diff.abs() <= 1e-7 || rho > 1.5,
+                "{name}: kfm {got}°, geomstats {deg}°"
+            );
+        }
+    }
+}
