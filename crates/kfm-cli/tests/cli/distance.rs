@@ -75,7 +75,7 @@ fn bad_inputs_exit_2_naming_the_file() {
     let dir = Dir::new();
     let good = dir.write("good.json", json_points(&face_points(3)));
     let _ = good;
-    let many_points = json_points(&vec![[1.0, 2.0]; 2]);
+    let many_points = json_points(&[[1.0, 2.0]; 2]);
     let nested = format!("{}1{}", "[".repeat(200), "]".repeat(200));
     let big = format!("[{}[1,2]]", "[1,2],".repeat(4_000_000));
     let cases: Vec<(&str, Vec<u8>)> = vec![
