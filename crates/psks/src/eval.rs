@@ -24,7 +24,8 @@ use std::ops::Range;
 use template::TemplateDb;
 use template::synthetic::SyntheticSpec;
 
-/// The configuration of [`run_synthetic`].
+/// The configuration of [`run_synthetic`]. The default is the paper's scale: a
+/// 150 × 20 template, 20 held-out identities, 200 faces at 0.5 % IOD noise.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct SyntheticEvalOptions {
@@ -60,7 +61,7 @@ pub struct SyntheticEvalOptions {
 impl Default for SyntheticEvalOptions {
     fn default() -> Self {
         Self {
-            identities: 50,
+            identities: 150,
             held_out: 20,
             expressions: 20,
             vertices: 2000,
