@@ -36,4 +36,7 @@ pub use psks;
 pub use regen;
 pub use template;
 
+mod output;
+
+pub use output::{FitOutputs, FitReport, MeshFormat, OutputError, caption, write_fit};
 pub use psks::{Fit, FitError, FitOptions, Fitter, fit};

@@ -17,7 +17,9 @@ use crate::{FaceMesh, RegenError};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-/// Writes a mesh as OBJ at `path`, textured with `photo` when given (see the module docs).
+/// Writes a mesh as OBJ at `path`, textured with `photo` when given (see the
+/// module docs), and returns the files written (the OBJ last), so a caller that
+/// must undo the write knows exactly what to remove.
 ///
 /// # Errors
 /// [`RegenError::NoCamera`] when a photo is given for a mesh without a camera;
@@ -27,7 +29,7 @@ pub fn write_obj(
     path: &Path,
     mesh: &FaceMesh<'_>,
     photo: Option<&Photo>,
-) -> Result<(), RegenError> {
+) -> Result<Vec<PathBuf>, RegenError> {
     let stem = path
         .file_stem()
         .map_or_else(|| "face".into(), |s| s.to_string_lossy().into_owned());
@@ -76,10 +78,16 @@ pub fn write_obj(
             )
         })
     })();
-    if result.is_err() {
-        remove_quietly(&written);
+    match result {
+        Ok(()) => {
+            written.push(path.to_path_buf());
+            Ok(written)
+        }
+        Err(e) => {
+            remove_quietly(&written);
+            Err(e)
+        }
     }
-    result
 }
 
 fn write_body(

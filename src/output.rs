@@ -1,0 +1,223 @@
+//! Writing a fit: the mesh, the report and the preview, all or nothing.
+
+use crate::psks::Fit;
+use crate::regen::{self, Durability, FaceMesh, Photo, RegenError};
+use crate::template::TemplateDb;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// The fit report (`face.json`): the fit result of the path search plus what
+/// ties it to the written mesh.
+#[derive(Debug, Serialize)]
+pub struct FitReport<'a> {
+    /// The fit: path list, weights, pose, camera, errors, timings.
+    #[serde(flatten)]
+    pub fit: &'a Fit,
+    /// The landmark file that was fitted.
+    pub input: &'a Path,
+    /// The mesh written.
+    pub mesh: &'a Path,
+    /// 68 indices into the POSITION accessor of the first primitive of the
+    /// first mesh in the output (OBJ: 0-based `v` lines).
+    pub landmark_vertices: &'a [u32],
+    /// Maps an output-mesh vertex `(x, y, z, 1)` to image pixels: the scaled
+    /// orthographic projection `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (orthogonal
+    /// rows of equal norm), see [`regen::image_from_model`].
+    pub image_from_model: regen::ImageFromModel,
+}
+
+/// Mesh file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// glTF binary, with the fitted identity's expressions as morph targets.
+    Glb,
+    /// Wavefront OBJ (+ `.mtl` and the texture with a photo).
+    Obj,
+}
+
+impl MeshFormat {
+    /// The format a file name asks for: `.glb` or `.obj` (any case).
+    #[must_use]
+    pub fn from_path(path: &Path) -> Option<Self> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "glb" => Some(Self::Glb),
+            "obj" => Some(Self::Obj),
+            _ => None,
+        }
+    }
+
+    /// The file extension, without the dot.
+    #[must_use]
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Glb => "glb",
+            Self::Obj => "obj",
+        }
+    }
+}
+
+/// Where the outputs of one fit go, and how.
+#[derive(Debug, Clone, Copy)]
+pub struct FitOutputs<'a> {
+    /// The landmark file fitted (recorded in the report).
+    pub input: &'a Path,
+    /// The mesh file.
+    pub mesh: &'a Path,
+    /// Its format.
+    pub format: MeshFormat,
+    /// The report file (JSON).
+    pub report: &'a Path,
+    /// A preview PNG, drawn with these input landmarks.
+    pub preview: Option<(&'a Path, &'a [[f64; 2]])>,
+    /// The photo: texture for the mesh and background of the preview.
+    pub photo: Option<&'a Photo>,
+    /// Whether each file is fsynced before its rename.
+    pub durability: Durability,
+}
+
+/// Why the outputs of a fit could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// Regenerating, encoding or writing the mesh or preview failed.
+    #[error(transparent)]
+    Regen(#[from] RegenError),
+    /// The report could not be serialised.
+    #[error("{}: cannot serialise the report: {source}", path.display())]
+    Report {
+        /// The report file.
+        path: PathBuf,
+        /// The cause.
+        source: serde_json::Error,
+    },
+    /// The preview could not be encoded as PNG.
+    #[error("{}: cannot encode the preview: {source}", path.display())]
+    Preview {
+        /// The preview file.
+        path: PathBuf,
+        /// The cause.
+        source: image::ImageError,
+    },
+}
+
+/// Regenerates the mesh of `fit` and writes it, the report and the preview,
+/// each atomically (temporary file, rename). Everything that can fail is
+/// computed before the first write, and a failed write removes what this call
+/// already wrote: after an error none of the outputs exist. Returns the mesh.
+///
+/// # Errors
+/// See [`OutputError`]; every message names the file.
+pub fn write_fit<'a>(
+    template: &'a TemplateDb,
+    fit: &Fit,
+    outputs: &FitOutputs<'_>,
+) -> Result<FaceMesh<'a>, OutputError> {
+    let mesh = regen::regenerate(template, fit)?;
+    let report = FitReport {
+        fit,
+        input: outputs.input,
+        mesh: outputs.mesh,
+        landmark_vertices: mesh.landmark_vertices(),
+        image_from_model: regen::image_from_model(fit),
+    };
+    let mut report = serde_json::to_vec_pretty(&report).map_err(|source| OutputError::Report {
+        path: outputs.report.to_path_buf(),
+        source,
+    })?;
+    report.push(b'\n');
+    let preview = match outputs.preview {
+        Some((path, landmarks)) => {
+            let caption = caption(fit);
+            let input = regen::PreviewInput {
+                mesh: &mesh,
+                input_landmarks: landmarks,
+                photo: outputs.photo,
+                caption: Some(&caption),
+            };
+            let mut png = Vec::new();
+            regen::preview(&input)?
+                .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+                .map_err(|source| OutputError::Preview {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+            Some((path, png))
+        }
+        None => None,
+    };
+    let mut written = Written::new(outputs.durability);
+    match outputs.format {
+        MeshFormat::Glb => written.write(outputs.mesh, &regen::glb_bytes(&mesh, outputs.photo)?)?,
+        MeshFormat::Obj => {
+            written
+                .paths
+                .extend(regen::write_obj(outputs.mesh, &mesh, outputs.photo)?)
+        }
+    }
+    written.write(outputs.report, &report)?;
+    if let Some((path, png)) = preview {
+        written.write(path, &png)?;
+    }
+    written.keep();
+    Ok(mesh)
+}
+
+/// One line on a fit: errors, pose and the strongest expression.
+#[must_use]
+pub fn caption(fit: &Fit) -> String {
+    let (expression, weight) = fit
+        .beta
+        .iter()
+        .enumerate()
+        // The first of equal weights wins, so the caption is deterministic.
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+        .map_or(("?", 0.0), |(e, &w)| {
+            (fit.expression_names.get(e).map_or("?", String::as_str), w)
+        });
+    format!(
+        "Kendall error {:.4}, NME {:.4}, yaw {:.1}° pitch {:.1}° roll {:.1}°, {expression} {:.0}%",
+        fit.kendall_error,
+        fit.nme,
+        fit.pose.yaw_deg,
+        fit.pose.pitch_deg,
+        fit.pose.roll_deg,
+        100.0 * weight
+    )
+}
+
+/// The files of one fit written so far; removed on drop unless kept, so a
+/// failure part-way leaves none of them behind.
+struct Written {
+    paths: Vec<PathBuf>,
+    durability: Durability,
+    kept: bool,
+}
+
+impl Written {
+    fn new(durability: Durability) -> Self {
+        Self {
+            paths: Vec::new(),
+            durability,
+            kept: false,
+        }
+    }
+
+    fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<(), RegenError> {
+        regen::write_atomically_with(path, self.durability, |w| w.write_all(bytes))?;
+        self.paths.push(path.to_path_buf());
+        Ok(())
+    }
+
+    fn keep(mut self) {
+        self.kept = true;
+    }
+}
+
+impl Drop for Written {
+    fn drop(&mut self) {
+        if !self.kept {
+            for path in &self.paths {
+                let _ = std::fs::remove_file(path);
+            }
+        }
+    }
+}
