@@ -136,27 +136,38 @@ fn lanes(v: &[f32]) -> impl Iterator<Item = &Lanes> {
 #[inline]
 fn entry_score(sa: &[f32; KP], sb: &[f32; KP], entry: &[f32], kendall: bool) -> f32 {
     let (ta, tb) = entry.split_at(KP);
-    let mut re: Lanes = [0.0; 4];
+    // One accumulator per product keeps each loop a plain 4-lane multiply-add,
+    // which the compiler vectorises cleanly (a fused re/im update it does not).
+    let h = |v: Lanes| (v[0] + v[1]) + (v[2] + v[3]);
+    let (mut ax, mut by): (Lanes, Lanes) = ([0.0; 4], [0.0; 4]);
     if kendall {
-        let mut im: Lanes = [0.0; 4];
+        let (mut ay, mut bx): (Lanes, Lanes) = ([0.0; 4], [0.0; 4]);
         for (((a, b), x), y) in lanes(sa).zip(lanes(sb)).zip(lanes(ta)).zip(lanes(tb)) {
             for l in 0..4 {
-                re[l] += a[l] * x[l] + b[l] * y[l];
-                im[l] += a[l] * y[l] - b[l] * x[l];
+                ax[l] += a[l] * x[l];
+            }
+            for l in 0..4 {
+                by[l] += b[l] * y[l];
+            }
+            for l in 0..4 {
+                ay[l] += a[l] * y[l];
+            }
+            for l in 0..4 {
+                bx[l] += b[l] * x[l];
             }
         }
-        let (re, im) = (
-            (re[0] + re[1]) + (re[2] + re[3]),
-            (im[0] + im[1]) + (im[2] + im[3]),
-        );
+        let (re, im) = (h(ax) + h(by), h(ay) - h(bx));
         re * re + im * im
     } else {
         for (((a, b), x), y) in lanes(sa).zip(lanes(sb)).zip(lanes(ta)).zip(lanes(tb)) {
             for l in 0..4 {
-                re[l] += a[l] * x[l] + b[l] * y[l];
+                ax[l] += a[l] * x[l];
+            }
+            for l in 0..4 {
+                by[l] += b[l] * y[l];
             }
         }
-        (re[0] + re[1]) + (re[2] + re[3])
+        h(ax) + h(by)
     }
 }
 
