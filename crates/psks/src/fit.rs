@@ -11,7 +11,7 @@
 //! pixel = scale · P · F · R_head · X + translation,   F = diag(1, −1, −1),  P = [I₂ 0]
 //! ```
 //!
-//! so `image_from_model = [scale · (F R_head)_{0..2} | translation]` for a point in
+//! so `image_from_head = [scale · (F R_head)_{0..2} | translation]` for a point in
 //! the template frame, and a mesh posed as `R_head · X` (glTF camera axes: +y up,
 //! +z toward the camera) projects with `scale · diag(1, −1) · [x y] + translation`.
 //!

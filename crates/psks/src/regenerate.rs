@@ -41,9 +41,11 @@ pub fn blend_landmarks(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> [[f64; 3
 }
 
 /// The 2×4 affine camera `[scale · (F R_head)_{0..2} | translation]` of a fit:
-/// pixel = M · (X, 1) for a head-frame point X.
+/// pixel = M · (X, 1) for an unposed head-frame point X (a template vertex).
+/// For the vertices of the regenerated, posed mesh use
+/// `regen::image_from_model`, which is this camera with `R_head` applied first.
 #[must_use]
-pub fn image_from_model(fit: &Fit) -> [[f64; 4]; 2] {
+pub fn image_from_head(fit: &Fit) -> [[f64; 4]; 2] {
     let q = camera_from_head(&fit.rotation);
     let row = |r: usize| {
         [
@@ -59,6 +61,6 @@ pub fn image_from_model(fit: &Fit) -> [[f64; 4]; 2] {
 /// Projects a head-frame point with a fit's camera.
 #[must_use]
 pub fn project(fit: &Fit, x: [f64; 3]) -> [f64; 2] {
-    let m = image_from_model(fit);
+    let m = image_from_head(fit);
     [0, 1].map(|r| m[r][0] * x[0] + m[r][1] * x[1] + m[r][2] * x[2] + m[r][3])
 }

@@ -3,7 +3,7 @@
 
 use dlm::DlmVariant;
 use psks::eval::{GroundTruthFace, SyntheticEvalOptions, ground_truth_faces, identity_subset};
-use psks::regenerate::{blend_landmarks, image_from_model, project};
+use psks::regenerate::{blend_landmarks, image_from_head, project};
 use psks::{Direction, Fit, FitError, FitOptions, Fitter, SearchKind, head_rotation};
 use std::sync::OnceLock;
 use template::TemplateDb;
@@ -81,8 +81,8 @@ fn regenerated_mesh_reproduces_the_fitted_landmarks() {
                     assert!((p[c] - fit.fitted_landmarks[j][c]).abs() < 1e-9);
                 }
             }
-            // image_from_model is the scaled F·R_head plus translation.
-            let m = image_from_model(&fit);
+            // image_from_head is the scaled F·R_head plus translation.
+            let m = image_from_head(&fit);
             assert!(
                 (m[0][3] - fit.translation[0]).abs() == 0.0
                     && (m[1][3] - fit.translation[1]).abs() == 0.0

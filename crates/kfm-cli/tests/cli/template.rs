@@ -149,20 +149,27 @@ fn readme_first_command_on_the_default_template() {
         (v["identities"].as_u64(), v["expressions"].as_u64()),
         (Some(150), Some(20))
     );
-    let landmarks = repo_root().join("examples/astronaut.json");
+    let examples = repo_root().join("examples");
+    let landmarks = examples.join("astronaut.json");
+    let image = examples.join("astronaut.png");
     let out = dir
         .kfm_with_cache(
             &[
                 "fit",
                 "--landmarks",
                 landmarks.to_str().expect("utf-8"),
+                "--image",
+                image.to_str().expect("utf-8"),
                 "--out",
                 "face.glb",
+                "--preview",
+                "preview.png",
             ],
             &cache,
         )
         .ok();
     assert!(out.contains("face.glb"), "{out}");
+    assert_eq!(dir.files(), ["face.glb", "face.json", "preview.png"]);
     validate_glb(&dir.join("face.glb"));
     let report: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("face.json")).expect("report"))
