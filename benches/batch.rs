@@ -22,14 +22,22 @@ const FACES: usize = 200;
 
 /// Writes `FACES` landmark files of random poses and expressions of `db`'s faces.
 fn landmark_files(db: &TemplateDb, dir: &std::path::Path) -> Vec<PathBuf> {
-    let options = SyntheticEvalOptions { faces: FACES, noise_iod: 0.005, seed: 3, ..Default::default() };
+    let options = SyntheticEvalOptions {
+        faces: FACES,
+        noise_iod: 0.005,
+        seed: 3,
+        ..Default::default()
+    };
     ground_truth_faces(db, 0..db.identity_count(), &options)
         .iter()
         .enumerate()
         .map(|(i, face)| {
             let path = dir.join(format!("face{i:03}.json"));
-            std::fs::write(&path, serde_json::to_string(&face.landmarks.to_vec()).expect("json"))
-                .expect("write a landmark file");
+            std::fs::write(
+                &path,
+                serde_json::to_string(&face.landmarks.to_vec()).expect("json"),
+            )
+            .expect("write a landmark file");
             path
         })
         .collect()
@@ -42,7 +50,8 @@ fn batch(c: &mut Criterion, name: &str, db: &TemplateDb) {
     std::fs::create_dir_all(&out).expect("out dir");
     let fitter = Fitter::new(db, &FitOptions::default());
     let mut g = c.benchmark_group("batch_200");
-    g.sample_size(10).throughput(Throughput::Elements(FACES as u64));
+    g.sample_size(10)
+        .throughput(Throughput::Elements(FACES as u64));
     g.bench_function(name, |b| {
         b.iter(|| {
             inputs.par_iter().for_each(|input| {
@@ -68,11 +77,19 @@ fn batch(c: &mut Criterion, name: &str, db: &TemplateDb) {
 }
 
 fn benches(c: &mut Criterion) {
-    match kfm::template::load(&TemplateSpec::Default, &LoadOptions::from_env(), &NoProgress) {
+    match kfm::template::load(
+        &TemplateSpec::Default,
+        &LoadOptions::from_env(),
+        &NoProgress,
+    ) {
         Ok(db) => batch(c, "default", &db),
         Err(e) => eprintln!("skipping batch_200/default: {e}"),
     }
-    batch(c, "synthetic_150x20", &generate(&SyntheticSpec::new(150, 20, 7)));
+    batch(
+        c,
+        "synthetic_150x20",
+        &generate(&SyntheticSpec::new(150, 20, 7)),
+    );
 }
 
 criterion_group!(batch_benches, benches);
