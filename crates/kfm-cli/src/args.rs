@@ -170,6 +170,15 @@ pub enum EvalCommand {
         /// Random seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Identities in the synthetic template.
+        #[arg(long, default_value_t = 150)]
+        identities: usize,
+        /// Held-out identities the faces are drawn from.
+        #[arg(long, default_value_t = 20)]
+        held_out: usize,
+        /// Vertices per synthetic mesh (only the landmarks matter for accuracy).
+        #[arg(long, default_value_t = 11_500)]
+        vertices: usize,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,

@@ -30,7 +30,9 @@ impl Bar {
         let style = if total == 0 {
             ProgressStyle::with_template("{spinner} {msg} {elapsed}")
         } else {
-            ProgressStyle::with_template("{msg} [{bar:40}] {human_pos}/{human_len} {elapsed} (eta {eta})")
+            ProgressStyle::with_template(
+                "{msg} [{bar:40}] {human_pos}/{human_len} {elapsed} (eta {eta})",
+            )
         };
         if let Ok(style) = style {
             self.bar.set_style(style.progress_chars("=> "));

@@ -289,6 +289,18 @@ pub fn run_synthetic(options: &SyntheticEvalOptions) -> EvalReport {
 /// # Errors
 /// [`FitError::InvalidOptions`] for zero sizes or invalid fit options.
 pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, FitError> {
+    try_run_synthetic_with(options, &template::NoProgress)
+}
+
+/// [`try_run_synthetic`], reporting one progress stage per (search, DLM
+/// variant) with one unit per face fitted.
+///
+/// # Errors
+/// As [`try_run_synthetic`].
+pub fn try_run_synthetic_with(
+    options: &SyntheticEvalOptions,
+    progress: &dyn template::Progress,
+) -> Result<EvalReport, FitError> {
     let o = options;
     if o.identities == 0 || o.held_out == 0 || o.expressions == 0 || o.faces == 0 {
         return Err(FitError::InvalidOptions(
@@ -300,6 +312,7 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
             "noise_iod must be finite and ≥ 0".into(),
         ));
     }
+    progress.stage("generating the synthetic ground truth", 0);
     let spec = SyntheticSpec::new(o.identities + o.held_out, o.expressions, o.seed)
         .with_vertices(o.vertices);
     let full = template::synthetic::try_generate(&spec)
@@ -315,7 +328,11 @@ pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, F
                 ..o.fit.clone()
             };
             let fitter = Fitter::try_new(&db, &fo)?;
-            rows.push(evaluate(&fitter, &full, &faces, search, variant));
+            progress.stage(
+                &format!("fitting ({search}, {variant})"),
+                faces.len() as u64,
+            );
+            rows.push(evaluate(&fitter, &full, &faces, search, variant, progress));
         }
     }
     Ok(EvalReport {
@@ -331,12 +348,14 @@ fn evaluate(
     faces: &[GroundTruthFace],
     search: SearchKind,
     dlm: DlmVariant,
+    progress: &dyn template::Progress,
 ) -> EvalRow {
     let db = fitter.template();
     let (mut pose, mut yaw, mut pitch, mut roll) = (vec![], vec![], vec![], vec![]);
     let (mut nme, mut ke, mut ms, mut steps, mut vert) = (vec![], vec![], vec![], vec![], vec![]);
     let (mut hits, mut failures) = (0usize, 0usize);
     for f in faces {
+        progress.advance(1);
         let Ok(fit) = fitter.fit_points(&f.landmarks) else {
             failures += 1;
             continue;

@@ -4,6 +4,7 @@
 mod util;
 
 mod distance;
+mod eval;
 mod fit;
 mod template;
 mod usage;
