@@ -161,6 +161,18 @@ impl<'a> FaceMesh<'a> {
         let m = self.image_from_model?;
         Some(self.landmarks.map(|p| project(&m, p)))
     }
+    /// Every vertex in the image: `[x, y]` in pixels and the depth `z` (glTF
+    /// camera axes: larger is nearer), for texturing and z-buffering.
+    #[must_use]
+    pub fn projected_vertices(&self) -> Option<Vec<[f64; 3]>> {
+        let m = self.image_from_model?;
+        let pixels = self.positions.iter().map(|p| {
+            let p = p.map(f64::from);
+            let [x, y] = project(&m, p);
+            [x, y, p[2]]
+        });
+        Some(pixels.collect())
+    }
 }
 
 /// Options of [`regenerate_with`].

@@ -203,15 +203,9 @@ pub fn project_photo(mesh: &FaceMesh<'_>, photo: &Photo) -> Result<PhotoProjecti
         .image_from_model()
         .ok_or(RegenError::NoCamera("texturing from a photo"))?;
     let (w, h) = (f64::from(photo.width()), f64::from(photo.height()));
-    let pixels: Vec<[f64; 3]> = mesh
-        .positions()
-        .iter()
-        .map(|p| {
-            let p = p.map(f64::from);
-            let [x, y] = project(&m, p);
-            [x, y, p[2]]
-        })
-        .collect();
+    let pixels = mesh
+        .projected_vertices()
+        .ok_or(RegenError::NoCamera("texturing from a photo"))?;
     let uvs = pixels
         .iter()
         .map(|p| [((p[0] + 0.5) / w) as f32, ((p[1] + 0.5) / h) as f32])

@@ -68,15 +68,9 @@ pub fn preview(input: &PreviewInput<'_>) -> Result<RgbImage, RegenError> {
         .image_from_model()
         .ok_or(RegenError::NoCamera("the preview"))?;
     let fitted: Vec<[f64; 2]> = mesh.landmarks().iter().map(|&p| project(&m, p)).collect();
-    let pixels: Vec<[f64; 3]> = mesh
-        .positions()
-        .iter()
-        .map(|p| {
-            let p = p.map(f64::from);
-            let [x, y] = project(&m, p);
-            [x, y, p[2]]
-        })
-        .collect();
+    let pixels = mesh
+        .projected_vertices()
+        .ok_or(RegenError::NoCamera("the preview"))?;
 
     let view = View::around(
         pixels
