@@ -42,7 +42,11 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         .report
         .clone()
         .unwrap_or_else(|| out.with_extension("json"));
-    refuse_overwriting_input(input, &[out, &report])?;
+    let mut inputs = vec![input.as_path()];
+    inputs.extend(args.image.as_deref());
+    let mut outputs = vec![out, report.as_path()];
+    outputs.extend(args.preview.as_deref());
+    refuse_overwriting(&inputs, &outputs)?;
     // Read the inputs before the template, so a bad file fails fast.
     let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
     let photo = args
@@ -50,6 +54,21 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         .as_deref()
         .map(|p| kfm::regen::Photo::open(p).map_err(CliError::input))
         .transpose()?;
+    if let (Some(photo), Some(size)) = (&photo, points.image_size()) {
+        // The landmarks are pixels of one picture; texturing from another
+        // would put the face in the wrong place.
+        if (photo.width(), photo.height()) != (size.width, size.height) {
+            return Err(CliError::input(anyhow!(
+                "{}: the photo is {}×{} but {} gives landmarks on a {}×{} image",
+                args.image.as_deref().unwrap_or(input).display(),
+                photo.width(),
+                photo.height(),
+                input.display(),
+                size.width,
+                size.height
+            )));
+        }
+    }
     let db = super::template::load(&args.template)?;
     let fit = new_fitter(&db, options)?
         .fit(&points)
@@ -167,7 +186,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
             let stem = stem_of(input)?;
             let mesh = dir.join(format!("{stem}.{}", format.extension()));
             let report = dir.join(format!("{stem}.json"));
-            refuse_overwriting_input(input, &[&mesh, &report])?;
+            refuse_overwriting(&[input], &[&mesh, &report])?;
             let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
             let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
             let outputs = FitOutputs {
@@ -212,19 +231,33 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
     })
 }
 
-/// An output that would replace the input file loses the user's data: refuse.
-fn refuse_overwriting_input(input: &Path, outputs: &[&Path]) -> CliResult<()> {
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
+/// An output that would replace an input (the landmarks, the photo) or another
+/// output loses data: refuse before anything is written. `face.json` is both
+/// the default report of `face.glb` and a common name for landmark files.
+fn refuse_overwriting(inputs: &[&Path], outputs: &[&Path]) -> CliResult<()> {
+    // Outputs need not exist yet: resolve what exists, make the rest absolute.
+    let resolve = |p: &Path| {
+        p.canonicalize()
+            .or_else(|_| std::path::absolute(p))
+            .unwrap_or_else(|_| p.to_path_buf())
     };
+    let inputs: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
+    let mut seen: Vec<PathBuf> = Vec::new();
     for output in outputs {
-        if same(input, output) {
+        let resolved = resolve(output);
+        if inputs.contains(&resolved) {
             return Err(CliError::input(anyhow!(
-                "{}: the output would overwrite this input file; pass --out and --report with other names",
+                "{}: an output would overwrite this input file; give the outputs other names",
                 output.display()
             )));
         }
+        if seen.contains(&resolved) {
+            return Err(CliError::input(anyhow!(
+                "{}: two outputs would be written to this one file; give them different names",
+                output.display()
+            )));
+        }
+        seen.push(resolved);
     }
     Ok(())
 }

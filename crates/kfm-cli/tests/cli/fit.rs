@@ -370,3 +370,60 @@ fn wrong_extension_and_missing_template_are_bad_input() {
     .bad_input(&["nope.png"]);
     assert_eq!(dir.files(), ["in.json"]);
 }
+
+#[test]
+fn outputs_never_overwrite_inputs_or_each_other() {
+    let dir = Dir::new();
+    let photo = std::fs::read(repo_root().join("examples/astronaut.png")).expect("photo");
+    dir.write("photo.png", &photo);
+    let landmarks = std::fs::read(repo_root().join("examples/astronaut.json")).expect("landmarks");
+    dir.write("in.json", &landmarks);
+    let base = [
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "--image",
+        "photo.png",
+    ];
+    let with = |extra: &[&'static str]| {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        args
+    };
+    dir.kfm(&with(&["-o", "f.glb", "--preview", "photo.png"]))
+        .bad_input(&["photo.png", "overwrite"]);
+    dir.kfm(&with(&["-o", "f.glb", "--report", "in.json"]))
+        .bad_input(&["in.json", "overwrite"]);
+    dir.kfm(&with(&["-o", "f.glb", "--report", "f.glb"]))
+        .bad_input(&["f.glb", "two outputs"]);
+    dir.kfm(&with(&["-o", "f.glb", "--preview", "./f.json"]))
+        .bad_input(&["f.json", "two outputs"]);
+    assert_eq!(dir.files(), ["in.json", "photo.png"]);
+    assert_eq!(
+        std::fs::read(dir.join("photo.png")).expect("photo"),
+        photo,
+        "the photo is untouched"
+    );
+}
+
+#[test]
+fn a_photo_of_another_size_than_the_landmarks_is_bad_input() {
+    let dir = Dir::new();
+    let camera = repo_root().join("examples/camera.png");
+    let astronaut = repo_root().join("examples/astronaut.json");
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        astronaut.to_str().expect("utf-8"),
+        "--image",
+        camera.to_str().expect("utf-8"),
+        "-o",
+        "f.glb",
+    ]);
+    run.bad_input(&["camera.png", "astronaut.json", "512×512", "415×415"]);
+    assert!(dir.files().is_empty());
+}
