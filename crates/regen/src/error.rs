@@ -36,6 +36,22 @@ pub enum RegenError {
         /// Template database name.
         template: String,
     },
+    /// A template mesh (identity, expression) was asked for that the template does not have.
+    #[error(
+        "the template `{template}` has no mesh (identity {identity}, expression {expression}): it has identities 0..{identities} and expressions 0..{expressions}"
+    )]
+    MeshOutOfRange {
+        /// The identity asked for.
+        identity: usize,
+        /// The expression asked for.
+        expression: usize,
+        /// Template database name.
+        template: String,
+        /// Identities of the template.
+        identities: usize,
+        /// Expressions of the template.
+        expressions: usize,
+    },
     /// A number of the fit is unusable (not finite, a non-positive scale, a rotation that is not one).
     #[error("invalid fit: {0}")]
     InvalidFit(String),

@@ -90,26 +90,15 @@ pub fn write_glb_with(
 /// without a camera, as a glb (`kfm template export`).
 ///
 /// # Errors
-/// [`RegenError::InvalidFit`] when an index is out of range; otherwise as [`write_glb`].
+/// [`RegenError::MeshOutOfRange`] when an index is out of range; otherwise as [`write_glb`].
 pub fn write_mesh_glb(
     path: &Path,
     template: &TemplateDb,
     identity: usize,
     expression: usize,
 ) -> Result<(), RegenError> {
-    if identity >= template.identity_count() || expression >= template.expression_count() {
-        return Err(RegenError::InvalidFit(format!(
-            "mesh ({identity}, {expression}) is not in the template `{}` ({} identities × {} expressions)",
-            template.name(),
-            template.identity_count(),
-            template.expression_count()
-        )));
-    }
-    write_glb(
-        path,
-        &FaceMesh::from_template(template, identity, expression),
-        None,
-    )
+    let mesh = FaceMesh::try_from_template(template, identity, expression)?;
+    write_glb(path, &mesh, None)
 }
 
 /// The BIN chunk under construction and the buffer views into it.

@@ -26,8 +26,8 @@ pub use atomic::{Durability, write_atomically, write_atomically_with, write_byte
 pub use error::RegenError;
 pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
 pub use mesh::{
-    FaceMesh, ImageFromModel, MorphTargets, RegenOptions, image_from_model, project, regenerate,
-    regenerate_with, vertex_normals,
+    FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, RegenOptions, image_from_model,
+    project, regenerate, regenerate_with, vertex_normals,
 };
 pub use obj::write_obj;
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};

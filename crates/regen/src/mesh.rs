@@ -98,12 +98,36 @@ impl<'a> FaceMesh<'a> {
     /// without a camera or morph targets (for `kfm template export`).
     ///
     /// # Panics
-    /// When an index is out of range.
+    /// When an index is out of range; see [`FaceMesh::try_from_template`].
     #[must_use]
     pub fn from_template(template: &'a TemplateDb, identity: usize, expression: usize) -> Self {
+        match Self::try_from_template(template, identity, expression) {
+            Ok(mesh) => mesh,
+            Err(e) => panic!("FaceMesh::from_template: {e}"),
+        }
+    }
+
+    /// [`FaceMesh::from_template`] for indices that come from a user.
+    ///
+    /// # Errors
+    /// [`RegenError::MeshOutOfRange`] when `identity` or `expression` is not in the template.
+    pub fn try_from_template(
+        template: &'a TemplateDb,
+        identity: usize,
+        expression: usize,
+    ) -> Result<Self, RegenError> {
+        if identity >= template.identity_count() || expression >= template.expression_count() {
+            return Err(RegenError::MeshOutOfRange {
+                identity,
+                expression,
+                template: template.name().to_owned(),
+                identities: template.identity_count(),
+                expressions: template.expression_count(),
+            });
+        }
         let positions = template.vertices(identity, expression).to_vec();
         let normals = vertex_normals(&positions, template.triangles());
-        Self {
+        Ok(Self {
             positions,
             normals,
             triangles: Cow::Borrowed(template.triangles()),
@@ -112,7 +136,7 @@ impl<'a> FaceMesh<'a> {
             landmarks: *template.landmarks(identity, expression),
             image_from_model: None,
             morph_targets: None,
-        }
+        })
     }
 
     /// Vertex positions, metres (f32).
@@ -212,6 +236,12 @@ pub fn project(m: &ImageFromModel, p: [f64; 3]) -> [f64; 2] {
     [row(&m[0]), row(&m[1])]
 }
 
+/// The largest Σ|α_i| · Σ|β_e| a fit may have: a bound on how far the blend
+/// can reach beyond the template meshes (a fit's own weights sum to 1 each;
+/// an edited fit may extrapolate, but not so far that the f32 positions or the
+/// preview overflow).
+pub const MAX_BLEND_GAIN: f64 = 1e6;
+
 /// Regenerates the mesh of a fit with the default [`RegenOptions`] (with morph targets).
 ///
 /// # Errors
@@ -231,9 +261,10 @@ pub fn regenerate<'a>(template: &'a TemplateDb, fit: &Fit) -> Result<FaceMesh<'a
 /// - [`RegenError::WeightCount`] when α or β do not match the template's counts;
 /// - [`RegenError::NameMismatch`] when the fit lists identity or expression names
 ///   that differ from the template's;
-/// - [`RegenError::InvalidFit`] for a non-finite weight, a scale that is not
-///   positive and finite, a non-finite translation, or a `rotation` that is not
-///   a rotation (‖RᵀR − I‖ > 1e-6 or det R < 0).
+/// - [`RegenError::InvalidFit`] for a non-finite weight, weights so large that
+///   the blend is no face (Σ|α_i| · Σ|β_e| > [`MAX_BLEND_GAIN`]), a scale that
+///   is not positive and finite, a non-finite translation, or a `rotation`
+///   that is not a rotation (a non-finite entry, ‖RᵀR − I‖ > 1e-6 or det R < 0).
 pub fn regenerate_with<'a>(
     template: &'a TemplateDb,
     fit: &Fit,
@@ -434,6 +465,13 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
             fit.beta[e]
         ));
     }
+    let gain = fit.alpha.iter().map(|a| a.abs()).sum::<f64>()
+        * fit.beta.iter().map(|b| b.abs()).sum::<f64>();
+    if gain.is_nan() || gain > MAX_BLEND_GAIN {
+        return invalid(format!(
+            "the weights blend the template meshes with gain Σ|α|·Σ|β| = {gain:.3e}, more than {MAX_BLEND_GAIN:.0e}"
+        ));
+    }
     if !(fit.scale.is_finite() && fit.scale > 0.0) {
         return invalid(format!("scale {} is not a positive number", fit.scale));
     }
@@ -441,6 +479,9 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
         return invalid(format!("translation {:?} is not finite", fit.translation));
     }
     let r = fit.rotation;
+    if !r.iter().flatten().all(|c| c.is_finite()) {
+        return invalid(format!("rotation {r:?} has a non-finite entry"));
+    }
     let mut err = 0.0f64;
     for a in 0..3 {
         for b in 0..3 {
@@ -451,8 +492,7 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
     let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
         - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
         + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
-    // `!(err <= tol)` also rejects NaN.
-    if err.is_nan() || err > 1e-6 || det.is_nan() || det < 0.0 {
+    if err > 1e-6 || det < 0.0 {
         return invalid(format!(
             "rotation {r:?} is not a rotation (‖RᵀR − I‖ = {err:.1e}, det = {det:.3})"
         ));

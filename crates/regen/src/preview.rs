@@ -392,6 +392,9 @@ fn shape(
     colour: Rgb<u8>,
 ) {
     let (cx, cy) = (c[0] + f64::from(dx), c[1]);
+    if !(cx.is_finite() && cy.is_finite()) {
+        return;
+    }
     for y in (cy - reach).floor() as i64..=(cy + reach).ceil() as i64 {
         for x in (cx - reach).floor() as i64..=(cx + reach).ceil() as i64 {
             let d = ((x as f64 + 0.5 - cx).powi(2) + (y as f64 + 0.5 - cy).powi(2)).sqrt();
@@ -405,16 +408,21 @@ fn shape(
 
 /// Anti-aliased ~1 px line of opacity `opacity`, clipped to the left `width` columns.
 fn line(img: &mut RgbImage, a: [f64; 2], b: [f64; 2], colour: Rgb<u8>, width: u32, opacity: f64) {
+    // A non-finite end (a degenerate mesh) has no segment to draw; the bounds
+    // below would also overflow.
+    if !a.iter().chain(&b).all(|c| c.is_finite()) {
+        return;
+    }
     let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
     let (lo_x, hi_x) = (
-        a[0].min(b[0]).floor() as i64 - 1,
-        a[0].max(b[0]).ceil() as i64 + 1,
+        (a[0].min(b[0]).floor() as i64).saturating_sub(1),
+        (a[0].max(b[0]).ceil() as i64).saturating_add(1),
     );
     let (lo_y, hi_y) = (
-        a[1].min(b[1]).floor() as i64 - 1,
-        a[1].max(b[1]).ceil() as i64 + 1,
+        (a[1].min(b[1]).floor() as i64).saturating_sub(1),
+        (a[1].max(b[1]).ceil() as i64).saturating_add(1),
     );
-    for y in lo_y..=hi_y {
+    for y in lo_y.max(0)..=hi_y.min(i64::from(img.height()) - 1) {
         for x in lo_x.max(0)..=hi_x.min(i64::from(width) - 1) {
             let p = [x as f64 + 0.5, y as f64 + 0.5];
             // Distance from the segment.
@@ -462,4 +470,45 @@ fn text(img: &mut RgbImage, x: u32, y: u32, s: &str, scale: u32, colour: Rgb<u8>
 fn label(img: &mut RgbImage, x: u32, y: u32, s: &str, scale: u32) {
     text(img, x + 1, y + 1, s, scale, Rgb([0, 0, 0]));
     text(img, x, y, s, scale, Rgb([255, 255, 255]));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn drawn(img: &RgbImage) -> usize {
+        img.pixels().filter(|p| p.0 != [0, 0, 0]).count()
+    }
+
+    #[test]
+    fn line_draws_inside_and_clips_to_the_image() {
+        let mut img = RgbImage::new(20, 10);
+        line(&mut img, [2.0, 5.0], [18.0, 5.0], Rgb([255; 3]), 20, 1.0);
+        let n = drawn(&img);
+        assert!(n >= 16, "{n} pixels");
+        // Far outside on every side: clipped, nothing else changes.
+        let before = img.clone();
+        line(
+            &mut img,
+            [-1e12, -1e12],
+            [-1e12, 1e12],
+            Rgb([9; 3]),
+            20,
+            1.0,
+        );
+        line(&mut img, [5.0, -1e18], [5.0, -1e17], Rgb([9; 3]), 20, 1.0);
+        assert_eq!(img, before);
+    }
+
+    #[test]
+    fn non_finite_points_draw_nothing() {
+        let mut img = RgbImage::new(8, 8);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            line(&mut img, [bad, 1.0], [4.0, 4.0], Rgb([255; 3]), 8, 1.0);
+            line(&mut img, [1.0, 1.0], [4.0, bad], Rgb([255; 3]), 8, 1.0);
+            disc(&mut img, [bad, 3.0], 2.0, Rgb([255; 3]), 0);
+            ring(&mut img, [3.0, bad], 2.0, Rgb([255; 3]), 0);
+        }
+        assert_eq!(drawn(&img), 0);
+    }
 }

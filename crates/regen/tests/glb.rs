@@ -266,7 +266,13 @@ fn template_mesh_glb_validates() {
     validate(&path);
     // Out of range is an error, and no file appears.
     let bad = dir.path().join("bad.glb");
-    assert!(write_mesh_glb(&bad, &db, 3, 0).is_err());
+    for (i, e) in [(3, 0), (0, 7), (usize::MAX, usize::MAX)] {
+        let err = write_mesh_glb(&bad, &db, i, e).unwrap_err();
+        assert!(
+            matches!(err, regen::RegenError::MeshOutOfRange { identity, expression, .. } if (identity, expression) == (i, e)),
+            "{err}"
+        );
+    }
     assert!(!bad.exists());
 }
 

@@ -266,6 +266,31 @@ fn bad_fits_are_rejected_with_the_reason() {
         matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
     );
 
+    // A non-finite entry is not a rotation (whatever the other entries).
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut f = good.clone();
+        f.rotation[2][1] = bad;
+        assert!(
+            matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
+        );
+    }
+
+    // Finite weights whose products overflow (an edited report) are refused
+    // before they reach the f32 mesh; a moderate extrapolation is kept.
+    for big in [1e300, 1e7] {
+        let mut f = good.clone();
+        f.alpha[0] = big;
+        f.beta[0] = big;
+        assert!(
+            matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("gain")),
+            "{big}"
+        );
+    }
+    let mut f = good.clone();
+    f.alpha[0] += 2.0;
+    f.beta[1] -= 1.5;
+    assert!(regenerate(&db, &f).is_ok());
+
     // Empty name lists are "not recorded", not a mismatch.
     let mut f = good;
     f.identity_names.clear();
@@ -281,4 +306,8 @@ fn template_mesh_is_unposed_and_has_no_camera() {
     assert!(mesh.image_from_model().is_none());
     assert!(mesh.projected_landmarks().is_none());
     assert_eq!(mesh.landmarks(), db.landmarks(1, 2));
+    assert_eq!(regen::FaceMesh::try_from_template(&db, 1, 2).unwrap(), mesh);
+    let err = regen::FaceMesh::try_from_template(&db, db.identity_count(), 0).unwrap_err();
+    assert!(matches!(err, RegenError::MeshOutOfRange { .. }), "{err}");
+    assert!(regen::FaceMesh::try_from_template(&db, 0, db.expression_count()).is_err());
 }
