@@ -5,25 +5,42 @@
 //! and a vertex X lands at `scale · P · F · R_head · X + translation`. Applied to
 //! the 68 landmark vertices this reproduces `Fit::fitted_landmarks`.
 
-use crate::Fit;
 use crate::energy::K;
 use crate::pose::camera_from_head;
+use crate::{Fit, FitError};
 use template::TemplateDb;
 
 /// `Σ_i Σ_e α_i β_e X_{i,e}`: the blended 68 landmarks in the head frame.
 ///
 /// # Panics
-/// When `alpha` or `beta` does not match the database's identity or expression count.
+/// When `alpha` or `beta` does not match the database's identity or expression
+/// count; see [`try_blend_landmarks`].
 #[must_use]
 pub fn blend_landmarks(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> [[f64; 3]; K] {
-    assert!(
-        alpha.len() == db.identity_count() && beta.len() == db.expression_count(),
-        "weights {} × {} for a {} × {} database",
-        alpha.len(),
-        beta.len(),
-        db.identity_count(),
-        db.expression_count()
-    );
+    match try_blend_landmarks(db, alpha, beta) {
+        Ok(x) => x,
+        Err(e) => panic!("blend_landmarks: {e}"),
+    }
+}
+
+/// [`blend_landmarks`] for weights that come from a user (an edited fit report).
+///
+/// # Errors
+/// [`FitError::WeightCount`] when `alpha` or `beta` does not match the
+/// database's identity or expression count.
+pub fn try_blend_landmarks(
+    db: &TemplateDb,
+    alpha: &[f64],
+    beta: &[f64],
+) -> Result<[[f64; 3]; K], FitError> {
+    if alpha.len() != db.identity_count() || beta.len() != db.expression_count() {
+        return Err(FitError::WeightCount {
+            alpha: alpha.len(),
+            beta: beta.len(),
+            identities: db.identity_count(),
+            expressions: db.expression_count(),
+        });
+    }
     let mut x = [[0.0; 3]; K];
     for (i, &a) in alpha.iter().enumerate() {
         for (e, &b) in beta.iter().enumerate() {
@@ -37,7 +54,7 @@ pub fn blend_landmarks(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> [[f64; 3
             }
         }
     }
-    x
+    Ok(x)
 }
 
 /// The 2×4 affine camera `[scale · (F R_head)_{0..2} | translation]` of a fit:

@@ -3,7 +3,7 @@
 
 use dlm::DlmVariant;
 use psks::eval::{GroundTruthFace, SyntheticEvalOptions, ground_truth_faces, identity_subset};
-use psks::regenerate::{blend_landmarks, image_from_head, project};
+use psks::regenerate::{blend_landmarks, image_from_head, project, try_blend_landmarks};
 use psks::{Direction, Fit, FitError, FitOptions, Fitter, SearchKind, head_rotation};
 use std::sync::OnceLock;
 use template::TemplateDb;
@@ -60,6 +60,31 @@ fn regenerated_landmarks(db: &TemplateDb, fit: &Fit) -> Vec<[f64; 2]> {
         }
     }
     lv.iter().map(|&v| project(fit, mesh[v as usize])).collect()
+}
+
+#[test]
+fn blend_of_wrong_length_weights_is_an_error() {
+    let db = template_db();
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    let (mut alpha, mut beta) = (vec![0.0; ni], vec![0.0; ne]);
+    alpha[1] = 1.0;
+    beta[2] = 1.0;
+    assert_eq!(
+        try_blend_landmarks(db, &alpha, &beta).unwrap(),
+        *db.landmarks(1, 2)
+    );
+    for (a, b) in [(ni + 1, ne), (ni, ne - 1), (0, 0)] {
+        let err = try_blend_landmarks(db, &vec![0.1; a], &vec![0.1; b]).unwrap_err();
+        assert_eq!(
+            err,
+            psks::FitError::WeightCount {
+                alpha: a,
+                beta: b,
+                identities: ni,
+                expressions: ne
+            }
+        );
+    }
 }
 
 #[test]
