@@ -24,7 +24,7 @@ pub enum TemplateError {
     },
     /// The cache was written by another version of kfm's cache format (or on
     /// a machine of the other byte order); it must be prepared again.
-    #[error("{}: prepared template cache of format {found}, this kfm reads format {expected}; prepare it again", path.display())]
+    #[error("{}: {}; prepare it again", path.display(), stale_reason(*found, *expected))]
     CacheStale {
         /// The file.
         path: PathBuf,
@@ -105,5 +105,14 @@ pub enum TemplateError {
 impl From<crate::anny::AnnyError> for TemplateError {
     fn from(e: crate::anny::AnnyError) -> Self {
         Self::DefaultModel(Box::new(e))
+    }
+}
+
+/// The problem of a [`TemplateError::CacheStale`], in words.
+fn stale_reason(found: u64, expected: u64) -> String {
+    if found == u64::MAX {
+        "prepared template cache written on a machine of the other byte order".to_owned()
+    } else {
+        format!("prepared template cache of format {found}, this kfm reads format {expected}")
     }
 }

@@ -115,10 +115,10 @@ pub fn read_blendshapes(path: &Path) -> Result<Blendshapes, TemplateError> {
         .and_then(|n| n.checked_mul(12))
         .and_then(|n| n.checked_add(12));
     if expected != Some(bytes.len()) {
+        let need = expected.map_or_else(|| "more than fit in memory".to_owned(), |n| n.to_string());
         return Err(bad(format!(
-            "{} bytes, but {} shapes × {nv} vertices need {expected:?}",
-            bytes.len(),
-            ns
+            "{} bytes, but {ns} shapes × {nv} vertices need {need} bytes",
+            bytes.len()
         )));
     }
     let floats: Vec<f32> = bytes[12..]

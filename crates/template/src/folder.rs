@@ -181,7 +181,7 @@ pub(crate) fn assemble(
 ) -> Result<TemplateDb, TemplateError> {
     progress.stage("reading OBJ meshes", grid.files.len() as u64);
     let Some(first_path) = grid.files.first() else {
-        return Err(TemplateError::Inconsistent("no meshes".into()));
+        return Err(TemplateError::Inconsistent(format!("{source}: no meshes")));
     };
     let ObjMesh {
         positions: first,
@@ -229,6 +229,11 @@ pub(crate) fn assemble(
         positions.extend_from_slice(&mesh);
     }
     let note = normalise(&mut positions, nv, &landmark_vertices);
+    // from_parts knows no files: name the database's source in its message.
+    let named = |e: TemplateError| match e {
+        TemplateError::Inconsistent(m) => TemplateError::Inconsistent(format!("{source}: {m}")),
+        e => e,
+    };
     TemplateDb::from_parts(
         name,
         format!("{source}{note}"),
@@ -240,6 +245,7 @@ pub(crate) fn assemble(
         positions,
         landmark_vertices,
     )
+    .map_err(named)
 }
 
 /// Centres and scales to metres (see the module docs); returns a note for the

@@ -78,6 +78,7 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjMesh, TemplateError> {
                     *c = tokens
                         .next()
                         .and_then(|t| t.parse().ok())
+                        .filter(|x: &f32| x.is_finite())
                         .ok_or_else(|| err(line_no, format!("bad texture coordinate `{line}`")))?;
                 }
                 texcoords.push(uv);

@@ -180,21 +180,19 @@ pub fn try_generate(spec: &SyntheticSpec) -> Result<TemplateDb, TemplateError> {
         .into());
     }
     let (rows, cols) = head::grid_size(vertices);
-    let nv = rows * cols + 2;
-    if nv > u32::MAX as usize
-        || ni
-            .checked_mul(ne)
-            .and_then(|m| m.checked_mul(nv))
-            .and_then(|n| n.checked_mul(12))
-            .is_none()
-    {
+    let nv = rows.checked_mul(cols).and_then(|n| n.checked_add(2));
+    // A Vec holds at most isize::MAX bytes; more would panic on allocation.
+    let bytes = nv.and_then(|nv| ni.checked_mul(ne)?.checked_mul(nv)?.checked_mul(12));
+    let Some(nv) =
+        nv.filter(|&nv| nv <= u32::MAX as usize && bytes.is_some_and(|b| b <= isize::MAX as usize))
+    else {
         return Err(SyntheticSpecError::TooLarge {
             identities: ni,
             expressions: ne,
             vertices,
         }
         .into());
-    }
+    };
     let head = head::mean_head(vertices);
 
     // Separate streams for identities and blends keep both prefix-stable.

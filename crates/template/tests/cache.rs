@@ -171,6 +171,26 @@ fn stale_and_foreign_files_are_typed() {
         }) => assert_eq!((found, expected), (FORMAT_VERSION + 1, FORMAT_VERSION)),
         other => panic!("{other:?}"),
     }
+    // The other byte order: the byte-order mark reads reversed.
+    bytes[8..16].copy_from_slice(&FORMAT_VERSION.to_ne_bytes());
+    bytes[16..24].copy_from_slice(&0x0807_0605_0403_0201u64.to_ne_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let err = open_cache(&path).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            TemplateError::CacheStale {
+                found: u64::MAX,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    assert!(
+        message.contains("byte order") && message.contains("db.kfmt"),
+        "{message}"
+    );
     std::fs::write(&path, b"v 0 0 0\nv 1 0 0\nf 1 2 3\n this is an OBJ, not a cache, and long enough for a header.......................................................").unwrap();
     assert!(matches!(
         open_cache(&path),

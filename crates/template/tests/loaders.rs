@@ -65,6 +65,8 @@ fn obj_errors_name_the_file_and_line() {
         ("v 0 0 0\nf 1 1\n", 2),
         ("v 0 0 0\nv 1 1 1\nv 0 1 0\nf 1 2 x\n", 4),
         ("# empty\n", 0),
+        ("v 0 0 0\nvt nan 0\n", 2),
+        ("v 0 0 0\nvt 0 inf\n", 2),
     ] {
         match parse_obj(text, Path::new("/data/bad.obj")) {
             Err(e @ TemplateError::Obj { line: l, .. }) => {
@@ -219,6 +221,21 @@ fn obj_folder_errors_name_the_path() {
         matches!(e, TemplateError::Missing { .. }) && e.to_string().contains("b/smile.obj"),
         "{e}"
     );
+    // Finite in the files, not finite once scaled to metres: the error names the folder.
+    let root = dir.path().join("overflow");
+    for id in ["a", "b"] {
+        let mut text = grid_obj(ROWS, COLS, 1.0, 1e-30);
+        text.push_str("v 3e38 0 0\n");
+        write(&root.join(id).join("neutral.obj"), &text);
+    }
+    write_landmarks_json(&root.join("landmarks.json"), &landmark_indices(ROWS, COLS));
+    let e = expect_err(&root, &o);
+    assert!(
+        matches!(e, TemplateError::Inconsistent(_))
+            && e.to_string().contains(&root.display().to_string())
+            && e.to_string().contains("not finite"),
+        "{e}"
+    );
     // Mismatched topology.
     let root = dir.path().join("topology");
     obj_tree(&root, &["a", "b"], &["neutral"], 1.0);
@@ -335,10 +352,9 @@ fn blendshape_files() {
     assert_eq!((bs.vertices, bs.faces, bs.shapes.len()), (4, 5, 3));
     assert_eq!(bs.shapes[1][2], [18.0, 19.0, 20.0]);
     std::fs::write(&path, &bytes[..bytes.len() - 4]).unwrap();
+    let message = read_blendshapes(&path).unwrap_err().to_string();
     assert!(
-        read_blendshapes(&path)
-            .unwrap_err()
-            .to_string()
-            .contains("shape.bs")
+        message.contains("shape.bs") && message.contains(&format!("need {} bytes", bytes.len())),
+        "{message}"
     );
 }

@@ -57,6 +57,10 @@ struct LandmarkFile {
 }
 
 /// `(version, the 68 vertices in base.obj numbering)`.
+///
+/// # Errors
+/// [`AnnyError::Landmarks`] when the embedded landmark file does not parse or
+/// does not list exactly 68 vertices.
 pub fn original() -> Result<(u32, [u32; LANDMARK_COUNT]), AnnyError> {
     let bad = |message: String| AnnyError::Landmarks {
         path: LANDMARKS_PATH,

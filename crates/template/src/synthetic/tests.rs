@@ -56,13 +56,23 @@ fn zero_sizes_are_errors() {
             ))
         ));
     }
-    let huge = SyntheticSpec::new(usize::MAX / 4, 20, 1);
-    assert!(matches!(
-        try_generate(&huge),
-        Err(TemplateError::Synthetic(
-            SyntheticSpecError::TooLarge { .. }
-        ))
-    ));
+    // Overflowing usize, over isize::MAX bytes (a Vec would panic), and a
+    // vertex count whose grid overflows: all errors, not panics.
+    for huge in [
+        SyntheticSpec::new(usize::MAX / 4, 20, 1),
+        SyntheticSpec::new(1 << 20, 1 << 20, 1).with_vertices(1 << 20),
+        SyntheticSpec::new(1, 1, 1).with_vertices(usize::MAX),
+    ] {
+        assert!(
+            matches!(
+                try_generate(&huge),
+                Err(TemplateError::Synthetic(
+                    SyntheticSpecError::TooLarge { .. }
+                ))
+            ),
+            "{huge}"
+        );
+    }
 }
 
 #[test]
