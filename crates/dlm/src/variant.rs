@@ -17,7 +17,8 @@ pub enum DlmVariant {
     /// Kendall's shape space: centroid, Frobenius scale (the pre-shape), rotation
     /// removed by Procrustes alignment; distance the Kendall distance.
     ///
-    /// The default for now; the PSKS measurements decide.
+    /// The default: measured on the ground-truth benchmark (`kfm eval synthetic`),
+    /// it has about 40 % less pose error than [`DlmVariant::Paper`] (see the README).
     #[default]
     Kendall,
 }
