@@ -287,7 +287,8 @@ pub fn run_synthetic(options: &SyntheticEvalOptions) -> EvalReport {
 /// Runs the benchmark.
 ///
 /// # Errors
-/// [`FitError::InvalidOptions`] for zero sizes or invalid fit options.
+/// [`FitError::InvalidOptions`] for zero or too large sizes, a negative or
+/// non-finite noise or pose range, or invalid fit options.
 pub fn try_run_synthetic(options: &SyntheticEvalOptions) -> Result<EvalReport, FitError> {
     try_run_synthetic_with(options, &template::NoProgress)
 }
@@ -312,9 +313,25 @@ pub fn try_run_synthetic_with(
             "noise_iod must be finite and ≥ 0".into(),
         ));
     }
+    for (name, max) in [
+        ("max_yaw_deg", o.max_yaw_deg),
+        ("max_pitch_deg", o.max_pitch_deg),
+        ("max_roll_deg", o.max_roll_deg),
+    ] {
+        if !(max >= 0.0 && max.is_finite()) {
+            return Err(FitError::InvalidOptions(format!(
+                "{name} = {max} must be finite and ≥ 0"
+            )));
+        }
+    }
+    let total = o.identities.checked_add(o.held_out).ok_or_else(|| {
+        FitError::InvalidOptions(format!(
+            "{} + {} identities overflow",
+            o.identities, o.held_out
+        ))
+    })?;
     progress.stage("generating the synthetic ground truth", 0);
-    let spec = SyntheticSpec::new(o.identities + o.held_out, o.expressions, o.seed)
-        .with_vertices(o.vertices);
+    let spec = SyntheticSpec::new(total, o.expressions, o.seed).with_vertices(o.vertices);
     let full = template::synthetic::try_generate(&spec)
         .map_err(|e| FitError::InvalidOptions(format!("synthetic database: {e}")))?;
     let db = identity_subset(&full, 0..o.identities)?;

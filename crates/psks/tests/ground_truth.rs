@@ -1,7 +1,8 @@
 //! The ground-truth benchmark at a size that runs in debug builds, with sane bounds.
 #![allow(clippy::unwrap_used)]
 
-use psks::eval::{SyntheticEvalOptions, run_synthetic};
+use psks::FitError;
+use psks::eval::{SyntheticEvalOptions, run_synthetic, try_run_synthetic};
 
 #[test]
 fn synthetic_faces_are_fitted_within_bounds() {
@@ -54,4 +55,52 @@ fn more_noise_fits_worse() {
     });
     assert!(noisy.rows[0].kendall_error_median > clean.rows[0].kendall_error_median);
     assert!(noisy.rows[0].nme_median > clean.rows[0].nme_median);
+}
+
+#[test]
+fn bad_benchmark_options_are_errors_naming_the_option() {
+    let cases: Vec<(SyntheticEvalOptions, &str)> = vec![
+        (
+            SyntheticEvalOptions {
+                faces: 0,
+                ..Default::default()
+            },
+            "faces",
+        ),
+        (
+            SyntheticEvalOptions {
+                identities: usize::MAX,
+                held_out: 2,
+                ..Default::default()
+            },
+            "overflow",
+        ),
+        (
+            SyntheticEvalOptions {
+                noise_iod: f64::NAN,
+                ..Default::default()
+            },
+            "noise_iod",
+        ),
+        (
+            SyntheticEvalOptions {
+                max_yaw_deg: f64::INFINITY,
+                ..Default::default()
+            },
+            "max_yaw_deg",
+        ),
+        (
+            SyntheticEvalOptions {
+                max_roll_deg: -1.0,
+                ..Default::default()
+            },
+            "max_roll_deg",
+        ),
+    ];
+    for (o, needle) in cases {
+        match try_run_synthetic(&o) {
+            Err(FitError::InvalidOptions(m)) => assert!(m.contains(needle), "{m}"),
+            other => panic!("{needle}: {other:?}"),
+        }
+    }
 }
