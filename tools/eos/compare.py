@@ -142,7 +142,20 @@ def summarise(faces, fits, method):
     poses = np.array(poses)
     return {"n": len(nmes), "failed": failed, "nme_median": float(np.median(nmes)), "nme_mean": float(np.mean(nmes)),
             "pose_median": float(np.median(poses)), "pose_p90": float(np.percentile(poses, 90)),
-            "pose_max": float(poses.max()), "ms_median": float(np.median(times))}
+            "pose_max": float(poses.max()), "ms_median": float(np.median(times)),
+            "pose_errors": poses.tolist(), "nmes": nmes}
+
+
+def paired(kfm_row, other, seed=0):
+    """Per-face comparison with kfm: share of faces where kfm's pose error is lower,
+    and the median of (other - kfm) pose errors with a 95 % bootstrap interval."""
+    a, b = np.array(kfm_row["pose_errors"]), np.array(other["pose_errors"])
+    d = b - a
+    rng = np.random.default_rng(seed)
+    boot = np.median(d[rng.integers(len(d), size=(2000, len(d)))], axis=1)
+    return {"kfm_pose_better_share": float(np.mean(a < b)), "pose_diff_median": float(np.median(d)),
+            "pose_diff_ci95": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+            "kfm_nme_better_share": float(np.mean(np.array(kfm_row["nmes"]) < np.array(other["nmes"])))}
 
 
 def eos_fitters(model, mapper, landmarks, contour):
@@ -242,6 +255,7 @@ def main():
         rows["kfm"]["batch_wall_ms_per_face"] = 1000 * wall / len(faces)
         for label, fitter in eos_fitters(model, mapper, landmarks, contour).items():
             rows[label] = summarise(faces, run_eos(fitter, faces), "eos")
+            rows[label]["vs_kfm"] = paired(rows["kfm"], rows[label])
         out["synthetic"][name] = rows
 
     if args.grid:
