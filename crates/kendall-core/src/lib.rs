@@ -8,9 +8,9 @@
 //!   a point on the unit sphere of centred configurations;
 //! - [`optimal_rotation`] removes rotation (Eqs. 8–9): the R ∈ SO(m), never a
 //!   reflection, with Z_a ≈ Z_b·R;
-//! - [`distance`] is the Kendall distance ρ ∈ [0, π/2] in the chord form
+//! - [`distance()`] is the Kendall distance ρ ∈ [0, π/2] in the chord form
 //!   2·asin(½‖Z_a − Z_b·R‖_F), exact near 0 where arccos is not;
-//! - [`geodesic`] is the shortest path between two shapes (Eq. 10);
+//! - [`geodesic()`] is the shortest path between two shapes (Eq. 10);
 //! - [`log`]/[`exp`] are the (horizontal) log and exp maps of the pre-shape
 //!   sphere, and [`frechet_mean`] the mean shape of a set.
 //!

@@ -279,7 +279,7 @@ pub fn rotate_points(points: &mut [Point<2>], theta: f64) {
 ///
 /// a and b must be pre-shapes (not checked; any [`Xy`] storage); b is aligned to a in closed form
 /// first, then γ(t) = [sin((1−t)ρ)·Z_a + sin(tρ)·Z_b·R] / sin ρ, with the linear
-/// limit (1−t)·Z_a + t·Z_b·R as ρ → 0 (see [`crate::geodesic`]). No allocation;
+/// limit (1−t)·Z_a + t·Z_b·R as ρ → 0 (see [`crate::geodesic()`]). No allocation;
 /// the result is renormalised to unit Frobenius norm.
 ///
 /// # Panics

@@ -18,7 +18,7 @@ const ZERO_SIZE_RELATIVE: f64 = 1e-12;
 /// ```
 ///
 /// Z removes translation and scale; what is left of the configuration's pose is a
-/// rotation, which the distance ([`crate::distance`]) quotients out. The points
+/// rotation, which the distance ([`crate::distance()`]) quotients out. The points
 /// keep their order: `points()[j]` comes from input point `j`.
 ///
 /// Only M = 2 and M = 3 are supported; any other M is rejected at compile time:
@@ -143,7 +143,7 @@ impl<const M: usize> PreShape<M> {
     /// The Frobenius inner product ⟨Z_a, Z_b⟩ = Σⱼ z_a,j · z_b,j (no alignment).
     ///
     /// This is cos of the great-circle angle on the pre-shape sphere; the shape
-    /// distance is the arc after the optimal rotation ([`crate::distance`]).
+    /// distance is the arc after the optimal rotation ([`crate::distance()`]).
     ///
     /// # Panics
     /// When the point counts differ.

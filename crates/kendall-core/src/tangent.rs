@@ -14,7 +14,7 @@
 //! the tangent vectors of shape space: moving along them changes the shape, not
 //! only the pose. [`log`] returns a horizontal vector; [`exp`] of a horizontal
 //! vector traces the horizontal geodesic, i.e. the shape-space geodesic of
-//! [`crate::geodesic`].
+//! [`crate::geodesic()`].
 
 use crate::error::check_counts;
 use crate::numeric::{chord_to_angle, sinc};
@@ -171,7 +171,7 @@ pub fn try_log<const M: usize>(
 /// ```
 ///
 /// For horizontal v (such as [`log`] returns) t ↦ exp_a(t·v) is the shape-space
-/// geodesic of [`crate::geodesic`]; for other v it also rotates the pose (use
+/// geodesic of [`crate::geodesic()`]; for other v it also rotates the pose (use
 /// [`horizontal_part`] to drop that).
 ///
 /// # Panics
