@@ -1,6 +1,6 @@
 //! Why a fit could not be made.
 
-/// The errors of [`crate::Fitter`], [`crate::fit`] and the `try_` functions of the crate.
+/// The errors of [`crate::Fitter`], [`crate::fit()`] and the `try_` functions of the crate.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FitError {
     /// An option is out of its range (the message names it).
