@@ -5,7 +5,7 @@
 //! Sources ([`TemplateSpec`]): the default CC0 model ([`anny`]), FaceWarehouse
 //! as distributed ([`facewarehouse`]), any folder of OBJ files
 //! `identity/expression.obj` ([`obj`], [`landmark_file`]) and a seeded
-//! synthetic database of any size ([`synthetic`]). [`load`] builds a source
+//! synthetic database of any size ([`synthetic`]). [`load()`] builds a source
 //! once and keeps it as a prepared cache ([`cache`]) that later loads map in
 //! milliseconds.
 #![deny(missing_docs)]
