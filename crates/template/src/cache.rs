@@ -278,6 +278,14 @@ fn open(path: &Path) -> Result<Opened, TemplateError> {
         path: path.to_path_buf(),
         source,
     })?;
+    // Every check below is against the map, so a file truncated between the
+    // length check above and the mapping is caught here, not by a slice panic.
+    if map.len() as u64 != len {
+        return Err(corrupt(format!(
+            "changed while it was opened ({len} bytes, then {})",
+            map.len()
+        )));
+    }
     let mut words = [0u64; 16];
     for (w, chunk) in words.iter_mut().zip(map[..HEADER].chunks_exact(8)) {
         let mut b = [0u8; 8];
