@@ -386,6 +386,10 @@ fn rotate_f32(r: &[[f64; 3]; 3], p: [f32; 3]) -> [f32; 3] {
 /// Area-weighted unit vertex normals: the sum of the (unnormalised) cross
 /// products of the adjacent triangles, normalised. A vertex that no triangle
 /// with area uses gets +z (glTF requires unit normals).
+///
+/// # Panics
+/// When a triangle has a vertex index ≥ `positions.len()` (a [`TemplateDb`]'s
+/// triangles are checked against its vertex count when it is built or opened).
 #[must_use]
 pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let mut acc = vec![[0.0f32; 3]; positions.len()];
