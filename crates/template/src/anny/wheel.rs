@@ -28,6 +28,12 @@ or use another template: `--template synthetic:150x20` or a FaceWarehouse folder
 /// `cache_dir/wheels/`, else a fresh `pip download` into that directory.
 ///
 /// Returns the path used and the bytes.
+///
+/// # Errors
+/// [`AnnyError::WheelUnreadable`] when the wheel cannot be read,
+/// [`AnnyError::Checksum`] when it is not the pinned wheel, and the errors of
+/// the download ([`AnnyError::CacheIo`], [`AnnyError::DownloadFailed`],
+/// [`AnnyError::PipUnavailable`]).
 pub fn obtain(cache_dir: &Path, wheel: Option<&Path>) -> Result<(PathBuf, Vec<u8>), AnnyError> {
     if let Some(path) = wheel {
         let bytes = read(path)?;
