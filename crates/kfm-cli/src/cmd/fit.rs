@@ -46,7 +46,11 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
     inputs.extend(args.image.as_deref());
     let mut outputs = vec![out, report.as_path()];
     outputs.extend(args.preview.as_deref());
-    refuse_overwriting(&inputs, &outputs)?;
+    refuse_overwriting(
+        &inputs,
+        &outputs,
+        "give --out, --report and --preview other names",
+    )?;
     // Read the inputs before the template, so a bad file fails fast.
     let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
     let photo = args
@@ -186,7 +190,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
             let stem = stem_of(input)?;
             let mesh = dir.join(format!("{stem}.{}", format.extension()));
             let report = dir.join(format!("{stem}.json"));
-            refuse_overwriting(&[input], &[&mesh, &report])?;
+            refuse_overwriting(&[input], &[&mesh, &report], "use another --out-dir")?;
             let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
             let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
             let outputs = FitOutputs {
@@ -234,7 +238,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
 /// An output that would replace an input (the landmarks, the photo) or another
 /// output loses data: refuse before anything is written. `face.json` is both
 /// the default report of `face.glb` and a common name for landmark files.
-fn refuse_overwriting(inputs: &[&Path], outputs: &[&Path]) -> CliResult<()> {
+fn refuse_overwriting(inputs: &[&Path], outputs: &[&Path], hint: &str) -> CliResult<()> {
     // Outputs need not exist yet: resolve what exists, make the rest absolute.
     let resolve = |p: &Path| {
         p.canonicalize()
@@ -247,13 +251,13 @@ fn refuse_overwriting(inputs: &[&Path], outputs: &[&Path]) -> CliResult<()> {
         let resolved = resolve(output);
         if inputs.contains(&resolved) {
             return Err(CliError::input(anyhow!(
-                "{}: an output would overwrite this input file; give the outputs other names",
+                "{}: an output would overwrite this input file; {hint}",
                 output.display()
             )));
         }
         if seen.contains(&resolved) {
             return Err(CliError::input(anyhow!(
-                "{}: two outputs would be written to this one file; give them different names",
+                "{}: two outputs would be written to this one file; {hint}",
                 output.display()
             )));
         }

@@ -427,3 +427,22 @@ fn a_photo_of_another_size_than_the_landmarks_is_bad_input() {
     run.bad_input(&["camera.png", "astronaut.json", "512×512", "415×415"]);
     assert!(dir.files().is_empty());
 }
+
+#[test]
+fn a_batch_never_overwrites_its_inputs() {
+    let dir = Dir::new();
+    let face = json_points(&synthetic_faces(1)[0]);
+    dir.write("out/face.json", &face);
+    let run = dir.kfm(&["fit", "-t", TEMPLATE, "-l", "out", "--out-dir", "out"]);
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    assert!(
+        run.stderr().contains("overwrite") && run.stderr().contains("--out-dir"),
+        "{}",
+        run.stderr()
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("out/face.json")).expect("input"),
+        face
+    );
+    assert!(!dir.join("out/face.glb").exists());
+}
