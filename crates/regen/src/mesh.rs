@@ -501,5 +501,25 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
             "rotation {r:?} is not a rotation (‖RᵀR − I‖ = {err:.1e}, det = {det:.3})"
         ));
     }
+    // A report holds the pose twice (angles and matrix); a user who edits one
+    // and not the other must hear about it rather than get the old pose.
+    let p = fit.pose;
+    let from_pose = psks::head_rotation(
+        p.yaw_deg.to_radians(),
+        p.pitch_deg.to_radians(),
+        p.roll_deg.to_radians(),
+    );
+    let apart = (0..3)
+        .flat_map(|i| (0..3).map(move |j| (i, j)))
+        .map(|(i, j)| (from_pose[i][j] - r[i][j]).abs())
+        .fold(0.0f64, f64::max);
+    if !(apart <= 1e-6) {
+        return invalid(format!(
+            "the pose (yaw {:.3}°, pitch {:.3}°, roll {:.3}°) and the rotation matrix disagree \
+             (by {apart:.1e}): edit both, or take the rotation from the angles with \
+             psks::head_rotation",
+            p.yaw_deg, p.pitch_deg, p.roll_deg
+        ));
+    }
     Ok(())
 }

@@ -266,6 +266,13 @@ fn bad_fits_are_rejected_with_the_reason() {
         matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
     );
 
+    // A pose edited without its matrix (or the reverse) is refused, not ignored.
+    let mut f = good.clone();
+    f.pose.yaw_deg += 10.0;
+    assert!(
+        matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("disagree"))
+    );
+
     // A non-finite entry is not a rotation (whatever the other entries).
     for bad in [f64::NAN, f64::INFINITY] {
         let mut f = good.clone();
