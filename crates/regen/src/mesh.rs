@@ -504,6 +504,12 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
     // A report holds the pose twice (angles and matrix); a user who edits one
     // and not the other must hear about it rather than get the old pose.
     let p = fit.pose;
+    if ![p.yaw_deg, p.pitch_deg, p.roll_deg]
+        .iter()
+        .all(|a| a.is_finite())
+    {
+        return invalid(format!("the pose {p:?} has a non-finite angle"));
+    }
     let from_pose = psks::head_rotation(
         p.yaw_deg.to_radians(),
         p.pitch_deg.to_radians(),
@@ -513,7 +519,7 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
         .flat_map(|i| (0..3).map(move |j| (i, j)))
         .map(|(i, j)| (from_pose[i][j] - r[i][j]).abs())
         .fold(0.0f64, f64::max);
-    if !(apart <= 1e-6) {
+    if apart > 1e-6 {
         return invalid(format!(
             "the pose (yaw {:.3}°, pitch {:.3}°, roll {:.3}°) and the rotation matrix disagree \
              (by {apart:.1e}): edit both, or take the rotation from the angles with \

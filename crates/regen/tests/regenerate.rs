@@ -272,6 +272,9 @@ fn bad_fits_are_rejected_with_the_reason() {
     assert!(
         matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("disagree"))
     );
+    let mut f = good.clone();
+    f.pose.roll_deg = f64::NAN;
+    assert!(matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("pose")));
 
     // A non-finite entry is not a rotation (whatever the other entries).
     for bad in [f64::NAN, f64::INFINITY] {
