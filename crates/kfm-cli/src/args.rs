@@ -97,9 +97,9 @@ pub struct FitArgs {
     /// DLM construction: `kendall` (centroid, Frobenius, Procrustes) or `paper` (Eqs. 11–14).
     #[arg(long, value_name = "VARIANT")]
     pub dlm: Option<String>,
-    /// Output format for a batch.
-    #[arg(long, value_enum, default_value_t = MeshFormat::Glb)]
-    pub format: MeshFormat,
+    /// Mesh format for a batch [default: glb] (with --out, the extension says it).
+    #[arg(long, value_enum)]
+    pub format: Option<MeshFormat>,
 }
 
 /// Mesh formats.

@@ -26,6 +26,11 @@ pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
 }
 
 fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCode> {
+    if args.format.is_some() {
+        return Err(CliError::input(anyhow!(
+            "--format is for --out-dir batches: with --out the extension (.glb or .obj) says the format"
+        )));
+    }
     let [input] = args.landmarks.as_slice() else {
         return Err(CliError::input(anyhow!(
             "--out takes one landmark file ({} given): use --out-dir DIR for a batch",
@@ -177,7 +182,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
         .map_err(CliError::failure)?;
     let db = super::template::load(&args.template)?;
     let fitter = new_fitter(&db, options)?;
-    let format = match args.format {
+    let format = match args.format.unwrap_or(BatchFormat::Glb) {
         BatchFormat::Glb => MeshFormat::Glb,
         BatchFormat::Obj => MeshFormat::Obj,
     };

@@ -216,7 +216,16 @@ fn batch_fits_the_good_files_and_reports_the_bad_one() {
 #[test]
 fn batch_of_good_files_exits_0() {
     let dir = Dir::new();
-    let mut args = vec!["fit", "-t", TEMPLATE, "--out-dir", "out", "-l"];
+    let mut args = vec![
+        "fit",
+        "-t",
+        TEMPLATE,
+        "--out-dir",
+        "out",
+        "--format",
+        "obj",
+        "-l",
+    ];
     let names: Vec<String> = (0..2).map(|i| format!("f{i}.pts")).collect();
     for (name, face) in names.iter().zip(synthetic_faces(2)) {
         let mut s = String::from("version: 1\nn_points: 68\n{\n");
@@ -230,6 +239,14 @@ fn batch_of_good_files_exits_0() {
     let run = dir.kfm(&args);
     assert_eq!(run.code(), 0, "{}", run.stderr());
     assert!(run.stderr().contains("fitted 2 of 2"));
+    for stem in ["f0", "f1"] {
+        let obj = std::fs::read_to_string(dir.join(&format!("out/{stem}.obj"))).expect("obj");
+        assert!(
+            obj.lines().any(|l| l.starts_with("f ")),
+            "{stem}.obj has no faces"
+        );
+        assert!(dir.join(&format!("out/{stem}.json")).is_file());
+    }
 }
 
 /// Every bad landmark input of the foundation issue, through `kfm fit`: exit 2,
@@ -334,6 +351,10 @@ fn unwritable_output_fails_and_leaves_nothing() {
 fn wrong_extension_and_missing_template_are_bad_input() {
     let dir = Dir::new();
     dir.write("in.json", json_points(&face_points(1)));
+    dir.kfm(&[
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "face.glb", "--format", "obj",
+    ])
+    .bad_input(&["--format"]);
     dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "-o", "face.fbx"])
         .bad_input(&["face.fbx", ".glb"]);
     dir.kfm(&[
