@@ -7,7 +7,7 @@ use kfm::template::{LoadOptions, TemplateDb, TemplateSpec};
 use serde::Serialize;
 
 /// Parses the spec and the load options of a `--template` argument.
-pub(crate) fn spec_and_options(arg: &TemplateArg) -> CliResult<(TemplateSpec, LoadOptions)> {
+fn spec_and_options(arg: &TemplateArg) -> CliResult<(TemplateSpec, LoadOptions)> {
     let spec: TemplateSpec = arg.template.parse().map_err(|e| spec_error(arg, e))?;
     let mut options = LoadOptions::from_env();
     options.landmarks.clone_from(&arg.template_landmarks);
@@ -40,7 +40,7 @@ fn spec_error(arg: &TemplateArg, e: kfm::template::TemplateError) -> CliError {
 
 /// Template errors: a spec that names nothing usable is the user's input; the
 /// rest (a failed download, an unwritable cache) is a failure of the work.
-pub(crate) fn template_error(e: kfm::template::TemplateError) -> CliError {
+fn template_error(e: kfm::template::TemplateError) -> CliError {
     use kfm::template::TemplateError as E;
     match &e {
         E::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => CliError::input(e),
