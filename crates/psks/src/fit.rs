@@ -23,6 +23,9 @@
 //! mesh = Σ_i Σ_e alpha[i] · beta[e] · V_{i,e}        (alpha, beta ≥ 0, each summing to 1)
 //! ```
 //!
+//! (after the optional refinement, [`crate::Refine`], the weights still sum to 1
+//! but may be negative: see [`Fit::refined`])
+//!
 //! and its 68 landmark vertices, posed and projected with `rotation`, `scale` and
 //! `translation` as above, are `fitted_landmarks` (to rounding). The path search
 //! works on these raw weights directly: a geodesic step of Eq. 10 between
@@ -108,6 +111,9 @@ pub struct Fit {
     /// Energy (Eq. 15 in the chosen DLM variant, radians) after the initial
     /// search and after every accepted step: `energy_history[k]` is
     /// `path[k].energy_before`, and `path[k].energy_after` is `energy_history[k + 1]`.
+    /// When the optional refinement ([`crate::Refine`]) was kept, one more entry
+    /// follows: the energy of the refined fit (which minimises the image residual,
+    /// not Eq. 15, so it may be higher); see [`Fit::refined`].
     pub energy_history: Vec<f64>,
     /// Kendall distance (radians, full Procrustes in 2D, whatever the DLM variant)
     /// between the input landmarks and `fitted_landmarks`.
@@ -120,6 +126,16 @@ pub struct Fit {
     pub timings_ms: Timings,
 }
 
+impl Fit {
+    /// True when the final refinement ([`crate::Refine`]) was run and kept: the
+    /// weights are then affine (sum 1, possibly negative) rather than convex, and
+    /// `energy_history` has `path.len() + 2` entries instead of `path.len() + 1`.
+    #[must_use]
+    pub fn refined(&self) -> bool {
+        self.energy_history.len() == self.path.len() + 2
+    }
+}
+
 /// Stage times of a fit, milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
@@ -127,6 +143,9 @@ pub struct Timings {
     pub initial_search: f64,
     /// The path search.
     pub path_search: f64,
+    /// The optional final refinement ([`crate::Refine`]; 0 when off).
+    #[serde(default)]
+    pub refine: f64,
     /// Everything.
     pub total: f64,
 }

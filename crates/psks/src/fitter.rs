@@ -173,10 +173,15 @@ impl<'a> Fitter<'a> {
         let t1 = Instant::now();
         let mut fit = self.path_search(points, &initial)?;
         let t2 = Instant::now();
+        if self.options.refine.enabled {
+            fit = self.refine(points, fit)?;
+        }
+        let t3 = Instant::now();
         fit.timings_ms = Timings {
             initial_search: (t1 - t0).as_secs_f64() * 1e3,
             path_search: (t2 - t1).as_secs_f64() * 1e3,
-            total: (t2 - t0).as_secs_f64() * 1e3,
+            refine: (t3 - t2).as_secs_f64() * 1e3,
+            total: (t3 - t0).as_secs_f64() * 1e3,
         };
         Ok(fit)
     }
@@ -245,14 +250,133 @@ impl<'a> Fitter<'a> {
         self.assemble(points, out)
     }
 
+    /// The final refinement ([`crate::Refine`], with this fitter's
+    /// `options().refine.ridge` and `rounds`, whether or not `enabled`) of a fit
+    /// of `points` by this fitter: affine α, then affine β, then the view, roll,
+    /// scale and translation, `rounds` times. Returns the round with the lowest
+    /// NME if it is lower than `fit.nme` (with the refined energy appended to
+    /// `energy_history`), otherwise `fit` unchanged.
+    ///
+    /// # Errors
+    /// [`FitError::DegenerateLandmarks`] as [`Fitter::fit`];
+    /// [`FitError::WeightCount`] when `fit` has weights of the wrong lengths.
+    pub fn refine(&self, points: &[[f64; 2]; K], fit: Fit) -> Result<Fit, FitError> {
+        use crate::refine::{Projected, centre, constrained_ridge};
+        let db = self.db;
+        let (ni, ne) = (self.prepared.identities, self.prepared.expressions);
+        if fit.alpha.len() != ni || fit.beta.len() != ne {
+            return Err(FitError::WeightCount {
+                alpha: fit.alpha.len(),
+                beta: fit.beta.len(),
+                identities: ni,
+                expressions: ne,
+            });
+        }
+        let source = Source::try_new(points, self.options.dlm)?;
+        let variant = source.variant;
+        let options = self.options.refine;
+        let mut target: Projected = [0.0; 2 * K];
+        for (j, p) in points.iter().enumerate() {
+            target[j] = p[0];
+            target[K + j] = p[1];
+        }
+        centre(&mut target);
+        let (alpha0, beta0) = (fit.alpha.clone(), fit.beta.clone());
+        let mut current = fit.clone();
+        let mut best: Option<Fit> = None;
+        for _ in 0..options.rounds {
+            // Candidates are blended in the head frame (Y_i = Σ_e β_e X_{i,e},
+            // Z_e = Σ_i α_i X_{i,e}), then projected s·(q₁·Y, q₂·Y) and centred.
+            let q = camera_from_head(&current.rotation);
+            let s = current.scale;
+            let column = |weights: &[f64], index: &dyn Fn(usize) -> (usize, usize)| {
+                let mut y = [[0.0; 3]; K];
+                for (n, &w) in weights.iter().enumerate() {
+                    if w != 0.0 {
+                        let (i, e) = index(n);
+                        for (acc, p) in y.iter_mut().zip(db.landmarks(i, e)) {
+                            for c in 0..3 {
+                                acc[c] += w * p[c];
+                            }
+                        }
+                    }
+                }
+                let mut p: Projected = [0.0; 2 * K];
+                for (j, yj) in y.iter().enumerate() {
+                    p[j] = s * dot3(q[0], *yj);
+                    p[K + j] = s * dot3(q[1], *yj);
+                }
+                centre(&mut p);
+                (y, p)
+            };
+            let beta = current.beta.clone();
+            let columns: Vec<Projected> = (0..ni).map(|i| column(&beta, &|e| (i, e)).1).collect();
+            let Some(alpha) = constrained_ridge(&columns, &target, &alpha0, options.ridge) else {
+                break;
+            };
+            let (z, columns): (Vec<_>, Vec<Projected>) =
+                (0..ne).map(|e| column(&alpha, &|i| (i, e))).unzip();
+            let Some(beta) = constrained_ridge(&columns, &target, &beta0, options.ridge) else {
+                break;
+            };
+            // X(α, β) = Σ_e β_e Z_e.
+            let mut x = [[0.0; 3]; K];
+            for (ze, &b) in z.iter().zip(&beta) {
+                for (acc, p) in x.iter_mut().zip(ze) {
+                    for c in 0..3 {
+                        acc[c] += b * p[c];
+                    }
+                }
+            }
+            // The view for the new shape, from the current one (as after a path step).
+            let shape = relative_shape(variant, &x);
+            let m = moments(&source, &shape);
+            let (view, sc) = crate::view::refine(
+                |v| score(variant, &m, v),
+                view_of_head(&current.rotation),
+                crate::path::ROTATION_ITERATIONS,
+            );
+            let mut history = fit.energy_history.clone();
+            history.push(energy_of_score(variant, sc));
+            current = self.assemble_shape(
+                points,
+                &x,
+                crate::path::PathOutcome {
+                    alpha,
+                    beta,
+                    view,
+                    path: fit.path.clone(),
+                    history,
+                },
+            )?;
+            if best.as_ref().is_none_or(|b| current.nme < b.nme) {
+                best = Some(current.clone());
+            }
+        }
+        Ok(match best {
+            Some(b) if b.nme < fit.nme => b,
+            _ => fit,
+        })
+    }
+
     /// The fitted landmark set, pose, scale and translation, and the metrics.
     fn assemble(
         &self,
         points: &[[f64; 2]; K],
         out: crate::path::PathOutcome,
     ) -> Result<Fit, FitError> {
+        let x = crate::regenerate::blend_landmarks(self.db, &out.alpha, &out.beta);
+        self.assemble_shape(points, &x, out)
+    }
+
+    /// [`Fitter::assemble`] with the blend `x = X(α, β)` of `out`'s weights given.
+    fn assemble_shape(
+        &self,
+        points: &[[f64; 2]; K],
+        x: &[[f64; 3]; K],
+        out: crate::path::PathOutcome,
+    ) -> Result<Fit, FitError> {
         let db = self.db;
-        let x = crate::regenerate::blend_landmarks(db, &out.alpha, &out.beta);
         // Procrustes in the image plane: pixel ≈ λ·y with complex λ = s·e^{iψ}.
         let q0 = camera_of_view(out.view);
         let proj = x.map(|p| [dot3(q0[0], p), dot3(q0[1], p)]);

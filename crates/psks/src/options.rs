@@ -138,6 +138,62 @@ impl Default for ViewGrid {
     }
 }
 
+/// The optional final refinement of a fit (after the path search): affine
+/// identity and expression weights with a ridge prior toward the PSKS solution.
+///
+/// With the pose fixed — camera rows `q₁, q₂` (rows 0, 1 of `F · R_head`), scale
+/// `s` — the projected landmarks are linear in α for fixed β:
+///
+/// ```text
+/// p_j(α) = s · Q · Σ_i α_i Y_{i,j} + t,      Y_i = Σ_e β_e X_{i,e}   (raw head frame)
+/// ```
+///
+/// Each round solves, with the translation eliminated (landmarks and columns
+/// centred),
+///
+/// ```text
+/// min_α Σ_j ‖p_j(α) − x_j‖² + λ ‖α − α₀‖²   subject to Σ_i α_i = 1
+/// ```
+///
+/// (α may go negative: the face may lie outside the convex hull of the template
+/// identities), by the KKT system of the normal equations `N = AᵀA + λI` with a
+/// Lagrange multiplier for the constraint; then the same for β with α fixed;
+/// then the view is re-searched for the new shape (as after every path step),
+/// and roll, scale and translation re-fitted in closed form. λ is relative:
+/// `λ = ridge · Σ_n ‖a_n − ā‖² / n` (n weights, `a_n` the centred projected
+/// candidates, ā their mean: the trace of the normal matrix on the constraint
+/// plane `Σ w = 1`), so one value works across templates and image scales. α₀, β₀ are the path search's weights. The refined fit is kept
+/// only when its NME is lower than the path search's.
+///
+/// On by default (ridge 0.1, 2 rounds): on the ground-truth benchmark (held-out
+/// identities, 150 × 20 template, 0.5 % IOD noise, 200 faces) it lowers the
+/// median pose error from 0.70° to 0.57° (p90 1.45° → 1.27°) and the NME from
+/// 0.0078 to 0.0059 (three seeds agree); on the default template with 10
+/// identities held out, pose 1.81° → 1.75° (p90 4.28° → 4.16°), NME 0.0134 →
+/// 0.0065. It costs ~1.6–2.7 ms per fit. Smaller ridges fit the landmarks still
+/// closer but follow the noise: at 2 % noise ridge 0.003 drops expression top-1
+/// from 89.5 % to 61 %, while 0.1 keeps it (89 %).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct Refine {
+    /// Run the refinement. Default on.
+    pub enabled: bool,
+    /// Relative ridge weight (> 0), see the type docs.
+    pub ridge: f64,
+    /// Alternations α → β → pose (≥ 1).
+    pub rounds: usize,
+}
+
+impl Default for Refine {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            ridge: 0.1,
+            rounds: 2,
+        }
+    }
+}
+
 /// Options of a fit. `FitOptions::default()` is the measured best configuration.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -168,6 +224,8 @@ pub struct FitOptions {
     pub refine_top: usize,
     /// Refine the view continuously after every accepted step of the path search.
     pub refine_rotation: bool,
+    /// The final refinement with affine weights (default on, ridge 0.1).
+    pub refine: Refine,
 }
 
 impl Default for FitOptions {
@@ -183,6 +241,7 @@ impl Default for FitOptions {
             view_grid: ViewGrid::default(),
             refine_top: 16,
             refine_rotation: true,
+            refine: Refine::default(),
         }
     }
 }
@@ -223,6 +282,12 @@ impl FitOptions {
         }
         if self.view_grid.pitch_deg.iter().any(|p| p.abs() >= 90.0) {
             return bad("view_grid pitch must be inside (−90°, 90°)");
+        }
+        if self.refine.enabled && !(self.refine.ridge > 0.0 && self.refine.ridge.is_finite()) {
+            return bad("refine.ridge must be finite and > 0");
+        }
+        if self.refine.enabled && self.refine.rounds == 0 {
+            return bad("refine.rounds must be ≥ 1");
         }
         if self.refine_top == 0 {
             return bad("refine_top must be ≥ 1");

@@ -25,7 +25,7 @@ use crate::{Direction, FitOptions, PathStep};
 use rayon::prelude::*;
 
 /// Newton iterations of one rotation refinement.
-const ROTATION_ITERATIONS: usize = 20;
+pub(crate) const ROTATION_ITERATIONS: usize = 20;
 /// Candidate sets are scored in parallel only from this size: a step's work
 /// (~150 candidates × ~200 flops) is shorter than a rayon fork-join on a busy
 /// machine, so the path search runs on the caller's thread (batch callers

@@ -30,12 +30,15 @@ fn faces(n: usize, noise: f64, seed: u64) -> Vec<GroundTruthFace> {
     ground_truth_faces(full_db(), 6..8, &o)
 }
 
+/// The path search alone (the final refinement off: its contract is in tests/refine.rs).
 fn options(search: SearchKind, dlm: DlmVariant) -> FitOptions {
-    FitOptions {
+    let mut o = FitOptions {
         search,
         dlm,
         ..FitOptions::default()
-    }
+    };
+    o.refine.enabled = false;
+    o
 }
 
 fn all_options() -> Vec<FitOptions> {
@@ -90,7 +93,7 @@ fn blend_of_wrong_length_weights_is_an_error() {
 #[test]
 fn regenerated_mesh_reproduces_the_fitted_landmarks() {
     let db = template_db();
-    for o in all_options() {
+    for o in all_options().into_iter().chain([FitOptions::default()]) {
         let fitter = Fitter::new(db, &o);
         for f in faces(4, 0.01, 5) {
             let fit = fitter.fit_points(&f.landmarks).unwrap();
@@ -244,7 +247,7 @@ fn the_tensor_finds_a_template_on_the_grid() {
 #[test]
 fn fits_are_deterministic() {
     let db = template_db();
-    for o in all_options() {
+    for o in all_options().into_iter().chain([FitOptions::default()]) {
         let (a, b) = (Fitter::new(db, &o), Fitter::new(db, &o));
         for f in faces(3, 0.02, 8) {
             let mut x = a.fit_points(&f.landmarks).unwrap();
