@@ -97,6 +97,10 @@ pub struct FitArgs {
     /// DLM construction: `kendall` (centroid, Frobenius, Procrustes) or `paper` (Eqs. 11–14).
     #[arg(long, value_name = "VARIANT")]
     pub dlm: Option<String>,
+    /// Refine the fit: affine identity and expression weights with a ridge prior
+    /// toward the path search's (closer landmarks, ~2 ms more per fit).
+    #[arg(long)]
+    pub refine: bool,
     /// Mesh format for a batch [default: glb] (with --out, the extension says it).
     #[arg(long, value_enum)]
     pub format: Option<MeshFormat>,

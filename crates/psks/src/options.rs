@@ -165,18 +165,21 @@ impl Default for ViewGrid {
 /// plane `Σ w = 1`), so one value works across templates and image scales. α₀, β₀ are the path search's weights. The refined fit is kept
 /// only when its NME is lower than the path search's.
 ///
-/// On by default (ridge 0.1, 2 rounds): on the ground-truth benchmark (held-out
+/// Off by default, on with `enabled` (the defaults of the other fields, ridge 0.1
+/// and 2 rounds, are the measured best). Measured on the ground-truth benchmark (held-out
 /// identities, 150 × 20 template, 0.5 % IOD noise, 200 faces) it lowers the
 /// median pose error from 0.70° to 0.57° (p90 1.45° → 1.27°) and the NME from
 /// 0.0078 to 0.0059 (three seeds agree); on the default template with 10
 /// identities held out, pose 1.81° → 1.75° (p90 4.28° → 4.16°), NME 0.0134 →
-/// 0.0065. It costs ~1.6–2.7 ms per fit. Smaller ridges fit the landmarks still
+/// 0.0065. It costs ~1.6–2.7 ms per fit, more than the rest of the fit: that
+/// would break kfm's 2 ms budget per fit, so it is the user's choice (`kfm fit
+/// --refine`) until it is faster. Smaller ridges fit the landmarks still
 /// closer but follow the noise: at 2 % noise ridge 0.003 drops expression top-1
 /// from 89.5 % to 61 %, while 0.1 keeps it (89 %).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct Refine {
-    /// Run the refinement. Default on.
+    /// Run the refinement. Default off.
     pub enabled: bool,
     /// Relative ridge weight (> 0), see the type docs.
     pub ridge: f64,
@@ -187,7 +190,7 @@ pub struct Refine {
 impl Default for Refine {
     fn default() -> Self {
         Self {
-            enabled: true,
+            enabled: false,
             ridge: 0.1,
             rounds: 2,
         }

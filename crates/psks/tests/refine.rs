@@ -263,9 +263,12 @@ fn refine_options_are_checked_and_default_off() {
     let mut o = refine(0.0, 0);
     o.refine.enabled = false;
     assert!(Fitter::try_new(db, &o).is_ok());
-    assert!(FitOptions::default().refine.enabled);
+    assert!(
+        !FitOptions::default().refine.enabled,
+        "opt-in: it costs more than the fit"
+    );
     // Options and timings written before the refinement existed still load
-    // (with today's default, the refinement on).
+    // (with today's default, the refinement off).
     let mut json = serde_json::to_value(FitOptions::default()).unwrap();
     json.as_object_mut().unwrap().remove("refine");
     let back: FitOptions = serde_json::from_value(json).unwrap();

@@ -104,6 +104,7 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
 
 fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
     let mut options = FitOptions::default();
+    options.refine.enabled = args.refine;
     if let Some(search) = &args.search {
         options.search = search
             .parse()

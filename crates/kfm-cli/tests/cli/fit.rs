@@ -467,3 +467,61 @@ fn a_batch_never_overwrites_its_inputs() {
     );
     assert!(!dir.join("out/face.glb").exists());
 }
+
+/// `--refine` never fits worse, and its affine weights still regenerate a mesh
+/// whose landmark vertices land on the fitted landmarks.
+#[test]
+fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
+    let dir = Dir::new();
+    dir.write("in.json", json_points(&synthetic_faces(2)[1]));
+    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "-o", "plain.glb"])
+        .ok();
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "refined.glb",
+        "--refine",
+    ])
+    .ok();
+    let plain = read_json(&dir.join("plain.json"));
+    let refined = read_json(&dir.join("refined.json"));
+    let nme = |r: &Value| r["nme"].as_f64().expect("nme");
+    assert!(
+        nme(&refined) <= nme(&plain),
+        "refined {} > plain {}",
+        nme(&refined),
+        nme(&plain)
+    );
+    let alpha_sum: f64 = f64s(&refined["alpha"]).iter().sum();
+    assert!((alpha_sum - 1.0).abs() < 1e-9, "Σα = {alpha_sum}");
+    let m: Vec<Vec<f64>> = refined["image_from_model"]
+        .as_array()
+        .expect("2x4")
+        .iter()
+        .map(f64s)
+        .collect();
+    let positions = read_glb(&dir.join("refined.glb")).positions();
+    let fitted: Vec<Vec<f64>> = refined["fitted_landmarks"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(f64s)
+        .collect();
+    for (v, f) in refined["landmark_vertices"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .zip(&fitted)
+    {
+        let p = positions[v.as_u64().expect("index") as usize].map(f64::from);
+        let px: Vec<f64> = (0..2)
+            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
+            .collect();
+        assert!((px[0] - f[0]).hypot(px[1] - f[1]) < 0.5, "{px:?} vs {f:?}");
+    }
+    validate_glb(&dir.join("refined.glb"));
+}
