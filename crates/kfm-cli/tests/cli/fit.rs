@@ -39,6 +39,44 @@ fn f64s(v: &Value) -> Vec<f64> {
         .collect()
 }
 
+/// The report's 68 `landmark_vertices`, read from the glb's POSITION and
+/// projected through its `image_from_model`, land on its `fitted_landmarks`
+/// within 0.5 px.
+#[track_caller]
+fn assert_mesh_matches_report(glb: &Path, report: &Value) {
+    let m: Vec<Vec<f64>> = report["image_from_model"]
+        .as_array()
+        .expect("2x4")
+        .iter()
+        .map(f64s)
+        .collect();
+    let positions = read_glb(glb).positions();
+    let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(f64s)
+        .collect();
+    let vertices: Vec<usize> = report["landmark_vertices"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(|v| v.as_u64().expect("index") as usize)
+        .collect();
+    assert_eq!((fitted.len(), vertices.len()), (68, 68));
+    for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
+        let p = positions[v].map(f64::from);
+        let px: Vec<f64> = (0..2)
+            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
+            .collect();
+        let err = (px[0] - f[0]).hypot(px[1] - f[1]);
+        assert!(
+            err < 0.5,
+            "landmark {j}: vertex {v} projects to {px:?}, the report says {f:?} ({err} px)"
+        );
+    }
+}
+
 #[test]
 fn synthetic_face_glb_agrees_with_its_report() {
     let dir = Dir::new();
@@ -79,31 +117,7 @@ fn synthetic_face_glb_agrees_with_its_report() {
         "{m:?}"
     );
 
-    let positions = read_glb(&dir.join("face.glb")).positions();
-    let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
-        .as_array()
-        .expect("68")
-        .iter()
-        .map(f64s)
-        .collect();
-    let vertices: Vec<usize> = report["landmark_vertices"]
-        .as_array()
-        .expect("68")
-        .iter()
-        .map(|v| v.as_u64().expect("index") as usize)
-        .collect();
-    assert_eq!((fitted.len(), vertices.len()), (68, 68));
-    for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
-        let p = positions[v].map(f64::from);
-        let px: Vec<f64> = (0..2)
-            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
-            .collect();
-        let err = (px[0] - f[0]).hypot(px[1] - f[1]);
-        assert!(
-            err < 0.5,
-            "landmark {j}: vertex {v} projects to {px:?}, the report says {f:?} ({err} px)"
-        );
-    }
+    assert_mesh_matches_report(&dir.join("face.glb"), &report);
     // The fit is good: the input is a face of the same family.
     assert!(
         report["nme"].as_f64().expect("nme") < 0.05,
@@ -498,30 +512,6 @@ fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
     );
     let alpha_sum: f64 = f64s(&refined["alpha"]).iter().sum();
     assert!((alpha_sum - 1.0).abs() < 1e-9, "Σα = {alpha_sum}");
-    let m: Vec<Vec<f64>> = refined["image_from_model"]
-        .as_array()
-        .expect("2x4")
-        .iter()
-        .map(f64s)
-        .collect();
-    let positions = read_glb(&dir.join("refined.glb")).positions();
-    let fitted: Vec<Vec<f64>> = refined["fitted_landmarks"]
-        .as_array()
-        .expect("68")
-        .iter()
-        .map(f64s)
-        .collect();
-    for (v, f) in refined["landmark_vertices"]
-        .as_array()
-        .expect("68")
-        .iter()
-        .zip(&fitted)
-    {
-        let p = positions[v.as_u64().expect("index") as usize].map(f64::from);
-        let px: Vec<f64> = (0..2)
-            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
-            .collect();
-        assert!((px[0] - f[0]).hypot(px[1] - f[1]) < 0.5, "{px:?} vs {f:?}");
-    }
+    assert_mesh_matches_report(&dir.join("refined.glb"), &refined);
     validate_glb(&dir.join("refined.glb"));
 }
