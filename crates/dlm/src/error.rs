@@ -50,10 +50,11 @@ pub enum InputError {
         /// Byte offset of the first invalid byte.
         offset: usize,
     },
-    /// The text is neither JSON nor an iBUG `.pts` file.
+    /// The text is in none of the accepted formats.
     #[error(
-        "{}: unknown format: expected JSON (an array of points or an object with \"landmarks\") \
-         or an iBUG .pts file (\"version: 1\" header)",
+        "{}: unknown format: expected JSON (an array of points or an object with \"landmarks\"), \
+         an iBUG .pts file (\"version: 1\" header), an OpenFace CSV (x_0 … y_67 columns) \
+         or plain text of one \"x y\" point a line (at least 3)",
         path.display()
     )]
     UnknownFormat {
@@ -226,6 +227,83 @@ pub enum InputError {
         /// What is wrong.
         problem: String,
     },
+    /// A plain-text point list does not follow its syntax.
+    #[error("{}: line {line}: {problem}", path.display())]
+    Text {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        problem: String,
+    },
+    /// An OpenFace CSV file does not follow its syntax (no landmark columns,
+    /// a row of the wrong length, a field that is not a number).
+    #[error("{}: line {line}: {problem}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        problem: String,
+    },
+    /// One face of a file of several (or a CSV row) is invalid.
+    #[error("{}: face {face}{}: {}", path.display(), line_suffix(*line), problem.detail())]
+    InFace {
+        /// The file.
+        path: PathBuf,
+        /// 0-based index of the face in the file.
+        face: usize,
+        /// 1-based line of its row (CSV files).
+        line: Option<usize>,
+        /// What is wrong with it (its path is the file's too).
+        problem: Box<InputError>,
+    },
+    /// The file lists no face with landmarks (an empty OpenFace CSV, or
+    /// every row skipped).
+    #[error("{}: no face in the file{}", path.display(), skipped_suffix(*skipped, reason.as_deref()))]
+    NoFaces {
+        /// The file.
+        path: PathBuf,
+        /// Faces listed but skipped.
+        skipped: usize,
+        /// Why the first of them was skipped.
+        reason: Option<String>,
+    },
+    /// A face was asked for by index that the file does not hold, or skipped.
+    #[error("{}: no face {index}: {problem}", path.display())]
+    NoSuchFace {
+        /// The file.
+        path: PathBuf,
+        /// The 0-based index asked for.
+        index: usize,
+        /// What the file holds instead.
+        problem: String,
+    },
+    /// The file holds several faces where one point set is expected.
+    #[error("{}: the file holds {count} faces, expected one point set", path.display())]
+    SeveralFaces {
+        /// The file.
+        path: PathBuf,
+        /// Faces in the file.
+        count: usize,
+    },
+    /// The coordinates are normalised to the image size, and no size is
+    /// known to turn them into pixels.
+    #[error(
+        "{}: the coordinates are normalised to [0, 1] ({why}), not pixels, and no image size is \
+         known to scale them: add \"image\": {{\"width\": W, \"height\": H}} to the file or \
+         give the image size (kfm: --image PHOTO or --image-size WxH); if they really are \
+         pixels, say so (kfm: --pixels)",
+        path.display()
+    )]
+    NormalisedWithoutSize {
+        /// The file.
+        path: PathBuf,
+        /// Why they count as normalised.
+        why: &'static str,
+    },
     /// A `.pts` file lists a different number of points than its `n_points` header.
     #[error("{}: the header says n_points: {header} but {listed} points are listed", path.display())]
     PtsCount {
@@ -265,7 +343,14 @@ impl InputError {
             | InputError::InvalidImage { path, .. }
             | InputError::ImageSizeZero { path, .. }
             | InputError::Pts { path, .. }
-            | InputError::PtsCount { path, .. } => path,
+            | InputError::PtsCount { path, .. }
+            | InputError::Text { path, .. }
+            | InputError::Csv { path, .. }
+            | InputError::InFace { path, .. }
+            | InputError::NoFaces { path, .. }
+            | InputError::NoSuchFace { path, .. }
+            | InputError::SeveralFaces { path, .. }
+            | InputError::NormalisedWithoutSize { path, .. } => path,
         }
     }
 
@@ -278,8 +363,43 @@ impl InputError {
             | InputError::MixedDimensions { index, .. }
             | InputError::NonFinite { index, .. }
             | InputError::OutOfRange { index, .. } => Some(*index),
+            InputError::InFace { problem, .. } => problem.point_index(),
             _ => None,
         }
+    }
+
+    /// The 0-based index of the face at fault, in a file of several faces.
+    #[must_use]
+    pub fn face_index(&self) -> Option<usize> {
+        match self {
+            InputError::InFace { face, .. } => Some(*face),
+            InputError::NoSuchFace { index, .. } => Some(*index),
+            _ => None,
+        }
+    }
+
+    /// The message without the leading file name (every message starts with
+    /// `"{path}: "`).
+    #[must_use]
+    pub fn detail(&self) -> String {
+        let full = self.to_string();
+        let prefix = format!("{}: ", self.path().display());
+        match full.strip_prefix(&prefix) {
+            Some(rest) => rest.to_owned(),
+            None => full,
+        }
+    }
+}
+
+fn line_suffix(line: Option<usize>) -> String {
+    line.map(|l| format!(" (line {l})")).unwrap_or_default()
+}
+
+fn skipped_suffix(skipped: usize, reason: Option<&str>) -> String {
+    match (skipped, reason) {
+        (0, _) => String::new(),
+        (n, Some(reason)) => format!(" ({n} skipped: {reason})"),
+        (n, None) => format!(" ({n} skipped)"),
     }
 }
 

@@ -1,12 +1,21 @@
 //! Reading landmark files: size limit, text decoding, format detection.
 //!
-//! The format is chosen by content: text starting with `[` or `{`, or any
-//! text in a file named `*.json`, is JSON (see [`crate::json`]); text starting with a `version:` or `n_points:`
-//! header, or any text in a file named `*.pts`, is iBUG `.pts` (see
-//! [`crate::pts`]). A UTF-8 byte-order mark is skipped.
+//! The format is chosen by content, then by extension:
+//! - text starting with `[` or `{`, or any text in a file named `*.json`, is
+//!   JSON (see [`crate::json`]);
+//! - text starting with a `version:` or `n_points:` header, or any text in a
+//!   file named `*.pts`, is iBUG `.pts` (see [`crate::pts`]);
+//! - text whose first line is a CSV header with `x_0` and `y_0` columns is
+//!   OpenFace CSV (see `parse_faces`);
+//! - text whose first data line is 2 or 3 numbers is plain text, one point a
+//!   line (`np.savetxt`);
+//! - otherwise a file named `*.csv` is parsed as OpenFace CSV and `*.txt` as
+//!   plain text, so that their parsers say what is wrong.
+//!
+//! A UTF-8 byte-order mark is skipped.
 
-use crate::landmarks::check_coordinates;
-use crate::{Configuration, ImageSize, InputError, LANDMARK_COUNT, Landmarks, json, pts};
+use crate::faces::{FaceInfo, Format, ReadOptions, SkippedFace, parse_faces};
+use crate::{Configuration, ImageSize, InputError, Landmarks, json, openface, pts, text};
 use std::io::Read;
 use std::path::Path;
 
@@ -20,11 +29,54 @@ pub(crate) enum RawPoints {
     Spatial(Vec<[f64; 3]>),
 }
 
+impl RawPoints {
+    pub(crate) fn len(&self) -> usize {
+        match self {
+            Self::Planar(p) => p.len(),
+            Self::Spatial(p) => p.len(),
+        }
+    }
+
+    /// The x, y of every point.
+    pub(crate) fn planar_iter(&self) -> Box<dyn Iterator<Item = [f64; 2]> + '_> {
+        match self {
+            Self::Planar(p) => Box::new(p.iter().copied()),
+            Self::Spatial(p) => Box::new(p.iter().map(|&[x, y, _]| [x, y])),
+        }
+    }
+}
+
+/// One face as read.
+#[derive(Debug)]
+pub(crate) struct RawFace {
+    pub(crate) info: FaceInfo,
+    pub(crate) points: RawPoints,
+}
+
 /// A parsed document.
 #[derive(Debug)]
 pub(crate) struct RawDocument {
-    pub(crate) points: RawPoints,
+    pub(crate) format: Format,
+    pub(crate) faces: Vec<RawFace>,
+    pub(crate) skipped: Vec<SkippedFace>,
     pub(crate) image: Option<ImageSize>,
+    /// Pixel coordinates are 1-based (`.pts`).
+    pub(crate) one_based: bool,
+}
+
+/// An error about one face of a file of several.
+pub(crate) fn in_face(
+    origin: &Path,
+    face: usize,
+    line: Option<usize>,
+    e: InputError,
+) -> InputError {
+    InputError::InFace {
+        path: origin.to_path_buf(),
+        face,
+        line,
+        problem: Box::new(e),
+    }
 }
 
 /// Reads the 68 landmarks of one face from a file (any format of [`parse_landmarks`]).
@@ -44,53 +96,74 @@ pub fn read_configuration(path: &Path) -> Result<Configuration, InputError> {
     parse_configuration(&read_limited(path)?, path)
 }
 
-/// Parses the 68 landmarks of one face; `origin` names the file in errors
-/// (and a `.pts` extension selects that format for text without a header).
+/// Parses the 68 landmarks of one face — the first of the file — with the
+/// default [`ReadOptions`]; `origin` names the file in errors (and its
+/// extension helps to pick the format, see the module documentation).
 ///
-/// Accepted: the JSON forms of [`crate::json`] and iBUG `.pts`. 3D points
+/// Accepted: every format of [`crate::parse_faces`] (JSON in its forms,
+/// iBUG `.pts`, OpenFace CSV, plain text, MediaPipe meshes). 3D points
 /// (`[x, y, z]` triples, 3-number `.pts` lines) are read with z ignored, as
 /// 3D landmark detectors write the image-plane position in x, y.
+/// Normalised coordinates are scaled with the file's image size, and refused
+/// without one; use [`crate::parse_faces`] to give the size or to say what
+/// the coordinates are.
 ///
 /// # Errors
 /// One [`InputError`] variant per cause: size, UTF-8, format, JSON syntax,
 /// nesting, point structure, count (≠ 68), non-finite or absurd coordinates,
-/// coincident or collinear points, image size.
+/// coincident or collinear points, image size, normalised coordinates
+/// without a size, no face in the file.
 pub fn parse_landmarks(bytes: &[u8], origin: &Path) -> Result<Landmarks, InputError> {
-    let doc = parse_document(bytes, origin)?;
-    let pairs: Vec<[f64; 2]> = match doc.points {
-        RawPoints::Planar(p) => p,
-        RawPoints::Spatial(p) => {
-            if p.len() != LANDMARK_COUNT {
-                return Err(InputError::WrongPointCount {
-                    path: origin.to_path_buf(),
-                    found: p.len(),
-                    expected: LANDMARK_COUNT,
-                });
-            }
-            // z is dropped, but a garbage z still marks a broken file.
-            check_coordinates(&p, origin)?;
-            p.iter().map(|&[x, y, _]| [x, y]).collect()
-        }
-    };
-    Landmarks::from_pairs(&pairs, doc.image, origin)
+    parse_faces(bytes, origin, &ReadOptions::default())?
+        .into_first()
+        .map(|face| face.landmarks)
 }
 
 /// Parses a configuration of any k ≥ 3 points, planar or spatial (z kept);
-/// the formats of [`parse_landmarks`], a flat array giving k = len / 2 planar points.
-/// An `"image"` object, if present, is validated and dropped.
+/// the formats of [`parse_landmarks`], a flat array giving k = len / 2 planar
+/// points, as written (no unit conversion, no MediaPipe mapping; `.pts`
+/// coordinates shifted to 0-based). An `"image"` object, if present, is
+/// validated and dropped. The file must hold one face.
 ///
 /// # Errors
 /// As [`parse_landmarks`], except that any k ≥ 3 is fine
-/// ([`InputError::TooFewPoints`] below) and collinear points are accepted.
+/// ([`InputError::TooFewPoints`] below) and collinear points are accepted;
+/// [`InputError::SeveralFaces`] for a file of several faces.
 pub fn parse_configuration(bytes: &[u8], origin: &Path) -> Result<Configuration, InputError> {
     let doc = parse_document(bytes, origin)?;
-    match doc.points {
-        RawPoints::Planar(p) => Configuration::from_planar(&p, origin),
-        RawPoints::Spatial(p) => Configuration::from_spatial(&p, origin),
+    let shift = if doc.one_based { 1.0 } else { 0.0 };
+    let count = doc.faces.len();
+    let mut faces = doc.faces.into_iter();
+    let (Some(face), None) = (faces.next(), faces.next()) else {
+        return Err(if count == 0 {
+            InputError::NoFaces {
+                path: origin.to_path_buf(),
+                skipped: doc.skipped.len(),
+                reason: doc.skipped.first().map(|s| s.reason.clone()),
+            }
+        } else {
+            InputError::SeveralFaces {
+                path: origin.to_path_buf(),
+                count,
+            }
+        });
+    };
+    match face.points {
+        RawPoints::Planar(p) => {
+            let p: Vec<[f64; 2]> = p.iter().map(|&[x, y]| [x - shift, y - shift]).collect();
+            Configuration::from_planar(&p, origin)
+        }
+        RawPoints::Spatial(p) => {
+            let p: Vec<[f64; 3]> = p
+                .iter()
+                .map(|&[x, y, z]| [x - shift, y - shift, z])
+                .collect();
+            Configuration::from_spatial(&p, origin)
+        }
     }
 }
 
-fn parse_document(bytes: &[u8], origin: &Path) -> Result<RawDocument, InputError> {
+pub(crate) fn parse_document(bytes: &[u8], origin: &Path) -> Result<RawDocument, InputError> {
     if bytes.len() as u64 > MAX_INPUT_BYTES {
         return Err(InputError::TooLarge {
             path: origin.to_path_buf(),
@@ -120,6 +193,14 @@ fn parse_document(bytes: &[u8], origin: &Path) -> Result<RawDocument, InputError
     } else if has_extension(origin, "json") {
         // Let the JSON parser say what is wrong with a file that claims to be JSON.
         json::parse(text, origin)?
+    } else if openface::looks_like(start) {
+        openface::parse(text, origin)?
+    } else if text::looks_like(start) {
+        text::parse(text, origin)?
+    } else if has_extension(origin, "csv") {
+        openface::parse(text, origin)?
+    } else if has_extension(origin, "txt") {
+        text::parse(text, origin)?
     } else {
         return Err(InputError::UnknownFormat {
             path: origin.to_path_buf(),
@@ -145,7 +226,7 @@ fn has_extension(path: &Path, extension: &str) -> bool {
 
 /// The file's bytes, refusing non-files and files over [`MAX_INPUT_BYTES`]
 /// (by metadata first, then by a bounded read in case the file grows).
-fn read_limited(path: &Path) -> Result<Vec<u8>, InputError> {
+pub(crate) fn read_limited(path: &Path) -> Result<Vec<u8>, InputError> {
     let io = |source| InputError::Io {
         path: path.to_path_buf(),
         source,

@@ -1,26 +1,42 @@
 //! The JSON landmark formats.
 //!
-//! Accepted documents (k points; for [`Landmarks`](crate::Landmarks) k = 68):
+//! Accepted documents (k points; for [`Landmarks`](crate::Landmarks) k = 68,
+//! or a MediaPipe mesh of 468/478, see [`crate::mediapipe`]):
 //! - an array of k `[x, y]` pairs, or of k `[x, y, z]` triples;
+//! - an array of k point objects `{"x": …, "y": …}` or `{"x": …, "y": …, "z": …}`
+//!   (other keys, such as MediaPipe's `visibility` and `presence`, are ignored);
 //! - a flat array of 2k numbers `x0, y0, x1, y1, …` (always planar);
-//! - an object whose `"landmarks"` is one of the arrays above, optionally
-//!   with `"image": {"width": W, "height": H}`; other keys are ignored.
+//! - a list of faces, each one of the point arrays above (or an object with
+//!   a landmark key, below): face_alignment's `get_landmarks` output (one
+//!   68×2 or 68×3 array per face) as `json.dump([p.tolist() for p in preds])`,
+//!   or MediaPipe's per-face landmark lists;
+//! - an object holding any of the above under `"landmarks"` (or MediaPipe's
+//!   `"faceLandmarks"` — the JavaScript Tasks result —, `"face_landmarks"` —
+//!   the Python one — or `"landmark"` — protobuf's `MessageToDict` of a
+//!   landmark list), optionally with `"image": {"width": W, "height": H}`;
+//!   other keys are ignored.
 //!
-//! The point arrays are checked to exactly the depth they need (a point that
-//! holds an array is an error naming the point). The whole document, ignored
-//! keys included, may nest at most [`MAX_JSON_DEPTH`] arrays/objects: this is
-//! checked on the raw text before parsing, so the parser's own recursion limit
-//! is never what the user sees.
+//! An array is a list of faces when its first item is itself a list of
+//! points (an array of arrays or objects) and no item is a point; otherwise
+//! it is a list of points. The point arrays are checked to exactly the depth
+//! they need (a point that holds an array is an error naming the point). The
+//! whole document, ignored keys included, may nest at most [`MAX_JSON_DEPTH`]
+//! arrays/objects: this is checked on the raw text before parsing, so the
+//! parser's own recursion limit is never what the user sees.
 
-use crate::input::{RawDocument, RawPoints};
+use crate::faces::{FaceInfo, Format};
+use crate::input::{RawDocument, RawFace, RawPoints, in_face};
 use crate::{ImageSize, InputError};
-use serde_json::Value;
+use serde_json::{Map, Value};
 use std::path::Path;
 
 /// Deepest nesting of arrays and objects accepted in a JSON landmark file.
-/// The landmark structure needs 3 (object → array → point); the rest is slack
-/// for metadata under ignored keys.
+/// The landmark structure needs at most 4 (object → faces → face → point);
+/// the rest is slack for metadata under ignored keys.
 pub const MAX_JSON_DEPTH: usize = 16;
+
+/// The keys under which an object holds its landmarks, in order of preference.
+pub const LANDMARK_KEYS: [&str; 4] = ["landmarks", "faceLandmarks", "face_landmarks", "landmark"];
 
 pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError> {
     let depth = max_depth(text);
@@ -31,43 +47,111 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
         });
     }
     let value: Value = serde_json::from_str(text).map_err(|e| json_error(&e, origin))?;
-    match value {
-        Value::Array(items) => Ok(RawDocument {
-            points: points(&items, origin)?,
-            image: None,
-        }),
+    let (items, image) = match &value {
+        Value::Array(items) => (items, None),
         Value::Object(map) => {
             let image = match map.get("image") {
                 None | Some(Value::Null) => None,
                 Some(v) => Some(image(v, origin)?),
             };
-            let points = match map.get("landmarks") {
-                Some(Value::Array(items)) => points(items, origin)?,
-                Some(other) => {
-                    return Err(unexpected(
-                        origin,
-                        format!(
-                            "\"landmarks\" is {}, expected an array of points",
-                            kind(other)
-                        ),
-                    ));
-                }
-                None => {
-                    return Err(unexpected(
-                        origin,
-                        "the object has no \"landmarks\" key (expected {\"landmarks\": [[x, y], …]})"
-                            .to_owned(),
-                    ));
-                }
-            };
-            Ok(RawDocument { points, image })
+            (landmark_array(map, origin)?, image)
         }
+        other => {
+            return Err(unexpected(
+                origin,
+                format!(
+                    "the document is {}, expected an array of points or an object with \"landmarks\"",
+                    kind(other)
+                ),
+            ));
+        }
+    };
+    let faces = if is_face_list(items) {
+        let several = items.len() > 1;
+        let mut faces = Vec::with_capacity(items.len());
+        for (index, item) in items.iter().enumerate() {
+            let points = face(item, origin).map_err(|e| {
+                if several {
+                    in_face(origin, index, None, e)
+                } else {
+                    e
+                }
+            })?;
+            faces.push(raw_face(points, index));
+        }
+        faces
+    } else {
+        vec![raw_face(points(items, origin)?, 0)]
+    };
+    Ok(RawDocument {
+        format: Format::Json,
+        faces,
+        skipped: Vec::new(),
+        image,
+        one_based: false,
+    })
+}
+
+fn raw_face(points: RawPoints, index: usize) -> RawFace {
+    RawFace {
+        info: FaceInfo {
+            index,
+            points_in_file: points.len(),
+            ..FaceInfo::default()
+        },
+        points,
+    }
+}
+
+/// The array under the first landmark key of an object.
+fn landmark_array<'a>(
+    map: &'a Map<String, Value>,
+    origin: &Path,
+) -> Result<&'a Vec<Value>, InputError> {
+    let Some((key, value)) = LANDMARK_KEYS
+        .iter()
+        .find_map(|&k| map.get(k).map(|v| (k, v)))
+    else {
+        return Err(unexpected(
+            origin,
+            "the object has no \"landmarks\" key (expected {\"landmarks\": [[x, y], …]})"
+                .to_owned(),
+        ));
+    };
+    match value {
+        Value::Array(items) => Ok(items),
         other => Err(unexpected(
             origin,
-            format!(
-                "the document is {}, expected an array of points or an object with \"landmarks\"",
-                kind(&other)
-            ),
+            format!("\"{key}\" is {}, expected an array of points", kind(other)),
+        )),
+    }
+}
+
+/// A list of faces: the first item is a list of points (or an object with
+/// landmarks) and no item is itself a point.
+fn is_face_list(items: &[Value]) -> bool {
+    let point_list = |v: &Value| match v {
+        Value::Array(points) => matches!(points.first(), Some(Value::Array(_) | Value::Object(_))),
+        Value::Object(map) => LANDMARK_KEYS.iter().any(|k| map.contains_key(*k)),
+        _ => false,
+    };
+    let point = |v: &Value| match v {
+        Value::Number(_) => true,
+        Value::Array(coords) => matches!(coords.first(), Some(Value::Number(_))),
+        Value::Object(map) => map.contains_key("x"),
+        _ => false,
+    };
+    items.first().is_some_and(point_list) && !items.iter().any(point)
+}
+
+/// One face of a list of faces.
+fn face(item: &Value, origin: &Path) -> Result<RawPoints, InputError> {
+    match item {
+        Value::Array(items) => points(items, origin),
+        Value::Object(map) => points(landmark_array(map, origin)?, origin),
+        other => Err(unexpected(
+            origin,
+            format!("it is {}, expected a list of points", kind(other)),
         )),
     }
 }
@@ -136,6 +220,7 @@ fn points(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
     match items.first() {
         None => Ok(RawPoints::Planar(Vec::new())),
         Some(Value::Number(_)) => flat(items, origin),
+        Some(Value::Object(_)) => objects(items, origin),
         Some(_) => nested(items, origin),
     }
 }
@@ -188,7 +273,8 @@ fn nested(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
             Value::Object(_) => {
                 return Err(not_a_point(
                     index,
-                    "it is an object; write points as [x, y] arrays".to_owned(),
+                    "it is an object, but point 0 is an array (write all points the same way)"
+                        .to_owned(),
                 ));
             }
             other => return Err(not_a_point(index, format!("it is {}", kind(other)))),
@@ -233,6 +319,66 @@ fn nested(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
             planar.push([xyz[0], xyz[1]]);
         } else {
             spatial.push(xyz);
+        }
+    }
+    Ok(if dimension == 3 {
+        RawPoints::Spatial(spatial)
+    } else {
+        RawPoints::Planar(planar)
+    })
+}
+
+/// Points written as objects `{"x": …, "y": …[, "z": …]}`.
+fn objects(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
+    let not_a_point = |index: usize, problem: String| InputError::NotAPoint {
+        path: origin.to_path_buf(),
+        index,
+        problem,
+    };
+    let mut planar = Vec::new();
+    let mut spatial = Vec::new();
+    let mut dimension = 0;
+    for (index, item) in items.iter().enumerate() {
+        let Value::Object(map) = item else {
+            return Err(not_a_point(
+                index,
+                format!(
+                    "it is {}, but point 0 is an object {{\"x\", \"y\"}} (write all points the same way)",
+                    kind(item)
+                ),
+            ));
+        };
+        let coordinate = |key: &str| -> Result<Option<f64>, InputError> {
+            match map.get(key) {
+                None => Ok(None),
+                Some(Value::Number(n)) => Ok(n.as_f64()),
+                Some(other) => Err(not_a_point(
+                    index,
+                    format!("\"{key}\" is {}, not a number", kind(other)),
+                )),
+            }
+        };
+        let (Some(x), Some(y)) = (coordinate("x")?, coordinate("y")?) else {
+            return Err(not_a_point(
+                index,
+                "it is an object without \"x\" and \"y\" numbers".to_owned(),
+            ));
+        };
+        let z = coordinate("z")?;
+        let n = if z.is_some() { 3 } else { 2 };
+        if index == 0 {
+            dimension = n;
+        } else if n != dimension {
+            return Err(InputError::MixedDimensions {
+                path: origin.to_path_buf(),
+                index,
+                expected: dimension,
+                found: n,
+            });
+        }
+        match z {
+            Some(z) => spatial.push([x, y, z]),
+            None => planar.push([x, y]),
         }
     }
     Ok(if dimension == 3 {

@@ -2,8 +2,13 @@
 //!
 //! - [`scheme`]: the 68 points, their groups, names and left/right mirror map.
 //! - [`read_landmarks`] / [`parse_landmarks`]: the 68 landmarks of one face
-//!   from the files detectors write (JSON in several shapes, iBUG `.pts`),
-//!   validated into [`Landmarks`]; [`read_configuration`] /
+//!   from the files detectors write (JSON in several shapes — face_alignment's
+//!   lists, `{"x", "y"}` points, MediaPipe meshes —, iBUG `.pts`, OpenFace 2.0
+//!   CSV, `np.savetxt` text), validated into [`Landmarks`]; [`read_faces`] /
+//!   [`parse_faces`]: every face of such a file with its metadata, with
+//!   [`ReadOptions`] for the image size and the coordinate type (normalised
+//!   coordinates are scaled to pixels, never taken as pixels);
+//!   [`mediapipe`]: the 478 → 68 index table; [`read_configuration`] /
 //!   [`parse_configuration`]: any k ≥ 3 points in 2D or 3D, for distances.
 //!   Every rejection is a typed [`InputError`] naming the file and, where one
 //!   is at fault, the point. No input panics.
@@ -36,15 +41,23 @@
 
 mod dlm;
 mod error;
+mod faces;
 mod input;
 pub mod json;
 mod landmarks;
+pub mod mediapipe;
+mod openface;
 pub mod pts;
 pub mod scheme;
+mod text;
 mod variant;
 
 pub use dlm::{Dlm, Dlm2, Dlm3};
 pub use error::{DlmError, InputError};
+pub use faces::{
+    Coordinates, Face, FaceInfo, Faces, Format, NORMALISED_RANGE, ReadOptions, SkippedFace,
+    parse_faces, read_faces,
+};
 pub use input::{
     MAX_INPUT_BYTES, parse_configuration, parse_landmarks, read_configuration, read_landmarks,
 };

@@ -13,10 +13,12 @@
 //! others, `version` included, are ignored). Each point line holds 2 (or, for
 //! 3D annotations, 3) numbers. Coordinates are 1-based pixels — the centre of
 //! the top-left pixel is (1, 1) — so x and y are shifted by −1 to the crate's
-//! 0-based convention; z, when present, is kept as written.
+//! 0-based convention (by the reader, after the units are settled); z, when
+//! present, is kept as written.
 
 use crate::InputError;
-use crate::input::{RawDocument, RawPoints};
+use crate::faces::{FaceInfo, Format};
+use crate::input::{RawDocument, RawFace, RawPoints};
 use std::path::Path;
 
 enum State {
@@ -105,12 +107,11 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
                         found: n,
                     });
                 }
-                // 1-based pixels → 0-based.
-                let (x, y) = (xyz[0] - 1.0, xyz[1] - 1.0);
+                // Kept 1-based here; the reader shifts pixels to 0-based.
                 if n == 2 {
-                    planar.push([x, y]);
+                    planar.push([xyz[0], xyz[1]]);
                 } else {
-                    spatial.push([x, y, xyz[2]]);
+                    spatial.push(xyz);
                 }
             }
             State::Done => {
@@ -153,8 +154,17 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
         RawPoints::Planar(planar)
     };
     Ok(RawDocument {
-        points,
+        format: Format::Pts,
+        faces: vec![RawFace {
+            info: FaceInfo {
+                points_in_file: points.len(),
+                ..FaceInfo::default()
+            },
+            points,
+        }],
+        skipped: Vec::new(),
         image: None,
+        one_based: true,
     })
 }
 
