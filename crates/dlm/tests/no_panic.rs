@@ -4,12 +4,48 @@
 mod common;
 
 use common::{face, face3d, json_flat, json_pairs, json_triples, pts};
-use dlm::{parse_configuration, parse_landmarks};
+use dlm::{Coordinates, ImageSize, ReadOptions, parse_configuration, parse_faces, parse_landmarks};
 use proptest::prelude::*;
+use std::fmt::Write as _;
 use std::path::Path;
 
-/// Both parsers on the bytes, under both a .json and a .pts name; Ok or Err, never a panic.
+/// Every reader option a caller can pass.
+fn options() -> [ReadOptions; 4] {
+    let size = Some(ImageSize {
+        width: 640,
+        height: 480,
+    });
+    [
+        ReadOptions::default(),
+        ReadOptions::default().with_image_size(size),
+        ReadOptions::default().with_coordinates(Coordinates::Pixels),
+        ReadOptions::default()
+            .with_coordinates(Coordinates::Normalised)
+            .with_image_size(size),
+    ]
+}
+
+/// Every parser on the bytes, under every name that picks a format; Ok or
+/// Err, never a panic, and every error names the file.
 fn parse_all(bytes: &[u8]) {
+    for origin in ["in.json", "in.pts", "in", "in.csv", "in.txt"] {
+        let origin = Path::new(origin);
+        for o in options() {
+            match parse_faces(bytes, origin, &o) {
+                Ok(faces) => {
+                    let _ = faces.get(1);
+                    let _ = faces.into_first();
+                }
+                Err(e) => {
+                    assert_eq!(e.path(), origin);
+                    assert!(
+                        e.to_string().starts_with(&origin.display().to_string()),
+                        "{e}"
+                    );
+                }
+            }
+        }
+    }
     for origin in ["in.json", "in.pts", "in"] {
         let origin = Path::new(origin);
         if let Err(e) = parse_landmarks(bytes, origin) {
@@ -37,6 +73,43 @@ fn seeds() -> Vec<Vec<u8>> {
         json_flat(&f).into_bytes(),
         json_triples(&face3d()).into_bytes(),
         pts(&f).into_bytes(),
+    ]
+}
+
+/// Seeds of the formats read by `parse_faces` (valid under the name "in",
+/// with an image size for the normalised ones).
+fn face_seeds() -> Vec<Vec<u8>> {
+    let f = face();
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let objects: Vec<String> = f
+        .iter()
+        .map(|[x, y]| format!("{{\"x\": {x}, \"y\": {y}}}"))
+        .collect();
+    let objects = format!("[{}]", objects.join(", "));
+    let mut csv = String::from("frame, face_id, timestamp, confidence, success");
+    for axis in ["x", "y"] {
+        for i in 0..68 {
+            write!(csv, ", {axis}_{i}").unwrap();
+        }
+    }
+    for (frame, success) in [(1, 1), (2, 0), (3, 1)] {
+        write!(csv, "\n{frame}, 0, 0.{frame}, 0.9, {success}").unwrap();
+        for axis in 0..2 {
+            for p in &f {
+                write!(csv, ", {:.1}", p[axis]).unwrap();
+            }
+        }
+    }
+    csv.push('\n');
+    let text: String = f.iter().map(|[x, y]| format!("{x:e} {y:e}\n")).collect();
+    vec![
+        csv.into_bytes(),
+        format!("# x y\n{text}").into_bytes(),
+        text.replace(' ', ",").into_bytes(),
+        std::fs::read(data.join("mediapipe_478.json")).unwrap(),
+        objects.clone().into_bytes(),
+        format!("[{}, {}]", json_pairs(&f), json_triples(&face3d())).into_bytes(),
+        format!("{{\"faceLandmarks\": [{objects}, {objects}]}}").into_bytes(),
     ]
 }
 
@@ -136,6 +209,41 @@ proptest! {
         }
         parse_all(&bytes);
     }
+
+    #[test]
+    fn mutated_files_of_every_format_never_panic(
+        seed in 0usize..7,
+        mutations in prop::collection::vec(mutation(), 1..6),
+    ) {
+        let mut bytes = face_seeds().swap_remove(seed);
+        for m in &mutations {
+            apply(&mut bytes, m);
+        }
+        parse_all(&bytes);
+    }
+
+    #[test]
+    fn csv_and_text_soup_never_panics(
+        bytes in prop::collection::vec(
+            prop::sample::select(b"x_0y_1,, \n#\t.-e0123456789successframeface_id\"{[".to_vec()),
+            0..400,
+        )
+    ) {
+        parse_all(&bytes);
+    }
+}
+
+#[test]
+fn face_seeds_are_valid() {
+    let size = ReadOptions::default().with_image_size(Some(ImageSize {
+        width: 640,
+        height: 480,
+    }));
+    let counts: Vec<usize> = face_seeds()
+        .iter()
+        .map(|s| parse_faces(s, Path::new("in"), &size).unwrap().len())
+        .collect();
+    assert_eq!(counts, [2, 1, 1, 1, 1, 2, 2]);
 }
 
 #[test]
@@ -164,6 +272,11 @@ fn pathological_inputs_do_not_panic() {
             .as_bytes()
             .to_vec(),
         "[[\"é😀".as_bytes().to_vec(),
+        format!("x_0,y_0\n{}", "1,2\n".repeat(50_000)).into_bytes(),
+        format!("{}x_0, y_0\n1\n", ",".repeat(100_000)).into_bytes(),
+        "1 2\n".repeat(100_000).into_bytes(),
+        format!("[{}]", vec![json_pairs(&face()); 300].join(",")).into_bytes(),
+        format!("[{}]", vec!["[{\"x\": 1}]"; 100_000].join(",")).into_bytes(),
     ];
     for c in &cases {
         parse_all(c);
