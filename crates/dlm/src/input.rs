@@ -46,6 +46,59 @@ impl RawPoints {
     }
 }
 
+/// Points gathered one at a time, all of the first point's dimension (2 or 3).
+#[derive(Debug, Default)]
+pub(crate) struct PointsBuilder {
+    planar: Vec<[f64; 2]>,
+    spatial: Vec<[f64; 3]>,
+    dimension: usize,
+}
+
+impl PointsBuilder {
+    /// Points so far.
+    pub(crate) fn len(&self) -> usize {
+        self.planar.len() + self.spatial.len()
+    }
+
+    /// Adds the point `xyz[..n]` (`n` is 2 or 3, checked by the caller).
+    ///
+    /// # Errors
+    /// [`InputError::MixedDimensions`] when `n` is not the first point's dimension.
+    pub(crate) fn push(
+        &mut self,
+        xyz: [f64; 3],
+        n: usize,
+        origin: &Path,
+    ) -> Result<(), InputError> {
+        let index = self.len();
+        if index == 0 {
+            self.dimension = n;
+        } else if n != self.dimension {
+            return Err(InputError::MixedDimensions {
+                path: origin.to_path_buf(),
+                index,
+                expected: self.dimension,
+                found: n,
+            });
+        }
+        if n == 2 {
+            self.planar.push([xyz[0], xyz[1]]);
+        } else {
+            self.spatial.push(xyz);
+        }
+        Ok(())
+    }
+
+    /// The points, planar or spatial.
+    pub(crate) fn finish(self) -> RawPoints {
+        if self.dimension == 3 {
+            RawPoints::Spatial(self.spatial)
+        } else {
+            RawPoints::Planar(self.planar)
+        }
+    }
+}
+
 /// One face as read.
 #[derive(Debug)]
 pub(crate) struct RawFace {
@@ -62,6 +115,25 @@ pub(crate) struct RawDocument {
     pub(crate) image: Option<ImageSize>,
     /// Pixel coordinates are 1-based (`.pts`).
     pub(crate) one_based: bool,
+}
+
+impl RawDocument {
+    /// A document of one face and no image size.
+    pub(crate) fn single(format: Format, points: RawPoints, one_based: bool) -> Self {
+        Self {
+            format,
+            faces: vec![RawFace {
+                info: FaceInfo {
+                    points_in_file: points.len(),
+                    ..FaceInfo::default()
+                },
+                points,
+            }],
+            skipped: Vec::new(),
+            image: None,
+            one_based,
+        }
+    }
 }
 
 /// An error about one face of a file of several.

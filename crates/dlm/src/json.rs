@@ -25,7 +25,7 @@
 //! parser's own recursion limit is never what the user sees.
 
 use crate::faces::{FaceInfo, Format};
-use crate::input::{RawDocument, RawFace, RawPoints, in_face};
+use crate::input::{PointsBuilder, RawDocument, RawFace, RawPoints, in_face};
 use crate::{ImageSize, InputError};
 use serde_json::{Map, Value};
 use std::path::Path;
@@ -257,9 +257,7 @@ fn nested(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
         index,
         problem,
     };
-    let mut planar = Vec::new();
-    let mut spatial = Vec::new();
-    let mut dimension = 0;
+    let mut points = PointsBuilder::default();
     for (index, item) in items.iter().enumerate() {
         let coords = match item {
             Value::Array(coords) => coords,
@@ -305,27 +303,9 @@ fn nested(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
         if n != 2 && n != 3 {
             return Err(not_a_point(index, format!("it has {n} numbers")));
         }
-        if index == 0 {
-            dimension = n;
-        } else if n != dimension {
-            return Err(InputError::MixedDimensions {
-                path: origin.to_path_buf(),
-                index,
-                expected: dimension,
-                found: n,
-            });
-        }
-        if n == 2 {
-            planar.push([xyz[0], xyz[1]]);
-        } else {
-            spatial.push(xyz);
-        }
+        points.push(xyz, n, origin)?;
     }
-    Ok(if dimension == 3 {
-        RawPoints::Spatial(spatial)
-    } else {
-        RawPoints::Planar(planar)
-    })
+    Ok(points.finish())
 }
 
 /// Points written as objects `{"x": …, "y": …[, "z": …]}`.
@@ -335,9 +315,7 @@ fn objects(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
         index,
         problem,
     };
-    let mut planar = Vec::new();
-    let mut spatial = Vec::new();
-    let mut dimension = 0;
+    let mut points = PointsBuilder::default();
     for (index, item) in items.iter().enumerate() {
         let Value::Object(map) = item else {
             return Err(not_a_point(
@@ -366,26 +344,9 @@ fn objects(items: &[Value], origin: &Path) -> Result<RawPoints, InputError> {
         };
         let z = coordinate("z")?;
         let n = if z.is_some() { 3 } else { 2 };
-        if index == 0 {
-            dimension = n;
-        } else if n != dimension {
-            return Err(InputError::MixedDimensions {
-                path: origin.to_path_buf(),
-                index,
-                expected: dimension,
-                found: n,
-            });
-        }
-        match z {
-            Some(z) => spatial.push([x, y, z]),
-            None => planar.push([x, y]),
-        }
+        points.push([x, y, z.unwrap_or(0.0)], n, origin)?;
     }
-    Ok(if dimension == 3 {
-        RawPoints::Spatial(spatial)
-    } else {
-        RawPoints::Planar(planar)
-    })
+    Ok(points.finish())
 }
 
 fn image(v: &Value, origin: &Path) -> Result<ImageSize, InputError> {

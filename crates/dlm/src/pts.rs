@@ -17,8 +17,9 @@
 //! present, is kept as written.
 
 use crate::InputError;
-use crate::faces::{FaceInfo, Format};
-use crate::input::{RawDocument, RawFace, RawPoints};
+use crate::faces::Format;
+use crate::input::{PointsBuilder, RawDocument};
+use crate::text::clip;
 use std::path::Path;
 
 enum State {
@@ -35,9 +36,7 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
     };
     let mut state = State::Header;
     let mut n_points: Option<usize> = None;
-    let mut planar: Vec<[f64; 2]> = Vec::new();
-    let mut spatial: Vec<[f64; 3]> = Vec::new();
-    let mut dimension = 0;
+    let mut points = PointsBuilder::default();
     let mut last_line = 0;
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
@@ -96,23 +95,8 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
                         format!("a point line holds 2 or 3 numbers, found {n}"),
                     ));
                 }
-                let index = planar.len() + spatial.len();
-                if index == 0 {
-                    dimension = n;
-                } else if n != dimension {
-                    return Err(InputError::MixedDimensions {
-                        path: origin.to_path_buf(),
-                        index,
-                        expected: dimension,
-                        found: n,
-                    });
-                }
                 // Kept 1-based here; the reader shifts pixels to 0-based.
-                if n == 2 {
-                    planar.push([xyz[0], xyz[1]]);
-                } else {
-                    spatial.push(xyz);
-                }
+                points.push(xyz, n, origin)?;
             }
             State::Done => {
                 return Err(syntax(
@@ -140,7 +124,7 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
     let Some(header) = n_points else {
         return Err(syntax(1, "no \"n_points:\" header".to_owned()));
     };
-    let listed = planar.len() + spatial.len();
+    let listed = points.len();
     if listed != header {
         return Err(InputError::PtsCount {
             path: origin.to_path_buf(),
@@ -148,30 +132,5 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
             listed,
         });
     }
-    let points = if dimension == 3 {
-        RawPoints::Spatial(spatial)
-    } else {
-        RawPoints::Planar(planar)
-    };
-    Ok(RawDocument {
-        format: Format::Pts,
-        faces: vec![RawFace {
-            info: FaceInfo {
-                points_in_file: points.len(),
-                ..FaceInfo::default()
-            },
-            points,
-        }],
-        skipped: Vec::new(),
-        image: None,
-        one_based: true,
-    })
-}
-
-/// At most 40 characters of a line, for messages (on a char boundary).
-fn clip(s: &str) -> &str {
-    match s.char_indices().nth(40) {
-        Some((at, _)) => &s[..at],
-        None => s,
-    }
+    Ok(RawDocument::single(Format::Pts, points.finish(), true))
 }

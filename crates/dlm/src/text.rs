@@ -15,8 +15,8 @@
 //! taken for landmarks (the format is then unknown). Coordinates are read as
 //! written (0-based pixels, or normalised — see [`crate::ReadOptions`]).
 
-use crate::faces::{FaceInfo, Format};
-use crate::input::{RawDocument, RawFace, RawPoints};
+use crate::faces::Format;
+use crate::input::{PointsBuilder, RawDocument};
 use crate::{InputError, MIN_CONFIGURATION_POINTS};
 use std::path::Path;
 
@@ -50,9 +50,7 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
         line,
         problem,
     };
-    let mut planar: Vec<[f64; 2]> = Vec::new();
-    let mut spatial: Vec<[f64; 3]> = Vec::new();
-    let mut dimension = 0;
+    let mut points = PointsBuilder::default();
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = data(raw);
@@ -78,46 +76,14 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
                 .parse()
                 .map_err(|_| syntax(line_no, format!("{:?} is not a number", clip(token))))?;
         }
-        let index = planar.len() + spatial.len();
-        if index == 0 {
-            dimension = f.len();
-        } else if f.len() != dimension {
-            return Err(InputError::MixedDimensions {
-                path: origin.to_path_buf(),
-                index,
-                expected: dimension,
-                found: f.len(),
-            });
-        }
-        if dimension == 2 {
-            planar.push([xyz[0], xyz[1]]);
-        } else {
-            spatial.push(xyz);
-        }
+        points.push(xyz, f.len(), origin)?;
     }
-    if planar.len() + spatial.len() < MIN_CONFIGURATION_POINTS {
+    if points.len() < MIN_CONFIGURATION_POINTS {
         return Err(InputError::UnknownFormat {
             path: origin.to_path_buf(),
         });
     }
-    let points = if dimension == 3 {
-        RawPoints::Spatial(spatial)
-    } else {
-        RawPoints::Planar(planar)
-    };
-    Ok(RawDocument {
-        format: Format::Text,
-        faces: vec![RawFace {
-            info: FaceInfo {
-                points_in_file: points.len(),
-                ..FaceInfo::default()
-            },
-            points,
-        }],
-        skipped: Vec::new(),
-        image: None,
-        one_based: false,
-    })
+    Ok(RawDocument::single(Format::Text, points.finish(), false))
 }
 
 /// At most 40 characters of a field, for messages (on a char boundary).
