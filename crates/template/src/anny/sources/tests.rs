@@ -1,0 +1,138 @@
+//! Tests of the sources: helpers on small data, and on the real wheel (skipped
+//! like `anny::tests` when no wheel can be had outside CI).
+#![allow(clippy::unwrap_used)]
+
+use super::*;
+use crate::NoProgress;
+use std::path::PathBuf;
+
+#[test]
+fn mirror_map_pairs_mirrored_points_and_leaves_the_rest() {
+    let base = [
+        [0.01, 0.0, 0.0],
+        [-0.01, 0.0, 0.0],
+        [0.0, 0.02, 0.0],
+        [0.03, 0.0, 0.0],
+        [-0.030_05, 0.0, 0.0],
+    ];
+    // the last pair is 0.05 mm apart: within tolerance
+    assert_eq!(mirror_map(&base), vec![1, 0, 2, 4, 3]);
+    let lonely = [[0.01, 0.0, 0.0], [-0.02, 0.0, 0.0]];
+    assert_eq!(mirror_map(&lonely), vec![NO_MIRROR, NO_MIRROR]);
+}
+
+#[test]
+fn add_scales_the_target() {
+    let mut m = vec![[0.0; 3]; 3];
+    add(&mut m, &vec![(1, [1.0, 2.0, 3.0])], 0.5);
+    assert_eq!(m, vec![[0.0; 3], [0.5, 1.0, 1.5], [0.0; 3]]);
+    assert_eq!(bbox_centre(&m), [0.25, 0.5, 0.75]);
+}
+
+fn options() -> AnnyOptions {
+    let cache_dir = std::env::var_os("KFM_CACHE_DIR")
+        .map(PathBuf::from)
+        .or_else(|| dirs::cache_dir().map(|d| d.join("kfm")))
+        .unwrap_or_else(|| std::env::temp_dir().join("kfm-cache"));
+    let wheel = std::env::var_os("KFM_ANNY_WHEEL")
+        .filter(|w| !w.is_empty())
+        .map(PathBuf::from);
+    AnnyOptions { cache_dir, wheel }
+}
+
+fn sources() -> Option<Sources> {
+    match Sources::load(&options(), &NoProgress) {
+        Ok(s) => Some(s),
+        Err(e @ (AnnyError::PipUnavailable { .. } | AnnyError::DownloadFailed { .. }))
+            if std::env::var_os("CI").is_none() =>
+        {
+            eprintln!("SKIPPED default-model test: no anny wheel available ({e})");
+            None
+        }
+        Err(e) => panic!("reading the default model's sources failed: {e}"),
+    }
+}
+
+/// sha256 over positions, triangles, landmark vertices and uvs of the default
+/// database as `build` made it before the sources were factored out (model
+/// version 1, landmarks v1). Change it only together with `MODEL_VERSION`.
+const DATABASE_SHA256: &str = "95300e039e00bf5eea9bd2820c5bed58c63d05f91b116c27ea5a557e3de2ed51";
+
+fn database_hash(db: &TemplateDb) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(bytemuck::cast_slice::<[f32; 3], u8>(db.positions()));
+    h.update(bytemuck::cast_slice::<[u32; 3], u8>(db.triangles()));
+    h.update(bytemuck::cast_slice::<u32, u8>(db.landmark_vertices()));
+    if let Some(uv) = db.uvs() {
+        h.update(bytemuck::cast_slice::<[f32; 2], u8>(uv));
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn the_default_database_is_bit_for_bit_what_it_was() {
+    let Some(s) = sources() else { return };
+    assert_eq!(
+        super::super::MODEL_VERSION,
+        1,
+        "update DATABASE_SHA256 with the model version"
+    );
+    let db = s.database(&NoProgress).unwrap();
+    assert_eq!(database_hash(&db), DATABASE_SHA256);
+    // and the pieces agree with the database
+    assert_eq!(db.vertex_count(), s.vertex_count());
+    assert_eq!(db.triangles(), s.triangles());
+    assert_eq!(db.landmark_vertices(), s.landmark_vertices());
+    let id7 = s.template_identity(7);
+    let c = bbox_centre(&id7);
+    let smile = s.expression(&template_expression_units(&expression::EXPRESSIONS[2]));
+    for (v, p) in db.vertices(7, 2).iter().enumerate() {
+        #[allow(clippy::cast_possible_truncation)]
+        let q = [0, 1, 2].map(|a| (id7[v][a] + smile[v][a] - c[a]) as f32);
+        assert_eq!(*p, q, "vertex {v}");
+    }
+}
+
+#[test]
+fn the_mirror_map_agrees_with_the_wheels() {
+    let Some(s) = sources() else { return };
+    let o = options();
+    let (_, bytes) = wheel::obtain(&o.cache_dir, o.wheel.as_deref()).unwrap();
+    let mut zip = Wheel::open(&bytes, "wheel".into()).unwrap();
+    let text = zip.text(assets::MIRROR).unwrap();
+    let file = assets::parse_mirror(&zip, &text).unwrap();
+    // head index → original index, and back
+    let mut original = vec![0u32; s.vertex_count()];
+    let mut compact = std::collections::HashMap::new();
+    {
+        let obj_text = zip.text(assets::BASE_OBJ).unwrap();
+        let obj = assets::parse_obj(&zip, &obj_text).unwrap();
+        let wt = zip.text(assets::WEIGHTS).unwrap();
+        let w = assets::bone_weight(&zip, &wt, &head::HEAD_BONES, obj.positions.len()).unwrap();
+        let h = head::select(&obj, &w);
+        for (c, &v) in h.vertices.iter().enumerate() {
+            original[c] = v;
+            compact.insert(v, u32::try_from(c).unwrap());
+        }
+    }
+    let (mut paired, mut unpaired) = (0, 0);
+    for (v, &m) in s.mirror().iter().enumerate() {
+        let (fm, _) = file[&original[v]];
+        match compact.get(&fm) {
+            Some(&c) => {
+                assert_eq!(m, c, "head vertex {v}");
+                paired += 1;
+            }
+            None => {
+                assert_eq!(
+                    m, NO_MIRROR,
+                    "head vertex {v}: its mirror is not in the head"
+                );
+                unpaired += 1;
+            }
+        }
+    }
+    eprintln!("mirror map: {paired} paired, {unpaired} without a partner in the head");
+    assert!(paired > 9 * s.vertex_count() / 10);
+}
