@@ -1,0 +1,39 @@
+//! The errors of the hold-out benchmark.
+
+use template::anny::AnnyError;
+
+/// Why a hold-out set could not be made or scored.
+#[derive(Debug, thiserror::Error)]
+pub enum HoldoutError {
+    /// The default model's sources could not be read (no wheel, bad wheel).
+    #[error("cannot read the default model's sources: {0}")]
+    Sources(#[from] AnnyError),
+    /// A configuration value is out of its range.
+    #[error("invalid hold-out configuration: {0}")]
+    InvalidConfig(String),
+    /// A generated landmark set was rejected by `dlm` (a face projected to a
+    /// line or out of range: a configuration that puts the face behind or
+    /// through the camera).
+    #[error("face {face}: the generated landmarks are invalid: {source}")]
+    Landmarks {
+        /// The face index.
+        face: usize,
+        /// The cause.
+        source: dlm::InputError,
+    },
+    /// Landmarks handed to a metric hold a NaN or an infinity.
+    #[error("{what}: a coordinate is not finite")]
+    NonFinite {
+        /// Which input (e.g. "fitted 3D landmarks").
+        what: &'static str,
+    },
+    /// Landmarks handed to a metric all coincide (no shape, no rotation).
+    #[error("{what}: all points coincide")]
+    Degenerate {
+        /// Which input.
+        what: &'static str,
+    },
+    /// A metric was asked for a calibration from no faces.
+    #[error("the frame-offset calibration needs at least one frontal face")]
+    EmptyCalibration,
+}
