@@ -599,3 +599,78 @@ impl Generator {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identity_streams_never_meet_the_templates() {
+        // SplitMix64 stream i visits the states SEED + i + n·γ (n = 1, 2, …),
+        // so streams i and j share a state within d draws only when
+        // i − j ≡ m·γ (mod 2⁶⁴) for some |m| < d. Every hold-out stream lies
+        // in [BASE, BASE + 2¹⁶·2²⁴) and every template stream in [0, 150):
+        // no multiple m·γ with |m| ≤ 10⁵ falls into the difference window.
+        const GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
+        let lo = IDENTITY_BASE - 150;
+        let hi = IDENTITY_BASE + (1 << 16) * FACES_PER_SEED;
+        for m in 1..=100_000u64 {
+            for d in [GAMMA.wrapping_mul(m), GAMMA.wrapping_mul(m).wrapping_neg()] {
+                assert!(!(lo..=hi).contains(&d), "m = {m}");
+            }
+        }
+        assert_eq!(identity_stream(0, 0), IDENTITY_BASE);
+        assert_eq!(
+            identity_stream(0x1_0001, 5),
+            IDENTITY_BASE + FACES_PER_SEED + 5
+        );
+    }
+
+    #[test]
+    fn expression_units_leave_out_two() {
+        let u = expression_units();
+        assert_eq!(u.len(), 50);
+        assert!(u.iter().all(|&k| !EXCLUDED_UNITS.contains(&FACE_UNITS[k])));
+    }
+
+    #[test]
+    fn the_pose_convention_turns_the_face_to_the_image_right_at_positive_yaw() {
+        let r = Pose {
+            yaw_deg: 30.0,
+            pitch_deg: 0.0,
+            roll_deg: 0.0,
+        }
+        .rotation();
+        let front = r * Vector3::z();
+        assert!(front.x > 0.4 && front.z > 0.8);
+        let r = Pose {
+            yaw_deg: 0.0,
+            pitch_deg: 0.0,
+            roll_deg: 90.0,
+        }
+        .rotation();
+        assert!((r * Vector3::x() - Vector3::y()).norm() < 1e-12);
+        // Rz·Rx·Ry order
+        let p = Pose {
+            yaw_deg: 10.0,
+            pitch_deg: 20.0,
+            roll_deg: 30.0,
+        };
+        let expect = Rotation3::from_axis_angle(&Vector3::z_axis(), 30f64.to_radians())
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), 20f64.to_radians())
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), 10f64.to_radians());
+        assert!((p.rotation().matrix() - expect.matrix()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn normal_draws_are_standard() {
+        let mut rng = SplitMix64::new(11);
+        let v: Vec<f64> = (0..20_000).map(|_| normal(&mut rng)).collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
+    }
+}

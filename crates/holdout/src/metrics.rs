@@ -126,7 +126,7 @@ pub fn landmark_error_3d(
     let s = t.iter().zip(&rf).map(|(a, b)| a.dot(b)).sum::<f64>()
         / rf.iter().map(Vector3::norm_squared).sum::<f64>();
     let iod = (Vector3::from(truth[OUTER_EYE_RIGHT]) - Vector3::from(truth[OUTER_EYE_LEFT])).norm();
-    if !(iod > 0.0) {
+    if iod.is_nan() || iod <= 0.0 {
         return Err(HoldoutError::Degenerate {
             what: "true 3D landmarks (outer eye corners)",
         });
@@ -157,7 +157,7 @@ pub fn nme_2d(
     }
     let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
     let iod = d(truth[OUTER_EYE_RIGHT], truth[OUTER_EYE_LEFT]);
-    if !(iod > 0.0) {
+    if iod.is_nan() || iod <= 0.0 {
         return Err(HoldoutError::Degenerate {
             what: "true 2D landmarks (outer eye corners)",
         });

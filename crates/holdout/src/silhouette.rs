@@ -39,7 +39,9 @@
 //!    along the image direction of the jaw's outward normal (the frontal-plane
 //!    normal of the jaw curve at `k`, pointing away from the nose tip, rotated
 //!    with the head: sideways at the upper jaw, downwards at the chin) is the
-//!    outline point. When every
+//!    outline point; the jaw vertex itself competes while it still faces the
+//!    camera (so the outline leaves the vertex continuously as the face turns,
+//!    and interior folds less outward than the vertex never win). When every
 //!    candidate is hidden (at large yaw the nose and the lips hide the far
 //!    cheek's contour), the outermost hidden one is taken, as a detector
 //!    guesses the contour it cannot see, and the point is marked invisible.
@@ -228,7 +230,7 @@ pub fn outline_jaw(
             None
         };
         let (p, moved, visible) = match contour {
-            Some((c, visible)) => (c, true, visible),
+            Some((c, visible)) => (c, c != j, visible),
             None => (
                 j,
                 false,
@@ -299,7 +301,7 @@ pub fn contour_point(
             }
         }
         let [(x0, n0, g0), (x1, n1, g1)] = [ends[0], ends[1]];
-        if !(g0 * g1 < 0.0) {
+        if g0 * g1 >= 0.0 || (g0 * g1).is_nan() {
             continue;
         }
         let m = g0 / (g0 - g1);
@@ -316,6 +318,12 @@ pub fn contour_point(
         }
         let p = mesh.camera.project(&c);
         candidates.push((out_dir.x * p[0] + out_dir.y * p[1], c, cn));
+    }
+    // the jaw vertex itself, while it faces the camera
+    let jn = mesh.normals[landmark_vertices[k] as usize];
+    if mesh.facing(&j, &jn) > 0.0 {
+        let p = mesh.camera.project(&j);
+        candidates.push((out_dir.x * p[0] + out_dir.y * p[1], j, jn));
     }
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
     let outermost = candidates.first().map(|(_, c, _)| (*c, false));

@@ -5,6 +5,9 @@ use crate::metrics::{FrameOffset, Score};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// A row's yaw range: its name and membership test.
+type YawBin = (&'static str, fn(f64) -> bool);
+
 /// The yaw split of the table, degrees: `|yaw| ≤ 30°` against `> 30°`.
 pub const YAW_SPLIT_DEG: f64 = 30.0;
 
@@ -85,7 +88,7 @@ impl Table {
     /// `|yaw| > 30°` and all faces (empty groups are left out).
     pub fn add(&mut self, method: &str, offset: FrameOffset, scores: &[Score]) {
         self.offsets.push((method.to_string(), offset));
-        let bins: [(&str, fn(f64) -> bool); 3] = [
+        let bins: [YawBin; 3] = [
             ("|yaw| ≤ 30°", |y| y.abs() <= YAW_SPLIT_DEG),
             ("|yaw| > 30°", |y| y.abs() > YAW_SPLIT_DEG),
             ("all", |_| true),
