@@ -14,29 +14,38 @@
 //! |---|---|
 //! | [`kendall_core`] | pre-shapes, Procrustes, Kendall distance, geodesics, exp/log, Fréchet mean |
 //! | [`dlm`] | the iBUG 68-point scheme, landmark files, the DLM |
+//! | [`model`] | the method-neutral contract: `Fit`, `Camera`, `FitError`, the `FaceModel` trait |
 //! | [`template`] | template face databases, the default model, the prepared cache |
-//! | [`psks`] | the DLM tensor, the initial search, the path search, the fit result |
+//! | [`psks`] | the DLM tensor, the initial search, the path search, the refinement |
+//! | [`fit`](mod@fit) | fitting methods as values: `FitOptions`, `Method`, the owning `Fitter` |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//!
+//! `docs/ARCHITECTURE.md` has the data flow and where each kind of change goes.
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! use kfm::template::{LoadOptions, NoProgress, TemplateSpec};
-//! let template = kfm::template::load(&TemplateSpec::Default, &LoadOptions::from_env(), &NoProgress)?;
+//! use std::sync::Arc;
+//! let template = Arc::new(kfm::template::load(&TemplateSpec::Default, &LoadOptions::from_env(), &NoProgress)?);
 //! let landmarks = kfm::dlm::read_landmarks("pts.json".as_ref())?;
 //! let fit = kfm::fit(&template, &landmarks, &kfm::FitOptions::default())?;
-//! let mesh = kfm::regen::regenerate(&template, &fit)?;
+//! let mesh = kfm::regen::regenerate(&*template, &fit)?;
 //! kfm::regen::write_glb("face.glb".as_ref(), &mesh, None)?;
 //! # Ok(()) }
 //! ```
 #![deny(missing_docs)]
 
 pub use dlm;
+pub use ::fit;
 pub use kendall_core;
+pub use model;
 pub use psks;
 pub use regen;
 pub use template;
 
 mod output;
 
-pub use output::{FitOutputs, FitReport, MeshFormat, OutputError, caption, write_fit};
-pub use psks::{Fit, FitError, FitOptions, Fitter, fit};
+pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
+pub use model::{Fit, FitError};
+pub use output::{FitOutputs, FitReport, OutputError, caption, write_fit};
+pub use regen::MeshFormat;

@@ -1,16 +1,15 @@
 //! Writing a fit: the mesh, the report and the preview, all or nothing.
 
-use crate::psks::Fit;
-use crate::regen::{self, Durability, FaceMesh, Photo, RegenError};
-use crate::template::TemplateDb;
+use crate::model::{FaceModel, Fit};
+use crate::regen::{self, Durability, FaceMesh, MeshFormat, Photo, RegenError};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// The fit report (`face.json`): the fit result of the path search plus what
-/// ties it to the written mesh.
+/// The fit report (`face.json`): the method-neutral fit plus what ties it to
+/// the written mesh.
 #[derive(Debug, Serialize)]
 pub struct FitReport<'a> {
-    /// The fit: path list, weights, pose, camera, errors, timings.
+    /// The fit: method, weights, camera, pose, errors, timings, method details.
     #[serde(flatten)]
     pub fit: &'a Fit,
     /// The landmark file that was fitted.
@@ -24,36 +23,6 @@ pub struct FitReport<'a> {
     /// orthographic projection `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (orthogonal
     /// rows of equal norm), see [`regen::image_from_model`].
     pub image_from_model: regen::ImageFromModel,
-}
-
-/// Mesh file formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MeshFormat {
-    /// glTF binary, with the fitted identity's expressions as morph targets.
-    Glb,
-    /// Wavefront OBJ (+ `.mtl` and the texture with a photo).
-    Obj,
-}
-
-impl MeshFormat {
-    /// The format a file name asks for: `.glb` or `.obj` (any case).
-    #[must_use]
-    pub fn from_path(path: &Path) -> Option<Self> {
-        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-            "glb" => Some(Self::Glb),
-            "obj" => Some(Self::Obj),
-            _ => None,
-        }
-    }
-
-    /// The file extension, without the dot.
-    #[must_use]
-    pub fn extension(self) -> &'static str {
-        match self {
-            Self::Glb => "glb",
-            Self::Obj => "obj",
-        }
-    }
 }
 
 /// Where the outputs of one fit go, and how.
@@ -106,11 +75,11 @@ pub enum OutputError {
 ///
 /// # Errors
 /// See [`OutputError`]; every message names the file.
-pub fn write_fit<'a>(
-    template: &'a TemplateDb,
+pub fn write_fit(
+    template: &dyn FaceModel,
     fit: &Fit,
     outputs: &FitOutputs<'_>,
-) -> Result<FaceMesh<'a>, OutputError> {
+) -> Result<FaceMesh, OutputError> {
     let mesh = regen::regenerate(template, fit)?;
     let report = FitReport {
         fit,
@@ -165,7 +134,7 @@ pub fn write_fit<'a>(
 #[must_use]
 pub fn caption(fit: &Fit) -> String {
     let (expression, weight) = fit
-        .beta
+        .expression_weights
         .iter()
         .enumerate()
         // The first of equal weights wins, so the caption is deterministic.

@@ -1,6 +1,7 @@
 //! Command-line arguments.
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
+use kfm::MeshFormat;
 use std::path::PathBuf;
 
 /// Fit a 3D face (identity, expression, head pose) to the 68 facial landmarks of
@@ -58,10 +59,7 @@ pub struct TemplateArg {
 
 /// `kfm fit`.
 #[derive(Debug, Args)]
-#[command(after_help = "Examples:\n  \
-    kfm fit --landmarks examples/astronaut.json --out face.glb\n  \
-    kfm fit --landmarks pts.json --image photo.png --out face.glb --preview preview.png\n  \
-    kfm fit --landmarks faces/ --out-dir fitted/")]
+#[command(after_help = fit_after_help())]
 pub struct FitArgs {
     /// Landmark files (68 points: JSON or iBUG .pts). With --out-dir, any number
     /// of files and directories of them.
@@ -90,29 +88,45 @@ pub struct FitArgs {
     pub preview: Option<PathBuf>,
     #[command(flatten)]
     pub template: TemplateArg,
-    /// Initial search: `factored` (exact view from the closed form) or `paper`
+    /// Fitting method (see METHODS below).
+    #[arg(long, value_name = "METHOD", default_value = "psks")]
+    pub method: String,
+    /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
     /// (the explicit 125-rotation tensor).
     #[arg(long, value_name = "KIND")]
     pub search: Option<String>,
     /// DLM construction: `kendall` (centroid, Frobenius, Procrustes) or `paper` (Eqs. 11–14).
     #[arg(long, value_name = "VARIANT")]
     pub dlm: Option<String>,
-    /// Refine the fit: affine identity and expression weights with a ridge prior
-    /// toward the path search's (closer landmarks, ~2 ms more per fit).
+    /// Same as `--method psks-refine` (affine identity and expression weights
+    /// with a ridge prior toward the path search's: closer landmarks, ~2 ms more per fit).
     #[arg(long)]
     pub refine: bool,
-    /// Mesh format for a batch [default: glb] (with --out, the extension says it).
-    #[arg(long, value_enum)]
+    /// Mesh format for a batch, `glb` or `obj` [default: glb] (with --out, the
+    /// extension says it).
+    #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
     pub format: Option<MeshFormat>,
 }
 
-/// Mesh formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum MeshFormat {
-    /// glTF binary.
-    Glb,
-    /// Wavefront OBJ.
-    Obj,
+fn parse_format(s: &str) -> Result<MeshFormat, String> {
+    s.parse().map_err(|e: kfm::regen::ParseMeshFormatError| e.to_string())
+}
+
+/// The text after `kfm fit --help`'s options: the methods (from
+/// `kfm::Method::ALL`) and examples.
+fn fit_after_help() -> String {
+    let mut s = String::from("Methods (--method):\n");
+    for (name, about) in kfm::Method::ALL {
+        s.push_str(&format!("  {name:<12} {about}\n"));
+    }
+    s.push_str(
+        "\nExamples:\n  \
+         kfm fit --landmarks examples/astronaut.json --out face.glb\n  \
+         kfm fit --landmarks pts.json --image photo.png --out face.glb --preview preview.png\n  \
+         kfm fit --landmarks pts.json --out face.glb --method psks-refine\n  \
+         kfm fit --landmarks faces/ --out-dir fitted/",
+    );
+    s
 }
 
 /// `kfm distance`.

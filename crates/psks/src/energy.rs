@@ -25,16 +25,16 @@
 //! moments, except C, which is quadratic and blends through the cross term
 //! `C_AB = Σ_j A'_j B'_jᵀ`.
 
-use crate::FitError;
-use crate::pose::{Mat3, Vec3, add3, cross, dot3, normalize3, scale3};
+use crate::pose::{Mat3, Vec3, unit};
 use dlm::DlmVariant;
+use model::FitError;
 
 /// Landmarks per face.
 pub(crate) const K: usize = dlm::LANDMARK_COUNT;
 /// Nose tip (the paper's benchmark B).
-pub(crate) const NOSE_TIP: usize = 30;
+pub(crate) const NOSE_TIP: usize = dlm::scheme::NOSE_TIP;
 /// Top of the nose bridge (P1 of the paper's nose frame).
-pub(crate) const NOSE_TOP: usize = 27;
+pub(crate) const NOSE_TOP: usize = dlm::scheme::NOSE_BRIDGE_TOP;
 
 /// A 3D landmark set, coordinates in blocks: `[x₀..x₆₇, y₀..y₆₇, z₀..z₆₇]`.
 pub(crate) type Shape = [f64; 3 * K];
@@ -129,13 +129,13 @@ impl Source {
 pub(crate) fn origin(variant: DlmVariant, x: &[[f64; 3]; K]) -> Vec3 {
     match variant {
         DlmVariant::Kendall => {
-            let mut c = [0.0; 3];
+            let mut c = Vec3::zeros();
             for p in x {
-                c = add3(c, *p);
+                c += Vec3::from(*p);
             }
-            scale3(c, 1.0 / K as f64)
+            c * (1.0 / K as f64)
         }
-        DlmVariant::Paper => x[NOSE_TIP],
+        DlmVariant::Paper => Vec3::from(x[NOSE_TIP]),
     }
 }
 
@@ -153,23 +153,17 @@ pub(crate) fn relative_shape(variant: DlmVariant, x: &[[f64; 3]; K]) -> Shape {
 
 /// `C_AB = Σ_j A_j B_jᵀ` of two shapes in block layout.
 pub(crate) fn gram(a: &Shape, b: &Shape) -> Mat3 {
-    let mut m = [[0.0; 3]; 3];
-    for (r, row) in m.iter_mut().enumerate() {
-        for (c, x) in row.iter_mut().enumerate() {
-            *x = dot68(&a[r * K..], &b[c * K..]);
-        }
-    }
-    m
+    Mat3::from_fn(|r, c| dot68(&a[r * K..], &b[c * K..]))
 }
 
 /// `C_AA`, computing only the upper triangle.
 pub(crate) fn gram_self(a: &Shape) -> Mat3 {
-    let mut m = [[0.0; 3]; 3];
+    let mut m = Mat3::zeros();
     for r in 0..3 {
         for c in r..3 {
             let x = dot68(&a[r * K..], &a[c * K..]);
-            m[r][c] = x;
-            m[c][r] = x;
+            m[(r, c)] = x;
+            m[(c, r)] = x;
         }
     }
     m
@@ -190,9 +184,9 @@ pub(crate) struct Moments {
 
 /// The linear moments `(u, w, n)` of a relative shape.
 pub(crate) fn linear_moments(source: &Source, x: &Shape) -> (Vec3, Vec3, Vec3) {
-    let mut u = [0.0; 3];
-    let mut w = [0.0; 3];
-    let mut n = [0.0; 3];
+    let mut u = Vec3::zeros();
+    let mut w = Vec3::zeros();
+    let mut n = Vec3::zeros();
     for c in 0..3 {
         let col = &x[c * K..(c + 1) * K];
         u[c] = dot68(&source.a, col);
@@ -215,16 +209,20 @@ pub(crate) fn moments(source: &Source, x: &Shape) -> Moments {
 
 #[inline]
 fn quad(c: &Mat3, v: Vec3) -> f64 {
-    let cv = [dot3(c[0], v), dot3(c[1], v), dot3(c[2], v)];
-    dot3(cv, v)
+    let cv = Vec3::new(
+        c.row(0).transpose().dot(&v),
+        c.row(1).transpose().dot(&v),
+        c.row(2).transpose().dot(&v),
+    );
+    cv.dot(&v)
 }
 
 /// The view score: `cos²ρ` (Kendall) or `cos ρ` (paper); larger is better,
 /// monotone in the energy, and smooth in v (unlike ρ at an exact fit).
 #[inline]
 pub(crate) fn score(variant: DlmVariant, m: &Moments, v: Vec3) -> f64 {
-    let d = m.c[0][0] + m.c[1][1] + m.c[2][2] - quad(&m.c, v);
-    let tr = m.c[0][0] + m.c[1][1] + m.c[2][2];
+    let tr = m.c[(0, 0)] + m.c[(1, 1)] + m.c[(2, 2)];
+    let d = tr - quad(&m.c, v);
     if !(d > 1e-24 * tr.max(1e-300)) {
         return match variant {
             DlmVariant::Kendall => 0.0,
@@ -233,18 +231,18 @@ pub(crate) fn score(variant: DlmVariant, m: &Moments, v: Vec3) -> f64 {
     }
     match variant {
         DlmVariant::Kendall => {
-            let (uv, wv) = (dot3(m.u, v), dot3(m.w, v));
-            let num = dot3(m.u, m.u) + dot3(m.w, m.w) - uv * uv - wv * wv
-                + 2.0 * dot3(cross(m.u, m.w), v);
+            let (uv, wv) = (m.u.dot(&v), m.w.dot(&v));
+            let num = m.u.dot(&m.u) + m.w.dot(&m.w) - uv * uv - wv * wv
+                + 2.0 * m.u.cross(&m.w).dot(&v);
             (num / d).clamp(0.0, 1.0)
         }
         DlmVariant::Paper => {
-            let nv = dot3(m.n, v);
-            let Some(e2) = normalize3(add3(m.n, scale3(v, -nv))) else {
+            let nv = m.n.dot(&v);
+            let Some(e2) = unit(m.n + v * -nv) else {
                 return -1.0;
             };
-            let e1 = cross(e2, v);
-            ((dot3(e1, m.u) + dot3(e2, m.w)) / d.sqrt()).clamp(-1.0, 1.0)
+            let e1 = e2.cross(&v);
+            ((e1.dot(&m.u) + e2.dot(&m.w)) / d.sqrt()).clamp(-1.0, 1.0)
         }
     }
 }
@@ -284,15 +282,12 @@ pub(crate) fn geodesic_blend(tr_aa: f64, tr_bb: f64, tr_ab: f64, k: f64) -> Opti
 /// The moments of `(1 − λ) A + λ B` from those of A, B and `C_AB`.
 pub(crate) fn blend_moments(ma: &Moments, mb: &Moments, c_ab: &Mat3, lambda: f64) -> Moments {
     let l0 = 1.0 - lambda;
-    let lin = |x: Vec3, y: Vec3| add3(scale3(x, l0), scale3(y, lambda));
-    let mut c = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            c[i][j] = l0 * l0 * ma.c[i][j]
-                + l0 * lambda * (c_ab[i][j] + c_ab[j][i])
-                + lambda * lambda * mb.c[i][j];
-        }
-    }
+    let lin = |x: Vec3, y: Vec3| x * l0 + y * lambda;
+    let c = Mat3::from_fn(|i, j| {
+        l0 * l0 * ma.c[(i, j)]
+            + l0 * lambda * (c_ab[(i, j)] + c_ab[(j, i)])
+            + lambda * lambda * mb.c[(i, j)]
+    });
     Moments {
         u: lin(ma.u, mb.u),
         w: lin(ma.w, mb.w),
@@ -312,7 +307,7 @@ pub(crate) fn blend_into(a: &mut [f64], b: &[f64], lambda: f64) {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::pose::{camera_from_head, head_rotation};
+    use crate::pose::{camera_from_head, head_matrix as head_rotation, row};
     use kendall_core::{PreShape2, distance};
     use proptest::prelude::*;
 
@@ -340,7 +335,10 @@ pub(crate) mod tests {
     }
 
     fn project(x: &[[f64; 3]; K], q: &Mat3) -> [[f64; 2]; K] {
-        x.map(|p| [dot3(q[0], p), dot3(q[1], p)])
+        x.map(|p| {
+            let p = Vec3::from(p);
+            [row(q, 0).dot(&p), row(q, 1).dot(&p)]
+        })
     }
 
     fn pre(points: &[[f64; 2]; K]) -> PreShape2 {
@@ -369,7 +367,7 @@ pub(crate) mod tests {
             for variant in [DlmVariant::Kendall, DlmVariant::Paper] {
                 let s = Source::try_new(&src, variant).unwrap();
                 let m = moments(&s, &relative_shape(variant, &x));
-                let closed = energy_of_score(variant, score(variant, &m, q[2]));
+                let closed = energy_of_score(variant, score(variant, &m, row(&q, 2)));
                 let direct = match variant {
                     DlmVariant::Kendall => distance(&pre(&src), &pre(&proj)),
                     DlmVariant::Paper => {
@@ -396,7 +394,7 @@ pub(crate) mod tests {
             for variant in [DlmVariant::Kendall, DlmVariant::Paper] {
                 let s = Source::try_new(&src, variant).unwrap();
                 let m = moments(&s, &relative_shape(variant, &x));
-                let closed = energy_of_score(variant, score(variant, &m, q[2]));
+                let closed = energy_of_score(variant, score(variant, &m, row(&q, 2)));
                 let theirs = dlm::Dlm2::new(&pts(&src), variant).distance(&dlm::Dlm2::new(&pts(&proj), variant));
                 prop_assert!((closed - theirs).abs() < 1e-12, "{variant}: {closed} vs {theirs}");
             }
@@ -418,7 +416,7 @@ pub(crate) mod tests {
                     prop_assert!((blended.u[i] - direct.u[i]).abs() < 1e-14);
                     prop_assert!((blended.w[i] - direct.w[i]).abs() < 1e-14);
                     prop_assert!((blended.n[i] - direct.n[i]).abs() < 1e-14);
-                    for j in 0..3 { prop_assert!((blended.c[i][j] - direct.c[i][j]).abs() < 1e-14); }
+                    for j in 0..3 { prop_assert!((blended.c[(i, j)] - direct.c[(i, j)]).abs() < 1e-14); }
                 }
             }
         }
@@ -429,7 +427,7 @@ pub(crate) mod tests {
             let (a, b) = (relative_shape(DlmVariant::Kendall, &random_face(sa)),
                           relative_shape(DlmVariant::Kendall, &random_face(sb)));
             let (ca, cb, cab) = (gram_self(&a), gram(&b, &b), gram(&a, &b));
-            let tr = |m: &Mat3| m[0][0] + m[1][1] + m[2][2];
+            let tr = |m: &Mat3| m.trace();
             let (lambda, theta) = geodesic_blend(tr(&ca), tr(&cb), tr(&cab), k).unwrap();
             let (na, nb) = (tr(&ca).sqrt(), tr(&cb).sqrt());
             let mut g = [0.0; 3 * K];

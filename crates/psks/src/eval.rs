@@ -15,13 +15,17 @@
 //! vertex error of the regenerated mesh `Σ α_i β_e V_{i,e}` against the true mesh
 //! (same head frame, no alignment) over the true outer inter-ocular distance.
 
-use crate::{
-    FitError, FitOptions, Fitter, SearchKind, head_rotation, rotation_angle_between, yaw_pitch_roll,
-};
+use crate::details::PsksDetails;
+use crate::fitter::Fitter;
+use crate::options::{PsksOptions, SearchKind};
+use model::{FitError, head_rotation, rotation_angle_between, yaw_pitch_roll};
+use nalgebra::Rotation3;
+use std::sync::Arc;
 use dlm::DlmVariant;
 use std::fmt::Write as _;
 use std::ops::Range;
 use template::TemplateDb;
+use template::rng::SplitMix64;
 use template::synthetic::SyntheticSpec;
 
 /// The configuration of [`run_synthetic`]. The default is the paper's scale: a
@@ -55,7 +59,7 @@ pub struct SyntheticEvalOptions {
     /// DLM variants to evaluate.
     pub variants: Vec<DlmVariant>,
     /// The other fit options (search and dlm are set per row).
-    pub fit: FitOptions,
+    pub fit: PsksOptions,
 }
 
 impl Default for SyntheticEvalOptions {
@@ -73,7 +77,7 @@ impl Default for SyntheticEvalOptions {
             max_roll_deg: 30.0,
             searches: SearchKind::ALL.to_vec(),
             variants: DlmVariant::ALL.to_vec(),
-            fit: FitOptions::default(),
+            fit: PsksOptions::default(),
         }
     }
 }
@@ -86,41 +90,11 @@ pub struct GroundTruthFace {
     /// Expression index.
     pub expression: usize,
     /// True `R_head`.
-    pub rotation: [[f64; 3]; 3],
+    pub rotation: Rotation3<f64>,
     /// The 68 landmarks, pixels, with noise.
     pub landmarks: [[f64; 2]; 68],
     /// Inter-ocular distance of the clean projection, pixels.
     pub inter_ocular: f64,
-}
-
-/// SplitMix64: a small, fixed generator so the benchmark never changes with a dependency.
-#[derive(Debug, Clone)]
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-    fn index(&mut self, n: usize) -> usize {
-        ((self.uniform() * n as f64) as usize).min(n - 1)
-    }
-    /// Standard normal (Box–Muller).
-    fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
 }
 
 /// Random ground-truth faces of identities `identities` of `db` (see the module docs).
@@ -137,7 +111,7 @@ pub fn ground_truth_faces(
         !identities.is_empty() && identities.end <= db.identity_count(),
         "bad identity range"
     );
-    let mut rng = Rng(options.seed ^ 0x005E_EDFA_CE0F_0001);
+    let mut rng = SplitMix64::new(options.seed ^ 0x005E_EDFA_CE0F_0001);
     (0..options.faces)
         .map(|_| {
             let identity = identities.start + rng.index(identities.len());
@@ -153,7 +127,11 @@ pub fn ground_truth_faces(
                 .to_radians();
             let rotation = head_rotation(yaw, pitch, roll);
             let x = db.landmarks(identity, expression);
-            let q = [rotation[0], rotation[1].map(|c| -c)];
+            let r = rotation.matrix();
+            let q = [
+                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                [-r[(1, 0)], -r[(1, 1)], -r[(1, 2)]],
+            ];
             let mut p = x.map(|x| [0, 1].map(|r| q[r][0] * x[0] + q[r][1] * x[1] + q[r][2] * x[2]));
             let iod3 = (0..3)
                 .map(|c| (x[36][c] - x[45][c]).powi(2))
@@ -334,17 +312,17 @@ pub fn try_run_synthetic_with(
     let spec = SyntheticSpec::new(total, o.expressions, o.seed).with_vertices(o.vertices);
     let full = template::synthetic::try_generate(&spec)
         .map_err(|e| FitError::InvalidOptions(format!("synthetic database: {e}")))?;
-    let db = identity_subset(&full, 0..o.identities)?;
+    let db = Arc::new(identity_subset(&full, 0..o.identities)?);
     let faces = ground_truth_faces(&full, o.identities..o.identities + o.held_out, o);
     let mut rows = Vec::new();
     for &search in &o.searches {
         for &variant in &o.variants {
-            let fo = FitOptions {
+            let fo = PsksOptions {
                 search,
                 dlm: variant,
                 ..o.fit.clone()
             };
-            let fitter = Fitter::try_new(&db, &fo)?;
+            let fitter = Fitter::try_new(Arc::clone(&db), &fo)?;
             progress.stage(
                 &format!("fitting ({search}, {variant})"),
                 faces.len() as u64,
@@ -360,7 +338,7 @@ pub fn try_run_synthetic_with(
 
 /// Fits every face and summarises.
 fn evaluate(
-    fitter: &Fitter<'_>,
+    fitter: &Fitter,
     truth: &TemplateDb,
     faces: &[GroundTruthFace],
     search: SearchKind,
@@ -377,14 +355,15 @@ fn evaluate(
             failures += 1;
             continue;
         };
-        pose.push(rotation_angle_between(&fit.rotation, &f.rotation).to_degrees());
+        let rotation = fit.camera.rotation;
+        pose.push(rotation_angle_between(&rotation, &f.rotation).to_degrees());
         let (ty, tp, tr) = yaw_pitch_roll(&f.rotation);
-        let (fy, fp, fr) = yaw_pitch_roll(&fit.rotation);
+        let (fy, fp, fr) = yaw_pitch_roll(&rotation);
         yaw.push(angle_diff_deg(ty, fy));
         pitch.push(angle_diff_deg(tp, fp));
         roll.push(angle_diff_deg(tr, fr));
         let top = fit
-            .beta
+            .expression_weights
             .iter()
             .enumerate()
             .fold(
@@ -395,8 +374,14 @@ fn evaluate(
         nme.push(fit.nme);
         ke.push(fit.kendall_error);
         ms.push(fit.timings_ms.total);
-        steps.push(fit.path.len() as f64);
-        vert.push(vertex_error(db, &fit.alpha, &fit.beta, truth, f));
+        steps.push(PsksDetails::of(&fit).map_or(f64::NAN, |d| d.path.len() as f64));
+        vert.push(vertex_error(
+            db,
+            &fit.identity_weights,
+            &fit.expression_weights,
+            truth,
+            f,
+        ));
     }
     let fitted = faces.len() - failures;
     EvalRow {

@@ -19,8 +19,8 @@
 //! the result is deterministic.
 
 use crate::energy::{K, Moments, Source, linear_moments, score};
-use crate::fitter::Prepared;
 use crate::pose::Vec3;
+use crate::prepared::Prepared;
 use rayon::prelude::*;
 
 /// Newton iterations per refined view.
@@ -98,8 +98,8 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         .enumerate()
         .map(|(t, x)| {
             let col = |c: usize| &x[c * K..(c + 1) * K];
-            let u = [0, 1, 2].map(|c| f64::from(dot68_f32(&a32, col(c))));
-            let w = [0, 1, 2].map(|c| f64::from(dot68_f32(&b32, col(c))));
+            let u = Vec3::from_fn(|c, _| f64::from(dot68_f32(&a32, col(c))));
+            let w = Vec3::from_fn(|c, _| f64::from(dot68_f32(&b32, col(c))));
             Moments {
                 u,
                 w,

@@ -1,32 +1,36 @@
-//! [`Fitter`]: everything per template computed once, then fits of many faces.
+//! [`Fitter`]: the orchestration of a PSKS fit over an owned template.
+//!
+//! ```text
+//! points ─► Source ─► initial search (tensor | factored) ─► path search ─► camera
+//!                                                            └─► refinement (optional) ─► camera
+//! ```
+//!
+//! The stages live in their own modules (`prepared`, `tensor`, `factored`,
+//! `path`, `camera`, `refine`); this one only sequences them and assembles the
+//! [`model::Fit`].
 
-use crate::energy::{K, Shape, Source, energy_of_score, gram_self, moments, relative_shape, score};
-use crate::pose::{
-    Mat3, Vec3, camera_from_head, camera_of_view, dot3, head_from_camera, view_of_head,
-    yaw_pitch_roll,
-};
+use crate::camera::{PlacedCamera, Solved, solve};
+use crate::details::PsksDetails;
+use crate::energy::{K, Source, energy_of_score, moments, score};
+use crate::options::{PsksOptions, SearchKind};
+use crate::pose::{Vec3, camera_of_view, head_from_camera, head_matrix, view_of_head};
+use crate::prepared::Prepared;
 use crate::tensor::DlmTensor;
-use crate::{FIT_FORMAT_VERSION, Fit, FitError, FitOptions, Pose, SearchKind, Timings};
+use model::{FIT_FORMAT_VERSION, FaceModel, Fit, FitError, Timings};
+use nalgebra::Rotation3;
+use std::sync::Arc;
 use std::time::Instant;
 use template::TemplateDb;
 
-/// Per-template data shared by the searches.
-#[derive(Debug, Clone)]
-pub(crate) struct Prepared {
-    pub identities: usize,
-    pub expressions: usize,
-    /// `X'_t = X_t − o(X_t)` per template t = i·E + e, block layout.
-    pub rel: Vec<Shape>,
-    /// `C_t = Σ X'_j X'_jᵀ`.
-    pub gram: Vec<Mat3>,
-    /// Nose axis `X₃₀ − X₂₇`.
-    pub nose: Vec<Vec3>,
-    /// `rel` in f32, for the bulk scoring of the factored search.
-    pub rel32: Vec<[f32; 3 * K]>,
-    /// The mean of `rel` over all templates.
-    pub mean: Shape,
-    /// `C` of `mean`.
-    pub mean_gram: Mat3,
+/// The method name a fitter records in its fits: `psks`, or `psks-refine`
+/// when the refinement is enabled.
+#[must_use]
+pub fn method_name(options: &PsksOptions) -> &'static str {
+    if options.refine.enabled {
+        "psks-refine"
+    } else {
+        "psks"
+    }
 }
 
 /// The initial DLM (Algorithm 3, step 4): a template and a head rotation.
@@ -38,31 +42,32 @@ pub struct InitialDlm {
     pub expression: usize,
     /// The head rotation `R_head` it was found under (for the factored search:
     /// the exact best view with zero roll; roll does not change the energy).
-    pub rotation: [[f64; 3]; 3],
+    pub rotation: Rotation3<f64>,
     /// Its energy (Eq. 15), radians.
     pub energy: f64,
 }
 
-/// A template database prepared for fitting: the DLM tensor (for
+/// A template database prepared for PSKS fits: the DLM tensor (for
 /// [`SearchKind::Paper`]), the per-template moments `C`, nose axes and
-/// origin-relative landmark sets, computed once in [`Fitter::new`] and shared by
-/// every fit (`fit` takes `&self`; a `Fitter` is `Sync`).
+/// origin-relative landmark sets, computed once in [`Fitter::try_new`] and
+/// shared by every fit. Owns its template (`Arc`), so it is `Send + Sync +
+/// 'static`: share one across threads or keep it in a long-lived object.
 #[derive(Debug)]
-pub struct Fitter<'a> {
-    db: &'a TemplateDb,
-    options: FitOptions,
+pub struct Fitter {
+    db: Arc<TemplateDb>,
+    options: PsksOptions,
     prepared: Prepared,
     tensor: Option<DlmTensor>,
     views: Vec<Vec3>,
 }
 
-impl<'a> Fitter<'a> {
+impl Fitter {
     /// Prepares `db` for fits with `options`.
     ///
     /// # Panics
     /// When [`Fitter::try_new`] fails.
     #[must_use]
-    pub fn new(db: &'a TemplateDb, options: &FitOptions) -> Self {
+    pub fn new(db: Arc<TemplateDb>, options: &PsksOptions) -> Self {
         match Self::try_new(db, options) {
             Ok(f) => f,
             Err(e) => panic!("Fitter::new: {e}"),
@@ -74,63 +79,21 @@ impl<'a> Fitter<'a> {
     /// # Errors
     /// [`FitError::InvalidOptions`]; [`FitError::DegenerateTemplate`] when a
     /// template's landmarks all coincide or its nose axis has zero length.
-    pub fn try_new(db: &'a TemplateDb, options: &FitOptions) -> Result<Self, FitError> {
+    pub fn try_new(db: Arc<TemplateDb>, options: &PsksOptions) -> Result<Self, FitError> {
         options.validate()?;
-        let variant = options.dlm;
-        let (ni, ne) = (db.identity_count(), db.expression_count());
-        let mut prepared = Prepared {
-            identities: ni,
-            expressions: ne,
-            rel: Vec::with_capacity(ni * ne),
-            gram: Vec::with_capacity(ni * ne),
-            nose: Vec::with_capacity(ni * ne),
-            rel32: Vec::with_capacity(ni * ne),
-            mean: [0.0; 3 * K],
-            mean_gram: [[0.0; 3]; 3],
-        };
-        for i in 0..ni {
-            for e in 0..ne {
-                let x = db.landmarks(i, e);
-                let rel = relative_shape(variant, x);
-                let c = gram_self(&rel);
-                let nose = [0, 1, 2]
-                    .map(|c| x[crate::energy::NOSE_TIP][c] - x[crate::energy::NOSE_TOP][c]);
-                let bad = |problem: String| FitError::DegenerateTemplate {
-                    name: db.name().to_owned(),
-                    problem,
-                };
-                if !(c[0][0] + c[1][1] + c[2][2] > 0.0) {
-                    return Err(bad(format!(
-                        "the landmarks of mesh ({i}, {e}) all coincide"
-                    )));
-                }
-                if variant == dlm::DlmVariant::Paper && dot3(nose, nose) == 0.0 {
-                    return Err(bad(format!("mesh ({i}, {e}) has a zero-length nose axis")));
-                }
-                prepared.rel32.push(rel.map(|x| x as f32));
-                for (m, x) in prepared.mean.iter_mut().zip(&rel) {
-                    *m += x / (ni * ne) as f64;
-                }
-                prepared.rel.push(rel);
-                prepared.gram.push(c);
-                prepared.nose.push(nose);
-            }
-        }
-        prepared.mean_gram = gram_self(&prepared.mean);
+        let prepared = Prepared::try_new(&db, options.dlm)?;
         let tensor = (options.search == SearchKind::Paper)
-            .then(|| DlmTensor::build(db, &options.rotation_grid, variant));
+            .then(|| DlmTensor::build(&db, &options.rotation_grid, options.dlm));
         let views = options
             .view_grid
             .yaw_deg
             .iter()
             .flat_map(|&y| {
-                options.view_grid.pitch_deg.iter().map(move |&p| {
-                    view_of_head(&crate::pose::head_rotation(
-                        y.to_radians(),
-                        p.to_radians(),
-                        0.0,
-                    ))
-                })
+                options
+                    .view_grid
+                    .pitch_deg
+                    .iter()
+                    .map(move |&p| view_of_head(&head_matrix(y.to_radians(), p.to_radians(), 0.0)))
             })
             .collect();
         Ok(Self {
@@ -144,14 +107,14 @@ impl<'a> Fitter<'a> {
 
     /// The options this fitter was prepared with.
     #[must_use]
-    pub fn options(&self) -> &FitOptions {
+    pub fn options(&self) -> &PsksOptions {
         &self.options
     }
 
     /// The template database.
     #[must_use]
-    pub fn template(&self) -> &'a TemplateDb {
-        self.db
+    pub fn template(&self) -> &Arc<TemplateDb> {
+        &self.db
     }
 
     /// Fits the template to 68 landmarks (pixels).
@@ -171,19 +134,32 @@ impl<'a> Fitter<'a> {
         let t0 = Instant::now();
         let initial = self.initial_search(points)?;
         let t1 = Instant::now();
-        let mut fit = self.path_search(points, &initial)?;
+        let source = Source::try_new(points, self.options.dlm)?;
+        let mut solved = self.solve_path(points, &source, &initial)?;
         let t2 = Instant::now();
+        let mut refined = false;
         if self.options.refine.enabled {
-            fit = self.refine(points, fit)?;
+            if let Some(better) =
+                crate::refine::refine(&self.db, &source, points, &self.options.refine, &solved)?
+            {
+                solved = better;
+                refined = true;
+            }
         }
         let t3 = Instant::now();
-        fit.timings_ms = Timings {
-            initial_search: (t1 - t0).as_secs_f64() * 1e3,
-            path_search: (t2 - t1).as_secs_f64() * 1e3,
-            refine: (t3 - t2).as_secs_f64() * 1e3,
-            total: (t3 - t0).as_secs_f64() * 1e3,
+        let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+        let timings = Timings {
+            total: ms(t0, t3),
+            stages: [
+                ("initial_search", ms(t0, t1)),
+                ("path_search", ms(t1, t2)),
+                ("refine", ms(t2, t3)),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_owned(), v))
+            .collect(),
         };
-        Ok(fit)
+        Ok(self.assemble(solved, refined, timings))
     }
 
     /// The initial search alone (explicit tensor or factored, per the options).
@@ -216,13 +192,13 @@ impl<'a> Fitter<'a> {
         Ok(InitialDlm {
             identity: template / ne,
             expression: template % ne,
-            rotation,
+            rotation: Rotation3::from_matrix_unchecked(rotation),
             energy,
         })
     }
 
-    /// The path search from an initial DLM, and the [`Fit`] it ends in
-    /// (`timings_ms` left zero).
+    /// The path search from an initial DLM, and the [`Fit`] it ends in (no
+    /// refinement, `timings_ms` zero).
     ///
     /// # Errors
     /// [`FitError::DegenerateLandmarks`]; [`FitError::InvalidOptions`] when the
@@ -233,6 +209,64 @@ impl<'a> Fitter<'a> {
         initial: &InitialDlm,
     ) -> Result<Fit, FitError> {
         let source = Source::try_new(points, self.options.dlm)?;
+        let solved = self.solve_path(points, &source, initial)?;
+        Ok(self.assemble(solved, false, Timings::default()))
+    }
+
+    /// The final refinement ([`crate::Refine`], with this fitter's
+    /// `options().refine.ridge` and `rounds`, whether or not `enabled`) of a
+    /// path-search fit of `points` by this fitter (its `details` must hold the
+    /// path search's record, as [`Fitter::path_search`] or an unrefined
+    /// [`Fitter::fit`] leave it): affine α, then affine β, then the view, roll,
+    /// scale and translation, `rounds` times. Returns the round with the
+    /// lowest NME if it is lower than `fit.nme` (with the refined energy
+    /// appended to the energy history and `refined` set), otherwise `fit`
+    /// unchanged.
+    ///
+    /// # Errors
+    /// [`FitError::DegenerateLandmarks`] as [`Fitter::fit`];
+    /// [`FitError::WeightCount`] when `fit` has weights of the wrong lengths;
+    /// [`FitError::InvalidOptions`] when `fit.details` is not a PSKS record.
+    pub fn refine(&self, points: &[[f64; 2]; K], fit: Fit) -> Result<Fit, FitError> {
+        self.db
+            .check_weights(&fit.identity_weights, &fit.expression_weights)?;
+        let details = PsksDetails::of(&fit)
+            .map_err(|e| FitError::InvalidOptions(format!("not a PSKS fit: {e}")))?;
+        let source = Source::try_new(points, self.options.dlm)?;
+        let start = Solved {
+            outcome: crate::path::PathOutcome {
+                alpha: fit.identity_weights.clone(),
+                beta: fit.expression_weights.clone(),
+                view: view_of_head(fit.camera.rotation.matrix()),
+                path: details.path,
+                history: details.energy_history,
+            },
+            placed: PlacedCamera {
+                camera: fit.camera,
+                pose: fit.pose,
+                fitted: fit.fitted_landmarks.clone(),
+            },
+            kendall_error: fit.kendall_error,
+            nme: fit.nme,
+        };
+        Ok(
+            match crate::refine::refine(&self.db, &source, points, &self.options.refine, &start)? {
+                Some(better) => Fit {
+                    timings_ms: fit.timings_ms,
+                    ..self.assemble(better, true, Timings::default())
+                },
+                None => fit,
+            },
+        )
+    }
+
+    /// The path search and its camera.
+    fn solve_path(
+        &self,
+        points: &[[f64; 2]; K],
+        source: &Source,
+        initial: &InitialDlm,
+    ) -> Result<Solved, FitError> {
         let (ni, ne) = (self.prepared.identities, self.prepared.expressions);
         if initial.identity >= ni || initial.expression >= ne {
             return Err(FitError::InvalidOptions(format!(
@@ -242,217 +276,42 @@ impl<'a> Fitter<'a> {
         }
         let out = crate::path::search(
             &self.prepared,
-            &source,
+            source,
             &self.options,
             (initial.identity, initial.expression),
-            view_of_head(&initial.rotation),
+            view_of_head(initial.rotation.matrix()),
         );
-        self.assemble(points, out)
+        let x = FaceModel::landmarks(&*self.db, &out.alpha, &out.beta);
+        solve(points, &x, out)
     }
 
-    /// The final refinement ([`crate::Refine`], with this fitter's
-    /// `options().refine.ridge` and `rounds`, whether or not `enabled`) of a fit
-    /// of `points` by this fitter: affine α, then affine β, then the view, roll,
-    /// scale and translation, `rounds` times. Returns the round with the lowest
-    /// NME if it is lower than `fit.nme` (with the refined energy appended to
-    /// `energy_history`), otherwise `fit` unchanged.
-    ///
-    /// # Errors
-    /// [`FitError::DegenerateLandmarks`] as [`Fitter::fit`];
-    /// [`FitError::WeightCount`] when `fit` has weights of the wrong lengths.
-    pub fn refine(&self, points: &[[f64; 2]; K], fit: Fit) -> Result<Fit, FitError> {
-        use crate::refine::{Projected, centre, constrained_ridge};
-        let db = self.db;
-        let (ni, ne) = (self.prepared.identities, self.prepared.expressions);
-        if fit.alpha.len() != ni || fit.beta.len() != ne {
-            return Err(FitError::WeightCount {
-                alpha: fit.alpha.len(),
-                beta: fit.beta.len(),
-                identities: ni,
-                expressions: ne,
-            });
-        }
-        let source = Source::try_new(points, self.options.dlm)?;
-        let variant = source.variant;
-        let options = self.options.refine;
-        let mut target: Projected = [0.0; 2 * K];
-        for (j, p) in points.iter().enumerate() {
-            target[j] = p[0];
-            target[K + j] = p[1];
-        }
-        centre(&mut target);
-        let (alpha0, beta0) = (fit.alpha.clone(), fit.beta.clone());
-        let mut current = fit.clone();
-        let mut best: Option<Fit> = None;
-        for _ in 0..options.rounds {
-            // Candidates are blended in the head frame (Y_i = Σ_e β_e X_{i,e},
-            // Z_e = Σ_i α_i X_{i,e}), then projected s·(q₁·Y, q₂·Y) and centred.
-            let q = camera_from_head(&current.rotation);
-            let s = current.scale;
-            let column = |weights: &[f64], index: &dyn Fn(usize) -> (usize, usize)| {
-                let mut y = [[0.0; 3]; K];
-                for (n, &w) in weights.iter().enumerate() {
-                    if w != 0.0 {
-                        let (i, e) = index(n);
-                        for (acc, p) in y.iter_mut().zip(db.landmarks(i, e)) {
-                            for c in 0..3 {
-                                acc[c] += w * p[c];
-                            }
-                        }
-                    }
-                }
-                let mut p: Projected = [0.0; 2 * K];
-                for (j, yj) in y.iter().enumerate() {
-                    p[j] = s * dot3(q[0], *yj);
-                    p[K + j] = s * dot3(q[1], *yj);
-                }
-                centre(&mut p);
-                (y, p)
-            };
-            let beta = current.beta.clone();
-            let columns: Vec<Projected> = (0..ni).map(|i| column(&beta, &|e| (i, e)).1).collect();
-            let Some(alpha) = constrained_ridge(&columns, &target, &alpha0, options.ridge) else {
-                break;
-            };
-            let (z, columns): (Vec<_>, Vec<Projected>) =
-                (0..ne).map(|e| column(&alpha, &|i| (i, e))).unzip();
-            let Some(beta) = constrained_ridge(&columns, &target, &beta0, options.ridge) else {
-                break;
-            };
-            // X(α, β) = Σ_e β_e Z_e.
-            let mut x = [[0.0; 3]; K];
-            for (ze, &b) in z.iter().zip(&beta) {
-                for (acc, p) in x.iter_mut().zip(ze) {
-                    for c in 0..3 {
-                        acc[c] += b * p[c];
-                    }
-                }
-            }
-            // The view for the new shape, from the current one (as after a path step).
-            let shape = relative_shape(variant, &x);
-            let m = moments(&source, &shape);
-            let (view, sc) = crate::view::refine(
-                |v| score(variant, &m, v),
-                view_of_head(&current.rotation),
-                crate::path::ROTATION_ITERATIONS,
-            );
-            let mut history = fit.energy_history.clone();
-            history.push(energy_of_score(variant, sc));
-            current = self.assemble_shape(
-                points,
-                &x,
-                crate::path::PathOutcome {
-                    alpha,
-                    beta,
-                    view,
-                    path: fit.path.clone(),
-                    history,
-                },
-            )?;
-            if best.as_ref().is_none_or(|b| current.nme < b.nme) {
-                best = Some(current.clone());
-            }
-        }
-        Ok(match best {
-            Some(b) if b.nme < fit.nme => b,
-            _ => fit,
-        })
-    }
-
-    /// The fitted landmark set, pose, scale and translation, and the metrics.
-    fn assemble(
-        &self,
-        points: &[[f64; 2]; K],
-        out: crate::path::PathOutcome,
-    ) -> Result<Fit, FitError> {
-        let x = crate::regenerate::blend_landmarks(self.db, &out.alpha, &out.beta);
-        self.assemble_shape(points, &x, out)
-    }
-
-    /// [`Fitter::assemble`] with the blend `x = X(α, β)` of `out`'s weights given.
-    fn assemble_shape(
-        &self,
-        points: &[[f64; 2]; K],
-        x: &[[f64; 3]; K],
-        out: crate::path::PathOutcome,
-    ) -> Result<Fit, FitError> {
-        let db = self.db;
-        // Procrustes in the image plane: pixel ≈ λ·y with complex λ = s·e^{iψ}.
-        let q0 = camera_of_view(out.view);
-        let proj = x.map(|p| [dot3(q0[0], p), dot3(q0[1], p)]);
-        let mean = |v: &[[f64; 2]; K]| {
-            let (sx, sy) = v.iter().fold((0.0, 0.0), |(a, b), p| (a + p[0], b + p[1]));
-            [sx / K as f64, sy / K as f64]
+    /// The [`Fit`] of a solved stage.
+    fn assemble(&self, solved: Solved, refined: bool, timings_ms: Timings) -> Fit {
+        let db = &*self.db;
+        let details = PsksDetails {
+            search: self.options.search,
+            dlm: self.options.dlm,
+            path: solved.outcome.path,
+            energy_history: solved.outcome.history,
+            refined,
         };
-        let (pm, sm) = (mean(&proj), mean(points));
-        let (mut re, mut im, mut yy) = (0.0, 0.0, 0.0);
-        for (y, z) in proj.iter().zip(points) {
-            let (y0, y1, z0, z1) = (y[0] - pm[0], y[1] - pm[1], z[0] - sm[0], z[1] - sm[1]);
-            // conj(y)·z
-            re += y0 * z0 + y1 * z1;
-            im += y0 * z1 - y1 * z0;
-            yy += y0 * y0 + y1 * y1;
-        }
-        if !(yy > 0.0) {
-            return Err(FitError::DegenerateLandmarks(
-                "the fitted projection has zero size".into(),
-            ));
-        }
-        let scale = re.hypot(im) / yy;
-        let (sp, cp) = im.atan2(re).sin_cos();
-        let q1 = [0, 1, 2].map(|c| cp * q0[0][c] - sp * q0[1][c]);
-        let q2 = [0, 1, 2].map(|c| sp * q0[0][c] + cp * q0[1][c]);
-        let q: Mat3 = [q1, q2, q0[2]];
-        let xm = x
-            .iter()
-            .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
-            .map(|c| c / K as f64);
-        let translation = [sm[0] - scale * dot3(q1, xm), sm[1] - scale * dot3(q2, xm)];
-        let rotation = head_from_camera(&q);
-        let fitted: Vec<[f64; 2]> = x
-            .iter()
-            .map(|p| {
-                [
-                    scale * dot3(q1, *p) + translation[0],
-                    scale * dot3(q2, *p) + translation[1],
-                ]
-            })
-            .collect();
-        let (yaw, pitch, roll) = yaw_pitch_roll(&rotation);
-        debug_assert!({
-            let r2 = camera_from_head(&rotation);
-            (0..3).all(|i| (0..3).all(|j| (r2[i][j] - q[i][j]).abs() < 1e-12))
-        });
-        let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
-        if !(iod > 0.0) {
-            return Err(FitError::DegenerateLandmarks(
-                "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
-            ));
-        }
-        let nme = crate::metrics::normalised_mean_error(&fitted, points, iod);
-        let kendall_error = crate::metrics::kendall_distance_2d(points, &fitted);
-        Ok(Fit {
+        Fit {
             version: FIT_FORMAT_VERSION,
+            method: method_name(&self.options).to_owned(),
             template: db.name().to_owned(),
-            alpha: out.alpha,
-            beta: out.beta,
+            identity_weights: solved.outcome.alpha,
+            expression_weights: solved.outcome.beta,
             identity_names: db.identity_names().to_vec(),
             expression_names: db.expression_names().to_vec(),
-            pose: Pose {
-                yaw_deg: yaw.to_degrees(),
-                pitch_deg: pitch.to_degrees(),
-                roll_deg: roll.to_degrees(),
-            },
-            rotation,
-            scale,
-            translation,
-            path: out.path,
-            energy_history: out.history,
-            kendall_error,
-            nme,
-            fitted_landmarks: fitted,
-            timings_ms: Timings::default(),
-        })
+            camera: solved.placed.camera,
+            pose: solved.placed.pose,
+            fitted_landmarks: solved.placed.fitted,
+            kendall_error: solved.kendall_error,
+            nme: solved.nme,
+            timings_ms,
+            // A derived Serialize of plain fields into a Value cannot fail.
+            details: serde_json::to_value(details).unwrap_or_default(),
+        }
     }
 }
 
@@ -462,9 +321,9 @@ impl<'a> Fitter<'a> {
 /// # Errors
 /// See [`Fitter::try_new`] and [`Fitter::fit`].
 pub fn fit(
-    template: &TemplateDb,
+    template: &Arc<TemplateDb>,
     landmarks: &dlm::Landmarks,
-    options: &FitOptions,
+    options: &PsksOptions,
 ) -> Result<Fit, FitError> {
-    Fitter::try_new(template, options)?.fit(landmarks)
+    Fitter::try_new(Arc::clone(template), options)?.fit(landmarks)
 }

@@ -13,13 +13,19 @@
 //! 2. **Path search** (Algorithms 1 and 3): geodesic steps of Eq. 10 along the
 //!    expression and identity directions, each of which is exactly a new pair of
 //!    weight vectors, alternating with the exact best view (rotation direction).
-//! 3. **The fit** ([`Fit`]): α, β, pose, scale and translation into pixels, the
-//!    path list, energies, Kendall error and NME. [`regenerate`] has the blend and
-//!    the camera that reproduce the fitted landmarks.
+//! 3. **The camera** (roll, scale, translation in closed form) and, optionally,
+//!    the **refinement** ([`Refine`]: affine weights, ridge toward PSKS).
+//! 4. **The fit**: a method-neutral [`model::Fit`] (α, β, camera, pose, Kendall
+//!    error, NME) whose `details` are a [`PsksDetails`]: the path list, the
+//!    energy history, whether the refinement was kept.
+//!
+//! Modules, each importing only those before it: `pose` → `energy`, `view` →
+//! `prepared`, `tensor` → `factored`, `path` → `camera` → `refine` → `fitter`
+//! (the orchestration); `details` and `options` are plain data.
 //!
 //! ```no_run
-//! # fn demo(db: &template::TemplateDb, faces: &[dlm::Landmarks]) -> Result<(), psks::FitError> {
-//! let fitter = psks::Fitter::try_new(db, &psks::FitOptions::default())?;
+//! # fn demo(db: std::sync::Arc<template::TemplateDb>, faces: &[dlm::Landmarks]) -> Result<(), model::FitError> {
+//! let fitter = psks::Fitter::try_new(db, &psks::PsksOptions::default())?;
 //! for face in faces {
 //!     let fit = fitter.fit(face)?;
 //!     println!("{:?} kendall error {:.4}", fit.pose, fit.kendall_error);
@@ -33,24 +39,21 @@
 #![allow(clippy::needless_range_loop)]
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+mod camera;
+mod details;
 mod energy;
-mod error;
 pub mod eval;
 mod factored;
-mod fit;
 mod fitter;
-mod metrics;
 mod options;
 mod path;
 mod pose;
+mod prepared;
 mod refine;
-pub mod regenerate;
 mod tensor;
 mod view;
 
-pub use error::FitError;
-pub use fit::{Direction, FIT_FORMAT_VERSION, Fit, PathStep, Pose, Timings};
-pub use fitter::{Fitter, InitialDlm, fit};
-pub use metrics::{kendall_distance_2d, normalised_mean_error};
-pub use options::{FitOptions, ParseSearchKindError, Refine, RotationGrid, SearchKind, ViewGrid};
-pub use pose::{head_rotation, rotation_angle_between, yaw_pitch_roll};
+pub use details::{Direction, PathStep, PsksDetails};
+pub use fitter::{Fitter, InitialDlm, fit, method_name};
+pub use model::FitError;
+pub use options::{ParseSearchKindError, PsksOptions, Refine, RotationGrid, SearchKind, ViewGrid};

@@ -1,7 +1,7 @@
 //! Options of a fit: which initial search, which DLM, the step and the grids.
 
-use crate::FitError;
 use dlm::DlmVariant;
+use model::FitError;
 use std::fmt;
 use std::str::FromStr;
 
@@ -14,7 +14,7 @@ use std::str::FromStr;
 #[serde(rename_all = "snake_case")]
 pub enum SearchKind {
     /// The paper's explicit DLM tensor: every template under every rotation of
-    /// [`FitOptions::rotation_grid`], projected, searched exhaustively.
+    /// [`PsksOptions::rotation_grid`], projected, searched exhaustively.
     Paper,
     /// The factored search: per template the closed-form score on a coarse view
     /// grid, then Newton refinement of the best templates' view directions;
@@ -197,10 +197,11 @@ impl Default for Refine {
     }
 }
 
-/// Options of a fit. `FitOptions::default()` is the measured best configuration.
+/// Options of a PSKS fit. `PsksOptions::default()` is the measured best
+/// configuration (the refinement off: `fit::Method::PsksRefine` turns it on).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
-pub struct FitOptions {
+pub struct PsksOptions {
     /// The initial search.
     pub search: SearchKind,
     /// The DLM construction the energy uses. Default [`DlmVariant::Kendall`]:
@@ -227,11 +228,11 @@ pub struct FitOptions {
     pub refine_top: usize,
     /// Refine the view continuously after every accepted step of the path search.
     pub refine_rotation: bool,
-    /// The final refinement with affine weights (default on, ridge 0.1).
+    /// The final refinement with affine weights (default off; ridge 0.1, 2 rounds).
     pub refine: Refine,
 }
 
-impl Default for FitOptions {
+impl Default for PsksOptions {
     fn default() -> Self {
         Self {
             search: SearchKind::default(),
@@ -249,7 +250,7 @@ impl Default for FitOptions {
     }
 }
 
-impl FitOptions {
+impl PsksOptions {
     /// Checks the ranges.
     ///
     /// # Errors

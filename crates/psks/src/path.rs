@@ -16,23 +16,24 @@
 //! nothing; then optionally halve k and go on. Rotation is the exact best view for
 //! the current shape ([`crate::view`]), recomputed after every accepted step.
 
+use crate::details::{Direction, PathStep};
 use crate::energy::{
-    Moments, Shape, Source, blend_into, blend_moments, energy_of_score, gram, moments, score,
+    K, Moments, Shape, Source, blend_into, blend_moments, energy_of_score, geodesic_blend, gram,
+    moments, score,
 };
-use crate::fitter::Prepared;
-use crate::pose::{Vec3, dot3};
-use crate::{Direction, FitOptions, PathStep};
+use crate::options::PsksOptions;
+use crate::pose::{Mat3, Vec3};
+use crate::prepared::Prepared;
+use crate::view::ROTATION_ITERATIONS;
 use rayon::prelude::*;
-
-/// Newton iterations of one rotation refinement.
-pub(crate) const ROTATION_ITERATIONS: usize = 20;
 /// Candidate sets are scored in parallel only from this size: a step's work
 /// (~150 candidates × ~200 flops) is shorter than a rayon fork-join on a busy
 /// machine, so the path search runs on the caller's thread (batch callers
-/// parallelise over faces instead; [`crate::Fitter`] is `Sync`).
+/// parallelise over faces instead; a fitter is `Sync`).
 const PARALLEL_CANDIDATES: usize = 4096;
 
-/// The outcome of a path search.
+/// The outcome of a path search (or of a refinement round): the weights, the
+/// view and the record.
 #[derive(Debug, Clone)]
 pub(crate) struct PathOutcome {
     pub alpha: Vec<f64>,
@@ -44,7 +45,7 @@ pub(crate) struct PathOutcome {
 
 struct State<'s> {
     source: &'s Source,
-    options: &'s FitOptions,
+    options: &'s PsksOptions,
     alpha: Vec<f64>,
     beta: Vec<f64>,
     shape: Box<Shape>,
@@ -75,7 +76,7 @@ impl State<'_> {
         let (v, s) = crate::view::refine(|v| score(variant, &m, v), self.view, ROTATION_ITERATIONS);
         let e = self.energy_of(s);
         if e < self.energy - self.options.tolerance {
-            let theta = dot3(v, self.view).clamp(-1.0, 1.0).acos();
+            let theta = v.dot(&self.view).clamp(-1.0, 1.0).acos();
             self.record(Direction::Rotation, 0, theta, e);
             self.view = v;
             self.score = s;
@@ -113,7 +114,7 @@ impl State<'_> {
         let n = candidates.len();
         let par = n >= PARALLEL_CANDIDATES;
         let shape = &*self.shape;
-        let mut cross: Vec<[[f64; 3]; 3]> = if par {
+        let mut cross: Vec<Mat3> = if par {
             candidates
                 .par_iter()
                 .with_min_len(16)
@@ -122,16 +123,16 @@ impl State<'_> {
         } else {
             candidates.iter().map(|(b, _)| gram(shape, b)).collect()
         };
-        let mut rows: Vec<Option<Vec<[[f64; 3]; 3]>>> = vec![None; n];
+        let mut rows: Vec<Option<Vec<Mat3>>> = vec![None; n];
         let mut any = false;
         while !self.full() {
             let variant = self.source.variant;
             let (m, view, k) = (&self.m, self.view, self.k);
-            let tr = |c: &[[f64; 3]; 3]| c[0][0] + c[1][1] + c[2][2];
+            let tr = |c: &Mat3| c[(0, 0)] + c[(1, 1)] + c[(2, 2)];
             let cross_ref = &cross;
             let eval = |(i, (_, mb)): (usize, &(Box<Shape>, Moments))| {
                 let c_ab = &cross_ref[i];
-                match crate::energy::geodesic_blend(tr(&m.c), tr(&mb.c), tr(c_ab), k) {
+                match geodesic_blend(tr(&m.c), tr(&mb.c), tr(c_ab), k) {
                     Some((lambda, theta)) => {
                         let mm = blend_moments(m, mb, c_ab, lambda);
                         (score(variant, &mm, view), i, lambda, theta)
@@ -185,11 +186,7 @@ impl State<'_> {
                 }
             });
             for (x, r) in cross.iter_mut().zip(row.iter()) {
-                for i in 0..3 {
-                    for j in 0..3 {
-                        x[i][j] = (1.0 - lambda) * x[i][j] + lambda * r[i][j];
-                    }
-                }
+                x.zip_apply(r, |x, r| *x = (1.0 - lambda) * *x + lambda * r);
             }
             self.m = moments(self.source, &self.shape);
             self.score = score(variant, &self.m, self.view);
@@ -209,7 +206,7 @@ fn blend_set<F: Fn(usize) -> usize + Sync>(
     weights: &[f64],
     index: F,
 ) -> (Box<Shape>, Moments) {
-    let mut s: Box<Shape> = Box::new([0.0; 3 * crate::energy::K]);
+    let mut s: Box<Shape> = Box::new([0.0; 3 * K]);
     for (n, &wt) in weights.iter().enumerate() {
         if wt != 0.0 {
             for (x, y) in s.iter_mut().zip(p.rel[index(n)].iter()) {
@@ -225,7 +222,7 @@ fn blend_set<F: Fn(usize) -> usize + Sync>(
 pub(crate) fn search(
     p: &Prepared,
     source: &Source,
-    options: &FitOptions,
+    options: &PsksOptions,
     start: (usize, usize),
     view: Vec3,
 ) -> PathOutcome {

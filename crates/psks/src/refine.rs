@@ -21,8 +21,116 @@
 //! Cholesky factorisation: `w = u − μ v` with `u = N⁻¹(Aᵀb + λw₀)`, `v = N⁻¹1`,
 //! `μ = (1ᵀu − 1) / 1ᵀv`.
 
-use crate::energy::K;
+use crate::camera::{Solved, solve};
+use crate::energy::{K, Source, energy_of_score, moments, relative_shape, score};
+use crate::options::Refine;
+use crate::path::PathOutcome;
+use crate::pose::{Vec3, camera_from_head, row, view_of_head};
+use crate::view::ROTATION_ITERATIONS;
+use model::FitError;
 use nalgebra::{Cholesky, DMatrix, DVector};
+use template::TemplateDb;
+
+/// The final refinement of a solved path search `start` of `points`
+/// ([`Refine`], whatever its `enabled`): affine α, then affine β, then the
+/// view, roll, scale and translation, `rounds` times. Returns the round with
+/// the lowest NME when it is lower than `start.nme` (its history has the
+/// refined energy appended), otherwise `None`.
+///
+/// # Errors
+/// [`FitError::DegenerateLandmarks`] when a round's projection has zero size.
+pub(crate) fn refine(
+    db: &TemplateDb,
+    source: &Source,
+    points: &[[f64; 2]; K],
+    options: &Refine,
+    start: &Solved,
+) -> Result<Option<Solved>, FitError> {
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    let variant = source.variant;
+    let mut target: Projected = [0.0; 2 * K];
+    for (j, p) in points.iter().enumerate() {
+        target[j] = p[0];
+        target[K + j] = p[1];
+    }
+    centre(&mut target);
+    let (alpha0, beta0) = (&start.outcome.alpha, &start.outcome.beta);
+    let mut current = start.clone();
+    let mut best: Option<Solved> = None;
+    for _ in 0..options.rounds {
+        // Candidates are blended in the head frame (Y_i = Σ_e β_e X_{i,e},
+        // Z_e = Σ_i α_i X_{i,e}), then projected s·(q₁·Y, q₂·Y) and centred.
+        let rotation = *current.placed.camera.rotation.matrix();
+        let q = camera_from_head(&rotation);
+        let (q1, q2) = (row(&q, 0), row(&q, 1));
+        let s = current.placed.camera.scale;
+        let column = |weights: &[f64], index: &dyn Fn(usize) -> (usize, usize)| {
+            let mut y = [[0.0; 3]; K];
+            for (n, &w) in weights.iter().enumerate() {
+                if w != 0.0 {
+                    let (i, e) = index(n);
+                    for (acc, p) in y.iter_mut().zip(db.landmarks(i, e)) {
+                        for (acc, p) in acc.iter_mut().zip(p) {
+                            *acc += w * p;
+                        }
+                    }
+                }
+            }
+            let mut p: Projected = [0.0; 2 * K];
+            for (j, yj) in y.iter().enumerate() {
+                let yj = Vec3::from(*yj);
+                p[j] = s * q1.dot(&yj);
+                p[K + j] = s * q2.dot(&yj);
+            }
+            centre(&mut p);
+            (y, p)
+        };
+        let beta = current.outcome.beta.clone();
+        let columns: Vec<Projected> = (0..ni).map(|i| column(&beta, &|e| (i, e)).1).collect();
+        let Some(alpha) = constrained_ridge(&columns, &target, alpha0, options.ridge) else {
+            break;
+        };
+        let (z, columns): (Vec<_>, Vec<Projected>) =
+            (0..ne).map(|e| column(&alpha, &|i| (i, e))).unzip();
+        let Some(beta) = constrained_ridge(&columns, &target, beta0, options.ridge) else {
+            break;
+        };
+        // X(α, β) = Σ_e β_e Z_e.
+        let mut x = [[0.0; 3]; K];
+        for (ze, &b) in z.iter().zip(&beta) {
+            for (acc, p) in x.iter_mut().zip(ze) {
+                for (acc, p) in acc.iter_mut().zip(p) {
+                    *acc += b * p;
+                }
+            }
+        }
+        // The view for the new shape, from the current one (as after a path step).
+        let shape = relative_shape(variant, &x);
+        let m = moments(source, &shape);
+        let (view, sc) = crate::view::refine(
+            |v| score(variant, &m, v),
+            view_of_head(&rotation),
+            ROTATION_ITERATIONS,
+        );
+        let mut history = start.outcome.history.clone();
+        history.push(energy_of_score(variant, sc));
+        current = solve(
+            points,
+            &x,
+            PathOutcome {
+                alpha,
+                beta,
+                view,
+                path: start.outcome.path.clone(),
+                history,
+            },
+        )?;
+        if best.as_ref().is_none_or(|b| current.nme < b.nme) {
+            best = Some(current.clone());
+        }
+    }
+    Ok(best.filter(|b| b.nme < start.nme))
+}
 
 /// A centred projected landmark set: x coordinates `[0, K)`, y coordinates `[K, 2K)`.
 pub(crate) type Projected = [f64; 2 * K];

@@ -14,8 +14,9 @@
 //! result does not depend on the thread count.
 
 use crate::energy::{K, Source};
-use crate::pose::{Mat3, camera_from_head, dot3, head_rotation};
-use crate::{FitError, RotationGrid};
+use crate::options::RotationGrid;
+use crate::pose::{Mat3, Vec3, camera_from_head, head_matrix, row};
+use model::FitError;
 use dlm::DlmVariant;
 use rayon::prelude::*;
 use template::TemplateDb;
@@ -48,7 +49,7 @@ impl DlmTensor {
         let rotations: Vec<Mat3> = (0..grid.len())
             .map(|r| {
                 let (y, p, ro) = grid.angles(r);
-                head_rotation(y.to_radians(), p.to_radians(), ro.to_radians())
+                head_matrix(y.to_radians(), p.to_radians(), ro.to_radians())
             })
             .collect();
         let (ni, ne) = (db.identity_count(), db.expression_count());
@@ -58,9 +59,13 @@ impl DlmTensor {
             .zip(&rotations)
             .for_each(|(block, r)| {
                 let q = camera_from_head(r);
+                let (q1, q2) = (row(&q, 0), row(&q, 1));
                 for (t, entry) in block.chunks_exact_mut(ENTRY).enumerate() {
                     let x = db.landmarks(t / ne, t % ne);
-                    let p = x.map(|x| [dot3(q[0], x), dot3(q[1], x)]);
+                    let p = x.map(|x| {
+                        let x = Vec3::from(x);
+                        [q1.dot(&x), q2.dot(&x)]
+                    });
                     // A template that has no DLM under this rotation stays all zeros: score 0.
                     if let Ok(s) = Source::try_new(&p, variant) {
                         for j in 0..K {
@@ -197,9 +202,9 @@ mod tests {
         /// Every f32 entry scores like the f64 closed form at its grid rotation.
         #[test]
         fn entries_score_like_the_closed_form(y in -0.7f64..0.7, p in -0.4f64..0.4, r in -1.0f64..1.0, t in 0usize..12) {
-            let q = camera_from_head(&head_rotation(y, p, r));
+            let q = camera_from_head(&head_matrix(y, p, r));
             let x = db().landmarks(t / 4, t % 4);
-            let src = x.map(|x| [300.0 * dot3(q[0], x) + 5.0, 300.0 * dot3(q[1], x) - 7.0]);
+            let src = x.map(|x| { let x = Vec3::from(x); [300.0 * row(&q, 0).dot(&x) + 5.0, 300.0 * row(&q, 1).dot(&x) - 7.0] });
             for (variant, tensor) in DlmVariant::ALL.into_iter().zip(tensors()) {
                 let source = Source::try_new(&src, variant).unwrap();
                 let mut sa = [0f32; KP];

@@ -8,7 +8,11 @@
 //! Hessian is not negative definite. The score is smooth (cos²ρ or cos ρ, not
 //! ρ), so Newton converges quadratically near the optimum.
 
-use crate::pose::{Vec3, add3, normalize3, scale3, tangent_basis};
+use crate::pose::{Vec3, tangent_basis, unit};
+
+/// Newton iterations of one rotation refinement after a path step (or a
+/// refinement round).
+pub(crate) const ROTATION_ITERATIONS: usize = 20;
 
 /// Finite-difference step, radians.
 const H: f64 = 1e-4;
@@ -18,8 +22,8 @@ const MAX_STEP: f64 = 0.35;
 const STEP_TOLERANCE: f64 = 1e-9;
 
 fn chart(v: Vec3, t1: Vec3, t2: Vec3, x: [f64; 2]) -> Vec3 {
-    let p = add3(v, add3(scale3(t1, x[0]), scale3(t2, x[1])));
-    normalize3(p).unwrap_or(v)
+    let p = v + (t1 * x[0] + t2 * x[1]);
+    unit(p).unwrap_or(v)
 }
 
 /// Maximises `score` locally from `v0` (unit); returns the best view and its score.
@@ -81,7 +85,6 @@ pub(crate) fn refine<F: Fn(Vec3) -> f64>(score: F, v0: Vec3, max_iterations: usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pose::dot3;
     use proptest::prelude::*;
 
     proptest! {
@@ -89,13 +92,13 @@ mod tests {
         /// A smooth score with a known maximum at `target` is found from 40° away.
         #[test]
         fn finds_the_maximum(tx in -0.5f64..0.5, ty in -0.5f64..0.5, dx in -0.5f64..0.5, dy in -0.5f64..0.5) {
-            let target = normalize3([tx, ty, -1.0]).unwrap();
-            let start = normalize3([tx + dx, ty + dy, -1.0]).unwrap();
+            let target = unit(Vec3::new(tx, ty, -1.0)).unwrap();
+            let start = unit(Vec3::new(tx + dx, ty + dy, -1.0)).unwrap();
             // An anisotropic smooth bump.
-            let f = |v: Vec3| { let c = dot3(v, target); c * c * c - 0.1 * (v[0] - target[0]).powi(2) };
+            let f = |v: Vec3| { let c = v.dot(&target); c * c * c - 0.1 * (v[0] - target[0]).powi(2) };
             let (v, s) = refine(f, start, 50);
             prop_assert!(s >= f(start));
-            prop_assert!(dot3(v, target) > 1.0 - 1e-12, "{}", dot3(v, target));
+            prop_assert!(v.dot(&target) > 1.0 - 1e-12, "{}", v.dot(&target));
         }
     }
 }

@@ -36,7 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let caption = format!(
         "yaw {:.1}  pitch {:.1}  roll {:.1}  scale {:.0} px/m",
-        fit.pose.yaw_deg, fit.pose.pitch_deg, fit.pose.roll_deg, fit.scale
+        fit.pose.yaw_deg, fit.pose.pitch_deg, fit.pose.roll_deg, fit.camera.scale
     );
     for (name, photo) in [("preview.png", Some(&photo)), ("preview-canvas.png", None)] {
         let input = PreviewInput {

@@ -39,27 +39,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut beta = vec![0.0; 20];
         (0..na).for_each(|i| alpha[i * 150 / na] = 1.0 / na as f64);
         (0..nb).for_each(|e| beta[e] = 1.0 / nb as f64);
-        let fit = psks::Fit {
-            version: psks::FIT_FORMAT_VERSION,
+        let fit = model::Fit {
+            version: model::FIT_FORMAT_VERSION,
+            method: "hand-made".into(),
             template: db.name().into(),
-            alpha,
-            beta,
+            identity_weights: alpha,
+            expression_weights: beta,
             identity_names: vec![],
             expression_names: vec![],
-            pose: psks::Pose {
+            camera: model::Camera::orthographic(
+                nalgebra::Rotation3::identity(),
+                1500.0,
+                [200.0, 200.0],
+            ),
+            pose: model::Pose {
                 yaw_deg: 0.0,
                 pitch_deg: 0.0,
                 roll_deg: 0.0,
             },
-            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            scale: 1500.0,
-            translation: [200.0, 200.0],
-            path: vec![],
-            energy_history: vec![],
+            fitted_landmarks: vec![],
             kendall_error: 0.0,
             nme: 0.0,
-            fitted_landmarks: vec![],
-            timings_ms: psks::Timings::default(),
+            timings_ms: model::Timings::default(),
+            details: serde_json::Value::Null,
         };
         for morph in [false, true] {
             let opts = RegenOptions {

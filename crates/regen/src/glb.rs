@@ -43,13 +43,13 @@ const ZERO_DELTA: f32 = 1e-7;
 /// [`RegenError::NoCamera`] when a photo is given for a mesh without a camera;
 /// [`RegenError::Gltf`] when the mesh has no triangles or the asset would not
 /// fit glb's 32-bit sizes.
-pub fn glb_bytes(mesh: &FaceMesh<'_>, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
+pub fn glb_bytes(mesh: &FaceMesh, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
     let glb = assemble(mesh, photo)?;
     glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
 }
 
 fn assemble(
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     photo: Option<&Photo>,
 ) -> Result<gltf::binary::Glb<'static>, RegenError> {
     let projection = photo.map(|p| project_photo(mesh, p)).transpose()?;
@@ -63,7 +63,7 @@ fn assemble(
 /// As [`glb_bytes`], and [`RegenError::Write`] naming `path`.
 pub fn write_glb(
     path: &Path,
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     photo: Option<&Photo>,
 ) -> Result<(), RegenError> {
     write_glb_with(path, mesh, photo, Durability::Sync)
@@ -75,7 +75,7 @@ pub fn write_glb(
 /// As [`write_glb`].
 pub fn write_glb_with(
     path: &Path,
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     photo: Option<&Photo>,
     durability: Durability,
 ) -> Result<(), RegenError> {
@@ -239,7 +239,7 @@ fn material(
 }
 
 fn build(
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     texture: Option<(&Photo, &PhotoProjection)>,
 ) -> Result<gltf::binary::Glb<'static>, RegenError> {
     use json::accessor::{ComponentType as C, Type as T};

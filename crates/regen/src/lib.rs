@@ -3,7 +3,7 @@
 //! the writers: binary glTF, OBJ and preview pictures, all written atomically.
 //!
 //! ```text
-//! fit (α, β, R_head, s, t) ──► regenerate ──► FaceMesh (posed, normals, morph targets)
+//! model::Fit (α, β, camera) + model::FaceModel ──► regenerate ──► FaceMesh (posed, normals, morph targets)
 //!                                               ├─► write_glb / write_obj (+ photo)
 //!                                               └─► write_preview
 //! ```
@@ -11,10 +11,12 @@
 //! The math of regeneration and the camera are in [`mod@mesh`]; how a photo
 //! becomes a texture in [`photo`]; the glTF layout in [`glb`].
 #![deny(missing_docs)]
+#![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod atomic;
 mod error;
 mod font;
+mod format;
 pub mod glb;
 pub mod mesh;
 pub mod obj;
@@ -24,6 +26,7 @@ mod raster;
 
 pub use atomic::{Durability, write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::RegenError;
+pub use format::{MeshFormat, ParseMeshFormatError};
 pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
 pub use mesh::{
     FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, RegenOptions, image_from_model,

@@ -10,16 +10,19 @@
 //!
 //! where `V_{i,e}` are the vertices of template mesh (identity i, expression e).
 //! This is Algorithm 2's replay in closed form: every geodesic step of the path
-//! search is a step of the weight vectors (see `DESIGN.md`), so the recorded
+//! search is a step of the weight vectors (see `psks`'s `path` module docs), so the recorded
 //! path ends at exactly these weights. The bilinear form factors as
 //! `M = Σ_e β_e B_e` with the *identity blends* `B_e = Σ_i α_i V_{i,e}` —
 //! Algorithm 2's "facial expression set FL" of the fitted identity — which are
 //! also the mesh's morph targets.
 //!
+//! The blends go through the [`FaceModel`] trait (any model, any real
+//! weights; zero weights cost nothing), never through a fitting method.
+//!
 //! # Posing
 //! The output mesh lives in the photo's camera frame in glTF axes (+x right,
 //! +y up, +z toward the camera, metres): `v_out = R_head · v`. With the camera
-//! convention of [`psks::Fit`] (`pixel = s · P · F · R_head · X + t`,
+//! convention of [`model::Camera`] (`pixel = s · P · F · R_head · X + t`,
 //! `F = diag(1, −1, −1)`), an output vertex `(x, y, z)` lands on pixel
 //! `(s·x + t_x, −s·y + t_y)`: that is [`image_from_model`].
 //!
@@ -30,8 +33,8 @@
 
 use crate::RegenError;
 use dlm::LANDMARK_COUNT;
-use psks::Fit;
-use std::borrow::Cow;
+use model::{FaceModel, Fit};
+use nalgebra::{Matrix3, Vector3};
 use template::TemplateDb;
 
 /// A 2×4 matrix taking a homogeneous output-mesh vertex `(x, y, z, 1)` to image pixels.
@@ -82,25 +85,25 @@ impl MorphTargets {
 /// A triangle mesh ready to be written: the regenerated face of a fit (posed
 /// into the photo's camera frame), or a plain template mesh.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FaceMesh<'a> {
+pub struct FaceMesh {
     positions: Vec<[f32; 3]>,
     normals: Vec<[f32; 3]>,
-    triangles: Cow<'a, [[u32; 3]]>,
-    uvs: Option<Cow<'a, [[f32; 2]]>>,
+    triangles: Vec<[u32; 3]>,
+    uvs: Option<Vec<[f32; 2]>>,
     landmark_vertices: [u32; LANDMARK_COUNT],
     landmarks: [[f64; 3]; LANDMARK_COUNT],
     image_from_model: Option<ImageFromModel>,
     morph_targets: Option<MorphTargets>,
 }
 
-impl<'a> FaceMesh<'a> {
+impl FaceMesh {
     /// The unposed mesh (identity, expression) of a template, in the head frame,
     /// without a camera or morph targets (for `kfm template export`).
     ///
     /// # Panics
     /// When an index is out of range; see [`FaceMesh::try_from_template`].
     #[must_use]
-    pub fn from_template(template: &'a TemplateDb, identity: usize, expression: usize) -> Self {
+    pub fn from_template(template: &TemplateDb, identity: usize, expression: usize) -> Self {
         match Self::try_from_template(template, identity, expression) {
             Ok(mesh) => mesh,
             Err(e) => panic!("FaceMesh::from_template: {e}"),
@@ -112,7 +115,7 @@ impl<'a> FaceMesh<'a> {
     /// # Errors
     /// [`RegenError::MeshOutOfRange`] when `identity` or `expression` is not in the template.
     pub fn try_from_template(
-        template: &'a TemplateDb,
+        template: &TemplateDb,
         identity: usize,
         expression: usize,
     ) -> Result<Self, RegenError> {
@@ -130,8 +133,8 @@ impl<'a> FaceMesh<'a> {
         Ok(Self {
             positions,
             normals,
-            triangles: Cow::Borrowed(template.triangles()),
-            uvs: template.uvs().map(Cow::Borrowed),
+            triangles: template.triangles().to_vec(),
+            uvs: template.uvs().map(<[_]>::to_vec),
             landmark_vertices: *template.landmark_vertices(),
             landmarks: *template.landmarks(identity, expression),
             image_from_model: None,
@@ -219,14 +222,12 @@ impl Default for RegenOptions {
 /// homogeneous output-mesh vertex to image pixels,
 /// `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (rows orthogonal, of equal norm `s`).
 ///
-/// It is `s · P · F` of the [`psks::Fit`] convention applied after posing:
+/// It is `s · P · F` of the [`model::Camera`] convention applied after posing:
 /// the output mesh is already `R_head · X`, and `F = diag(1, −1, −1)` turns
-/// glTF's +y up into the image's +y down.
+/// glTF's +y up into the image's +y down ([`model::Camera::image_from_model`]).
 #[must_use]
 pub fn image_from_model(fit: &Fit) -> ImageFromModel {
-    let s = fit.scale;
-    let [tx, ty] = fit.translation;
-    [[s, 0.0, 0.0, tx], [0.0, -s, 0.0, ty]]
+    fit.camera.image_from_model()
 }
 
 /// Applies a 2×4 camera to a point: `m · (p, 1)`.
@@ -246,12 +247,12 @@ pub const MAX_BLEND_GAIN: f64 = 1e6;
 ///
 /// # Errors
 /// As [`regenerate_with`].
-pub fn regenerate<'a>(template: &'a TemplateDb, fit: &Fit) -> Result<FaceMesh<'a>, RegenError> {
-    regenerate_with(template, fit, &RegenOptions::default())
+pub fn regenerate(model: &dyn FaceModel, fit: &Fit) -> Result<FaceMesh, RegenError> {
+    regenerate_with(model, fit, &RegenOptions::default())
 }
 
 /// Regenerates the mesh of a fit: `R_head · Σ_i Σ_e α_i β_e V_{i,e}` with its
-/// vertex normals, the template's triangles, texture coordinates and landmark
+/// vertex normals, the model's triangles, texture coordinates and landmark
 /// vertices, the camera [`image_from_model`], and (optionally) the fitted
 /// identity's expressions as morph targets. See the module docs.
 ///
@@ -265,122 +266,80 @@ pub fn regenerate<'a>(template: &'a TemplateDb, fit: &Fit) -> Result<FaceMesh<'a
 ///   the blend is no face (Σ|α_i| · Σ|β_e| > [`MAX_BLEND_GAIN`]), a scale that
 ///   is not positive and finite, a non-finite translation, or a `rotation`
 ///   that is not a rotation (a non-finite entry, ‖RᵀR − I‖ > 1e-6 or det R < 0).
-pub fn regenerate_with<'a>(
-    template: &'a TemplateDb,
+pub fn regenerate_with(
+    model: &dyn FaceModel,
     fit: &Fit,
     options: &RegenOptions,
-) -> Result<FaceMesh<'a>, RegenError> {
-    check_fit(template, fit)?;
-    let r = fit.rotation;
-    let v = template.vertex_count();
-    let used_alpha: Vec<(usize, f64)> = fit
-        .alpha
-        .iter()
-        .copied()
-        .enumerate()
-        .filter(|&(_, a)| a != 0.0)
-        .collect();
-    let used_beta: Vec<(usize, f64)> = fit
-        .beta
-        .iter()
-        .copied()
-        .enumerate()
-        .filter(|&(_, b)| b != 0.0)
-        .collect();
+) -> Result<FaceMesh, RegenError> {
+    check_fit(model, fit)?;
+    let r = *fit.camera.rotation.matrix();
+    let v = model.vertex_count();
+    let (alpha, beta) = (&fit.identity_weights, &fit.expression_weights);
+    let blend_error = |e: model::FitError| RegenError::InvalidFit(e.to_string());
 
     let mut base = vec![[0.0f32; 3]; v];
     let mut morph_targets = None;
     if options.morph_targets {
-        // Identity blends B_e for every expression, then M = Σ_e β_e B_e.
-        let blends: Vec<Vec<[f32; 3]>> = (0..template.expression_count())
+        // Identity blends B_e = M(α, δ_e) for every expression, then M = Σ_e β_e B_e.
+        let mut one_hot = vec![0.0; model.expression_count()];
+        let blends: Vec<Vec<[f32; 3]>> = (0..model.expression_count())
             .map(|e| {
                 let mut b = vec![[0.0f32; 3]; v];
-                for &(i, a) in &used_alpha {
-                    axpy(
-                        b.as_flattened_mut(),
-                        a as f32,
-                        template.vertices(i, e).as_flattened(),
-                    );
-                }
-                b
+                one_hot[e] = 1.0;
+                let blended = model.try_blend_mesh(alpha, &one_hot, &mut b);
+                one_hot[e] = 0.0;
+                blended.map(|()| b)
             })
-            .collect();
-        for &(e, b) in &used_beta {
-            axpy(base.as_flattened_mut(), b as f32, blends[e].as_flattened());
+            .collect::<Result<_, _>>()
+            .map_err(blend_error)?;
+        for (e, &b) in beta.iter().enumerate().filter(|&(_, &b)| b != 0.0) {
+            let w = b as f32;
+            for (y, x) in base.as_flattened_mut().iter_mut().zip(blends[e].as_flattened()) {
+                *y += w * x;
+            }
         }
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
-        let r32 = r.map(|row| row.map(|c| c as f32));
+        let r32: Matrix3<f32> = r.cast();
         let deltas = blends
             .into_iter()
             .map(|mut b| {
                 for (d, m) in b.iter_mut().zip(&base) {
-                    let x = [d[0] - m[0], d[1] - m[1], d[2] - m[2]];
-                    *d = r32.map(|row| row[0] * x[0] + row[1] * x[1] + row[2] * x[2]);
+                    *d = (r32 * (Vector3::from(*d) - Vector3::from(*m))).into();
                 }
                 b
             })
             .collect();
         morph_targets = Some(MorphTargets {
-            names: template.expression_names().to_vec(),
-            weights: fit.beta.iter().map(|&b| b as f32).collect(),
+            names: model.expression_names().to_vec(),
+            weights: beta.iter().map(|&b| b as f32).collect(),
             deltas,
         });
     } else {
-        for &(e, b) in &used_beta {
-            for &(i, a) in &used_alpha {
-                let w = (a * b) as f32;
-                axpy(
-                    base.as_flattened_mut(),
-                    w,
-                    template.vertices(i, e).as_flattened(),
-                );
-            }
-        }
+        model
+            .try_blend_mesh(alpha, beta, &mut base)
+            .map_err(blend_error)?;
     }
     for p in &mut base {
-        *p = rotate_f32(&r, *p);
+        *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
     }
-    let normals = vertex_normals(&base, template.triangles());
+    let normals = vertex_normals(&base, model.triangles());
 
-    // The landmarks in f64 from the template's f64 landmark configurations.
-    let mut landmarks = [[0.0f64; 3]; LANDMARK_COUNT];
-    for &(e, b) in &used_beta {
-        for &(i, a) in &used_alpha {
-            let w = a * b;
-            for (l, x) in landmarks.iter_mut().zip(template.landmarks(i, e)) {
-                for c in 0..3 {
-                    l[c] += w * x[c];
-                }
-            }
-        }
-    }
-    let landmarks = landmarks.map(|l| rotate(&r, l));
+    // The landmarks in f64 from the model's f64 landmark blend.
+    let landmarks = model
+        .try_landmarks(alpha, beta)
+        .map_err(blend_error)?
+        .map(|l| (r * Vector3::from(l)).into());
 
     Ok(FaceMesh {
         positions: base,
         normals,
-        triangles: Cow::Borrowed(template.triangles()),
-        uvs: template.uvs().map(Cow::Borrowed),
-        landmark_vertices: *template.landmark_vertices(),
+        triangles: model.triangles().to_vec(),
+        uvs: model.uvs().map(<[_]>::to_vec),
+        landmark_vertices: *model.landmark_vertices(),
         landmarks,
         image_from_model: Some(image_from_model(fit)),
         morph_targets,
     })
-}
-
-/// `y += a · x`, written so that it vectorises.
-fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += a * x;
-    }
-}
-
-fn rotate(r: &[[f64; 3]; 3], p: [f64; 3]) -> [f64; 3] {
-    r.map(|row| row[0] * p[0] + row[1] * p[1] + row[2] * p[2])
-}
-
-fn rotate_f32(r: &[[f64; 3]; 3], p: [f32; 3]) -> [f32; 3] {
-    rotate(r, p.map(f64::from)).map(|c| c as f32)
 }
 
 /// Area-weighted unit vertex normals: the sum of the (unnormalised) cross
@@ -392,42 +351,35 @@ fn rotate_f32(r: &[[f64; 3]; 3], p: [f32; 3]) -> [f32; 3] {
 /// triangles are checked against its vertex count when it is built or opened).
 #[must_use]
 pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
-    let mut acc = vec![[0.0f32; 3]; positions.len()];
+    let mut acc = vec![Vector3::<f32>::zeros(); positions.len()];
     for t in triangles {
-        let [a, b, c] = t.map(|i| positions[i as usize]);
-        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let w = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        let [a, b, c] = t.map(|i| Vector3::from(positions[i as usize]));
         // |u × w| is twice the area: the weighting the doc promises.
-        let n = [
-            u[1] * w[2] - u[2] * w[1],
-            u[2] * w[0] - u[0] * w[2],
-            u[0] * w[1] - u[1] * w[0],
-        ];
+        let n = (b - a).cross(&(c - a));
         for &i in t {
-            let s = &mut acc[i as usize];
-            s[0] += n[0];
-            s[1] += n[1];
-            s[2] += n[2];
+            acc[i as usize] += n;
         }
     }
-    for n in &mut acc {
-        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        *n = if len > 0.0 && len.is_finite() {
-            [n[0] / len, n[1] / len, n[2] / len]
-        } else {
-            [0.0, 0.0, 1.0]
-        };
-    }
-    acc
+    acc.into_iter()
+        .map(|n| {
+            let len = n.norm();
+            if len > 0.0 && len.is_finite() {
+                (n / len).into()
+            } else {
+                [0.0, 0.0, 1.0]
+            }
+        })
+        .collect()
 }
 
-fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
+fn check_fit(template: &dyn FaceModel, fit: &Fit) -> Result<(), RegenError> {
     let (ni, ne) = (template.identity_count(), template.expression_count());
-    if fit.alpha.len() != ni || fit.beta.len() != ne {
+    let (alpha, beta) = (&fit.identity_weights, &fit.expression_weights);
+    if alpha.len() != ni || beta.len() != ne {
         return Err(RegenError::WeightCount {
             template: template.name().to_owned(),
-            alpha: fit.alpha.len(),
-            beta: fit.beta.len(),
+            alpha: alpha.len(),
+            beta: beta.len(),
             identities: ni,
             expressions: ne,
         });
@@ -457,49 +409,44 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
         }
     }
     let invalid = |m: String| Err(RegenError::InvalidFit(m));
-    if let Some(i) = fit.alpha.iter().position(|a| !a.is_finite()) {
+    if let Some(i) = alpha.iter().position(|a| !a.is_finite()) {
         return invalid(format!(
             "identity weight α[{i}] = {} is not finite",
-            fit.alpha[i]
+            alpha[i]
         ));
     }
-    if let Some(e) = fit.beta.iter().position(|b| !b.is_finite()) {
+    if let Some(e) = beta.iter().position(|b| !b.is_finite()) {
         return invalid(format!(
             "expression weight β[{e}] = {} is not finite",
-            fit.beta[e]
+            beta[e]
         ));
     }
-    let gain = fit.alpha.iter().map(|a| a.abs()).sum::<f64>()
-        * fit.beta.iter().map(|b| b.abs()).sum::<f64>();
+    let gain = alpha.iter().map(|a| a.abs()).sum::<f64>() * beta.iter().map(|b| b.abs()).sum::<f64>();
     if gain.is_nan() || gain > MAX_BLEND_GAIN {
         return invalid(format!(
             "the weights blend the template meshes with gain Σ|α|·Σ|β| = {gain:.3e}, more than {MAX_BLEND_GAIN:.0e}"
         ));
     }
-    if !(fit.scale.is_finite() && fit.scale > 0.0) {
-        return invalid(format!("scale {} is not a positive number", fit.scale));
+    let camera = &fit.camera;
+    if !(camera.scale.is_finite() && camera.scale > 0.0) {
+        return invalid(format!("scale {} is not a positive number", camera.scale));
     }
-    if !fit.translation.iter().all(|t| t.is_finite()) {
-        return invalid(format!("translation {:?} is not finite", fit.translation));
+    if !camera.translation.iter().all(|t| t.is_finite()) {
+        return invalid(format!(
+            "translation {:?} is not finite",
+            camera.translation
+        ));
     }
-    let r = fit.rotation;
-    if !r.iter().flatten().all(|c| c.is_finite()) {
-        return invalid(format!("rotation {r:?} has a non-finite entry"));
-    }
-    let mut err = 0.0f64;
-    for a in 0..3 {
-        for b in 0..3 {
-            let dot: f64 = (0..3).map(|k| r[k][a] * r[k][b]).sum();
-            err = err.max((dot - if a == b { 1.0 } else { 0.0 }).abs());
+    if let Some(p) = camera.perspective {
+        if !(p.focal_px > 0.0 && p.focal_px.is_finite() && p.depth > 0.0 && p.depth.is_finite())
+            || !p.principal_point.iter().all(|c| c.is_finite())
+        {
+            return invalid(format!("the perspective part {p:?} is not a camera"));
         }
     }
-    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
-        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
-        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
-    if err > 1e-6 || det < 0.0 {
-        return invalid(format!(
-            "rotation {r:?} is not a rotation (‖RᵀR − I‖ = {err:.1e}, det = {det:.3})"
-        ));
+    let r = camera.rotation_rows();
+    if let Some(problem) = model::rotation_problem(&r) {
+        return invalid(problem);
     }
     // A report holds the pose twice (angles and matrix); a user who edits one
     // and not the other must hear about it rather than get the old pose.
@@ -510,20 +457,13 @@ fn check_fit(template: &TemplateDb, fit: &Fit) -> Result<(), RegenError> {
     {
         return invalid(format!("the pose {p:?} has a non-finite angle"));
     }
-    let from_pose = psks::head_rotation(
-        p.yaw_deg.to_radians(),
-        p.pitch_deg.to_radians(),
-        p.roll_deg.to_radians(),
-    );
-    let apart = (0..3)
-        .flat_map(|i| (0..3).map(move |j| (i, j)))
-        .map(|(i, j)| (from_pose[i][j] - r[i][j]).abs())
-        .fold(0.0f64, f64::max);
+    let from_pose = p.rotation();
+    let apart = (from_pose.matrix() - camera.rotation.matrix()).amax();
     if apart > 1e-6 {
         return invalid(format!(
             "the pose (yaw {:.3}°, pitch {:.3}°, roll {:.3}°) and the rotation matrix disagree \
              (by {apart:.1e}): edit both, or take the rotation from the angles with \
-             psks::head_rotation",
+             model::head_rotation",
             p.yaw_deg, p.pitch_deg, p.roll_deg
         ));
     }

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 /// which none of the outputs exist).
 pub fn write_obj(
     path: &Path,
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     photo: Option<&Photo>,
 ) -> Result<Vec<PathBuf>, RegenError> {
     let stem = path
@@ -92,7 +92,7 @@ pub fn write_obj(
 
 fn write_body(
     w: &mut dyn Write,
-    mesh: &FaceMesh<'_>,
+    mesh: &FaceMesh,
     uvs: Option<&[[f32; 2]]>,
     textured: Option<&[bool]>,
     mtl: Option<&str>,

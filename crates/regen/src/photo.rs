@@ -198,7 +198,7 @@ impl PhotoProjection {
 ///
 /// # Errors
 /// [`RegenError::NoCamera`] when the mesh was not regenerated from a fit.
-pub fn project_photo(mesh: &FaceMesh<'_>, photo: &Photo) -> Result<PhotoProjection, RegenError> {
+pub fn project_photo(mesh: &FaceMesh, photo: &Photo) -> Result<PhotoProjection, RegenError> {
     let m = *mesh
         .image_from_model()
         .ok_or(RegenError::NoCamera("texturing from a photo"))?;
@@ -269,7 +269,7 @@ fn extent(positions: &[[f32; 3]]) -> f64 {
 
 /// Median colour of 3×3 patches halfway between the jaw line (landmarks 1–4,
 /// 12–15) and the lower nose (31, 35): the cheeks.
-fn cheek_colour(mesh: &FaceMesh<'_>, m: &crate::ImageFromModel, photo: &Photo) -> Option<[u8; 3]> {
+fn cheek_colour(mesh: &FaceMesh, m: &crate::ImageFromModel, photo: &Photo) -> Option<[u8; 3]> {
     let l = mesh.landmarks().map(|p| project(m, p));
     let mut samples: Vec<[u8; 3]> = Vec::new();
     let img = photo.image();

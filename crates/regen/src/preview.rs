@@ -14,6 +14,7 @@
 //! margin, squared, so a face that fills a corner of a large photo still fills
 //! the panel.
 
+use nalgebra::Vector3;
 use crate::atomic::write_atomically;
 use crate::font::glyph;
 use crate::raster::{DepthBuffer, rasterize};
@@ -49,7 +50,7 @@ const CONTOURS: [(usize, usize, bool); 9] = [
 #[derive(Debug, Clone, Copy)]
 pub struct PreviewInput<'a> {
     /// The fitted mesh (regenerated from a fit: it must have a camera).
-    pub mesh: &'a FaceMesh<'a>,
+    pub mesh: &'a FaceMesh,
     /// The input landmarks, image pixels (usually 68, in the order of the fitted ones).
     pub input_landmarks: &'a [[f64; 2]],
     /// The photo, when there is one.
@@ -147,7 +148,7 @@ pub fn preview(input: &PreviewInput<'_>) -> Result<RgbImage, RegenError> {
     let depth = DepthBuffer::render(side, side, &screen, mesh.triangles());
     let mut colour = vec![[0.0f64; 3]; side * side];
     let mut drawn = vec![false; side * side];
-    let light = normalise([-0.35, 0.45, 1.0]);
+    let light = Vector3::new(-0.35, 0.45, 1.0).normalize();
     let normals = mesh.normals();
     for t in mesh.triangles() {
         let tri = t.map(|i| screen[i as usize]);
@@ -156,18 +157,17 @@ pub fn preview(input: &PreviewInput<'_>) -> Result<RgbImage, RegenError> {
             if z < depth.depth[k] {
                 return;
             }
-            let mut n = [0.0; 3];
-            for (c, &i) in t.iter().enumerate() {
-                for d in 0..3 {
-                    n[d] += w[c] * f64::from(normals[i as usize][d]);
-                }
-            }
-            let mut n = normalise(n);
+            let n: Vector3<f64> = t
+                .iter()
+                .zip(w)
+                .map(|(&i, w)| Vector3::from(normals[i as usize]).cast::<f64>() * w)
+                .sum();
+            let mut n = n.try_normalize(0.0).unwrap_or_else(Vector3::z);
             // Seen from behind (open meshes): light the side we see.
-            if n[2] < 0.0 {
-                n = n.map(|c| -c);
+            if n.z < 0.0 {
+                n = -n;
             }
-            let lambert = (n[0] * light[0] + n[1] * light[1] + n[2] * light[2]).max(0.0);
+            let lambert = n.dot(&light).max(0.0);
             let shade = 0.18 + 0.82 * lambert;
             colour[k] = SKIN.map(|c| c * shade);
             drawn[k] = true;
@@ -338,15 +338,6 @@ fn sample(img: &RgbImage, u: f64, v: f64) -> Rgb<u8> {
         let bottom = c[k] + (d[k] - c[k]) * fx;
         (top + (bottom - top) * fy).round() as u8
     }))
-}
-
-fn normalise(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if n > 0.0 {
-        v.map(|c| c / n)
-    } else {
-        [0.0, 0.0, 1.0]
-    }
 }
 
 fn blend(img: &mut RgbImage, x: i64, y: i64, c: Rgb<u8>, alpha: f64) {

@@ -175,8 +175,8 @@ fn skin_colour_comes_from_the_cheeks() {
     // Off the photo entirely: the default.
     let far = common::fit(
         &db,
-        fit.alpha.clone(),
-        fit.beta.clone(),
+        fit.identity_weights.clone(),
+        fit.expression_weights.clone(),
         [0.0; 3],
         1000.0,
         [-5000.0, -5000.0],

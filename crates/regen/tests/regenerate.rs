@@ -23,13 +23,13 @@ fn pose() -> impl Strategy<Value = [f64; 3]> {
 }
 
 /// The Fit convention, written out independently: pixel = s · P · F · R · X + t.
-fn fit_pixel(fit: &psks::Fit, x: [f64; 3]) -> [f64; 2] {
+fn fit_pixel(fit: &model::Fit, x: [f64; 3]) -> [f64; 2] {
     let f = [1.0, -1.0, -1.0];
     let rx: [f64; 3] =
-        std::array::from_fn(|i| (0..3).map(|k| fit.rotation[i][k] * x[k]).sum::<f64>() * f[i]);
+        std::array::from_fn(|i| (0..3).map(|k| fit.camera.rotation[(i, k)] * x[k]).sum::<f64>() * f[i]);
     [
-        fit.scale * rx[0] + fit.translation[0],
-        fit.scale * rx[1] + fit.translation[1],
+        fit.camera.scale * rx[0] + fit.camera.translation[0],
+        fit.camera.scale * rx[1] + fit.camera.translation[1],
     ]
 }
 
@@ -95,7 +95,7 @@ proptest! {
                     }
                 }
             }
-            let r = fit.rotation;
+            let r = fit.camera.rotation_rows();
             for c in 0..3 {
                 let want: f64 = (0..3).map(|k| r[c][k] * x[k]).sum();
                 prop_assert!((f64::from(mesh.positions()[v][c]) - want).abs() < 1e-6);
@@ -118,7 +118,7 @@ proptest! {
         for (w, b) in targets.weights().iter().zip(&beta) {
             prop_assert_eq!(*w, *b as f32);
         }
-        let r = fit.rotation;
+        let r = fit.camera.rotation_rows();
         for v in (0..db.vertex_count()).step_by(5) {
             // With the default weights β the base is reproduced ...
             let base = mesh.positions()[v];
@@ -176,10 +176,10 @@ fn image_from_model_is_a_scaled_orthographic_projection() {
     let n0: f64 = (0..3).map(|k| m[0][k] * m[0][k]).sum::<f64>().sqrt();
     let n1: f64 = (0..3).map(|k| m[1][k] * m[1][k]).sum::<f64>().sqrt();
     assert!(dot.abs() < 1e-12);
-    assert!((n0 - fit.scale).abs() < 1e-9 && (n1 - fit.scale).abs() < 1e-9);
+    assert!((n0 - fit.camera.scale).abs() < 1e-9 && (n1 - fit.camera.scale).abs() < 1e-9);
     // The origin of the posed frame lands on the translation; +y up is image up.
-    assert_eq!(project(&m, [0.0; 3]), fit.translation);
-    assert!(project(&m, [0.0, 0.1, 0.0])[1] < fit.translation[1]);
+    assert_eq!(project(&m, [0.0; 3]), fit.camera.translation);
+    assert!(project(&m, [0.0, 0.1, 0.0])[1] < fit.camera.translation[1]);
 }
 
 #[test]
@@ -209,7 +209,7 @@ fn bad_fits_are_rejected_with_the_reason() {
     let good = common::typical_fit(&db);
 
     let mut f = good.clone();
-    f.alpha.push(0.0);
+    f.identity_weights.push(0.0);
     assert!(matches!(
         regenerate(&db, &f),
         Err(RegenError::WeightCount {
@@ -236,19 +236,19 @@ fn bad_fits_are_rejected_with_the_reason() {
     assert!(e.to_string().contains("grin") && e.to_string().contains("smile"));
 
     let mut f = good.clone();
-    f.beta[1] = f64::NAN;
+    f.expression_weights[1] = f64::NAN;
     assert!(matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("β[1]")));
 
     for scale in [0.0, -3.0, f64::INFINITY] {
         let mut f = good.clone();
-        f.scale = scale;
+        f.camera.scale = scale;
         assert!(
             matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("scale"))
         );
     }
 
     let mut f = good.clone();
-    f.translation[0] = f64::NAN;
+    f.camera.translation[0] = f64::NAN;
     assert!(matches!(
         regenerate(&db, &f),
         Err(RegenError::InvalidFit(_))
@@ -256,12 +256,14 @@ fn bad_fits_are_rejected_with_the_reason() {
 
     // A reflection and a scaled rotation are not rotations.
     let mut f = good.clone();
-    f.rotation = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    f.camera.rotation = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
+    ));
     assert!(
         matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
     );
     let mut f = good.clone();
-    f.rotation[0][0] *= 1.01;
+    f.camera.rotation.matrix_mut_unchecked()[(0, 0)] *= 1.01;
     assert!(
         matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
     );
@@ -279,7 +281,7 @@ fn bad_fits_are_rejected_with_the_reason() {
     // A non-finite entry is not a rotation (whatever the other entries).
     for bad in [f64::NAN, f64::INFINITY] {
         let mut f = good.clone();
-        f.rotation[2][1] = bad;
+        f.camera.rotation.matrix_mut_unchecked()[(2, 1)] = bad;
         assert!(
             matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("rotation"))
         );
@@ -289,16 +291,16 @@ fn bad_fits_are_rejected_with_the_reason() {
     // before they reach the f32 mesh; a moderate extrapolation is kept.
     for big in [1e300, 1e7] {
         let mut f = good.clone();
-        f.alpha[0] = big;
-        f.beta[0] = big;
+        f.identity_weights[0] = big;
+        f.expression_weights[0] = big;
         assert!(
             matches!(regenerate(&db, &f), Err(RegenError::InvalidFit(m)) if m.contains("gain")),
             "{big}"
         );
     }
     let mut f = good.clone();
-    f.alpha[0] += 2.0;
-    f.beta[1] -= 1.5;
+    f.identity_weights[0] += 2.0;
+    f.expression_weights[1] -= 1.5;
     assert!(regenerate(&db, &f).is_ok());
 
     // Empty name lists are "not recorded", not a mismatch.

@@ -275,3 +275,94 @@ impl TemplateDb {
         identity * self.expression_count() + expression
     }
 }
+
+/// The face model of a template database: `M(α, β) = Σ_i Σ_e α_i β_e V_{i,e}`
+/// over the identity × expression grid, zero weights skipped.
+///
+/// The landmarks are accumulated in f64 from the f64 landmark configurations,
+/// identity-major (`for i { for e { x += α_i β_e X_{i,e} } }`); the mesh in
+/// f32, expression-major (`for e { for i { V += (α_i β_e) V_{i,e} } }`). Those
+/// orders are part of the contract: PSKS's fitted landmarks and regen's meshes
+/// are reproducible bit for bit across versions.
+impl model::FaceModel for TemplateDb {
+    fn name(&self) -> &str {
+        TemplateDb::name(self)
+    }
+    fn identity_count(&self) -> usize {
+        TemplateDb::identity_count(self)
+    }
+    fn expression_count(&self) -> usize {
+        TemplateDb::expression_count(self)
+    }
+    fn vertex_count(&self) -> usize {
+        TemplateDb::vertex_count(self)
+    }
+    fn identity_names(&self) -> &[String] {
+        TemplateDb::identity_names(self)
+    }
+    fn expression_names(&self) -> &[String] {
+        TemplateDb::expression_names(self)
+    }
+    fn triangles(&self) -> &[[u32; 3]] {
+        TemplateDb::triangles(self)
+    }
+    fn uvs(&self) -> Option<&[[f32; 2]]> {
+        TemplateDb::uvs(self)
+    }
+    fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
+        TemplateDb::landmark_vertices(self)
+    }
+
+    fn try_landmarks(
+        &self,
+        identity_weights: &[f64],
+        expression_weights: &[f64],
+    ) -> Result<[[f64; 3]; LANDMARK_COUNT], model::FitError> {
+        self.check_weights(identity_weights, expression_weights)?;
+        let mut x = [[0.0; 3]; LANDMARK_COUNT];
+        for (i, &a) in identity_weights.iter().enumerate() {
+            for (e, &b) in expression_weights.iter().enumerate() {
+                let w = a * b;
+                if w != 0.0 {
+                    for (acc, p) in x.iter_mut().zip(TemplateDb::landmarks(self, i, e)) {
+                        for (acc, p) in acc.iter_mut().zip(p) {
+                            *acc += w * p;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(x)
+    }
+
+    fn try_blend_mesh(
+        &self,
+        identity_weights: &[f64],
+        expression_weights: &[f64],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), model::FitError> {
+        self.check_weights(identity_weights, expression_weights)?;
+        if out.len() != self.vertex_count {
+            return Err(model::FitError::BufferLength {
+                len: out.len(),
+                vertices: self.vertex_count,
+            });
+        }
+        for (e, &b) in expression_weights.iter().enumerate() {
+            if b == 0.0 {
+                continue;
+            }
+            for (i, &a) in identity_weights.iter().enumerate() {
+                if a == 0.0 {
+                    continue;
+                }
+                let w = (a * b) as f32;
+                let v = self.vertices(i, e).as_flattened();
+                for (y, x) in out.as_flattened_mut().iter_mut().zip(v) {
+                    *y += w * x;
+                }
+            }
+        }
+        Ok(())
+    }
+}

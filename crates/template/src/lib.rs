@@ -21,6 +21,7 @@ pub mod landmark_file;
 mod load;
 pub mod obj;
 mod progress;
+pub mod rng;
 mod spec;
 pub mod synthetic;
 

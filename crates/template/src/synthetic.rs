@@ -17,7 +17,6 @@ mod expression;
 mod head;
 mod identity;
 mod mean_face;
-mod rng;
 mod shape;
 
 pub use expression::FACEWAREHOUSE_EXPRESSIONS;
@@ -27,7 +26,7 @@ use crate::{TemplateDb, TemplateError};
 use identity::BASIS;
 use nalgebra::Vector3;
 use rayon::prelude::*;
-use rng::SplitMix64;
+use crate::rng::SplitMix64;
 use std::fmt;
 use std::str::FromStr;
 

@@ -1,17 +1,17 @@
 //! `kfm fit`: one face, or a batch with `--out-dir`.
 
-use crate::args::{FitArgs, MeshFormat as BatchFormat};
+use crate::args::FitArgs;
 use crate::error::{CliError, CliResult, EXIT_FAILURE};
 use crate::progress::Bar;
 use anyhow::{Context, anyhow};
-use kfm::psks::{FitOptions, Fitter};
 use kfm::regen::Durability;
 use kfm::template::TemplateDb;
-use kfm::{FitOutputs, MeshFormat};
+use kfm::{FitOptions, FitOutputs, Fitter, MeshFormat, Method};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
@@ -78,7 +78,7 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
             )));
         }
     }
-    let db = super::template::load(&args.template)?;
+    let db = Arc::new(super::template::load(&args.template)?);
     let fit = new_fitter(&db, options)?
         .fit(&points)
         .map_err(|e| fit_error(input, e))?;
@@ -92,7 +92,7 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         photo: photo.as_ref(),
         durability: Durability::Sync,
     };
-    kfm::write_fit(&db, &fit, &outputs).map_err(CliError::failure)?;
+    kfm::write_fit(&*db, &fit, &outputs).map_err(CliError::failure)?;
     println!(
         "{}: {}, {:.2} ms",
         out.display(),
@@ -103,26 +103,45 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
 }
 
 fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
-    let mut options = FitOptions::default();
-    options.refine.enabled = args.refine;
-    if let Some(search) = &args.search {
-        options.search = search
-            .parse()
-            .map_err(|e| CliError::input(anyhow!("--search {search}: {e}")))?;
+    let mut method: Method = args
+        .method
+        .parse()
+        .map_err(|e| CliError::input(anyhow!("--method {}: {e}", args.method)))?;
+    if args.refine {
+        // `--refine` is `--method psks-refine`, kept for old command lines.
+        method = match method {
+            Method::Psks(o) | Method::PsksRefine(o) => Method::PsksRefine(o),
+        };
     }
-    if let Some(dlm) = &args.dlm {
-        options.dlm = dlm
-            .parse()
-            .map_err(|e| CliError::input(anyhow!("--dlm {dlm}: {e}")))?;
+    let psks = method.psks_options_mut();
+    for (flag, value) in [("--search", &args.search), ("--dlm", &args.dlm)] {
+        if value.is_some() && psks.is_none() {
+            return Err(CliError::input(anyhow!(
+                "{flag} is an option of the PSKS methods, not of --method {}",
+                args.method
+            )));
+        }
     }
-    Ok(options)
+    if let Some(options) = psks {
+        if let Some(search) = &args.search {
+            options.search = search
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--search {search}: {e}")))?;
+        }
+        if let Some(dlm) = &args.dlm {
+            options.dlm = dlm
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--dlm {dlm}: {e}")))?;
+        }
+    }
+    Ok(FitOptions::from(method))
 }
 
-fn new_fitter<'a>(db: &'a TemplateDb, options: &FitOptions) -> CliResult<Fitter<'a>> {
-    Fitter::try_new(db, options).map_err(CliError::failure)
+fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
+    Fitter::new(Arc::clone(db), options).map_err(CliError::failure)
 }
 
-fn fit_error(input: &Path, e: kfm::psks::FitError) -> CliError {
+fn fit_error(input: &Path, e: kfm::FitError) -> CliError {
     CliError::input(anyhow!("{}: {e}", input.display()))
 }
 
@@ -181,12 +200,9 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create the output directory", dir.display()))
         .map_err(CliError::failure)?;
-    let db = super::template::load(&args.template)?;
+    let db = Arc::new(super::template::load(&args.template)?);
     let fitter = new_fitter(&db, options)?;
-    let format = match args.format.unwrap_or(BatchFormat::Glb) {
-        BatchFormat::Glb => MeshFormat::Glb,
-        BatchFormat::Obj => MeshFormat::Obj,
-    };
+    let format = args.format.unwrap_or(MeshFormat::Glb);
 
     let bar = Bar::new();
     bar.start("fitting", inputs.len() as u64);
@@ -211,7 +227,7 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
                 // ever sees a partial file.
                 durability: Durability::NoSync,
             };
-            kfm::write_fit(&db, &fit, &outputs)
+            kfm::write_fit(&*db, &fit, &outputs)
                 .map(drop)
                 .map_err(CliError::failure)
         })();

@@ -7,7 +7,7 @@
 //! landmarks sit on a face-like layout on the front.
 #![allow(dead_code, clippy::unwrap_used)]
 
-use psks::{Fit, Pose, Timings};
+use model::{Camera, Fit, Pose, Timings};
 use template::TemplateDb;
 
 pub const RINGS: usize = 24;
@@ -206,7 +206,7 @@ pub fn template() -> TemplateDb {
     .unwrap()
 }
 
-/// R_head = Rz(roll) · Rx(pitch) · Ry(yaw), the [`psks::Fit`] convention.
+/// R_head = Rz(roll) · Rx(pitch) · Ry(yaw), the [`model::Camera`] convention.
 pub fn rotation(yaw_deg: f64, pitch_deg: f64, roll_deg: f64) -> [[f64; 3]; 3] {
     let (y, p, r) = (
         yaw_deg.to_radians(),
@@ -244,27 +244,30 @@ pub fn fit(
     scale: f64,
     translation: [f64; 2],
 ) -> Fit {
+    let r = rotation(pose[0], pose[1], pose[2]);
     Fit {
-        version: psks::FIT_FORMAT_VERSION,
+        version: model::FIT_FORMAT_VERSION,
+        method: "hand-made".into(),
         template: db.name().to_owned(),
-        alpha,
-        beta,
+        identity_weights: alpha,
+        expression_weights: beta,
         identity_names: db.identity_names().to_vec(),
         expression_names: db.expression_names().to_vec(),
+        camera: Camera::orthographic(
+            nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| r[i][j])),
+            scale,
+            translation,
+        ),
         pose: Pose {
             yaw_deg: pose[0],
             pitch_deg: pose[1],
             roll_deg: pose[2],
         },
-        rotation: rotation(pose[0], pose[1], pose[2]),
-        scale,
-        translation,
-        path: Vec::new(),
-        energy_history: Vec::new(),
+        fitted_landmarks: Vec::new(),
         kendall_error: 0.0,
         nme: 0.0,
-        fitted_landmarks: Vec::new(),
         timings_ms: Timings::default(),
+        details: serde_json::Value::Null,
     }
 }
 

@@ -51,6 +51,8 @@ pub const EXCLUDED: [&str; 5] = [
     "nose/nose-trans-in",
     "nose/nose-trans-out",
 ];
+use crate::rng::SplitMix64;
+
 const OPPOSITES: [(&str, &str); 6] = [
     ("decr", "incr"),
     ("down", "up"),
@@ -61,32 +63,6 @@ const OPPOSITES: [(&str, &str); 6] = [
 ];
 const GENDERS: [&str; 2] = ["female", "male"];
 const AGES: [&str; 2] = ["young", "old"];
-
-/// The splitmix64 generator (Steele, Lea & Flood 2014): tiny, seedable,
-/// well mixed even for consecutive seeds.
-#[derive(Debug, Clone)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator seeded with `seed`.
-    #[must_use]
-    pub const fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `[0, 1)` (53 random bits).
-    #[allow(clippy::cast_precision_loss)]
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// The macro-model target entries (under `targets/`), in a fixed order.
 #[must_use]

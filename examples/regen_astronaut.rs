@@ -1,11 +1,12 @@
 //! Fits an example landmark file (`examples/NAME.json` with `examples/NAME.png`
 //! at the repo root; NAME defaults to `astronaut`) with a synthetic template
 //! database and writes the textured glb, the OBJ and the preview:
-//! `cargo run -p kfm-regen --example astronaut -- DIR [NAME]`.
+//! `cargo run --release --example regen_astronaut -- DIR [NAME]`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and examples may unwrap
-use psks::{FitOptions, Fitter};
-use regen::{Photo, PreviewInput, regenerate, write_glb, write_obj, write_preview};
+use kfm::regen::{Photo, PreviewInput, regenerate, write_glb, write_obj, write_preview};
+use kfm::{FitOptions, Fitter, dlm, template};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -15,17 +16,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or_else(|| "regen-astronaut".into()),
     );
     std::fs::create_dir_all(&dir)?;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let name = std::env::args()
         .nth(2)
         .unwrap_or_else(|| "astronaut".into());
     let landmarks = dlm::read_landmarks(&root.join(format!("examples/{name}.json")))?;
     let photo = Photo::open(&root.join(format!("examples/{name}.png")))?;
-    let db = template::synthetic::generate(&template::synthetic::SyntheticSpec::new(20, 20, 7));
-    let fitter = Fitter::new(&db, &FitOptions::default());
+    let db = Arc::new(template::synthetic::generate(
+        &template::synthetic::SyntheticSpec::new(20, 20, 7),
+    ));
+    let fitter = Fitter::new(Arc::clone(&db), &FitOptions::default())?;
     let fit = fitter.fit(&landmarks)?;
     let t = Instant::now();
-    let mesh = regenerate(&db, &fit)?;
+    let mesh = regenerate(&*db, &fit)?;
     let regen_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     write_glb(&dir.join(format!("{name}.glb")), &mesh, Some(&photo))?;

@@ -1,0 +1,243 @@
+//! kfm's fitting methods as values.
+//!
+//! A [`Method`] names a fitting method and carries its options; [`FitOptions`]
+//! holds the method; a [`Fitter`] is the method built once for one face model
+//! (it owns the `Arc<TemplateDb>` and the method's prepared data), and
+//! [`Fitter::fit`] turns 68 landmarks into a method-neutral [`model::Fit`].
+//!
+//! ```no_run
+//! # fn demo(db: template::TemplateDb, faces: &[dlm::Landmarks]) -> Result<(), model::FitError> {
+//! use std::sync::Arc;
+//! let options: fit::FitOptions = "psks-refine".parse::<fit::Method>().map(fit::FitOptions::from)
+//!     .map_err(|e| model::FitError::InvalidOptions(e.to_string()))?;
+//! let fitter = fit::Fitter::new(Arc::new(db), &options)?;
+//! for face in faces {
+//!     let fit = fitter.fit(face)?;
+//!     println!("{} {:?} NME {:.4}", fit.method, fit.pose, fit.nme);
+//! }
+//! # Ok(()) }
+//! ```
+//!
+//! # Adding a method
+//! One new module in `src/method/` with a type implementing [`FitMethod`],
+//! and one [`Method`] variant (with its arms in [`Method::name`],
+//! [`Method::build`] and [`Method::from_str`](std::str::FromStr) and an entry
+//! in [`Method::ALL`]). Nothing else changes: the CLI lists [`Method::ALL`],
+//! and writers read the [`model::Fit`].
+#![deny(missing_docs)]
+
+pub mod method;
+
+pub use method::FitMethod;
+pub use model::{Fit, FitError};
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+use template::TemplateDb;
+
+/// A fitting method and its options.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "method", content = "options", rename_all = "kebab-case")]
+pub enum Method {
+    /// PSKS as the paper has it (initial search, path search); the options'
+    /// `refine.enabled` is ignored (off). Name `psks`.
+    Psks(psks::PsksOptions),
+    /// PSKS followed by the affine-weight refinement (`psks::Refine`; its
+    /// `ridge` and `rounds` are read from the options, `enabled` is forced on).
+    /// Name `psks-refine`.
+    PsksRefine(psks::PsksOptions),
+}
+
+impl Default for Method {
+    fn default() -> Self {
+        Method::Psks(psks::PsksOptions::default())
+    }
+}
+
+/// The error of parsing a [`Method`] name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown fitting method {0:?}: expected one of {names}", names = Method::names())]
+pub struct ParseMethodError(pub String);
+
+impl Method {
+    /// Every method: its name and a one-line description, in `--help` order.
+    pub const ALL: &'static [(&'static str, &'static str)] = &[
+        (
+            "psks",
+            "the paper's path search in Kendall shape space (convex weights; the default)",
+        ),
+        (
+            "psks-refine",
+            "psks, then affine identity and expression weights with a ridge prior (closer landmarks, ~2 ms more)",
+        ),
+    ];
+
+    /// The method's name (`psks`, `psks-refine`), as in [`Method::ALL`] and `Fit::method`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Psks(_) => "psks",
+            Method::PsksRefine(_) => "psks-refine",
+        }
+    }
+
+    /// The PSKS options of a PSKS method (every method today).
+    #[must_use]
+    pub fn psks_options(&self) -> Option<&psks::PsksOptions> {
+        match self {
+            Method::Psks(o) | Method::PsksRefine(o) => Some(o),
+        }
+    }
+
+    /// [`Method::psks_options`], mutable (e.g. for `--search` and `--dlm`).
+    pub fn psks_options_mut(&mut self) -> Option<&mut psks::PsksOptions> {
+        match self {
+            Method::Psks(o) | Method::PsksRefine(o) => Some(o),
+        }
+    }
+
+    /// Builds the method for one face model (the expensive, once-per-model step).
+    ///
+    /// # Errors
+    /// The method's own: [`FitError::InvalidOptions`],
+    /// [`FitError::DegenerateTemplate`].
+    pub fn build(&self, model: Arc<TemplateDb>) -> Result<Arc<dyn FitMethod>, FitError> {
+        Ok(match self {
+            Method::Psks(o) => Arc::new(method::psks::Psks::try_new(model, o, false)?),
+            Method::PsksRefine(o) => Arc::new(method::psks::Psks::try_new(model, o, true)?),
+        })
+    }
+
+    fn names() -> String {
+        Method::ALL
+            .iter()
+            .map(|(n, _)| format!("{n:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = ParseMethodError;
+
+    /// A method with its default options, by name (any case).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "psks" => Ok(Method::Psks(psks::PsksOptions::default())),
+            "psks-refine" => Ok(Method::PsksRefine(psks::PsksOptions::default())),
+            _ => Err(ParseMethodError(s.to_owned())),
+        }
+    }
+}
+
+/// Options of a fit: which method, with its options. The default is
+/// [`Method::Psks`] with the measured best PSKS options.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FitOptions {
+    /// The method.
+    #[serde(flatten)]
+    pub method: Method,
+}
+
+impl From<Method> for FitOptions {
+    fn from(method: Method) -> Self {
+        Self { method }
+    }
+}
+
+/// A fitting method built for one face model: owns the model (`Arc`) and the
+/// method's prepared data, `Send + Sync + 'static`, and cheap to clone (clones
+/// share the prepared data). Fit from as many threads as you like.
+#[derive(Debug, Clone)]
+pub struct Fitter {
+    model: Arc<TemplateDb>,
+    options: FitOptions,
+    method: Arc<dyn FitMethod>,
+}
+
+impl Fitter {
+    /// Builds `options.method` for `model`.
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOptions`]; [`FitError::DegenerateTemplate`].
+    pub fn new(model: Arc<TemplateDb>, options: &FitOptions) -> Result<Self, FitError> {
+        let method = options.method.build(Arc::clone(&model))?;
+        Ok(Self {
+            model,
+            options: options.clone(),
+            method,
+        })
+    }
+
+    /// Fits 68 landmarks (pixels).
+    ///
+    /// # Errors
+    /// [`FitError::DegenerateLandmarks`] when the landmarks cannot be fitted;
+    /// other variants as the method documents.
+    pub fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+        self.method.fit(landmarks)
+    }
+
+    /// The face model.
+    #[must_use]
+    pub fn template(&self) -> &Arc<TemplateDb> {
+        &self.model
+    }
+
+    /// The options it was built with.
+    #[must_use]
+    pub fn options(&self) -> &FitOptions {
+        &self.options
+    }
+
+    /// The built method.
+    #[must_use]
+    pub fn method(&self) -> &dyn FitMethod {
+        &*self.method
+    }
+}
+
+/// Fits `model` to `landmarks` once (builds a [`Fitter`] for this one call; to
+/// fit many faces, build the `Fitter` once).
+///
+/// # Errors
+/// See [`Fitter::new`] and [`Fitter::fit`].
+pub fn fit(
+    model: &Arc<TemplateDb>,
+    landmarks: &dlm::Landmarks,
+    options: &FitOptions,
+) -> Result<Fit, FitError> {
+    Fitter::new(Arc::clone(model), options)?.fit(landmarks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fitter can be shared by threads and stored in long-lived objects.
+    const _: () = {
+        const fn assert_send_sync_static<T: Send + Sync + 'static>() {}
+        assert_send_sync_static::<Fitter>();
+        assert_send_sync_static::<Arc<dyn FitMethod>>();
+    };
+
+    #[test]
+    fn method_names_round_trip() {
+        for (name, _) in Method::ALL {
+            let m: Method = name.parse().expect("a listed name parses");
+            assert_eq!(m.name(), *name);
+            assert_eq!(m.to_string(), *name);
+        }
+        assert_eq!("PSKS-Refine".parse::<Method>().map(|m| m.name()), Ok("psks-refine"));
+        let e = "bilinear".parse::<Method>().unwrap_err().to_string();
+        assert!(e.contains("bilinear") && e.contains("psks-refine"), "{e}");
+        assert_eq!(FitOptions::default().method.name(), "psks");
+    }
+}

@@ -1,0 +1,21 @@
+//! The fitting methods: one module per method, each a type implementing
+//! [`FitMethod`], built by [`crate::Method::build`].
+
+pub mod psks;
+
+/// A fitting method built for one face model.
+///
+/// `fit` takes `&self` and must be deterministic (the same landmarks give the
+/// same [`model::Fit`] bit for bit, except the timings), so one instance
+/// serves many threads.
+pub trait FitMethod: Send + Sync + std::fmt::Debug {
+    /// The method's name, recorded as `Fit::method` (see [`crate::Method::ALL`]).
+    fn name(&self) -> &str;
+
+    /// Fits 68 landmarks (pixels, x right, y down, iBUG order).
+    ///
+    /// # Errors
+    /// [`model::FitError::DegenerateLandmarks`] when the landmarks cannot be
+    /// fitted; other variants as the method documents.
+    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<model::Fit, model::FitError>;
+}

@@ -1,0 +1,114 @@
+//! The method contract: names, determinism, equivalence with psks, sharing.
+#![allow(clippy::unwrap_used)]
+
+use fit::{FitOptions, Fitter, Method};
+use psks::PsksDetails;
+use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
+use std::sync::{Arc, OnceLock};
+use template::TemplateDb;
+use template::synthetic::{SyntheticSpec, generate};
+
+/// 8 identities: the first 6 are the template, faces are of the other 2.
+fn full() -> &'static TemplateDb {
+    static DB: OnceLock<TemplateDb> = OnceLock::new();
+    DB.get_or_init(|| generate(&SyntheticSpec::new(8, 20, 11).with_vertices(400)))
+}
+
+fn db() -> Arc<TemplateDb> {
+    static DB: OnceLock<Arc<TemplateDb>> = OnceLock::new();
+    Arc::clone(DB.get_or_init(|| Arc::new(identity_subset(full(), 0..6).unwrap())))
+}
+
+fn faces(n: usize) -> Vec<dlm::Landmarks> {
+    let o = SyntheticEvalOptions {
+        faces: n,
+        noise_iod: 0.01,
+        ..SyntheticEvalOptions::default()
+    };
+    ground_truth_faces(full(), 6..8, &o)
+        .iter()
+        .map(|f| dlm::Landmarks::try_from_points(&f.landmarks).unwrap())
+        .collect()
+}
+
+fn untimed(mut f: model::Fit) -> model::Fit {
+    f.timings_ms = model::Timings::default();
+    f
+}
+
+#[test]
+fn every_method_fits_and_records_its_name() {
+    for (name, _) in Method::ALL {
+        let options = FitOptions::from(name.parse::<Method>().unwrap());
+        let fitter = Fitter::new(db(), &options).unwrap();
+        assert_eq!(fitter.method().name(), *name);
+        for face in faces(3) {
+            let fit = fitter.fit(&face).unwrap();
+            assert_eq!(fit.method, *name);
+            assert_eq!(fit.version, model::FIT_FORMAT_VERSION);
+            assert!(fit.nme > 0.0 && fit.nme < 0.1, "{name}: {}", fit.nme);
+            let details = PsksDetails::of(&fit).unwrap();
+            assert!(!details.path.is_empty());
+            if *name == "psks" {
+                assert!(!details.refined);
+            }
+            // Deterministic, and what the convenience function gives.
+            assert_eq!(untimed(fitter.fit(&face).unwrap()), untimed(fit.clone()));
+            assert_eq!(untimed(fit::fit(&db(), &face, &options).unwrap()), untimed(fit));
+        }
+    }
+}
+
+#[test]
+fn psks_methods_are_the_psks_fitter() {
+    let psks_options = psks::PsksOptions::default();
+    let mut on = psks_options.clone();
+    on.refine.enabled = true;
+    for (method, options) in [
+        (Method::Psks(psks_options.clone()), psks_options.clone()),
+        (Method::PsksRefine(psks_options), on),
+    ] {
+        let a = Fitter::new(db(), &FitOptions::from(method)).unwrap();
+        let b = psks::Fitter::new(db(), &options);
+        for face in faces(2) {
+            assert_eq!(untimed(a.fit(&face).unwrap()), untimed(b.fit(&face).unwrap()));
+        }
+    }
+}
+
+#[test]
+fn a_fitter_is_cheap_to_share_across_threads() {
+    let fitter = Fitter::new(db(), &FitOptions::default()).unwrap();
+    let fs = faces(4);
+    let serial: Vec<_> = fs.iter().map(|f| untimed(fitter.fit(f).unwrap())).collect();
+    let handles: Vec<_> = fs
+        .into_iter()
+        .map(|f| {
+            let fitter = fitter.clone();
+            std::thread::spawn(move || untimed(fitter.fit(&f).unwrap()))
+        })
+        .collect();
+    let parallel: Vec<_> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    assert_eq!(serial, parallel);
+}
+
+#[test]
+fn options_round_trip_through_json_and_bad_ones_are_errors() {
+    let mut o = FitOptions::from(Method::PsksRefine(psks::PsksOptions::default()));
+    o.method.psks_options_mut().unwrap().step = 0.05;
+    let json = serde_json::to_string(&o).unwrap();
+    assert!(json.contains("\"method\":\"psks-refine\""), "{json}");
+    assert_eq!(serde_json::from_str::<FitOptions>(&json).unwrap(), o);
+    o.method.psks_options_mut().unwrap().step = 0.0;
+    assert!(matches!(
+        Fitter::new(db(), &o),
+        Err(model::FitError::InvalidOptions(_))
+    ));
+    let fitter = Fitter::new(db(), &FitOptions::default()).unwrap();
+    let mut flat = faces(1)[0].to_arrays();
+    flat[45] = flat[36];
+    let err = fitter
+        .fit(&dlm::Landmarks::try_from_points(&flat).unwrap())
+        .unwrap_err();
+    assert!(matches!(err, model::FitError::DegenerateLandmarks(_)), "{err}");
+}
