@@ -17,6 +17,7 @@ use kfm::template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec};
 use kfm::{FitOptions, FitOutputs, Fitter, MeshFormat};
 use rayon::prelude::*;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 const FACES: usize = 200;
 
@@ -43,12 +44,12 @@ fn landmark_files(db: &TemplateDb, dir: &std::path::Path) -> Vec<PathBuf> {
         .collect()
 }
 
-fn batch(c: &mut Criterion, name: &str, db: &TemplateDb) {
+fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
     let dir = tempfile::tempdir().expect("temp dir");
     let inputs = landmark_files(db, dir.path());
     let out = dir.path().join("out");
     std::fs::create_dir_all(&out).expect("out dir");
-    let fitter = Fitter::new(db, &FitOptions::default());
+    let fitter = Fitter::new(Arc::clone(db), &FitOptions::default()).expect("a fitter");
     let mut g = c.benchmark_group("batch_200");
     g.sample_size(10)
         .throughput(Throughput::Elements(FACES as u64));
@@ -69,7 +70,7 @@ fn batch(c: &mut Criterion, name: &str, db: &TemplateDb) {
                     photo: None,
                     durability: Durability::NoSync,
                 };
-                kfm::write_fit(db, &fit, &outputs).expect("write");
+                kfm::write_fit(&**db, &fit, &outputs).expect("write");
             });
         });
     });
@@ -82,13 +83,13 @@ fn benches(c: &mut Criterion) {
         &LoadOptions::from_env(),
         &NoProgress,
     ) {
-        Ok(db) => batch(c, "default", &db),
+        Ok(db) => batch(c, "default", &Arc::new(db)),
         Err(e) => eprintln!("skipping batch_200/default: {e}"),
     }
     batch(
         c,
         "synthetic_150x20",
-        &generate(&SyntheticSpec::new(150, 20, 7)),
+        &Arc::new(generate(&SyntheticSpec::new(150, 20, 7))),
     );
 }
 

@@ -8,11 +8,12 @@
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
-use kfm::psks::{FitOptions, Fitter};
+use kfm::psks::{Fitter, PsksOptions};
 use kfm::template::synthetic::{SyntheticSpec, generate};
+use std::sync::Arc;
 
 fn bench(c: &mut Criterion) {
-    let db = generate(&SyntheticSpec::new(150, 20, 7));
+    let db = Arc::new(generate(&SyntheticSpec::new(150, 20, 7)));
     let unseen = generate(&SyntheticSpec::new(5, 20, 8).with_vertices(400));
     let o = SyntheticEvalOptions {
         faces: 16,
@@ -20,7 +21,7 @@ fn bench(c: &mut Criterion) {
         ..SyntheticEvalOptions::default()
     };
     let faces = ground_truth_faces(&unseen, 1..5, &o);
-    let fitter = Fitter::new(&db, &FitOptions::default());
+    let fitter = Fitter::new(Arc::clone(&db), &PsksOptions::default());
     let initial: Vec<_> = faces
         .iter()
         .map(|f| {

@@ -7,11 +7,12 @@
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
-use kfm::psks::{FitOptions, Fitter, SearchKind};
+use kfm::psks::{Fitter, PsksOptions, SearchKind};
 use kfm::template::synthetic::{SyntheticSpec, generate};
+use std::sync::Arc;
 
 fn bench(c: &mut Criterion) {
-    let db = generate(&SyntheticSpec::new(150, 20, 7));
+    let db = Arc::new(generate(&SyntheticSpec::new(150, 20, 7)));
     let unseen = generate(&SyntheticSpec::new(5, 20, 8).with_vertices(400));
     let o = SyntheticEvalOptions {
         faces: 16,
@@ -22,10 +23,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("psks_initial_search_150x20");
     for search in [SearchKind::Paper, SearchKind::Factored] {
         let fitter = Fitter::new(
-            &db,
-            &FitOptions {
+            Arc::clone(&db),
+            &PsksOptions {
                 search,
-                ..FitOptions::default()
+                ..PsksOptions::default()
             },
         );
         let name = if search == SearchKind::Paper {

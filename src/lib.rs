@@ -35,8 +35,8 @@
 //! ```
 #![deny(missing_docs)]
 
-pub use dlm;
 pub use ::fit;
+pub use dlm;
 pub use kendall_core;
 pub use model;
 pub use psks;

@@ -235,7 +235,10 @@ mod tests {
             assert_eq!(m.name(), *name);
             assert_eq!(m.to_string(), *name);
         }
-        assert_eq!("PSKS-Refine".parse::<Method>().map(|m| m.name()), Ok("psks-refine"));
+        assert_eq!(
+            "PSKS-Refine".parse::<Method>().map(|m| m.name()),
+            Ok("psks-refine")
+        );
         let e = "bilinear".parse::<Method>().unwrap_err().to_string();
         assert!(e.contains("bilinear") && e.contains("psks-refine"), "{e}");
         assert_eq!(FitOptions::default().method.name(), "psks");

@@ -54,7 +54,10 @@ fn every_method_fits_and_records_its_name() {
             }
             // Deterministic, and what the convenience function gives.
             assert_eq!(untimed(fitter.fit(&face).unwrap()), untimed(fit.clone()));
-            assert_eq!(untimed(fit::fit(&db(), &face, &options).unwrap()), untimed(fit));
+            assert_eq!(
+                untimed(fit::fit(&db(), &face, &options).unwrap()),
+                untimed(fit)
+            );
         }
     }
 }
@@ -71,7 +74,10 @@ fn psks_methods_are_the_psks_fitter() {
         let a = Fitter::new(db(), &FitOptions::from(method)).unwrap();
         let b = psks::Fitter::new(db(), &options);
         for face in faces(2) {
-            assert_eq!(untimed(a.fit(&face).unwrap()), untimed(b.fit(&face).unwrap()));
+            assert_eq!(
+                untimed(a.fit(&face).unwrap()),
+                untimed(b.fit(&face).unwrap())
+            );
         }
     }
 }
@@ -110,5 +116,8 @@ fn options_round_trip_through_json_and_bad_ones_are_errors() {
     let err = fitter
         .fit(&dlm::Landmarks::try_from_points(&flat).unwrap())
         .unwrap_err();
-    assert!(matches!(err, model::FitError::DegenerateLandmarks(_)), "{err}");
+    assert!(
+        matches!(err, model::FitError::DegenerateLandmarks(_)),
+        "{err}"
+    );
 }

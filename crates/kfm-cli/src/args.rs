@@ -109,7 +109,8 @@ pub struct FitArgs {
 }
 
 fn parse_format(s: &str) -> Result<MeshFormat, String> {
-    s.parse().map_err(|e: kfm::regen::ParseMeshFormatError| e.to_string())
+    s.parse()
+        .map_err(|e: kfm::regen::ParseMeshFormatError| e.to_string())
 }
 
 /// The text after `kfm fit --help`'s options: the methods (from

@@ -168,7 +168,12 @@ impl Camera {
         let m = self.rotation.matrix();
         let s = self.scale;
         [
-            [s * m[(0, 0)], s * m[(0, 1)], s * m[(0, 2)], self.translation[0]],
+            [
+                s * m[(0, 0)],
+                s * m[(0, 1)],
+                s * m[(0, 2)],
+                self.translation[0],
+            ],
             [
                 s * -m[(1, 0)],
                 s * -m[(1, 1)],
@@ -305,7 +310,9 @@ mod tests {
     /// The hand-written product the convention is defined by (a test oracle).
     fn reference(y: f64, p: f64, r: f64) -> [[f64; 3]; 3] {
         let mul = |a: [[f64; 3]; 3], b: [[f64; 3]; 3]| -> [[f64; 3]; 3] {
-            std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+            std::array::from_fn(|i| {
+                std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum())
+            })
         };
         let (sy, cy) = y.sin_cos();
         let (sp, cp) = p.sin_cos();
@@ -386,15 +393,25 @@ mod tests {
 
     #[test]
     fn bad_cameras_are_refused_when_read() {
-        let good = serde_json::to_value(Camera::orthographic(head_rotation(0.1, 0.2, 0.3), 2.0, [1.0, 2.0])).unwrap();
+        let good = serde_json::to_value(Camera::orthographic(
+            head_rotation(0.1, 0.2, 0.3),
+            2.0,
+            [1.0, 2.0],
+        ))
+        .unwrap();
         let mut reflection = good.clone();
-        reflection["rotation"] = serde_json::json!([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+        reflection["rotation"] =
+            serde_json::json!([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
         reflection["quaternion"] = serde_json::Value::Null;
-        let e = serde_json::from_value::<Camera>(reflection).unwrap_err().to_string();
+        let e = serde_json::from_value::<Camera>(reflection)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not a rotation"), "{e}");
         let mut disagree = good.clone();
         disagree["quaternion"] = serde_json::json!([0.0, 0.0, 0.0, 1.0]);
-        let e = serde_json::from_value::<Camera>(disagree).unwrap_err().to_string();
+        let e = serde_json::from_value::<Camera>(disagree)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("disagree"), "{e}");
         // The quaternion may be left out.
         let mut bare = good;

@@ -79,7 +79,12 @@ mod tests {
         let (s, c) = 30f64.to_radians().sin_cos();
         let b: Vec<[f64; 2]> = a
             .iter()
-            .map(|p| [2.0 * (c * p[0] - s * p[1]) + 5.0, 2.0 * (s * p[0] + c * p[1]) - 7.0])
+            .map(|p| {
+                [
+                    2.0 * (c * p[0] - s * p[1]) + 5.0,
+                    2.0 * (s * p[0] + c * p[1]) - 7.0,
+                ]
+            })
             .collect();
         let (k, nme) = landmark_errors(&a, &b).unwrap();
         assert!(k < 1e-7, "{k}");
@@ -91,6 +96,8 @@ mod tests {
         ));
         let mut eyes = a.clone();
         eyes[45] = eyes[36];
-        assert!(matches!(inter_ocular(&eyes), Err(FitError::DegenerateLandmarks(m)) if m.contains("coincide")));
+        assert!(
+            matches!(inter_ocular(&eyes), Err(FitError::DegenerateLandmarks(m)) if m.contains("coincide"))
+        );
     }
 }

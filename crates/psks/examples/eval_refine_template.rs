@@ -3,8 +3,10 @@
 //! the template and posed, projected and perturbed as in `psks::eval`; fits
 //! with the refinement off and on at several relative ridges:
 //! `RIDGES="0.01 0.03" cargo run --release -p psks --example eval_refine_template -- CACHE.kfmt [held_out] [faces] [noise] [rounds]`.
+use model::rotation_angle_between;
 use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
-use psks::{FitOptions, Fitter, Refine, rotation_angle_between};
+use psks::{Fitter, PsksOptions, Refine};
+use std::sync::Arc;
 
 fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -29,7 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..SyntheticEvalOptions::default()
     };
     let rounds = arg(5).map_or(2, |r| r as usize);
-    let db = identity_subset(&full, 0..ni - held_out)?;
+    let db = Arc::new(identity_subset(&full, 0..ni - held_out)?);
     let faces = ground_truth_faces(&full, ni - held_out..ni, &o);
     println!(
         "{}: template {}×{}, {} faces of {held_out} held-out identities, noise {:.2}% IOD, rounds {rounds}",
@@ -52,23 +54,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(Some),
     );
     for ridge in configs {
-        let fo = FitOptions {
+        let fo = PsksOptions {
             refine: Refine {
                 enabled: ridge.is_some(),
                 ridge: ridge.unwrap_or(0.1),
                 rounds,
             },
-            ..FitOptions::default()
+            ..PsksOptions::default()
         };
-        let fitter = Fitter::try_new(&db, &fo)?;
+        let fitter = Fitter::try_new(Arc::clone(&db), &fo)?;
         let (mut pose, mut nme, mut ms, mut hits) = (vec![], vec![], vec![], 0usize);
         for f in &faces {
             let fit = fitter.fit_points(&f.landmarks)?;
-            pose.push(rotation_angle_between(&fit.rotation, &f.rotation).to_degrees());
+            pose.push(rotation_angle_between(&fit.camera.rotation, &f.rotation).to_degrees());
             nme.push(fit.nme);
-            ms.push(fit.timings_ms.refine);
-            let top =
-                (0..fit.beta.len()).fold(0, |b, e| if fit.beta[e] > fit.beta[b] { e } else { b });
+            ms.push(fit.timings_ms.stages["refine"]);
+            let top = (0..fit.expression_weights.len()).fold(0, |b, e| {
+                if fit.expression_weights[e] > fit.expression_weights[b] {
+                    e
+                } else {
+                    b
+                }
+            });
             hits += usize::from(top == f.expression);
         }
         let name = ridge.map_or("off".to_owned(), |r| format!("ridge {r}"));

@@ -2,7 +2,8 @@
 //! `cargo run --release -p psks --example profile`.
 #![allow(clippy::unwrap_used)]
 use psks::eval::{SyntheticEvalOptions, ground_truth_faces};
-use psks::{FitOptions, Fitter, SearchKind};
+use psks::{Fitter, PsksOptions, SearchKind};
+use std::sync::Arc;
 use std::time::Instant;
 use template::synthetic::{SyntheticSpec, generate};
 
@@ -11,7 +12,7 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(3);
-    let db = generate(&SyntheticSpec::new(150, 20, 7).with_vertices(400));
+    let db = Arc::new(generate(&SyntheticSpec::new(150, 20, 7).with_vertices(400)));
     let unseen = generate(&SyntheticSpec::new(5, 20, 8).with_vertices(400));
     let o = SyntheticEvalOptions {
         faces: 16,
@@ -26,11 +27,11 @@ fn main() {
         }
         let t = Instant::now();
         let fitter = Fitter::new(
-            &db,
-            &FitOptions {
+            Arc::clone(&db),
+            &PsksOptions {
                 search,
                 step_halvings: halvings,
-                ..FitOptions::default()
+                ..PsksOptions::default()
             },
         );
         println!(
@@ -46,7 +47,7 @@ fn main() {
                 let fit = fitter.path_search(&f.landmarks, &i).unwrap();
                 init.push((t1 - t).as_secs_f64() * 1e3);
                 path.push(t1.elapsed().as_secs_f64() * 1e3);
-                steps.push(fit.path.len());
+                steps.push(psks::PsksDetails::of(&fit).unwrap().path.len());
             }
         }
         let q = |mut v: Vec<f64>| {

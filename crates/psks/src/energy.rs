@@ -232,8 +232,8 @@ pub(crate) fn score(variant: DlmVariant, m: &Moments, v: Vec3) -> f64 {
     match variant {
         DlmVariant::Kendall => {
             let (uv, wv) = (m.u.dot(&v), m.w.dot(&v));
-            let num = m.u.dot(&m.u) + m.w.dot(&m.w) - uv * uv - wv * wv
-                + 2.0 * m.u.cross(&m.w).dot(&v);
+            let num =
+                m.u.dot(&m.u) + m.w.dot(&m.w) - uv * uv - wv * wv + 2.0 * m.u.cross(&m.w).dot(&v);
             (num / d).clamp(0.0, 1.0)
         }
         DlmVariant::Paper => {

@@ -18,12 +18,12 @@
 use crate::details::PsksDetails;
 use crate::fitter::Fitter;
 use crate::options::{PsksOptions, SearchKind};
+use dlm::DlmVariant;
 use model::{FitError, head_rotation, rotation_angle_between, yaw_pitch_roll};
 use nalgebra::Rotation3;
-use std::sync::Arc;
-use dlm::DlmVariant;
 use std::fmt::Write as _;
 use std::ops::Range;
+use std::sync::Arc;
 use template::TemplateDb;
 use template::rng::SplitMix64;
 use template::synthetic::SyntheticSpec;
@@ -362,14 +362,14 @@ fn evaluate(
         yaw.push(angle_diff_deg(ty, fy));
         pitch.push(angle_diff_deg(tp, fp));
         roll.push(angle_diff_deg(tr, fr));
-        let top = fit
-            .expression_weights
-            .iter()
-            .enumerate()
-            .fold(
-                (0, f64::NEG_INFINITY),
-                |b, (i, &x)| if x > b.1 { (i, x) } else { b },
-            );
+        let top =
+            fit.expression_weights
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |b, (i, &x)| if x > b.1 { (i, x) } else { b },
+                );
         hits += usize::from(top.0 == f.expression);
         nme.push(fit.nme);
         ke.push(fit.kendall_error);

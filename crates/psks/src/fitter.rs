@@ -84,18 +84,17 @@ impl Fitter {
         let prepared = Prepared::try_new(&db, options.dlm)?;
         let tensor = (options.search == SearchKind::Paper)
             .then(|| DlmTensor::build(&db, &options.rotation_grid, options.dlm));
-        let views = options
-            .view_grid
-            .yaw_deg
-            .iter()
-            .flat_map(|&y| {
-                options
-                    .view_grid
-                    .pitch_deg
-                    .iter()
-                    .map(move |&p| view_of_head(&head_matrix(y.to_radians(), p.to_radians(), 0.0)))
-            })
-            .collect();
+        let views =
+            options
+                .view_grid
+                .yaw_deg
+                .iter()
+                .flat_map(|&y| {
+                    options.view_grid.pitch_deg.iter().map(move |&p| {
+                        view_of_head(&head_matrix(y.to_radians(), p.to_radians(), 0.0))
+                    })
+                })
+                .collect();
         Ok(Self {
             db,
             options: options.clone(),

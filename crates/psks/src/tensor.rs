@@ -16,8 +16,8 @@
 use crate::energy::{K, Source};
 use crate::options::RotationGrid;
 use crate::pose::{Mat3, Vec3, camera_from_head, head_matrix, row};
-use model::FitError;
 use dlm::DlmVariant;
+use model::FitError;
 use rayon::prelude::*;
 use template::TemplateDb;
 

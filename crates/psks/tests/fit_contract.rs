@@ -2,9 +2,10 @@
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use dlm::DlmVariant;
+use model::{FaceModel, Fit, FitError, head_rotation};
 use psks::eval::{GroundTruthFace, SyntheticEvalOptions, ground_truth_faces, identity_subset};
-use psks::regenerate::{blend_landmarks, image_from_head, project, try_blend_landmarks};
-use psks::{Direction, Fit, FitError, FitOptions, Fitter, SearchKind, head_rotation};
+use psks::{Direction, Fitter, PsksDetails, PsksOptions, SearchKind};
+use std::sync::Arc;
 use std::sync::OnceLock;
 use template::TemplateDb;
 use template::synthetic::{SyntheticSpec, generate};
@@ -15,9 +16,14 @@ fn full_db() -> &'static TemplateDb {
     DB.get_or_init(|| generate(&SyntheticSpec::new(8, 20, 11).with_vertices(400)))
 }
 
-fn template_db() -> &'static TemplateDb {
-    static DB: OnceLock<TemplateDb> = OnceLock::new();
-    DB.get_or_init(|| identity_subset(full_db(), 0..6).unwrap())
+fn template_db() -> Arc<TemplateDb> {
+    static DB: OnceLock<Arc<TemplateDb>> = OnceLock::new();
+    Arc::clone(DB.get_or_init(|| Arc::new(identity_subset(full_db(), 0..6).unwrap())))
+}
+
+/// The PSKS record of a fit.
+fn details(fit: &Fit) -> PsksDetails {
+    PsksDetails::of(fit).unwrap()
 }
 
 fn faces(n: usize, noise: f64, seed: u64) -> Vec<GroundTruthFace> {
@@ -31,17 +37,17 @@ fn faces(n: usize, noise: f64, seed: u64) -> Vec<GroundTruthFace> {
 }
 
 /// The path search alone (the final refinement off: its contract is in tests/refine.rs).
-fn options(search: SearchKind, dlm: DlmVariant) -> FitOptions {
-    let mut o = FitOptions {
+fn options(search: SearchKind, dlm: DlmVariant) -> PsksOptions {
+    let mut o = PsksOptions {
         search,
         dlm,
-        ..FitOptions::default()
+        ..PsksOptions::default()
     };
     o.refine.enabled = false;
     o
 }
 
-fn all_options() -> Vec<FitOptions> {
+fn all_options() -> Vec<PsksOptions> {
     SearchKind::ALL
         .into_iter()
         .flat_map(|s| DlmVariant::ALL.into_iter().map(move |d| options(s, d)))
@@ -53,8 +59,8 @@ fn all_options() -> Vec<FitOptions> {
 fn regenerated_landmarks(db: &TemplateDb, fit: &Fit) -> Vec<[f64; 2]> {
     let lv = db.landmark_vertices();
     let mut mesh = vec![[0.0f64; 3]; db.vertex_count()];
-    for (i, a) in fit.alpha.iter().enumerate() {
-        for (e, b) in fit.beta.iter().enumerate() {
+    for (i, a) in fit.identity_weights.iter().enumerate() {
+        for (e, b) in fit.expression_weights.iter().enumerate() {
             for (m, p) in mesh.iter_mut().zip(db.vertices(i, e)) {
                 for c in 0..3 {
                     m[c] += a * b * f64::from(p[c]);
@@ -62,7 +68,7 @@ fn regenerated_landmarks(db: &TemplateDb, fit: &Fit) -> Vec<[f64; 2]> {
             }
         }
     }
-    lv.iter().map(|&v| project(fit, mesh[v as usize])).collect()
+    lv.iter().map(|&v| fit.project(mesh[v as usize])).collect()
 }
 
 #[test]
@@ -73,16 +79,16 @@ fn blend_of_wrong_length_weights_is_an_error() {
     alpha[1] = 1.0;
     beta[2] = 1.0;
     assert_eq!(
-        try_blend_landmarks(db, &alpha, &beta).unwrap(),
+        db.try_landmarks(&alpha, &beta).unwrap(),
         *db.landmarks(1, 2)
     );
     for (a, b) in [(ni + 1, ne), (ni, ne - 1), (0, 0)] {
-        let err = try_blend_landmarks(db, &vec![0.1; a], &vec![0.1; b]).unwrap_err();
+        let err = db.try_landmarks(&vec![0.1; a], &vec![0.1; b]).unwrap_err();
         assert_eq!(
             err,
             psks::FitError::WeightCount {
-                alpha: a,
-                beta: b,
+                identity_weights: a,
+                expression_weights: b,
                 identities: ni,
                 expressions: ne
             }
@@ -93,14 +99,15 @@ fn blend_of_wrong_length_weights_is_an_error() {
 #[test]
 fn regenerated_mesh_reproduces_the_fitted_landmarks() {
     let db = template_db();
-    for o in all_options().into_iter().chain([FitOptions::default()]) {
-        let fitter = Fitter::new(db, &o);
+    for o in all_options().into_iter().chain([PsksOptions::default()]) {
+        let fitter = Fitter::new(Arc::clone(&db), &o);
         for f in faces(4, 0.01, 5) {
             let fit = fitter.fit_points(&f.landmarks).unwrap();
-            let regen = regenerated_landmarks(db, &fit);
-            let blended = blend_landmarks(db, &fit.alpha, &fit.beta);
+            let regen = regenerated_landmarks(&db, &fit);
+            let blended =
+                FaceModel::landmarks(&*db, &fit.identity_weights, &fit.expression_weights);
             for j in 0..68 {
-                let p = project(&fit, blended[j]);
+                let p = fit.project(blended[j]);
                 for c in 0..2 {
                     assert!(
                         (regen[j][c] - fit.fitted_landmarks[j][c]).abs() < 1e-8,
@@ -110,10 +117,10 @@ fn regenerated_mesh_reproduces_the_fitted_landmarks() {
                 }
             }
             // image_from_head is the scaled F·R_head plus translation.
-            let m = image_from_head(&fit);
+            let m = fit.camera.image_from_head();
             assert!(
-                (m[0][3] - fit.translation[0]).abs() == 0.0
-                    && (m[1][3] - fit.translation[1]).abs() == 0.0
+                (m[0][3] - fit.camera.translation[0]).abs() == 0.0
+                    && (m[1][3] - fit.camera.translation[1]).abs() == 0.0
             );
         }
     }
@@ -123,7 +130,7 @@ fn regenerated_mesh_reproduces_the_fitted_landmarks() {
 fn rotation_matches_pose_and_weights_are_convex() {
     let db = template_db();
     for o in all_options() {
-        let fitter = Fitter::new(db, &o);
+        let fitter = Fitter::new(Arc::clone(&db), &o);
         for f in faces(4, 0.005, 6) {
             let fit = fitter.fit_points(&f.landmarks).unwrap();
             let p = fit.pose;
@@ -134,17 +141,17 @@ fn rotation_matches_pose_and_weights_are_convex() {
             );
             for i in 0..3 {
                 for j in 0..3 {
-                    assert!((r[i][j] - fit.rotation[i][j]).abs() < 1e-12);
+                    assert!((r[(i, j)] - fit.camera.rotation[(i, j)]).abs() < 1e-12);
                 }
             }
-            for w in [&fit.alpha, &fit.beta] {
+            for w in [&fit.identity_weights, &fit.expression_weights] {
                 assert!(w.iter().all(|&x| x >= 0.0));
                 assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
             }
-            assert_eq!(fit.alpha.len(), fit.identity_names.len());
-            assert_eq!(fit.beta.len(), fit.expression_names.len());
-            assert!(fit.scale > 0.0);
-            assert_eq!(fit.version, psks::FIT_FORMAT_VERSION);
+            assert_eq!(fit.identity_weights.len(), fit.identity_names.len());
+            assert_eq!(fit.expression_weights.len(), fit.expression_names.len());
+            assert!(fit.camera.scale > 0.0);
+            assert_eq!(fit.version, model::FIT_FORMAT_VERSION);
         }
     }
 }
@@ -153,13 +160,16 @@ fn rotation_matches_pose_and_weights_are_convex() {
 fn path_list_is_a_chain_of_falling_energies() {
     let db = template_db();
     for o in all_options() {
-        let fitter = Fitter::new(db, &o);
+        let fitter = Fitter::new(Arc::clone(&db), &o);
         for f in faces(3, 0.01, 7) {
             let fit = fitter.fit_points(&f.landmarks).unwrap();
-            assert_eq!(fit.energy_history.len(), fit.path.len() + 1);
-            for (k, s) in fit.path.iter().enumerate() {
-                assert_eq!(s.energy_before, fit.energy_history[k]);
-                assert_eq!(s.energy_after, fit.energy_history[k + 1]);
+            assert_eq!(
+                details(&fit).energy_history.len(),
+                details(&fit).path.len() + 1
+            );
+            for (k, s) in details(&fit).path.iter().enumerate() {
+                assert_eq!(s.energy_before, details(&fit).energy_history[k]);
+                assert_eq!(s.energy_after, details(&fit).energy_history[k + 1]);
                 assert!(s.energy_after < s.energy_before);
                 match s.direction {
                     Direction::Rotation => assert_eq!(s.k, 0.0),
@@ -170,20 +180,21 @@ fn path_list_is_a_chain_of_falling_energies() {
                 }
             }
             assert!(
-                fit.path
+                details(&fit)
+                    .path
                     .iter()
                     .any(|s| s.direction == Direction::Expression)
             );
             // The Kendall variant's energy is the Kendall error of the placed landmarks.
             if o.dlm == DlmVariant::Kendall {
-                let last = *fit.energy_history.last().unwrap();
+                let last = *details(&fit).energy_history.last().unwrap();
                 assert!(
                     (last - fit.kendall_error).abs() < 1e-9,
                     "{last} vs {}",
                     fit.kendall_error
                 );
             }
-            let first = psks::kendall_distance_2d(&f.landmarks, &fit.fitted_landmarks);
+            let first = model::metrics::kendall_error(&f.landmarks, &fit.fitted_landmarks).unwrap();
             assert!((first - fit.kendall_error).abs() < 1e-15);
             assert!(fit.nme > 0.0 && fit.nme < 0.1);
         }
@@ -199,18 +210,21 @@ fn template_faces_are_recovered_exactly() {
     let pts: [[f64; 2]; 68] = x.map(|p| {
         let q = [0, 1].map(|row| {
             let s = if row == 0 { 1.0 } else { -1.0 };
-            s * (r[row][0] * p[0] + r[row][1] * p[1] + r[row][2] * p[2])
+            s * (r[(row, 0)] * p[0] + r[(row, 1)] * p[1] + r[(row, 2)] * p[2])
         });
         [2500.0 * q[0] + 400.0, 2500.0 * q[1] + 300.0]
     });
     for dlm in DlmVariant::ALL {
-        let fit = Fitter::new(db, &options(SearchKind::Factored, dlm))
+        let fit = Fitter::new(Arc::clone(&db), &options(SearchKind::Factored, dlm))
             .fit_points(&pts)
             .unwrap();
         assert!(fit.kendall_error < 1e-6, "{dlm}: {}", fit.kendall_error);
-        assert!(psks::rotation_angle_between(&fit.rotation, &r).to_degrees() < 1e-3);
-        assert!((fit.scale - 2500.0).abs() < 1e-3);
-        assert!(fit.alpha[2] > 0.999 && fit.beta[7] > 0.999, "{dlm}");
+        assert!(model::rotation_angle_between(&fit.camera.rotation, &r).to_degrees() < 1e-3);
+        assert!((fit.camera.scale - 2500.0).abs() < 1e-3);
+        assert!(
+            fit.identity_weights[2] > 0.999 && fit.expression_weights[7] > 0.999,
+            "{dlm}"
+        );
     }
 }
 
@@ -226,20 +240,20 @@ fn the_tensor_finds_a_template_on_the_grid() {
     let pts: [[f64; 2]; 68] = x.map(|p| {
         [0, 1].map(|row| {
             (1.0 - 2.0 * row as f64)
-                * (r[row][0] * p[0] + r[row][1] * p[1] + r[row][2] * p[2])
+                * (r[(row, 0)] * p[0] + r[(row, 1)] * p[1] + r[(row, 2)] * p[2])
                 * 1000.0
         })
     });
     for dlm in DlmVariant::ALL {
-        let init = Fitter::new(db, &options(SearchKind::Paper, dlm))
+        let init = Fitter::new(Arc::clone(&db), &options(SearchKind::Paper, dlm))
             .initial_search(&pts)
             .unwrap();
         assert_eq!((init.identity, init.expression), (4, 3), "{dlm}");
         assert!(init.energy < 1e-3, "{dlm}: {}", init.energy);
         // Roll drops out of the energy, so only the view must match.
         assert!(
-            (init.rotation[2][0] - r[2][0]).abs() < 1e-9
-                && (init.rotation[2][2] - r[2][2]).abs() < 1e-9
+            (init.rotation[(2, 0)] - r[(2, 0)]).abs() < 1e-9
+                && (init.rotation[(2, 2)] - r[(2, 2)]).abs() < 1e-9
         );
     }
 }
@@ -247,13 +261,16 @@ fn the_tensor_finds_a_template_on_the_grid() {
 #[test]
 fn fits_are_deterministic() {
     let db = template_db();
-    for o in all_options().into_iter().chain([FitOptions::default()]) {
-        let (a, b) = (Fitter::new(db, &o), Fitter::new(db, &o));
+    for o in all_options().into_iter().chain([PsksOptions::default()]) {
+        let (a, b) = (
+            Fitter::new(Arc::clone(&db), &o),
+            Fitter::new(Arc::clone(&db), &o),
+        );
         for f in faces(3, 0.02, 8) {
             let mut x = a.fit_points(&f.landmarks).unwrap();
             let mut y = b.fit_points(&f.landmarks).unwrap();
-            x.timings_ms = psks::Timings::default();
-            y.timings_ms = psks::Timings::default();
+            x.timings_ms = model::Timings::default();
+            y.timings_ms = model::Timings::default();
             assert_eq!(
                 serde_json::to_string(&x).unwrap(),
                 serde_json::to_string(&y).unwrap()
@@ -282,7 +299,7 @@ fn close(a: &serde_json::Value, b: &serde_json::Value) -> bool {
 #[test]
 fn fit_round_trips_through_json() {
     let db = template_db();
-    let fit = Fitter::new(db, &FitOptions::default())
+    let fit = Fitter::new(Arc::clone(&db), &PsksOptions::default())
         .fit_points(&faces(1, 0.01, 9)[0].landmarks)
         .unwrap();
     let json = serde_json::to_string_pretty(&fit).unwrap();
@@ -291,7 +308,7 @@ fn fit_round_trips_through_json() {
         &serde_json::to_value(&fit).unwrap(),
         &serde_json::to_value(&back).unwrap()
     ));
-    assert_eq!(back.path.len(), fit.path.len());
+    assert_eq!(details(&back).path.len(), details(&fit).path.len());
     assert!(json.contains("\"direction\": \"expression\""));
 }
 
@@ -300,10 +317,12 @@ fn convenience_fit_equals_the_fitter() {
     let db = template_db();
     let f = &faces(1, 0.01, 10)[0];
     let lm = dlm::Landmarks::try_from_points(&f.landmarks).unwrap();
-    let mut a = psks::fit(db, &lm, &FitOptions::default()).unwrap();
-    let mut b = Fitter::new(db, &FitOptions::default()).fit(&lm).unwrap();
-    a.timings_ms = psks::Timings::default();
-    b.timings_ms = psks::Timings::default();
+    let mut a = psks::fit(&db, &lm, &PsksOptions::default()).unwrap();
+    let mut b = Fitter::new(Arc::clone(&db), &PsksOptions::default())
+        .fit(&lm)
+        .unwrap();
+    a.timings_ms = model::Timings::default();
+    b.timings_ms = model::Timings::default();
     assert_eq!(a, b);
 }
 
@@ -311,35 +330,38 @@ fn convenience_fit_equals_the_fitter() {
 fn bad_inputs_are_errors() {
     let db = template_db();
     for step in [0.0, -0.1, 1.5, f64::NAN] {
-        let o = FitOptions {
+        let o = PsksOptions {
             step,
-            ..FitOptions::default()
+            ..PsksOptions::default()
         };
         assert!(matches!(
-            Fitter::try_new(db, &o),
+            Fitter::try_new(Arc::clone(&db), &o),
             Err(FitError::InvalidOptions(_))
         ));
     }
-    let o = FitOptions {
+    let o = PsksOptions {
         search: SearchKind::Paper,
         rotation_grid: psks::RotationGrid {
             yaw_deg: vec![],
             ..Default::default()
         },
-        ..FitOptions::default()
+        ..PsksOptions::default()
     };
     assert!(matches!(
-        Fitter::try_new(db, &o),
+        Fitter::try_new(Arc::clone(&db), &o),
         Err(FitError::InvalidOptions(_))
     ));
-    let fitter = Fitter::new(db, &FitOptions::default());
+    let fitter = Fitter::new(Arc::clone(&db), &PsksOptions::default());
     assert!(matches!(
         fitter.fit_points(&[[3.0, 4.0]; 68]),
         Err(FitError::DegenerateLandmarks(_))
     ));
     let mut nose = faces(1, 0.0, 12)[0].landmarks;
     nose[27] = nose[30];
-    let paper = Fitter::new(db, &options(SearchKind::Factored, DlmVariant::Paper));
+    let paper = Fitter::new(
+        Arc::clone(&db),
+        &options(SearchKind::Factored, DlmVariant::Paper),
+    );
     assert!(matches!(
         paper.fit_points(&nose),
         Err(FitError::DegenerateLandmarks(_))
@@ -362,27 +384,27 @@ fn search_kind_names_round_trip() {
             .contains("exhaustive")
     );
     assert_eq!(SearchKind::default(), SearchKind::Factored);
-    assert_eq!(FitOptions::default().dlm, DlmVariant::Kendall);
+    assert_eq!(PsksOptions::default().dlm, DlmVariant::Kendall);
 }
 
 #[test]
 fn options_round_trip_through_json() {
-    let o = FitOptions {
+    let o = PsksOptions {
         search: SearchKind::Paper,
         dlm: DlmVariant::Paper,
         step: 0.05,
-        ..FitOptions::default()
+        ..PsksOptions::default()
     };
     let json = serde_json::to_string(&o).unwrap();
     assert!(json.contains("\"search\":\"paper\""), "{json}");
-    assert_eq!(serde_json::from_str::<FitOptions>(&json).unwrap(), o);
+    assert_eq!(serde_json::from_str::<PsksOptions>(&json).unwrap(), o);
     // Missing fields take their defaults.
-    let partial: FitOptions = serde_json::from_str(r#"{"step": 0.2}"#).unwrap();
+    let partial: PsksOptions = serde_json::from_str(r#"{"step": 0.2}"#).unwrap();
     assert_eq!(
         partial,
-        FitOptions {
+        PsksOptions {
             step: 0.2,
-            ..FitOptions::default()
+            ..PsksOptions::default()
         }
     );
 }
@@ -390,18 +412,18 @@ fn options_round_trip_through_json() {
 #[test]
 fn a_fitter_is_shared_across_threads() {
     fn shared<T: Sync + Send>() {}
-    shared::<Fitter<'static>>();
+    shared::<Fitter>();
     let db = template_db();
-    let fitter = Fitter::new(db, &FitOptions::default());
+    let fitter = Fitter::new(Arc::clone(&db), &PsksOptions::default());
     let fs = faces(4, 0.01, 13);
     let serial: Vec<_> = fs
         .iter()
-        .map(|f| fitter.fit_points(&f.landmarks).unwrap().alpha)
+        .map(|f| fitter.fit_points(&f.landmarks).unwrap().identity_weights)
         .collect();
     let parallel: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = fs
             .iter()
-            .map(|f| s.spawn(|| fitter.fit_points(&f.landmarks).unwrap().alpha))
+            .map(|f| s.spawn(|| fitter.fit_points(&f.landmarks).unwrap().identity_weights))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });

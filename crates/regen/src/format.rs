@@ -69,6 +69,12 @@ mod tests {
         }
         assert_eq!(MeshFormat::from_path(Path::new("face.png")), None);
         assert_eq!(MeshFormat::from_path(Path::new("face")), None);
-        assert!("stl".parse::<MeshFormat>().unwrap_err().to_string().contains("stl"));
+        assert!(
+            "stl"
+                .parse::<MeshFormat>()
+                .unwrap_err()
+                .to_string()
+                .contains("stl")
+        );
     }
 }

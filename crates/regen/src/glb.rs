@@ -61,11 +61,7 @@ fn assemble(
 ///
 /// # Errors
 /// As [`glb_bytes`], and [`RegenError::Write`] naming `path`.
-pub fn write_glb(
-    path: &Path,
-    mesh: &FaceMesh,
-    photo: Option<&Photo>,
-) -> Result<(), RegenError> {
+pub fn write_glb(path: &Path, mesh: &FaceMesh, photo: Option<&Photo>) -> Result<(), RegenError> {
     write_glb_with(path, mesh, photo, Durability::Sync)
 }
 

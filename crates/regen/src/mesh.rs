@@ -294,7 +294,11 @@ pub fn regenerate_with(
             .map_err(blend_error)?;
         for (e, &b) in beta.iter().enumerate().filter(|&(_, &b)| b != 0.0) {
             let w = b as f32;
-            for (y, x) in base.as_flattened_mut().iter_mut().zip(blends[e].as_flattened()) {
+            for (y, x) in base
+                .as_flattened_mut()
+                .iter_mut()
+                .zip(blends[e].as_flattened())
+            {
                 *y += w * x;
             }
         }
@@ -421,7 +425,8 @@ fn check_fit(template: &dyn FaceModel, fit: &Fit) -> Result<(), RegenError> {
             beta[e]
         ));
     }
-    let gain = alpha.iter().map(|a| a.abs()).sum::<f64>() * beta.iter().map(|b| b.abs()).sum::<f64>();
+    let gain =
+        alpha.iter().map(|a| a.abs()).sum::<f64>() * beta.iter().map(|b| b.abs()).sum::<f64>();
     if gain.is_nan() || gain > MAX_BLEND_GAIN {
         return invalid(format!(
             "the weights blend the template meshes with gain Σ|α|·Σ|β| = {gain:.3e}, more than {MAX_BLEND_GAIN:.0e}"

@@ -14,12 +14,12 @@
 //! margin, squared, so a face that fills a corner of a large photo still fills
 //! the panel.
 
-use nalgebra::Vector3;
 use crate::atomic::write_atomically;
 use crate::font::glyph;
 use crate::raster::{DepthBuffer, rasterize};
 use crate::{FaceMesh, Photo, RegenError, project};
 use image::{ImageFormat, Rgb, RgbImage};
+use nalgebra::Vector3;
 use std::path::Path;
 
 /// Side of each panel, pixels.

@@ -145,7 +145,10 @@ fn morph_targets_round_trip_and_validate() {
     let weights: Vec<f32> = gmesh.weights().unwrap().to_vec();
     assert_eq!(
         weights,
-        fit.expression_weights.iter().map(|&b| b as f32).collect::<Vec<_>>()
+        fit.expression_weights
+            .iter()
+            .map(|&b| b as f32)
+            .collect::<Vec<_>>()
     );
     let blob = doc.blob.as_deref().unwrap();
     let targets = mesh.morph_targets().unwrap();

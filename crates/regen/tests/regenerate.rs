@@ -25,8 +25,12 @@ fn pose() -> impl Strategy<Value = [f64; 3]> {
 /// The Fit convention, written out independently: pixel = s · P · F · R · X + t.
 fn fit_pixel(fit: &model::Fit, x: [f64; 3]) -> [f64; 2] {
     let f = [1.0, -1.0, -1.0];
-    let rx: [f64; 3] =
-        std::array::from_fn(|i| (0..3).map(|k| fit.camera.rotation[(i, k)] * x[k]).sum::<f64>() * f[i]);
+    let rx: [f64; 3] = std::array::from_fn(|i| {
+        (0..3)
+            .map(|k| fit.camera.rotation[(i, k)] * x[k])
+            .sum::<f64>()
+            * f[i]
+    });
     [
         fit.camera.scale * rx[0] + fit.camera.translation[0],
         fit.camera.scale * rx[1] + fit.camera.translation[1],

@@ -22,11 +22,11 @@ mod shape;
 pub use expression::FACEWAREHOUSE_EXPRESSIONS;
 pub use mean_face::MIRROR;
 
+use crate::rng::SplitMix64;
 use crate::{TemplateDb, TemplateError};
 use identity::BASIS;
 use nalgebra::Vector3;
 use rayon::prelude::*;
-use crate::rng::SplitMix64;
 use std::fmt;
 use std::str::FromStr;
 

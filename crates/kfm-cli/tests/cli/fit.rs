@@ -125,16 +125,23 @@ fn synthetic_face_glb_agrees_with_its_report() {
         report["nme"]
     );
     for key in [
-        "alpha",
-        "beta",
+        "identity_weights",
+        "expression_weights",
+        "camera",
         "pose",
-        "path",
-        "energy_history",
         "kendall_error",
         "timings_ms",
+        "details",
     ] {
         assert!(!report[key].is_null(), "report lacks {key}");
     }
+    assert_eq!(report["method"], "psks");
+    assert_eq!(report["version"], 2);
+    // PSKS's own record: the path list and the energy history.
+    for key in ["path", "energy_history", "refined"] {
+        assert!(!report["details"][key].is_null(), "details lack {key}");
+    }
+    assert_eq!(report["details"]["refined"], false);
     validate_glb(&dir.join("face.glb"));
 }
 
@@ -400,6 +407,10 @@ fn wrong_extension_and_missing_template_are_bad_input() {
     ])
     .bad_input(&["--dlm"]);
     dir.kfm(&[
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--method", "bilinear",
+    ])
+    .bad_input(&["--method", "bilinear", "psks-refine"]);
+    dir.kfm(&[
         "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--image", "nope.png",
     ])
     .bad_input(&["nope.png"]);
@@ -501,8 +512,24 @@ fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
         "--refine",
     ])
     .ok();
+    // `--method psks-refine` is the same fit.
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "method.glb",
+        "--method",
+        "psks-refine",
+    ])
+    .ok();
+    let same = read_json(&dir.join("method.json"));
     let plain = read_json(&dir.join("plain.json"));
     let refined = read_json(&dir.join("refined.json"));
+    assert_eq!(same["identity_weights"], refined["identity_weights"]);
+    assert_eq!(same["fitted_landmarks"], refined["fitted_landmarks"]);
     let nme = |r: &Value| r["nme"].as_f64().expect("nme");
     assert!(
         nme(&refined) <= nme(&plain),
@@ -510,8 +537,21 @@ fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
         nme(&refined),
         nme(&plain)
     );
-    let alpha_sum: f64 = f64s(&refined["alpha"]).iter().sum();
+    assert_eq!(refined["method"], "psks-refine");
+    let alpha_sum: f64 = f64s(&refined["identity_weights"]).iter().sum();
     assert!((alpha_sum - 1.0).abs() < 1e-9, "Σα = {alpha_sum}");
     assert_mesh_matches_report(&dir.join("refined.glb"), &refined);
     validate_glb(&dir.join("refined.glb"));
+}
+
+/// `kfm fit --help` lists every fitting method.
+#[test]
+fn help_lists_the_methods() {
+    let dir = Dir::new();
+    let help = dir.kfm(&["fit", "--help"]);
+    let out = help.stdout();
+    for method in ["psks ", "psks-refine"] {
+        assert!(out.contains(method), "--help lacks {method}: {out}");
+    }
+    assert!(out.contains("--method"), "{out}");
 }
