@@ -443,9 +443,10 @@ fn check_fit(template: &dyn FaceModel, fit: &Fit) -> Result<(), RegenError> {
         ));
     }
     if let Some(p) = camera.perspective {
-        if !(p.focal_px > 0.0 && p.focal_px.is_finite() && p.depth > 0.0 && p.depth.is_finite())
-            || !p.principal_point.iter().all(|c| c.is_finite())
-        {
+        let finite = p.focal_px.is_finite()
+            && p.depth.is_finite()
+            && p.principal_point.iter().all(|c| c.is_finite());
+        if !(finite && p.focal_px > 0.0 && p.depth > 0.0) {
             return invalid(format!("the perspective part {p:?} is not a camera"));
         }
     }

@@ -4,10 +4,11 @@
 //! index files refer to the `v` lines of the OBJ. General OBJ loaders (tobj
 //! among them) renumber vertices by first use in the faces, per group, which
 //! would silently break both; this reader keeps `v` order exactly. It reads
-//! `v` (x y z, extra components ignored), `vt` and `f` (polygons of
+//! `v` (x y z, extra components ignored), `vt`, `g` and `f` (polygons of
 //! `v`, `v/vt`, `v//vn` or `v/vt/vn` corners, 1-based or negative relative
 //! indices; fan-triangulated, so quads become two triangles), and ignores
-//! everything else (normals, groups, materials, smoothing, lines).
+//! everything else (normals, materials, smoothing, lines). [`parse_obj_file`]
+//! is the file as written; [`parse_obj`] the triangulated mesh of it.
 
 use crate::TemplateError;
 use std::path::Path;
@@ -49,104 +50,174 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjMesh, TemplateError> {
         line,
         reason,
     };
-    let mut positions = Vec::new();
-    let mut texcoords: Vec<[f32; 2]> = Vec::new();
-    // Faces as (vertex, optional texcoord) corners, resolved after all lines
-    // so forward references fail with a clear message.
+    let file = parse_obj_file(text).map_err(|e| err(e.line, e.reason))?;
     let mut triangles = Vec::new();
-    let mut corner_uv: Vec<Option<u32>> = Vec::new();
+    let mut corner_uv: Vec<Option<u32>> = vec![None; file.positions.len()];
     let mut all_uv = true;
-    let mut face: Vec<(u32, Option<u32>)> = Vec::with_capacity(8);
-    for (n, line) in text.lines().enumerate() {
-        let line_no = n + 1;
-        let mut tokens = line.split_ascii_whitespace();
-        match tokens.next() {
-            Some("v") => {
-                let mut p = [0f32; 3];
-                for c in &mut p {
-                    *c = tokens
-                        .next()
-                        .and_then(|t| t.parse().ok())
-                        .filter(|x: &f32| x.is_finite())
-                        .ok_or_else(|| err(line_no, format!("bad vertex `{line}`")))?;
-                }
-                positions.push(p);
-            }
-            Some("vt") => {
-                let mut uv = [0f32; 2];
-                for c in &mut uv {
-                    *c = tokens
-                        .next()
-                        .and_then(|t| t.parse().ok())
-                        .filter(|x: &f32| x.is_finite())
-                        .ok_or_else(|| err(line_no, format!("bad texture coordinate `{line}`")))?;
-                }
-                texcoords.push(uv);
-            }
-            Some("f") => {
-                face.clear();
-                for t in tokens {
-                    let mut parts = t.split('/');
-                    let resolve =
-                        |s: &str, count: usize, what: &str| -> Result<u32, TemplateError> {
-                            let i: i64 = s.parse().map_err(|_| {
-                                err(line_no, format!("bad {what} index `{s}` in `{t}`"))
-                            })?;
-                            let k = if i > 0 { i - 1 } else { count as i64 + i };
-                            if i == 0 || k < 0 || k >= count as i64 {
-                                return Err(err(
-                                    line_no,
-                                    format!("{what} index {i} out of range (1..={count} so far)"),
-                                ));
-                            }
-                            Ok(k as u32)
-                        };
-                    let v = resolve(parts.next().unwrap_or(""), positions.len(), "vertex")?;
-                    let vt = match parts.next() {
-                        Some(s) if !s.is_empty() => Some(resolve(s, texcoords.len(), "texture")?),
-                        _ => None,
-                    };
-                    face.push((v, vt));
-                }
-                if face.len() < 3 {
-                    return Err(err(line_no, format!("a face needs 3 corners: `{line}`")));
-                }
-                for k in 1..face.len() - 1 {
-                    triangles.push([face[0].0, face[k].0, face[k + 1].0]);
-                }
-                for &(v, vt) in &face {
-                    all_uv &= vt.is_some();
-                    if corner_uv.len() <= v as usize {
-                        corner_uv.resize(v as usize + 1, None);
-                    }
-                    if corner_uv[v as usize].is_none() {
-                        corner_uv[v as usize] = vt;
-                    }
-                }
-            }
-            _ => {}
+    for face in &file.faces {
+        let v = &face.vertices;
+        for k in 1..v.len() - 1 {
+            triangles.push([v[0], v[k], v[k + 1]]);
+        }
+        all_uv &= !face.uvs.is_empty();
+        for (&v, &t) in face.vertices.iter().zip(&face.uvs) {
+            corner_uv[v as usize].get_or_insert(t);
         }
     }
-    if positions.is_empty() || triangles.is_empty() {
+    if file.positions.is_empty() || triangles.is_empty() {
         return Err(err(
             0,
             format!(
                 "{} vertices and {} faces: not a mesh",
-                positions.len(),
+                file.positions.len(),
                 triangles.len()
             ),
         ));
     }
-    let uvs = (all_uv && !texcoords.is_empty()).then(|| {
-        corner_uv.resize(positions.len(), None);
+    let uvs = (all_uv && !file.texcoords.is_empty()).then(|| {
         corner_uv
             .iter()
-            .map(|t| t.map_or([0.0, 0.0], |t| texcoords[t as usize]))
+            .map(|t| t.map_or([0.0, 0.0], |t| file.texcoords[t as usize]))
             .collect()
     });
     Ok(ObjMesh {
-        positions,
+        positions: file.positions.iter().map(|p| p.map(|c| c as f32)).collect(),
         triangles,
         uvs,
     })
+}
+
+/// A polygon of an OBJ file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjFace {
+    /// Vertex indices (0-based into [`ObjFile::positions`]), ≥ 3.
+    pub vertices: Vec<u32>,
+    /// Texture-coordinate indices (0-based into [`ObjFile::texcoords`]), one
+    /// per vertex, or empty when the face has none.
+    pub uvs: Vec<u32>,
+    /// Index into [`ObjFile::groups`] (0 before any `g` line).
+    pub group: usize,
+}
+
+/// An OBJ file as written, in `v` order: the one OBJ reader of kfm, under
+/// [`parse_obj`] (template folders, FaceWarehouse) and the default model's
+/// `base.obj` (`crate::anny`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ObjFile {
+    /// `v` lines (x y z; extra components ignored).
+    pub positions: Vec<[f64; 3]>,
+    /// `vt` lines (u v), as f32.
+    pub texcoords: Vec<[f32; 2]>,
+    /// `g` names in order of first appearance (empty when there are none).
+    pub groups: Vec<String>,
+    /// `f` lines.
+    pub faces: Vec<ObjFace>,
+}
+
+/// Why OBJ text could not be parsed: the 1-based line and the reason.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjSyntaxError {
+    /// The line, 1-based.
+    pub line: usize,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// Parses OBJ text into an [`ObjFile`]: `v`, `vt`, `g` and `f` lines (corners
+/// `v`, `v/vt`, `v//vn`, `v/vt/vn`, 1-based or negative relative indices,
+/// resolved against the lines so far); everything else is ignored.
+///
+/// # Errors
+/// [`ObjSyntaxError`] for a non-finite or missing coordinate, a bad or
+/// out-of-range index, a face of fewer than 3 corners, or a face with texture
+/// coordinates on some corners only.
+pub fn parse_obj_file(text: &str) -> Result<ObjFile, ObjSyntaxError> {
+    let mut file = ObjFile::default();
+    let mut group = 0;
+    for (n, line) in text.lines().enumerate() {
+        let line_no = n + 1;
+        let err = |reason: String| ObjSyntaxError {
+            line: line_no,
+            reason,
+        };
+        let numbers = |what: &str, out: &mut [f64]| -> Result<(), ObjSyntaxError> {
+            let mut tokens = line.split_ascii_whitespace().skip(1);
+            for c in out {
+                *c = tokens
+                    .next()
+                    .and_then(|t| t.parse().ok())
+                    .filter(|x: &f64| x.is_finite())
+                    .ok_or_else(|| err(format!("bad {what} `{line}`")))?;
+            }
+            Ok(())
+        };
+        match line.split_ascii_whitespace().next() {
+            Some("v") => {
+                let mut p = [0.0; 3];
+                numbers("vertex", &mut p)?;
+                file.positions.push(p);
+            }
+            Some("vt") => {
+                let mut uv = [0.0; 2];
+                numbers("texture coordinate", &mut uv)?;
+                file.texcoords.push(uv.map(|c| c as f32));
+            }
+            Some("g") => {
+                let name = line
+                    .split_ascii_whitespace()
+                    .nth(1)
+                    .unwrap_or("")
+                    .to_owned();
+                group = match file.groups.iter().position(|g| *g == name) {
+                    Some(g) => g,
+                    None => {
+                        file.groups.push(name);
+                        file.groups.len() - 1
+                    }
+                };
+            }
+            Some("f") => {
+                let mut face = ObjFace {
+                    vertices: Vec::with_capacity(4),
+                    uvs: Vec::with_capacity(4),
+                    group,
+                };
+                for t in line.split_ascii_whitespace().skip(1) {
+                    let mut parts = t.split('/');
+                    let resolve =
+                        |s: &str, count: usize, what: &str| -> Result<u32, ObjSyntaxError> {
+                            let i: i64 = s
+                                .parse()
+                                .map_err(|_| err(format!("bad {what} index `{s}` in `{t}`")))?;
+                            let k = if i > 0 { i - 1 } else { count as i64 + i };
+                            if i == 0 || k < 0 || k >= count as i64 {
+                                return Err(err(format!(
+                                    "{what} index {i} out of range (1..={count} so far)"
+                                )));
+                            }
+                            Ok(k as u32)
+                        };
+                    face.vertices.push(resolve(
+                        parts.next().unwrap_or(""),
+                        file.positions.len(),
+                        "vertex",
+                    )?);
+                    if let Some(s) = parts.next().filter(|s| !s.is_empty()) {
+                        face.uvs.push(resolve(s, file.texcoords.len(), "texture")?);
+                    }
+                }
+                if face.vertices.len() < 3 {
+                    return Err(err(format!("a face needs 3 corners: `{line}`")));
+                }
+                if !face.uvs.is_empty() && face.uvs.len() != face.vertices.len() {
+                    return Err(err(format!(
+                        "a face with texture coordinates on some corners only: `{line}`"
+                    )));
+                }
+                file.faces.push(face);
+            }
+            _ => {}
+        }
+    }
+    Ok(file)
 }

@@ -91,29 +91,16 @@ impl<'a> Wheel<'a> {
     }
 }
 
-/// One face of `base.obj`: vertex and texture-coordinate indices (0-based)
-/// and the index of its group in [`Obj::groups`].
-#[derive(Debug, Clone)]
-pub struct ObjFace {
-    /// Vertex indices.
-    pub vertices: Vec<u32>,
-    /// Texture-coordinate indices, one per vertex when present.
-    pub uvs: Vec<u32>,
-    /// Group index.
-    pub group: usize,
-}
+/// The parts of `base.obj` kfm uses: the file as written (positions in
+/// decimetres), by the one OBJ reader, [`crate::obj::parse_obj_file`].
+pub type Obj = crate::obj::ObjFile;
 
-/// The parts of `base.obj` kfm uses.
-#[derive(Debug, Clone, Default)]
-pub struct Obj {
-    /// Positions, decimetres.
-    pub positions: Vec<[f64; 3]>,
-    /// Texture coordinates.
-    pub uvs: Vec<[f32; 2]>,
-    /// Group names in order of first appearance.
-    pub groups: Vec<String>,
-    /// Faces.
-    pub faces: Vec<ObjFace>,
+/// Parses `base.obj`.
+///
+/// # Errors
+/// [`AnnyError::Parse`] naming the line.
+pub fn parse_obj(wheel: &Wheel<'_>, text: &str) -> Result<Obj, AnnyError> {
+    crate::obj::parse_obj_file(text).map_err(|e| wheel.parse(BASE_OBJ, e.line, e.reason))
 }
 
 fn numbers<const N: usize>(fields: &mut std::str::SplitAsciiWhitespace<'_>) -> Option<[f64; N]> {
@@ -122,69 +109,6 @@ fn numbers<const N: usize>(fields: &mut std::str::SplitAsciiWhitespace<'_>) -> O
         *o = fields.next()?.parse().ok()?;
     }
     Some(out)
-}
-
-/// Parses `base.obj`.
-pub fn parse_obj(wheel: &Wheel<'_>, text: &str) -> Result<Obj, AnnyError> {
-    let mut obj = Obj::default();
-    let mut group = 0;
-    let mut group_index: HashMap<String, usize> = HashMap::new();
-    for (k, line) in text.lines().enumerate() {
-        let bad = |m: &str| wheel.parse(BASE_OBJ, k + 1, m.to_string());
-        let mut f = line.split_ascii_whitespace();
-        match f.next() {
-            Some("v") => obj
-                .positions
-                .push(numbers::<3>(&mut f).ok_or_else(|| bad("bad vertex"))?),
-            Some("vt") => {
-                let [u, v] = numbers::<2>(&mut f).ok_or_else(|| bad("bad texture coordinate"))?;
-                #[allow(clippy::cast_possible_truncation)]
-                obj.uvs.push([u as f32, v as f32]);
-            }
-            Some("g") => {
-                let name = f.next().unwrap_or("").to_string();
-                let next = group_index.len();
-                group = *group_index.entry(name.clone()).or_insert_with(|| {
-                    obj.groups.push(name);
-                    next
-                });
-            }
-            Some("f") => {
-                let mut face = ObjFace {
-                    vertices: Vec::with_capacity(4),
-                    uvs: Vec::with_capacity(4),
-                    group,
-                };
-                for corner in f {
-                    let mut parts = corner.split('/');
-                    let index =
-                        |s: Option<&str>| -> Option<u32> { s?.parse::<u32>().ok()?.checked_sub(1) };
-                    face.vertices
-                        .push(index(parts.next()).ok_or_else(|| bad("bad face vertex"))?);
-                    if let Some(t) = index(parts.next()) {
-                        face.uvs.push(t);
-                    }
-                }
-                if face.vertices.len() < 3 {
-                    return Err(bad("face with fewer than 3 vertices"));
-                }
-                if !face.uvs.is_empty() && face.uvs.len() != face.vertices.len() {
-                    return Err(bad("face with texture coordinates on some corners only"));
-                }
-                obj.faces.push(face);
-            }
-            _ => {}
-        }
-    }
-    let n = obj.positions.len();
-    for (k, face) in obj.faces.iter().enumerate() {
-        if face.vertices.iter().any(|&v| v as usize >= n)
-            || face.uvs.iter().any(|&t| t as usize >= obj.uvs.len())
-        {
-            return Err(wheel.parse(BASE_OBJ, 0, format!("face {k} refers past the vertex list")));
-        }
-    }
-    Ok(obj)
 }
 
 /// A sparse target: `(vertex of base.obj, delta in decimetres)`.
@@ -349,7 +273,7 @@ pub(crate) mod tests {
         let w = Wheel::open(&bytes, "w".into()).unwrap();
         let obj = parse_obj(&w, QUAD_OBJ).unwrap();
         assert_eq!(obj.positions.len(), 4);
-        assert_eq!(obj.uvs.len(), 4);
+        assert_eq!(obj.texcoords.len(), 4);
         assert_eq!(
             obj.groups,
             vec!["body".to_string(), "helper-tongue".to_string()]

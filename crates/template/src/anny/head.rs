@@ -87,7 +87,7 @@ pub fn select(obj: &Obj, weight: &[f64]) -> Head {
             triangles.push([c[0], c[k], c[k + 1]]);
         }
         for (&v, &t) in c.iter().zip(&f.uvs) {
-            uvs[v as usize].get_or_insert(obj.uvs[t as usize]);
+            uvs[v as usize].get_or_insert(obj.texcoords[t as usize]);
         }
     }
     let uvs = uvs.into_iter().collect::<Option<Vec<_>>>();
@@ -103,7 +103,8 @@ pub fn select(obj: &Obj, weight: &[f64]) -> Head {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::anny::assets::{Obj, ObjFace};
+    use crate::anny::assets::Obj;
+    use crate::obj::ObjFace;
 
     /// Two quads in the body (one of them on a low-weight vertex) and a helper quad.
     fn obj() -> Obj {
@@ -114,7 +115,7 @@ mod tests {
         };
         Obj {
             positions: (0..8).map(|i| [f64::from(i), 0.0, 0.0]).collect(),
-            uvs: (0..8).map(|i| [i as f32 / 8.0, 0.0]).collect(),
+            texcoords: (0..8).map(|i| [i as f32 / 8.0, 0.0]).collect(),
             groups: vec!["body".into(), "helper-tongue".into()],
             faces: vec![
                 face([2, 3, 4, 5], 0),
