@@ -128,7 +128,7 @@ fn agrees_with_geomstats() {
 
 #[test]
 fn reference_table_of_design_md() {
-    // DESIGN.md: a 68×2 set vs a copy rotated 30°, scaled and shifted → 0 and 30°; identical → 0 and 0°.
+    // The reference pair: a 68×2 set vs a copy rotated 30°, scaled and shifted → 0 and 30°; identical → 0 and 0°.
     let doc = reference();
     let find = |name: &str| {
         doc["cases"]

@@ -144,7 +144,7 @@ proptest! {
 
 #[test]
 fn thirty_degrees_scaled_and_shifted_is_distance_zero() {
-    // The DESIGN.md reference pair: a set vs a copy rotated 30°, scaled and shifted.
+    // The reference pair (also in `tests/geomstats.rs`): a set vs a copy rotated 30°, scaled and shifted.
     let a: Vec<Point<2>> = (0..68)
         .map(|j| {
             let t = j as f64 * 0.37;

@@ -21,7 +21,7 @@
 //!
 //! Modules, each importing only those before it: `pose` → `energy`, `view` →
 //! `prepared`, `tensor` → `factored`, `path` → `camera` → `refine` → `fitter`
-//! (the orchestration); `details` and `options` are plain data.
+//! (the orchestration) → `eval`; `details` and `options` are plain data.
 //!
 //! ```no_run
 //! # fn demo(db: std::sync::Arc<template::TemplateDb>, faces: &[dlm::Landmarks]) -> Result<(), model::FitError> {

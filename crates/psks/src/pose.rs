@@ -5,7 +5,7 @@
 //! convention is documented in `model`'s camera module). A head-frame point X
 //! lands at pixel `scale · (q₁·X, q₂·X) + translation`, with `q₁ = r₁`,
 //! `q₂ = −r₂`, `q₃ = q₁ × q₂ = −r₃` (rows of R_head: r₁, r₂, r₃). The 2D Kendall
-//! distance of the projection depends on `v = q₃` alone (see [`crate::energy`]).
+//! distance of the projection depends on `v = q₃` alone (see the `energy` module).
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -111,7 +111,7 @@ const BROW_RAISER: [(&str, f64); 5] = {
     [("browInnerUp", 0.9), a, b, c, d]
 };
 
-/// FaceWarehouse's 20 expressions (DESIGN.md order); 0 is neutral.
+/// FaceWarehouse's 20 expressions, in the order every kfm template uses; 0 is neutral.
 pub const EXPRESSIONS: [Expression; 20] = [
     Expression {
         name: "neutral",
