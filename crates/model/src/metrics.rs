@@ -95,7 +95,7 @@ mod tests {
             Err(FitError::DegenerateLandmarks(_))
         ));
         let mut eyes = a.clone();
-        eyes[45] = eyes[36];
+        eyes[OUTER_EYE_LEFT] = eyes[OUTER_EYE_RIGHT];
         assert!(
             matches!(inter_ocular(&eyes), Err(FitError::DegenerateLandmarks(m)) if m.contains("coincide"))
         );

@@ -26,6 +26,10 @@ use std::ops::Range;
 use std::sync::Arc;
 use template::TemplateDb;
 use template::rng::SplitMix64;
+
+/// The outer eye corners (the inter-ocular distance of the benchmark).
+const R: usize = dlm::scheme::OUTER_EYE_RIGHT;
+const L: usize = dlm::scheme::OUTER_EYE_LEFT;
 use template::synthetic::SyntheticSpec;
 
 /// The configuration of [`run_synthetic`]. The default is the paper's scale: a
@@ -134,7 +138,7 @@ pub fn ground_truth_faces(
             ];
             let mut p = x.map(|x| [0, 1].map(|r| q[r][0] * x[0] + q[r][1] * x[1] + q[r][2] * x[2]));
             let iod3 = (0..3)
-                .map(|c| (x[36][c] - x[45][c]).powi(2))
+                .map(|c| (x[R][c] - x[L][c]).powi(2))
                 .sum::<f64>()
                 .sqrt();
             let scale = rng.range(120.0, 360.0) / iod3.max(1e-12);
@@ -142,7 +146,7 @@ pub fn ground_truth_faces(
             for pt in &mut p {
                 *pt = [scale * pt[0] + t[0], scale * pt[1] + t[1]];
             }
-            let iod = (p[36][0] - p[45][0]).hypot(p[36][1] - p[45][1]);
+            let iod = (p[R][0] - p[L][0]).hypot(p[R][1] - p[L][1]);
             for pt in &mut p {
                 pt[0] += options.noise_iod * iod * rng.normal();
                 pt[1] += options.noise_iod * iod * rng.normal();
@@ -430,7 +434,7 @@ fn vertex_error(
     }
     let lm = truth.landmarks(f.identity, f.expression);
     let iod = (0..3)
-        .map(|c| (lm[36][c] - lm[45][c]).powi(2))
+        .map(|c| (lm[R][c] - lm[L][c]).powi(2))
         .sum::<f64>()
         .sqrt();
     let true_mesh = truth.vertices(f.identity, f.expression);

@@ -264,7 +264,10 @@ pub(crate) fn normalise(
         }
     }
     let centre: [f64; 3] = std::array::from_fn(|c| 0.5 * (lo[c] + hi[c]));
-    let (a, b) = (mesh[landmarks[36] as usize], mesh[landmarks[45] as usize]);
+    let (a, b) = (
+        mesh[landmarks[dlm::scheme::OUTER_EYE_RIGHT] as usize],
+        mesh[landmarks[dlm::scheme::OUTER_EYE_LEFT] as usize],
+    );
     let eyes = (0..3)
         .map(|c| f64::from(a[c] - b[c]).powi(2))
         .sum::<f64>()

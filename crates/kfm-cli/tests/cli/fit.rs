@@ -499,32 +499,16 @@ fn a_batch_never_overwrites_its_inputs() {
 fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
     let dir = Dir::new();
     dir.write("in.json", json_points(&synthetic_faces(2)[1]));
-    dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "-o", "plain.glb"])
-        .ok();
-    dir.kfm(&[
-        "fit",
-        "-t",
-        TEMPLATE,
-        "-l",
-        "in.json",
-        "-o",
-        "refined.glb",
-        "--refine",
-    ])
-    .ok();
-    // `--method psks-refine` is the same fit.
-    dir.kfm(&[
-        "fit",
-        "-t",
-        TEMPLATE,
-        "-l",
-        "in.json",
-        "-o",
-        "method.glb",
-        "--method",
-        "psks-refine",
-    ])
-    .ok();
+    // `--refine` is kept as the alias of `--method psks-refine`: the same fit.
+    for (out, extra) in [
+        ("plain.glb", &[][..]),
+        ("refined.glb", &["--refine"][..]),
+        ("method.glb", &["--method", "psks-refine"][..]),
+    ] {
+        let mut args = vec!["fit", "-t", TEMPLATE, "-l", "in.json", "-o", out];
+        args.extend_from_slice(extra);
+        dir.kfm(&args).ok();
+    }
     let same = read_json(&dir.join("method.json"));
     let plain = read_json(&dir.join("plain.json"));
     let refined = read_json(&dir.join("refined.json"));
