@@ -9,7 +9,7 @@ use holdout::generator::{Projection, Scene};
 use holdout::silhouette::PosedMesh;
 use holdout::{Generator, HoldoutConfig, Pose};
 use image::{Rgb, RgbImage};
-use template::anny::identity::SplitMix64;
+use template::rng::SplitMix64;
 
 fn dot(img: &mut RgbImage, x: f64, y: f64, r: i64, c: Rgb<u8>) {
     for dy in -r..=r {

@@ -33,6 +33,16 @@ pub enum HoldoutError {
         /// Which input.
         what: &'static str,
     },
+    /// A fitting method failed on a benchmark face.
+    #[error("face {face}: {method} failed: {source}")]
+    Fit {
+        /// The face index.
+        face: usize,
+        /// The method's name.
+        method: &'static str,
+        /// The cause.
+        source: model::FitError,
+    },
     /// A metric was asked for a calibration from no faces.
     #[error("the frame-offset calibration needs at least one frontal face")]
     EmptyCalibration,

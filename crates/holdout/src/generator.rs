@@ -47,8 +47,9 @@ use serde::{Deserialize, Serialize};
 use template::Progress;
 use template::anny::AnnyOptions;
 use template::anny::expression::FACE_UNITS;
-use template::anny::identity::{self, Macro, SplitMix64};
+use template::anny::identity::{self, Macro};
 use template::anny::sources::{Sources, bbox_centre};
+use template::rng::SplitMix64;
 
 /// First identity stream index of the hold-out sets (far above the template's 0…149).
 pub const IDENTITY_BASE: u64 = 1 << 40;
@@ -82,17 +83,6 @@ pub fn identity_stream(seed: u64, k: usize) -> u64 {
     let k = k as u64;
     assert!(k < FACES_PER_SEED, "face index {k} ≥ 2^24");
     IDENTITY_BASE + (seed & 0xffff) * FACES_PER_SEED + k
-}
-
-/// The standard normal from two uniforms (Box–Muller, cosine branch).
-fn normal(rng: &mut SplitMix64) -> f64 {
-    let u1 = 1.0 - rng.uniform(); // (0, 1]
-    let u2 = rng.uniform();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
-fn between(rng: &mut SplitMix64, r: [f64; 2]) -> f64 {
-    r[0] + (r[1] - r[0]) * rng.uniform()
 }
 
 #[allow(
@@ -395,10 +385,10 @@ impl Generator {
             pitch_deg: sym(rng, c.pitch_max_deg),
             roll_deg: sym(rng, c.roll_max_deg),
         };
-        let focal_mm = between(rng, c.focal_mm);
+        let focal_mm = rng.range(c.focal_mm[0], c.focal_mm[1]);
         let (w, h) = (f64::from(c.image.width), f64::from(c.image.height));
         let focal_px = focal_mm / SENSOR_MM * w;
-        let depth = between(rng, c.depth_m);
+        let depth = rng.range(c.depth_m[0], c.depth_m[1]);
         let jx = sym(rng, c.centre_jitter) * w;
         let jy = sym(rng, c.centre_jitter) * h;
         let n = c.units[0] + below(rng, c.units[1] - c.units[0] + 1);
@@ -407,7 +397,7 @@ impl Generator {
         for j in 0..n {
             let pick = j + below(rng, pool.len() - j);
             pool.swap(j, pick);
-            expression.push((pool[j], between(rng, c.unit_weight)));
+            expression.push((pool[j], rng.range(c.unit_weight[0], c.unit_weight[1])));
         }
         expression.sort_by_key(|u| u.0);
         let projection = if k % 2 == 0 {
@@ -570,7 +560,7 @@ impl Generator {
         };
         let sigma = self.config.noise_iod * iod;
         let noise: Vec<[f64; 2]> = (0..LANDMARK_COUNT)
-            .map(|_| [sigma * normal(rng), sigma * normal(rng)])
+            .map(|_| [sigma * rng.normal(), sigma * rng.normal()])
             .collect();
         let noisy = |clean: &[[f64; 2]; LANDMARK_COUNT]| -> Result<Landmarks, HoldoutError> {
             let mut pts = [Point::<2>::zeros(); LANDMARK_COUNT];
@@ -665,7 +655,7 @@ mod tests {
     #[test]
     fn normal_draws_are_standard() {
         let mut rng = SplitMix64::new(11);
-        let v: Vec<f64> = (0..20_000).map(|_| normal(&mut rng)).collect();
+        let v: Vec<f64> = (0..20_000).map(|_| rng.normal()).collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
         assert!(

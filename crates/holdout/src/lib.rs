@@ -30,6 +30,7 @@ mod config;
 mod error;
 pub mod generator;
 pub mod metrics;
+pub mod run;
 pub mod silhouette;
 mod table;
 

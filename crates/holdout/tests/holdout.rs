@@ -7,9 +7,9 @@ use holdout::generator::Projection;
 use holdout::{Generator, HoldoutConfig, Pose, Scene};
 use nalgebra::Vector3;
 use std::sync::OnceLock;
-use template::anny::identity::SplitMix64;
 use template::anny::sources::template_expression_units;
 use template::anny::{AnnyError, AnnyOptions, Sources, expression};
+use template::rng::SplitMix64;
 
 fn sources() -> Option<&'static Sources> {
     static S: OnceLock<Option<Sources>> = OnceLock::new();

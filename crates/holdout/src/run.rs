@@ -1,0 +1,71 @@
+//! Scoring a fitting method ([`fit::Fitter`]) on the benchmark.
+//!
+//! A fit's 3D landmarks in camera coordinates are its model's landmark
+//! vertices `M(α, β)` posed by the camera's rotation, `R_head · X` (glTF camera
+//! axes; translation and scale do not matter to the metrics); its 2D landmarks
+//! are `Fit::fitted_landmarks`.
+
+use crate::metrics::{self, Estimate, FrameOffset, Score};
+use crate::{Face, HoldoutError, Jaw, Table};
+use model::{FaceModel, LANDMARK_COUNT};
+use rayon::prelude::*;
+
+/// One fit of `face` (jaw variant `jaw`) with `fitter`, as an [`Estimate`].
+///
+/// # Errors
+/// [`HoldoutError::Fit`] when the method fails on the face.
+pub fn estimate(fitter: &fit::Fitter, face: &Face, jaw: Jaw) -> Result<Estimate, HoldoutError> {
+    let failed = |e: model::FitError| HoldoutError::Fit {
+        face: face.index,
+        method: fitter.options().method.name(),
+        source: e,
+    };
+    let t = std::time::Instant::now();
+    let fit = fitter.fit(face.landmarks(jaw)).map_err(failed)?;
+    let millis = t.elapsed().as_secs_f64() * 1e3;
+    let head = fitter
+        .template()
+        .try_landmarks(&fit.identity_weights, &fit.expression_weights)
+        .map_err(failed)?;
+    let r = fit.camera.rotation;
+    let landmarks_3d = head.map(|x| (r * nalgebra::Vector3::from(x)).into());
+    let landmarks_2d: [[f64; 2]; LANDMARK_COUNT] =
+        fit.fitted_landmarks.as_slice().try_into().map_err(|_| {
+            failed(model::FitError::DegenerateLandmarks(format!(
+                "the method returned {} fitted landmarks",
+                fit.fitted_landmarks.len()
+            )))
+        })?;
+    Ok(Estimate {
+        landmarks_3d,
+        landmarks_2d,
+        millis: Some(millis),
+    })
+}
+
+/// Scores `fitter` on `faces` (both jaw variants) after calibrating its frame
+/// offset on the frontal `calibration` faces (fixed jaw), in parallel; adds a
+/// row group named `name` to `table` and returns the scores.
+///
+/// # Errors
+/// The first failing fit or metric ([`HoldoutError`]).
+pub fn evaluate(
+    name: &str,
+    fitter: &fit::Fitter,
+    faces: &[Face],
+    calibration: &[Face],
+    table: &mut Table,
+) -> Result<Vec<Score>, HoldoutError> {
+    let cal: Vec<Estimate> = calibration
+        .par_iter()
+        .map(|f| estimate(fitter, f, Jaw::Fixed))
+        .collect::<Result<_, _>>()?;
+    let offset = FrameOffset::calibrate(calibration.iter().zip(&cal))?;
+    let scores: Vec<Score> = faces
+        .par_iter()
+        .flat_map_iter(|face| Jaw::ALL.into_iter().map(move |jaw| (face, jaw)))
+        .map(|(face, jaw)| metrics::score(face, jaw, &estimate(fitter, face, jaw)?, &offset))
+        .collect::<Result<_, _>>()?;
+    table.add(name, offset, &scores);
+    Ok(scores)
+}
