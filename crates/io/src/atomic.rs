@@ -295,3 +295,56 @@ pub fn write_bytes_atomically(
 ) -> Result<(), IoError> {
     write_atomically(path, durability, |w| w.write_all(bytes))
 }
+
+/// A private temporary directory `.kfm-XXXXXX.tmp` inside another, locked
+/// while it exists (so [`crate::clean_stale_temps`] leaves it alone) and
+/// removed with its contents on drop — or by [`crate::remove_live_temps`].
+#[derive(Debug)]
+pub struct PrivateDir {
+    dir: Option<tempfile::TempDir>,
+    path: PathBuf,
+    _lock: Option<File>,
+}
+
+impl PrivateDir {
+    /// Creates the directory (mode 0700) in `parent`.
+    ///
+    /// # Errors
+    /// [`IoError::Write`] naming `parent`.
+    pub fn new_in(parent: &Path) -> Result<Self, IoError> {
+        let dir = tempfile::Builder::new()
+            .prefix(TEMP_PREFIX)
+            .suffix(TEMP_SUFFIX)
+            .rand_bytes(6)
+            .tempdir_in(parent)
+            .map_err(|source| IoError::Write {
+                path: parent.to_path_buf(),
+                source,
+            })?;
+        let path = dir.path().to_path_buf();
+        live::register(&path);
+        let lock = File::open(&path).ok();
+        #[cfg(unix)]
+        if let Some(f) = &lock {
+            let _ = rustix::fs::flock(f, rustix::fs::FlockOperation::NonBlockingLockExclusive);
+        }
+        Ok(Self {
+            dir: Some(dir),
+            path,
+            _lock: lock,
+        })
+    }
+
+    /// The directory.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for PrivateDir {
+    fn drop(&mut self) {
+        drop(self.dir.take());
+        live::unregister(&self.path);
+    }
+}

@@ -34,7 +34,7 @@ mod read;
 mod stale;
 
 pub use atomic::{
-    Durability, TEMP_PREFIX, TEMP_SUFFIX, Target, classify, write_atomically,
+    Durability, PrivateDir, TEMP_PREFIX, TEMP_SUFFIX, Target, classify, write_atomically,
     write_bytes_atomically,
 };
 pub use commit::Transaction;

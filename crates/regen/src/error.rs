@@ -79,3 +79,13 @@ pub enum RegenError {
         source: io::Error,
     },
 }
+
+impl From<kfm_io::IoError> for RegenError {
+    /// Every failed write becomes [`RegenError::Write`] naming the output.
+    fn from(e: kfm_io::IoError) -> Self {
+        Self::Write {
+            path: e.path().to_path_buf(),
+            source: e.into_io(),
+        }
+    }
+}

@@ -22,7 +22,7 @@
 //!
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices.
 
-use crate::atomic::{Durability, write_atomically_with};
+use kfm_io::{Durability, write_atomically};
 use crate::photo::{Photo, PhotoProjection, project_photo};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
@@ -57,7 +57,7 @@ fn assemble(
     build(mesh, texture)
 }
 
-/// Writes [`glb_bytes`] to `path` atomically and durably ([`crate::write_atomically`]).
+/// Writes [`glb_bytes`] to `path` atomically and durably ([`kfm_io::write_atomically`]).
 ///
 /// # Errors
 /// As [`glb_bytes`], and [`RegenError::Write`] naming `path`.
@@ -81,9 +81,9 @@ pub fn write_glb_with(
 ) -> Result<(), RegenError> {
     let glb = assemble(mesh, photo)?;
     // Straight into the file: no copy of the whole asset in memory.
-    write_atomically_with(path, durability, |w| {
+    Ok(write_atomically(path, durability, |w| {
         glb.to_writer(w).map_err(std::io::Error::other)
-    })
+    })?)
 }
 
 /// Writes template mesh (identity, expression), unposed in the head frame and

@@ -12,7 +12,6 @@
 //! becomes a texture in [`photo`]; the glTF layout in [`glb`].
 #![deny(missing_docs)]
 
-mod atomic;
 mod error;
 mod font;
 pub mod glb;
@@ -22,13 +21,14 @@ pub mod photo;
 pub mod preview;
 mod raster;
 
-pub use atomic::{Durability, write_atomically, write_atomically_with, write_bytes_atomically};
+/// How durable a write is (every writer goes through [`kfm_io`]).
+pub use kfm_io::Durability;
 pub use error::RegenError;
 pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
 pub use mesh::{
     FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, RegenOptions, image_from_model,
     project, regenerate, regenerate_with, vertex_normals,
 };
-pub use obj::write_obj;
+pub use obj::{obj_files, obj_side_files, write_obj, write_obj_with};
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};
 pub use preview::{PreviewInput, preview, write_preview};

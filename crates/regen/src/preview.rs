@@ -14,7 +14,7 @@
 //! margin, squared, so a face that fills a corner of a large photo still fills
 //! the panel.
 
-use crate::atomic::write_atomically;
+use kfm_io::{Durability, write_bytes_atomically};
 use crate::font::glyph;
 use crate::raster::{DepthBuffer, rasterize};
 use crate::{FaceMesh, Photo, RegenError, project};
@@ -270,7 +270,7 @@ pub fn write_preview(path: &Path, input: &PreviewInput<'_>) -> Result<(), RegenE
             path: path.to_path_buf(),
             source: std::io::Error::other(e),
         })?;
-    write_atomically(path, |w| w.write_all(&png))
+    Ok(write_bytes_atomically(path, Durability::Sync, &png)?)
 }
 
 /// The square image window shown in a panel.

@@ -174,7 +174,7 @@ fn morph_targets_round_trip_and_validate() {
     assert!(sparse > 0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("morph.glb");
-    regen::write_bytes_atomically(&path, &bytes).unwrap();
+    kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
     validate(&path);
 }
 
@@ -311,6 +311,6 @@ fn an_all_zero_morph_target_is_readable() {
     assert!(zero.iter().all(|d| *d == [0.0; 3]));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("zero.glb");
-    regen::write_bytes_atomically(&path, &bytes).unwrap();
+    kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
     validate(&path);
 }

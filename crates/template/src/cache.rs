@@ -42,7 +42,7 @@ use dlm::LANDMARK_COUNT;
 use memmap2::Mmap;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -187,15 +187,8 @@ pub fn write_cache(
     words[10] = checksum(SEED_POSITIONS, positions);
     words[15] = meta_checksum(&header_bytes(&words), [&meta, triangles, uvs, landmarks]);
 
-    let tmp = tempfile::Builder::new()
-        .prefix(".kfm-template-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .map_err(io(&dir))?;
-    let tmp_path = tmp.path().to_path_buf();
-    let mut out = BufWriter::with_capacity(1 << 20, tmp.as_file());
     let mut at = 0usize;
-    let mut put = |bytes: &[u8], start: usize, out: &mut BufWriter<&File>| -> std::io::Result<()> {
+    let mut put = |bytes: &[u8], start: usize, out: &mut dyn Write| -> std::io::Result<()> {
         out.write_all(&vec![0u8; start - at])?;
         for chunk in bytes.chunks(1 << 24) {
             out.write_all(chunk)?;
@@ -204,21 +197,14 @@ pub fn write_cache(
         at = start + bytes.len();
         Ok(())
     };
-    let written = (|| -> std::io::Result<()> {
-        put(&header_bytes(&words), 0, &mut out)?;
-        put(&meta, layout.metadata.start, &mut out)?;
-        put(triangles, layout.triangles.start, &mut out)?;
-        put(uvs, layout.uvs.start, &mut out)?;
-        put(landmarks, layout.landmarks.start, &mut out)?;
-        put(positions, layout.positions.start, &mut out)?;
-        out.flush()?;
-        drop(out);
-        tmp.as_file().sync_all()
-    })();
-    written.map_err(io(&tmp_path))?;
-    tmp.persist(path).map_err(|e| TemplateError::Io {
-        path: path.to_path_buf(),
-        source: e.error,
+    // kfm's one atomic writer: a temporary file next to `path`, fsynced, renamed.
+    kfm_io::write_atomically(path, kfm_io::Durability::Sync, |out| {
+        put(&header_bytes(&words), 0, out)?;
+        put(&meta, layout.metadata.start, out)?;
+        put(triangles, layout.triangles.start, out)?;
+        put(uvs, layout.uvs.start, out)?;
+        put(landmarks, layout.landmarks.start, out)?;
+        put(positions, layout.positions.start, out)
     })?;
     Ok(())
 }
@@ -230,7 +216,19 @@ struct Opened {
     layout: Layout,
 }
 
-fn open(path: &Path) -> Result<Opened, TemplateError> {
+/// How a cache's bytes are brought into memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Access {
+    /// Memory-mapped: for kfm's own caches, which are only ever replaced by
+    /// a rename (a reader's mapping keeps the file it opened).
+    Map,
+    /// Read into private anonymous memory: for caches the user names, which
+    /// someone may truncate or rewrite in place while kfm runs — with a
+    /// mapping, reading a page past a truncation raises SIGBUS.
+    Copy,
+}
+
+fn open(path: &Path, access: Access) -> Result<Opened, TemplateError> {
     let corrupt = |reason: String| TemplateError::CacheCorrupt {
         path: path.to_path_buf(),
         reason,
@@ -266,18 +264,31 @@ fn open(path: &Path) -> Result<Opened, TemplateError> {
             "truncated: {len} bytes, the header alone is {HEADER}"
         )));
     }
-    // SAFETY: the map is only ever read, through bounds-checked slices. kfm's
-    // caches are private files that are never modified in place: they are
-    // written to a temporary file and renamed over the old one, so a reader's
-    // mapping keeps the complete file it opened. Their metadata and landmarks
-    // are checksummed and their length checked below before any use; a user
-    // who edits a mapped cache file in place while kfm runs may see torn
-    // values, never out-of-bounds access.
-    #[allow(unsafe_code)]
-    let map = unsafe { Mmap::map(&file) }.map_err(|source| TemplateError::Io {
+    let io = |source| TemplateError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let map = match access {
+        Access::Copy => {
+            let size = usize::try_from(len).map_err(|_| corrupt(format!("{len} bytes")))?;
+            let mut copy = memmap2::MmapMut::map_anon(size).map_err(io)?;
+            std::io::Read::read_exact(&mut &file, &mut copy[..]).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::UnexpectedEof {
+                    corrupt(format!("shrank below {len} bytes while it was read"))
+                } else {
+                    io(e)
+                }
+            })?;
+            copy.make_read_only().map_err(io)?
+        }
+        // SAFETY: the map is only ever read, through bounds-checked slices.
+        // Mapped caches are kfm's own, in its cache directory, and never
+        // modified in place: they are written to a temporary file and renamed
+        // over the old one, so a reader's mapping keeps the complete file it
+        // opened. Caches named by the user are copied instead (`Access::Copy`).
+        #[allow(unsafe_code)]
+        Access::Map => unsafe { Mmap::map(&file) }.map_err(io)?,
+    };
     // Every check below is against the map, so a file truncated between the
     // length check above and the mapping is caught here, not by a slice panic.
     if map.len() as u64 != len {
@@ -298,10 +309,8 @@ fn open(path: &Path) -> Result<Opened, TemplateError> {
         });
     }
     if words[2] != BYTE_ORDER {
-        return Err(TemplateError::CacheStale {
+        return Err(TemplateError::CacheByteOrder {
             path: path.to_path_buf(),
-            found: u64::MAX,
-            expected: FORMAT_VERSION,
         });
     }
     if words[1] != FORMAT_VERSION {
@@ -321,10 +330,15 @@ fn open(path: &Path) -> Result<Opened, TemplateError> {
         .checked_mul(ne)
         .and_then(|m| Layout::new(m, v, t, uvs == 1, meta))
         .ok_or_else(|| corrupt(format!("header sizes {ni} × {ne} × {v} overflow")))?;
-    if layout.total as u64 != total || total != len {
+    if layout.total as u64 != len {
         return Err(corrupt(format!(
-            "{len} bytes, its header expects {} (truncated or overwritten)",
+            "{len} bytes, its header's counts need {} (truncated or overwritten)",
             layout.total
+        )));
+    }
+    if total != len {
+        return Err(corrupt(format!(
+            "{len} bytes as its counts need, but its length word says {total} (overwritten)"
         )));
     }
     Ok(Opened {
@@ -344,16 +358,37 @@ fn open(path: &Path) -> Result<Opened, TemplateError> {
 /// checksum fails or its contents contradict the header (see the module docs
 /// for what is checked).
 pub fn open_cache(path: &Path) -> Result<TemplateDb, TemplateError> {
-    open_cache_with_key(path).map(|(db, _)| db)
+    open_cache_as(path, Access::Map).map(|(db, ..)| db)
+}
+
+/// [`open_cache`] that reads the file into private memory instead of mapping
+/// it (memory: the file's size; time: one sequential read). For cache files
+/// someone else may truncate or rewrite in place while the database is in use:
+/// a mapped file truncated under a reader kills it with SIGBUS, a copy is
+/// unaffected.
+///
+/// # Errors
+/// As [`open_cache`], and [`TemplateError::CacheCorrupt`] when the file
+/// shrinks while it is read.
+pub fn open_cache_copied(path: &Path) -> Result<TemplateDb, TemplateError> {
+    open_cache_as(path, Access::Copy).map(|(db, ..)| db)
 }
 
 /// [`open_cache`], also returning the key the cache was prepared under.
 pub(crate) fn open_cache_with_key(path: &Path) -> Result<(TemplateDb, String), TemplateError> {
+    open_cache_as(path, Access::Map).map(|(db, key, _)| (db, key))
+}
+
+/// The database, its key and the stored checksum of its positions.
+fn open_cache_as(
+    path: &Path,
+    access: Access,
+) -> Result<(TemplateDb, String, u64), TemplateError> {
     let corrupt = |reason: String| TemplateError::CacheCorrupt {
         path: path.to_path_buf(),
         reason,
     };
-    let Opened { map, words, layout } = open(path)?;
+    let Opened { map, words, layout } = open(path, access)?;
     let header: [u8; HEADER] = header_bytes(&words);
     let sections = [
         &layout.metadata,
@@ -416,7 +451,7 @@ pub(crate) fn open_cache_with_key(path: &Path) -> Result<(TemplateDb, String), T
             )));
         }
     }
-    Ok((db, meta.key))
+    Ok((db, meta.key, words[10]))
 }
 
 /// Fully checks a prepared cache, including the checksum of the positions
@@ -426,18 +461,29 @@ pub(crate) fn open_cache_with_key(path: &Path) -> Result<(TemplateDb, String), T
 /// As [`open_cache`], and [`TemplateError::CacheCorrupt`] when the positions
 /// checksum fails or a position is not finite.
 pub fn verify_cache(path: &Path) -> Result<(), TemplateError> {
-    let db = open_cache(path)?;
-    let Opened { map, words, layout } = open(path)?;
-    let positions = &map[layout.positions.clone()];
+    verify(path, Access::Map).map(drop)
+}
+
+/// [`verify_cache`] of a copy read into memory ([`open_cache_copied`]); returns
+/// the verified database.
+///
+/// # Errors
+/// As [`verify_cache`].
+pub fn verify_cache_copied(path: &Path) -> Result<TemplateDb, TemplateError> {
+    verify(path, Access::Copy)
+}
+
+fn verify(path: &Path, access: Access) -> Result<TemplateDb, TemplateError> {
+    let (db, _, stored) = open_cache_as(path, access)?;
     let corrupt = |reason: &str| TemplateError::CacheCorrupt {
         path: path.to_path_buf(),
         reason: reason.to_owned(),
     };
-    if checksum(SEED_POSITIONS, positions) != words[10] {
+    if checksum(SEED_POSITIONS, bytemuck::cast_slice(db.positions())) != stored {
         return Err(corrupt("checksum mismatch in the positions"));
     }
     if !db.positions().iter().flatten().all(|c| c.is_finite()) {
         return Err(corrupt("a position is not finite"));
     }
-    Ok(())
+    Ok(db)
 }

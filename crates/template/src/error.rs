@@ -16,22 +16,34 @@ pub enum TemplateError {
         /// The cause.
         source: std::io::Error,
     },
+    /// A file could not be read or written safely: not a regular file, over
+    /// its size limit, or an I/O failure of kfm's atomic writer (see
+    /// [`kfm_io::IoError`]; [`kfm_io::IoError::is_bad_input`] tells the user's
+    /// fault from the system's).
+    #[error(transparent)]
+    File(#[from] kfm_io::IoError),
     /// The file is not a kfm prepared cache (wrong magic bytes).
     #[error("{}: not a kfm prepared template cache", path.display())]
     NotACache {
         /// The file.
         path: PathBuf,
     },
-    /// The cache was written by another version of kfm's cache format (or on
-    /// a machine of the other byte order); it must be prepared again.
-    #[error("{}: {}; prepare it again", path.display(), stale_reason(*found, *expected))]
+    /// The cache was written by another version of kfm's cache format; it
+    /// must be prepared again.
+    #[error("{}: prepared template cache of format {found}, this kfm reads format {expected}; prepare it again", path.display())]
     CacheStale {
         /// The file.
         path: PathBuf,
-        /// The format version found (`u64::MAX` for the other byte order).
+        /// The format version found.
         found: u64,
         /// The format version this build reads and writes.
         expected: u64,
+    },
+    /// The cache was written on a machine of the other byte order.
+    #[error("{}: prepared template cache written on a machine of the other byte order; prepare it again", path.display())]
+    CacheByteOrder {
+        /// The file.
+        path: PathBuf,
     },
     /// The cache is damaged: truncated, a checksum mismatch, or contents
     /// that contradict its header.
@@ -58,8 +70,8 @@ pub enum TemplateError {
         /// Where kfm looked.
         hint: String,
     },
-    /// An OBJ file cannot be parsed.
-    #[error("{}:{line}: {reason}", path.display())]
+    /// An OBJ file cannot be parsed (or a FaceWarehouse `shape.bs`, with line 0).
+    #[error("{}{}: {reason}", path.display(), line_suffix(*line))]
     Obj {
         /// The file.
         path: PathBuf,
@@ -108,11 +120,11 @@ impl From<crate::anny::AnnyError> for TemplateError {
     }
 }
 
-/// The problem of a [`TemplateError::CacheStale`], in words.
-fn stale_reason(found: u64, expected: u64) -> String {
-    if found == u64::MAX {
-        "prepared template cache written on a machine of the other byte order".to_owned()
+/// `:LINE` for a line number, nothing for 0 (the whole file).
+fn line_suffix(line: usize) -> String {
+    if line == 0 {
+        String::new()
     } else {
-        format!("prepared template cache of format {found}, this kfm reads format {expected}")
+        format!(":{line}")
     }
 }

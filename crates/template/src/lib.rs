@@ -26,6 +26,6 @@ pub mod synthetic;
 
 pub use db::TemplateDb;
 pub use error::TemplateError;
-pub use load::{LoadOptions, cache_path, load, prepare};
+pub use load::{LoadOptions, cache_path, input_files, load, prepare, repair};
 pub use progress::{NoProgress, Progress};
 pub use spec::TemplateSpec;

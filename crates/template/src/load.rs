@@ -10,8 +10,18 @@
 //! key matches is memory-mapped and returned; a missing, stale, damaged or
 //! foreign one is rebuilt (reported as a progress stage) and written
 //! atomically, so concurrent kfm processes never see a partial file.
+//!
+//! Building holds a lock file next to the cache (`<cache>.lock`): a second
+//! process that needs the same cache waits for the first and then opens what
+//! it wrote instead of building it again. Stale temporary files that killed
+//! builds left in `templates/` (and `wheels/`) are removed on the way in.
+//! A cache file named by the user is read into memory rather than mapped, so
+//! that truncating it in place while kfm runs cannot crash kfm (SIGBUS).
 
-use crate::cache::{FORMAT_VERSION, open_cache, open_cache_with_key, verify_cache, write_cache};
+use crate::cache::{
+    FORMAT_VERSION, open_cache_copied, open_cache_with_key, verify_cache, verify_cache_copied,
+    write_cache,
+};
 use crate::checksum::Checksum;
 use crate::facewarehouse::facewarehouse_files;
 use crate::folder::{MeshFiles, assemble, obj_folder_files};
@@ -77,25 +87,139 @@ pub fn load(
 ) -> Result<TemplateDb, TemplateError> {
     if let TemplateSpec::Cache(path) = spec {
         progress.stage("opening the prepared cache", 0);
-        return open_cache(path);
+        return open_cache_copied(path);
     }
     let source = Source::resolve(spec, opts)?;
     let path = source.cache_path(opts);
+    clean_cache_dir(opts);
     progress.stage("opening the prepared cache", 0);
-    match open_cache_with_key(&path) {
-        Ok((db, key)) if key == source.key => return Ok(db),
-        Ok(_) => progress.stage("the prepared cache is out of date; rebuilding it", 0),
-        Err(TemplateError::Io { source: e, .. }) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => progress.stage(
-            &format!("the prepared cache is unusable ({e}); rebuilding it"),
-            0,
-        ),
+    if let Some(db) = current(&path, &source, progress, true) {
+        return Ok(db);
+    }
+    // One builder at a time; the others wait here and then reuse its cache.
+    let lock = lock_for(&path, progress);
+    if lock.is_some() {
+        if let Some(db) = current(&path, &source, progress, false) {
+            return Ok(db);
+        }
     }
     let db = source.build(opts, progress)?;
     if let Err(e) = write_and_verify(&db, &path, &source.key, progress) {
-        progress.stage(&format!("could not write the prepared cache: {e}"), 0);
+        progress.warn(&format!(
+            "could not write the prepared cache, so every run rebuilds the template: {e}"
+        ));
     }
+    drop(lock);
     Ok(db)
+}
+
+/// The cache at `path` when it is valid and matches `source`'s key.
+fn current(path: &Path, source: &Source, progress: &dyn Progress, say: bool) -> Option<TemplateDb> {
+    match open_cache_with_key(path) {
+        Ok((db, key)) if key == source.key => return Some(db),
+        Ok(_) if say => progress.stage("the prepared cache is out of date; rebuilding it", 0),
+        Err(TemplateError::Io { source: e, .. }) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) if say => progress.stage(
+            &format!("the prepared cache is unusable ({e}); rebuilding it"),
+            0,
+        ),
+        _ => {}
+    }
+    None
+}
+
+/// Takes `<cache>.lock`, waiting (and saying so) while another process
+/// builds the same cache; `None` when no lock can be had (a read-only cache
+/// directory: then this process builds without one).
+fn lock_for(path: &Path, progress: &dyn Progress) -> Option<kfm_io::LockFile> {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".lock");
+    let lock_path = PathBuf::from(name);
+    if let Some(dir) = lock_path.parent() {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    match kfm_io::LockFile::try_acquire(&lock_path) {
+        Ok(Some(lock)) => Some(lock),
+        Ok(None) => {
+            progress.stage(
+                "waiting for another kfm process that is building this template",
+                0,
+            );
+            kfm_io::LockFile::acquire(&lock_path).ok()
+        }
+        Err(_) => None,
+    }
+}
+
+/// Removes temporary files of killed builds and downloads (best effort).
+fn clean_cache_dir(opts: &LoadOptions) {
+    for sub in ["templates", "wheels"] {
+        kfm_io::clean_stale_temps(&opts.cache_dir.join(sub), kfm_io::STALE_AGE);
+    }
+}
+
+/// Called when a mesh regenerated from `spec`'s database is not finite (a
+/// bit flip in the positions, which opening does not hash): fully verifies the
+/// cache and, for an automatic one that fails, rebuilds it and returns the new
+/// database. An explicit cache file ([`TemplateSpec::Cache`]) is never
+/// rebuilt: its verification error is returned.
+///
+/// # Errors
+/// [`TemplateError::CacheCorrupt`] for a damaged explicit cache;
+/// [`TemplateError::Inconsistent`] when the cache verifies (the non-finite
+/// mesh has another cause); otherwise as [`prepare`].
+pub fn repair(
+    spec: &TemplateSpec,
+    opts: &LoadOptions,
+    progress: &dyn Progress,
+) -> Result<TemplateDb, TemplateError> {
+    let path = match spec {
+        TemplateSpec::Cache(path) => {
+            verify_cache_copied(path)?;
+            return Err(TemplateError::Inconsistent(format!(
+                "{}: the cache verifies, yet a mesh regenerated from it is not finite",
+                path.display()
+            )));
+        }
+        _ => Source::resolve(spec, opts)?.cache_path(opts),
+    };
+    progress.stage("verifying the prepared cache", 0);
+    match verify_cache(&path) {
+        Ok(()) => Err(TemplateError::Inconsistent(format!(
+            "{}: the cache verifies, yet a mesh regenerated from it is not finite",
+            path.display()
+        ))),
+        Err(e) => {
+            progress.warn(&format!("{e}; rebuilding it"));
+            prepare(spec, opts, progress)
+        }
+    }
+}
+
+/// Every file the database of `spec` is read from: the explicit cache file,
+/// or the automatic cache (whether or not it exists yet) plus the source's
+/// files (OBJ meshes, `shape.bs`, the landmark index file) and the given
+/// anny wheel. Outputs must not be written to any of them.
+///
+/// # Errors
+/// As [`load`] when the spec's files cannot be listed.
+pub fn input_files(spec: &TemplateSpec, opts: &LoadOptions) -> Result<Vec<PathBuf>, TemplateError> {
+    if let TemplateSpec::Cache(path) = spec {
+        return Ok(vec![path.clone()]);
+    }
+    let source = Source::resolve(spec, opts)?;
+    let mut files = vec![source.cache_path(opts)];
+    if let Kind::Files {
+        grid, landmarks, ..
+    } = &source.kind
+    {
+        files.extend(grid.files.iter().cloned());
+        files.push(landmarks.clone());
+    }
+    if matches!(source.kind, Kind::Default) {
+        files.extend(opts.anny_wheel.iter().cloned());
+    }
+    Ok(files)
 }
 
 /// Builds the database of `spec` afresh and (re)writes its prepared cache;
@@ -111,12 +235,15 @@ pub fn prepare(
 ) -> Result<TemplateDb, TemplateError> {
     if let TemplateSpec::Cache(path) = spec {
         progress.stage("verifying the prepared cache", 0);
-        verify_cache(path)?;
-        return open_cache(path);
+        return verify_cache_copied(path);
     }
     let source = Source::resolve(spec, opts)?;
+    let path = source.cache_path(opts);
+    clean_cache_dir(opts);
+    let lock = lock_for(&path, progress);
     let db = source.build(opts, progress)?;
-    write_and_verify(&db, &source.cache_path(opts), &source.key, progress)?;
+    write_and_verify(&db, &path, &source.key, progress)?;
+    drop(lock);
     Ok(db)
 }
 

@@ -7,6 +7,12 @@ pub trait Progress: Sync {
     fn stage(&self, name: &str, total: u64);
     /// `n` more units of the current stage are done.
     fn advance(&self, n: u64);
+    /// Something the user should hear about even without a progress display
+    /// (a cache that cannot be written, so every run rebuilds it). The default
+    /// reports it as a stage.
+    fn warn(&self, message: &str) {
+        self.stage(message, 0);
+    }
 }
 
 /// A [`Progress`] that ignores everything.

@@ -114,6 +114,7 @@ fn every_flipped_byte_is_detected() {
             Err(
                 TemplateError::CacheCorrupt { .. }
                 | TemplateError::CacheStale { .. }
+                | TemplateError::CacheByteOrder { .. }
                 | TemplateError::NotACache { .. },
             ) => {
                 checked += 1;
@@ -171,19 +172,26 @@ fn stale_and_foreign_files_are_typed() {
         }) => assert_eq!((found, expected), (FORMAT_VERSION + 1, FORMAT_VERSION)),
         other => panic!("{other:?}"),
     }
+    // Version 2^64 − 1 is a version, not a byte-order sentinel.
+    bytes[8..16].copy_from_slice(&u64::MAX.to_ne_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let err = open_cache(&path).unwrap_err();
+    assert!(
+        matches!(err, TemplateError::CacheStale { found: u64::MAX, .. }),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    assert!(
+        message.contains("format 18446744073709551615") && !message.contains("byte order"),
+        "{message}"
+    );
     // The other byte order: the byte-order mark reads reversed.
     bytes[8..16].copy_from_slice(&FORMAT_VERSION.to_ne_bytes());
     bytes[16..24].copy_from_slice(&0x0807_0605_0403_0201u64.to_ne_bytes());
     std::fs::write(&path, &bytes).unwrap();
     let err = open_cache(&path).unwrap_err();
     assert!(
-        matches!(
-            err,
-            TemplateError::CacheStale {
-                found: u64::MAX,
-                ..
-            }
-        ),
+        matches!(err, TemplateError::CacheByteOrder { .. }),
         "{err:?}"
     );
     let message = err.to_string();

@@ -4,10 +4,19 @@
 //! A download goes into a private temporary directory under the cache and is
 //! renamed into place, so two kfm processes fetching at once cannot leave a
 //! half-written wheel where the other one looks.
+//!
+//! pip runs isolated: `python3 -I -m pip` (no script directory or working
+//! directory on `sys.path`, `PYTHON*` variables and the user site ignored), in
+//! that private directory as its working directory, with `PYTHONPATH`,
+//! `PYTHONHOME`, `PYTHONSTARTUP`, `PYTHONUSERBASE` and every `PIP_*` variable
+//! removed except the network ones ([`PIP_NETWORK_VARIABLES`]: index, proxy,
+//! certificates, timeouts — they only decide where the bytes come from, and
+//! the sha256 pin checks those), and with `--only-binary :all:` so that no
+//! package's build code can run. A `pip.py` or `pip/` in the user's folder is
+//! never imported.
 
 use super::AnnyError;
 use sha2::{Digest, Sha256};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -15,8 +24,24 @@ use std::process::Command;
 pub const REQUIREMENT: &str = "anny==0.6.2";
 /// The file name pip saves it under.
 pub const WHEEL_FILE: &str = "anny-0.6.2-py3-none-any.whl";
-/// sha256 of the wheel (47 711 600 bytes), measured on the published file.
+/// sha256 of the wheel, measured on the published file.
 pub const WHEEL_SHA256: &str = "bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2";
+/// Size of the wheel in bytes: no read of a wheel goes past it.
+pub const WHEEL_BYTES: u64 = 47_711_600;
+
+/// The `PIP_*` environment variables passed on to pip: network settings only.
+pub const PIP_NETWORK_VARIABLES: &[&str] = &[
+    "PIP_INDEX_URL",
+    "PIP_EXTRA_INDEX_URL",
+    "PIP_TRUSTED_HOST",
+    "PIP_CERT",
+    "PIP_CLIENT_CERT",
+    "PIP_PROXY",
+    "PIP_TIMEOUT",
+    "PIP_DEFAULT_TIMEOUT",
+    "PIP_RETRIES",
+    "PIP_FIND_LINKS",
+];
 
 /// What to tell a user who has no wheel.
 pub const HOW_TO_FETCH: &str = "fetch it by hand on a machine with network: \
@@ -69,11 +94,9 @@ fn read(path: &Path) -> Result<Vec<u8>, AnnyError> {
         path: path.to_path_buf(),
         source,
     };
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(io)?;
-    Ok(bytes)
+    // Bounded by the pinned size: `/dev/zero` or a huge file is refused
+    // without reading it all; a smaller file fails the checksum.
+    kfm_io::read_bounded(path, WHEEL_BYTES, "the anny wheel").map_err(|e| io(e.into_io()))
 }
 
 fn verify(path: &Path, bytes: &[u8]) -> Result<(), AnnyError> {
@@ -97,18 +120,35 @@ fn download(dir: &Path) -> Result<(), AnnyError> {
         move |source| AnnyError::CacheIo { path, source }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let tmp = dir.join(format!(".download-{}-{nanos}", std::process::id()));
-    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let result = run_pip(&tmp, dir).and_then(|()| {
-        let got = tmp.join(WHEEL_FILE);
-        std::fs::rename(&got, dir.join(WHEEL_FILE)).map_err(io(&got))
-    });
-    // Best effort: a leftover empty temporary directory is harmless.
-    let _ = std::fs::remove_dir_all(&tmp);
-    result
+    // Removed on drop (and by kfm's signal handler); a killed run's is removed
+    // by the stale temp cleanup of the next one.
+    let tmp = kfm_io::PrivateDir::new_in(dir).map_err(|e| AnnyError::CacheIo {
+        path: dir.to_path_buf(),
+        source: e.into_io(),
+    })?;
+    run_pip(tmp.path(), dir).and_then(|()| {
+        let got = tmp.path().join(WHEEL_FILE);
+        std::fs::rename(&got, dir.join(WHEEL_FILE)).map_err(|source| AnnyError::CacheIo {
+            path: dir.join(WHEEL_FILE),
+            source,
+        })
+    })
+}
+
+/// `program prefix… args…` isolated as the module docs say, run in `cwd`.
+fn pip_command(program: &str, prefix: &[&str], args: &[&str], cwd: &Path) -> Command {
+    let mut cmd = Command::new(program);
+    cmd.args(prefix).args(args).current_dir(cwd);
+    for var in ["PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE"] {
+        cmd.env_remove(var);
+    }
+    for (key, _) in std::env::vars_os() {
+        let Some(key) = key.to_str() else { continue };
+        if key.starts_with("PIP_") && !PIP_NETWORK_VARIABLES.contains(&key) {
+            cmd.env_remove(key);
+        }
+    }
+    cmd
 }
 
 /// `python3 -m pip download … -d into`, falling back to `pip download …` when
@@ -118,18 +158,16 @@ fn run_pip(into: &Path, dir: &Path) -> Result<(), AnnyError> {
     let args = [
         "download",
         "--no-deps",
+        "--only-binary",
+        ":all:",
         "--disable-pip-version-check",
         REQUIREMENT,
         "-d",
     ];
-    let attempts: [(&str, &[&str]); 2] = [("python3", &["-m", "pip"]), ("pip", &[])];
+    let attempts: [(&str, &[&str]); 2] = [("python3", &["-I", "-m", "pip"]), ("pip", &[])];
     let mut tried = Vec::new();
     for (program, prefix) in attempts {
-        let out = Command::new(program)
-            .args(prefix)
-            .args(args)
-            .arg(into)
-            .output();
+        let out = pip_command(program, prefix, &args, into).arg(into).output();
         let line = format!("{program} {}", prefix.join(" ")).trim().to_string();
         match out {
             Err(e) => tried.push(format!("`{line}`: {e}")),
@@ -179,6 +217,57 @@ mod tests {
         assert!(matches!(err, AnnyError::Checksum { .. }), "{err}");
         assert!(err.to_string().contains(&path.display().to_string()));
         assert!(err.to_string().contains("pip download"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn pip_never_imports_a_pip_module_from_the_working_directory() {
+        // A hostile folder: a `pip.py` that leaves a marker when imported.
+        let hostile = std::env::temp_dir().join(format!("kfm-hostile-pip-{}", std::process::id()));
+        std::fs::create_dir_all(&hostile).unwrap();
+        let marker = hostile.join("MARKER");
+        std::fs::write(
+            hostile.join("pip.py"),
+            format!("open({:?}, 'w').write('ran')\n", marker.display().to_string()),
+        )
+        .unwrap();
+        let private = std::env::temp_dir().join(format!("kfm-private-pip-{}", std::process::id()));
+        std::fs::create_dir_all(&private).unwrap();
+        let mut cmd = pip_command("python3", &["-I", "-m", "pip"], &["--version"], &private);
+        // The download runs in its private folder, never the user's.
+        assert_eq!(cmd.get_current_dir(), Some(private.as_path()));
+        // Even run from the hostile folder with it on PYTHONPATH, `-I` keeps
+        // the folder off sys.path.
+        cmd.current_dir(&hostile).env("PYTHONPATH", &hostile);
+        match cmd.output() {
+            Ok(_) => assert!(!marker.exists(), "pip.py in the working directory ran"),
+            Err(e) => eprintln!("WARNING: python3 not runnable ({e}); only the working directory was checked"),
+        }
+        // Hijacking variables are removed (checked on a fresh command).
+        let cmd = pip_command("python3", &["-I", "-m", "pip"], &[], &private);
+        let removed: Vec<_> = cmd
+            .get_envs()
+            .filter(|(_, v)| v.is_none())
+            .map(|(k, _)| k.to_string_lossy().into_owned())
+            .collect();
+        for var in ["PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE"] {
+            assert!(removed.iter().any(|r| r == var), "{var} is passed on");
+        }
+        std::fs::remove_dir_all(&hostile).unwrap();
+        std::fs::remove_dir_all(&private).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_wheel_that_is_a_device_or_fifo_is_refused_without_reading() {
+        let dir = std::env::temp_dir().join(format!("kfm-anny-devwheel-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let zero = dir.join("zero.whl");
+        let _ = std::fs::remove_file(&zero);
+        std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+        let err = obtain(&dir, Some(&zero)).unwrap_err();
+        assert!(matches!(err, AnnyError::WheelUnreadable { .. }), "{err}");
+        assert!(err.to_string().contains("not a regular file"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
