@@ -17,6 +17,7 @@
 //! | [`template`] | template face databases, the default model, the prepared cache |
 //! | [`psks`] | the DLM tensor, the initial search, the path search, the fit result |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//! | [`io`] | atomic writes, multi-file commits, bounded reads, output guards, locks |
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -32,6 +33,8 @@
 
 pub use dlm;
 pub use kendall_core;
+/// Safe file I/O: the atomic writer, commits, bounded reads, output guards.
+pub use kfm_io as io;
 pub use psks;
 pub use regen;
 pub use template;

@@ -3,7 +3,9 @@
 use crate::psks::Fit;
 use crate::regen::{self, Durability, FaceMesh, Photo, RegenError};
 use crate::template::TemplateDb;
+use kfm_io::Transaction;
 use serde::Serialize;
+use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// The fit report (`face.json`): the fit result of the path search plus what
@@ -17,6 +19,10 @@ pub struct FitReport<'a> {
     pub input: &'a Path,
     /// The mesh written.
     pub mesh: &'a Path,
+    /// sha256 (lower-case hex) of the mesh file's bytes (the `.obj` for OBJ):
+    /// a report and a mesh from different runs (a run killed between the
+    /// two renames) disagree here.
+    pub mesh_sha256: &'a str,
     /// 68 indices into the POSITION accessor of the first primitive of the
     /// first mesh in the output (OBJ: 0-based `v` lines).
     pub landmark_vertices: &'a [u32],
@@ -89,6 +95,13 @@ pub enum OutputError {
         /// The cause.
         source: serde_json::Error,
     },
+    /// The regenerated mesh has a non-finite vertex position: the template's
+    /// positions are damaged (see [`crate::template::repair`]). Nothing was written.
+    #[error("{}: the regenerated mesh has non-finite vertex positions (a damaged template cache?)", path.display())]
+    NonFinite {
+        /// The mesh file that was not written.
+        path: PathBuf,
+    },
     /// The preview could not be encoded as PNG.
     #[error("{}: cannot encode the preview: {source}", path.display())]
     Preview {
@@ -99,10 +112,11 @@ pub enum OutputError {
     },
 }
 
-/// Regenerates the mesh of `fit` and writes it, the report and the preview,
-/// each atomically (temporary file, rename). Everything that can fail is
-/// computed before the first write, and a failed write removes what this call
-/// already wrote: after an error none of the outputs exist. Returns the mesh.
+/// Regenerates the mesh of `fit` and writes it, the report and the preview
+/// as one [`Transaction`]: everything is computed and staged in temporary
+/// files first, then renamed; when anything fails, every output path is left
+/// as it was (an earlier file of the same name survives). The report records
+/// the mesh file's sha256. Returns the mesh.
 ///
 /// # Errors
 /// See [`OutputError`]; every message names the file.
@@ -112,10 +126,30 @@ pub fn write_fit<'a>(
     outputs: &FitOutputs<'_>,
 ) -> Result<FaceMesh<'a>, OutputError> {
     let mesh = regen::regenerate(template, fit)?;
+    // One flipped bit in an unhashed cache section gives NaN meshes: cheap to
+    // catch here (one pass over the vertices), before anything is written.
+    if !mesh.positions().iter().flatten().all(|c| c.is_finite()) {
+        return Err(OutputError::NonFinite {
+            path: outputs.mesh.to_path_buf(),
+        });
+    }
+    let files: Vec<(PathBuf, Vec<u8>)> = match outputs.format {
+        MeshFormat::Glb => vec![(
+            outputs.mesh.to_path_buf(),
+            regen::glb_bytes(&mesh, outputs.photo)?,
+        )],
+        MeshFormat::Obj => regen::obj_files(outputs.mesh, &mesh, outputs.photo)?,
+    };
+    let mesh_sha256 = files
+        .iter()
+        .find(|(p, _)| p == outputs.mesh)
+        .map(|(_, bytes)| hex(&Sha256::digest(bytes)))
+        .unwrap_or_default();
     let report = FitReport {
         fit,
         input: outputs.input,
         mesh: outputs.mesh,
+        mesh_sha256: &mesh_sha256,
         landmark_vertices: mesh.landmark_vertices(),
         image_from_model: regen::image_from_model(fit),
     };
@@ -144,21 +178,25 @@ pub fn write_fit<'a>(
         }
         None => None,
     };
-    let mut written = Written::new(outputs.durability);
-    match outputs.format {
-        MeshFormat::Glb => written.write(outputs.mesh, &regen::glb_bytes(&mesh, outputs.photo)?)?,
-        MeshFormat::Obj => {
-            written
-                .paths
-                .extend(regen::write_obj(outputs.mesh, &mesh, outputs.photo)?)
-        }
+    let mut tx = Transaction::new(outputs.durability);
+    let stage = |tx: &mut Transaction, path: &Path, bytes: &[u8]| -> Result<(), OutputError> {
+        tx.stage_bytes(path, bytes)
+            .map_err(|e| OutputError::Regen(e.into()))
+    };
+    for (path, bytes) in &files {
+        stage(&mut tx, path, bytes)?;
     }
-    written.write(outputs.report, &report)?;
-    if let Some((path, png)) = preview {
-        written.write(path, &png)?;
+    stage(&mut tx, outputs.report, &report)?;
+    if let Some((path, png)) = &preview {
+        stage(&mut tx, path, png)?;
     }
-    written.keep();
+    tx.commit().map_err(|e| OutputError::Regen(e.into()))?;
     Ok(mesh)
+}
+
+/// Lower-case hex of `bytes`.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// One line on a fit: errors, pose and the strongest expression.
@@ -182,42 +220,4 @@ pub fn caption(fit: &Fit) -> String {
         fit.pose.roll_deg,
         100.0 * weight
     )
-}
-
-/// The files of one fit written so far; removed on drop unless kept, so a
-/// failure part-way leaves none of them behind.
-struct Written {
-    paths: Vec<PathBuf>,
-    durability: Durability,
-    kept: bool,
-}
-
-impl Written {
-    fn new(durability: Durability) -> Self {
-        Self {
-            paths: Vec::new(),
-            durability,
-            kept: false,
-        }
-    }
-
-    fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<(), RegenError> {
-        regen::write_atomically_with(path, self.durability, |w| w.write_all(bytes))?;
-        self.paths.push(path.to_path_buf());
-        Ok(())
-    }
-
-    fn keep(mut self) {
-        self.kept = true;
-    }
-}
-
-impl Drop for Written {
-    fn drop(&mut self) {
-        if !self.kept {
-            for path in &self.paths {
-                let _ = std::fs::remove_file(path);
-            }
-        }
-    }
 }

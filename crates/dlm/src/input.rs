@@ -7,7 +7,6 @@
 
 use crate::landmarks::check_coordinates;
 use crate::{Configuration, ImageSize, InputError, LANDMARK_COUNT, Landmarks, json, pts};
-use std::io::Read;
 use std::path::Path;
 
 /// Largest landmark file accepted, in bytes (16 MiB; a 68-point file is about 2 KiB).
@@ -150,27 +149,16 @@ fn read_limited(path: &Path) -> Result<Vec<u8>, InputError> {
         path: path.to_path_buf(),
         source,
     };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(InputError::NotAFile {
+    // kfm's one bounded reader (also used for photos, template files, wheels).
+    kfm_io::read_bounded(path, MAX_INPUT_BYTES, "a landmark file").map_err(|e| match e {
+        kfm_io::IoError::NotAFile { .. } => InputError::NotAFile {
             path: path.to_path_buf(),
-        });
-    }
-    let too_large = |size| InputError::TooLarge {
-        path: path.to_path_buf(),
-        size,
-        limit: MAX_INPUT_BYTES,
-    };
-    if meta.len() > MAX_INPUT_BYTES {
-        return Err(too_large(meta.len()));
-    }
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
-    file.take(MAX_INPUT_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_INPUT_BYTES {
-        return Err(too_large(bytes.len() as u64));
-    }
-    Ok(bytes)
+        },
+        kfm_io::IoError::TooLarge { size, .. } => InputError::TooLarge {
+            path: path.to_path_buf(),
+            size,
+            limit: MAX_INPUT_BYTES,
+        },
+        other => io(other.into_io()),
+    })
 }

@@ -30,6 +30,7 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
             what: format!("the document (depth {depth}, at most {MAX_JSON_DEPTH} accepted)"),
         });
     }
+    kfm_io::json::check_unique_keys(text).map_err(|e| json_error(&e, origin))?;
     let value: Value = serde_json::from_str(text).map_err(|e| json_error(&e, origin))?;
     match value {
         Value::Array(items) => Ok(RawDocument {

@@ -124,7 +124,10 @@ impl Temp {
     /// Creates `.kfm-XXXXXX.tmp` in `dir` with `permissions` (else 0666 less umask).
     pub(crate) fn new_in(dir: &Path, permissions: Option<&Permissions>) -> io::Result<Self> {
         let mut builder = tempfile::Builder::new();
-        builder.prefix(TEMP_PREFIX).suffix(TEMP_SUFFIX).rand_bytes(6);
+        builder
+            .prefix(TEMP_PREFIX)
+            .suffix(TEMP_SUFFIX)
+            .rand_bytes(6);
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
@@ -157,7 +160,10 @@ impl Temp {
     #[allow(clippy::expect_used)]
     pub(crate) fn file(&self) -> &File {
         // Some until persisted, and persisting consumes self.
-        self.file.as_ref().expect("a temp file not yet persisted").as_file()
+        self.file
+            .as_ref()
+            .expect("a temp file not yet persisted")
+            .as_file()
     }
 
     pub(crate) fn path(&self) -> &Path {

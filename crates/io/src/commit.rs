@@ -110,10 +110,7 @@ impl Transaction {
     /// [`IoError::Write`] naming the output that failed; then every regular
     /// output is as it was before the transaction.
     pub fn commit(self) -> Result<Vec<PathBuf>, IoError> {
-        let Self {
-            durability,
-            staged,
-        } = self;
+        let Self { durability, staged } = self;
         let written: Vec<PathBuf> = staged.iter().map(|s| s.target().to_path_buf()).collect();
         let mut temps = Vec::new();
         for s in staged {

@@ -17,6 +17,8 @@
 //! - [`LockFile`]: an advisory exclusive lock (other processes wait).
 //! - [`clean_stale_temps`]: removes temporary files of kfm's own naming left
 //!   by killed runs (only unlocked ones older than a minute).
+//! - [`json::check_unique_keys`]: JSON with a key twice is refused (serde_json
+//!   would keep the last one silently).
 //! - [`remove_live_temps`]: for a signal handler — removes this process's
 //!   temporary files, after any commit in flight has finished.
 //!
@@ -28,6 +30,7 @@ mod atomic;
 mod commit;
 mod error;
 mod guard;
+pub mod json;
 mod live;
 mod lock;
 mod read;

@@ -13,8 +13,7 @@ pub const STALE_AGE: Duration = Duration::from_secs(60);
 /// `.kfm-template-*.tmp` (older prepared caches) and `.download-*` (older
 /// wheel downloads).
 fn is_kfm_temp(name: &str) -> bool {
-    (name.starts_with(TEMP_PREFIX) && name.ends_with(TEMP_SUFFIX))
-        || name.starts_with(".download-")
+    (name.starts_with(TEMP_PREFIX) && name.ends_with(TEMP_SUFFIX)) || name.starts_with(".download-")
 }
 
 /// Last change of the entry: the later of mtime and ctime (a hard link, a

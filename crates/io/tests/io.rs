@@ -20,7 +20,10 @@ fn names(dir: &Path) -> Vec<String> {
 }
 
 fn mkfifo(path: &Path) {
-    let status = Command::new("mkfifo").arg(path).status().expect("run mkfifo");
+    let status = Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .expect("run mkfifo");
     assert!(status.success(), "mkfifo {}", path.display());
 }
 
@@ -184,7 +187,13 @@ fn a_directory_at_the_path_is_refused() {
     std::fs::create_dir(&sub).unwrap();
     let e = write_bytes_atomically(&sub, Durability::NoSync, b"x").unwrap_err();
     assert!(
-        matches!(e, IoError::Unwritable { kind: "a directory", .. }),
+        matches!(
+            e,
+            IoError::Unwritable {
+                kind: "a directory",
+                ..
+            }
+        ),
         "{e}"
     );
     assert!(sub.is_dir());

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(name = "kfm", version, about, long_about, propagate_version = true)]
 #[command(
-    after_help = "Exit status: 0 success, 1 the work failed, 2 bad usage or bad input.\n\
+    after_help = "Exit status: 0 success, 1 the work failed, 2 bad usage or bad input, 130/143 interrupted by SIGINT/SIGTERM.\n\
     Environment: KFM_CACHE_DIR (prepared templates; default: the platform cache dir), \
     KFM_ANNY_WHEEL (a hand-fetched anny-0.6.2 wheel for the default template)."
 )]
@@ -140,7 +140,7 @@ pub enum TemplateCommand {
         #[command(flatten)]
         template: TemplateArg,
     },
-    /// Write one template mesh as glTF binary.
+    /// Write one template mesh as glTF binary (or OBJ).
     Export {
         #[command(flatten)]
         template: TemplateArg,
@@ -150,7 +150,7 @@ pub enum TemplateCommand {
         /// Expression index (0 is neutral).
         #[arg(long, default_value_t = 0)]
         expression: usize,
-        /// Output `.glb`.
+        /// Output mesh: `.glb` (glTF binary) or `.obj`.
         #[arg(long, short = 'o', value_name = "FILE")]
         out: PathBuf,
         /// A JSON report with `landmark_vertices` (68 indices into POSITION).

@@ -2,7 +2,9 @@
 //!
 //! Exit codes: 0 success; 1 the work failed (an output could not be written, a
 //! template could not be built, some faces of a batch failed); 2 bad usage or
-//! bad input (a landmark file, a template spec, an argument).
+//! bad input (a landmark file, a template spec, an argument, a size over a
+//! sanity cap); 130 interrupted (SIGINT), 143 terminated (SIGTERM), after the
+//! temporary files are removed.
 
 use std::fmt;
 

@@ -13,7 +13,33 @@ mod progress;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// SIGINT and SIGTERM: remove this process's temporary files (after any
+/// commit in flight has finished, so no output pair is left half replaced)
+/// and exit 128 + the signal number (130, 143), as shells report it.
+fn handle_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        // Without a handler the default action still ends the process.
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            kfm::io::remove_live_temps();
+            eprintln!(
+                "\nkfm: {}; temporary files removed",
+                if signal == SIGINT {
+                    "interrupted"
+                } else {
+                    "terminated"
+                }
+            );
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 fn main() -> ExitCode {
+    handle_signals();
     let cli = match args::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

@@ -69,4 +69,8 @@ impl kfm::template::Progress for Bar {
     fn advance(&self, n: u64) {
         self.inc(n);
     }
+    /// Printed even when the bar is hidden (not a terminal).
+    fn warn(&self, message: &str) {
+        self.println(&format!("kfm: warning: {message}"));
+    }
 }

@@ -22,12 +22,12 @@
 //!
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices.
 
-use kfm_io::{Durability, write_atomically};
 use crate::photo::{Photo, PhotoProjection, project_photo};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
+use kfm_io::{Durability, write_atomically};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -21,10 +21,10 @@ pub mod photo;
 pub mod preview;
 mod raster;
 
-/// How durable a write is (every writer goes through [`kfm_io`]).
-pub use kfm_io::Durability;
 pub use error::RegenError;
 pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
+/// How durable a write is (every writer goes through [`kfm_io`]).
+pub use kfm_io::Durability;
 pub use mesh::{
     FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, RegenOptions, image_from_model,
     project, regenerate, regenerate_with, vertex_normals,

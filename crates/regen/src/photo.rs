@@ -68,6 +68,9 @@ pub struct Photo {
     format: PhotoFormat,
 }
 
+/// Largest photo file read, in bytes (256 MiB).
+pub const MAX_PHOTO_BYTES: u64 = 256 << 20;
+
 impl Photo {
     /// Reads and decodes a PNG or JPEG file.
     ///
@@ -75,9 +78,13 @@ impl Photo {
     /// [`RegenError::Photo`] naming `path` when it cannot be read, is neither
     /// PNG nor JPEG, or does not decode.
     pub fn open(path: &Path) -> Result<Self, RegenError> {
-        let bytes = std::fs::read(path).map_err(|e| RegenError::Photo {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
+        // A regular file of at most MAX_PHOTO_BYTES: `/dev/zero` or a FIFO is
+        // refused before any read.
+        let bytes = kfm_io::read_bounded(path, MAX_PHOTO_BYTES, "a photo").map_err(|e| {
+            RegenError::Photo {
+                path: path.to_path_buf(),
+                reason: e.into_io().to_string(),
+            }
         })?;
         Self::from_encoded(bytes, path)
     }

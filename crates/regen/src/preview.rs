@@ -14,11 +14,11 @@
 //! margin, squared, so a face that fills a corner of a large photo still fills
 //! the panel.
 
-use kfm_io::{Durability, write_bytes_atomically};
 use crate::font::glyph;
 use crate::raster::{DepthBuffer, rasterize};
 use crate::{FaceMesh, Photo, RegenError, project};
 use image::{ImageFormat, Rgb, RgbImage};
+use kfm_io::{Durability, write_bytes_atomically};
 use std::path::Path;
 
 /// Side of each panel, pixels.

@@ -380,10 +380,7 @@ pub(crate) fn open_cache_with_key(path: &Path) -> Result<(TemplateDb, String), T
 }
 
 /// The database, its key and the stored checksum of its positions.
-fn open_cache_as(
-    path: &Path,
-    access: Access,
-) -> Result<(TemplateDb, String, u64), TemplateError> {
+fn open_cache_as(path: &Path, access: Access) -> Result<(TemplateDb, String, u64), TemplateError> {
     let corrupt = |reason: String| TemplateError::CacheCorrupt {
         path: path.to_path_buf(),
         reason,

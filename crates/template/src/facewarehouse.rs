@@ -73,17 +73,18 @@ pub struct Blendshapes {
     pub shapes: Vec<Vec<[f32; 3]>>,
 }
 
+/// Largest `shape.bs` read, in bytes (2 GiB; FaceWarehouse's are ~6.5 MB).
+pub const MAX_BLENDSHAPE_BYTES: u64 = 2 << 30;
+
 /// Reads a FaceWarehouse `shape.bs`: three little-endian int32 (shapes,
 /// vertices, faces), then `(shapes + 1) × vertices × 3` float32.
 ///
 /// # Errors
-/// [`TemplateError::Io`] when it cannot be read, [`TemplateError::Obj`]
+/// [`TemplateError::File`] when it cannot be read, is not a regular file or is
+/// over [`MAX_BLENDSHAPE_BYTES`]; [`TemplateError::Obj`]
 /// (line 0) naming the file when its length disagrees with its header.
 pub fn read_blendshapes(path: &Path) -> Result<Blendshapes, TemplateError> {
-    let bytes = std::fs::read(path).map_err(|source| TemplateError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = kfm_io::read_bounded(path, MAX_BLENDSHAPE_BYTES, "a FaceWarehouse shape.bs")?;
     let bad = |reason: String| TemplateError::Obj {
         path: path.to_path_buf(),
         line: 0,

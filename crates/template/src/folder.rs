@@ -191,6 +191,7 @@ pub(crate) fn assemble(
     progress.advance(1);
     let nv = first.len();
     let landmark_vertices = read_landmark_indices(landmarks, nv)?;
+    check_spread(&first, &landmark_vertices, landmarks)?;
     let rest: Vec<Vec<[f32; 3]>> = grid.files[1..]
         .par_iter()
         .map(|path| {
@@ -213,11 +214,20 @@ pub(crate) fn assemble(
                     .zip(&triangles)
                     .position(|(a, b)| a != b)
                     .unwrap_or(triangles.len().min(mesh.triangles.len()));
-                return Err(differ(format!(
-                    "{} triangles, not {}; first difference at triangle {k}",
-                    mesh.triangles.len(),
-                    triangles.len()
-                )));
+                return Err(differ(if mesh.triangles.len() == triangles.len() {
+                    format!(
+                        "triangle {k} is {:?}, the first mesh's is {:?} (both have {} triangles)",
+                        mesh.triangles[k],
+                        triangles[k],
+                        triangles.len()
+                    )
+                } else {
+                    format!(
+                        "{} triangles, not {}; first difference at triangle {k}",
+                        mesh.triangles.len(),
+                        triangles.len()
+                    )
+                }));
             }
             progress.advance(1);
             Ok(mesh.positions)
@@ -288,4 +298,48 @@ pub(crate) fn normalise(
     } else {
         format!(" (scaled ×{scale} to metres)")
     }
+}
+
+/// Refuses a landmark set that is degenerate on the first mesh: fewer than
+/// three distinct points, or all of them on one line (no shape to fit to).
+/// With the centred points' scatter matrix S = Σ (p − p̄)(p − p̄)ᵀ and its
+/// eigenvalues λ₁ ≥ λ₂ ≥ λ₃, the set is degenerate when λ₂ ≤ 10⁻¹⁰·λ₁.
+fn check_spread(
+    mesh: &[[f32; 3]],
+    landmarks: &[u32; dlm::LANDMARK_COUNT],
+    file: &Path,
+) -> Result<(), TemplateError> {
+    use nalgebra::{Matrix3, Vector3};
+    let points: Vec<Vector3<f64>> = landmarks
+        .iter()
+        .map(|&v| Vector3::from(mesh[v as usize].map(f64::from)))
+        .collect();
+    let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter: Matrix3<f64> = points
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum();
+    let mut eig: Vec<f64> = scatter.symmetric_eigenvalues().iter().copied().collect();
+    eig.sort_by(|a, b| b.total_cmp(a));
+    let distinct = {
+        let mut v: Vec<u32> = landmarks.to_vec();
+        v.sort_unstable();
+        v.dedup();
+        v.len()
+    };
+    if distinct < 3 || !(eig[1] > 1e-10 * eig[0]) {
+        return Err(TemplateError::LandmarkFile {
+            path: file.to_path_buf(),
+            reason: format!(
+                "the 68 landmarks are degenerate on the first mesh ({distinct} distinct vertices{}): \
+                 they must span a face",
+                if distinct >= 3 {
+                    ", all on one line"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
+    Ok(())
 }

@@ -13,23 +13,30 @@ use std::path::Path;
 /// Reads a landmark index file and checks every index is below `vertices`.
 ///
 /// # Errors
-/// [`TemplateError::Io`] when it cannot be read, [`TemplateError::LandmarkFile`]
+/// [`TemplateError::File`] when it cannot be read, is not a regular file or is
+/// over [`dlm::MAX_INPUT_BYTES`]; [`TemplateError::LandmarkFile`]
 /// naming the file when it is not one of the accepted forms, has other than
 /// 68 indices or an index ≥ `vertices`.
 pub fn read_landmark_indices(
     path: &Path,
     vertices: usize,
 ) -> Result<[u32; LANDMARK_COUNT], TemplateError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TemplateError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
     let bad = |reason: String| TemplateError::LandmarkFile {
         path: path.to_path_buf(),
         reason,
     };
+    // A regular file of at most 16 MiB (a FIFO or `/dev/zero` is refused
+    // before any read), as for landmark files.
+    let bytes = kfm_io::read_bounded(path, dlm::MAX_INPUT_BYTES, "a landmark index file")?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        bad(format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })?;
     let trimmed = text.trim_start();
     let indices: Vec<u64> = if trimmed.starts_with('[') || trimmed.starts_with('{') {
+        kfm_io::json::check_unique_keys(&text).map_err(|e| bad(format!("invalid JSON: {e}")))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| bad(format!("invalid JSON: {e}")))?;
         let array = match &value {

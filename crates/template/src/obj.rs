@@ -25,17 +25,30 @@ pub struct ObjMesh {
     pub uvs: Option<Vec<[f32; 2]>>,
 }
 
+/// Largest OBJ file read, in bytes (1 GiB; a FaceWarehouse mesh is ~1 MB).
+pub const MAX_OBJ_BYTES: u64 = 1 << 30;
+
 /// Reads an OBJ file.
 ///
 /// # Errors
-/// [`TemplateError::Io`] when it cannot be read; [`TemplateError::Obj`] with
-/// the path and line for a malformed line, an index out of range, or a file
+/// [`TemplateError::File`] when it cannot be read, is not a regular file or is
+/// over [`MAX_OBJ_BYTES`]; [`TemplateError::Obj`] with the path and line for
+/// text that is not UTF-8, a malformed line, an index out of range, or a file
 /// without vertices or faces.
 pub fn read_obj(path: &Path) -> Result<ObjMesh, TemplateError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TemplateError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = kfm_io::read_bounded(path, MAX_OBJ_BYTES, "an OBJ mesh")?;
+    let text = match String::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(e) => {
+            let at = e.utf8_error().valid_up_to();
+            let line = 1 + e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count();
+            return Err(TemplateError::Obj {
+                path: path.to_path_buf(),
+                line,
+                reason: format!("not UTF-8 text (invalid byte at offset {at})"),
+            });
+        }
+    };
     parse_obj(&text, path)
 }
 

@@ -2,7 +2,7 @@
 
 use crate::TemplateError;
 use crate::facewarehouse::is_facewarehouse_root;
-use crate::synthetic::SyntheticSpec;
+use crate::synthetic::{SyntheticSpec, SyntheticSpecError};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -61,10 +61,15 @@ impl TemplateSpec {
             return Ok(Self::Default);
         }
         if let Some(s) = t.strip_prefix("synthetic:") {
-            return s
+            let spec: SyntheticSpec = s
                 .parse()
-                .map(Self::Synthetic)
-                .map_err(|e| bad(e.to_string()));
+                .map_err(|e: SyntheticSpecError| bad(e.to_string()))?;
+            // Over a sanity cap: refused now, before any work (a zero size is
+            // reported when generating, as before).
+            if let Err(e @ SyntheticSpecError::TooLarge { .. }) = spec.check() {
+                return Err(bad(e.to_string()));
+            }
+            return Ok(Self::Synthetic(spec));
         }
         let existing = |p: &str| -> Result<PathBuf, TemplateError> {
             let path = PathBuf::from(p);

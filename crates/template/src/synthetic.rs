@@ -34,6 +34,16 @@ use std::str::FromStr;
 /// Vertices per mesh when a spec does not say: about FaceWarehouse's 11 510.
 pub const DEFAULT_VERTICES: usize = 11_500;
 
+/// Largest vertex count per mesh a spec may ask for.
+pub const MAX_VERTICES: usize = 1_000_000;
+
+/// Largest identities × expressions a spec may ask for.
+pub const MAX_MESHES: usize = 100_000;
+
+/// Largest positions section a spec may ask for, in bytes (1 GiB; the
+/// paper's 150 × 20 × 11 502 is 414 MB). Generation holds about twice this.
+pub const MAX_POSITION_BYTES: usize = 1 << 30;
+
 /// Version of the generator; bumped whenever the same spec would generate
 /// different meshes (prepared caches of synthetic databases key on it).
 pub const GENERATOR_VERSION: u32 = 2;
@@ -98,11 +108,14 @@ pub enum SyntheticSpecError {
         /// Vertices asked for.
         vertices: usize,
     },
-    /// The positions would not fit in memory addresses (or u32 vertex indices).
+    /// Over a sanity cap: [`MAX_VERTICES`] vertices, [`MAX_MESHES`] meshes or
+    /// [`MAX_POSITION_BYTES`] of positions (or past memory addresses).
     #[error(
-        "synthetic template of {identities} × {expressions} meshes of {vertices} vertices is too large"
+        "synthetic template of {identities} × {expressions} meshes of {vertices} vertices is too large: {limit}"
     )]
     TooLarge {
+        /// The limit exceeded, in words.
+        limit: String,
         /// Identities asked for.
         identities: usize,
         /// Expressions asked for.
@@ -110,6 +123,59 @@ pub enum SyntheticSpecError {
         /// Vertices asked for.
         vertices: usize,
     },
+}
+
+impl SyntheticSpec {
+    /// Checks the sanity caps ([`MAX_VERTICES`], [`MAX_MESHES`],
+    /// [`MAX_POSITION_BYTES`]) and returns the exact vertex count per mesh.
+    ///
+    /// # Errors
+    /// [`SyntheticSpecError::ZeroSize`], [`SyntheticSpecError::TooLarge`]
+    /// naming the limit.
+    pub fn check(&self) -> Result<usize, SyntheticSpecError> {
+        let Self {
+            identities: ni,
+            expressions: ne,
+            vertices,
+            ..
+        } = *self;
+        if ni == 0 || ne == 0 || vertices == 0 {
+            return Err(SyntheticSpecError::ZeroSize {
+                identities: ni,
+                expressions: ne,
+                vertices,
+            });
+        }
+        let too_large = |limit: String| SyntheticSpecError::TooLarge {
+            limit,
+            identities: ni,
+            expressions: ne,
+            vertices,
+        };
+        if vertices > MAX_VERTICES {
+            return Err(too_large(format!(
+                "at most {MAX_VERTICES} vertices per mesh"
+            )));
+        }
+        let meshes = ni
+            .checked_mul(ne)
+            .filter(|&m| m <= MAX_MESHES)
+            .ok_or_else(|| {
+                too_large(format!(
+                    "at most {MAX_MESHES} meshes (identities × expressions)"
+                ))
+            })?;
+        let (rows, cols) = head::grid_size(vertices);
+        let nv = rows * cols + 2;
+        let bytes = meshes.checked_mul(nv).and_then(|n| n.checked_mul(12));
+        if !bytes.is_some_and(|b| b <= MAX_POSITION_BYTES) {
+            return Err(too_large(format!(
+                "at most {} MiB of positions (identities × expressions × vertices × 12 bytes)",
+                MAX_POSITION_BYTES >> 20
+            )));
+        }
+        Ok(nv)
+    }
 }
 
 impl FromStr for SyntheticSpec {
@@ -171,28 +237,7 @@ pub fn try_generate(spec: &SyntheticSpec) -> Result<TemplateDb, TemplateError> {
         vertices,
         seed,
     } = *spec;
-    if ni == 0 || ne == 0 || vertices == 0 {
-        return Err(SyntheticSpecError::ZeroSize {
-            identities: ni,
-            expressions: ne,
-            vertices,
-        }
-        .into());
-    }
-    let (rows, cols) = head::grid_size(vertices);
-    let nv = rows.checked_mul(cols).and_then(|n| n.checked_add(2));
-    // A Vec holds at most isize::MAX bytes; more would panic on allocation.
-    let bytes = nv.and_then(|nv| ni.checked_mul(ne)?.checked_mul(nv)?.checked_mul(12));
-    let Some(nv) =
-        nv.filter(|&nv| nv <= u32::MAX as usize && bytes.is_some_and(|b| b <= isize::MAX as usize))
-    else {
-        return Err(SyntheticSpecError::TooLarge {
-            identities: ni,
-            expressions: ne,
-            vertices,
-        }
-        .into());
-    };
+    let nv = spec.check()?;
     let head = head::mean_head(vertices);
 
     // Separate streams for identities and blends keep both prefix-stable.

@@ -177,7 +177,13 @@ fn stale_and_foreign_files_are_typed() {
     std::fs::write(&path, &bytes).unwrap();
     let err = open_cache(&path).unwrap_err();
     assert!(
-        matches!(err, TemplateError::CacheStale { found: u64::MAX, .. }),
+        matches!(
+            err,
+            TemplateError::CacheStale {
+                found: u64::MAX,
+                ..
+            }
+        ),
         "{err:?}"
     );
     let message = err.to_string();

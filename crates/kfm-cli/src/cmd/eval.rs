@@ -3,6 +3,10 @@
 use crate::args::EvalCommand;
 use crate::error::{CliError, CliResult};
 
+/// Most faces one `kfm eval synthetic` run fits (their landmarks and fits are
+/// held in memory; 100 000 take minutes already).
+const MAX_FACES: usize = 100_000;
+
 pub fn run(command: EvalCommand) -> CliResult<()> {
     match command {
         EvalCommand::Synthetic {
@@ -25,6 +29,26 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
                     )));
                 }
             }
+            if faces > MAX_FACES {
+                return Err(CliError::input(anyhow::anyhow!(
+                    "--faces {faces}: at most {MAX_FACES} faces per run"
+                )));
+            }
+            // The template plus the held-out identities, under the synthetic caps.
+            let expressions = kfm::psks::eval::SyntheticEvalOptions::default().expressions;
+            identities
+                .checked_add(held_out)
+                .map(|n| {
+                    kfm::template::synthetic::SyntheticSpec::new(n, expressions, seed)
+                        .with_vertices(vertices)
+                })
+                .ok_or_else(|| anyhow::anyhow!("too many identities"))
+                .and_then(|s| s.check().map_err(anyhow::Error::from))
+                .map_err(|e| {
+                    CliError::input(e.context(format!(
+                        "--identities {identities} --held-out {held_out} --vertices {vertices}"
+                    )))
+                })?;
             if !(0.0..=0.2).contains(&noise) {
                 return Err(CliError::input(anyhow::anyhow!(
                     "--noise {noise}: give a fraction of the inter-ocular distance in [0, 0.2]"

@@ -7,7 +7,7 @@ use anyhow::{Context, anyhow};
 use kfm::psks::{FitOptions, Fitter};
 use kfm::regen::Durability;
 use kfm::template::TemplateDb;
-use kfm::{FitOutputs, MeshFormat};
+use kfm::{FitOutputs, MeshFormat, OutputError};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -49,13 +49,6 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         .unwrap_or_else(|| out.with_extension("json"));
     let mut inputs = vec![input.as_path()];
     inputs.extend(args.image.as_deref());
-    let mut outputs = vec![out, report.as_path()];
-    outputs.extend(args.preview.as_deref());
-    refuse_overwriting(
-        &inputs,
-        &outputs,
-        "give --out, --report and --preview other names",
-    )?;
     // Read the inputs before the template, so a bad file fails fast.
     let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
     let photo = args
@@ -63,6 +56,25 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         .as_deref()
         .map(|p| kfm::regen::Photo::open(p).map_err(CliError::input))
         .transpose()?;
+    // Every output, the OBJ's `.mtl` and texture included, against every
+    // input (the template's files too) and each other — before any write.
+    let side_files = match format {
+        MeshFormat::Obj => {
+            kfm::regen::obj_side_files(out, photo.as_ref().map(kfm::regen::Photo::format))
+        }
+        MeshFormat::Glb => Vec::new(),
+    };
+    let mut outputs = vec![out];
+    outputs.extend(side_files.iter().map(PathBuf::as_path));
+    outputs.push(report.as_path());
+    outputs.extend(args.preview.as_deref());
+    super::guard_outputs(
+        &inputs,
+        &args.template,
+        &outputs,
+        "give --out, --report and --preview other names",
+    )?;
+    super::clean_output_dirs(outputs.iter().copied());
     if let (Some(photo), Some(size)) = (&photo, points.image_size()) {
         // The landmarks are pixels of one picture; texturing from another
         // would put the face in the wrong place.
@@ -78,10 +90,6 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
             )));
         }
     }
-    let db = super::template::load(&args.template)?;
-    let fit = new_fitter(&db, options)?
-        .fit(&points)
-        .map_err(|e| fit_error(input, e))?;
     let landmarks = points.to_arrays();
     let outputs = FitOutputs {
         input,
@@ -92,7 +100,23 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         photo: photo.as_ref(),
         durability: Durability::Sync,
     };
-    kfm::write_fit(&db, &fit, &outputs).map_err(CliError::failure)?;
+    let fit_and_write = |db: &TemplateDb| -> CliResult<Result<kfm::Fit, OutputError>> {
+        let fit = new_fitter(db, options)?
+            .fit(&points)
+            .map_err(|e| fit_error(input, e))?;
+        Ok(kfm::write_fit(db, &fit, &outputs).map(|_| fit))
+    };
+    let db = super::template::load(&args.template)?;
+    let fit = match fit_and_write(&db)? {
+        // A damaged template: verify it, rebuild an automatic cache, once.
+        Err(OutputError::NonFinite { .. }) => {
+            drop(db);
+            let db = super::template::repair(&args.template)?;
+            fit_and_write(&db)?
+        }
+        other => other,
+    }
+    .map_err(CliError::failure)?;
     println!(
         "{}: {}, {:.2} ms",
         out.display(),
@@ -181,48 +205,30 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create the output directory", dir.display()))
         .map_err(CliError::failure)?;
-    let db = super::template::load(&args.template)?;
-    let fitter = new_fitter(&db, options)?;
+    kfm::io::clean_stale_temps(dir, kfm::io::STALE_AGE);
+    let template_files = super::template::input_files(&args.template)?;
     let format = match args.format.unwrap_or(BatchFormat::Glb) {
         BatchFormat::Glb => MeshFormat::Glb,
         BatchFormat::Obj => MeshFormat::Obj,
     };
-
+    let batch = Batch {
+        dir,
+        format,
+        template_files: &template_files,
+    };
+    let db = super::template::load(&args.template)?;
     let bar = Bar::new();
     bar.start("fitting", inputs.len() as u64);
-    let failed = AtomicUsize::new(0);
-    inputs.par_iter().for_each(|input| {
-        let result = (|| -> CliResult<()> {
-            let stem = stem_of(input)?;
-            let mesh = dir.join(format!("{stem}.{}", format.extension()));
-            let report = dir.join(format!("{stem}.json"));
-            refuse_overwriting(&[input], &[&mesh, &report], "use another --out-dir")?;
-            let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
-            let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
-            let outputs = FitOutputs {
-                input,
-                mesh: &mesh,
-                format,
-                report: &report,
-                preview: None,
-                photo: None,
-                // A batch skips fsync: at ~11 ms a file it would dominate the
-                // per-face cost, and the rename still guarantees that no reader
-                // ever sees a partial file.
-                durability: Durability::NoSync,
-            };
-            kfm::write_fit(&db, &fit, &outputs)
-                .map(drop)
-                .map_err(CliError::failure)
-        })();
-        if let Err(e) = result {
-            failed.fetch_add(1, Ordering::Relaxed);
-            bar.println(&format!("kfm: skipped: {e}"));
-        }
-        bar.inc(1);
-    });
+    let (mut failed, damaged) = batch.run(&inputs, &db, options, &bar)?;
+    if !damaged.is_empty() {
+        // A damaged template: verify it, rebuild an automatic cache, and fit
+        // the faces it spoiled once more.
+        drop(db);
+        let db = super::template::repair(&args.template)?;
+        let (again, still) = batch.run(&damaged, &db, options, &bar)?;
+        failed += again + still.len();
+    }
     bar.finish();
-    let failed = failed.into_inner();
     eprintln!(
         "kfm: fitted {} of {} faces into {}{}",
         inputs.len() - failed,
@@ -241,35 +247,91 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
     })
 }
 
-/// An output that would replace an input (the landmarks, the photo) or another
-/// output loses data: refuse before anything is written. `face.json` is both
-/// the default report of `face.glb` and a common name for landmark files.
-fn refuse_overwriting(inputs: &[&Path], outputs: &[&Path], hint: &str) -> CliResult<()> {
-    // Outputs need not exist yet: resolve what exists, make the rest absolute.
-    let resolve = |p: &Path| {
-        p.canonicalize()
-            .or_else(|_| std::path::absolute(p))
-            .unwrap_or_else(|_| p.to_path_buf())
-    };
-    let inputs: Vec<PathBuf> = inputs.iter().map(|p| resolve(p)).collect();
-    let mut seen: Vec<PathBuf> = Vec::new();
-    for output in outputs {
-        let resolved = resolve(output);
-        if inputs.contains(&resolved) {
-            return Err(CliError::input(anyhow!(
-                "{}: an output would overwrite this input file; {hint}",
-                output.display()
-            )));
-        }
-        if seen.contains(&resolved) {
-            return Err(CliError::input(anyhow!(
-                "{}: two outputs would be written to this one file; {hint}",
-                output.display()
-            )));
-        }
-        seen.push(resolved);
+/// What every face of a batch shares.
+struct Batch<'a> {
+    dir: &'a Path,
+    format: MeshFormat,
+    template_files: &'a [PathBuf],
+}
+
+impl Batch<'_> {
+    /// Fits and writes `inputs` in parallel; returns the number that failed
+    /// and those whose mesh came out non-finite (a damaged template).
+    fn run(
+        &self,
+        inputs: &[PathBuf],
+        db: &TemplateDb,
+        options: &FitOptions,
+        bar: &Bar,
+    ) -> CliResult<(usize, Vec<PathBuf>)> {
+        let fitter = new_fitter(db, options)?;
+        let failed = AtomicUsize::new(0);
+        let damaged = std::sync::Mutex::new(Vec::new());
+        inputs.par_iter().for_each(|input| {
+            match self.one(input, db, &fitter) {
+                Ok(()) => {}
+                Err(Face::Damaged) => damaged
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(input.clone()),
+                Err(Face::Failed(e)) => {
+                    failed.fetch_add(1, Ordering::Relaxed);
+                    bar.println(&format!("kfm: skipped: {e}"));
+                }
+            }
+            bar.inc(1);
+        });
+        let damaged = damaged
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        Ok((failed.into_inner(), damaged))
     }
-    Ok(())
+
+    fn one(&self, input: &Path, db: &TemplateDb, fitter: &Fitter<'_>) -> Result<(), Face> {
+        let stem = stem_of(input)?;
+        let mesh = self.dir.join(format!("{stem}.{}", self.format.extension()));
+        let report = self.dir.join(format!("{stem}.json"));
+        let mut guard = kfm::io::OutputGuard::new("use another --out-dir");
+        guard
+            .input(input)
+            .inputs(self.template_files.iter().map(PathBuf::as_path));
+        guard
+            .outputs([mesh.as_path(), report.as_path()])
+            .map_err(CliError::input)?;
+        let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
+        let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
+        let outputs = FitOutputs {
+            input,
+            mesh: &mesh,
+            format: self.format,
+            report: &report,
+            preview: None,
+            photo: None,
+            // A batch skips fsync: at ~11 ms a file it would dominate the
+            // per-face cost, and the rename still guarantees that no reader
+            // ever sees a partial file.
+            durability: Durability::NoSync,
+        };
+        match kfm::write_fit(db, &fit, &outputs) {
+            Ok(_) => Ok(()),
+            Err(OutputError::NonFinite { .. }) => Err(Face::Damaged),
+            Err(e) => Err(CliError::failure(e).into()),
+        }
+    }
+}
+
+/// Why one face of a batch was not written.
+enum Face {
+    /// Its mesh came out non-finite: the template is damaged.
+    Damaged,
+    /// Any other error, reported and counted.
+    Failed(CliError),
+}
+
+impl From<CliError> for Face {
+    fn from(e: CliError) -> Self {
+        Self::Failed(e)
+    }
 }
 
 fn stem_of(input: &Path) -> CliResult<String> {

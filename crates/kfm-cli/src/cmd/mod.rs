@@ -30,8 +30,37 @@ pub(crate) fn to_json_line<T: serde::Serialize>(value: &T) -> CliResult<String> 
         .map_err(crate::error::CliError::failure)
 }
 
-/// Writes `text` to `path` atomically (temporary file, then rename).
-pub(crate) fn write_text(path: &std::path::Path, text: &str) -> CliResult<()> {
-    kfm::regen::write_atomically(path, |w| w.write_all(text.as_bytes()))
-        .map_err(crate::error::CliError::failure)
+/// Refuses, before anything is written, an output that resolves to one of
+/// `inputs`, to a file of the template `template` reads, or to another output
+/// (canonical parents plus file names: `sub/../x`, directory symlinks).
+pub(crate) fn guard_outputs(
+    inputs: &[&std::path::Path],
+    template: &crate::args::TemplateArg,
+    outputs: &[&std::path::Path],
+    hint: &str,
+) -> CliResult<()> {
+    let template_files = template::input_files(template)?;
+    let mut guard = kfm::io::OutputGuard::new(hint);
+    guard
+        .inputs(inputs.iter().copied())
+        .inputs(template_files.iter().map(std::path::PathBuf::as_path));
+    guard
+        .outputs(outputs.iter().copied())
+        .map_err(crate::error::CliError::input)?;
+    Ok(())
+}
+
+/// Removes stale temporary files of killed kfm runs next to the outputs.
+pub(crate) fn clean_output_dirs<'a>(outputs: impl IntoIterator<Item = &'a std::path::Path>) {
+    let mut seen = Vec::new();
+    for out in outputs {
+        let dir = match out.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        if !seen.contains(&dir) {
+            kfm::io::clean_stale_temps(&dir, kfm::io::STALE_AGE);
+            seen.push(dir);
+        }
+    }
 }

@@ -24,6 +24,23 @@ pub(crate) fn load(arg: &TemplateArg) -> CliResult<TemplateDb> {
     db
 }
 
+/// Every file the template of `arg` is read from (none may be an output).
+pub(crate) fn input_files(arg: &TemplateArg) -> CliResult<Vec<std::path::PathBuf>> {
+    let (spec, options) = spec_and_options(arg)?;
+    kfm::template::input_files(&spec, &options).map_err(|e| spec_error(arg, e))
+}
+
+/// After a mesh regenerated from the template of `arg` came out non-finite:
+/// verifies its cache and rebuilds an automatic one (an explicit cache file
+/// is refused as corrupt instead).
+pub(crate) fn repair(arg: &TemplateArg) -> CliResult<TemplateDb> {
+    let (spec, options) = spec_and_options(arg)?;
+    let bar = Bar::new();
+    let db = kfm::template::repair(&spec, &options, &bar).map_err(|e| spec_error(arg, e));
+    bar.finish();
+    db
+}
+
 /// A template error, prefixed with the spec unless the message already names it.
 fn spec_error(arg: &TemplateArg, e: kfm::template::TemplateError) -> CliError {
     let named = e.to_string().contains(&arg.template);
@@ -44,7 +61,15 @@ fn template_error(e: kfm::template::TemplateError) -> CliError {
     use kfm::template::TemplateError as E;
     match &e {
         E::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => CliError::input(e),
-        E::Io { .. } | E::DefaultModel(_) => CliError::failure(e),
+        E::File(f) if f.is_bad_input() => CliError::input(e),
+        E::File(kfm::io::IoError::Read { source, .. })
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            CliError::input(e)
+        }
+        E::Io { .. } | E::File(_) | E::DefaultModel(_) => CliError::failure(e),
+        // Inconsistent is also a damaged-but-verifying template: the work failed.
+        E::Inconsistent(_) => CliError::failure(e),
         _ => CliError::input(e),
     }
 }
@@ -125,6 +150,27 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
             out,
             report,
         } => {
+            let format = kfm::MeshFormat::from_path(&out).ok_or_else(|| {
+                CliError::input(anyhow::anyhow!(
+                    "{}: the output must end in .glb or .obj",
+                    out.display()
+                ))
+            })?;
+            let mut outputs = vec![out.clone()];
+            if format == kfm::MeshFormat::Obj {
+                // Without a photo an OBJ has no side files, but list them anyway
+                // should that change.
+                outputs.extend(kfm::regen::obj_side_files(&out, None));
+            }
+            outputs.extend(report.iter().cloned());
+            let outputs: Vec<&std::path::Path> = outputs.iter().map(|p| p.as_path()).collect();
+            super::guard_outputs(
+                &[],
+                &template,
+                &outputs,
+                "give --out and --report other names",
+            )?;
+            super::clean_output_dirs(outputs.iter().copied());
             let db = load(&template)?;
             if identity >= db.identity_count() {
                 return Err(CliError::input(anyhow::anyhow!(
@@ -138,8 +184,22 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                     db.expression_count()
                 )));
             }
-            kfm::regen::write_mesh_glb(&out, &db, identity, expression)
+            let mesh = kfm::regen::FaceMesh::try_from_template(&db, identity, expression)
                 .map_err(CliError::failure)?;
+            let files = match format {
+                kfm::MeshFormat::Glb => vec![(
+                    out.clone(),
+                    kfm::regen::glb_bytes(&mesh, None).map_err(CliError::failure)?,
+                )],
+                kfm::MeshFormat::Obj => {
+                    kfm::regen::obj_files(&out, &mesh, None).map_err(CliError::failure)?
+                }
+            };
+            // The mesh and its report are replaced together or not at all.
+            let mut tx = kfm::io::Transaction::new(kfm::regen::Durability::Sync);
+            for (path, bytes) in &files {
+                tx.stage_bytes(path, bytes).map_err(CliError::failure)?;
+            }
             if let Some(report) = report {
                 let r = ExportReport {
                     template: db.name(),
@@ -149,8 +209,10 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                     expression_name: &db.expression_names()[expression],
                     landmark_vertices: db.landmark_vertices(),
                 };
-                super::write_text(&report, &super::to_json_line(&r)?)?;
+                tx.stage_bytes(&report, super::to_json_line(&r)?.as_bytes())
+                    .map_err(CliError::failure)?;
             }
+            tx.commit().map_err(CliError::failure)?;
             Ok(())
         }
     }

@@ -139,7 +139,12 @@ fn download(dir: &Path) -> Result<(), AnnyError> {
 fn pip_command(program: &str, prefix: &[&str], args: &[&str], cwd: &Path) -> Command {
     let mut cmd = Command::new(program);
     cmd.args(prefix).args(args).current_dir(cwd);
-    for var in ["PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE"] {
+    for var in [
+        "PYTHONPATH",
+        "PYTHONHOME",
+        "PYTHONSTARTUP",
+        "PYTHONUSERBASE",
+    ] {
         cmd.env_remove(var);
     }
     for (key, _) in std::env::vars_os() {
@@ -228,7 +233,10 @@ mod tests {
         let marker = hostile.join("MARKER");
         std::fs::write(
             hostile.join("pip.py"),
-            format!("open({:?}, 'w').write('ran')\n", marker.display().to_string()),
+            format!(
+                "open({:?}, 'w').write('ran')\n",
+                marker.display().to_string()
+            ),
         )
         .unwrap();
         let private = std::env::temp_dir().join(format!("kfm-private-pip-{}", std::process::id()));
@@ -241,7 +249,9 @@ mod tests {
         cmd.current_dir(&hostile).env("PYTHONPATH", &hostile);
         match cmd.output() {
             Ok(_) => assert!(!marker.exists(), "pip.py in the working directory ran"),
-            Err(e) => eprintln!("WARNING: python3 not runnable ({e}); only the working directory was checked"),
+            Err(e) => eprintln!(
+                "WARNING: python3 not runnable ({e}); only the working directory was checked"
+            ),
         }
         // Hijacking variables are removed (checked on a fresh command).
         let cmd = pip_command("python3", &["-I", "-m", "pip"], &[], &private);
@@ -250,7 +260,12 @@ mod tests {
             .filter(|(_, v)| v.is_none())
             .map(|(k, _)| k.to_string_lossy().into_owned())
             .collect();
-        for var in ["PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE"] {
+        for var in [
+            "PYTHONPATH",
+            "PYTHONHOME",
+            "PYTHONSTARTUP",
+            "PYTHONUSERBASE",
+        ] {
             assert!(removed.iter().any(|r| r == var), "{var} is passed on");
         }
         std::fs::remove_dir_all(&hostile).unwrap();

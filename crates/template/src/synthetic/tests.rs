@@ -296,3 +296,28 @@ fn the_mean_face_mesh_is_mirror_symmetric() {
         );
     }
 }
+
+#[test]
+fn specs_over_the_sanity_caps_are_refused_when_parsed_naming_the_limit() {
+    // Each of these aborted with SIGABRT (allocation failure) or was accepted.
+    for (text, limit) in [
+        ("4000x20", "MiB of positions"),
+        ("150x1000", "at most 100000 meshes"),
+        ("150x20x100000000", "vertices per mesh"),
+        ("1000x1000x300", "meshes"),
+        ("300x300", "MiB of positions"),
+    ] {
+        let e = text.parse::<SyntheticSpec>().unwrap().check().unwrap_err();
+        assert!(
+            matches!(e, SyntheticSpecError::TooLarge { .. }) && e.to_string().contains(limit),
+            "{text}: {e}"
+        );
+        // The template spec refuses it when parsed, before any work.
+        let e = crate::TemplateSpec::parse(&format!("synthetic:{text}")).unwrap_err();
+        assert!(e.to_string().contains(limit), "{text}: {e}");
+    }
+    // The paper's scale and the largest default-vertex spec under the cap pass.
+    for ok in ["150x20", "150x20:7", "300x20", "20x20x20000"] {
+        assert!(ok.parse::<SyntheticSpec>().unwrap().check().is_ok(), "{ok}");
+    }
+}
