@@ -7,11 +7,11 @@ use serde_json::Value;
 use std::path::Path;
 
 /// The synthetic template the tests fit against: small, so the tests stay fast.
-const TEMPLATE: &str = "synthetic:12x20:5";
+pub(crate) const TEMPLATE: &str = "synthetic:12x20:5";
 
 /// Landmarks of `faces` synthetic faces of held-out identities of `TEMPLATE`'s
 /// generator (seed 5, identities 12 and up are not in the template).
-fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
+pub(crate) fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
     let spec: SyntheticSpec = "16x20:5".parse().expect("spec");
     let db = generate(&spec);
     let options = SyntheticEvalOptions {

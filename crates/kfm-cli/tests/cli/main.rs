@@ -6,5 +6,6 @@ mod util;
 mod distance;
 mod eval;
 mod fit;
+mod reliability;
 mod template;
 mod usage;
