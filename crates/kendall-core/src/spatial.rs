@@ -59,14 +59,21 @@ fn svd_rotation(h: &Matrix3<f64>) -> Matrix3<f64> {
 /// a handful of 3×3 inversions instead of an SVD.
 ///
 /// None — and the caller takes the SVD — when det H ≤ 0 (a reflection would be
-/// nearer, the smallest singular direction must flip), when H is close to
-/// singular, or if the iteration does not settle.
+/// nearer, the smallest singular direction must flip), when H is singular to
+/// rounding, or if the iteration does not settle.
+///
+/// Ill-conditioned but nonsingular H (σ₃/σ₁ down to ~10⁻¹³, e.g. one point
+/// far from all others) stays here on purpose: the iteration resolves the
+/// small singular directions to full relative accuracy, where the SVD leaves
+/// errors of ~ε·σ₁ in them (the distance of such a configuration to itself
+/// came out 4·10⁻⁶ instead of 0).
 fn polar_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let scale = h.norm();
-    // det H = σ₁σ₂σ₃ ≤ ‖H‖³; far below it, H is near rank-deficient and the
-    // rotation ill-determined: the SVD handles that case.
-    // H is finite (so is its determinant): the comparison is total.
-    if h.determinant() <= 1e-9 * scale * scale * scale {
+    // det H / (‖H‖·‖cof H‖) ~ σ₃/σ₁: below 1e-13 H is rank-deficient to
+    // rounding and the rotation ill-determined: the SVD handles that case.
+    // H is finite (so are these): the comparison is total.
+    let cof = cofactors(h);
+    if h.row(0).dot(&cof.row(0)) <= 1e-13 * scale * cof.norm() {
         return None;
     }
     let mut x = h / scale;
@@ -126,9 +133,16 @@ mod tests {
             let mut h = Matrix3::from_column_slice(&v);
             h.column_mut(2).scale_mut(10f64.powf(e));
             let by_svd = svd_rotation(&h);
+            let well_conditioned = h.determinant() > 1e-9 * h.norm().powi(3);
             match polar_rotation(&h) {
-                Some(r) => prop_assert!((r - by_svd).amax() < 1e-9, "{r} vs {by_svd}"),
-                None => prop_assert!(h.determinant() <= 1e-9 * h.norm().powi(3)),
+                // Where the SVD is accurate, both agree.
+                Some(r) if well_conditioned => prop_assert!((r - by_svd).amax() < 1e-9, "{r} vs {by_svd}"),
+                // Elsewhere the polar factor is still a rotation.
+                Some(r) => {
+                    prop_assert!((r.transpose() * r - Matrix3::identity()).amax() < 1e-12);
+                    prop_assert!((r.determinant() - 1.0).abs() < 1e-12);
+                }
+                None => prop_assert!(!well_conditioned),
             }
             prop_assert!((by_svd.determinant() - 1.0).abs() < 1e-12);
         }
