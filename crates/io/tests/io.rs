@@ -1,5 +1,6 @@
 //! kfm-io: atomic writes, special files, commits, bounded reads, guards,
 //! locks and stale temp cleanup.
+#![allow(clippy::unwrap_used)]
 
 use kfm_io::{
     Durability, IoError, LockFile, OutputGuard, Transaction, clean_stale_temps, file_key,

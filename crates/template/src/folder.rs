@@ -327,7 +327,8 @@ fn check_spread(
         v.dedup();
         v.len()
     };
-    if distinct < 3 || !(eig[1] > 1e-10 * eig[0]) {
+    // The positions are finite (the OBJ reader refuses others): no NaN here.
+    if distinct < 3 || eig[1] <= 1e-10 * eig[0] {
         return Err(TemplateError::LandmarkFile {
             path: file.to_path_buf(),
             reason: format!(

@@ -168,7 +168,7 @@ impl SyntheticSpec {
         let (rows, cols) = head::grid_size(vertices);
         let nv = rows * cols + 2;
         let bytes = meshes.checked_mul(nv).and_then(|n| n.checked_mul(12));
-        if !bytes.is_some_and(|b| b <= MAX_POSITION_BYTES) {
+        if bytes.is_none_or(|b| b > MAX_POSITION_BYTES) {
             return Err(too_large(format!(
                 "at most {} MiB of positions (identities × expressions × vertices × 12 bytes)",
                 MAX_POSITION_BYTES >> 20

@@ -261,3 +261,80 @@ fn concurrent_writers_leave_a_valid_cache() {
         "temporary files left behind"
     );
 }
+
+#[test]
+fn a_length_word_that_disagrees_is_named_as_such() {
+    // The length word, not the counts, is wrong: the message used to read
+    // "7369456 bytes, its header expects 7369456".
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&small(), &path);
+    let mut bytes = std::fs::read(&path).unwrap();
+    let len = bytes.len() as u64;
+    bytes[72..80].copy_from_slice(&(len + 8).to_ne_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let reason = corrupt_reason(&path);
+    assert!(
+        reason.contains(&format!("length word says {}", len + 8)),
+        "{reason}"
+    );
+}
+
+#[test]
+fn r4_an_explicit_cache_truncated_in_place_during_a_run_does_not_crash() {
+    // A mapped file truncated under its reader raises SIGBUS on the next page
+    // touched; `load` of an explicit cache reads a private copy instead.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("db.kfmt");
+    write(&small(), &path);
+    let opts = template::LoadOptions::from_env().with_cache_dir(dir.path().join("cache"));
+    let db = template::load(
+        &template::TemplateSpec::Cache(path.clone()),
+        &opts,
+        &NoProgress,
+    )
+    .unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .unwrap()
+        .set_len(200)
+        .unwrap();
+    let sum: f64 = db.positions().iter().flatten().map(|&c| f64::from(c)).sum();
+    assert!(sum.is_finite());
+    // Opening it now is a typed error.
+    assert!(matches!(
+        template::load(&template::TemplateSpec::Cache(path), &opts, &NoProgress),
+        Err(TemplateError::CacheCorrupt { .. })
+    ));
+}
+
+#[test]
+fn r5_concurrent_first_uses_build_the_cache_once() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    /// Counts the builds ("generating …" stages).
+    struct Count<'a>(&'a AtomicUsize);
+    impl template::Progress for Count<'_> {
+        fn stage(&self, name: &str, _: u64) {
+            if name.starts_with("generating") {
+                self.0.fetch_add(1, Ordering::SeqCst);
+            }
+        }
+        fn advance(&self, _: u64) {}
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let opts = template::LoadOptions::from_env().with_cache_dir(dir.path());
+    let spec: template::TemplateSpec = "synthetic:30x20:4".parse().unwrap();
+    let builds = AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..4 {
+            s.spawn(|| {
+                let db = template::load(&spec, &opts, &Count(&builds)).unwrap();
+                assert_eq!(db.identity_count(), 30);
+            });
+        }
+    });
+    // flock locks are per open file, so threads exclude each other as
+    // processes do: one builds, the others wait and reuse its cache.
+    assert_eq!(builds.load(Ordering::SeqCst), 1);
+}

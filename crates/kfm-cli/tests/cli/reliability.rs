@@ -1,5 +1,6 @@
 //! Reliability and security (issue 10): what a hostile or unlucky run found.
 //! Each test names the item it reproduces; see docs/reliability.md.
+#![allow(clippy::unwrap_used)]
 
 use crate::fit::{TEMPLATE, synthetic_faces};
 use crate::util::{Dir, json_points, repo_root};
