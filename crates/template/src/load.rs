@@ -11,7 +11,8 @@
 //! foreign one is rebuilt (reported as a progress stage) and written
 //! atomically, so concurrent kfm processes never see a partial file.
 //!
-//! Building holds a lock file next to the cache (`<cache>.lock`): a second
+//! Building holds a lock file (`locks/<cache file>.lock` in the cache
+//! directory): a second
 //! process that needs the same cache waits for the first and then opens what
 //! it wrote instead of building it again. Stale temporary files that killed
 //! builds left in `templates/` (and `wheels/`) are removed on the way in.
@@ -97,7 +98,7 @@ pub fn load(
         return Ok(db);
     }
     // One builder at a time; the others wait here and then reuse its cache.
-    let lock = lock_for(&path, progress);
+    let lock = lock_for(&path, opts, progress);
     if lock.is_some() {
         if let Some(db) = current(&path, &source, progress, false) {
             return Ok(db);
@@ -128,16 +129,15 @@ fn current(path: &Path, source: &Source, progress: &dyn Progress, say: bool) -> 
     None
 }
 
-/// Takes `<cache>.lock`, waiting (and saying so) while another process
-/// builds the same cache; `None` when no lock can be had (a read-only cache
-/// directory: then this process builds without one).
-fn lock_for(path: &Path, progress: &dyn Progress) -> Option<kfm_io::LockFile> {
-    let mut name = path.as_os_str().to_owned();
+/// Takes `cache_dir/locks/<cache file>.lock`, waiting (and saying so) while
+/// another process builds the same cache; `None` when no lock can be had (a
+/// read-only cache directory: then this process builds without one).
+fn lock_for(path: &Path, opts: &LoadOptions, progress: &dyn Progress) -> Option<kfm_io::LockFile> {
+    let dir = opts.cache_dir.join("locks");
+    let _ = std::fs::create_dir_all(&dir);
+    let mut name = path.file_name()?.to_owned();
     name.push(".lock");
-    let lock_path = PathBuf::from(name);
-    if let Some(dir) = lock_path.parent() {
-        let _ = std::fs::create_dir_all(dir);
-    }
+    let lock_path = dir.join(name);
     match kfm_io::LockFile::try_acquire(&lock_path) {
         Ok(Some(lock)) => Some(lock),
         Ok(None) => {
@@ -240,7 +240,7 @@ pub fn prepare(
     let source = Source::resolve(spec, opts)?;
     let path = source.cache_path(opts);
     clean_cache_dir(opts);
-    let lock = lock_for(&path, progress);
+    let lock = lock_for(&path, opts, progress);
     let db = source.build(opts, progress)?;
     write_and_verify(&db, &path, &source.key, progress)?;
     drop(lock);
