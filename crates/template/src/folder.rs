@@ -216,7 +216,7 @@ pub(crate) fn assemble(
                     .unwrap_or(triangles.len().min(mesh.triangles.len()));
                 return Err(differ(if mesh.triangles.len() == triangles.len() {
                     format!(
-                        "triangle {k} is {:?}, the first mesh's is {:?} (both have {} triangles)",
+                        "first difference at triangle {k}: {:?} here, {:?} in the first mesh (both have {} triangles)",
                         mesh.triangles[k],
                         triangles[k],
                         triangles.len()

@@ -582,7 +582,7 @@ fn minor_long_names_exit_codes_messages_and_warnings() {
     lines.swap(first_face, first_face + 1);
     std::fs::write(&smile, lines.join("\n")).unwrap();
     let run = dir.kfm(&["template", "info", "-t", s(&root)]);
-    run.bad_input(&["smile.obj", "triangle 0 is"]);
+    run.bad_input(&["smile.obj", "first difference at triangle 0:", "both have"]);
     assert!(!run.stderr().contains("triangles, not"), "{}", run.stderr());
     // A file that is not a mesh: no `:0:` line number.
     std::fs::write(&smile, "# nothing\n").unwrap();
