@@ -19,6 +19,7 @@
 //! | [`psks`] | the DLM tensor, the initial search, the path search, the refinement |
 //! | [`fit`](mod@fit) | fitting methods as values: `FitOptions`, `Method`, the owning `Fitter` |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//! | [`io`] | atomic writes, multi-file commits, bounded reads, output guards, locks |
 //!
 //! `docs/ARCHITECTURE.md` has the data flow and where each kind of change goes.
 //!
@@ -38,6 +39,8 @@
 pub use ::fit;
 pub use dlm;
 pub use kendall_core;
+/// Safe file I/O: the atomic writer, commits, bounded reads, output guards.
+pub use kfm_io as io;
 pub use model;
 pub use psks;
 pub use regen;

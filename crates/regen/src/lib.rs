@@ -13,7 +13,6 @@
 #![deny(missing_docs)]
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
-mod atomic;
 mod error;
 mod font;
 mod format;
@@ -24,14 +23,15 @@ pub mod photo;
 pub mod preview;
 mod raster;
 
-pub use atomic::{Durability, write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
 pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
+/// How durable a write is (every writer goes through [`kfm_io`]).
+pub use kfm_io::Durability;
 pub use mesh::{
     FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, RegenOptions, image_from_model,
     project, regenerate, regenerate_with, vertex_normals,
 };
-pub use obj::write_obj;
+pub use obj::{obj_files, obj_side_files, write_obj, write_obj_with};
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};
 pub use preview::{PreviewInput, preview, write_preview};

@@ -7,11 +7,11 @@ use serde_json::Value;
 use std::path::Path;
 
 /// The synthetic template the tests fit against: small, so the tests stay fast.
-const TEMPLATE: &str = "synthetic:12x20:5";
+pub(crate) const TEMPLATE: &str = "synthetic:12x20:5";
 
 /// Landmarks of `faces` synthetic faces of held-out identities of `TEMPLATE`'s
 /// generator (seed 5, identities 12 and up are not in the template).
-fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
+pub(crate) fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
     let spec: SyntheticSpec = "16x20:5".parse().expect("spec");
     let db = generate(&spec);
     let options = SyntheticEvalOptions {
@@ -302,8 +302,10 @@ fn bad_landmark_files_exit_2_and_write_nothing() {
             b"version: 1\nn_points: 68\n{\n\xfe\xff\n}\n".to_vec(),
         ),
         (
+            // One face as a list of faces is fine (face_alignment's output);
+            // a list of lists of faces is one level too deep.
             "nested.json",
-            format!("{{\"landmarks\": [{good}]}}").into_bytes(),
+            format!("{{\"landmarks\": [[{good}]]}}").into_bytes(),
         ),
         ("garbage.json", b"{not json".to_vec()),
         ("empty.pts", Vec::new()),
