@@ -1,0 +1,251 @@
+//! Accuracy of the bilinear fit against PSKS (default and `--refine`) on faces
+//! of identities held out of the template, at random poses with landmark noise:
+//!
+//! `cargo run --release -p kfm-bilinear --example eval_holdout -- (synthetic | CACHE.kfmt) [faces] [noise] [held_out] [seed]`
+//!
+//! The template is built without the last `held_out` identities; every face is
+//! a held-out identity wearing a random template expression (`psks::eval`),
+//! |yaw| ≤ 60°, |pitch| ≤ 30°, |roll| ≤ 30°. Jaw variants: `fixed` (the jaw
+//! landmarks are the template's jaw vertices) and `outline` (on the side
+//! turned away they are moved to the silhouette of the true mesh: per jaw
+//! point the outermost projected vertex of a horizontal band towards the
+//! cheek, every mesh vertex a candidate). Metrics: 2D NME (against the input),
+//! 3D landmark error after similarity alignment / 3D IOD, pose error (angle
+//! between the fitted and the true head rotation; same head frame), ms per fit.
+//! Options of the bilinear fit from the environment: RANK, NOISE_IOD, ITERS,
+//! ID_PRIOR, EX_PRIOR, NONNEG (0/1), INIT (initial | psks), JAW (0/1), METHODS.
+use bilinear::{BasisOptions, BilinearModel, FitOptions, InitialState};
+use kendall_core::{PreShape3, optimal_rotation};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
+use std::time::Instant;
+
+fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
+    std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
+}
+
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let pos = q * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+}
+
+fn rot(m: &[[f64; 3]; 3]) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::from_fn(|i, j| m[i][j]))
+}
+
+/// Mean landmark distance after similarity alignment, over the true 3D IOD.
+fn error_3d(fit: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
+    let pts = |v: &[[f64; 3]]| v.iter().map(|p| Vector3::from(*p)).collect::<Vec<_>>();
+    let (f, t) = (pts(fit), pts(truth));
+    let (zf, zt) = (PreShape3::new(&f), PreShape3::new(&t));
+    // zt ≈ zf·R (row vectors).
+    let r = optimal_rotation(&zt, &zf);
+    let cf = f.iter().sum::<Vector3<f64>>() / f.len() as f64;
+    let ct = t.iter().sum::<Vector3<f64>>() / t.len() as f64;
+    // Rotate with the same convention as the pre-shapes: row · R.
+    let rf: Vec<Vector3<f64>> = f.iter().map(|p| ((p - cf).transpose() * r).transpose()).collect();
+    let tc: Vec<Vector3<f64>> = t.iter().map(|p| p - ct).collect();
+    let num: f64 = rf.iter().zip(&tc).map(|(a, b)| a.dot(b)).sum();
+    let den: f64 = rf.iter().map(|a| a.norm_squared()).sum();
+    let s = num / den;
+    let mean = rf.iter().zip(&tc).map(|(a, b)| (a * s - b).norm()).sum::<f64>() / f.len() as f64;
+    mean / (truth[36].iter().zip(&truth[45]).map(|(a, b)| (a - b).powi(2)).sum::<f64>()).sqrt()
+}
+
+#[derive(Default)]
+struct Acc {
+    nme: Vec<f64>,
+    e3: Vec<f64>,
+    pose_lo: Vec<f64>,
+    pose_hi: Vec<f64>,
+    ms: Vec<f64>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let which = args.get(1).map_or("synthetic", String::as_str);
+    let arg = |i: usize| args.get(i).and_then(|s| s.parse::<f64>().ok());
+    let faces_n = arg(2).map_or(200, |f| f as usize);
+    let noise = arg(3).unwrap_or(0.015);
+    let full = if which == "synthetic" {
+        template::synthetic::generate(
+            &template::synthetic::SyntheticSpec::new(170, 20, 7).with_vertices(4000),
+        )
+    } else {
+        template::cache::open_cache(std::path::Path::new(which))?
+    };
+    let ni = full.identity_count();
+    let held = arg(4).map_or(if which == "synthetic" { 20 } else { 15 }, |h| h as usize);
+    let seed = arg(5).map_or(1, |s| s as u64);
+    let db = identity_subset(&full, 0..ni - held)?;
+    let o = SyntheticEvalOptions {
+        faces: faces_n,
+        noise_iod: noise,
+        expressions: full.expression_count(),
+        max_yaw_deg: 60.0,
+        max_pitch_deg: 30.0,
+        max_roll_deg: 30.0,
+        seed,
+        ..SyntheticEvalOptions::default()
+    };
+    let faces = ground_truth_faces(&full, ni - held..ni, &o);
+    let basis = BasisOptions {
+        identity_rank: env("RANK", 60),
+        jaw_outline: true,
+        mesh: false,
+        ..BasisOptions::default()
+    };
+    let t = Instant::now();
+    let model = BilinearModel::try_from_template(&db, &basis)?;
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let fo = FitOptions {
+        iterations: env("ITERS", 4),
+        noise_iod: env("NOISE_IOD", 0.02),
+        identity_prior: env("ID_PRIOR", 1.0),
+        expression_prior: env("EX_PRIOR", 1.0),
+        expression_nonnegative: env("NONNEG", 1) == 1,
+        jaw_outline: env("JAW", 1) == 1,
+        ..FitOptions::default()
+    };
+    let init: String = env("INIT", "initial".to_string());
+    println!(
+        "{}: template {}×{} ({} held out), {} faces, noise {:.1}% IOD, rank {} (ρ {}), model built in {build_ms:.0} ms; {fo:?}, init {init}",
+        full.name(),
+        ni - held,
+        full.expression_count(),
+        held,
+        faces.len(),
+        100.0 * noise,
+        model.identity_rank(),
+        model.expression_coupling_rank()
+    );
+    let psks_default = psks::Fitter::try_new(&db, &psks::FitOptions::default())?;
+    let mut refine_options = psks::FitOptions::default();
+    refine_options.refine.enabled = true;
+    let psks_refine = psks::Fitter::try_new(&db, &refine_options)?;
+    let methods: String = env("METHODS", "psks refine bilinear".to_string());
+    println!(
+        "{:<8} {:<9} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "jaw", "method", "NME", "3D err", "pose≤30", "p90≤30", "pose>30", "p90>30", "ms/fit"
+    );
+    for variant in ["fixed", "outline"] {
+        if variant == "outline" && (which == "synthetic" || env("OUTLINE", 1) == 0) {
+            continue;
+        }
+        let inputs: Vec<[[f64; 2]; 68]> = faces
+            .iter()
+            .map(|f| if variant == "fixed" { f.landmarks } else { outline(&full, f, &model) })
+            .collect();
+        for method in methods.split_whitespace() {
+            let mut acc = Acc::default();
+            for (f, input) in faces.iter().zip(&inputs) {
+                let truth = full.landmarks(f.identity, f.expression);
+                let (yaw, _, _) = psks::yaw_pitch_roll(&f.rotation);
+                let t = Instant::now();
+                let (r, x3, nme) = match method {
+                    "psks" | "refine" => {
+                        let fitter = if method == "psks" { &psks_default } else { &psks_refine };
+                        let Ok(fit) = fitter.fit_points(input) else { continue };
+                        let x = psks::regenerate::blend_landmarks(&db, &fit.alpha, &fit.beta);
+                        (rot(&fit.rotation), x.to_vec(), fit.nme)
+                    }
+                    _ => {
+                        let start = if init == "psks" {
+                            let fit = psks_default.fit_points(input)?;
+                            InitialState {
+                                identity_weights: fit.alpha.clone(),
+                                expression_weights: fit.beta.clone(),
+                                rotation: rot(&fit.rotation),
+                                scale_translation: Some((fit.scale, fit.translation)),
+                            }
+                        } else {
+                            let i = psks_default.initial_search(input)?;
+                            InitialState::template_face(&model, i.identity, i.expression, rot(&i.rotation))
+                        };
+                        let Ok(fit) = model.fit(input, &start, &fo) else { continue };
+                        let x = model.landmarks(&fit.identity_coefficients, &fit.expression_weights)?;
+                        (fit.camera.rotation, x.to_vec(), fit.nme)
+                    }
+                };
+                acc.ms.push(t.elapsed().as_secs_f64() * 1e3);
+                let pose = r.angle_to(&rot(&f.rotation)).to_degrees();
+                if yaw.to_degrees().abs() <= 30.0 {
+                    acc.pose_lo.push(pose);
+                } else {
+                    acc.pose_hi.push(pose);
+                }
+                acc.nme.push(nme);
+                acc.e3.push(error_3d(&x3, truth));
+            }
+            println!(
+                "{:<8} {:<9} {:>8.4} {:>8.4} {:>8.2}° {:>8.2}° {:>8.2}° {:>8.2}° {:>8.3}",
+                variant,
+                method,
+                quantile(acc.nme, 0.5),
+                quantile(acc.e3, 0.5),
+                quantile(acc.pose_lo.clone(), 0.5),
+                quantile(acc.pose_lo, 0.9),
+                quantile(acc.pose_hi.clone(), 0.5),
+                quantile(acc.pose_hi, 0.9),
+                quantile(acc.ms, 0.5)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The face's landmarks with jaw points 0–16 on the silhouette of the true
+/// mesh on the side turned away (see the module docs); the noise of the input
+/// is kept (added to the clean point's displacement).
+fn outline(db: &template::TemplateDb, f: &psks::eval::GroundTruthFace, model: &BilinearModel) -> [[f64; 2]; 68] {
+    let mut out = f.landmarks;
+    let mesh = db.vertices(f.identity, f.expression);
+    let lm = db.landmarks(f.identity, f.expression);
+    let r = rot(&f.rotation);
+    let view_x = (r.inverse() * Vector3::z()).x;
+    let iod = model.mean_inter_ocular();
+    // Pixels: the face's own similarity (scale from the clean IOD ratio).
+    let proj = |p: [f64; 3]| {
+        let y = r * Vector3::from(p);
+        [y.x, -y.y]
+    };
+    let (p36, p45) = (proj(lm[36]), proj(lm[45]));
+    let scale = f.inter_ocular / (p36[0] - p45[0]).hypot(p36[1] - p45[1]);
+    for j in 0..17 {
+        let p = lm[j];
+        let side = p[0].signum();
+        if j == 8 || side * view_x >= 0.0 || p[0].abs() < 0.15 * iod {
+            continue;
+        }
+        let u = {
+            let (a, b) = (proj(p), proj([p[0] + side * 0.01, p[1], p[2]]));
+            let l = (b[0] - a[0]).hypot(b[1] - a[1]);
+            [(b[0] - a[0]) / l, (b[1] - a[1]) / l]
+        };
+        let score = |q: [f64; 3]| {
+            let x = proj(q);
+            u[0] * x[0] + u[1] * x[1]
+        };
+        let base = score(p);
+        let mut best = (base, p);
+        for v in mesh {
+            let q = v.map(f64::from);
+            if (q[1] - p[1]).abs() > 0.05 * iod || q[0] * side < 0.5 * p[0].abs() || q[0] * side > p[0].abs() || q[2] < p[2] - 0.02 * iod {
+                continue;
+            }
+            let s = score(q);
+            if s > best.0 {
+                best = (s, q);
+            }
+        }
+        let (a, b) = (proj(p), proj(best.1));
+        out[j][0] += scale * (b[0] - a[0]);
+        out[j][1] += scale * (b[1] - a[1]);
+    }
+    out
+}

@@ -1,0 +1,565 @@
+//! The bilinear model of a template: a reduced identity basis (Tucker / HOSVD in
+//! the identity mode) × the template's own expressions.
+//!
+//! # The model
+//! Let `V_{i,e}` be the vertices of template mesh (identity i, expression e),
+//! `n` identities and `E` expressions. Centre over identities per expression,
+//! `D_{i,e} = V_{i,e} − V̄_e` with `V̄_e = (1/n) Σ_i V_{i,e}`, and take the SVD of the
+//! identity-mode unfolding of the **landmark** part (the 68 landmark vertices of
+//! all expressions, an `n × 204·E` matrix): `D_(id) = U Σ Wᵀ`. The columns of
+//! `U` are orthogonal to `1` (the rows are centred). With `r` modes kept,
+//!
+//! ```text
+//! α(a) = 1/n + U_r a,        Σ_i α_i = 1,
+//! X(a, β) = Σ_e β_e (V̄_e + Σ_k a_k H_{k,e}),   H_{k,e} = Σ_i U_{ik} D_{i,e},
+//! ```
+//!
+//! so `X(a, β) = Σ_i Σ_e α_i β_e V_{i,e}` exactly: the reduced model is the
+//! template's bilinear blend with identity weights restricted to the top-r
+//! identity modes (`‖H_k‖ = σ_k`). Template identity i has `a = U_rᵀ(δ_i − 1/n)`
+//! (row i of `U_r`); over the template, `a` has mean 0 and covariance `I/n`
+//! (`UᵀU = I`), the prior of the fit ([`crate::FitOptions::identity_prior`]).
+//! At full rank (`r = n − 1`) every template face is reproduced.
+//!
+//! The expression mode is kept at full rank in the template's own expression
+//! coordinates β (they are blendshapes: neutral first, non-negative weights
+//! make sense for them).
+//!
+//! # Fast evaluation
+//! Write `H_{k,e} = H_{k,0} + ΔH_{k,e}`. The identity-dependence of the
+//! expression deltas, `ΔH` (an `r × 3S(E−1)` matrix), has low rank ρ in every
+//! template we know (0 for the default template, whose expression deltas do not
+//! depend on the identity; 12 for the synthetic one), so it is stored as
+//! `ΔH = C Q` (eigen-decomposition of `ΔH ΔHᵀ`, modes below a relative
+//! tolerance dropped). A linear solve in `a` then costs `ρ(E + r)·3S` to set up
+//! instead of `r·E·3S`.
+//!
+//! The rows of the model are the 68 landmark vertices followed by the jaw
+//! outline candidates ([`crate::contour`]).
+
+use crate::BilinearError;
+use crate::contour::{JAW_POINTS, build_strips};
+use crate::regen::MeshBasis;
+use dlm::LANDMARK_COUNT;
+use nalgebra::{DMatrix, SymmetricEigen};
+use template::TemplateDb;
+
+/// Options of [`BilinearModel::from_template`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct BasisOptions {
+    /// Identity modes kept (capped at `identities − 1`).
+    pub identity_rank: usize,
+    /// Build the jaw outline candidate strips ([`crate::contour`]).
+    pub jaw_outline: bool,
+    /// Candidates per jaw point besides the fixed vertex.
+    pub strip_candidates: usize,
+    /// Half height of a strip's band, as a fraction of the 3D outer inter-ocular distance.
+    pub strip_band_iod: f64,
+    /// How far towards the midline a strip reaches: candidates have
+    /// `|x| ≥ (1 − strip_reach)·|x_jaw|` on the mean neutral face.
+    pub strip_reach: f64,
+    /// Build the mesh part for regeneration ([`BilinearModel::blend_mesh`]).
+    pub mesh: bool,
+    /// Relative tolerance below which a singular value of the identity-dependent
+    /// expression deltas is treated as rounding and dropped.
+    pub tolerance: f64,
+}
+
+impl Default for BasisOptions {
+    fn default() -> Self {
+        Self {
+            identity_rank: 60,
+            jaw_outline: true,
+            strip_candidates: 8,
+            strip_band_iod: 0.05,
+            strip_reach: 0.3,
+            mesh: true,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+impl BasisOptions {
+    fn validate(&self) -> Result<(), BilinearError> {
+        let bad = |m: String| Err(BilinearError::InvalidBasisOptions(m));
+        if self.identity_rank == 0 {
+            return bad("identity_rank must be ≥ 1".into());
+        }
+        if self.jaw_outline && self.strip_candidates == 0 {
+            return bad("strip_candidates must be ≥ 1 with jaw_outline".into());
+        }
+        for (name, v, lo, hi) in [
+            ("strip_band_iod", self.strip_band_iod, 0.0, 1.0),
+            ("strip_reach", self.strip_reach, 0.0, 1.0),
+            ("tolerance", self.tolerance, 0.0, 1e-2),
+        ] {
+            if !(v > lo && v <= hi) {
+                return bad(format!("{name} = {v} must lie in ({lo}, {hi}]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A template as a bilinear model: see the module docs.
+#[derive(Debug, Clone)]
+pub struct BilinearModel {
+    pub(crate) template: String,
+    pub(crate) identities: usize,
+    pub(crate) expressions: usize,
+    pub(crate) vertex_count: usize,
+    pub(crate) identity_names: Vec<String>,
+    pub(crate) expression_names: Vec<String>,
+    /// Identity modes kept.
+    pub(crate) rank: usize,
+    /// All `n − 1` singular values of the landmark identity unfolding, descending.
+    pub(crate) spectrum: Vec<f64>,
+    /// `U_r`, `n × r`, column-major.
+    pub(crate) u: DMatrix<f64>,
+    /// Vertex of each model row: 68 landmarks, then strip candidates.
+    pub(crate) rows: Vec<u32>,
+    /// Per jaw point, its candidate rows (the fixed landmark row first); empty
+    /// when the point has no strip.
+    pub(crate) strips: Vec<Vec<usize>>,
+    /// `V̄_e` at the rows: `E × 3S`.
+    pub(crate) mean: Vec<f64>,
+    /// `H_{k,0}`: `r × 3S`.
+    pub(crate) h0: Vec<f64>,
+    /// Rank ρ of `ΔH`.
+    pub(crate) rho: usize,
+    /// `C`: `r × ρ`, row-major (`c[k·ρ + m]`).
+    pub(crate) c: Vec<f64>,
+    /// `Q`: `ρ × E × 3S` (block e = 0 is zero).
+    pub(crate) q: Vec<f64>,
+    /// The 3D outer inter-ocular distance of the mean neutral face.
+    pub(crate) iod: f64,
+    pub(crate) mesh: Option<MeshBasis>,
+}
+
+impl BilinearModel {
+    /// Builds the model of `db`.
+    ///
+    /// # Panics
+    /// When [`BilinearModel::try_from_template`] fails.
+    #[must_use]
+    pub fn from_template(db: &TemplateDb, options: &BasisOptions) -> Self {
+        match Self::try_from_template(db, options) {
+            Ok(m) => m,
+            Err(e) => panic!("BilinearModel::from_template: {e}"),
+        }
+    }
+
+    /// Builds the model of `db` (see the module docs).
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidBasisOptions`]; [`BilinearError::DegenerateTemplate`]
+    /// when the template has fewer than two identities or its landmarks do not
+    /// vary between identities.
+    pub fn try_from_template(db: &TemplateDb, options: &BasisOptions) -> Result<Self, BilinearError> {
+        options.validate()?;
+        let (n, ne) = (db.identity_count(), db.expression_count());
+        let degenerate = |problem: String| BilinearError::DegenerateTemplate {
+            template: db.name().to_owned(),
+            problem,
+        };
+        if n < 2 {
+            return Err(degenerate(format!(
+                "{n} identity: a bilinear model needs at least two"
+            )));
+        }
+        // The landmark unfolding, centred per column.
+        let cols = 3 * LANDMARK_COUNT * ne;
+        let mut d = DMatrix::<f64>::zeros(n, cols);
+        for i in 0..n {
+            for e in 0..ne {
+                for (j, p) in db.landmarks(i, e).iter().enumerate() {
+                    for c in 0..3 {
+                        d[(i, (e * LANDMARK_COUNT + j) * 3 + c)] = p[c];
+                    }
+                }
+            }
+        }
+        for mut col in d.column_iter_mut() {
+            let m = col.mean();
+            col.add_scalar_mut(-m);
+        }
+        let mut gram = &d * d.transpose();
+        let trace = gram.trace();
+        if !(trace > 0.0 && trace.is_finite()) {
+            return Err(degenerate(
+                "the landmarks are the same for every identity".into(),
+            ));
+        }
+        // The direction 1 (eigenvalue 0 of the centred Gram matrix) is lifted
+        // above every other so that the kept modes are exactly orthogonal to it.
+        gram.add_scalar_mut(2.0 * trace / n as f64);
+        let eig = SymmetricEigen::new(gram);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let order = &order[1..];
+        let spectrum: Vec<f64> = order
+            .iter()
+            .map(|&k| eig.eigenvalues[k].max(0.0).sqrt())
+            .collect();
+        let rank = options.identity_rank.min(n - 1);
+        let u = DMatrix::from_fn(n, rank, |i, k| eig.eigenvectors[(i, order[k])]);
+
+        // Rows: landmarks, then strip candidates.
+        let mean_neutral: Vec<[f64; 3]> = mean_mesh(db, 0);
+        let lm = db.landmark_vertices();
+        let iod = {
+            let (a, b) = (mean_neutral[lm[36] as usize], mean_neutral[lm[45] as usize]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        if !(iod > 0.0) {
+            return Err(degenerate(
+                "the outer eye corners (36, 45) of the mean face coincide".into(),
+            ));
+        }
+        let mut rows: Vec<u32> = lm.to_vec();
+        let mut strips = vec![Vec::new(); JAW_POINTS];
+        if options.jaw_outline {
+            for (j, cands) in build_strips(&mean_neutral, lm, iod, options)
+                .into_iter()
+                .enumerate()
+            {
+                if cands.is_empty() {
+                    continue;
+                }
+                let mut s = vec![j];
+                for v in cands {
+                    s.push(rows.len());
+                    rows.push(v);
+                }
+                strips[j] = s;
+            }
+        }
+        let s3 = 3 * rows.len();
+
+        // V̄_e and H_{k,e} at the rows (f64).
+        let mut mean = vec![0.0; ne * s3];
+        let mut h = vec![0.0; rank * ne * s3];
+        let mut x = vec![0.0; s3];
+        for i in 0..n {
+            for e in 0..ne {
+                row_values(db, i, e, &rows, &mut x);
+                let m = &mut mean[e * s3..(e + 1) * s3];
+                for (m, x) in m.iter_mut().zip(&x) {
+                    *m += x / n as f64;
+                }
+            }
+        }
+        for i in 0..n {
+            for e in 0..ne {
+                row_values(db, i, e, &rows, &mut x);
+                let m = &mean[e * s3..(e + 1) * s3];
+                for k in 0..rank {
+                    let w = u[(i, k)];
+                    let hk = &mut h[(k * ne + e) * s3..(k * ne + e + 1) * s3];
+                    for ((h, x), m) in hk.iter_mut().zip(&x).zip(m) {
+                        *h += w * (x - m);
+                    }
+                }
+            }
+        }
+        // H_{k,0} and the low-rank ΔH = C Q.
+        let mut h0 = vec![0.0; rank * s3];
+        for k in 0..rank {
+            h0[k * s3..(k + 1) * s3].copy_from_slice(&h[k * ne * s3..(k * ne + 1) * s3]);
+        }
+        let dh = DMatrix::from_fn(rank, ne * s3, |k, col| {
+            let (e, off) = (col / s3, col % s3);
+            h[(k * ne + e) * s3 + off] - h[k * ne * s3 + off]
+        });
+        let energy: f64 = h.iter().map(|x| x * x).sum();
+        let (rho, c, q) = low_rank(&dh, options.tolerance * options.tolerance * energy);
+        let mesh = if options.mesh {
+            Some(MeshBasis::build(db, &u, options.tolerance))
+        } else {
+            None
+        };
+        Ok(Self {
+            template: db.name().to_owned(),
+            identities: n,
+            expressions: ne,
+            vertex_count: db.vertex_count(),
+            identity_names: db.identity_names().to_vec(),
+            expression_names: db.expression_names().to_vec(),
+            rank,
+            spectrum,
+            u,
+            rows,
+            strips,
+            mean,
+            h0,
+            rho,
+            c,
+            q,
+            iod,
+            mesh,
+        })
+    }
+
+    /// The template's name.
+    #[must_use]
+    pub fn template_name(&self) -> &str {
+        &self.template
+    }
+    /// Template identities `n`.
+    #[must_use]
+    pub fn identity_count(&self) -> usize {
+        self.identities
+    }
+    /// Template expressions `E`.
+    #[must_use]
+    pub fn expression_count(&self) -> usize {
+        self.expressions
+    }
+    /// The template's identity names.
+    #[must_use]
+    pub fn identity_names(&self) -> &[String] {
+        &self.identity_names
+    }
+    /// The template's expression names.
+    #[must_use]
+    pub fn expression_names(&self) -> &[String] {
+        &self.expression_names
+    }
+    /// Identity modes kept, `r`.
+    #[must_use]
+    pub fn identity_rank(&self) -> usize {
+        self.rank
+    }
+    /// All `n − 1` singular values σ_k of the landmark identity unfolding, descending.
+    #[must_use]
+    pub fn singular_values(&self) -> &[f64] {
+        &self.spectrum
+    }
+    /// The rank ρ of the identity-dependent part of the expression deltas at the
+    /// model rows (0 when the template's expressions are identity-independent deltas).
+    #[must_use]
+    pub fn expression_coupling_rank(&self) -> usize {
+        self.rho
+    }
+    /// Whether the model has jaw outline strips.
+    #[must_use]
+    pub fn has_jaw_outline(&self) -> bool {
+        self.strips.iter().any(|s| !s.is_empty())
+    }
+    /// The candidate vertices of jaw point `j` (0–16), the fixed landmark vertex
+    /// first; empty when the point has no strip.
+    ///
+    /// # Panics
+    /// When `j ≥ 17`.
+    #[must_use]
+    pub fn jaw_candidates(&self, j: usize) -> Vec<u32> {
+        self.strips[j].iter().map(|&r| self.rows[r]).collect()
+    }
+    /// The 3D outer inter-ocular distance of the mean neutral face (template units).
+    #[must_use]
+    pub fn mean_inter_ocular(&self) -> f64 {
+        self.iod
+    }
+
+    /// Identity weights `α = 1/n + U_r a` (one per template identity, summing to 1).
+    ///
+    /// # Panics
+    /// When `a.len() ≠ r`.
+    #[must_use]
+    pub fn identity_weights(&self, a: &[f64]) -> Vec<f64> {
+        assert_eq!(a.len(), self.rank, "identity coefficients");
+        let n = self.identities;
+        (0..n)
+            .map(|i| 1.0 / n as f64 + (0..self.rank).map(|k| self.u[(i, k)] * a[k]).sum::<f64>())
+            .collect()
+    }
+
+    /// The identity coefficients `a = U_rᵀ α` of identity weights α (the least
+    /// squares coordinates of `α − (Σα/n)·1` in the kept modes).
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidWeights`] when `alpha` has the wrong length or a
+    /// non-finite entry.
+    pub fn identity_coefficients(&self, alpha: &[f64]) -> Result<Vec<f64>, BilinearError> {
+        check_weights("identity", alpha, self.identities)?;
+        Ok((0..self.rank)
+            .map(|k| (0..self.identities).map(|i| self.u[(i, k)] * alpha[i]).sum())
+            .collect())
+    }
+
+    /// Number of model rows (68 landmarks + strip candidates).
+    pub(crate) fn row_count(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// `Y_k(β) = Σ_e β_e H_{k,e}` at all rows into `y` (`r × 3S`) and the base
+    /// `Σ_e β_e V̄_e` into `base` (`3S`). `β` sums to `sb`.
+    pub(crate) fn identity_columns(&self, beta: &[f64], y: &mut [f64], base: &mut [f64]) {
+        let s3 = 3 * self.row_count();
+        let sb: f64 = beta.iter().sum();
+        base.fill(0.0);
+        for (e, &b) in beta.iter().enumerate() {
+            if b != 0.0 {
+                axpy(base, b, &self.mean[e * s3..(e + 1) * s3]);
+            }
+        }
+        for (yk, hk) in y.chunks_exact_mut(s3).zip(self.h0.chunks_exact(s3)) {
+            for (y, h) in yk.iter_mut().zip(hk) {
+                *y = sb * h;
+            }
+        }
+        if self.rho > 0 {
+            // Qβ_m = Σ_e β_e Q_{m,e}, then Y += C Qβ.
+            let mut qb = vec![0.0; self.rho * s3];
+            for m in 0..self.rho {
+                let qm = &mut qb[m * s3..(m + 1) * s3];
+                for (e, &b) in beta.iter().enumerate().skip(1) {
+                    if b != 0.0 {
+                        let off = (m * self.expressions + e) * s3;
+                        axpy(qm, b, &self.q[off..off + s3]);
+                    }
+                }
+            }
+            for k in 0..self.rank {
+                let yk = &mut y[k * s3..(k + 1) * s3];
+                for m in 0..self.rho {
+                    axpy(yk, self.c[k * self.rho + m], &qb[m * s3..(m + 1) * s3]);
+                }
+            }
+        }
+    }
+
+    /// `Z_e(a) = V̄_e + Σ_k a_k H_{k,e}` at all rows into `z` (`E × 3S`).
+    pub(crate) fn expression_columns(&self, a: &[f64], z: &mut [f64]) {
+        let s3 = 3 * self.row_count();
+        let mut id = vec![0.0; s3];
+        for (k, &ak) in a.iter().enumerate() {
+            axpy(&mut id, ak, &self.h0[k * s3..(k + 1) * s3]);
+        }
+        let g: Vec<f64> = (0..self.rho)
+            .map(|m| (0..self.rank).map(|k| self.c[k * self.rho + m] * a[k]).sum())
+            .collect();
+        for e in 0..self.expressions {
+            let ze = &mut z[e * s3..(e + 1) * s3];
+            for ((z, m), i) in ze.iter_mut().zip(&self.mean[e * s3..(e + 1) * s3]).zip(&id) {
+                *z = m + i;
+            }
+            if e > 0 {
+                for (m, &gm) in g.iter().enumerate() {
+                    let off = (m * self.expressions + e) * s3;
+                    axpy(ze, gm, &self.q[off..off + s3]);
+                }
+            }
+        }
+    }
+
+    /// The model at all rows, `X(a, β)` (`3S`).
+    pub(crate) fn evaluate_rows(&self, a: &[f64], beta: &[f64], x: &mut [f64]) {
+        let s3 = 3 * self.row_count();
+        let mut z = vec![0.0; self.expressions * s3];
+        self.expression_columns(a, &mut z);
+        x.fill(0.0);
+        for (e, &b) in beta.iter().enumerate() {
+            if b != 0.0 {
+                axpy(x, b, &z[e * s3..(e + 1) * s3]);
+            }
+        }
+    }
+
+    /// The 68 landmarks `X(a, β)` of identity coefficients `a` and expression
+    /// weights `β` in the template head frame.
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidWeights`] when `a` does not have `r` entries or `β`
+    /// not `E`, or either has a non-finite entry.
+    pub fn landmarks(&self, a: &[f64], beta: &[f64]) -> Result<[[f64; 3]; LANDMARK_COUNT], BilinearError> {
+        check_weights("identity coefficient", a, self.rank)?;
+        check_weights("expression", beta, self.expressions)?;
+        let mut x = vec![0.0; 3 * self.row_count()];
+        self.evaluate_rows(a, beta, &mut x);
+        Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
+    }
+}
+
+/// Checks a weight vector's length and finiteness.
+pub(crate) fn check_weights(kind: &'static str, w: &[f64], len: usize) -> Result<(), BilinearError> {
+    if w.len() != len {
+        return Err(BilinearError::InvalidWeights {
+            kind,
+            problem: format!("{} values for {len}", w.len()),
+        });
+    }
+    if let Some(k) = w.iter().position(|x| !x.is_finite()) {
+        return Err(BilinearError::InvalidWeights {
+            kind,
+            problem: format!("entry {k} = {} is not finite", w[k]),
+        });
+    }
+    Ok(())
+}
+
+/// `y += a·x`.
+#[inline]
+pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += a * x;
+    }
+}
+
+/// Mean over identities of mesh (·, e), f64.
+fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
+    let n = db.identity_count();
+    let mut m = vec![[0.0; 3]; db.vertex_count()];
+    for i in 0..n {
+        for (m, p) in m.iter_mut().zip(db.vertices(i, e)) {
+            for c in 0..3 {
+                m[c] += f64::from(p[c]) / n as f64;
+            }
+        }
+    }
+    m
+}
+
+/// The values at the model rows of mesh (i, e): the 68 landmarks from the
+/// template's f64 landmarks, the other rows from its f32 vertices.
+fn row_values(db: &TemplateDb, i: usize, e: usize, rows: &[u32], x: &mut [f64]) {
+    let lm = db.landmarks(i, e);
+    let v = db.vertices(i, e);
+    for (r, &vert) in rows.iter().enumerate() {
+        let p = if r < LANDMARK_COUNT {
+            lm[r]
+        } else {
+            v[vert as usize].map(f64::from)
+        };
+        x[3 * r..3 * r + 3].copy_from_slice(&p);
+    }
+}
+
+/// `M ≈ C Q` for an `r × N` matrix: `C` the eigenvectors of `M Mᵀ` whose
+/// eigenvalues exceed `threshold` (row-major `r × ρ`), `Q = Cᵀ M` (`ρ × N`).
+fn low_rank(m: &DMatrix<f64>, threshold: f64) -> (usize, Vec<f64>, Vec<f64>) {
+    let r = m.nrows();
+    let eig = SymmetricEigen::new(m * m.transpose());
+    let mut keep: Vec<usize> = (0..r)
+        .filter(|&k| eig.eigenvalues[k] > threshold)
+        .collect();
+    keep.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let rho = keep.len();
+    let cmat = DMatrix::from_fn(r, rho, |k, j| eig.eigenvectors[(k, keep[j])]);
+    let q = cmat.transpose() * m;
+    let mut c = vec![0.0; r * rho];
+    for k in 0..r {
+        for j in 0..rho {
+            c[k * rho + j] = cmat[(k, j)];
+        }
+    }
+    // Row-major Q: ρ × N.
+    let mut qv = vec![0.0; rho * m.ncols()];
+    for j in 0..rho {
+        for col in 0..m.ncols() {
+            qv[j * m.ncols() + col] = q[(j, col)];
+        }
+    }
+    (rho, c, qv)
+}

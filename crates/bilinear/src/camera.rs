@@ -1,0 +1,296 @@
+//! Cameras: scaled orthographic (weak perspective) and perspective.
+//!
+//! # Convention
+//! `rotation` is the head pose `R_head` of the project (`psks` and `regen`):
+//! a head-frame point X (template frame: +x the subject's left, +y up, +z out
+//! of the face) goes to camera coordinates `Y = R_head·X` in glTF camera axes
+//! (+x right, +y up, +z towards the camera). Then
+//!
+//! ```text
+//! scaled orthographic:  pixel = (s·Y_x + t_x,  −s·Y_y + t_y)
+//! perspective:          Y = R_head·X + T,  d = −Y_z > 0,
+//!                       pixel = (c_x + f·Y_x/d,  c_y − f·Y_y/d)
+//! ```
+//!
+//! (f the focal length in pixels, c the principal point). The orthographic
+//! camera is the perspective one with `f/d = s` held fixed as `d → ∞`.
+//!
+//! # Pose update
+//! Both are fitted by Gauss–Newton on `(ω, s, t)` or `(ω, T)` with the left
+//! perturbation `R ← exp([ω]×)·R` (so `∂Y/∂ω = −[R X]×`), a few steps from the
+//! current estimate; each step solves a 6 × 6 normal system.
+
+use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+
+/// How the image was formed.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraModel {
+    /// Scaled orthographic projection (weak perspective): distant faces.
+    Orthographic,
+    /// Perspective with a known focal length and principal point, pixels.
+    Perspective {
+        /// Focal length, pixels.
+        focal_px: f64,
+        /// Principal point (usually the image centre), pixels.
+        principal_point: [f64; 2],
+    },
+    /// Perspective with the focal length estimated (a 1D search over the
+    /// face's distance in units of the focal length), principal point given.
+    PerspectiveEstimated {
+        /// Principal point, pixels.
+        principal_point: [f64; 2],
+    },
+}
+
+/// The projection part of a [`Camera`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Projection {
+    /// `pixel = (s·Y_x + t_x, −s·Y_y + t_y)`.
+    ScaledOrthographic {
+        /// Pixels per template unit (metre).
+        scale: f64,
+        /// Image position of the head-frame origin, pixels.
+        translation: [f64; 2],
+    },
+    /// `pixel = (c_x + f·Y_x/d, c_y − f·Y_y/d)`, `Y = R X + T`, `d = −Y_z`.
+    Perspective {
+        /// Focal length, pixels.
+        focal_px: f64,
+        /// Principal point, pixels.
+        principal_point: [f64; 2],
+        /// `T`: the head-frame origin in camera coordinates (metres; `T_z < 0`).
+        translation: [f64; 3],
+    },
+}
+
+/// A fitted camera: head pose and projection (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// `R_head`.
+    pub rotation: Rotation3<f64>,
+    /// The projection.
+    pub projection: Projection,
+}
+
+impl Camera {
+    /// The pixel of a head-frame point.
+    #[must_use]
+    pub fn project(&self, x: [f64; 3]) -> [f64; 2] {
+        let y = self.rotation * Vector3::from(x);
+        match self.projection {
+            Projection::ScaledOrthographic { scale, translation } => {
+                [scale * y.x + translation[0], -scale * y.y + translation[1]]
+            }
+            Projection::Perspective {
+                focal_px,
+                principal_point: c,
+                translation: t,
+            } => {
+                let d = -(y.z + t[2]);
+                [
+                    c[0] + focal_px * (y.x + t[0]) / d,
+                    c[1] - focal_px * (y.y + t[1]) / d,
+                ]
+            }
+        }
+    }
+
+    /// `∂pixel/∂X` at a head-frame point (2 × 3, rows).
+    #[must_use]
+    pub fn jacobian(&self, x: [f64; 3]) -> [[f64; 3]; 2] {
+        let r = self.rotation.matrix();
+        let row = |i: usize| [r[(i, 0)], r[(i, 1)], r[(i, 2)]];
+        let (r0, r1, r2) = (row(0), row(1), row(2));
+        match self.projection {
+            Projection::ScaledOrthographic { scale, .. } => {
+                [r0.map(|v| scale * v), r1.map(|v| -scale * v)]
+            }
+            Projection::Perspective {
+                focal_px: f,
+                translation: t,
+                ..
+            } => {
+                let y = self.rotation * Vector3::from(x) + Vector3::from(t);
+                let d = -y.z;
+                let (a, b) = (f / d, f / (d * d));
+                [
+                    std::array::from_fn(|c| a * r0[c] + b * y.x * r2[c]),
+                    std::array::from_fn(|c| -a * r1[c] - b * y.y * r2[c]),
+                ]
+            }
+        }
+    }
+
+    /// The direction to the camera in the head frame, `Rᵀ e_z`.
+    #[must_use]
+    pub fn view_direction(&self) -> Vector3<f64> {
+        self.rotation.inverse() * Vector3::z()
+    }
+
+    /// The scale in pixels per metre at the head-frame origin (`s`, or `f/d`).
+    #[must_use]
+    pub fn scale_at_origin(&self) -> f64 {
+        match self.projection {
+            Projection::ScaledOrthographic { scale, .. } => scale,
+            Projection::Perspective {
+                focal_px,
+                translation,
+                ..
+            } => focal_px / -translation[2],
+        }
+    }
+}
+
+/// The 2D similarity that takes the orthographic projection of `x` under
+/// `rotation` best onto `points`, folded into the camera: the returned
+/// rotation includes the in-plane rotation. `None` when the projection has no size.
+pub(crate) fn similarity_init(
+    rotation: &Rotation3<f64>,
+    x: &[[f64; 3]],
+    points: &[[f64; 2]],
+) -> Option<Camera> {
+    let n = x.len() as f64;
+    let proj: Vec<[f64; 2]> = x
+        .iter()
+        .map(|p| {
+            let y = rotation * Vector3::from(*p);
+            [y.x, -y.y]
+        })
+        .collect();
+    let mean = |v: &[[f64; 2]]| {
+        let s = v.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0], a[1] + p[1]]);
+        [s[0] / n, s[1] / n]
+    };
+    let (pm, bm) = (mean(&proj), mean(points));
+    let (mut re, mut im, mut pp) = (0.0, 0.0, 0.0);
+    for (p, b) in proj.iter().zip(points) {
+        let (p0, p1, b0, b1) = (p[0] - pm[0], p[1] - pm[1], b[0] - bm[0], b[1] - bm[1]);
+        re += p0 * b0 + p1 * b1;
+        im += p0 * b1 - p1 * b0;
+        pp += p0 * p0 + p1 * p1;
+    }
+    if !(pp > 0.0) {
+        return None;
+    }
+    let scale = re.hypot(im) / pp;
+    let psi = im.atan2(re);
+    // Image rotation by ψ (y down) is the camera-frame rotation Rz(−ψ).
+    let rotation = Rotation3::from_axis_angle(&Vector3::z_axis(), -psi) * rotation;
+    let (c, s) = (psi.cos(), psi.sin());
+    let rp = [c * pm[0] - s * pm[1], s * pm[0] + c * pm[1]];
+    let translation = [bm[0] - scale * rp[0], bm[1] - scale * rp[1]];
+    (scale.is_finite() && scale > 0.0).then_some(Camera {
+        rotation,
+        projection: Projection::ScaledOrthographic { scale, translation },
+    })
+}
+
+/// Gauss–Newton steps of the pose (see the module docs) for the model points
+/// `x` against `points`; the projection kind is kept.
+pub(crate) fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) {
+    for _ in 0..steps {
+        let mut jtj = Matrix6::<f64>::zeros();
+        let mut jtr = Vector6::<f64>::zeros();
+        for (p, b) in x.iter().zip(points) {
+            let ry = camera.rotation * Vector3::from(*p);
+            let pix = camera.project(*p);
+            let res = [b[0] - pix[0], b[1] - pix[1]];
+            // ∂pixel/∂Y (2 × 3) and the columns for (ω, 3 more).
+            let (dy, rest): ([[f64; 3]; 2], [[f64; 3]; 2]) = match camera.projection {
+                Projection::ScaledOrthographic { scale, .. } => (
+                    [[scale, 0.0, 0.0], [0.0, -scale, 0.0]],
+                    // (s, t_x, t_y)
+                    [[ry.x, 1.0, 0.0], [-ry.y, 0.0, 1.0]],
+                ),
+                Projection::Perspective {
+                    focal_px: f,
+                    translation: t,
+                    ..
+                } => {
+                    let y = ry + Vector3::from(t);
+                    let d = -y.z;
+                    let g = [
+                        [f / d, 0.0, f * y.x / (d * d)],
+                        [0.0, -f / d, -f * y.y / (d * d)],
+                    ];
+                    // (T_x, T_y, T_z): ∂Y/∂T = I.
+                    (g, g)
+                }
+            };
+            // ∂Y/∂ω = −[RX]×: columns e_k × ... ; (ω × Y) derivative.
+            let wcols = [
+                Vector3::new(0.0, -ry.z, ry.y),
+                Vector3::new(ry.z, 0.0, -ry.x),
+                Vector3::new(-ry.y, ry.x, 0.0),
+            ];
+            for i in 0..2 {
+                let mut row = Vector6::<f64>::zeros();
+                for k in 0..3 {
+                    row[k] = dy[i][0] * wcols[k].x + dy[i][1] * wcols[k].y + dy[i][2] * wcols[k].z;
+                    row[3 + k] = rest[i][k];
+                }
+                jtj += row * row.transpose();
+                jtr += row * res[i];
+            }
+        }
+        // A whisker of damping keeps the system solvable for flat configurations.
+        let damp = 1e-9 * jtj.trace().max(1e-300);
+        for k in 0..6 {
+            jtj[(k, k)] += damp;
+        }
+        let Some(delta) = jtj.cholesky().map(|c| c.solve(&jtr)) else {
+            return;
+        };
+        if !delta.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let omega = Vector3::new(delta[0], delta[1], delta[2]);
+        let turn = Rotation3::new(omega);
+        let old = *camera;
+        camera.rotation = turn * camera.rotation;
+        match &mut camera.projection {
+            Projection::ScaledOrthographic { scale, translation } => {
+                *scale += delta[3];
+                translation[0] += delta[4];
+                translation[1] += delta[5];
+                if !(*scale > 0.0) {
+                    *camera = old;
+                    return;
+                }
+            }
+            Projection::Perspective { translation, .. } => {
+                // The pose update rotates about the camera origin; T moves with it.
+                for k in 0..3 {
+                    translation[k] += delta[3 + k];
+                }
+                if !(translation[2] < 0.0) {
+                    *camera = old;
+                    return;
+                }
+            }
+        }
+        if omega.norm() < 1e-10 {
+            return;
+        }
+    }
+}
+
+/// The perspective camera with focal length `f` and principal point `c` that
+/// matches an orthographic one at the head origin (`f/d = s`).
+pub(crate) fn perspective_from(ortho: &Camera, f: f64, c: [f64; 2]) -> Camera {
+    let (s, t) = match ortho.projection {
+        Projection::ScaledOrthographic { scale, translation } => (scale, translation),
+        Projection::Perspective { .. } => return *ortho,
+    };
+    let d = f / s;
+    Camera {
+        rotation: ortho.rotation,
+        projection: Projection::Perspective {
+            focal_px: f,
+            principal_point: c,
+            translation: [(t[0] - c[0]) / s, (c[1] - t[1]) / s, -d],
+        },
+    }
+}

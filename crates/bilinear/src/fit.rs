@@ -1,0 +1,531 @@
+//! The fit: alternating camera, jaw outline, identity and expression solves.
+//!
+//! # Energy
+//! For image landmarks `b_j` (pixels), model landmarks `X_j(a, β)` at the
+//! current correspondences and camera π,
+//!
+//! ```text
+//! E(a, β, π) = Σ_j ‖b_j − π(X_j(a, β))‖² + λ_a ‖a‖² + λ_β ‖β_{1..}‖²,
+//! λ_a = w_a · n · σ²,   λ_β = w_β · E · σ²,   σ = noise_iod · IOD(b),
+//! ```
+//!
+//! the MAP energy of Gaussian landmark noise σ with the template's own prior:
+//! over the template, a has covariance `I/n` (see [`crate::basis`]) and a
+//! one-hot β has per-coordinate variance ≈ `1/E`. `β₀ = 1 − Σ_{e≥1} β_e`, so
+//! the expression weights sum to 1 and `β_{1..} = 0` is the neutral face;
+//! with [`FitOptions::expression_nonnegative`] the `β_{e≥1}` are also kept ≥ 0.
+//!
+//! # One iteration
+//! 1. camera: Gauss–Newton steps of the pose ([`crate::camera`]);
+//! 2. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
+//! 3. identity: with β and the camera fixed, linearise π at the current shape
+//!    (`π(X) ≈ π(X⁰) + J_j (X − X⁰)`, exact for the orthographic camera) and
+//!    solve the ridge system `(AᵀA + λ_a I) a = Aᵀc` (r × r Cholesky), with a
+//!    free image shift eliminated by centring;
+//! 4. expression: likewise for `β_{1..}` (ridge, or non-negative by projected
+//!    coordinate descent on the same normal equations).
+//!
+//! A last camera step (and outline pick) follows the last iteration.
+
+use crate::BilinearError;
+use crate::basis::{BilinearModel, check_weights};
+use crate::camera::{Camera, CameraModel, Projection, perspective_from, refine_pose, similarity_init};
+use crate::contour::JAW_POINTS;
+use dlm::LANDMARK_COUNT;
+use nalgebra::{DMatrix, DVector, Rotation3};
+
+const K: usize = LANDMARK_COUNT;
+
+/// Options of [`BilinearModel::fit`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct FitOptions {
+    /// Alternation rounds (camera, outline, identity, expression).
+    pub iterations: usize,
+    /// Gauss–Newton steps per camera update.
+    pub camera_steps: usize,
+    /// The landmark noise σ the priors assume, as a fraction of the
+    /// inter-ocular distance of the input (detector noise plus model misfit).
+    pub noise_iod: f64,
+    /// `w_a`: weight of the identity prior (1 = the template's own covariance).
+    pub identity_prior: f64,
+    /// `w_β`: weight of the expression prior.
+    pub expression_prior: f64,
+    /// Keep the expression weights `β_{e≥1}` non-negative.
+    pub expression_nonnegative: bool,
+    /// Re-pick the jaw correspondences on the outline at each pose (needs a
+    /// model built with [`crate::BasisOptions::jaw_outline`]); off for landmark
+    /// sets whose jaw points are fixed vertices.
+    pub jaw_outline: bool,
+    /// The camera.
+    pub camera: CameraModel,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            iterations: 4,
+            camera_steps: 3,
+            noise_iod: 0.02,
+            identity_prior: 1.0,
+            expression_prior: 1.0,
+            expression_nonnegative: true,
+            jaw_outline: true,
+            camera: CameraModel::Orthographic,
+        }
+    }
+}
+
+impl FitOptions {
+    fn validate(&self) -> Result<(), BilinearError> {
+        let bad = |m: String| Err(BilinearError::InvalidFitOptions(m));
+        if self.iterations == 0 {
+            return bad("iterations must be ≥ 1".into());
+        }
+        for (name, v) in [
+            ("noise_iod", self.noise_iod),
+            ("identity_prior", self.identity_prior),
+            ("expression_prior", self.expression_prior),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(format!("{name} = {v} must be finite and ≥ 0"));
+            }
+        }
+        let point_ok = |c: [f64; 2]| c.iter().all(|v| v.is_finite());
+        match self.camera {
+            CameraModel::Orthographic => {}
+            CameraModel::Perspective {
+                focal_px,
+                principal_point,
+            } => {
+                if !(focal_px > 0.0 && focal_px.is_finite()) {
+                    return bad(format!("focal length {focal_px} px must be positive"));
+                }
+                if !point_ok(principal_point) {
+                    return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+            }
+            CameraModel::PerspectiveEstimated { principal_point } => {
+                if !point_ok(principal_point) {
+                    return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where the fit starts: weights over the template (e.g. a template face
+/// found by PSKS's initial search, one-hot, or a PSKS fit) and a head rotation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InitialState {
+    /// Identity weights α, one per template identity (projected onto the
+    /// model's identity modes).
+    pub identity_weights: Vec<f64>,
+    /// Expression weights β, one per template expression (normalised to sum 1).
+    pub expression_weights: Vec<f64>,
+    /// The head rotation `R_head` (a rotation without roll is fine: the
+    /// in-plane part is fitted first).
+    pub rotation: Rotation3<f64>,
+    /// Scale (pixels per metre) and translation (pixels) of the orthographic
+    /// camera, when known; otherwise fitted with the in-plane rotation.
+    pub scale_translation: Option<(f64, [f64; 2])>,
+}
+
+impl InitialState {
+    /// Template face (identity, expression) under `rotation`.
+    #[must_use]
+    pub fn template_face(
+        model: &BilinearModel,
+        identity: usize,
+        expression: usize,
+        rotation: Rotation3<f64>,
+    ) -> Self {
+        let one_hot = |n: usize, k: usize| (0..n).map(|i| f64::from(u8::from(i == k))).collect();
+        Self {
+            identity_weights: one_hot(model.identity_count(), identity),
+            expression_weights: one_hot(model.expression_count(), expression),
+            rotation,
+            scale_translation: None,
+        }
+    }
+}
+
+/// The result of [`BilinearModel::fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BilinearFit {
+    /// Identity coefficients a (r values, see [`crate::basis`]).
+    pub identity_coefficients: Vec<f64>,
+    /// Identity weights `α = 1/n + U_r a` over the template identities (sum 1, any sign).
+    pub identity_weights: Vec<f64>,
+    /// Expression weights β over the template expressions (sum 1).
+    pub expression_weights: Vec<f64>,
+    /// The camera.
+    pub camera: Camera,
+    /// The 68 model landmarks projected, pixels.
+    pub fitted_landmarks: Vec<[f64; 2]>,
+    /// The 68 model landmarks in the head frame (at the jaw correspondences used).
+    pub landmarks_3d: Vec<[f64; 3]>,
+    /// The template vertex each jaw point 0–16 corresponds to at the fitted pose.
+    pub jaw_vertices: Vec<u32>,
+    /// Mean landmark error / outer inter-ocular distance (36–45) of the input.
+    pub nme: f64,
+    /// Root-mean-square landmark residual, pixels, after the initial camera and
+    /// after each iteration.
+    pub rms_history: Vec<f64>,
+}
+
+/// Scratch state of one fit.
+struct State<'m> {
+    model: &'m BilinearModel,
+    a: Vec<f64>,
+    beta: Vec<f64>,
+    camera: Camera,
+    corr: [usize; K],
+    /// The model at all rows.
+    x: Vec<f64>,
+}
+
+impl State<'_> {
+    fn point(&self, r: usize) -> [f64; 3] {
+        [self.x[3 * r], self.x[3 * r + 1], self.x[3 * r + 2]]
+    }
+    fn current(&self) -> Vec<[f64; 3]> {
+        self.corr.iter().map(|&r| self.point(r)).collect()
+    }
+    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize) {
+        let x = self.current();
+        refine_pose(&mut self.camera, &x, points, steps);
+    }
+    fn refresh(&mut self) {
+        self.model.evaluate_rows(&self.a, &self.beta, &mut self.x);
+    }
+    fn rms(&self, points: &[[f64; 2]; K]) -> f64 {
+        let s: f64 = self
+            .corr
+            .iter()
+            .zip(points)
+            .map(|(&r, b)| {
+                let p = self.camera.project(self.point(r));
+                (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+            })
+            .sum();
+        (s / K as f64).sqrt()
+    }
+    fn pick_jaw(&mut self, on: bool, margin: f64) {
+        if !on {
+            return;
+        }
+        let camera = self.camera;
+        let view_x = camera.view_direction().x;
+        let strips = &self.model.strips[..JAW_POINTS];
+        crate::contour::select(
+            strips,
+            &self.x,
+            &|p| camera.project(p),
+            view_x,
+            margin,
+            &mut self.corr,
+        );
+    }
+}
+
+/// Solves `min ‖A w − c‖² + λ‖w‖²` (w ≥ 0 when `nonneg`) after centring the x
+/// and y halves of A's rows and of c (a free image shift).
+fn ridge(mut a: DMatrix<f64>, mut c: DVector<f64>, lambda: f64, nonneg: bool, warm: &[f64]) -> Option<Vec<f64>> {
+    let n = a.ncols();
+    for half in 0..2 {
+        let rows = half * K..(half + 1) * K;
+        let m = c.rows(rows.start, K).mean();
+        c.rows_mut(rows.start, K).add_scalar_mut(-m);
+        for mut col in a.column_iter_mut() {
+            let m = col.rows(rows.start, K).mean();
+            col.rows_mut(rows.start, K).add_scalar_mut(-m);
+        }
+    }
+    let mut normal = a.tr_mul(&a);
+    let rhs = a.tr_mul(&c);
+    let floor = 1e-12 * normal.trace() / n.max(1) as f64;
+    for d in 0..n {
+        normal[(d, d)] += lambda + floor;
+    }
+    if !nonneg {
+        let w = normal.cholesky()?.solve(&rhs);
+        return w.iter().all(|v| v.is_finite()).then(|| w.iter().copied().collect());
+    }
+    // Projected coordinate descent from the previous (clamped) solution.
+    let mut w: Vec<f64> = warm.iter().map(|v| v.max(0.0)).collect();
+    for _ in 0..60 {
+        let mut change = 0.0f64;
+        for k in 0..n {
+            let g: f64 = rhs[k] - (0..n).map(|l| normal[(k, l)] * w[l]).sum::<f64>();
+            let next = (w[k] + g / normal[(k, k)]).max(0.0);
+            change = change.max((next - w[k]).abs());
+            w[k] = next;
+        }
+        if change < 1e-9 {
+            break;
+        }
+    }
+    w.iter().all(|v| v.is_finite()).then_some(w)
+}
+
+impl BilinearModel {
+    /// Fits the model to 68 landmarks (pixels, x right, y down, iBUG order)
+    /// from `initial` (see the [`crate::fit`] module docs).
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidFitOptions`]; [`BilinearError::InvalidWeights`]
+    /// for initial weights of the wrong length or non-finite;
+    /// [`BilinearError::InvalidInitialState`] for a non-finite rotation, scale
+    /// or translation; [`BilinearError::DegenerateLandmarks`] for non-finite
+    /// points, coincident eye corners (36, 45) or a projection of no size.
+    pub fn fit(
+        &self,
+        points: &[[f64; 2]; K],
+        initial: &InitialState,
+        options: &FitOptions,
+    ) -> Result<BilinearFit, BilinearError> {
+        options.validate()?;
+        check_weights("identity", &initial.identity_weights, self.identities)?;
+        check_weights("expression", &initial.expression_weights, self.expressions)?;
+        if let Some(j) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(BilinearError::DegenerateLandmarks(format!(
+                "point {j} = {:?} is not finite",
+                points[j]
+            )));
+        }
+        let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
+        if !(iod > 0.0) {
+            return Err(BilinearError::DegenerateLandmarks(
+                "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
+            ));
+        }
+        if !initial.rotation.matrix().iter().all(|v| v.is_finite()) {
+            return Err(BilinearError::InvalidInitialState(
+                "the rotation has a non-finite entry".into(),
+            ));
+        }
+        let sb: f64 = initial.expression_weights.iter().sum();
+        if !(sb.abs() > 1e-12) {
+            return Err(BilinearError::InvalidWeights {
+                kind: "expression",
+                problem: "the weights sum to zero".into(),
+            });
+        }
+        let beta: Vec<f64> = initial.expression_weights.iter().map(|b| b / sb).collect();
+        let a = self.identity_coefficients(&initial.identity_weights)?;
+        let mut s = State {
+            model: self,
+            a,
+            beta,
+            camera: Camera {
+                rotation: initial.rotation,
+                projection: Projection::ScaledOrthographic {
+                    scale: 1.0,
+                    translation: [0.0; 2],
+                },
+            },
+            corr: std::array::from_fn(|j| j),
+            x: vec![0.0; 3 * self.row_count()],
+        };
+        s.refresh();
+        let jaw = options.jaw_outline && self.has_jaw_outline();
+        s.camera = match initial.scale_translation {
+            Some((scale, translation)) => {
+                if !(scale > 0.0 && scale.is_finite() && translation.iter().all(|t| t.is_finite())) {
+                    return Err(BilinearError::InvalidInitialState(format!(
+                        "scale {scale} / translation {translation:?}"
+                    )));
+                }
+                Camera {
+                    rotation: initial.rotation,
+                    projection: Projection::ScaledOrthographic { scale, translation },
+                }
+            }
+            None => similarity_init(&initial.rotation, &s.current(), points).ok_or_else(|| {
+                BilinearError::DegenerateLandmarks("the landmarks have no extent".into())
+            })?,
+        };
+        match options.camera {
+            CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw),
+            CameraModel::Perspective {
+                focal_px,
+                principal_point,
+            } => {
+                s.camera = perspective_from(&s.camera, focal_px, principal_point);
+                self.run(&mut s, points, options, iod, jaw)
+            }
+            CameraModel::PerspectiveEstimated { principal_point } => {
+                self.estimate_focal(s, points, options, iod, jaw, principal_point)
+            }
+        }
+    }
+
+    /// The focal length by golden-section search over `log(d·IOD₃/IOD)`,
+    /// the face's distance in inter-ocular distances, between 2 and 60 IODs
+    /// (about 13 cm … 4 m for an adult); each probe is a whole fit.
+    fn estimate_focal(
+        &self,
+        start: State<'_>,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        iod: f64,
+        jaw: bool,
+        c: [f64; 2],
+    ) -> Result<BilinearFit, BilinearError> {
+        let s0 = start.camera.scale_at_origin();
+        let probe = |log_d: f64| -> Result<(f64, BilinearFit), BilinearError> {
+            let mut s = State {
+                model: self,
+                a: start.a.clone(),
+                beta: start.beta.clone(),
+                camera: start.camera,
+                corr: start.corr,
+                x: start.x.clone(),
+            };
+            let d = log_d.exp() * self.iod;
+            s.camera = perspective_from(&s.camera, s0 * d, c);
+            let fit = self.run(&mut s, points, options, iod, jaw)?;
+            let last = fit.rms_history.last().copied().unwrap_or(f64::INFINITY);
+            Ok((last, fit))
+        };
+        let (mut lo, mut hi) = (2f64.ln(), 60f64.ln());
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut f1, mut f2) = (probe(x1)?, probe(x2)?);
+        for _ in 0..8 {
+            if f1.0 <= f2.0 {
+                hi = x2;
+                (x2, f2) = (x1, f1);
+                x1 = hi - g * (hi - lo);
+                f1 = probe(x1)?;
+            } else {
+                lo = x1;
+                (x1, f1) = (x2, f2);
+                x2 = lo + g * (hi - lo);
+                f2 = probe(x2)?;
+            }
+        }
+        Ok(if f1.0 <= f2.0 { f1.1 } else { f2.1 })
+    }
+
+    fn run(
+        &self,
+        s: &mut State<'_>,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        iod: f64,
+        jaw: bool,
+    ) -> Result<BilinearFit, BilinearError> {
+        let sigma2 = (options.noise_iod * iod).powi(2);
+        let lambda_a = options.identity_prior * self.identities as f64 * sigma2;
+        let lambda_b = options.expression_prior * self.expressions as f64 * sigma2;
+        let margin = 0.003 * iod;
+        let (r, ne, s3) = (self.rank, self.expressions, 3 * self.row_count());
+        let mut y = vec![0.0; r * s3];
+        let mut base = vec![0.0; s3];
+        let mut z = vec![0.0; ne * s3];
+        let mut history = Vec::with_capacity(options.iterations + 1);
+        s.camera_step(points, options.camera_steps);
+        s.pick_jaw(jaw, margin);
+        history.push(s.rms(points));
+        for _ in 0..options.iterations {
+            s.camera_step(points, options.camera_steps);
+            s.pick_jaw(jaw, margin);
+
+            // Identity.
+            self.identity_columns(&s.beta, &mut y, &mut base);
+            let mut a_mat = DMatrix::<f64>::zeros(2 * K, r);
+            let mut c = DVector::<f64>::zeros(2 * K);
+            for (j, &row) in s.corr.iter().enumerate() {
+                let x0 = s.point(row);
+                let jac = s.camera.jacobian(x0);
+                let p = s.camera.project(x0);
+                let o = 3 * row;
+                let rel = [x0[0] - base[o], x0[1] - base[o + 1], x0[2] - base[o + 2]];
+                for i in 0..2 {
+                    let jr = jac[i];
+                    c[i * K + j] = points[j][i] - p[i] + jr[0] * rel[0] + jr[1] * rel[1] + jr[2] * rel[2];
+                    for k in 0..r {
+                        let yk = &y[k * s3 + o..k * s3 + o + 3];
+                        a_mat[(i * K + j, k)] = jr[0] * yk[0] + jr[1] * yk[1] + jr[2] * yk[2];
+                    }
+                }
+            }
+            if let Some(a) = ridge(a_mat, c, lambda_a, false, &s.a) {
+                s.a = a;
+            }
+
+            // Expression: X = Z_0 + Σ_{e≥1} β_e (Z_e − Z_0).
+            self.expression_columns(&s.a, &mut z);
+            s.x.fill(0.0);
+            for (e, &b) in s.beta.iter().enumerate() {
+                crate::basis::axpy(&mut s.x, b, &z[e * s3..(e + 1) * s3]);
+            }
+            let mut a_mat = DMatrix::<f64>::zeros(2 * K, ne - 1);
+            let mut c = DVector::<f64>::zeros(2 * K);
+            for (j, &row) in s.corr.iter().enumerate() {
+                let x0 = s.point(row);
+                let jac = s.camera.jacobian(x0);
+                let p = s.camera.project(x0);
+                let o = 3 * row;
+                let z0 = &z[o..o + 3];
+                let rel = [x0[0] - z0[0], x0[1] - z0[1], x0[2] - z0[2]];
+                for i in 0..2 {
+                    let jr = jac[i];
+                    c[i * K + j] = points[j][i] - p[i] + jr[0] * rel[0] + jr[1] * rel[1] + jr[2] * rel[2];
+                    for e in 1..ne {
+                        let ze = &z[e * s3 + o..e * s3 + o + 3];
+                        a_mat[(i * K + j, e - 1)] = jr[0] * (ze[0] - z0[0])
+                            + jr[1] * (ze[1] - z0[1])
+                            + jr[2] * (ze[2] - z0[2]);
+                    }
+                }
+            }
+            if ne > 1 {
+                if let Some(b) = ridge(a_mat, c, lambda_b, options.expression_nonnegative, &s.beta[1..]) {
+                    let rest: f64 = b.iter().sum();
+                    s.beta[0] = 1.0 - rest;
+                    s.beta[1..].copy_from_slice(&b);
+                }
+            }
+            s.x.fill(0.0);
+            for (e, &b) in s.beta.iter().enumerate() {
+                crate::basis::axpy(&mut s.x, b, &z[e * s3..(e + 1) * s3]);
+            }
+            history.push(s.rms(points));
+        }
+        s.camera_step(points, options.camera_steps);
+        s.pick_jaw(jaw, margin);
+        s.camera_step(points, 1);
+
+        let landmarks_3d = s.current();
+        let fitted: Vec<[f64; 2]> = landmarks_3d.iter().map(|p| s.camera.project(*p)).collect();
+        if !fitted.iter().flatten().all(|v| v.is_finite()) {
+            return Err(BilinearError::DegenerateLandmarks(
+                "the fit diverged (non-finite projection)".into(),
+            ));
+        }
+        let nme = fitted
+            .iter()
+            .zip(points)
+            .map(|(f, b)| (f[0] - b[0]).hypot(f[1] - b[1]))
+            .sum::<f64>()
+            / (K as f64 * iod);
+        if let Some(last) = history.last_mut() {
+            *last = s.rms(points);
+        }
+        Ok(BilinearFit {
+            identity_weights: self.identity_weights(&s.a),
+            identity_coefficients: s.a.clone(),
+            expression_weights: s.beta.clone(),
+            camera: s.camera,
+            fitted_landmarks: fitted,
+            landmarks_3d,
+            jaw_vertices: (0..JAW_POINTS).map(|j| self.rows[s.corr[j]]).collect(),
+            nme,
+            rms_history: history,
+        })
+    }
+}

@@ -1,0 +1,388 @@
+//! Regeneration with dense identity weights: the fitted identity's 20
+//! expressions (morph targets) and the base mesh, at a cost that does not grow
+//! with the number of template identities used.
+//!
+//! # What is computed
+//! For identity weights α (any real values) and expression weights β, with
+//! the identity blends `B_e = Σ_i α_i V_{i,e}`:
+//!
+//! ```text
+//! base     M   = Σ_e β_e B_e
+//! target   T_e = B_e − M          (regen's morph targets before posing)
+//! ```
+//!
+//! # How
+//! Split `V_{i,e} = V_{i,0} + Δ_{i,e}` (neutral + expression delta) and
+//! precompute, in [`crate::BilinearModel::from_template`]:
+//!
+//! * the neutral identity modes `G_k = Σ_i U_{ik} (V_{i,0} − V̄_0)` for the
+//!   model's `U_r`, so that for α in the model's span (`α = (Σα/n)·1 + U_r a`,
+//!   every fit of this crate) `B_0 = (Σα) V̄_0 + Σ_k a_k G_k`: `r·3V`
+//!   multiply-adds; any other α is blended directly over its non-zero entries;
+//! * per expression e ≥ 1 the vertices it moves, `A_e` (those where some
+//!   identity's delta is non-zero), the mean delta `Δ̄_e` on them, and the
+//!   identity-dependent part `Δ_{i,e} − Δ̄_e = Σ_m W_{m,i} Q_{m,e}` with W
+//!   orthonormal rows from the identity-mode Gram matrix of the deltas (modes
+//!   below the relative tolerance dropped, checked on every entry through the
+//!   residual energy). Then `B_e − B_0 = (Σα) Δ̄_e + Σ_m (W_m·α) Q_{m,e}` on `A_e`
+//!   for **any** α: `(1 + ρ)·3|A_e|` each.
+//!
+//! On the default template ρ = 0 (its expressions are identity-independent
+//! deltas) and `|A_e|` averages 45 % of the vertices, so the 20 identity
+//! blends cost about `r + 9` neutral-mesh blends instead of `n·E = 3000`.
+
+use crate::{BilinearError, BilinearModel};
+use dlm::LANDMARK_COUNT;
+use nalgebra::{DMatrix, SymmetricEigen};
+use rayon::prelude::*;
+use template::TemplateDb;
+
+/// The precomputed mesh part of a model (see the module docs).
+#[derive(Debug, Clone)]
+pub(crate) struct MeshBasis {
+    /// `V̄_0`, `3V`.
+    nbar: Vec<f32>,
+    /// `G_k`, `r × 3V`.
+    g: Vec<f32>,
+    /// `A_e` per expression (empty for e = 0).
+    active: Vec<Vec<u32>>,
+    /// `Δ̄_e` on `A_e`, `3|A_e|`.
+    dbar: Vec<Vec<f32>>,
+    /// ρ: identity-dependent delta modes.
+    rho: usize,
+    /// `W`, `ρ × n` row-major.
+    w: Vec<f64>,
+    /// `Q_{m,e}` on `A_e`: per e, `ρ × 3|A_e|`.
+    dq: Vec<Vec<f32>>,
+    /// Relative residual energy of the low-rank delta part (≤ tolerance²).
+    residual: f64,
+}
+
+/// Vertices per sampled column block of the delta Gram matrix.
+const SAMPLED_VERTICES: usize = 2500;
+
+impl MeshBasis {
+    pub(crate) fn build(db: &TemplateDb, u: &DMatrix<f64>, tolerance: f64) -> Self {
+        let (n, ne, nv) = (db.identity_count(), db.expression_count(), db.vertex_count());
+        // Neutral modes through one GEMM.
+        let neutral = DMatrix::<f64>::from_fn(n, 3 * nv, |i, c| {
+            f64::from(db.vertices(i, 0)[c / 3][c % 3])
+        });
+        let nbar64: Vec<f64> = neutral.column_iter().map(|c| c.mean()).collect();
+        let g64 = u.transpose() * &neutral;
+        // Σ_i U_ik = 0, so Uᵀ(N − 1 V̄ᵀ) = Uᵀ N; remove the rounding of that zero anyway.
+        let usum: Vec<f64> = u.column_iter().map(|c| c.sum()).collect();
+        let r = u.ncols();
+        let mut g = vec![0f32; r * 3 * nv];
+        for k in 0..r {
+            for c in 0..3 * nv {
+                g[k * 3 * nv + c] = (g64[(k, c)] - usum[k] * nbar64[c]) as f32;
+            }
+        }
+        drop(neutral);
+
+        // Pass 1: active sets, mean deltas, sampled Gram of the centred deltas.
+        struct Pass1 {
+            active: Vec<u32>,
+            dbar: Vec<f64>,
+            gram: DMatrix<f64>,
+            energy: f64,
+        }
+        let delta = |e: usize, verts: &[u32]| -> DMatrix<f64> {
+            DMatrix::from_fn(n, 3 * verts.len(), |i, c| {
+                let v = verts[c / 3] as usize;
+                f64::from(db.vertices(i, e)[v][c % 3]) - f64::from(db.vertices(i, 0)[v][c % 3])
+            })
+        };
+        let pass1: Vec<Pass1> = (1..ne)
+            .into_par_iter()
+            .map(|e| {
+                let active: Vec<u32> = (0..nv)
+                    .filter(|&v| (0..n).any(|i| db.vertices(i, e)[v] != db.vertices(i, 0)[v]))
+                    .map(|v| v as u32)
+                    .collect();
+                let d = delta(e, &active);
+                let dbar: Vec<f64> = d.column_iter().map(|c| c.mean()).collect();
+                let stride = (active.len() * (ne - 1) / SAMPLED_VERTICES).max(1);
+                let sampled: Vec<u32> = active.iter().copied().step_by(stride).collect();
+                let mut ds = delta(e, &sampled);
+                let energy = ds.iter().map(|x| x * x).sum::<f64>();
+                for mut col in ds.column_iter_mut() {
+                    let m = col.mean();
+                    col.add_scalar_mut(-m);
+                }
+                Pass1 {
+                    active,
+                    dbar,
+                    gram: &ds * ds.transpose(),
+                    energy,
+                }
+            })
+            .collect();
+        let mut gram = DMatrix::<f64>::zeros(n, n);
+        let mut energy = 0.0;
+        for p in &pass1 {
+            gram += &p.gram;
+            energy += p.energy;
+        }
+        let modes = |gram: &DMatrix<f64>, energy: f64| -> (usize, Vec<f64>) {
+            let eig = SymmetricEigen::new(gram.clone());
+            let mut keep: Vec<usize> = (0..n)
+                .filter(|&k| eig.eigenvalues[k] > tolerance * tolerance * energy)
+                .collect();
+            keep.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+            let mut w = vec![0.0; keep.len() * n];
+            for (m, &k) in keep.iter().enumerate() {
+                for i in 0..n {
+                    w[m * n + i] = eig.eigenvectors[(i, k)];
+                }
+            }
+            (keep.len(), w)
+        };
+        let (mut rho, mut w) = modes(&gram, energy);
+
+        // Pass 2: Q = W Δ' on all active vertices, with the residual energy.
+        let pass2 = |rho: usize, w: &[f64]| -> (Vec<Vec<f32>>, f64, f64) {
+            let wm = DMatrix::from_row_slice(rho, n, w);
+            let out: Vec<(Vec<f32>, f64, f64)> = pass1
+                .par_iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let e = k + 1;
+                    let mut d = delta(e, &p.active);
+                    let total = d.iter().map(|x| x * x).sum::<f64>();
+                    for (mut col, m) in d.column_iter_mut().zip(&p.dbar) {
+                        col.add_scalar_mut(-m);
+                    }
+                    let centred = d.iter().map(|x| x * x).sum::<f64>();
+                    let q = &wm * &d;
+                    let kept = q.iter().map(|x| x * x).sum::<f64>();
+                    let mut qv = vec![0f32; rho * d.ncols()];
+                    for m in 0..rho {
+                        for c in 0..d.ncols() {
+                            qv[m * d.ncols() + c] = q[(m, c)] as f32;
+                        }
+                    }
+                    (qv, (centred - kept).max(0.0), total)
+                })
+                .collect();
+            let resid: f64 = out.iter().map(|o| o.1).sum();
+            let total: f64 = out.iter().map(|o| o.2).sum();
+            (out.into_iter().map(|o| o.0).collect(), resid, total)
+        };
+        let (mut dq, mut resid, total) = pass2(rho, &w);
+        if resid > 4.0 * tolerance * tolerance * total {
+            // The sample missed a mode: the full Gram matrix.
+            let mut gram = DMatrix::<f64>::zeros(n, n);
+            for (k, p) in pass1.iter().enumerate() {
+                let mut d = delta(k + 1, &p.active);
+                for (mut col, m) in d.column_iter_mut().zip(&p.dbar) {
+                    col.add_scalar_mut(-m);
+                }
+                gram += &d * d.transpose();
+            }
+            (rho, w) = modes(&gram, total);
+            (dq, resid, _) = pass2(rho, &w);
+        }
+        let mut active = vec![Vec::new()];
+        let mut dbar = vec![Vec::new()];
+        for p in pass1 {
+            active.push(p.active);
+            dbar.push(p.dbar.iter().map(|&x| x as f32).collect());
+        }
+        dq.insert(0, Vec::new());
+        Self {
+            nbar: nbar64.iter().map(|&x| x as f32).collect(),
+            g,
+            active,
+            dbar,
+            rho,
+            w,
+            dq,
+            residual: if total > 0.0 { resid / total } else { 0.0 },
+        }
+    }
+}
+
+/// The mesh of identity weights α and expression weights β: see the module docs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshBlend {
+    /// `M = Σ_e β_e B_e`, head frame (unposed), one position per vertex.
+    pub base: Vec<[f32; 3]>,
+    /// `T_e = B_e − M` per template expression (unposed).
+    pub targets: Vec<Vec<[f32; 3]>>,
+    /// The 68 landmark vertices of M in f64.
+    pub landmarks: [[f64; 3]; LANDMARK_COUNT],
+    /// Whether the neutral blend went through the identity modes (true) or
+    /// directly over the non-zero identity weights (false).
+    pub through_basis: bool,
+}
+
+impl BilinearModel {
+    /// The rank ρ of the identity-dependent expression deltas on the mesh and
+    /// the relative residual energy of dropping the rest (see [`crate::regen`]);
+    /// `None` without the mesh part.
+    #[must_use]
+    pub fn mesh_delta_rank(&self) -> Option<(usize, f64)> {
+        self.mesh.as_ref().map(|m| (m.rho, m.residual))
+    }
+
+    /// The base mesh and the morph targets of weights α, β (see [`crate::regen`]).
+    ///
+    /// # Errors
+    /// [`BilinearError::NoMeshBasis`]; [`BilinearError::TemplateMismatch`] when
+    /// `db` is not the template of the model; [`BilinearError::InvalidWeights`]
+    /// for weights of the wrong length or non-finite.
+    pub fn blend_mesh(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        beta: &[f64],
+    ) -> Result<MeshBlend, BilinearError> {
+        let mb = self.mesh.as_ref().ok_or(BilinearError::NoMeshBasis)?;
+        if db.name() != self.template
+            || db.identity_count() != self.identities
+            || db.expression_count() != self.expressions
+            || db.vertex_count() != self.vertex_count
+        {
+            return Err(BilinearError::TemplateMismatch {
+                model: format!(
+                    "{} ({}×{}, {} vertices)",
+                    self.template, self.identities, self.expressions, self.vertex_count
+                ),
+                given: format!(
+                    "{} ({}×{}, {} vertices)",
+                    db.name(),
+                    db.identity_count(),
+                    db.expression_count(),
+                    db.vertex_count()
+                ),
+            });
+        }
+        crate::basis::check_weights("identity", alpha, self.identities)?;
+        crate::basis::check_weights("expression", beta, self.expressions)?;
+        let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);
+        let sa: f64 = alpha.iter().sum();
+        let sb: f64 = beta.iter().sum();
+        // α in the model's span?
+        let a: Vec<f64> = (0..self.rank)
+            .map(|k| (0..n).map(|i| self.u[(i, k)] * alpha[i]).sum())
+            .collect();
+        let amax = alpha.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let in_span = (0..n).all(|i| {
+            let back = sa / n as f64 + (0..self.rank).map(|k| self.u[(i, k)] * a[k]).sum::<f64>();
+            (back - alpha[i]).abs() <= 1e-9 * amax.max(1e-300)
+        });
+        let used: Vec<(usize, f32)> = alpha
+            .iter()
+            .enumerate()
+            .filter(|&(_, &x)| x != 0.0)
+            .map(|(i, &x)| (i, x as f32))
+            .collect();
+        let through_basis = in_span && self.rank < used.len();
+        // B_0.
+        let mut b0 = vec![0f32; 3 * nv];
+        if through_basis {
+            axpy32(&mut b0, sa as f32, &mb.nbar);
+            for (k, &ak) in a.iter().enumerate() {
+                axpy32(&mut b0, ak as f32, &mb.g[k * 3 * nv..(k + 1) * 3 * nv]);
+            }
+        } else {
+            for &(i, w) in &used {
+                axpy32(&mut b0, w, db.vertices(i, 0).as_flattened());
+            }
+        }
+        // D_e = B_e − B_0 on A_e.
+        let wa: Vec<f32> = (0..mb.rho)
+            .map(|m| (0..n).map(|i| mb.w[m * n + i] * alpha[i]).sum::<f64>() as f32)
+            .collect();
+        let deltas: Vec<Vec<f32>> = (0..ne)
+            .map(|e| {
+                if e == 0 {
+                    return Vec::new();
+                }
+                let len = mb.dbar[e].len();
+                let mut d = vec![0f32; len];
+                axpy32(&mut d, sa as f32, &mb.dbar[e]);
+                for (m, &w) in wa.iter().enumerate() {
+                    axpy32(&mut d, w, &mb.dq[e][m * len..(m + 1) * len]);
+                }
+                d
+            })
+            .collect();
+        // M = sβ B_0 + Σ_{e≥1} β_e D_e.
+        let mut base = b0.clone();
+        base.iter_mut().for_each(|x| *x *= sb as f32);
+        for e in 1..ne {
+            let b = beta[e] as f32;
+            if b != 0.0 {
+                scatter_axpy(&mut base, b, &mb.active[e], &deltas[e]);
+            }
+        }
+        let targets: Vec<Vec<[f32; 3]>> = (0..ne)
+            .map(|e| {
+                let mut t: Vec<f32> = b0.iter().zip(&base).map(|(b, m)| b - m).collect();
+                if e > 0 {
+                    scatter_axpy(&mut t, 1.0, &mb.active[e], &deltas[e]);
+                }
+                to_points(t)
+            })
+            .collect();
+        // Landmarks in f64.
+        // Landmarks in f64: the model is exact for its own α (sum 1, in the span).
+        let landmarks = if in_span && (sa - 1.0).abs() <= 1e-12 {
+            let mut x = vec![0.0; 3 * self.row_count()];
+            self.evaluate_rows(&a, beta, &mut x);
+            std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
+        } else {
+            direct_landmarks(db, alpha, beta)
+        };
+        Ok(MeshBlend {
+            base: to_points(base),
+            targets,
+            landmarks,
+            through_basis,
+        })
+    }
+}
+
+/// `Σ_i Σ_e α_i β_e L_{i,e}` over the non-zero weights.
+fn direct_landmarks(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> [[f64; 3]; LANDMARK_COUNT] {
+    let mut out = [[0.0; 3]; LANDMARK_COUNT];
+    for (i, &a) in alpha.iter().enumerate() {
+        for (e, &b) in beta.iter().enumerate() {
+            let w = a * b;
+            if w != 0.0 {
+                for (o, p) in out.iter_mut().zip(db.landmarks(i, e)) {
+                    for c in 0..3 {
+                        o[c] += w * p[c];
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn to_points(v: Vec<f32>) -> Vec<[f32; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// `y += a·x`, written so that it vectorises.
+#[inline]
+fn axpy32(y: &mut [f32], a: f32, x: &[f32]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += a * x;
+    }
+}
+
+/// `y[3v + c] += a·x[3k + c]` for the k-th vertex v of `verts`.
+#[inline]
+fn scatter_axpy(y: &mut [f32], a: f32, verts: &[u32], x: &[f32]) {
+    for (&v, d) in verts.iter().zip(x.chunks_exact(3)) {
+        let o = 3 * v as usize;
+        y[o] += a * d[0];
+        y[o + 1] += a * d[1];
+        y[o + 2] += a * d[2];
+    }
+}
