@@ -83,6 +83,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let held = arg(4).map_or(if which == "synthetic" { 20 } else { 15 }, |h| h as usize);
     let seed = arg(5).map_or(1, |s| s as u64);
     let db = identity_subset(&full, 0..ni - held)?;
+    // EXPR_HOLD=k: the template also loses its last k expressions (the faces
+    // keep wearing all of them, so some expressions are new to the model).
+    let expr_hold: usize = env("EXPR_HOLD", 0);
+    let db = if expr_hold > 0 {
+        let keep = db.expression_count() - expr_hold;
+        let mut positions = Vec::new();
+        for i in 0..db.identity_count() {
+            for e in 0..keep {
+                positions.extend_from_slice(db.vertices(i, e));
+            }
+        }
+        template::TemplateDb::from_parts(
+            format!("{}-e{keep}", db.name()),
+            db.source().to_owned(),
+            db.identity_names().to_vec(),
+            db.expression_names()[..keep].to_vec(),
+            db.triangles().to_vec(),
+            db.uvs().map(<[_]>::to_vec),
+            db.vertex_count(),
+            positions,
+            *db.landmark_vertices(),
+        )?
+    } else {
+        db
+    };
     let o = SyntheticEvalOptions {
         faces: faces_n,
         noise_iod: noise,
@@ -103,13 +128,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t = Instant::now();
     let model = BilinearModel::try_from_template(&db, &basis)?;
     let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let d = FitOptions::default();
     let fo = FitOptions {
-        iterations: env("ITERS", 4),
-        noise_iod: env("NOISE_IOD", 0.02),
-        identity_prior: env("ID_PRIOR", 1.0),
-        expression_prior: env("EX_PRIOR", 1.0),
-        expression_nonnegative: env("NONNEG", 1) == 1,
+        iterations: env("ITERS", d.iterations),
+        noise_iod: env("NOISE_IOD", d.noise_iod),
+        identity_prior: env("ID_PRIOR", d.identity_prior),
+        expression_prior: env("EX_PRIOR", d.expression_prior),
+        expression_nonnegative: env("NONNEG", u8::from(d.expression_nonnegative)) == 1,
         jaw_outline: env("JAW", 1) == 1,
+        expression_prior_initial: env("EX_INIT", u8::from(d.expression_prior_initial)) == 1,
         ..FitOptions::default()
     };
     let init: String = env("INIT", "initial".to_string());

@@ -187,6 +187,71 @@ pub(crate) fn similarity_init(
     })
 }
 
+/// The derivatives of the pixel of head-frame point `x` with respect to the
+/// six pose parameters: `ω` (left perturbation), then `(s, t_x, t_y)` or `T`.
+pub(crate) fn pose_rows(camera: &Camera, x: [f64; 3]) -> [[f64; 6]; 2] {
+    let ry = camera.rotation * Vector3::from(x);
+    let (dy, rest): ([[f64; 3]; 2], [[f64; 3]; 2]) = match camera.projection {
+        Projection::ScaledOrthographic { scale, .. } => (
+            [[scale, 0.0, 0.0], [0.0, -scale, 0.0]],
+            [[ry.x, 1.0, 0.0], [-ry.y, 0.0, 1.0]],
+        ),
+        Projection::Perspective {
+            focal_px: f,
+            translation: t,
+            ..
+        } => {
+            let y = ry + Vector3::from(t);
+            let d = -y.z;
+            let g = [
+                [f / d, 0.0, f * y.x / (d * d)],
+                [0.0, -f / d, -f * y.y / (d * d)],
+            ];
+            // ∂Y/∂T = I.
+            (g, g)
+        }
+    };
+    // ∂(ω × Y)/∂ω_k = e_k × Y.
+    let wcols = [
+        Vector3::new(0.0, -ry.z, ry.y),
+        Vector3::new(ry.z, 0.0, -ry.x),
+        Vector3::new(-ry.y, ry.x, 0.0),
+    ];
+    std::array::from_fn(|i| {
+        let mut row = [0.0; 6];
+        for k in 0..3 {
+            row[k] = dy[i][0] * wcols[k].x + dy[i][1] * wcols[k].y + dy[i][2] * wcols[k].z;
+            row[3 + k] = rest[i][k];
+        }
+        row
+    })
+}
+
+/// The camera moved by a pose increment (the parameters of [`pose_rows`]);
+/// `None` when it leaves the valid range (scale ≤ 0, face behind the camera)
+/// or is not finite.
+pub(crate) fn apply_delta(camera: &Camera, delta: &[f64]) -> Option<Camera> {
+    if !delta[..6].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut c = *camera;
+    c.rotation = Rotation3::new(Vector3::new(delta[0], delta[1], delta[2])) * c.rotation;
+    match &mut c.projection {
+        Projection::ScaledOrthographic { scale, translation } => {
+            *scale += delta[3];
+            translation[0] += delta[4];
+            translation[1] += delta[5];
+            (*scale > 0.0).then_some(c)
+        }
+        Projection::Perspective { translation, .. } => {
+            for k in 0..3 {
+                translation[k] += delta[3 + k];
+            }
+            (translation[2] < 0.0).then_some(c)
+        }
+    }
+}
+
 /// Gauss–Newton steps of the pose (see the module docs) for the model points
 /// `x` against `points`; the projection kind is kept.
 pub(crate) fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) {
@@ -194,43 +259,10 @@ pub(crate) fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2
         let mut jtj = Matrix6::<f64>::zeros();
         let mut jtr = Vector6::<f64>::zeros();
         for (p, b) in x.iter().zip(points) {
-            let ry = camera.rotation * Vector3::from(*p);
             let pix = camera.project(*p);
             let res = [b[0] - pix[0], b[1] - pix[1]];
-            // ∂pixel/∂Y (2 × 3) and the columns for (ω, 3 more).
-            let (dy, rest): ([[f64; 3]; 2], [[f64; 3]; 2]) = match camera.projection {
-                Projection::ScaledOrthographic { scale, .. } => (
-                    [[scale, 0.0, 0.0], [0.0, -scale, 0.0]],
-                    // (s, t_x, t_y)
-                    [[ry.x, 1.0, 0.0], [-ry.y, 0.0, 1.0]],
-                ),
-                Projection::Perspective {
-                    focal_px: f,
-                    translation: t,
-                    ..
-                } => {
-                    let y = ry + Vector3::from(t);
-                    let d = -y.z;
-                    let g = [
-                        [f / d, 0.0, f * y.x / (d * d)],
-                        [0.0, -f / d, -f * y.y / (d * d)],
-                    ];
-                    // (T_x, T_y, T_z): ∂Y/∂T = I.
-                    (g, g)
-                }
-            };
-            // ∂Y/∂ω = −[RX]×: columns e_k × ... ; (ω × Y) derivative.
-            let wcols = [
-                Vector3::new(0.0, -ry.z, ry.y),
-                Vector3::new(ry.z, 0.0, -ry.x),
-                Vector3::new(-ry.y, ry.x, 0.0),
-            ];
-            for i in 0..2 {
-                let mut row = Vector6::<f64>::zeros();
-                for k in 0..3 {
-                    row[k] = dy[i][0] * wcols[k].x + dy[i][1] * wcols[k].y + dy[i][2] * wcols[k].z;
-                    row[3 + k] = rest[i][k];
-                }
+            for (i, row) in pose_rows(camera, *p).iter().enumerate() {
+                let row = Vector6::from_row_slice(row);
                 jtj += row * row.transpose();
                 jtr += row * res[i];
             }
@@ -243,35 +275,11 @@ pub(crate) fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2
         let Some(delta) = jtj.cholesky().map(|c| c.solve(&jtr)) else {
             return;
         };
-        if !delta.iter().all(|v| v.is_finite()) {
+        let Some(next) = apply_delta(camera, delta.as_slice()) else {
             return;
-        }
-        let omega = Vector3::new(delta[0], delta[1], delta[2]);
-        let turn = Rotation3::new(omega);
-        let old = *camera;
-        camera.rotation = turn * camera.rotation;
-        match &mut camera.projection {
-            Projection::ScaledOrthographic { scale, translation } => {
-                *scale += delta[3];
-                translation[0] += delta[4];
-                translation[1] += delta[5];
-                if !(*scale > 0.0) {
-                    *camera = old;
-                    return;
-                }
-            }
-            Projection::Perspective { translation, .. } => {
-                // The pose update rotates about the camera origin; T moves with it.
-                for k in 0..3 {
-                    translation[k] += delta[3 + k];
-                }
-                if !(translation[2] < 0.0) {
-                    *camera = old;
-                    return;
-                }
-            }
-        }
-        if omega.norm() < 1e-10 {
+        };
+        *camera = next;
+        if delta.fixed_rows::<3>(0).norm() < 1e-10 {
             return;
         }
     }

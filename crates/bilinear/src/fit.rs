@@ -53,6 +53,8 @@ pub struct FitOptions {
     pub expression_prior: f64,
     /// Keep the expression weights `β_{e≥1}` non-negative.
     pub expression_nonnegative: bool,
+    /// Centre the expression prior on the initial β instead of the neutral face.
+    pub expression_prior_initial: bool,
     /// Re-pick the jaw correspondences on the outline at each pose (needs a
     /// model built with [`crate::BasisOptions::jaw_outline`]); off for landmark
     /// sets whose jaw points are fixed vertices.
@@ -64,12 +66,13 @@ pub struct FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            iterations: 4,
+            iterations: 6,
             camera_steps: 3,
-            noise_iod: 0.02,
+            noise_iod: 0.01,
             identity_prior: 1.0,
-            expression_prior: 1.0,
+            expression_prior: 3.0,
             expression_nonnegative: true,
+            expression_prior_initial: true,
             jaw_outline: true,
             camera: CameraModel::Orthographic,
         }
@@ -230,47 +233,37 @@ impl State<'_> {
     }
 }
 
-/// Solves `min ‖A w − c‖² + λ‖w‖²` (w ≥ 0 when `nonneg`) after centring the x
-/// and y halves of A's rows and of c (a free image shift).
-fn ridge(mut a: DMatrix<f64>, mut c: DVector<f64>, lambda: f64, nonneg: bool, warm: &[f64]) -> Option<Vec<f64>> {
-    let n = a.ncols();
-    for half in 0..2 {
-        let rows = half * K..(half + 1) * K;
-        let m = c.rows(rows.start, K).mean();
-        c.rows_mut(rows.start, K).add_scalar_mut(-m);
-        for mut col in a.column_iter_mut() {
-            let m = col.rows(rows.start, K).mean();
-            col.rows_mut(rows.start, K).add_scalar_mut(-m);
-        }
-    }
-    let mut normal = a.tr_mul(&a);
-    let rhs = a.tr_mul(&c);
-    let floor = 1e-12 * normal.trace() / n.max(1) as f64;
-    for d in 0..n {
-        normal[(d, d)] += lambda + floor;
-    }
-    if !nonneg {
-        let w = normal.cholesky()?.solve(&rhs);
-        return w.iter().all(|v| v.is_finite()).then(|| w.iter().copied().collect());
-    }
-    // Projected coordinate descent from the previous (clamped) solution.
-    let mut w: Vec<f64> = warm.iter().map(|v| v.max(0.0)).collect();
-    for _ in 0..60 {
-        let mut change = 0.0f64;
-        for k in 0..n {
-            let g: f64 = rhs[k] - (0..n).map(|l| normal[(k, l)] * w[l]).sum::<f64>();
-            let next = (w[k] + g / normal[(k, k)]).max(0.0);
-            change = change.max((next - w[k]).abs());
-            w[k] = next;
-        }
-        if change < 1e-9 {
-            break;
-        }
-    }
-    w.iter().all(|v| v.is_finite()).then_some(w)
-}
-
 impl BilinearModel {
+    /// The template vertex of each jaw point 0–16 at `camera` for the face
+    /// `(a, β)` (see [`crate::contour`]); the fixed landmark vertices when the
+    /// model has no strips. `margin_px`: how much further out (pixels) a
+    /// candidate must project to replace the fixed vertex.
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidWeights`] as [`BilinearModel::landmarks`].
+    pub fn jaw_correspondences(
+        &self,
+        a: &[f64],
+        beta: &[f64],
+        camera: &Camera,
+        margin_px: f64,
+    ) -> Result<Vec<u32>, BilinearError> {
+        check_weights("identity coefficient", a, self.rank)?;
+        check_weights("expression", beta, self.expressions)?;
+        let mut x = vec![0.0; 3 * self.row_count()];
+        self.evaluate_rows(a, beta, &mut x);
+        let mut corr: [usize; K] = std::array::from_fn(|j| j);
+        crate::contour::select(
+            &self.strips[..JAW_POINTS],
+            &x,
+            &|p| camera.project(p),
+            camera.view_direction().x,
+            margin_px,
+            &mut corr,
+        );
+        Ok((0..JAW_POINTS).map(|j| self.rows[corr[j]]).collect())
+    }
+
     /// Fits the model to 68 landmarks (pixels, x right, y down, iBUG order)
     /// from `initial` (see the [`crate::fit`] module docs).
     ///
@@ -423,6 +416,7 @@ impl BilinearModel {
         let lambda_b = options.expression_prior * self.expressions as f64 * sigma2;
         let margin = 0.003 * iod;
         let (r, ne, s3) = (self.rank, self.expressions, 3 * self.row_count());
+        let np = 6 + r + (ne - 1);
         let mut y = vec![0.0; r * s3];
         let mut base = vec![0.0; s3];
         let mut z = vec![0.0; ne * s3];
@@ -430,73 +424,118 @@ impl BilinearModel {
         s.camera_step(points, options.camera_steps);
         s.pick_jaw(jaw, margin);
         history.push(s.rms(points));
+        let centre: Vec<f64> = if options.expression_prior_initial {
+            s.beta.clone()
+        } else {
+            (0..ne).map(|e| f64::from(u8::from(e == 0))).collect()
+        };
+        let prior = |a: &[f64], beta: &[f64]| {
+            lambda_a * a.iter().map(|x| x * x).sum::<f64>()
+                + lambda_b
+                    * beta[1..]
+                        .iter()
+                        .zip(&centre[1..])
+                        .map(|(x, c)| (x - c).powi(2))
+                        .sum::<f64>()
+        };
+        let mut mu = 1e-4;
         for _ in 0..options.iterations {
-            s.camera_step(points, options.camera_steps);
             s.pick_jaw(jaw, margin);
-
-            // Identity.
+            // Jacobian of the 136 residuals in (pose, a, β_{1..}).
             self.identity_columns(&s.beta, &mut y, &mut base);
-            let mut a_mat = DMatrix::<f64>::zeros(2 * K, r);
-            let mut c = DVector::<f64>::zeros(2 * K);
-            for (j, &row) in s.corr.iter().enumerate() {
-                let x0 = s.point(row);
-                let jac = s.camera.jacobian(x0);
-                let p = s.camera.project(x0);
-                let o = 3 * row;
-                let rel = [x0[0] - base[o], x0[1] - base[o + 1], x0[2] - base[o + 2]];
-                for i in 0..2 {
-                    let jr = jac[i];
-                    c[i * K + j] = points[j][i] - p[i] + jr[0] * rel[0] + jr[1] * rel[1] + jr[2] * rel[2];
-                    for k in 0..r {
-                        let yk = &y[k * s3 + o..k * s3 + o + 3];
-                        a_mat[(i * K + j, k)] = jr[0] * yk[0] + jr[1] * yk[1] + jr[2] * yk[2];
-                    }
-                }
-            }
-            if let Some(a) = ridge(a_mat, c, lambda_a, false, &s.a) {
-                s.a = a;
-            }
-
-            // Expression: X = Z_0 + Σ_{e≥1} β_e (Z_e − Z_0).
             self.expression_columns(&s.a, &mut z);
             s.x.fill(0.0);
             for (e, &b) in s.beta.iter().enumerate() {
                 crate::basis::axpy(&mut s.x, b, &z[e * s3..(e + 1) * s3]);
             }
-            let mut a_mat = DMatrix::<f64>::zeros(2 * K, ne - 1);
-            let mut c = DVector::<f64>::zeros(2 * K);
+            let mut jm = DMatrix::<f64>::zeros(2 * K, np);
+            let mut res = DVector::<f64>::zeros(2 * K);
             for (j, &row) in s.corr.iter().enumerate() {
                 let x0 = s.point(row);
                 let jac = s.camera.jacobian(x0);
                 let p = s.camera.project(x0);
+                let pose = crate::camera::pose_rows(&s.camera, x0);
                 let o = 3 * row;
                 let z0 = &z[o..o + 3];
-                let rel = [x0[0] - z0[0], x0[1] - z0[1], x0[2] - z0[2]];
                 for i in 0..2 {
-                    let jr = jac[i];
-                    c[i * K + j] = points[j][i] - p[i] + jr[0] * rel[0] + jr[1] * rel[1] + jr[2] * rel[2];
+                    let (ri, jr) = (2 * j + i, jac[i]);
+                    res[ri] = points[j][i] - p[i];
+                    for k in 0..6 {
+                        jm[(ri, k)] = pose[i][k];
+                    }
+                    for k in 0..r {
+                        let yk = &y[k * s3 + o..k * s3 + o + 3];
+                        jm[(ri, 6 + k)] = jr[0] * yk[0] + jr[1] * yk[1] + jr[2] * yk[2];
+                    }
                     for e in 1..ne {
                         let ze = &z[e * s3 + o..e * s3 + o + 3];
-                        a_mat[(i * K + j, e - 1)] = jr[0] * (ze[0] - z0[0])
+                        jm[(ri, 5 + r + e)] = jr[0] * (ze[0] - z0[0])
                             + jr[1] * (ze[1] - z0[1])
                             + jr[2] * (ze[2] - z0[2]);
                     }
                 }
             }
-            if ne > 1 {
-                if let Some(b) = ridge(a_mat, c, lambda_b, options.expression_nonnegative, &s.beta[1..]) {
-                    let rest: f64 = b.iter().sum();
-                    s.beta[0] = 1.0 - rest;
-                    s.beta[1..].copy_from_slice(&b);
-                }
+            let mut normal = jm.tr_mul(&jm);
+            let mut grad = jm.tr_mul(&res);
+            for k in 0..r {
+                normal[(6 + k, 6 + k)] += lambda_a;
+                grad[6 + k] -= lambda_a * s.a[k];
             }
-            s.x.fill(0.0);
-            for (e, &b) in s.beta.iter().enumerate() {
-                crate::basis::axpy(&mut s.x, b, &z[e * s3..(e + 1) * s3]);
+            for e in 1..ne {
+                normal[(5 + r + e, 5 + r + e)] += lambda_b;
+                grad[5 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
+            }
+            let cost0 = res.norm_squared() + prior(&s.a, &s.beta);
+            let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
+            let mut accepted = false;
+            for _ in 0..4 {
+                let mut m = normal.clone();
+                for k in 0..np {
+                    m[(k, k)] += mu * diag[k];
+                }
+                let Some(chol) = m.cholesky() else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let delta = chol.solve(&grad);
+                let Some(camera) = crate::camera::apply_delta(&s.camera, delta.as_slice()) else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let a: Vec<f64> = (0..r).map(|k| s.a[k] + delta[6 + k]).collect();
+                let mut beta = s.beta.clone();
+                for e in 1..ne {
+                    beta[e] += delta[5 + r + e];
+                    if options.expression_nonnegative {
+                        beta[e] = beta[e].max(0.0);
+                    }
+                }
+                beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
+                let mut x = vec![0.0; s3];
+                self.evaluate_rows(&a, &beta, &mut x);
+                let cost = s
+                    .corr
+                    .iter()
+                    .zip(points)
+                    .map(|(&row, b)| {
+                        let p = camera.project([x[3 * row], x[3 * row + 1], x[3 * row + 2]]);
+                        (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+                    })
+                    .sum::<f64>()
+                    + prior(&a, &beta);
+                if cost.is_finite() && cost <= cost0 {
+                    (s.a, s.beta, s.camera, s.x) = (a, beta, camera, x);
+                    mu = (mu / 3.0).max(1e-7);
+                    accepted = true;
+                    break;
+                }
+                mu *= 10.0;
             }
             history.push(s.rms(points));
+            if !accepted {
+                break;
+            }
         }
-        s.camera_step(points, options.camera_steps);
         s.pick_jaw(jaw, margin);
         s.camera_step(points, 1);
 

@@ -279,7 +279,7 @@ impl BilinearModel {
             .filter(|&(_, &x)| x != 0.0)
             .map(|(i, &x)| (i, x as f32))
             .collect();
-        let through_basis = in_span && self.rank < used.len();
+        let through_basis = in_span && self.rank <= used.len();
         // B_0.
         let mut b0 = vec![0f32; 3 * nv];
         if through_basis {

@@ -1,0 +1,319 @@
+//! The bilinear model: reproduction of the template, dense regeneration, the
+//! jaw outline and the perspective camera.
+#![allow(clippy::unwrap_used)]
+
+use bilinear::{BasisOptions, BilinearModel, Camera, CameraModel, FitOptions, InitialState, Projection};
+use nalgebra::{Rotation3, Vector3};
+use proptest::prelude::*;
+use template::TemplateDb;
+use template::synthetic::{SyntheticSpec, generate};
+
+fn small() -> TemplateDb {
+    generate(&SyntheticSpec::new(12, 20, 3).with_vertices(600))
+}
+
+fn full_rank(db: &TemplateDb) -> BilinearModel {
+    BilinearModel::from_template(
+        db,
+        &BasisOptions {
+            identity_rank: db.identity_count(),
+            ..BasisOptions::default()
+        },
+    )
+}
+
+fn one_hot(n: usize, k: usize) -> Vec<f64> {
+    (0..n).map(|i| f64::from(u8::from(i == k))).collect()
+}
+
+/// `Σ_i Σ_e α_i β_e V_{i,e}` and the morph targets `B_e − M`, in f64.
+fn direct(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> (Vec<[f64; 3]>, Vec<Vec<[f64; 3]>>) {
+    let nv = db.vertex_count();
+    let blends: Vec<Vec<[f64; 3]>> = (0..db.expression_count())
+        .map(|e| {
+            let mut b = vec![[0.0; 3]; nv];
+            for (i, &a) in alpha.iter().enumerate() {
+                for (o, p) in b.iter_mut().zip(db.vertices(i, e)) {
+                    for c in 0..3 {
+                        o[c] += a * f64::from(p[c]);
+                    }
+                }
+            }
+            b
+        })
+        .collect();
+    let mut m = vec![[0.0; 3]; nv];
+    for (b, &w) in blends.iter().zip(beta) {
+        for (o, p) in m.iter_mut().zip(b) {
+            for c in 0..3 {
+                o[c] += w * p[c];
+            }
+        }
+    }
+    let targets = blends
+        .iter()
+        .map(|b| b.iter().zip(&m).map(|(p, q)| [p[0] - q[0], p[1] - q[1], p[2] - q[2]]).collect())
+        .collect();
+    (m, targets)
+}
+
+fn max_diff(a: &[[f32; 3]], b: &[[f64; 3]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..3).map(move |c| (f64::from(p[c]) - q[c]).abs()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn full_rank_basis_reproduces_every_template_face() {
+    let db = small();
+    let model = full_rank(&db);
+    assert_eq!(model.identity_rank(), db.identity_count() - 1);
+    for i in 0..db.identity_count() {
+        let a = model.identity_coefficients(&one_hot(db.identity_count(), i)).unwrap();
+        let alpha = model.identity_weights(&a);
+        for (k, w) in alpha.iter().enumerate() {
+            assert!((w - f64::from(u8::from(k == i))).abs() < 1e-12, "α[{k}] = {w}");
+        }
+        for e in 0..db.expression_count() {
+            let beta = one_hot(db.expression_count(), e);
+            let x = model.landmarks(&a, &beta).unwrap();
+            for (p, q) in x.iter().zip(db.landmarks(i, e)) {
+                for c in 0..3 {
+                    assert!((p[c] - q[c]).abs() < 1e-10, "({i}, {e}): {p:?} vs {q:?}");
+                }
+            }
+            let mesh = model.blend_mesh(&db, &alpha, &beta).unwrap();
+            assert!(mesh.through_basis, "a dense α of the model goes through its basis");
+            let truth: Vec<[f64; 3]> = db.vertices(i, e).iter().map(|p| p.map(f64::from)).collect();
+            let d = max_diff(&mesh.base, &truth);
+            assert!(d < 2e-6, "mesh ({i}, {e}) differs by {d}");
+        }
+    }
+}
+
+#[test]
+fn dense_regeneration_equals_the_direct_blend() {
+    // The synthetic template's expression deltas depend on the identity (ρ > 0).
+    let db = generate(&SyntheticSpec::new(30, 20, 5).with_vertices(1500));
+    let model = BilinearModel::from_template(
+        &db,
+        &BasisOptions {
+            identity_rank: 10,
+            ..BasisOptions::default()
+        },
+    );
+    let (rho, resid) = model.mesh_delta_rank().unwrap();
+    assert!(rho > 0 && resid < 1e-10, "ρ = {rho}, residual {resid}");
+    let mut s = 0x1234_5678u64;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let ne = db.expression_count();
+    for case in 0..4 {
+        let a: Vec<f64> = (0..model.identity_rank()).map(|_| 0.3 * next()).collect();
+        let mut beta: Vec<f64> = (0..ne).map(|_| next().max(0.0)).collect();
+        beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
+        // In the model's span (a fit's weights) and arbitrary dense weights.
+        let alpha = if case % 2 == 0 {
+            model.identity_weights(&a)
+        } else {
+            (0..db.identity_count()).map(|_| next()).collect()
+        };
+        let mesh = model.blend_mesh(&db, &alpha, &beta).unwrap();
+        assert_eq!(mesh.through_basis, case % 2 == 0);
+        let (base, targets) = direct(&db, &alpha, &beta);
+        let gain = alpha.iter().map(|x| x.abs()).sum::<f64>() * beta.iter().map(|x| x.abs()).sum::<f64>();
+        // f32 rounding of positions ~0.15 m, times the blend gain.
+        let tol = 4.0 * f64::from(f32::EPSILON) * 0.2 * gain * 8.0;
+        let d = max_diff(&mesh.base, &base);
+        assert!(d < tol, "case {case}: base differs by {d} (tolerance {tol})");
+        for (e, (t, u)) in mesh.targets.iter().zip(&targets).enumerate() {
+            let d = max_diff(t, u);
+            assert!(d < tol, "case {case}: target {e} differs by {d}");
+        }
+    }
+}
+
+#[test]
+fn regeneration_rejects_another_template_and_bad_weights() {
+    let db = small();
+    let model = full_rank(&db);
+    let other = generate(&SyntheticSpec::new(12, 20, 4).with_vertices(600));
+    let alpha = one_hot(12, 0);
+    let beta = one_hot(20, 0);
+    assert!(matches!(
+        model.blend_mesh(&other, &alpha, &beta),
+        Err(bilinear::BilinearError::TemplateMismatch { .. })
+    ));
+    assert!(matches!(
+        model.blend_mesh(&db, &alpha[..5], &beta),
+        Err(bilinear::BilinearError::InvalidWeights { .. })
+    ));
+    let mut nan = beta.clone();
+    nan[3] = f64::NAN;
+    assert!(model.blend_mesh(&db, &alpha, &nan).is_err());
+}
+
+fn ortho(yaw_deg: f64) -> Camera {
+    Camera {
+        rotation: Rotation3::from_axis_angle(&Vector3::y_axis(), yaw_deg.to_radians()),
+        projection: Projection::ScaledOrthographic {
+            scale: 2000.0,
+            translation: [500.0, 500.0],
+        },
+    }
+}
+
+fn jaw_check(db: &TemplateDb) {
+    let model = BilinearModel::from_template(db, &BasisOptions::default());
+    assert!(model.has_jaw_outline());
+    let a = vec![0.0; model.identity_rank()];
+    let beta = one_hot(db.expression_count(), 0);
+    let fixed: Vec<u32> = db.landmark_vertices()[..17].to_vec();
+    assert_eq!(model.jaw_correspondences(&a, &beta, &ortho(0.0), 0.5).unwrap(), fixed);
+    let x = model.landmarks(&a, &beta).unwrap();
+    let mut mesh = vec![[0.0f64; 3]; db.vertex_count()];
+    for i in 0..db.identity_count() {
+        for (m, p) in mesh.iter_mut().zip(db.vertices(i, 0)) {
+            for c in 0..3 {
+                m[c] += f64::from(p[c]) / db.identity_count() as f64;
+            }
+        }
+    }
+    for yaw in [40.0, -40.0] {
+        let cam = ortho(yaw);
+        let corr = model.jaw_correspondences(&a, &beta, &cam, 0.5).unwrap();
+        // Positive yaw shows the subject's right (−x): the left (+x) is turned away.
+        let away = if yaw > 0.0 { 1.0 } else { -1.0 };
+        let mut moved = 0;
+        for j in 0..17 {
+            let side = x[j][0].signum();
+            if corr[j] == fixed[j] {
+                continue;
+            }
+            assert_eq!(side, away, "yaw {yaw}: jaw point {j} moved on the side turned towards the camera");
+            // Further out in the image along the head's outward axis.
+            let (p, q) = (cam.project(x[j]), cam.project(mesh[corr[j] as usize]));
+            let u = cam.project([x[j][0] + side * 0.01, x[j][1], x[j][2]]);
+            let (ux, uy) = (u[0] - p[0], u[1] - p[1]);
+            assert!((q[0] - p[0]) * ux + (q[1] - p[1]) * uy > 0.0, "jaw point {j} moved inward");
+            moved += 1;
+        }
+        assert!(moved >= 3, "yaw {yaw}: only {moved} jaw points moved to the outline");
+    }
+}
+
+#[test]
+fn jaw_correspondences_follow_the_outline_at_yaw_and_stay_fixed_at_yaw_0() {
+    jaw_check(&generate(&SyntheticSpec::new(8, 4, 2).with_vertices(4000)));
+}
+
+#[test]
+fn jaw_correspondences_on_the_default_template() {
+    let Ok(db) = template::load(
+        &template::TemplateSpec::Default,
+        &template::LoadOptions::from_env(),
+        &template::NoProgress,
+    ) else {
+        eprintln!("skipped: the default template cannot be built here");
+        return;
+    };
+    jaw_check(&db);
+}
+
+#[test]
+fn perspective_with_a_known_focal_length_recovers_the_true_pose() {
+    let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
+    let model = full_rank(&db);
+    let (f, c) = (1400.0, [640.0, 360.0]);
+    let options = FitOptions {
+        iterations: 30,
+        noise_iod: 1e-5,
+        jaw_outline: false,
+        expression_prior_initial: false,
+        camera: CameraModel::Perspective {
+            focal_px: f,
+            principal_point: c,
+        },
+        ..FitOptions::default()
+    };
+    for (k, (yaw, pitch, roll, dist)) in [
+        (25.0, -10.0, 5.0, 0.45),
+        (-40.0, 15.0, -12.0, 0.6),
+        (5.0, 20.0, 25.0, 0.35),
+        (55.0, -5.0, 0.0, 0.9),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (i, e) = (k * 3 % 16, (k * 7 + 2) % 20);
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), f64::to_radians(roll))
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), f64::to_radians(pitch))
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), f64::to_radians(yaw));
+        let truth = Camera {
+            rotation: r,
+            projection: Projection::Perspective {
+                focal_px: f,
+                principal_point: c,
+                translation: [0.03, -0.02, -dist],
+            },
+        };
+        let points: [[f64; 2]; 68] = std::array::from_fn(|j| truth.project(db.landmarks(i, e)[j]));
+        // Start from another face, 8° off.
+        let start_rot = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.14) * r;
+        let start = InitialState::template_face(&model, (i + 5) % 16, 0, start_rot);
+        let fit = model.fit(&points, &start, &options).unwrap();
+        let err = fit.camera.rotation.angle_to(&r).to_degrees();
+        assert!(err < 0.1, "case {k}: pose error {err}° (rms {:?})", fit.rms_history);
+    }
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let db = small();
+    let model = full_rank(&db);
+    let start = InitialState::template_face(&model, 0, 0, Rotation3::identity());
+    let mut points = [[0.0; 2]; 68];
+    assert!(matches!(
+        model.fit(&points, &start, &FitOptions::default()),
+        Err(bilinear::BilinearError::DegenerateLandmarks(_))
+    ));
+    points[3][0] = f64::NAN;
+    assert!(model.fit(&points, &start, &FitOptions::default()).is_err());
+    let bad = FitOptions {
+        camera: CameraModel::Perspective {
+            focal_px: -1.0,
+            principal_point: [0.0, 0.0],
+        },
+        ..FitOptions::default()
+    };
+    assert!(matches!(
+        model.fit(&points, &start, &bad),
+        Err(bilinear::BilinearError::InvalidFitOptions(_))
+    ));
+    assert!(matches!(
+        BilinearModel::try_from_template(&db, &BasisOptions { identity_rank: 0, ..BasisOptions::default() }),
+        Err(bilinear::BilinearError::InvalidBasisOptions(_))
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+    /// `α(a)` sums to 1 and `a(α(a)) = a`.
+    #[test]
+    fn identity_weights_round_trip(seed in 0u64..1000) {
+        let db = small();
+        let model = BilinearModel::from_template(&db, &BasisOptions { identity_rank: 6, mesh: false, ..BasisOptions::default() });
+        let a: Vec<f64> = (0..6).map(|k| ((seed * 31 + k * 17) % 101) as f64 / 50.0 - 1.0).collect();
+        let alpha = model.identity_weights(&a);
+        prop_assert!((alpha.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let back = model.identity_coefficients(&alpha).unwrap();
+        for (x, y) in a.iter().zip(&back) {
+            prop_assert!((x - y).abs() < 1e-12);
+        }
+    }
+}
