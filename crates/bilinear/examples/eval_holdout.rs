@@ -120,7 +120,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let faces = ground_truth_faces(&full, ni - held..ni, &o);
     let basis = BasisOptions {
-        identity_rank: env("RANK", 60),
+        identity_rank: env("RANK", BasisOptions::default().identity_rank),
         jaw_outline: true,
         mesh: false,
         ..BasisOptions::default()

@@ -69,7 +69,7 @@ pub struct BasisOptions {
 impl Default for BasisOptions {
     fn default() -> Self {
         Self {
-            identity_rank: 60,
+            identity_rank: 40,
             jaw_outline: true,
             strip_candidates: 8,
             strip_band_iod: 0.05,
@@ -393,18 +393,49 @@ impl BilinearModel {
         self.rows.len()
     }
 
-    /// `Y_k(β) = Σ_e β_e H_{k,e}` at all rows into `y` (`r × 3S`) and the base
+    /// All rows of the model.
+    pub(crate) fn full_view(&self) -> RowView<'_> {
+        RowView {
+            s3: 3 * self.row_count(),
+            mean: &self.mean,
+            h0: &self.h0,
+            q: &self.q,
+        }
+    }
+
+    /// The model restricted to `rows` (in that order).
+    pub(crate) fn subset(&self, rows: &[usize]) -> RowData {
+        let (s3, t3) = (3 * self.row_count(), 3 * rows.len());
+        let gather = |src: &[f64], blocks: usize| {
+            let mut out = vec![0.0; blocks * t3];
+            for b in 0..blocks {
+                for (j, &r) in rows.iter().enumerate() {
+                    out[b * t3 + 3 * j..b * t3 + 3 * j + 3]
+                        .copy_from_slice(&src[b * s3 + 3 * r..b * s3 + 3 * r + 3]);
+                }
+            }
+            out
+        };
+        RowData {
+            s3: t3,
+            mean: gather(&self.mean, self.expressions),
+            h0: gather(&self.h0, self.rank),
+            q: gather(&self.q, self.rho * self.expressions),
+        }
+    }
+
+    /// `Y_k(β) = Σ_e β_e H_{k,e}` at the rows of `v` into `y` (`r × 3S`) and the base
     /// `Σ_e β_e V̄_e` into `base` (`3S`). `β` sums to `sb`.
-    pub(crate) fn identity_columns(&self, beta: &[f64], y: &mut [f64], base: &mut [f64]) {
-        let s3 = 3 * self.row_count();
+    pub(crate) fn identity_columns(&self, v: &RowView<'_>, beta: &[f64], y: &mut [f64], base: &mut [f64]) {
+        let s3 = v.s3;
         let sb: f64 = beta.iter().sum();
         base.fill(0.0);
         for (e, &b) in beta.iter().enumerate() {
             if b != 0.0 {
-                axpy(base, b, &self.mean[e * s3..(e + 1) * s3]);
+                axpy(base, b, &v.mean[e * s3..(e + 1) * s3]);
             }
         }
-        for (yk, hk) in y.chunks_exact_mut(s3).zip(self.h0.chunks_exact(s3)) {
+        for (yk, hk) in y.chunks_exact_mut(s3).zip(v.h0.chunks_exact(s3)) {
             for (y, h) in yk.iter_mut().zip(hk) {
                 *y = sb * h;
             }
@@ -417,48 +448,46 @@ impl BilinearModel {
                 for (e, &b) in beta.iter().enumerate().skip(1) {
                     if b != 0.0 {
                         let off = (m * self.expressions + e) * s3;
-                        axpy(qm, b, &self.q[off..off + s3]);
+                        axpy(qm, b, &v.q[off..off + s3]);
                     }
                 }
             }
-            for k in 0..self.rank {
-                let yk = &mut y[k * s3..(k + 1) * s3];
-                for m in 0..self.rho {
-                    axpy(yk, self.c[k * self.rho + m], &qb[m * s3..(m + 1) * s3]);
-                }
-            }
+            // Yᵀ (3S × r, column-major = y) += Qβᵀ (3S × ρ) · Cᵀ (ρ × r): one GEMM.
+            let qbv = nalgebra::DMatrixView::from_slice(&qb, s3, self.rho);
+            let ct = nalgebra::DMatrixView::from_slice(&self.c, self.rho, self.rank);
+            let mut yv = nalgebra::DMatrixViewMut::from_slice(y, s3, self.rank);
+            yv.gemm(1.0, &qbv, &ct, 1.0);
         }
     }
 
-    /// `Z_e(a) = V̄_e + Σ_k a_k H_{k,e}` at all rows into `z` (`E × 3S`).
-    pub(crate) fn expression_columns(&self, a: &[f64], z: &mut [f64]) {
-        let s3 = 3 * self.row_count();
+    /// `Z_e(a) = V̄_e + Σ_k a_k H_{k,e}` at the rows of `v` into `z` (`E × 3S`).
+    pub(crate) fn expression_columns(&self, v: &RowView<'_>, a: &[f64], z: &mut [f64]) {
+        let s3 = v.s3;
         let mut id = vec![0.0; s3];
         for (k, &ak) in a.iter().enumerate() {
-            axpy(&mut id, ak, &self.h0[k * s3..(k + 1) * s3]);
+            axpy(&mut id, ak, &v.h0[k * s3..(k + 1) * s3]);
         }
         let g: Vec<f64> = (0..self.rho)
             .map(|m| (0..self.rank).map(|k| self.c[k * self.rho + m] * a[k]).sum())
             .collect();
         for e in 0..self.expressions {
             let ze = &mut z[e * s3..(e + 1) * s3];
-            for ((z, m), i) in ze.iter_mut().zip(&self.mean[e * s3..(e + 1) * s3]).zip(&id) {
+            for ((z, m), i) in ze.iter_mut().zip(&v.mean[e * s3..(e + 1) * s3]).zip(&id) {
                 *z = m + i;
             }
-            if e > 0 {
-                for (m, &gm) in g.iter().enumerate() {
-                    let off = (m * self.expressions + e) * s3;
-                    axpy(ze, gm, &self.q[off..off + s3]);
-                }
-            }
+        }
+        // Σ_m g_m Q_m over all expressions at once (Q_{m,0} = 0): long axpys.
+        let len = self.expressions * s3;
+        for (m, &gm) in g.iter().enumerate() {
+            axpy(z, gm, &v.q[m * len..(m + 1) * len]);
         }
     }
 
-    /// The model at all rows, `X(a, β)` (`3S`).
-    pub(crate) fn evaluate_rows(&self, a: &[f64], beta: &[f64], x: &mut [f64]) {
-        let s3 = 3 * self.row_count();
+    /// The model at the rows of `v`, `X(a, β)` (`3S`).
+    pub(crate) fn evaluate_rows(&self, v: &RowView<'_>, a: &[f64], beta: &[f64], x: &mut [f64]) {
+        let s3 = v.s3;
         let mut z = vec![0.0; self.expressions * s3];
-        self.expression_columns(a, &mut z);
+        self.expression_columns(v, a, &mut z);
         x.fill(0.0);
         for (e, &b) in beta.iter().enumerate() {
             if b != 0.0 {
@@ -477,8 +506,37 @@ impl BilinearModel {
         check_weights("identity coefficient", a, self.rank)?;
         check_weights("expression", beta, self.expressions)?;
         let mut x = vec![0.0; 3 * self.row_count()];
-        self.evaluate_rows(a, beta, &mut x);
+        self.evaluate_rows(&self.full_view(), a, beta, &mut x);
         Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
+    }
+}
+
+/// The model data at some rows: `V̄_e` (`E × 3S`), `H_{k,0}` (`r × 3S`), `Q` (`ρ·E × 3S`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RowView<'a> {
+    pub s3: usize,
+    pub mean: &'a [f64],
+    pub h0: &'a [f64],
+    pub q: &'a [f64],
+}
+
+/// Owned [`RowView`] data (see [`BilinearModel::subset`]).
+#[derive(Debug, Clone)]
+pub(crate) struct RowData {
+    pub s3: usize,
+    pub mean: Vec<f64>,
+    pub h0: Vec<f64>,
+    pub q: Vec<f64>,
+}
+
+impl RowData {
+    pub(crate) fn view(&self) -> RowView<'_> {
+        RowView {
+            s3: self.s3,
+            mean: &self.mean,
+            h0: &self.h0,
+            q: &self.q,
+        }
     }
 }
 

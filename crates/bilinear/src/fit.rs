@@ -201,7 +201,7 @@ impl State<'_> {
         refine_pose(&mut self.camera, &x, points, steps);
     }
     fn refresh(&mut self) {
-        self.model.evaluate_rows(&self.a, &self.beta, &mut self.x);
+        self.model.evaluate_rows(&self.model.full_view(), &self.a, &self.beta, &mut self.x);
     }
     fn rms(&self, points: &[[f64; 2]; K]) -> f64 {
         let s: f64 = self
@@ -233,6 +233,62 @@ impl State<'_> {
     }
 }
 
+/// Solves `M x = b` for a symmetric positive definite M: right-looking
+/// Cholesky `M = UᵀU` on row-major rows (every update is a contiguous axpy, so
+/// it vectorises); `None` when M is not (numerically) positive definite or the
+/// solution is not finite.
+fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let n = b.len();
+    // M is symmetric: its column-major storage read row-major is M.
+    let mut u = m.as_slice().to_vec();
+    for j in 0..n {
+        let (head, tail) = u.split_at_mut((j + 1) * n);
+        let rj = &mut head[j * n..];
+        if !(rj[j] > 0.0) {
+            return None;
+        }
+        let d = rj[j].sqrt();
+        rj[j] = d;
+        rj[j + 1..].iter_mut().for_each(|x| *x /= d);
+        for (k, rk) in (j + 1..n).zip(tail.chunks_exact_mut(n)) {
+            let f = rj[k];
+            if f != 0.0 {
+                for (x, y) in rk[k..].iter_mut().zip(&rj[k..]) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    // Uᵀ y = b (column sweeps), then U x = y (row dots).
+    let mut x = b.to_vec();
+    for j in 0..n {
+        let rj = &u[j * n..(j + 1) * n];
+        x[j] /= rj[j];
+        let xj = x[j];
+        for (xk, ujk) in x[j + 1..].iter_mut().zip(&rj[j + 1..]) {
+            *xk -= xj * ujk;
+        }
+    }
+    for i in (0..n).rev() {
+        let ri = &u[i * n..(i + 1) * n];
+        x[i] = (x[i] - dot(&ri[i + 1..], &x[i + 1..])) / ri[i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// A dot product with four accumulators (so that it vectorises).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 impl BilinearModel {
     /// The template vertex of each jaw point 0–16 at `camera` for the face
     /// `(a, β)` (see [`crate::contour`]); the fixed landmark vertices when the
@@ -251,7 +307,7 @@ impl BilinearModel {
         check_weights("identity coefficient", a, self.rank)?;
         check_weights("expression", beta, self.expressions)?;
         let mut x = vec![0.0; 3 * self.row_count()];
-        self.evaluate_rows(a, beta, &mut x);
+        self.evaluate_rows(&self.full_view(), a, beta, &mut x);
         let mut corr: [usize; K] = std::array::from_fn(|j| j);
         crate::contour::select(
             &self.strips[..JAW_POINTS],
@@ -415,7 +471,7 @@ impl BilinearModel {
         let lambda_a = options.identity_prior * self.identities as f64 * sigma2;
         let lambda_b = options.expression_prior * self.expressions as f64 * sigma2;
         let margin = 0.003 * iod;
-        let (r, ne, s3) = (self.rank, self.expressions, 3 * self.row_count());
+        let (r, ne, s3) = (self.rank, self.expressions, 3 * K);
         let np = 6 + r + (ne - 1);
         let mut y = vec![0.0; r * s3];
         let mut base = vec![0.0; s3];
@@ -439,44 +495,69 @@ impl BilinearModel {
                         .sum::<f64>()
         };
         let mut mu = 1e-4;
-        for _ in 0..options.iterations {
-            s.pick_jaw(jaw, margin);
-            // Jacobian of the 136 residuals in (pose, a, β_{1..}).
-            self.identity_columns(&s.beta, &mut y, &mut base);
-            self.expression_columns(&s.a, &mut z);
-            s.x.fill(0.0);
-            for (e, &b) in s.beta.iter().enumerate() {
-                crate::basis::axpy(&mut s.x, b, &z[e * s3..(e + 1) * s3]);
+        let mut sub = self.subset(&s.corr);
+        // Z_e at the current a and rows, kept from the accepted trial.
+        let mut z_valid = false;
+        let mut yt = vec![0.0; s3 * r];
+        let mut jt = DMatrix::<f64>::zeros(np, 2 * K);
+        let mut res = DVector::<f64>::zeros(2 * K);
+        for it in 0..options.iterations {
+            if jaw && it > 0 {
+                s.refresh();
+                let before = s.corr;
+                s.pick_jaw(jaw, margin);
+                if s.corr != before {
+                    sub = self.subset(&s.corr);
+                    z_valid = false;
+                }
             }
-            let mut jm = DMatrix::<f64>::zeros(2 * K, np);
-            let mut res = DVector::<f64>::zeros(2 * K);
-            for (j, &row) in s.corr.iter().enumerate() {
-                let x0 = s.point(row);
+            let v = sub.view();
+            // Jacobian (transposed: one column per residual) of the 136
+            // residuals in (pose, a, β_{1..}), at the 68 rows.
+            self.identity_columns(&v, &s.beta, &mut y, &mut base);
+            for k in 0..r {
+                for (c, &val) in y[k * s3..(k + 1) * s3].iter().enumerate() {
+                    yt[c * r + k] = val;
+                }
+            }
+            if !z_valid {
+                self.expression_columns(&v, &s.a, &mut z);
+            }
+            let mut x68 = vec![0.0; s3];
+            for (e, &b) in s.beta.iter().enumerate() {
+                crate::basis::axpy(&mut x68, b, &z[e * s3..(e + 1) * s3]);
+            }
+            for j in 0..K {
+                let o = 3 * j;
+                let x0 = [x68[o], x68[o + 1], x68[o + 2]];
                 let jac = s.camera.jacobian(x0);
                 let p = s.camera.project(x0);
                 let pose = crate::camera::pose_rows(&s.camera, x0);
-                let o = 3 * row;
-                let z0 = &z[o..o + 3];
                 for i in 0..2 {
                     let (ri, jr) = (2 * j + i, jac[i]);
                     res[ri] = points[j][i] - p[i];
-                    for k in 0..6 {
-                        jm[(ri, k)] = pose[i][k];
+                    let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
+                    col[..6].copy_from_slice(&pose[i]);
+                    let (y0, y1, y2) = (
+                        &yt[o * r..(o + 1) * r],
+                        &yt[(o + 1) * r..(o + 2) * r],
+                        &yt[(o + 2) * r..(o + 3) * r],
+                    );
+                    for (k, out) in col[6..6 + r].iter_mut().enumerate() {
+                        *out = jr[0] * y0[k] + jr[1] * y1[k] + jr[2] * y2[k];
                     }
-                    for k in 0..r {
-                        let yk = &y[k * s3 + o..k * s3 + o + 3];
-                        jm[(ri, 6 + k)] = jr[0] * yk[0] + jr[1] * yk[1] + jr[2] * yk[2];
-                    }
+                    let z0 = &z[o..o + 3];
                     for e in 1..ne {
                         let ze = &z[e * s3 + o..e * s3 + o + 3];
-                        jm[(ri, 5 + r + e)] = jr[0] * (ze[0] - z0[0])
+                        col[5 + r + e] = jr[0] * (ze[0] - z0[0])
                             + jr[1] * (ze[1] - z0[1])
                             + jr[2] * (ze[2] - z0[2]);
                     }
                 }
             }
-            let mut normal = jm.tr_mul(&jm);
-            let mut grad = jm.tr_mul(&res);
+            // A general product (blocked, vectorised) beats tr_mul's dot products.
+            let mut normal = &jt * jt.transpose();
+            let mut grad = &jt * &res;
             for k in 0..r {
                 normal[(6 + k, 6 + k)] += lambda_a;
                 grad[6 + k] -= lambda_a * s.a[k];
@@ -488,17 +569,18 @@ impl BilinearModel {
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
             let mut accepted = false;
-            for _ in 0..4 {
+            let mut converged = false;
+            let mut zt = vec![0.0; ne * s3];
+            for _ in 0..3 {
                 let mut m = normal.clone();
                 for k in 0..np {
                     m[(k, k)] += mu * diag[k];
                 }
-                let Some(chol) = m.cholesky() else {
+                let Some(delta) = solve_spd(m, grad.as_slice()) else {
                     mu *= 10.0;
                     continue;
                 };
-                let delta = chol.solve(&grad);
-                let Some(camera) = crate::camera::apply_delta(&s.camera, delta.as_slice()) else {
+                let Some(camera) = crate::camera::apply_delta(&s.camera, &delta) else {
                     mu *= 10.0;
                     continue;
                 };
@@ -511,20 +593,25 @@ impl BilinearModel {
                     }
                 }
                 beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
+                self.expression_columns(&v, &a, &mut zt);
                 let mut x = vec![0.0; s3];
-                self.evaluate_rows(&a, &beta, &mut x);
-                let cost = s
-                    .corr
-                    .iter()
+                for (e, &b) in beta.iter().enumerate() {
+                    crate::basis::axpy(&mut x, b, &zt[e * s3..(e + 1) * s3]);
+                }
+                let cost = x
+                    .chunks_exact(3)
                     .zip(points)
-                    .map(|(&row, b)| {
-                        let p = camera.project([x[3 * row], x[3 * row + 1], x[3 * row + 2]]);
+                    .map(|(q, b)| {
+                        let p = camera.project([q[0], q[1], q[2]]);
                         (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
                     })
                     .sum::<f64>()
                     + prior(&a, &beta);
                 if cost.is_finite() && cost <= cost0 {
-                    (s.a, s.beta, s.camera, s.x) = (a, beta, camera, x);
+                    converged = cost > cost0 * (1.0 - 1e-6);
+                    (s.a, s.beta, s.camera) = (a, beta, camera);
+                    std::mem::swap(&mut z, &mut zt);
+                    z_valid = true;
                     mu = (mu / 3.0).max(1e-7);
                     accepted = true;
                     break;
@@ -532,10 +619,11 @@ impl BilinearModel {
                 mu *= 10.0;
             }
             history.push(s.rms(points));
-            if !accepted {
+            if !accepted || (converged && !jaw) {
                 break;
             }
         }
+        s.refresh();
         s.pick_jaw(jaw, margin);
         s.camera_step(points, 1);
 

@@ -332,7 +332,7 @@ impl BilinearModel {
         // Landmarks in f64: the model is exact for its own α (sum 1, in the span).
         let landmarks = if in_span && (sa - 1.0).abs() <= 1e-12 {
             let mut x = vec![0.0; 3 * self.row_count()];
-            self.evaluate_rows(&a, beta, &mut x);
+            self.evaluate_rows(&self.full_view(), &a, beta, &mut x);
             std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
         } else {
             direct_landmarks(db, alpha, beta)
