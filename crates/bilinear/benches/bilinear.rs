@@ -61,13 +61,19 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
     g.bench_function(format!("psks_reference/{name}"), |b| {
         b.iter(|| {
             k = (k + 1) % faces.len();
-            black_box(psks.fit_points(black_box(&faces[k].landmarks)).expect("psks fit"))
+            black_box(
+                psks.fit_points(black_box(&faces[k].landmarks))
+                    .expect("psks fit"),
+            )
         });
     });
     g.bench_function(format!("initial_search/{name}"), |b| {
         b.iter(|| {
             k = (k + 1) % faces.len();
-            black_box(psks.initial_search(black_box(&faces[k].landmarks)).expect("initial search"))
+            black_box(
+                psks.initial_search(black_box(&faces[k].landmarks))
+                    .expect("initial search"),
+            )
         });
     });
     let fit = {
@@ -94,7 +100,13 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
 
 fn benches(c: &mut Criterion) {
     let unseen = generate(&SyntheticSpec::new(5, 20, 8).with_vertices(400));
-    run(c, "synthetic_150x20", &generate(&SyntheticSpec::new(150, 20, 7)), &unseen, false);
+    run(
+        c,
+        "synthetic_150x20",
+        &generate(&SyntheticSpec::new(150, 20, 7)),
+        &unseen,
+        false,
+    );
     match template::load(
         &template::TemplateSpec::Default,
         &template::LoadOptions::from_env(),

@@ -21,7 +21,10 @@ use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
 use std::time::Instant;
 
 fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
-    std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
+    std::env::var(k)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(d)
 }
 
 fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
@@ -48,13 +51,26 @@ fn error_3d(fit: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
     let cf = f.iter().sum::<Vector3<f64>>() / f.len() as f64;
     let ct = t.iter().sum::<Vector3<f64>>() / t.len() as f64;
     // Rotate with the same convention as the pre-shapes: row · R.
-    let rf: Vec<Vector3<f64>> = f.iter().map(|p| ((p - cf).transpose() * r).transpose()).collect();
+    let rf: Vec<Vector3<f64>> = f
+        .iter()
+        .map(|p| ((p - cf).transpose() * r).transpose())
+        .collect();
     let tc: Vec<Vector3<f64>> = t.iter().map(|p| p - ct).collect();
     let num: f64 = rf.iter().zip(&tc).map(|(a, b)| a.dot(b)).sum();
     let den: f64 = rf.iter().map(|a| a.norm_squared()).sum();
     let s = num / den;
-    let mean = rf.iter().zip(&tc).map(|(a, b)| (a * s - b).norm()).sum::<f64>() / f.len() as f64;
-    mean / (truth[36].iter().zip(&truth[45]).map(|(a, b)| (a - b).powi(2)).sum::<f64>()).sqrt()
+    let mean = rf
+        .iter()
+        .zip(&tc)
+        .map(|(a, b)| (a * s - b).norm())
+        .sum::<f64>()
+        / f.len() as f64;
+    mean / (truth[36]
+        .iter()
+        .zip(&truth[45])
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>())
+    .sqrt()
 }
 
 #[derive(Default)]
@@ -160,15 +176,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<8} {:<9} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8}",
         "jaw", "method", "NME", "3D err", "pose≤30", "p90≤30", "pose>30", "p90>30", "ms/fit"
     );
-    for variant in ["fixed", "outline"] {
+    let (focal, centre) = (1000.0, [500.0, 500.0]);
+    for variant in ["fixed", "outline", "persp"] {
         if variant == "outline" && (which == "synthetic" || env("OUTLINE", 1) == 0) {
+            continue;
+        }
+        if variant == "persp" && env("PERSP", 1) == 0 {
             continue;
         }
         let inputs: Vec<[[f64; 2]; 68]> = faces
             .iter()
-            .map(|f| if variant == "fixed" { f.landmarks } else { outline(&full, f, &model) })
+            .enumerate()
+            .map(|(k, f)| match variant {
+                "fixed" => f.landmarks,
+                "outline" => outline(&full, f, &model),
+                _ => perspective(&full, f, k, noise, focal, centre),
+            })
             .collect();
-        for method in methods.split_whitespace() {
+        let mut list: Vec<&str> = methods.split_whitespace().collect();
+        if variant == "outline" && list.contains(&"bilinear") {
+            list.push("bilinear_nojaw");
+        }
+        if variant == "persp" && list.contains(&"bilinear") {
+            list.push("bilinear_persp");
+        }
+        for &method in &list {
+            let fo = FitOptions {
+                jaw_outline: match method {
+                    "bilinear_nojaw" => false,
+                    _ => variant == "outline" && fo.jaw_outline,
+                },
+                camera: if method == "bilinear_persp" {
+                    bilinear::CameraModel::Perspective {
+                        focal_px: focal,
+                        principal_point: centre,
+                    }
+                } else {
+                    bilinear::CameraModel::Orthographic
+                },
+                ..fo.clone()
+            };
             let mut acc = Acc::default();
             for (f, input) in faces.iter().zip(&inputs) {
                 let truth = full.landmarks(f.identity, f.expression);
@@ -176,11 +223,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let t = Instant::now();
                 let (r, x3, nme) = match method {
                     "psks" | "refine" => {
-                        let fitter = if method == "psks" { &psks_default } else { &psks_refine };
-                        let Ok(fit) = fitter.fit_points(input) else { continue };
+                        let fitter = if method == "psks" {
+                            &psks_default
+                        } else {
+                            &psks_refine
+                        };
+                        let Ok(fit) = fitter.fit_points(input) else {
+                            continue;
+                        };
                         let x = psks::regenerate::blend_landmarks(&db, &fit.alpha, &fit.beta);
                         (rot(&fit.rotation), x.to_vec(), fit.nme)
                     }
+                    "none" => continue,
                     _ => {
                         let start = if init == "psks" {
                             let fit = psks_default.fit_points(input)?;
@@ -192,10 +246,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             }
                         } else {
                             let i = psks_default.initial_search(input)?;
-                            InitialState::template_face(&model, i.identity, i.expression, rot(&i.rotation))
+                            InitialState::template_face(
+                                &model,
+                                i.identity,
+                                i.expression,
+                                rot(&i.rotation),
+                            )
                         };
-                        let Ok(fit) = model.fit(input, &start, &fo) else { continue };
-                        let x = model.landmarks(&fit.identity_coefficients, &fit.expression_weights)?;
+                        let Ok(fit) = model.fit(input, &start, &fo) else {
+                            continue;
+                        };
+                        let x =
+                            model.landmarks(&fit.identity_coefficients, &fit.expression_weights)?;
                         (fit.camera.rotation, x.to_vec(), fit.nme)
                     }
                 };
@@ -226,10 +288,56 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The face under a perspective camera (focal length `f` px, principal point
+/// `c`) at a seeded random distance of 0.4–1.0 m (the template frame is in
+/// metres), its true rotation and a centred position, with Gaussian noise of
+/// `noise` × the projected inter-ocular distance.
+fn perspective(
+    db: &template::TemplateDb,
+    f: &psks::eval::GroundTruthFace,
+    k: usize,
+    noise: f64,
+    focal: f64,
+    c: [f64; 2],
+) -> [[f64; 2]; 68] {
+    let mut s = (k as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let mut uniform = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let d = 0.4 + 0.6 * uniform();
+    let cam = bilinear::Camera {
+        rotation: rot(&f.rotation),
+        projection: bilinear::Projection::Perspective {
+            focal_px: focal,
+            principal_point: c,
+            translation: [0.02 * (uniform() - 0.5), 0.02 * (uniform() - 0.5), -d],
+        },
+    };
+    let lm = db.landmarks(f.identity, f.expression);
+    let mut p: [[f64; 2]; 68] = std::array::from_fn(|j| cam.project(lm[j]));
+    let iod = (p[36][0] - p[45][0]).hypot(p[36][1] - p[45][1]);
+    let mut normal = || {
+        let (u1, u2) = (1.0 - uniform(), uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    for q in &mut p {
+        q[0] += noise * iod * normal();
+        q[1] += noise * iod * normal();
+    }
+    p
+}
+
 /// The face's landmarks with jaw points 0–16 on the silhouette of the true
 /// mesh on the side turned away (see the module docs); the noise of the input
 /// is kept (added to the clean point's displacement).
-fn outline(db: &template::TemplateDb, f: &psks::eval::GroundTruthFace, model: &BilinearModel) -> [[f64; 2]; 68] {
+fn outline(
+    db: &template::TemplateDb,
+    f: &psks::eval::GroundTruthFace,
+    model: &BilinearModel,
+) -> [[f64; 2]; 68] {
     let mut out = f.landmarks;
     let mesh = db.vertices(f.identity, f.expression);
     let lm = db.landmarks(f.identity, f.expression);
@@ -262,7 +370,11 @@ fn outline(db: &template::TemplateDb, f: &psks::eval::GroundTruthFace, model: &B
         let mut best = (base, p);
         for v in mesh {
             let q = v.map(f64::from);
-            if (q[1] - p[1]).abs() > 0.05 * iod || q[0] * side < 0.5 * p[0].abs() || q[0] * side > p[0].abs() || q[2] < p[2] - 0.02 * iod {
+            if (q[1] - p[1]).abs() > 0.05 * iod
+                || q[0] * side < 0.5 * p[0].abs()
+                || q[0] * side > p[0].abs()
+                || q[2] < p[2] - 0.02 * iod
+            {
                 continue;
             }
             let s = score(q);

@@ -8,17 +8,40 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let which = args.get(1).map_or("synthetic", String::as_str);
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let db = if which == "synthetic" {
-        template::synthetic::generate(&template::synthetic::SyntheticSpec::new(150, 20, 7).with_vertices(2000))
+        template::synthetic::generate(
+            &template::synthetic::SyntheticSpec::new(150, 20, 7).with_vertices(2000),
+        )
     } else {
         template::cache::open_cache(std::path::Path::new(which))?
     };
-    let o = psks::eval::SyntheticEvalOptions { faces: 16, noise_iod: 0.015, ..Default::default() };
+    let o = psks::eval::SyntheticEvalOptions {
+        faces: 16,
+        noise_iod: 0.015,
+        ..Default::default()
+    };
     let faces = psks::eval::ground_truth_faces(&db, 0..db.identity_count(), &o);
     let psks = psks::Fitter::new(&db, &psks::FitOptions::default());
-    let rank = std::env::var("RANK").ok().and_then(|v| v.parse().ok()).unwrap_or(BasisOptions::default().identity_rank);
-    let model = BilinearModel::from_template(&db, &BasisOptions { mesh: false, identity_rank: rank, ..BasisOptions::default() });
-    let iterations = std::env::var("ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(6);
-    let options = FitOptions { jaw_outline: which != "synthetic", iterations, ..FitOptions::default() };
+    let rank = std::env::var("RANK")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(BasisOptions::default().identity_rank);
+    let model = BilinearModel::from_template(
+        &db,
+        &BasisOptions {
+            mesh: false,
+            identity_rank: rank,
+            ..BasisOptions::default()
+        },
+    );
+    let iterations = std::env::var("ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(6);
+    let options = FitOptions {
+        jaw_outline: which != "synthetic",
+        iterations,
+        ..FitOptions::default()
+    };
     let starts: Vec<InitialState> = faces
         .iter()
         .map(|f| {
@@ -35,9 +58,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match mode.as_str() {
             "psks" => drop(std::hint::black_box(psks.fit_points(f)?)),
             "initial" => drop(std::hint::black_box(psks.initial_search(f)?)),
-            _ => drop(std::hint::black_box(model.fit(f, &starts[k % 16], &options)?)),
+            _ => drop(std::hint::black_box(model.fit(
+                f,
+                &starts[k % 16],
+                &options,
+            )?)),
         }
     }
-    println!("{mode}: {:.3} ms per call", t.elapsed().as_secs_f64() * 1e3 / reps as f64);
+    println!(
+        "{mode}: {:.3} ms per call",
+        t.elapsed().as_secs_f64() * 1e3 / reps as f64
+    );
     Ok(())
 }

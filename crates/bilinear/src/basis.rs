@@ -48,7 +48,8 @@ use template::TemplateDb;
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct BasisOptions {
-    /// Identity modes kept (capped at `identities − 1`).
+    /// Identity modes kept (capped at `identities − 1`). Default 40: see the
+    /// crate docs for the measurement.
     pub identity_rank: usize,
     /// Build the jaw outline candidate strips ([`crate::contour`]).
     pub jaw_outline: bool,
@@ -156,7 +157,10 @@ impl BilinearModel {
     /// [`BilinearError::InvalidBasisOptions`]; [`BilinearError::DegenerateTemplate`]
     /// when the template has fewer than two identities or its landmarks do not
     /// vary between identities.
-    pub fn try_from_template(db: &TemplateDb, options: &BasisOptions) -> Result<Self, BilinearError> {
+    pub fn try_from_template(
+        db: &TemplateDb,
+        options: &BasisOptions,
+    ) -> Result<Self, BilinearError> {
         options.validate()?;
         let (n, ne) = (db.identity_count(), db.expression_count());
         let degenerate = |problem: String| BilinearError::DegenerateTemplate {
@@ -384,7 +388,11 @@ impl BilinearModel {
     pub fn identity_coefficients(&self, alpha: &[f64]) -> Result<Vec<f64>, BilinearError> {
         check_weights("identity", alpha, self.identities)?;
         Ok((0..self.rank)
-            .map(|k| (0..self.identities).map(|i| self.u[(i, k)] * alpha[i]).sum())
+            .map(|k| {
+                (0..self.identities)
+                    .map(|i| self.u[(i, k)] * alpha[i])
+                    .sum()
+            })
             .collect())
     }
 
@@ -426,7 +434,13 @@ impl BilinearModel {
 
     /// `Y_k(β) = Σ_e β_e H_{k,e}` at the rows of `v` into `y` (`r × 3S`) and the base
     /// `Σ_e β_e V̄_e` into `base` (`3S`). `β` sums to `sb`.
-    pub(crate) fn identity_columns(&self, v: &RowView<'_>, beta: &[f64], y: &mut [f64], base: &mut [f64]) {
+    pub(crate) fn identity_columns(
+        &self,
+        v: &RowView<'_>,
+        beta: &[f64],
+        y: &mut [f64],
+        base: &mut [f64],
+    ) {
         let s3 = v.s3;
         let sb: f64 = beta.iter().sum();
         base.fill(0.0);
@@ -468,7 +482,11 @@ impl BilinearModel {
             axpy(&mut id, ak, &v.h0[k * s3..(k + 1) * s3]);
         }
         let g: Vec<f64> = (0..self.rho)
-            .map(|m| (0..self.rank).map(|k| self.c[k * self.rho + m] * a[k]).sum())
+            .map(|m| {
+                (0..self.rank)
+                    .map(|k| self.c[k * self.rho + m] * a[k])
+                    .sum()
+            })
             .collect();
         for e in 0..self.expressions {
             let ze = &mut z[e * s3..(e + 1) * s3];
@@ -502,12 +520,18 @@ impl BilinearModel {
     /// # Errors
     /// [`BilinearError::InvalidWeights`] when `a` does not have `r` entries or `β`
     /// not `E`, or either has a non-finite entry.
-    pub fn landmarks(&self, a: &[f64], beta: &[f64]) -> Result<[[f64; 3]; LANDMARK_COUNT], BilinearError> {
+    pub fn landmarks(
+        &self,
+        a: &[f64],
+        beta: &[f64],
+    ) -> Result<[[f64; 3]; LANDMARK_COUNT], BilinearError> {
         check_weights("identity coefficient", a, self.rank)?;
         check_weights("expression", beta, self.expressions)?;
         let mut x = vec![0.0; 3 * self.row_count()];
         self.evaluate_rows(&self.full_view(), a, beta, &mut x);
-        Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
+        Ok(std::array::from_fn(|j| {
+            [x[3 * j], x[3 * j + 1], x[3 * j + 2]]
+        }))
     }
 }
 
@@ -541,7 +565,11 @@ impl RowData {
 }
 
 /// Checks a weight vector's length and finiteness.
-pub(crate) fn check_weights(kind: &'static str, w: &[f64], len: usize) -> Result<(), BilinearError> {
+pub(crate) fn check_weights(
+    kind: &'static str,
+    w: &[f64],
+    len: usize,
+) -> Result<(), BilinearError> {
     if w.len() != len {
         return Err(BilinearError::InvalidWeights {
             kind,
@@ -599,9 +627,7 @@ fn row_values(db: &TemplateDb, i: usize, e: usize, rows: &[u32], x: &mut [f64]) 
 fn low_rank(m: &DMatrix<f64>, threshold: f64) -> (usize, Vec<f64>, Vec<f64>) {
     let r = m.nrows();
     let eig = SymmetricEigen::new(m * m.transpose());
-    let mut keep: Vec<usize> = (0..r)
-        .filter(|&k| eig.eigenvalues[k] > threshold)
-        .collect();
+    let mut keep: Vec<usize> = (0..r).filter(|&k| eig.eigenvalues[k] > threshold).collect();
     keep.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let rho = keep.len();
     let cmat = DMatrix::from_fn(r, rho, |k, j| eig.eigenvectors[(k, keep[j])]);

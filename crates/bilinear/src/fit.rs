@@ -1,35 +1,45 @@
-//! The fit: alternating camera, jaw outline, identity and expression solves.
+//! The fit: joint Levenberg–Marquardt over the camera, the identity
+//! coefficients and the expression weights, with the jaw outline re-picked
+//! at every pose.
 //!
 //! # Energy
 //! For image landmarks `b_j` (pixels), model landmarks `X_j(a, β)` at the
 //! current correspondences and camera π,
 //!
 //! ```text
-//! E(a, β, π) = Σ_j ‖b_j − π(X_j(a, β))‖² + λ_a ‖a‖² + λ_β ‖β_{1..}‖²,
+//! E(a, β, π) = Σ_j ‖b_j − π(X_j(a, β))‖² + λ_a ‖a‖² + λ_β ‖β_{1..} − β⁰_{1..}‖²,
 //! λ_a = w_a · n · σ²,   λ_β = w_β · E · σ²,   σ = noise_iod · IOD(b),
 //! ```
 //!
 //! the MAP energy of Gaussian landmark noise σ with the template's own prior:
 //! over the template, a has covariance `I/n` (see [`crate::basis`]) and a
 //! one-hot β has per-coordinate variance ≈ `1/E`. `β₀ = 1 − Σ_{e≥1} β_e`, so
-//! the expression weights sum to 1 and `β_{1..} = 0` is the neutral face;
-//! with [`FitOptions::expression_nonnegative`] the `β_{e≥1}` are also kept ≥ 0.
+//! the expression weights sum to 1; the expression prior is centred on the
+//! initial weights β⁰ ([`FitOptions::expression_prior_initial`], e.g. the
+//! template expression PSKS's initial search found) or on the neutral face;
+//! with [`FitOptions::expression_nonnegative`] the `β_{e≥1}` are kept ≥ 0
+//! (projected steps).
 //!
 //! # One iteration
-//! 1. camera: Gauss–Newton steps of the pose ([`crate::camera`]);
-//! 2. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
-//! 3. identity: with β and the camera fixed, linearise π at the current shape
-//!    (`π(X) ≈ π(X⁰) + J_j (X − X⁰)`, exact for the orthographic camera) and
-//!    solve the ridge system `(AᵀA + λ_a I) a = Aᵀc` (r × r Cholesky), with a
-//!    free image shift eliminated by centring;
-//! 4. expression: likewise for `β_{1..}` (ridge, or non-negative by projected
-//!    coordinate descent on the same normal equations).
+//! 1. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
+//! 2. the 136 × (6 + r + E − 1) Jacobian of the residuals in the pose
+//!    (`ω`, then `s, t` or `T`, see [`crate::camera`]), `a` and `β_{1..}`: the
+//!    shape columns are `J_j Y_k` and `J_j (Z_e − Z_0)` with `J_j = ∂π/∂X` at
+//!    the current shape, `Y_k = Σ_e β_e H_{k,e}` and `Z_e = V̄_e + Σ_k a_k H_{k,e}`
+//!    at the 68 current rows only;
+//! 3. the damped normal equations `(JᵀJ + Λ + μ·diag) δ = Jᵀr − Λ(θ − θ⁰)`
+//!    (one Cholesky factorisation), the step accepted when the energy falls
+//!    (μ shrinks) and retried with a larger μ otherwise.
 //!
-//! A last camera step (and outline pick) follows the last iteration.
+//! The loop starts from one Gauss–Newton pose update of the initial state
+//! (after the in-plane rotation, scale and translation are fitted in closed
+//! form when not given) and ends with an outline pick and a pose step.
 
 use crate::BilinearError;
 use crate::basis::{BilinearModel, check_weights};
-use crate::camera::{Camera, CameraModel, Projection, perspective_from, refine_pose, similarity_init};
+use crate::camera::{
+    Camera, CameraModel, Projection, perspective_from, refine_pose, similarity_init,
+};
 use crate::contour::JAW_POINTS;
 use dlm::LANDMARK_COUNT;
 use nalgebra::{DMatrix, DVector, Rotation3};
@@ -40,9 +50,9 @@ const K: usize = LANDMARK_COUNT;
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct FitOptions {
-    /// Alternation rounds (camera, outline, identity, expression).
+    /// Levenberg–Marquardt iterations (each: outline pick, one damped joint step).
     pub iterations: usize,
-    /// Gauss–Newton steps per camera update.
+    /// Gauss–Newton steps of the pose alone before the joint iterations.
     pub camera_steps: usize,
     /// The landmark noise σ the priors assume, as a fraction of the
     /// inter-ocular distance of the input (detector noise plus model misfit).
@@ -66,7 +76,7 @@ pub struct FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            iterations: 6,
+            iterations: 4,
             camera_steps: 3,
             noise_iod: 0.01,
             identity_prior: 1.0,
@@ -201,7 +211,8 @@ impl State<'_> {
         refine_pose(&mut self.camera, &x, points, steps);
     }
     fn refresh(&mut self) {
-        self.model.evaluate_rows(&self.model.full_view(), &self.a, &self.beta, &mut self.x);
+        self.model
+            .evaluate_rows(&self.model.full_view(), &self.a, &self.beta, &mut self.x);
     }
     fn rms(&self, points: &[[f64; 2]; K]) -> f64 {
         let s: f64 = self
@@ -280,7 +291,12 @@ fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
     for (x, y) in ca.zip(cb) {
         for l in 0..4 {
             acc[l] += x[l] * y[l];
@@ -382,7 +398,8 @@ impl BilinearModel {
         let jaw = options.jaw_outline && self.has_jaw_outline();
         s.camera = match initial.scale_translation {
             Some((scale, translation)) => {
-                if !(scale > 0.0 && scale.is_finite() && translation.iter().all(|t| t.is_finite())) {
+                if !(scale > 0.0 && scale.is_finite() && translation.iter().all(|t| t.is_finite()))
+                {
                     return Err(BilinearError::InvalidInitialState(format!(
                         "scale {scale} / translation {translation:?}"
                     )));

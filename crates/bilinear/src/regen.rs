@@ -63,11 +63,14 @@ const SAMPLED_VERTICES: usize = 2500;
 
 impl MeshBasis {
     pub(crate) fn build(db: &TemplateDb, u: &DMatrix<f64>, tolerance: f64) -> Self {
-        let (n, ne, nv) = (db.identity_count(), db.expression_count(), db.vertex_count());
+        let (n, ne, nv) = (
+            db.identity_count(),
+            db.expression_count(),
+            db.vertex_count(),
+        );
         // Neutral modes through one GEMM.
-        let neutral = DMatrix::<f64>::from_fn(n, 3 * nv, |i, c| {
-            f64::from(db.vertices(i, 0)[c / 3][c % 3])
-        });
+        let neutral =
+            DMatrix::<f64>::from_fn(n, 3 * nv, |i, c| f64::from(db.vertices(i, 0)[c / 3][c % 3]));
         let nbar64: Vec<f64> = neutral.column_iter().map(|c| c.mean()).collect();
         let g64 = u.transpose() * &neutral;
         // Σ_i U_ik = 0, so Uᵀ(N − 1 V̄ᵀ) = Uᵀ N; remove the rounding of that zero anyway.

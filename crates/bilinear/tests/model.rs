@@ -2,7 +2,9 @@
 //! jaw outline and the perspective camera.
 #![allow(clippy::unwrap_used)]
 
-use bilinear::{BasisOptions, BilinearModel, Camera, CameraModel, FitOptions, InitialState, Projection};
+use bilinear::{
+    BasisOptions, BilinearModel, Camera, CameraModel, FitOptions, InitialState, Projection,
+};
 use nalgebra::{Rotation3, Vector3};
 use proptest::prelude::*;
 use template::TemplateDb;
@@ -52,7 +54,12 @@ fn direct(db: &TemplateDb, alpha: &[f64], beta: &[f64]) -> (Vec<[f64; 3]>, Vec<V
     }
     let targets = blends
         .iter()
-        .map(|b| b.iter().zip(&m).map(|(p, q)| [p[0] - q[0], p[1] - q[1], p[2] - q[2]]).collect())
+        .map(|b| {
+            b.iter()
+                .zip(&m)
+                .map(|(p, q)| [p[0] - q[0], p[1] - q[1], p[2] - q[2]])
+                .collect()
+        })
         .collect();
     (m, targets)
 }
@@ -70,10 +77,15 @@ fn full_rank_basis_reproduces_every_template_face() {
     let model = full_rank(&db);
     assert_eq!(model.identity_rank(), db.identity_count() - 1);
     for i in 0..db.identity_count() {
-        let a = model.identity_coefficients(&one_hot(db.identity_count(), i)).unwrap();
+        let a = model
+            .identity_coefficients(&one_hot(db.identity_count(), i))
+            .unwrap();
         let alpha = model.identity_weights(&a);
         for (k, w) in alpha.iter().enumerate() {
-            assert!((w - f64::from(u8::from(k == i))).abs() < 1e-12, "α[{k}] = {w}");
+            assert!(
+                (w - f64::from(u8::from(k == i))).abs() < 1e-12,
+                "α[{k}] = {w}"
+            );
         }
         for e in 0..db.expression_count() {
             let beta = one_hot(db.expression_count(), e);
@@ -84,7 +96,10 @@ fn full_rank_basis_reproduces_every_template_face() {
                 }
             }
             let mesh = model.blend_mesh(&db, &alpha, &beta).unwrap();
-            assert!(mesh.through_basis, "a dense α of the model goes through its basis");
+            assert!(
+                mesh.through_basis,
+                "a dense α of the model goes through its basis"
+            );
             let truth: Vec<[f64; 3]> = db.vertices(i, e).iter().map(|p| p.map(f64::from)).collect();
             let d = max_diff(&mesh.base, &truth);
             assert!(d < 2e-6, "mesh ({i}, {e}) differs by {d}");
@@ -126,11 +141,15 @@ fn dense_regeneration_equals_the_direct_blend() {
         let mesh = model.blend_mesh(&db, &alpha, &beta).unwrap();
         assert_eq!(mesh.through_basis, case % 2 == 0);
         let (base, targets) = direct(&db, &alpha, &beta);
-        let gain = alpha.iter().map(|x| x.abs()).sum::<f64>() * beta.iter().map(|x| x.abs()).sum::<f64>();
+        let gain =
+            alpha.iter().map(|x| x.abs()).sum::<f64>() * beta.iter().map(|x| x.abs()).sum::<f64>();
         // f32 rounding of positions ~0.15 m, times the blend gain.
         let tol = 4.0 * f64::from(f32::EPSILON) * 0.2 * gain * 8.0;
         let d = max_diff(&mesh.base, &base);
-        assert!(d < tol, "case {case}: base differs by {d} (tolerance {tol})");
+        assert!(
+            d < tol,
+            "case {case}: base differs by {d} (tolerance {tol})"
+        );
         for (e, (t, u)) in mesh.targets.iter().zip(&targets).enumerate() {
             let d = max_diff(t, u);
             assert!(d < tol, "case {case}: target {e} differs by {d}");
@@ -174,7 +193,12 @@ fn jaw_check(db: &TemplateDb) {
     let a = vec![0.0; model.identity_rank()];
     let beta = one_hot(db.expression_count(), 0);
     let fixed: Vec<u32> = db.landmark_vertices()[..17].to_vec();
-    assert_eq!(model.jaw_correspondences(&a, &beta, &ortho(0.0), 0.5).unwrap(), fixed);
+    assert_eq!(
+        model
+            .jaw_correspondences(&a, &beta, &ortho(0.0), 0.5)
+            .unwrap(),
+        fixed
+    );
     let x = model.landmarks(&a, &beta).unwrap();
     let mut mesh = vec![[0.0f64; 3]; db.vertex_count()];
     for i in 0..db.identity_count() {
@@ -195,15 +219,24 @@ fn jaw_check(db: &TemplateDb) {
             if corr[j] == fixed[j] {
                 continue;
             }
-            assert_eq!(side, away, "yaw {yaw}: jaw point {j} moved on the side turned towards the camera");
+            assert_eq!(
+                side, away,
+                "yaw {yaw}: jaw point {j} moved on the side turned towards the camera"
+            );
             // Further out in the image along the head's outward axis.
             let (p, q) = (cam.project(x[j]), cam.project(mesh[corr[j] as usize]));
             let u = cam.project([x[j][0] + side * 0.01, x[j][1], x[j][2]]);
             let (ux, uy) = (u[0] - p[0], u[1] - p[1]);
-            assert!((q[0] - p[0]) * ux + (q[1] - p[1]) * uy > 0.0, "jaw point {j} moved inward");
+            assert!(
+                (q[0] - p[0]) * ux + (q[1] - p[1]) * uy > 0.0,
+                "jaw point {j} moved inward"
+            );
             moved += 1;
         }
-        assert!(moved >= 3, "yaw {yaw}: only {moved} jaw points moved to the outline");
+        assert!(
+            moved >= 3,
+            "yaw {yaw}: only {moved} jaw points moved to the outline"
+        );
     }
 }
 
@@ -268,7 +301,11 @@ fn perspective_with_a_known_focal_length_recovers_the_true_pose() {
         let start = InitialState::template_face(&model, (i + 5) % 16, 0, start_rot);
         let fit = model.fit(&points, &start, &options).unwrap();
         let err = fit.camera.rotation.angle_to(&r).to_degrees();
-        assert!(err < 0.1, "case {k}: pose error {err}° (rms {:?})", fit.rms_history);
+        assert!(
+            err < 0.1,
+            "case {k}: pose error {err}° (rms {:?})",
+            fit.rms_history
+        );
     }
 }
 
@@ -296,7 +333,13 @@ fn bad_input_is_a_typed_error() {
         Err(bilinear::BilinearError::InvalidFitOptions(_))
     ));
     assert!(matches!(
-        BilinearModel::try_from_template(&db, &BasisOptions { identity_rank: 0, ..BasisOptions::default() }),
+        BilinearModel::try_from_template(
+            &db,
+            &BasisOptions {
+                identity_rank: 0,
+                ..BasisOptions::default()
+            }
+        ),
         Err(bilinear::BilinearError::InvalidBasisOptions(_))
     ));
 }
@@ -316,4 +359,39 @@ proptest! {
             prop_assert!((x - y).abs() < 1e-12);
         }
     }
+}
+
+#[test]
+fn an_estimated_focal_length_lands_near_the_true_one() {
+    let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
+    let model = full_rank(&db);
+    let (f, c) = (1200.0, [640.0, 360.0]);
+    let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.5)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), 0.2);
+    let truth = Camera {
+        rotation: r,
+        projection: Projection::Perspective {
+            focal_px: f,
+            principal_point: c,
+            translation: [0.0, 0.0, -0.35],
+        },
+    };
+    let points: [[f64; 2]; 68] = std::array::from_fn(|j| truth.project(db.landmarks(3, 5)[j]));
+    let start = InitialState::template_face(&model, 3, 5, r);
+    let options = FitOptions {
+        iterations: 15,
+        noise_iod: 1e-5,
+        jaw_outline: false,
+        camera: CameraModel::PerspectiveEstimated { principal_point: c },
+        ..FitOptions::default()
+    };
+    let fit = model.fit(&points, &start, &options).unwrap();
+    let Projection::Perspective { focal_px, .. } = fit.camera.projection else {
+        panic!("an estimated perspective fit returns a perspective camera");
+    };
+    assert!(
+        (focal_px / f - 1.0).abs() < 0.1,
+        "focal {focal_px} px for {f}"
+    );
+    assert!(fit.camera.rotation.angle_to(&r).to_degrees() < 0.5);
 }
