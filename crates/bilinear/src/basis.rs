@@ -241,32 +241,30 @@ impl BilinearModel {
         }
         let s3 = 3 * rows.len();
 
-        // V̄_e and H_{k,e} at the rows (f64).
-        let mut mean = vec![0.0; ne * s3];
-        let mut h = vec![0.0; rank * ne * s3];
-        let mut x = vec![0.0; s3];
-        for i in 0..n {
+        // V̄_e and H_{k,e} at the rows (f64): Hᵀ (E·3S × r) = (D − V̄ 1ᵀ) U,
+        // D column i = identity i at every expression and row.
+        let mut dt = DMatrix::<f64>::zeros(ne * s3, n);
+        for (i, mut col) in dt.column_iter_mut().enumerate() {
             for e in 0..ne {
-                row_values(db, i, e, &rows, &mut x);
-                let m = &mut mean[e * s3..(e + 1) * s3];
-                for (m, x) in m.iter_mut().zip(&x) {
-                    *m += x / n as f64;
-                }
+                row_values(
+                    db,
+                    i,
+                    e,
+                    &rows,
+                    &mut col.as_mut_slice()[e * s3..(e + 1) * s3],
+                );
             }
         }
-        for i in 0..n {
-            for e in 0..ne {
-                row_values(db, i, e, &rows, &mut x);
-                let m = &mean[e * s3..(e + 1) * s3];
-                for k in 0..rank {
-                    let w = u[(i, k)];
-                    let hk = &mut h[(k * ne + e) * s3..(k * ne + e + 1) * s3];
-                    for ((h, x), m) in hk.iter_mut().zip(&x).zip(m) {
-                        *h += w * (x - m);
-                    }
-                }
+        let mean = crate::regen::row_means(&dt);
+        for mut col in dt.column_iter_mut() {
+            for (x, m) in col.iter_mut().zip(&mean) {
+                *x -= m;
             }
         }
+        let ht = &dt * &u;
+        drop(dt);
+        // Column k of Hᵀ is H_k in the layout h[(k·E + e)·3S + off].
+        let h: Vec<f64> = ht.as_slice().to_vec();
         // H_{k,0} and the low-rank ΔH = C Q.
         let mut h0 = vec![0.0; rank * s3];
         for k in 0..rank {
@@ -599,10 +597,13 @@ fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
     let mut m = vec![[0.0; 3]; db.vertex_count()];
     for i in 0..n {
         for (m, p) in m.iter_mut().zip(db.vertices(i, e)) {
-            for c in 0..3 {
-                m[c] += f64::from(p[c]) / n as f64;
-            }
+            m[0] += f64::from(p[0]);
+            m[1] += f64::from(p[1]);
+            m[2] += f64::from(p[2]);
         }
+    }
+    for p in &mut m {
+        *p = p.map(|c| c / n as f64);
     }
     m
 }

@@ -68,65 +68,112 @@ impl MeshBasis {
             db.expression_count(),
             db.vertex_count(),
         );
-        // Neutral modes through one GEMM.
-        let neutral =
-            DMatrix::<f64>::from_fn(n, 3 * nv, |i, c| f64::from(db.vertices(i, 0)[c / 3][c % 3]));
-        let nbar64: Vec<f64> = neutral.column_iter().map(|c| c.mean()).collect();
-        let g64 = u.transpose() * &neutral;
-        // Σ_i U_ik = 0, so Uᵀ(N − 1 V̄ᵀ) = Uᵀ N; remove the rounding of that zero anyway.
-        let usum: Vec<f64> = u.column_iter().map(|c| c.sum()).collect();
         let r = u.ncols();
+        // Neutral modes through one GEMM: Nᵀ (3V × n, column i = identity i).
+        let mut nt = DMatrix::<f64>::zeros(3 * nv, n);
+        for (i, mut col) in nt.column_iter_mut().enumerate() {
+            for (c, x) in col.iter_mut().zip(db.vertices(i, 0).as_flattened()) {
+                *c = f64::from(*x);
+            }
+        }
+        let nbar64 = row_means(&nt);
+        let gt = &nt * u;
+        drop(nt);
+        // Σ_i U_ik = 0, so N U = (N − V̄ 1ᵀ) U; remove the rounding of that zero anyway.
+        let usum: Vec<f64> = u.column_iter().map(|c| c.sum()).collect();
         let mut g = vec![0f32; r * 3 * nv];
         for k in 0..r {
             for c in 0..3 * nv {
-                g[k * 3 * nv + c] = (g64[(k, c)] - usum[k] * nbar64[c]) as f32;
+                g[k * 3 * nv + c] = (gt[(c, k)] - usum[k] * nbar64[c]) as f32;
             }
         }
-        drop(neutral);
 
-        // Pass 1: active sets, mean deltas, sampled Gram of the centred deltas.
+        // The deltas of expression e at `verts`, centred by `mean` when given:
+        // 3|verts| × n, column i = identity i.
+        let delta = |e: usize, verts: &[u32]| -> DMatrix<f64> {
+            let mut d = DMatrix::<f64>::zeros(3 * verts.len(), n);
+            for (i, mut col) in d.column_iter_mut().enumerate() {
+                let (ve, v0) = (db.vertices(i, e), db.vertices(i, 0));
+                for (k, &v) in verts.iter().enumerate() {
+                    let (p, q) = (ve[v as usize], v0[v as usize]);
+                    for c in 0..3 {
+                        col[3 * k + c] = f64::from(p[c]) - f64::from(q[c]);
+                    }
+                }
+            }
+            d
+        };
+        let centre = |d: &mut DMatrix<f64>, mean: &[f64]| {
+            for mut col in d.column_iter_mut() {
+                for (x, m) in col.iter_mut().zip(mean) {
+                    *x -= m;
+                }
+            }
+        };
+        // Pass 1: active sets, mean deltas, energies, sampled Gram of the centred deltas.
         struct Pass1 {
             active: Vec<u32>,
             dbar: Vec<f64>,
             gram: DMatrix<f64>,
-            energy: f64,
+            sampled_energy: f64,
+            total: f64,
+            centred: f64,
         }
-        let delta = |e: usize, verts: &[u32]| -> DMatrix<f64> {
-            DMatrix::from_fn(n, 3 * verts.len(), |i, c| {
-                let v = verts[c / 3] as usize;
-                f64::from(db.vertices(i, e)[v][c % 3]) - f64::from(db.vertices(i, 0)[v][c % 3])
-            })
-        };
         let pass1: Vec<Pass1> = (1..ne)
             .into_par_iter()
             .map(|e| {
-                let active: Vec<u32> = (0..nv)
-                    .filter(|&v| (0..n).any(|i| db.vertices(i, e)[v] != db.vertices(i, 0)[v]))
-                    .map(|v| v as u32)
-                    .collect();
-                let d = delta(e, &active);
-                let dbar: Vec<f64> = d.column_iter().map(|c| c.mean()).collect();
-                let stride = (active.len() * (ne - 1) / SAMPLED_VERTICES).max(1);
-                let sampled: Vec<u32> = active.iter().copied().step_by(stride).collect();
-                let mut ds = delta(e, &sampled);
-                let energy = ds.iter().map(|x| x * x).sum::<f64>();
-                for mut col in ds.column_iter_mut() {
-                    let m = col.mean();
-                    col.add_scalar_mut(-m);
+                let mut moved = vec![false; nv];
+                for i in 0..n {
+                    let (ve, v0) = (db.vertices(i, e), db.vertices(i, 0));
+                    for ((m, p), q) in moved.iter_mut().zip(ve).zip(v0) {
+                        *m |= p != q;
+                    }
                 }
+                let active: Vec<u32> = (0..nv as u32).filter(|&v| moved[v as usize]).collect();
+                // Mean and energies streamed from the meshes; the Gram matrix
+                // from a sample of the active vertices only.
+                let mut sum = vec![0.0f64; 3 * active.len()];
+                let mut total = 0.0;
+                for i in 0..n {
+                    let (ve, v0) = (db.vertices(i, e), db.vertices(i, 0));
+                    for (s, &v) in sum.chunks_exact_mut(3).zip(&active) {
+                        let (p, q) = (ve[v as usize], v0[v as usize]);
+                        for c in 0..3 {
+                            let d = f64::from(p[c]) - f64::from(q[c]);
+                            s[c] += d;
+                            total += d * d;
+                        }
+                    }
+                }
+                let dbar: Vec<f64> = sum.iter().map(|x| x / n as f64).collect();
+                let centred = (total - n as f64 * dbar.iter().map(|x| x * x).sum::<f64>()).max(0.0);
+                let stride = (active.len() * (ne - 1) / SAMPLED_VERTICES).max(1);
+                let picks: Vec<usize> = (0..active.len()).step_by(stride).collect();
+                let verts: Vec<u32> = picks.iter().map(|&k| active[k]).collect();
+                let means: Vec<f64> = picks
+                    .iter()
+                    .flat_map(|&k| dbar[3 * k..3 * k + 3].iter().copied())
+                    .collect();
+                let mut ds = delta(e, &verts);
+                centre(&mut ds, &means);
+                let sampled_energy = total * (verts.len() as f64 / active.len().max(1) as f64);
                 Pass1 {
                     active,
                     dbar,
-                    gram: &ds * ds.transpose(),
-                    energy,
+                    gram: ds.transpose() * &ds,
+                    sampled_energy,
+                    total,
+                    centred,
                 }
             })
             .collect();
         let mut gram = DMatrix::<f64>::zeros(n, n);
-        let mut energy = 0.0;
+        let (mut sampled, mut total, mut centred) = (0.0, 0.0, 0.0);
         for p in &pass1 {
             gram += &p.gram;
-            energy += p.energy;
+            sampled += p.sampled_energy;
+            total += p.total;
+            centred += p.centred;
         }
         let modes = |gram: &DMatrix<f64>, energy: f64| -> (usize, Vec<f64>) {
             let eig = SymmetricEigen::new(gram.clone());
@@ -142,50 +189,47 @@ impl MeshBasis {
             }
             (keep.len(), w)
         };
-        let (mut rho, mut w) = modes(&gram, energy);
+        let (mut rho, mut w) = modes(&gram, sampled.max(1e-300));
 
-        // Pass 2: Q = W Δ' on all active vertices, with the residual energy.
-        let pass2 = |rho: usize, w: &[f64]| -> (Vec<Vec<f32>>, f64, f64) {
-            let wm = DMatrix::from_row_slice(rho, n, w);
-            let out: Vec<(Vec<f32>, f64, f64)> = pass1
+        // Pass 2 (only with identity-dependent deltas): Q = Δ' Wᵀ on all active
+        // vertices, with the residual energy ‖Δ'‖² − ‖Q‖².
+        let pass2 = |rho: usize, w: &[f64]| -> (Vec<Vec<f32>>, f64) {
+            if rho == 0 {
+                return (vec![Vec::new(); pass1.len()], centred);
+            }
+            let wt = DMatrix::from_row_slice(rho, n, w).transpose();
+            let out: Vec<(Vec<f32>, f64)> = pass1
                 .par_iter()
                 .enumerate()
                 .map(|(k, p)| {
-                    let e = k + 1;
-                    let mut d = delta(e, &p.active);
-                    let total = d.iter().map(|x| x * x).sum::<f64>();
-                    for (mut col, m) in d.column_iter_mut().zip(&p.dbar) {
-                        col.add_scalar_mut(-m);
-                    }
-                    let centred = d.iter().map(|x| x * x).sum::<f64>();
-                    let q = &wm * &d;
+                    let mut d = delta(k + 1, &p.active);
+                    centre(&mut d, &p.dbar);
+                    // Q_e (3|A_e| × ρ), stored ρ-major.
+                    let q = &d * &wt;
                     let kept = q.iter().map(|x| x * x).sum::<f64>();
-                    let mut qv = vec![0f32; rho * d.ncols()];
+                    let mut qv = vec![0f32; rho * d.nrows()];
                     for m in 0..rho {
-                        for c in 0..d.ncols() {
-                            qv[m * d.ncols() + c] = q[(m, c)] as f32;
+                        for c in 0..d.nrows() {
+                            qv[m * d.nrows() + c] = q[(c, m)] as f32;
                         }
                     }
-                    (qv, (centred - kept).max(0.0), total)
+                    (qv, (p.centred - kept).max(0.0))
                 })
                 .collect();
-            let resid: f64 = out.iter().map(|o| o.1).sum();
-            let total: f64 = out.iter().map(|o| o.2).sum();
-            (out.into_iter().map(|o| o.0).collect(), resid, total)
+            let resid = out.iter().map(|o| o.1).sum();
+            (out.into_iter().map(|o| o.0).collect(), resid)
         };
-        let (mut dq, mut resid, total) = pass2(rho, &w);
+        let (mut dq, mut resid) = pass2(rho, &w);
         if resid > 4.0 * tolerance * tolerance * total {
             // The sample missed a mode: the full Gram matrix.
             let mut gram = DMatrix::<f64>::zeros(n, n);
             for (k, p) in pass1.iter().enumerate() {
                 let mut d = delta(k + 1, &p.active);
-                for (mut col, m) in d.column_iter_mut().zip(&p.dbar) {
-                    col.add_scalar_mut(-m);
-                }
-                gram += &d * d.transpose();
+                centre(&mut d, &p.dbar);
+                gram += d.transpose() * &d;
             }
             (rho, w) = modes(&gram, total);
-            (dq, resid, _) = pass2(rho, &w);
+            (dq, resid) = pass2(rho, &w);
         }
         let mut active = vec![Vec::new()];
         let mut dbar = vec![Vec::new()];
@@ -388,4 +432,20 @@ fn scatter_axpy(y: &mut [f32], a: f32, verts: &[u32], x: &[f32]) {
         y[o + 1] += a * d[1];
         y[o + 2] += a * d[2];
     }
+}
+
+/// The mean of each row of a column-major matrix, summed column by column.
+pub(crate) fn row_means(m: &DMatrix<f64>) -> Vec<f64> {
+    let mut s = vec![0.0; m.nrows()];
+    if m.nrows() == 0 {
+        return s;
+    }
+    for col in m.as_slice().chunks_exact(m.nrows()) {
+        for (a, x) in s.iter_mut().zip(col) {
+            *a += x;
+        }
+    }
+    let n = m.ncols().max(1) as f64;
+    s.iter_mut().for_each(|x| *x /= n);
+    s
 }
