@@ -42,6 +42,12 @@ pub enum BilinearError {
         /// The template passed in.
         given: String,
     },
+    /// Reading or writing a stored model failed (the I/O error's message).
+    #[error("model file I/O: {0}")]
+    Io(String),
+    /// A stored model is not in this crate's format or is inconsistent.
+    #[error("invalid model file: {0}")]
+    InvalidModelFile(String),
     /// The model was built without its mesh part ([`crate::BasisOptions::mesh`] false).
     #[error("the model was built without the mesh basis (BasisOptions::mesh = false)")]
     NoMeshBasis,

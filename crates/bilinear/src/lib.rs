@@ -66,6 +66,7 @@ pub mod contour;
 mod error;
 pub mod fit;
 pub mod regen;
+pub mod store;
 
 pub use basis::{BasisOptions, BilinearModel};
 pub use camera::{Camera, CameraModel, Projection};

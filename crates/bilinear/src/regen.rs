@@ -41,21 +41,21 @@ use template::TemplateDb;
 #[derive(Debug, Clone)]
 pub(crate) struct MeshBasis {
     /// `V̄_0`, `3V`.
-    nbar: Vec<f32>,
+    pub(crate) nbar: Vec<f32>,
     /// `G_k`, `r × 3V`.
-    g: Vec<f32>,
+    pub(crate) g: Vec<f32>,
     /// `A_e` per expression (empty for e = 0).
-    active: Vec<Vec<u32>>,
+    pub(crate) active: Vec<Vec<u32>>,
     /// `Δ̄_e` on `A_e`, `3|A_e|`.
-    dbar: Vec<Vec<f32>>,
+    pub(crate) dbar: Vec<Vec<f32>>,
     /// ρ: identity-dependent delta modes.
-    rho: usize,
+    pub(crate) rho: usize,
     /// `W`, `ρ × n` row-major.
-    w: Vec<f64>,
+    pub(crate) w: Vec<f64>,
     /// `Q_{m,e}` on `A_e`: per e, `ρ × 3|A_e|`.
-    dq: Vec<Vec<f32>>,
+    pub(crate) dq: Vec<Vec<f32>>,
     /// Relative residual energy of the low-rank delta part (≤ tolerance²).
-    residual: f64,
+    pub(crate) residual: f64,
 }
 
 /// Vertices per sampled column block of the delta Gram matrix.
@@ -266,6 +266,30 @@ pub struct MeshBlend {
 }
 
 impl BilinearModel {
+    /// [`BilinearError::TemplateMismatch`] unless `db` has the model's name and counts.
+    pub(crate) fn check_template(&self, db: &TemplateDb) -> Result<(), BilinearError> {
+        if db.name() != self.template
+            || db.identity_count() != self.identities
+            || db.expression_count() != self.expressions
+            || db.vertex_count() != self.vertex_count
+        {
+            return Err(BilinearError::TemplateMismatch {
+                model: format!(
+                    "{} ({}×{}, {} vertices)",
+                    self.template, self.identities, self.expressions, self.vertex_count
+                ),
+                given: format!(
+                    "{} ({}×{}, {} vertices)",
+                    db.name(),
+                    db.identity_count(),
+                    db.expression_count(),
+                    db.vertex_count()
+                ),
+            });
+        }
+        Ok(())
+    }
+
     /// The rank ρ of the identity-dependent expression deltas on the mesh and
     /// the relative residual energy of dropping the rest (see [`crate::regen`]);
     /// `None` without the mesh part.
@@ -287,25 +311,7 @@ impl BilinearModel {
         beta: &[f64],
     ) -> Result<MeshBlend, BilinearError> {
         let mb = self.mesh.as_ref().ok_or(BilinearError::NoMeshBasis)?;
-        if db.name() != self.template
-            || db.identity_count() != self.identities
-            || db.expression_count() != self.expressions
-            || db.vertex_count() != self.vertex_count
-        {
-            return Err(BilinearError::TemplateMismatch {
-                model: format!(
-                    "{} ({}×{}, {} vertices)",
-                    self.template, self.identities, self.expressions, self.vertex_count
-                ),
-                given: format!(
-                    "{} ({}×{}, {} vertices)",
-                    db.name(),
-                    db.identity_count(),
-                    db.expression_count(),
-                    db.vertex_count()
-                ),
-            });
-        }
+        self.check_template(db)?;
         crate::basis::check_weights("identity", alpha, self.identities)?;
         crate::basis::check_weights("expression", beta, self.expressions)?;
         let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);

@@ -395,3 +395,43 @@ fn an_estimated_focal_length_lands_near_the_true_one() {
     );
     assert!(fit.camera.rotation.angle_to(&r).to_degrees() < 0.5);
 }
+
+#[test]
+fn a_stored_model_reads_back_equal_and_only_for_its_template() {
+    let db = generate(&SyntheticSpec::new(20, 20, 6).with_vertices(900));
+    let model = BilinearModel::from_template(&db, &BasisOptions::default());
+    let mut bytes = Vec::new();
+    model.write_to(&db, &mut bytes).unwrap();
+    let back = BilinearModel::read_from(&db, &mut bytes.as_slice()).unwrap();
+    // Same fits and the same meshes.
+    let a: Vec<f64> = (0..model.identity_rank())
+        .map(|k| 0.05 * (k as f64).sin())
+        .collect();
+    let mut beta = one_hot(20, 0);
+    beta[3] = 0.4;
+    beta[0] = 0.6;
+    assert_eq!(
+        model.landmarks(&a, &beta).unwrap(),
+        back.landmarks(&a, &beta).unwrap()
+    );
+    let alpha = model.identity_weights(&a);
+    assert_eq!(
+        model.blend_mesh(&db, &alpha, &beta).unwrap(),
+        back.blend_mesh(&db, &alpha, &beta).unwrap()
+    );
+    let other = generate(&SyntheticSpec::new(20, 20, 7).with_vertices(900));
+    assert!(matches!(
+        BilinearModel::read_from(&other, &mut bytes.as_slice()),
+        Err(bilinear::BilinearError::TemplateMismatch { .. })
+    ));
+    assert!(matches!(
+        BilinearModel::read_from(&db, &mut &bytes[..bytes.len() / 2]),
+        Err(bilinear::BilinearError::Io(_))
+    ));
+    let mut junk = bytes.clone();
+    junk[0] = b'X';
+    assert!(matches!(
+        BilinearModel::read_from(&db, &mut junk.as_slice()),
+        Err(bilinear::BilinearError::InvalidModelFile(_))
+    ));
+}
