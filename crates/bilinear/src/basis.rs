@@ -350,13 +350,12 @@ impl BilinearModel {
         self.strips.iter().any(|s| !s.is_empty())
     }
     /// The candidate vertices of jaw point `j` (0–16), the fixed landmark vertex
-    /// first; empty when the point has no strip.
-    ///
-    /// # Panics
-    /// When `j ≥ 17`.
+    /// first; empty when the point has no strip, `None` when `j ≥ 17`.
     #[must_use]
-    pub fn jaw_candidates(&self, j: usize) -> Vec<u32> {
-        self.strips[j].iter().map(|&r| self.rows[r]).collect()
+    pub fn jaw_candidates(&self, j: usize) -> Option<Vec<u32>> {
+        self.strips
+            .get(j)
+            .map(|s| s.iter().map(|&r| self.rows[r]).collect())
     }
     /// The 3D outer inter-ocular distance of the mean neutral face (template units).
     #[must_use]
@@ -367,14 +366,26 @@ impl BilinearModel {
     /// Identity weights `α = 1/n + U_r a` (one per template identity, summing to 1).
     ///
     /// # Panics
-    /// When `a.len() ≠ r`.
+    /// When `a.len() ≠ r`; see [`BilinearModel::try_identity_weights`].
     #[must_use]
     pub fn identity_weights(&self, a: &[f64]) -> Vec<f64> {
-        assert_eq!(a.len(), self.rank, "identity coefficients");
+        match self.try_identity_weights(a) {
+            Ok(w) => w,
+            Err(e) => panic!("BilinearModel::identity_weights: {e}"),
+        }
+    }
+
+    /// [`BilinearModel::identity_weights`] for coefficients from a user.
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidWeights`] when `a` does not have `r` entries or
+    /// has a non-finite one.
+    pub fn try_identity_weights(&self, a: &[f64]) -> Result<Vec<f64>, BilinearError> {
+        check_weights("identity coefficient", a, self.rank)?;
         let n = self.identities;
-        (0..n)
+        Ok((0..n)
             .map(|i| 1.0 / n as f64 + (0..self.rank).map(|k| self.u[(i, k)] * a[k]).sum::<f64>())
-            .collect()
+            .collect())
     }
 
     /// The identity coefficients `a = U_rᵀ α` of identity weights α (the least
