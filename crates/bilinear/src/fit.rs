@@ -1,0 +1,675 @@
+//! The fit: joint Levenberg–Marquardt over the camera, the identity
+//! coefficients and the expression weights, with the jaw outline re-picked
+//! at every pose.
+//!
+//! # Energy
+//! For image landmarks `b_j` (pixels), model landmarks `X_j(a, β)` at the
+//! current correspondences and camera π,
+//!
+//! ```text
+//! E(a, β, π) = Σ_j ‖b_j − π(X_j(a, β))‖² + λ_a ‖a‖² + λ_β ‖β_{1..} − β⁰_{1..}‖²,
+//! λ_a = w_a · n · σ²,   λ_β = w_β · E · σ²,   σ = noise_iod · IOD(b),
+//! ```
+//!
+//! the MAP energy of Gaussian landmark noise σ with the template's own prior:
+//! over the template, a has covariance `I/n` (see [`crate::basis`]) and a
+//! one-hot β has per-coordinate variance ≈ `1/E`. `β₀ = 1 − Σ_{e≥1} β_e`, so
+//! the expression weights sum to 1; the expression prior is centred on the
+//! initial weights β⁰ ([`FitOptions::expression_prior_initial`], e.g. the
+//! template expression PSKS's initial search found) or on the neutral face;
+//! with [`FitOptions::expression_nonnegative`] the `β_{e≥1}` are kept ≥ 0
+//! (projected steps).
+//!
+//! # One iteration
+//! 1. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
+//! 2. the 136 × (6 + r + E − 1) Jacobian of the residuals in the pose
+//!    (`ω`, then `s, t` or `T`, see [`crate::camera`]), `a` and `β_{1..}`: the
+//!    shape columns are `J_j Y_k` and `J_j (Z_e − Z_0)` with `J_j = ∂π/∂X` at
+//!    the current shape, `Y_k = Σ_e β_e H_{k,e}` and `Z_e = V̄_e + Σ_k a_k H_{k,e}`
+//!    at the 68 current rows only;
+//! 3. the damped normal equations `(JᵀJ + Λ + μ·diag) δ = Jᵀr − Λ(θ − θ⁰)`
+//!    (one Cholesky factorisation), the step accepted when the energy falls
+//!    (μ shrinks) and retried with a larger μ otherwise.
+//!
+//! The loop starts from one Gauss–Newton pose update of the initial state
+//! (after the in-plane rotation, scale and translation are fitted in closed
+//! form when not given) and ends with an outline pick and a pose step.
+
+use crate::BilinearError;
+use crate::basis::{BilinearModel, check_weights};
+use crate::camera::{
+    Camera, CameraModel, Projection, perspective_from, refine_pose, similarity_init,
+};
+use crate::contour::JAW_POINTS;
+use dlm::LANDMARK_COUNT;
+use nalgebra::{DMatrix, DVector, Rotation3};
+
+const K: usize = LANDMARK_COUNT;
+
+/// Options of [`BilinearModel::fit`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct FitOptions {
+    /// Levenberg–Marquardt iterations (each: outline pick, one damped joint step).
+    pub iterations: usize,
+    /// Gauss–Newton steps of the pose alone before the joint iterations.
+    pub camera_steps: usize,
+    /// The landmark noise σ the priors assume, as a fraction of the
+    /// inter-ocular distance of the input (detector noise plus model misfit).
+    pub noise_iod: f64,
+    /// `w_a`: weight of the identity prior (1 = the template's own covariance).
+    pub identity_prior: f64,
+    /// `w_β`: weight of the expression prior.
+    pub expression_prior: f64,
+    /// Keep the expression weights `β_{e≥1}` non-negative.
+    pub expression_nonnegative: bool,
+    /// Centre the expression prior on the initial β instead of the neutral face.
+    pub expression_prior_initial: bool,
+    /// Re-pick the jaw correspondences on the outline at each pose (needs a
+    /// model built with [`crate::BasisOptions::jaw_outline`]); off for landmark
+    /// sets whose jaw points are fixed vertices.
+    pub jaw_outline: bool,
+    /// The camera.
+    pub camera: CameraModel,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            iterations: 4,
+            camera_steps: 3,
+            noise_iod: 0.01,
+            identity_prior: 1.0,
+            expression_prior: 3.0,
+            expression_nonnegative: true,
+            expression_prior_initial: true,
+            jaw_outline: true,
+            camera: CameraModel::Orthographic,
+        }
+    }
+}
+
+impl FitOptions {
+    fn validate(&self) -> Result<(), BilinearError> {
+        let bad = |m: String| Err(BilinearError::InvalidFitOptions(m));
+        if self.iterations == 0 {
+            return bad("iterations must be ≥ 1".into());
+        }
+        for (name, v) in [
+            ("noise_iod", self.noise_iod),
+            ("identity_prior", self.identity_prior),
+            ("expression_prior", self.expression_prior),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(format!("{name} = {v} must be finite and ≥ 0"));
+            }
+        }
+        let point_ok = |c: [f64; 2]| c.iter().all(|v| v.is_finite());
+        match self.camera {
+            CameraModel::Orthographic => {}
+            CameraModel::Perspective {
+                focal_px,
+                principal_point,
+            } => {
+                if !(focal_px > 0.0 && focal_px.is_finite()) {
+                    return bad(format!("focal length {focal_px} px must be positive"));
+                }
+                if !point_ok(principal_point) {
+                    return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+            }
+            CameraModel::PerspectiveEstimated { principal_point } => {
+                if !point_ok(principal_point) {
+                    return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where the fit starts: weights over the template (e.g. a template face
+/// found by PSKS's initial search, one-hot, or a PSKS fit) and a head rotation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InitialState {
+    /// Identity weights α, one per template identity (projected onto the
+    /// model's identity modes).
+    pub identity_weights: Vec<f64>,
+    /// Expression weights β, one per template expression (normalised to sum 1).
+    pub expression_weights: Vec<f64>,
+    /// The head rotation `R_head` (a rotation without roll is fine: the
+    /// in-plane part is fitted first).
+    pub rotation: Rotation3<f64>,
+    /// Scale (pixels per metre) and translation (pixels) of the orthographic
+    /// camera, when known; otherwise fitted with the in-plane rotation.
+    pub scale_translation: Option<(f64, [f64; 2])>,
+}
+
+impl InitialState {
+    /// Template face (identity, expression) under `rotation`.
+    #[must_use]
+    pub fn template_face(
+        model: &BilinearModel,
+        identity: usize,
+        expression: usize,
+        rotation: Rotation3<f64>,
+    ) -> Self {
+        let one_hot = |n: usize, k: usize| (0..n).map(|i| f64::from(u8::from(i == k))).collect();
+        Self {
+            identity_weights: one_hot(model.identity_count(), identity),
+            expression_weights: one_hot(model.expression_count(), expression),
+            rotation,
+            scale_translation: None,
+        }
+    }
+}
+
+/// The result of [`BilinearModel::fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BilinearFit {
+    /// Identity coefficients a (r values, see [`crate::basis`]).
+    pub identity_coefficients: Vec<f64>,
+    /// Identity weights `α = 1/n + U_r a` over the template identities (sum 1, any sign).
+    pub identity_weights: Vec<f64>,
+    /// Expression weights β over the template expressions (sum 1).
+    pub expression_weights: Vec<f64>,
+    /// The camera.
+    pub camera: Camera,
+    /// The 68 model landmarks projected, pixels.
+    pub fitted_landmarks: Vec<[f64; 2]>,
+    /// The 68 model landmarks in the head frame (at the jaw correspondences used).
+    pub landmarks_3d: Vec<[f64; 3]>,
+    /// The template vertex each jaw point 0–16 corresponds to at the fitted pose.
+    pub jaw_vertices: Vec<u32>,
+    /// Mean landmark error / outer inter-ocular distance (36–45) of the input.
+    pub nme: f64,
+    /// Root-mean-square landmark residual, pixels, after the initial camera and
+    /// after each iteration.
+    pub rms_history: Vec<f64>,
+}
+
+/// Scratch state of one fit.
+struct State<'m> {
+    model: &'m BilinearModel,
+    a: Vec<f64>,
+    beta: Vec<f64>,
+    camera: Camera,
+    corr: [usize; K],
+    /// The model at all rows.
+    x: Vec<f64>,
+}
+
+impl State<'_> {
+    fn point(&self, r: usize) -> [f64; 3] {
+        [self.x[3 * r], self.x[3 * r + 1], self.x[3 * r + 2]]
+    }
+    fn current(&self) -> Vec<[f64; 3]> {
+        self.corr.iter().map(|&r| self.point(r)).collect()
+    }
+    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize) {
+        let x = self.current();
+        refine_pose(&mut self.camera, &x, points, steps);
+    }
+    fn refresh(&mut self) {
+        self.model
+            .evaluate_rows(&self.model.full_view(), &self.a, &self.beta, &mut self.x);
+    }
+    fn rms(&self, points: &[[f64; 2]; K]) -> f64 {
+        let s: f64 = self
+            .corr
+            .iter()
+            .zip(points)
+            .map(|(&r, b)| {
+                let p = self.camera.project(self.point(r));
+                (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+            })
+            .sum();
+        (s / K as f64).sqrt()
+    }
+    fn pick_jaw(&mut self, on: bool, margin: f64) {
+        if !on {
+            return;
+        }
+        let camera = self.camera;
+        let view_x = camera.view_direction().x;
+        let strips = &self.model.strips[..JAW_POINTS];
+        crate::contour::select(
+            strips,
+            &self.x,
+            &|p| camera.project(p),
+            view_x,
+            margin,
+            &mut self.corr,
+        );
+    }
+}
+
+/// Solves `M x = b` for a symmetric positive definite M: right-looking
+/// Cholesky `M = UᵀU` on row-major rows (every update is a contiguous axpy, so
+/// it vectorises); `None` when M is not (numerically) positive definite or the
+/// solution is not finite.
+fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let n = b.len();
+    // M is symmetric: its column-major storage read row-major is M.
+    let mut u = m.as_slice().to_vec();
+    for j in 0..n {
+        let (head, tail) = u.split_at_mut((j + 1) * n);
+        let rj = &mut head[j * n..];
+        if !(rj[j] > 0.0) {
+            return None;
+        }
+        let d = rj[j].sqrt();
+        rj[j] = d;
+        rj[j + 1..].iter_mut().for_each(|x| *x /= d);
+        for (k, rk) in (j + 1..n).zip(tail.chunks_exact_mut(n)) {
+            let f = rj[k];
+            if f != 0.0 {
+                for (x, y) in rk[k..].iter_mut().zip(&rj[k..]) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    // Uᵀ y = b (column sweeps), then U x = y (row dots).
+    let mut x = b.to_vec();
+    for j in 0..n {
+        let rj = &u[j * n..(j + 1) * n];
+        x[j] /= rj[j];
+        let xj = x[j];
+        for (xk, ujk) in x[j + 1..].iter_mut().zip(&rj[j + 1..]) {
+            *xk -= xj * ujk;
+        }
+    }
+    for i in (0..n).rev() {
+        let ri = &u[i * n..(i + 1) * n];
+        x[i] = (x[i] - dot(&ri[i + 1..], &x[i + 1..])) / ri[i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// A dot product with four accumulators (so that it vectorises).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+impl BilinearModel {
+    /// The template vertex of each jaw point 0–16 at `camera` for the face
+    /// `(a, β)` (see [`crate::contour`]); the fixed landmark vertices when the
+    /// model has no strips. `margin_px`: how much further out (pixels) a
+    /// candidate must project to replace the fixed vertex.
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidWeights`] as [`BilinearModel::landmarks`].
+    pub fn jaw_correspondences(
+        &self,
+        a: &[f64],
+        beta: &[f64],
+        camera: &Camera,
+        margin_px: f64,
+    ) -> Result<Vec<u32>, BilinearError> {
+        check_weights("identity coefficient", a, self.rank)?;
+        check_weights("expression", beta, self.expressions)?;
+        let mut x = vec![0.0; 3 * self.row_count()];
+        self.evaluate_rows(&self.full_view(), a, beta, &mut x);
+        let mut corr: [usize; K] = std::array::from_fn(|j| j);
+        crate::contour::select(
+            &self.strips[..JAW_POINTS],
+            &x,
+            &|p| camera.project(p),
+            camera.view_direction().x,
+            margin_px,
+            &mut corr,
+        );
+        Ok((0..JAW_POINTS).map(|j| self.rows[corr[j]]).collect())
+    }
+
+    /// Fits the model to 68 landmarks (pixels, x right, y down, iBUG order)
+    /// from `initial` (see the [`crate::fit`] module docs).
+    ///
+    /// # Errors
+    /// [`BilinearError::InvalidFitOptions`]; [`BilinearError::InvalidWeights`]
+    /// for initial weights of the wrong length or non-finite;
+    /// [`BilinearError::InvalidInitialState`] for a non-finite rotation, scale
+    /// or translation; [`BilinearError::DegenerateLandmarks`] for non-finite
+    /// points, coincident eye corners (36, 45) or a projection of no size.
+    pub fn fit(
+        &self,
+        points: &[[f64; 2]; K],
+        initial: &InitialState,
+        options: &FitOptions,
+    ) -> Result<BilinearFit, BilinearError> {
+        options.validate()?;
+        check_weights("identity", &initial.identity_weights, self.identities)?;
+        check_weights("expression", &initial.expression_weights, self.expressions)?;
+        if let Some(j) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(BilinearError::DegenerateLandmarks(format!(
+                "point {j} = {:?} is not finite",
+                points[j]
+            )));
+        }
+        let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
+        if !(iod > 0.0) {
+            return Err(BilinearError::DegenerateLandmarks(
+                "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
+            ));
+        }
+        if !initial.rotation.matrix().iter().all(|v| v.is_finite()) {
+            return Err(BilinearError::InvalidInitialState(
+                "the rotation has a non-finite entry".into(),
+            ));
+        }
+        let sb: f64 = initial.expression_weights.iter().sum();
+        if !(sb.abs() > 1e-12) {
+            return Err(BilinearError::InvalidWeights {
+                kind: "expression",
+                problem: "the weights sum to zero".into(),
+            });
+        }
+        let beta: Vec<f64> = initial.expression_weights.iter().map(|b| b / sb).collect();
+        let a = self.identity_coefficients(&initial.identity_weights)?;
+        let mut s = State {
+            model: self,
+            a,
+            beta,
+            camera: Camera {
+                rotation: initial.rotation,
+                projection: Projection::ScaledOrthographic {
+                    scale: 1.0,
+                    translation: [0.0; 2],
+                },
+            },
+            corr: std::array::from_fn(|j| j),
+            x: vec![0.0; 3 * self.row_count()],
+        };
+        s.refresh();
+        let jaw = options.jaw_outline && self.has_jaw_outline();
+        s.camera = match initial.scale_translation {
+            Some((scale, translation)) => {
+                if !(scale > 0.0 && scale.is_finite() && translation.iter().all(|t| t.is_finite()))
+                {
+                    return Err(BilinearError::InvalidInitialState(format!(
+                        "scale {scale} / translation {translation:?}"
+                    )));
+                }
+                Camera {
+                    rotation: initial.rotation,
+                    projection: Projection::ScaledOrthographic { scale, translation },
+                }
+            }
+            None => similarity_init(&initial.rotation, &s.current(), points).ok_or_else(|| {
+                BilinearError::DegenerateLandmarks("the landmarks have no extent".into())
+            })?,
+        };
+        match options.camera {
+            CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw),
+            CameraModel::Perspective {
+                focal_px,
+                principal_point,
+            } => {
+                s.camera = perspective_from(&s.camera, focal_px, principal_point);
+                self.run(&mut s, points, options, iod, jaw)
+            }
+            CameraModel::PerspectiveEstimated { principal_point } => {
+                self.estimate_focal(s, points, options, iod, jaw, principal_point)
+            }
+        }
+    }
+
+    /// The focal length by golden-section search over `log(d·IOD₃/IOD)`,
+    /// the face's distance in inter-ocular distances, between 2 and 60 IODs
+    /// (about 13 cm … 4 m for an adult); each probe is a whole fit.
+    fn estimate_focal(
+        &self,
+        start: State<'_>,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        iod: f64,
+        jaw: bool,
+        c: [f64; 2],
+    ) -> Result<BilinearFit, BilinearError> {
+        let s0 = start.camera.scale_at_origin();
+        let probe = |log_d: f64| -> Result<(f64, BilinearFit), BilinearError> {
+            let mut s = State {
+                model: self,
+                a: start.a.clone(),
+                beta: start.beta.clone(),
+                camera: start.camera,
+                corr: start.corr,
+                x: start.x.clone(),
+            };
+            let d = log_d.exp() * self.iod;
+            s.camera = perspective_from(&s.camera, s0 * d, c);
+            let fit = self.run(&mut s, points, options, iod, jaw)?;
+            let last = fit.rms_history.last().copied().unwrap_or(f64::INFINITY);
+            Ok((last, fit))
+        };
+        let (mut lo, mut hi) = (2f64.ln(), 60f64.ln());
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut f1, mut f2) = (probe(x1)?, probe(x2)?);
+        for _ in 0..8 {
+            if f1.0 <= f2.0 {
+                hi = x2;
+                (x2, f2) = (x1, f1);
+                x1 = hi - g * (hi - lo);
+                f1 = probe(x1)?;
+            } else {
+                lo = x1;
+                (x1, f1) = (x2, f2);
+                x2 = lo + g * (hi - lo);
+                f2 = probe(x2)?;
+            }
+        }
+        Ok(if f1.0 <= f2.0 { f1.1 } else { f2.1 })
+    }
+
+    fn run(
+        &self,
+        s: &mut State<'_>,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        iod: f64,
+        jaw: bool,
+    ) -> Result<BilinearFit, BilinearError> {
+        let sigma2 = (options.noise_iod * iod).powi(2);
+        let lambda_a = options.identity_prior * self.identities as f64 * sigma2;
+        let lambda_b = options.expression_prior * self.expressions as f64 * sigma2;
+        let margin = 0.003 * iod;
+        let (r, ne, s3) = (self.rank, self.expressions, 3 * K);
+        let np = 6 + r + (ne - 1);
+        let mut y = vec![0.0; r * s3];
+        let mut base = vec![0.0; s3];
+        let mut z = vec![0.0; ne * s3];
+        let mut history = Vec::with_capacity(options.iterations + 1);
+        s.camera_step(points, options.camera_steps);
+        s.pick_jaw(jaw, margin);
+        history.push(s.rms(points));
+        let centre: Vec<f64> = if options.expression_prior_initial {
+            s.beta.clone()
+        } else {
+            (0..ne).map(|e| f64::from(u8::from(e == 0))).collect()
+        };
+        let prior = |a: &[f64], beta: &[f64]| {
+            lambda_a * a.iter().map(|x| x * x).sum::<f64>()
+                + lambda_b
+                    * beta[1..]
+                        .iter()
+                        .zip(&centre[1..])
+                        .map(|(x, c)| (x - c).powi(2))
+                        .sum::<f64>()
+        };
+        let mut mu = 1e-4;
+        let mut sub = self.subset(&s.corr);
+        // Z_e at the current a and rows, kept from the accepted trial.
+        let mut z_valid = false;
+        let mut yt = vec![0.0; s3 * r];
+        let mut jt = DMatrix::<f64>::zeros(np, 2 * K);
+        let mut res = DVector::<f64>::zeros(2 * K);
+        for it in 0..options.iterations {
+            if jaw && it > 0 {
+                s.refresh();
+                let before = s.corr;
+                s.pick_jaw(jaw, margin);
+                if s.corr != before {
+                    sub = self.subset(&s.corr);
+                    z_valid = false;
+                }
+            }
+            let v = sub.view();
+            // Jacobian (transposed: one column per residual) of the 136
+            // residuals in (pose, a, β_{1..}), at the 68 rows.
+            self.identity_columns(&v, &s.beta, &mut y, &mut base);
+            for k in 0..r {
+                for (c, &val) in y[k * s3..(k + 1) * s3].iter().enumerate() {
+                    yt[c * r + k] = val;
+                }
+            }
+            if !z_valid {
+                self.expression_columns(&v, &s.a, &mut z);
+            }
+            let mut x68 = vec![0.0; s3];
+            for (e, &b) in s.beta.iter().enumerate() {
+                crate::basis::axpy(&mut x68, b, &z[e * s3..(e + 1) * s3]);
+            }
+            for j in 0..K {
+                let o = 3 * j;
+                let x0 = [x68[o], x68[o + 1], x68[o + 2]];
+                let jac = s.camera.jacobian(x0);
+                let p = s.camera.project(x0);
+                let pose = crate::camera::pose_rows(&s.camera, x0);
+                for i in 0..2 {
+                    let (ri, jr) = (2 * j + i, jac[i]);
+                    res[ri] = points[j][i] - p[i];
+                    let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
+                    col[..6].copy_from_slice(&pose[i]);
+                    let (y0, y1, y2) = (
+                        &yt[o * r..(o + 1) * r],
+                        &yt[(o + 1) * r..(o + 2) * r],
+                        &yt[(o + 2) * r..(o + 3) * r],
+                    );
+                    for (k, out) in col[6..6 + r].iter_mut().enumerate() {
+                        *out = jr[0] * y0[k] + jr[1] * y1[k] + jr[2] * y2[k];
+                    }
+                    let z0 = &z[o..o + 3];
+                    for e in 1..ne {
+                        let ze = &z[e * s3 + o..e * s3 + o + 3];
+                        col[5 + r + e] = jr[0] * (ze[0] - z0[0])
+                            + jr[1] * (ze[1] - z0[1])
+                            + jr[2] * (ze[2] - z0[2]);
+                    }
+                }
+            }
+            // A general product (blocked, vectorised) beats tr_mul's dot products.
+            let mut normal = &jt * jt.transpose();
+            let mut grad = &jt * &res;
+            for k in 0..r {
+                normal[(6 + k, 6 + k)] += lambda_a;
+                grad[6 + k] -= lambda_a * s.a[k];
+            }
+            for e in 1..ne {
+                normal[(5 + r + e, 5 + r + e)] += lambda_b;
+                grad[5 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
+            }
+            let cost0 = res.norm_squared() + prior(&s.a, &s.beta);
+            let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
+            let mut accepted = false;
+            let mut converged = false;
+            let mut zt = vec![0.0; ne * s3];
+            for _ in 0..3 {
+                let mut m = normal.clone();
+                for k in 0..np {
+                    m[(k, k)] += mu * diag[k];
+                }
+                let Some(delta) = solve_spd(m, grad.as_slice()) else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let Some(camera) = crate::camera::apply_delta(&s.camera, &delta) else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let a: Vec<f64> = (0..r).map(|k| s.a[k] + delta[6 + k]).collect();
+                let mut beta = s.beta.clone();
+                for e in 1..ne {
+                    beta[e] += delta[5 + r + e];
+                    if options.expression_nonnegative {
+                        beta[e] = beta[e].max(0.0);
+                    }
+                }
+                beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
+                self.expression_columns(&v, &a, &mut zt);
+                let mut x = vec![0.0; s3];
+                for (e, &b) in beta.iter().enumerate() {
+                    crate::basis::axpy(&mut x, b, &zt[e * s3..(e + 1) * s3]);
+                }
+                let cost = x
+                    .chunks_exact(3)
+                    .zip(points)
+                    .map(|(q, b)| {
+                        let p = camera.project([q[0], q[1], q[2]]);
+                        (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+                    })
+                    .sum::<f64>()
+                    + prior(&a, &beta);
+                if cost.is_finite() && cost <= cost0 {
+                    converged = cost > cost0 * (1.0 - 1e-6);
+                    (s.a, s.beta, s.camera) = (a, beta, camera);
+                    std::mem::swap(&mut z, &mut zt);
+                    z_valid = true;
+                    mu = (mu / 3.0).max(1e-7);
+                    accepted = true;
+                    break;
+                }
+                mu *= 10.0;
+            }
+            history.push(s.rms(points));
+            if !accepted || (converged && !jaw) {
+                break;
+            }
+        }
+        s.refresh();
+        s.pick_jaw(jaw, margin);
+        s.camera_step(points, 1);
+
+        let landmarks_3d = s.current();
+        let fitted: Vec<[f64; 2]> = landmarks_3d.iter().map(|p| s.camera.project(*p)).collect();
+        if !fitted.iter().flatten().all(|v| v.is_finite()) {
+            return Err(BilinearError::DegenerateLandmarks(
+                "the fit diverged (non-finite projection)".into(),
+            ));
+        }
+        let nme = fitted
+            .iter()
+            .zip(points)
+            .map(|(f, b)| (f[0] - b[0]).hypot(f[1] - b[1]))
+            .sum::<f64>()
+            / (K as f64 * iod);
+        if let Some(last) = history.last_mut() {
+            *last = s.rms(points);
+        }
+        Ok(BilinearFit {
+            identity_weights: self.identity_weights(&s.a),
+            identity_coefficients: s.a.clone(),
+            expression_weights: s.beta.clone(),
+            camera: s.camera,
+            fitted_landmarks: fitted,
+            landmarks_3d,
+            jaw_vertices: (0..JAW_POINTS).map(|j| self.rows[s.corr[j]]).collect(),
+            nme,
+            rms_history: history,
+        })
+    }
+}
