@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 
 mod atomic;
+pub mod bake;
 mod error;
 mod font;
 pub mod glb;

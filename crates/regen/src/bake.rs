@@ -1,0 +1,596 @@
+//! Baking the photo into a texture of the face's own layout.
+//!
+//! Texture coordinates that are photo pixels (what [`crate::project_photo`]
+//! gives) can only colour what the photo saw: the side turned away, the
+//! skull and the neck have no photo pixels of their own. A baked texture lives
+//! in a layout of the head itself, so every triangle has texels, and those the
+//! photo did not see are filled from what it did see.
+//!
+//! # The layout
+//! [`UvLayout::cylindrical`] unrolls the head around its vertical axis: for a
+//! head-frame vertex `(x, y, z)` (+y up, +z out of the face)
+//!
+//! ```text
+//! u = ½ + atan2(x, z) / 2π,      v = (y_max − y) / (y_max − y_min)
+//! ```
+//!
+//! so the face is the middle of the texture, the seam is at the back of the
+//! head, and the head's left/right mirror `x → −x` is `u → 1 − u`. Triangles
+//! that straddle the seam get copies of their vertices with `u + 1`, appended
+//! after the original vertices (which keep their indices, so landmark vertex
+//! indices and morph targets stay valid); the sampler repeats in u.
+//!
+//! # Baking
+//! Every texel of every triangle is mapped through its barycentrics to the
+//! posed surface and on into the photo. It takes the photo's colour with a
+//! confidence `c ∈ [0, 1]`, the product of
+//! - visibility: inside the photo, not behind the face (z-buffer), facing the
+//!   camera (the posed normal's z, ramped from [`crate::photo::MIN_FACING`]);
+//! - the face mask: inside the outline of the fitted landmarks (jaw, then the
+//!   brows raised to the forehead), feathered at its edge, so that background
+//!   and hair are not painted on the head.
+//!
+//! The rest of each texel's colour comes from its mirror texel (`1 − u`) as
+//! far as that one was seen, then from a smooth fill of the seen texels
+//! (pull–push over a pyramid: every hole takes the average of the nearest
+//! seen colours, with no hard edge).
+
+use crate::mesh::{ImageFromModel, project};
+use crate::raster::{DepthBuffer, rasterize};
+use dlm::LANDMARK_COUNT;
+use image::{Rgb, RgbImage};
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+
+/// Width of baked textures, texels (u covers the full turn).
+pub const BAKE_WIDTH: u32 = 1024;
+/// Height of baked textures, texels.
+pub const BAKE_HEIGHT: u32 = 512;
+
+/// A texture layout of a mesh: per-vertex texture coordinates, with seam
+/// vertices duplicated (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UvLayout {
+    uvs: Vec<[f32; 2]>,
+    duplicates: Vec<u32>,
+    triangles: Vec<[u32; 3]>,
+}
+
+impl UvLayout {
+    /// The cylindrical layout of a head-frame mesh (module docs).
+    ///
+    /// # Panics
+    /// When a triangle indexes past `positions`.
+    #[must_use]
+    pub fn cylindrical(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Self {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in positions {
+            lo = lo.min(f64::from(p[1]));
+            hi = hi.max(f64::from(p[1]));
+        }
+        let height = (hi - lo).max(f64::MIN_POSITIVE);
+        let mut uvs: Vec<[f32; 2]> = positions
+            .iter()
+            .map(|p| {
+                let (x, y, z) = (f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                let u = 0.5 + x.atan2(z) / (2.0 * PI);
+                [u as f32, ((hi - y) / height) as f32]
+            })
+            .collect();
+        let n = positions.len();
+        let mut duplicates = Vec::new();
+        // Original vertex → its u + 1 copy, made on first need.
+        let mut copy_of = vec![u32::MAX; n];
+        let triangles = triangles
+            .iter()
+            .map(|t| {
+                let u = t.map(|i| uvs[i as usize][0]);
+                let (umin, umax) = (u[0].min(u[1]).min(u[2]), u[0].max(u[1]).max(u[2]));
+                if umax - umin <= 0.5 {
+                    return *t;
+                }
+                t.map(|i| {
+                    if uvs[i as usize][0] >= 0.5 {
+                        return i;
+                    }
+                    if copy_of[i as usize] == u32::MAX {
+                        copy_of[i as usize] = (n + duplicates.len()) as u32;
+                        duplicates.push(i);
+                        let [u, v] = uvs[i as usize];
+                        uvs.push([u + 1.0, v]);
+                    }
+                    copy_of[i as usize]
+                })
+            })
+            .collect();
+        Self {
+            uvs,
+            duplicates,
+            triangles,
+        }
+    }
+
+    /// Texture coordinates, one per vertex of the laid-out mesh (the original
+    /// vertices, then the seam copies).
+    #[must_use]
+    pub fn uvs(&self) -> &[[f32; 2]] {
+        &self.uvs
+    }
+
+    /// For each appended seam copy, the original vertex it copies.
+    #[must_use]
+    pub fn duplicates(&self) -> &[u32] {
+        &self.duplicates
+    }
+
+    /// The triangles, indexing the laid-out vertices.
+    #[must_use]
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+
+    /// A per-vertex attribute of the original mesh extended to the laid-out
+    /// vertices (the seam copies repeat their originals).
+    ///
+    /// # Panics
+    /// When `values` is shorter than the original vertex count.
+    #[must_use]
+    pub fn extend<T: Copy>(&self, values: &[T]) -> Vec<T> {
+        let n = self.uvs.len() - self.duplicates.len();
+        values[..n]
+            .iter()
+            .copied()
+            .chain(self.duplicates.iter().map(|&i| values[i as usize]))
+            .collect()
+    }
+}
+
+/// What [`bake`] reads: the posed mesh of a fit and its photo.
+#[derive(Debug, Clone, Copy)]
+pub struct BakeInput<'a> {
+    /// Posed vertex positions (camera frame, glTF axes), the original vertices.
+    pub positions: &'a [[f32; 3]],
+    /// Their unit normals.
+    pub normals: &'a [[f32; 3]],
+    /// The layout of the same mesh.
+    pub layout: &'a UvLayout,
+    /// The camera: posed vertex → photo pixel.
+    pub image_from_model: &'a ImageFromModel,
+    /// The fitted landmarks in the photo, pixels (they outline the face mask).
+    pub landmarks: &'a [[f64; 2]; LANDMARK_COUNT],
+    /// The photo.
+    pub photo: &'a RgbImage,
+}
+
+/// The baked texture ([`BAKE_WIDTH`] × [`BAKE_HEIGHT`]), see the module docs.
+#[must_use]
+pub fn bake(input: &BakeInput<'_>) -> RgbImage {
+    let (tw, th) = (BAKE_WIDTH as usize, BAKE_HEIGHT as usize);
+    let (pw, ph) = (input.photo.width() as f64, input.photo.height() as f64);
+    let pixels: Vec<[f64; 3]> = input
+        .positions
+        .iter()
+        .map(|p| {
+            let q = p.map(f64::from);
+            let [x, y] = project(input.image_from_model, q);
+            [x, y, q[2]]
+        })
+        .collect();
+    let pixels = input.layout.extend(&pixels);
+    let normals = input.layout.extend(input.normals);
+
+    // The z-buffer at most 512 pixels on a side over the photo.
+    let g = (512.0 / pw.max(ph)).min(1.0);
+    let (gw, gh) = ((pw * g).ceil() as usize, (ph * g).ceil() as usize);
+    let screen: Vec<[f64; 3]> = pixels
+        .iter()
+        .map(|p| [(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]])
+        .collect();
+    let depth = DepthBuffer::render(gw, gh, &screen, input.layout.triangles());
+    let scale = input.image_from_model[0][0].abs().max(f64::MIN_POSITIVE);
+    let tolerance = (face_depth(input.positions) * 0.01).max(3.0 / (g * scale));
+    let mask = FaceMask::new(input.landmarks);
+
+    // Photo colour and confidence per texel.
+    let mut colour = vec![[0.0f64; 3]; tw * th];
+    let mut weight = vec![0.0f64; tw * th];
+    for t in input.layout.triangles() {
+        let uv = t.map(|i| input.layout.uvs()[i as usize]);
+        // Texture space, texel centres at (i + ½, j + ½); copies past u = 1 wrap.
+        for shift in [0.0, -1.0] {
+            let tri = uv.map(|[u, v]| {
+                [
+                    (f64::from(u) + shift) * tw as f64,
+                    f64::from(v) * th as f64,
+                    0.0,
+                ]
+            });
+            rasterize(tw, th, tri, |x, y, _, w| {
+                let p: [f64; 3] = [0, 1, 2].map(|k| {
+                    w[0] * pixels[t[0] as usize][k]
+                        + w[1] * pixels[t[1] as usize][k]
+                        + w[2] * pixels[t[2] as usize][k]
+                });
+                let facing = w[0] * f64::from(normals[t[0] as usize][2])
+                    + w[1] * f64::from(normals[t[1] as usize][2])
+                    + w[2] * f64::from(normals[t[2] as usize][2]);
+                let c = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let k = y * tw + x;
+                if c > weight[k] {
+                    weight[k] = c;
+                    colour[k] = sample(input.photo, p[0], p[1]);
+                }
+            });
+        }
+    }
+
+    // Mirror, then the smooth fill, for what the photo did not show.
+    let fill = pull_push(&colour, &weight, tw, th);
+    let mut out = RgbImage::new(BAKE_WIDTH, BAKE_HEIGHT);
+    for y in 0..th {
+        for x in 0..tw {
+            let k = y * tw + x;
+            let m = y * tw + (tw - 1 - x);
+            let (w, wm) = (weight[k], weight[m] * (1.0 - weight[k]));
+            let rest = 1.0 - w - wm;
+            let c: [f64; 3] =
+                [0, 1, 2].map(|a| w * colour[k][a] + wm * colour[m][a] + rest * fill[k][a]);
+            out.put_pixel(
+                x as u32,
+                y as u32,
+                Rgb(c.map(|v| v.round().clamp(0.0, 255.0) as u8)),
+            );
+        }
+    }
+    out
+}
+
+/// Depth of the mesh along the camera axis (z extent), for the z-buffer tolerance.
+fn face_depth(positions: &[[f32; 3]]) -> f64 {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in positions {
+        lo = lo.min(f64::from(p[2]));
+        hi = hi.max(f64::from(p[2]));
+    }
+    (hi - lo).max(0.0)
+}
+
+/// The confidence with which photo point `p` (pixel x, y and depth) shows the
+/// surface point facing the camera by `facing` (posed normal z).
+#[allow(clippy::too_many_arguments)]
+fn confidence(
+    p: [f64; 3],
+    facing: f64,
+    pw: f64,
+    ph: f64,
+    depth: &DepthBuffer,
+    g: f64,
+    tolerance: f64,
+    mask: &FaceMask,
+) -> f64 {
+    if !(p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= pw - 0.5 && p[1] <= ph - 0.5) {
+        return 0.0;
+    }
+    let min = crate::photo::MIN_FACING;
+    let face = ((facing - min) / (2.0 * min)).clamp(0.0, 1.0);
+    if face == 0.0 {
+        return 0.0;
+    }
+    let inside = mask.weight(p[0], p[1]);
+    if inside == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
+        return 0.0;
+    }
+    smooth(face) * inside
+}
+
+/// Smoothstep on [0, 1].
+fn smooth(t: f64) -> f64 {
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Bilinear sample of the photo at pixel coordinates (pixel centres at integers).
+fn sample(photo: &RgbImage, x: f64, y: f64) -> [f64; 3] {
+    let (w, h) = (photo.width() as i64, photo.height() as i64);
+    let (fx, fy) = (x.floor(), y.floor());
+    let (ax, ay) = (x - fx, y - fy);
+    let at = |i: i64, j: i64| {
+        let p = photo.get_pixel(i.clamp(0, w - 1) as u32, j.clamp(0, h - 1) as u32);
+        p.0.map(f64::from)
+    };
+    let (i, j) = (fx as i64, fy as i64);
+    let (c00, c10, c01, c11) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+    [0, 1, 2].map(|k| {
+        (1.0 - ay) * ((1.0 - ax) * c00[k] + ax * c10[k]) + ay * ((1.0 - ax) * c01[k] + ax * c11[k])
+    })
+}
+
+/// The face region of the photo: the polygon of the jaw (0–16) and the brows
+/// (26 … 17) raised towards the forehead, feathered at its edge.
+#[derive(Debug, Clone)]
+struct FaceMask {
+    polygon: Vec<Vector2<f64>>,
+    feather: f64,
+}
+
+impl FaceMask {
+    /// Brows are raised by this fraction of the distance from the brows to the
+    /// nose's base: the forehead, up to where hair usually starts.
+    const FOREHEAD: f64 = 0.4;
+    /// The feather is this fraction of the outer inter-ocular distance.
+    const FEATHER: f64 = 0.08;
+
+    fn new(landmarks: &[[f64; 2]; LANDMARK_COUNT]) -> Self {
+        let p = |i: usize| Vector2::new(landmarks[i][0], landmarks[i][1]);
+        let brows = (17..27).map(p).sum::<Vector2<f64>>() / 10.0;
+        let up = (brows - p(33)) * Self::FOREHEAD;
+        let mut polygon: Vec<Vector2<f64>> = (0..17).map(p).collect();
+        polygon.extend((17..27).rev().map(|i| p(i) + up));
+        let feather = ((p(45) - p(36)).norm() * Self::FEATHER).max(1.0);
+        Self { polygon, feather }
+    }
+
+    /// 1 well inside, 0 outside, a smooth ramp over `feather` pixels inward from the edge.
+    fn weight(&self, x: f64, y: f64) -> f64 {
+        let q = Vector2::new(x, y);
+        let n = self.polygon.len();
+        let mut inside = false;
+        let mut nearest = f64::INFINITY;
+        for k in 0..n {
+            let (a, b) = (self.polygon[k], self.polygon[(k + 1) % n]);
+            if (a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x) {
+                inside = !inside;
+            }
+            let ab = b - a;
+            let t = ((q - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+            nearest = nearest.min((a + ab * t - q).norm());
+        }
+        if inside {
+            smooth((nearest / self.feather).min(1.0))
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Fills every texel from the weighted colours around it (pull–push): a
+/// pyramid of weighted averages is built by halving (pull), then each level's
+/// holes are filled from the coarser level (push), so a texel far from any
+/// seen colour takes the average of the nearest ones, without hard edges.
+fn pull_push(colour: &[[f64; 3]], weight: &[f64], w: usize, h: usize) -> Vec<[f64; 3]> {
+    // Level 0: premultiplied colour and weight.
+    let mut levels: Vec<(usize, usize, Vec<[f64; 4]>)> = vec![(
+        w,
+        h,
+        colour
+            .iter()
+            .zip(weight)
+            .map(|(c, &a)| [c[0] * a, c[1] * a, c[2] * a, a])
+            .collect(),
+    )];
+    while let Some((lw, lh, data)) = levels.last() {
+        if *lw == 1 && *lh == 1 {
+            break;
+        }
+        let (nw, nh) = (lw.div_ceil(2), lh.div_ceil(2));
+        let mut next = vec![[0.0; 4]; nw * nh];
+        for y in 0..*lh {
+            for x in 0..*lw {
+                let s = data[y * lw + x];
+                let d = &mut next[(y / 2) * nw + x / 2];
+                for k in 0..4 {
+                    d[k] += s[k];
+                }
+            }
+        }
+        // Each coarse texel's weight saturates at 1: a fully seen block is as
+        // sure as one seen texel.
+        for d in &mut next {
+            if d[3] > 1.0 {
+                let s = 1.0 / d[3];
+                for v in d.iter_mut() {
+                    *v *= s;
+                }
+            }
+        }
+        levels.push((nw, nh, next));
+    }
+    // Push: from the coarsest level down, each texel is topped up from the
+    // bilinear interpolation of its level's parent (nearest-parent pushing
+    // would leave blocks).
+    for l in (0..levels.len() - 1).rev() {
+        let (upper, lower) = levels.split_at_mut(l + 1);
+        let (lw, lh, data) = &mut upper[l];
+        let (pw, ph, parent) = &lower[0];
+        let (pw, ph) = (*pw as isize, *ph as isize);
+        for y in 0..*lh {
+            for x in 0..*lw {
+                let d = &mut data[y * *lw + x];
+                let rest = (1.0 - d[3]).max(0.0);
+                if rest == 0.0 {
+                    continue;
+                }
+                // Parent coordinates of this texel's centre.
+                let (fx, fy) = ((x as f64 + 0.5) / 2.0 - 0.5, (y as f64 + 0.5) / 2.0 - 0.5);
+                let (ix, iy) = (fx.floor(), fy.floor());
+                let (ax, ay) = (fx - ix, fy - iy);
+                let mut acc = [0.0; 4];
+                for (dy, by) in [(0, 1.0 - ay), (1, ay)] {
+                    for (dx, bx) in [(0, 1.0 - ax), (1, ax)] {
+                        let px = (ix as isize + dx).clamp(0, pw - 1);
+                        let py = (iy as isize + dy).clamp(0, ph - 1);
+                        let p = parent[(py * pw + px) as usize];
+                        if p[3] > 0.0 {
+                            let b = bx * by;
+                            for k in 0..3 {
+                                acc[k] += b * p[k] / p[3];
+                            }
+                            acc[3] += b;
+                        }
+                    }
+                }
+                if acc[3] > 0.0 {
+                    for k in 0..3 {
+                        d[k] += rest * acc[k] / acc[3];
+                    }
+                    d[3] += rest;
+                }
+            }
+        }
+    }
+    levels[0]
+        .2
+        .iter()
+        .map(|d| {
+            if d[3] > 0.0 {
+                [d[0] / d[3], d[1] / d[3], d[2] / d[3]]
+            } else {
+                crate::photo::DEFAULT_SKIN.map(f64::from)
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit UV sphere of `rings × segments` quads (poles as fans), +y up.
+    fn sphere(rings: usize, segments: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let mut p = vec![[0.0, 1.0, 0.0]];
+        for r in 1..rings {
+            let phi = PI * r as f64 / rings as f64;
+            for s in 0..segments {
+                let th = 2.0 * PI * s as f64 / segments as f64;
+                p.push([
+                    (phi.sin() * th.sin()) as f32,
+                    phi.cos() as f32,
+                    (phi.sin() * th.cos()) as f32,
+                ]);
+            }
+        }
+        p.push([0.0, -1.0, 0.0]);
+        let idx = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as u32;
+        let mut t = Vec::new();
+        for s in 0..segments {
+            t.push([0, idx(1, s), idx(1, s + 1)]);
+        }
+        for r in 1..rings - 1 {
+            for s in 0..segments {
+                t.push([idx(r, s), idx(r + 1, s), idx(r + 1, s + 1)]);
+                t.push([idx(r, s), idx(r + 1, s + 1), idx(r, s + 1)]);
+            }
+        }
+        let last = (p.len() - 1) as u32;
+        for s in 0..segments {
+            t.push([idx(rings - 1, s), last, idx(rings - 1, s + 1)]);
+        }
+        (p, t)
+    }
+
+    #[test]
+    fn layout_keeps_original_vertices_and_mirrors_u() {
+        let (p, t) = sphere(12, 24);
+        let layout = UvLayout::cylindrical(&p, &t);
+        assert_eq!(layout.uvs().len(), p.len() + layout.duplicates().len());
+        assert!(!layout.duplicates().is_empty(), "a sphere has a seam");
+        // Every laid-out triangle spans a small part of the turn (a pole's
+        // fan triangles span a quarter more: the pole has no direction).
+        for tri in layout.triangles() {
+            let u = tri.map(|i| layout.uvs()[i as usize][0]);
+            let span = u.iter().fold(f32::MIN, |a, &b| a.max(b))
+                - u.iter().fold(f32::MAX, |a, &b| a.min(b));
+            assert!(span < 0.6, "{tri:?} spans {span}");
+        }
+        // x → −x is u → 1 − u (away from the seam and the poles).
+        for (i, q) in p.iter().enumerate() {
+            if q[2] > 0.1 {
+                let m = p
+                    .iter()
+                    .position(|r| {
+                        (r[0] + q[0]).abs() < 1e-5
+                            && (r[1] - q[1]).abs() < 1e-5
+                            && (r[2] - q[2]).abs() < 1e-5
+                    })
+                    .expect("the sphere is mirror symmetric");
+                let (a, b) = (layout.uvs()[i], layout.uvs()[m]);
+                assert!((a[0] + b[0] - 1.0).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-6);
+            }
+        }
+        // Copies repeat their originals.
+        let ext = layout.extend(&p);
+        for (k, &orig) in layout.duplicates().iter().enumerate() {
+            assert_eq!(ext[p.len() + k], p[orig as usize]);
+        }
+    }
+
+    /// A sphere facing the camera, a photo of a red face disc on a blue
+    /// background: the face takes the photo, the background does not reach the
+    /// texture, and the back of the head is filled without blue.
+    #[test]
+    fn bake_takes_the_face_and_never_the_background() {
+        let (p, t) = sphere(32, 64);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let normals = p.clone();
+        // 200 px per unit, sphere centre at pixel (200, 200).
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let mut photo = RgbImage::from_pixel(400, 400, Rgb([0, 0, 255]));
+        for y in 0..400 {
+            for x in 0..400 {
+                let (dx, dy) = (x as f64 - 200.0, y as f64 - 200.0);
+                if dx * dx + dy * dy < 190.0 * 190.0 {
+                    photo.put_pixel(x, y, Rgb([220, 40, 40]));
+                }
+            }
+        }
+        // Landmarks: a jaw arc and brows around the middle of the sphere.
+        let mut lm = [[200.0, 200.0]; LANDMARK_COUNT];
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 120.0 * a.cos(), 200.0 + 120.0 * a.sin()];
+        }
+        for (k, l) in lm.iter_mut().enumerate().skip(17).take(10) {
+            *l = [200.0 - 110.0 + 220.0 * (k - 17) as f64 / 9.0, 150.0];
+        }
+        lm[33] = [200.0, 230.0];
+        lm[36] = [150.0, 180.0];
+        lm[45] = [250.0, 180.0];
+        let tex = bake(&BakeInput {
+            positions: &p,
+            normals: &normals,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // The front (u = ½, v = ½) is red.
+        let front = tex.get_pixel(BAKE_WIDTH / 2, BAKE_HEIGHT / 2).0;
+        assert!(front[0] > 200 && front[2] < 60, "front {front:?}");
+        // No blue anywhere: the background never enters, the fill is red.
+        for px in tex.pixels() {
+            assert!(px.0[2] < 80, "blue texel {:?}", px.0);
+        }
+        // The back of the head (u = 0) is filled, not black.
+        let back = tex.get_pixel(4, BAKE_HEIGHT / 2).0;
+        assert!(back[0] > 150, "back {back:?}");
+    }
+
+    #[test]
+    fn pull_push_fills_holes_with_the_nearest_colour_and_keeps_known_texels() {
+        let (w, h) = (16, 8);
+        let mut c = vec![[0.0; 3]; w * h];
+        let mut a = vec![0.0; w * h];
+        c[0] = [10.0, 20.0, 30.0];
+        a[0] = 1.0;
+        c[w * h - 1] = [200.0, 100.0, 0.0];
+        a[w * h - 1] = 1.0;
+        let f = pull_push(&c, &a, w, h);
+        assert_eq!(f[0], [10.0, 20.0, 30.0]);
+        assert_eq!(f[w * h - 1], [200.0, 100.0, 0.0]);
+        // Near a known texel, its colour dominates.
+        assert!(f[1][0] < 100.0 && f[w * h - 2][0] > 100.0);
+        // Everything is filled with a mix of the two.
+        for v in &f {
+            assert!((10.0..=200.0).contains(&v[0]));
+        }
+    }
+}
