@@ -4,7 +4,6 @@ use crate::model::{FaceModel, Fit};
 use crate::regen::{self, Durability, FaceMesh, MeshFormat, Photo, RegenError};
 use kfm_io::Transaction;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// The fit report (`face.json`): the method-neutral fit plus what ties it to
@@ -112,7 +111,7 @@ pub fn write_fit(
     let mesh_sha256 = files
         .iter()
         .find(|(p, _)| p == outputs.mesh)
-        .map(|(_, bytes)| hex(&Sha256::digest(bytes)))
+        .map(|(_, bytes)| crate::template::anny::wheel::sha256_hex(bytes))
         .unwrap_or_default();
     let report = FitReport {
         fit,
@@ -161,11 +160,6 @@ pub fn write_fit(
     }
     tx.commit().map_err(|e| OutputError::Regen(e.into()))?;
     Ok(mesh)
-}
-
-/// Lower-case hex of `bytes`.
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// One line on a fit: errors, pose and the strongest expression.
