@@ -37,6 +37,20 @@
 //!
 //! `scale = focal_px / depth` then is the weak-perspective limit: for
 //! `|P_z| ≪ depth` both projections agree, and at `P = 0` both give `translation`.
+//!
+//! # The 4×4 model-to-camera matrix
+//! [`Camera::model_to_camera`] is the rigid transform `[R_head | c; 0 0 0 1]`
+//! taking a head-frame point to the camera frame (glTF camera axes: +x right,
+//! +y up, looking down −z; metres), row-major in the report (`camera.matrix`):
+//!
+//! - with a perspective part, `c = (x₀, y₀, −depth)`: the camera at the
+//!   origin, `pixel = principal_point + focal_px · (x, −y) / (−z)`;
+//! - orthographic, `c = (t_x / s, −t_y / s, 0)`: the frame's origin is pixel
+//!   (0, 0) and `pixel = s · (x, −y)` (no depth is known, so `c_z = 0`).
+//!
+//! Either way the matrix times `(X, 1)` projects onto the pixel the camera
+//! gives X (the orthographic part exactly, the perspective part through the
+//! pinhole above).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -192,6 +206,28 @@ impl Camera {
         [[s, 0.0, 0.0, tx], [0.0, -s, 0.0, ty]]
     }
 
+    /// The 4×4 model-to-camera matrix `[R_head | c; 0 0 0 1]`, row-major (see
+    /// the module docs for `c` with and without a perspective part).
+    #[must_use]
+    pub fn model_to_camera(&self) -> [[f64; 4]; 4] {
+        let r = self.rotation_rows();
+        let [tx, ty] = self.translation;
+        let c = match self.perspective {
+            Some(q) => {
+                let k = q.depth / q.focal_px;
+                let [cx, cy] = q.principal_point;
+                [(tx - cx) * k, -(ty - cy) * k, -q.depth]
+            }
+            None => [tx / self.scale, -ty / self.scale, 0.0],
+        };
+        [
+            [r[0][0], r[0][1], r[0][2], c[0]],
+            [r[1][0], r[1][1], r[1][2], c[1]],
+            [r[2][0], r[2][1], r[2][2], c[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    }
+
     /// Projects an unposed head-frame point (with the perspective part when there is one).
     #[must_use]
     pub fn project_head(&self, x: [f64; 3]) -> [f64; 2] {
@@ -236,6 +272,9 @@ struct CameraRepr {
     translation: [f64; 2],
     #[serde(default)]
     perspective: Option<Perspective>,
+    /// Written for convenience ([`Camera::model_to_camera`]); when read, checked.
+    #[serde(default)]
+    matrix: Option<[[f64; 4]; 4]>,
 }
 
 impl Serialize for Camera {
@@ -247,6 +286,7 @@ impl Serialize for Camera {
             scale: self.scale,
             translation: self.translation,
             perspective: self.perspective,
+            matrix: Some(self.model_to_camera()),
         }
         .serialize(serializer)
     }
@@ -293,12 +333,26 @@ impl<'de> Deserialize<'de> for Camera {
                 )));
             }
         }
-        Ok(Self {
+        let camera = Self {
             rotation,
             scale: c.scale,
             translation: c.translation,
             perspective: c.perspective,
-        })
+        };
+        if let Some(m) = c.matrix {
+            let expected = camera.model_to_camera();
+            let apart = (0..4)
+                .flat_map(|i| (0..4).map(move |j| (i, j)))
+                .map(|(i, j)| (m[i][j] - expected[i][j]).abs() / expected[i][j].abs().max(1.0))
+                .fold(0.0, f64::max);
+            if !(apart < 1e-6) {
+                return Err(D::Error::custom(format!(
+                    "camera: the matrix and the rotation, scale and translation disagree \
+                     (by {apart:.1e}): edit both, or leave the matrix out"
+                )));
+            }
+        }
+        Ok(camera)
     }
 }
 
@@ -389,6 +443,49 @@ mod tests {
         let p = c.rotation * nalgebra::Vector3::from(x);
         let (a, b) = (c.project_head(x), c.project_posed([p.x, p.y, p.z]));
         assert!((a[0] - b[0]).abs() < 1e-15 && (a[1] - b[1]).abs() < 1e-15);
+    }
+
+    /// The matrix moves a head point to where the camera projects it.
+    #[test]
+    fn model_to_camera_agrees_with_the_projections() {
+        let ortho = Camera::orthographic(head_rotation(0.3, -0.2, 0.1), 2000.0, [300.0, 200.0]);
+        let persp = Camera {
+            perspective: Some(Perspective {
+                focal_px: 1500.0,
+                principal_point: [320.0, 240.0],
+                depth: 0.6,
+            }),
+            ..ortho
+        };
+        let x = [0.03, -0.02, 0.05];
+        let apply = |m: [[f64; 4]; 4]| -> [f64; 3] {
+            std::array::from_fn(|i| (0..3).map(|j| m[i][j] * x[j]).sum::<f64>() + m[i][3])
+        };
+        let c = apply(ortho.model_to_camera());
+        let (a, b) = (ortho.project_head(x), [2000.0 * c[0], -2000.0 * c[1]]);
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} {b:?}"
+        );
+        let c = apply(persp.model_to_camera());
+        let b = [320.0 + 1500.0 * c[0] / -c[2], 240.0 - 1500.0 * c[1] / -c[2]];
+        let a = persp.project_head(x);
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} {b:?}"
+        );
+        assert_eq!(persp.model_to_camera()[3], [0.0, 0.0, 0.0, 1.0]);
+        // Written, read back and checked.
+        let mut json = serde_json::to_value(persp).unwrap();
+        assert_eq!(
+            serde_json::from_value::<Camera>(json.clone()).unwrap(),
+            persp
+        );
+        json["matrix"][0][3] = serde_json::json!(5.0);
+        let e = serde_json::from_value::<Camera>(json)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("matrix"), "{e}");
     }
 
     #[test]

@@ -37,9 +37,10 @@
 
 use crate::mesh::{ImageFromModel, project};
 use crate::raster::{DepthBuffer, rasterize};
+use crate::{FaceMesh, Photo, RegenError};
 use dlm::LANDMARK_COUNT;
-use image::{Rgb, RgbImage};
-use nalgebra::Vector2;
+use image::{ImageFormat, Rgb, RgbImage};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use std::f64::consts::PI;
 
 /// Width of baked textures, texels (u covers the full turn).
@@ -243,6 +244,66 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
         }
     }
     out
+}
+
+/// A mesh's photo baked into its cylindrical layout: what the glb and OBJ
+/// writers embed ([`bake_mesh`]).
+#[derive(Debug, Clone)]
+pub struct BakedTexture {
+    /// The layout of the head-frame mesh (original vertices, then seam copies).
+    pub layout: UvLayout,
+    /// The texture ([`BAKE_WIDTH`] × [`BAKE_HEIGHT`], sRGB).
+    pub image: RgbImage,
+    /// The texture as PNG.
+    pub png: Vec<u8>,
+}
+
+/// The head-frame vertices of a mesh: `R_headᵀ · p` for a posed mesh, the
+/// positions themselves for one without a pose.
+#[must_use]
+pub fn head_frame(mesh: &FaceMesh) -> Vec<[f32; 3]> {
+    match mesh.pose() {
+        Some(r) => {
+            let rt: Matrix3<f64> = r.matrix().transpose();
+            mesh.positions()
+                .iter()
+                .map(|p| (rt * Vector3::from(*p).cast::<f64>()).cast::<f32>().into())
+                .collect()
+        }
+        None => mesh.positions().to_vec(),
+    }
+}
+
+/// Bakes `photo` onto a regenerated mesh: the cylindrical layout of its
+/// head-frame vertices ([`UvLayout::cylindrical`]) and [`bake`] of the posed
+/// mesh, the fitted landmarks outlining the face mask.
+///
+/// # Errors
+/// [`RegenError::NoCamera`] when the mesh was not regenerated from a fit;
+/// [`RegenError::Photo`] when the texture cannot be encoded as PNG.
+pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenError> {
+    const WHAT: &str = "baking a photo";
+    let m = mesh.image_from_model().ok_or(RegenError::NoCamera(WHAT))?;
+    let landmarks = mesh
+        .projected_landmarks()
+        .ok_or(RegenError::NoCamera(WHAT))?;
+    let layout = UvLayout::cylindrical(&head_frame(mesh), mesh.triangles());
+    let image = bake(&BakeInput {
+        positions: mesh.positions(),
+        normals: mesh.normals(),
+        layout: &layout,
+        image_from_model: m,
+        landmarks: &landmarks,
+        photo: photo.image(),
+    });
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), ImageFormat::Png)
+        .map_err(|e| RegenError::Photo {
+            path: "<baked texture>".into(),
+            reason: e.to_string(),
+        })?;
+    Ok(BakedTexture { layout, image, png })
 }
 
 /// Depth of the mesh along the camera axis (z extent), for the z-buffer tolerance.

@@ -1,33 +1,48 @@
 //! Binary glTF 2.0 (`.glb`) output.
 //!
-//! One scene, one node `face`, one mesh. Vertex data: POSITION (f32, with the
-//! min/max glTF requires), NORMAL, TEXCOORD_0 (the photo projection, or the
-//! template's own coordinates when there is no photo), u32 triangle indices.
+//! One scene, one node `face`, one mesh with ONE primitive (so importers do
+//! not split vertices between primitives: Blender imports exactly the
+//! vertices written, and `extras.landmarkVertices` index them). Vertex data:
+//! POSITION (f32, with the min/max glTF requires), NORMAL, TEXCOORD_0, u32
+//! triangle indices.
 //!
-//! - Without a photo: one primitive with a plain skin material.
-//! - With a photo: the photo is embedded unchanged (PNG or JPEG bytes in a
-//!   buffer view). Primitive 0 holds the triangles the photo saw, with a
-//!   material showing the photo; primitive 1 holds the rest, with the neutral
-//!   skin colour (see [`crate::photo`]). Both share every vertex accessor, so
-//!   "POSITION of the first primitive" indexes all vertices.
-//! - Morph targets: one POSITION-delta target per template expression, shared
-//!   by all primitives; their names are in the mesh's `extras.targetNames`
-//!   (the convention Blender and three.js read), the default weights in
-//!   `mesh.weights` are the fitted β. A target that leaves most vertices in
-//!   place is stored as a sparse accessor (indices + values of the moving
-//!   vertices only); a target that moves none is a one-entry sparse zero
-//!   (readers reject the spec's bare all-zero accessor). Targets carry no normal
-//!   deltas: viewers recompute nothing, so shading of a re-animated face uses
-//!   the base normals.
+//! - Without a photo: a plain skin material; TEXCOORD_0 is the template's own
+//!   coordinates, when it has them.
+//! - With a photo: the photo baked into the head's cylindrical layout
+//!   ([`crate::bake`]: visibility, a feathered face mask, the mirror fill and
+//!   a smooth fill — no hard seams, no background outside the face outline),
+//!   embedded as PNG and sampled with `REPEAT` in u. The layout appends seam
+//!   copies of vertices after the original ones, so landmark indices and
+//!   morph targets keep their meaning; a copy repeats its original's
+//!   position, normal and deltas.
+//! - The pose: by default the vertices are the head-frame mesh and the node's
+//!   `rotation` is `R_head` (as a quaternion), so the scene shows the posed
+//!   face and a rig can turn the head back; the node's translation is zero,
+//!   so scene coordinates are those of the report's `image_from_model` (the
+//!   posed mesh, centred on the head). With [`GlbOptions::bake_pose`] the
+//!   vertices are posed and the node has no transform.
+//! - Morph targets: POSITION deltas (the fitted identity's expressions, or
+//!   another [`crate::MorphTargets`] set such as ARKit's 52 units), names in
+//!   the mesh's `extras.targetNames` (the convention Blender and three.js
+//!   read), default weights in `mesh.weights`. A target whose delta is zero
+//!   everywhere (e.g. the fitted expression itself when β is one-hot, a unit
+//!   that does not move the head) is not written: its name is listed in
+//!   `extras.droppedTargets` instead of `targetNames`. A target that leaves
+//!   most vertices in place is stored as a sparse accessor. Targets carry no
+//!   normal deltas. With rest positions of their own
+//!   ([`crate::MorphTargets::rest`]), POSITION holds those and NORMAL their normals.
 //!
-//! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices.
+//! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices
+//! (into this primitive's POSITION).
 
-use crate::photo::{Photo, PhotoProjection, project_photo};
-use crate::{FaceMesh, RegenError};
+use crate::bake::bake_mesh;
+use crate::photo::Photo;
+use crate::{FaceMesh, MorphTargets, RegenError, vertex_normals};
 use gltf_json as json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
 use kfm_io::{Durability, write_atomically};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -37,24 +52,35 @@ use template::TemplateDb;
 /// `B_e − M` for a vertex no expression moves is ~1e-8.
 const ZERO_DELTA: f32 = 1e-7;
 
+/// Options of the glb writer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GlbOptions {
+    /// Write the posed vertices (`R_head · X`) with no node transform, instead
+    /// of the head-frame vertices with the pose on the node (module docs).
+    pub bake_pose: bool,
+}
+
 /// The glb bytes of a mesh, textured with `photo` when given (see the module docs).
+///
+/// # Errors
+/// As [`glb_bytes_with`].
+pub fn glb_bytes(mesh: &FaceMesh, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
+    glb_bytes_with(mesh, photo, &GlbOptions::default())
+}
+
+/// [`glb_bytes`] with [`GlbOptions`].
 ///
 /// # Errors
 /// [`RegenError::NoCamera`] when a photo is given for a mesh without a camera;
 /// [`RegenError::Gltf`] when the mesh has no triangles or the asset would not
 /// fit glb's 32-bit sizes.
-pub fn glb_bytes(mesh: &FaceMesh, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
-    let glb = assemble(mesh, photo)?;
-    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
-}
-
-fn assemble(
+pub fn glb_bytes_with(
     mesh: &FaceMesh,
     photo: Option<&Photo>,
-) -> Result<gltf::binary::Glb<'static>, RegenError> {
-    let projection = photo.map(|p| project_photo(mesh, p)).transpose()?;
-    let texture = photo.zip(projection.as_ref());
-    build(mesh, texture)
+    options: &GlbOptions,
+) -> Result<Vec<u8>, RegenError> {
+    let glb = build(&prepare(mesh, photo, options)?, mesh)?;
+    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
 }
 
 /// Writes [`glb_bytes`] to `path` atomically and durably ([`kfm_io::write_atomically`]).
@@ -75,7 +101,7 @@ pub fn write_glb_with(
     photo: Option<&Photo>,
     durability: Durability,
 ) -> Result<(), RegenError> {
-    let glb = assemble(mesh, photo)?;
+    let glb = build(&prepare(mesh, photo, &GlbOptions::default())?, mesh)?;
     // Straight into the file: no copy of the whole asset in memory.
     Ok(write_atomically(path, durability, |w| {
         glb.to_writer(w).map_err(std::io::Error::other)
@@ -234,22 +260,112 @@ fn material(
     }
 }
 
-fn build(
+/// The vertex data as written: one primitive (module docs).
+struct Prepared {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    uvs: Option<Vec<[f32; 2]>>,
+    triangles: Vec<[u32; 3]>,
+    /// `(name, default weight, deltas)` of the targets written.
+    targets: Vec<(String, f32, Vec<[f32; 3]>)>,
+    /// Names of the all-zero targets left out.
+    dropped: Vec<String>,
+    /// The baked texture, PNG.
+    texture: Option<Vec<u8>>,
+    /// The node's rotation `[x, y, z, w]`.
+    rotation: Option<[f32; 4]>,
+}
+
+/// Unposes (unless `bake_pose`), bakes the photo and lays the mesh out.
+fn prepare(
     mesh: &FaceMesh,
-    texture: Option<(&Photo, &PhotoProjection)>,
-) -> Result<gltf::binary::Glb<'static>, RegenError> {
+    photo: Option<&Photo>,
+    options: &GlbOptions,
+) -> Result<Prepared, RegenError> {
+    let baked = photo.map(|p| bake_mesh(mesh, p)).transpose()?;
+    let targets = mesh.morph_targets();
+    let rest = targets.and_then(MorphTargets::rest);
+    let mut positions = rest.unwrap_or(mesh.positions()).to_vec();
+    let mut normals = match rest {
+        Some(r) => vertex_normals(r, mesh.triangles()),
+        None => mesh.normals().to_vec(),
+    };
+    let mut deltas: Vec<(String, f32, Vec<[f32; 3]>)> = Vec::new();
+    let mut dropped = Vec::new();
+    if let Some(t) = targets {
+        for ((name, &w), d) in t.names().iter().zip(t.weights()).zip(t.deltas()) {
+            if d.iter().flatten().any(|c| c.abs() > ZERO_DELTA) {
+                deltas.push((name.clone(), w, d.clone()));
+            } else {
+                dropped.push(name.clone());
+            }
+        }
+    }
+    let pose = mesh.pose().filter(|_| !options.bake_pose);
+    let rotation = match pose {
+        Some(r) => {
+            let rt: Matrix3<f32> = r.matrix().transpose().cast();
+            let unpose = |v: &mut [[f32; 3]]| {
+                for p in v {
+                    *p = (rt * Vector3::from(*p)).into();
+                }
+            };
+            unpose(&mut positions);
+            unpose(&mut normals);
+            for (_, _, d) in &mut deltas {
+                unpose(d);
+            }
+            let q = UnitQuaternion::from_rotation_matrix(r);
+            let q = [q.i, q.j, q.k, q.w].map(|c| c as f32);
+            let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
+            Some(q.map(|c| c / n))
+        }
+        None => None,
+    };
+    let (uvs, triangles, texture) = match baked {
+        Some(b) => {
+            positions = b.layout.extend(&positions);
+            normals = b.layout.extend(&normals);
+            for (_, _, d) in &mut deltas {
+                *d = b.layout.extend(d);
+            }
+            (
+                Some(b.layout.uvs().to_vec()),
+                b.layout.triangles().to_vec(),
+                Some(b.png),
+            )
+        }
+        None => (
+            mesh.uvs().map(<[_]>::to_vec),
+            mesh.triangles().to_vec(),
+            None,
+        ),
+    };
+    Ok(Prepared {
+        positions,
+        normals,
+        uvs,
+        triangles,
+        targets: deltas,
+        dropped,
+        texture,
+        rotation,
+    })
+}
+
+fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>, RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
-    if mesh.triangles().is_empty() {
+    if prep.triangles.is_empty() {
         return Err(RegenError::Gltf("the mesh has no triangles".to_owned()));
     }
-    let n = mesh.positions().len();
+    let n = prep.positions.len();
     // An upper bound of the BIN chunk, so it is never reallocated (and copied):
-    // positions, normals, uvs, indices, dense targets, the photo, alignment.
-    let targets = mesh.morph_targets().map_or(0, |m| m.len());
+    // positions, normals, uvs, indices, dense targets, the texture, alignment.
+    let targets = prep.targets.len();
     let capacity = n * (12 + 12 + 8 + 12 * targets)
-        + mesh.triangles().len() * 12
-        + texture.map_or(0, |(p, _)| p.encoded().len())
+        + prep.triangles.len() * 12
+        + prep.texture.as_ref().map_or(0, Vec::len)
         + 4 * (8 + 2 * targets);
     let mut bin = Bin {
         bytes: Vec::with_capacity(capacity),
@@ -257,54 +373,43 @@ fn build(
     };
     bin.root.asset.generator = Some(concat!("kfm-regen ", env!("CARGO_PKG_VERSION")).to_owned());
 
-    let v = bin.view(&f32_bytes(mesh.positions()), Some(Target::ArrayBuffer));
+    let v = bin.view(&f32_bytes(&prep.positions), Some(Target::ArrayBuffer));
     let positions = bin.accessor(
         Some(v),
         n,
         C::F32,
         T::Vec3,
-        Some(bounds(mesh.positions())),
+        Some(bounds(&prep.positions)),
         None,
     );
-    let v = bin.view(&f32_bytes(mesh.normals()), Some(Target::ArrayBuffer));
+    let v = bin.view(&f32_bytes(&prep.normals), Some(Target::ArrayBuffer));
     let normals = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
-    let uvs: Option<Cow<'_, [[f32; 2]]>> = match texture {
-        Some((_, p)) => Some(Cow::Borrowed(p.uvs())),
-        None => mesh.uvs().map(Cow::Borrowed),
-    };
-    let texcoords = uvs.map(|uv| {
-        let v = bin.view(&f32_bytes(&uv), Some(Target::ArrayBuffer));
+    let texcoords = prep.uvs.as_ref().map(|uv| {
+        let v = bin.view(&f32_bytes(uv), Some(Target::ArrayBuffer));
         bin.accessor(Some(v), n, C::F32, T::Vec2, None, None)
     });
+    let targets: Vec<json::mesh::MorphTarget> = prep
+        .targets
+        .iter()
+        .map(|(_, _, d)| morph_target(&mut bin, d))
+        .collect();
 
-    let targets = mesh.morph_targets().map(|m| {
-        m.deltas()
-            .iter()
-            .map(|d| morph_target(&mut bin, d))
-            .collect::<Vec<_>>()
-    });
-
-    // Triangle groups: (indices, material, whether it reads TEXCOORD_0).
-    let mut groups: Vec<(Vec<u32>, json::Material, bool)> = Vec::new();
-    match texture {
-        Some((photo, projection)) => {
-            let (mut seen, mut unseen) = (Vec::new(), Vec::new());
-            for (t, &lit) in mesh.triangles().iter().zip(projection.textured()) {
-                if lit { &mut seen } else { &mut unseen }.extend_from_slice(t);
-            }
-            let view = bin.view(photo.encoded(), None);
+    let material = match &prep.texture {
+        Some(png) => {
+            let view = bin.view(png, None);
             let image = bin.root.push(json::Image {
                 buffer_view: Some(view),
-                mime_type: Some(json::image::MimeType(photo.format().mime_type().to_owned())),
-                name: Some("photo".to_owned()),
+                mime_type: Some(json::image::MimeType("image/png".to_owned())),
+                name: Some("baked photo".to_owned()),
                 uri: None,
                 extensions: None,
                 extras: Default::default(),
             });
             let sampler = bin.root.push(json::texture::Sampler {
                 mag_filter: Some(Valid(json::texture::MagFilter::Linear)),
-                min_filter: Some(Valid(json::texture::MinFilter::Linear)),
-                wrap_s: Valid(json::texture::WrappingMode::ClampToEdge),
+                min_filter: Some(Valid(json::texture::MinFilter::LinearMipmapLinear)),
+                // u wraps around the head (seam copies have u > 1).
+                wrap_s: Valid(json::texture::WrappingMode::Repeat),
                 wrap_t: Valid(json::texture::WrappingMode::ClampToEdge),
                 ..Default::default()
             });
@@ -315,72 +420,56 @@ fn build(
                 extensions: None,
                 extras: Default::default(),
             });
-            let skin = projection.skin().map(linear);
-            if !seen.is_empty() {
-                groups.push((
-                    seen,
-                    material("photo", [1.0, 1.0, 1.0, 1.0], Some(tex)),
-                    true,
-                ));
-            }
-            if !unseen.is_empty() {
-                // Plain colour: no texture coordinates (the photo's would be meaningless here).
-                groups.push((
-                    unseen,
-                    material("skin", [skin[0], skin[1], skin[2], 1.0], None),
-                    false,
-                ));
-            }
+            material("face", [1.0, 1.0, 1.0, 1.0], Some(tex))
         }
         None => {
             let skin = crate::photo::DEFAULT_SKIN.map(linear);
-            groups.push((
-                mesh.triangles().as_flattened().to_vec(),
-                material("skin", [skin[0], skin[1], skin[2], 1.0], None),
-                // The template's own coordinates, for a texture a user may add.
-                true,
-            ));
+            material("skin", [skin[0], skin[1], skin[2], 1.0], None)
         }
-    }
+    };
 
-    let mut primitives = Vec::new();
-    for (indices, mat, uses_uvs) in groups {
-        let v = bin.view(&u32_bytes(&indices), Some(Target::ElementArrayBuffer));
-        let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
-        let material = bin.root.push(mat);
-        let mut attributes = BTreeMap::new();
-        attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
-        attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
-        if let (Some(t), true) = (texcoords, uses_uvs) {
-            attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), t);
-        }
-        primitives.push(json::mesh::Primitive {
-            attributes,
-            extensions: None,
-            extras: Default::default(),
-            indices: Some(idx),
-            material: Some(material),
-            mode: Valid(json::mesh::Mode::Triangles),
-            targets: targets.clone(),
-        });
+    let indices = prep.triangles.as_flattened();
+    let v = bin.view(&u32_bytes(indices), Some(Target::ElementArrayBuffer));
+    let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
+    let material = bin.root.push(material);
+    let mut attributes = BTreeMap::new();
+    attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
+    attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
+    if let Some(t) = texcoords {
+        attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), t);
     }
+    let primitive = json::mesh::Primitive {
+        attributes,
+        extensions: None,
+        extras: Default::default(),
+        indices: Some(idx),
+        material: Some(material),
+        mode: Valid(json::mesh::Mode::Triangles),
+        targets: (!targets.is_empty()).then_some(targets),
+    };
 
     let mut extras = serde_json::json!({ "landmarkVertices": mesh.landmark_vertices().to_vec() });
-    if let Some(m) = mesh.morph_targets() {
-        extras["targetNames"] = serde_json::json!(m.names());
+    if mesh.morph_targets().is_some() {
+        let names: Vec<&str> = prep.targets.iter().map(|t| t.0.as_str()).collect();
+        extras["targetNames"] = serde_json::json!(names);
+        if !prep.dropped.is_empty() {
+            extras["droppedTargets"] = serde_json::json!(prep.dropped);
+        }
     }
     let extras =
         serde_json::value::to_raw_value(&extras).map_err(|e| RegenError::Gltf(e.to_string()))?;
+    let weights: Vec<f32> = prep.targets.iter().map(|t| t.1).collect();
     let mesh_index = bin.root.push(json::Mesh {
         extensions: None,
         extras: Some(extras),
         name: Some("face".to_owned()),
-        primitives,
-        weights: mesh.morph_targets().map(|m| m.weights().to_vec()),
+        primitives: vec![primitive],
+        weights: (!weights.is_empty()).then_some(weights),
     });
     let node = bin.root.push(json::Node {
         mesh: Some(mesh_index),
         name: Some("face".to_owned()),
+        rotation: prep.rotation.map(json::scene::UnitQuaternion),
         ..Default::default()
     });
     let scene = bin.root.push(json::Scene {
@@ -390,6 +479,11 @@ fn build(
         nodes: vec![node],
     });
     bin.root.scene = Some(scene);
+    finish(bin)
+}
+
+/// Pads the BIN chunk, adds the buffer and serialises the JSON.
+fn finish(mut bin: Bin) -> Result<gltf::binary::Glb<'static>, RegenError> {
     while bin.bytes.len() % 4 != 0 {
         bin.bytes.push(0);
     }
@@ -422,19 +516,13 @@ fn build(
 fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
     use json::accessor::{ComponentType as C, Type as T};
     let n = deltas.len();
-    let mut moving: Vec<u32> = deltas
+    // Never empty: all-zero targets are left out (`prepare`).
+    let moving: Vec<u32> = deltas
         .iter()
         .enumerate()
         .filter(|(_, d)| d.iter().any(|c| c.abs() > ZERO_DELTA))
         .map(|(i, _)| i as u32)
         .collect();
-    if moving.is_empty() {
-        // A target that moves nothing (the fitted expression itself, at β = 1).
-        // glTF allows an accessor with neither buffer view nor sparse part, but
-        // common readers (the Rust `gltf` crate among them) reject it; a
-        // one-entry sparse zero means the same and is read everywhere.
-        moving.push(0);
-    }
     let accessor = if moving.len() * 16 < n * 12 {
         // Sparse: 4 index + 12 value bytes per moving vertex against 12 per vertex.
         let values: Vec<[f32; 3]> = moving.iter().map(|&i| deltas[i as usize]).collect();

@@ -26,7 +26,7 @@ mod raster;
 
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
-pub use glb::{glb_bytes, write_glb, write_glb_with, write_mesh_glb};
+pub use glb::{GlbOptions, glb_bytes, glb_bytes_with, write_glb, write_glb_with, write_mesh_glb};
 /// How durable a write is (every writer goes through [`kfm_io`]).
 pub use kfm_io::Durability;
 pub use mesh::{

@@ -34,7 +34,7 @@
 use crate::RegenError;
 use dlm::LANDMARK_COUNT;
 use model::{FaceModel, Fit};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use template::TemplateDb;
 
 /// A 2×4 matrix taking a homogeneous output-mesh vertex `(x, y, z, 1)` to image pixels.
@@ -47,14 +47,74 @@ pub type ImageFromModel = [[f64; 4]; 2];
 /// β (which sum to 1) `M + Σ_e β_e · delta_e = Σ_e β_e B_e = M`, the base mesh
 /// itself, and the weight vector "1 on expression e" shows the fitted identity
 /// wearing expression e.
+///
+/// Other target sets (the 52 ARKit units of the default template, built by
+/// `kfm`) come through [`MorphTargets::try_new`] and
+/// [`FaceMesh::with_morph_targets`]; they may carry their own rest positions
+/// (the mesh the deltas start from, e.g. the fitted identity's neutral face).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MorphTargets {
     names: Vec<String>,
     weights: Vec<f32>,
     deltas: Vec<Vec<[f32; 3]>>,
+    rest: Option<Vec<[f32; 3]>>,
 }
 
 impl MorphTargets {
+    /// Targets from parts: one name, default weight and per-vertex POSITION
+    /// delta list (posed like the mesh, metres) per target, and the rest
+    /// positions the deltas apply to (`None`: the mesh's own positions). The
+    /// writers store the rest positions as the mesh and the deltas as
+    /// targets, so with the default weights a viewer shows
+    /// `rest + Σ_t w_t · delta_t`, which should be the mesh's positions.
+    ///
+    /// # Errors
+    /// [`RegenError::InvalidFit`] when the lists differ in length, or a delta
+    /// list or the rest positions do not have `vertices` entries, or a value is not finite.
+    pub fn try_new(
+        names: Vec<String>,
+        weights: Vec<f32>,
+        deltas: Vec<Vec<[f32; 3]>>,
+        rest: Option<Vec<[f32; 3]>>,
+        vertices: usize,
+    ) -> Result<Self, RegenError> {
+        let bad = |m: String| Err(RegenError::InvalidFit(format!("morph targets: {m}")));
+        if names.len() != weights.len() || names.len() != deltas.len() {
+            return bad(format!(
+                "{} names, {} weights and {} delta lists",
+                names.len(),
+                weights.len(),
+                deltas.len()
+            ));
+        }
+        if let Some(t) = deltas.iter().position(|d| d.len() != vertices) {
+            return bad(format!(
+                "target {} has {} deltas for {vertices} vertices",
+                names[t],
+                deltas[t].len()
+            ));
+        }
+        if rest.as_ref().is_some_and(|r| r.len() != vertices) {
+            return bad(format!("the rest positions do not have {vertices} entries"));
+        }
+        let finite = weights.iter().all(|w| w.is_finite())
+            && deltas.iter().flatten().flatten().all(|c| c.is_finite())
+            && rest.iter().flatten().flatten().all(|c| c.is_finite());
+        if !finite {
+            return bad("a weight, delta or rest position is not finite".to_owned());
+        }
+        Ok(Self {
+            names,
+            weights,
+            deltas,
+            rest,
+        })
+    }
+    /// The rest positions the deltas apply to, when not the mesh's own positions.
+    #[must_use]
+    pub fn rest(&self) -> Option<&[[f32; 3]]> {
+        self.rest.as_deref()
+    }
     /// Target names (the template's expression names).
     #[must_use]
     pub fn names(&self) -> &[String] {
@@ -94,6 +154,7 @@ pub struct FaceMesh {
     landmarks: [[f64; 3]; LANDMARK_COUNT],
     image_from_model: Option<ImageFromModel>,
     morph_targets: Option<MorphTargets>,
+    pose: Option<Rotation3<f64>>,
 }
 
 impl FaceMesh {
@@ -139,6 +200,7 @@ impl FaceMesh {
             landmarks: *template.landmarks(identity, expression),
             image_from_model: None,
             morph_targets: None,
+            pose: None,
         })
     }
 
@@ -181,6 +243,29 @@ impl FaceMesh {
     #[must_use]
     pub fn morph_targets(&self) -> Option<&MorphTargets> {
         self.morph_targets.as_ref()
+    }
+    /// The head pose `R_head` the positions are posed with (`positions = R_head ·
+    /// head-frame vertex`), when the mesh comes from a fit. The glb writer puts it
+    /// on the node and writes the head-frame vertices.
+    #[must_use]
+    pub fn pose(&self) -> Option<&Rotation3<f64>> {
+        self.pose.as_ref()
+    }
+    /// The mesh with other morph targets (see [`MorphTargets::try_new`]).
+    ///
+    /// # Errors
+    /// [`RegenError::InvalidFit`] when the targets do not have one delta per vertex.
+    pub fn with_morph_targets(mut self, targets: MorphTargets) -> Result<Self, RegenError> {
+        let n = self.positions.len();
+        if targets.deltas.iter().any(|d| d.len() != n)
+            || targets.rest.as_ref().is_some_and(|r| r.len() != n)
+        {
+            return Err(RegenError::InvalidFit(format!(
+                "morph targets: not one delta per vertex ({n})"
+            )));
+        }
+        self.morph_targets = Some(targets);
+        Ok(self)
     }
     /// The landmarks projected into the image (the fitted landmarks), pixels.
     #[must_use]
@@ -317,6 +402,7 @@ pub fn regenerate_with(
             names: model.expression_names().to_vec(),
             weights: beta.iter().map(|&b| b as f32).collect(),
             deltas,
+            rest: None,
         });
     } else {
         model
@@ -343,6 +429,7 @@ pub fn regenerate_with(
         landmarks,
         image_from_model: Some(image_from_model(fit)),
         morph_targets,
+        pose: Some(fit.camera.rotation),
     })
 }
 

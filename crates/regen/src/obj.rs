@@ -4,15 +4,18 @@
 //! coordinates, when there are any) and 1-based `f v/vt/vn` triangles. OBJ's
 //! texture origin is the bottom-left corner, so `vt = (u, 1 − v)` of glTF's.
 //!
-//! With a photo, two more files go next to it: `face.mtl` (material `photo`
-//! with `map_Kd face_texture.png|jpg`, material `skin` with the neutral skin
-//! colour, see [`crate::photo`]) and the photo itself, `face_texture.png` or
-//! `.jpg`, copied byte for byte. The triangles the photo saw use `photo`, the
-//! others `skin`. All files are committed together ([`kfm_io::Transaction`]):
+//! With a photo, two more files go next to it: `face_texture.png`, the photo
+//! baked into the head's cylindrical layout ([`crate::bake`], the texture the
+//! glb embeds), and `face.mtl` with the one material `face` (`map_Kd
+//! face_texture.png`). The `v` lines stay one per mesh vertex (landmark
+//! indices hold); the `vt` lines are the layout's coordinates, seam copies
+//! included, and each `f v/vt/vn` corner names its own `vt` (u past 1 at the
+//! seam: the texture repeats in u). All files are committed together ([`kfm_io::Transaction`]):
 //! each is staged as a temporary file, then all are renamed, and when any step
 //! fails every path is left as it was.
 
-use crate::photo::{Photo, PhotoFormat, project_photo};
+use crate::bake::{UvLayout, bake_mesh};
+use crate::photo::{Photo, PhotoFormat};
 use crate::{FaceMesh, RegenError};
 use kfm_io::{Durability, Transaction};
 use std::io::{self, Write};
@@ -24,22 +27,23 @@ fn stem_of(path: &Path) -> String {
         .map_or_else(|| "face".into(), |s| s.to_string_lossy().into_owned())
 }
 
-/// The files an OBJ at `path` writes besides itself: with a photo of
-/// `format`, `{stem}.mtl` and `{stem}_texture.{png|jpg}` next to it; none
-/// without. For guards that must check every output before anything is written.
+/// The files an OBJ at `path` writes besides itself: with a photo,
+/// `{stem}.mtl` and `{stem}_texture.png` (the baked texture, PNG whatever the
+/// photo's `format`) next to it; none without. For guards that must check
+/// every output before anything is written.
 #[must_use]
 pub fn obj_side_files(path: &Path, photo: Option<PhotoFormat>) -> Vec<PathBuf> {
-    photo.map_or_else(Vec::new, |format| {
-        let (texture, mtl) = side_paths(path, format);
+    photo.map_or_else(Vec::new, |_| {
+        let (texture, mtl) = side_paths(path);
         vec![texture, mtl]
     })
 }
 
 /// The texture and the material file of an OBJ at `path`.
-fn side_paths(path: &Path, format: PhotoFormat) -> (PathBuf, PathBuf) {
+fn side_paths(path: &Path) -> (PathBuf, PathBuf) {
     let stem = stem_of(path);
     (
-        path.with_file_name(format!("{stem}_texture.{}", format.extension())),
+        path.with_file_name(format!("{stem}_texture.png")),
         path.with_file_name(format!("{stem}.mtl")),
     )
 }
@@ -57,56 +61,36 @@ pub fn obj_files(
 ) -> Result<Vec<(PathBuf, Vec<u8>)>, RegenError> {
     let stem = stem_of(path);
     let mut files = Vec::new();
-    let mut uvs = mesh.uvs().map(<[_]>::to_vec);
-    let mut textured = None;
+    let mut texture = None;
     let mut mtl_name = None;
     if let Some(photo) = photo {
-        let projection = project_photo(mesh, photo)?;
-        let (texture_path, mtl_path) = side_paths(path, photo.format());
+        let baked = bake_mesh(mesh, photo)?;
+        let (texture_path, mtl_path) = side_paths(path);
         let texture_name = texture_path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        files.push((texture_path, photo.encoded().to_vec()));
-        let skin = projection.skin().map(|c| f64::from(c) / 255.0);
+        files.push((texture_path, baked.png));
         let mut mtl = Vec::new();
         writeln!(
             mtl,
-            "# kfm-regen: the photo for the triangles it saw, skin colour elsewhere"
+            "# kfm-regen: the photo baked into the head's cylindrical layout\n\
+             newmtl face\nKa 0 0 0\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd {texture_name}"
         )
-        .and_then(|()| {
-            writeln!(
-                mtl,
-                "newmtl photo\nKa 0 0 0\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd {texture_name}\n"
-            )
-        })
-        .and_then(|()| {
-            writeln!(
-                mtl,
-                "newmtl skin\nKa 0 0 0\nKd {:.4} {:.4} {:.4}\nKs 0 0 0\nillum 1",
-                skin[0], skin[1], skin[2]
-            )
-        })
         .map_err(|source| RegenError::Write {
             path: mtl_path.clone(),
             source,
         })?;
         files.push((mtl_path, mtl));
-        uvs = Some(projection.uvs().to_vec());
-        textured = Some(projection.textured().to_vec());
+        texture = Some(baked.layout);
         mtl_name = Some(format!("{stem}.mtl"));
     }
     let mut body = Vec::new();
-    write_body(
-        &mut body,
-        mesh,
-        uvs.as_deref(),
-        textured.as_deref(),
-        mtl_name.as_deref(),
-    )
-    .map_err(|source| RegenError::Write {
-        path: path.to_path_buf(),
-        source,
+    write_body(&mut body, mesh, texture.as_ref(), mtl_name.as_deref()).map_err(|source| {
+        RegenError::Write {
+            path: path.to_path_buf(),
+            source,
+        }
     })?;
     files.push((path.to_path_buf(), body));
     Ok(files)
@@ -147,8 +131,7 @@ pub fn write_obj_with(
 fn write_body(
     w: &mut dyn Write,
     mesh: &FaceMesh,
-    uvs: Option<&[[f32; 2]]>,
-    textured: Option<&[bool]>,
+    layout: Option<&UvLayout>,
     mtl: Option<&str>,
 ) -> io::Result<()> {
     writeln!(
@@ -168,36 +151,44 @@ fn write_body(
     for n in mesh.normals() {
         writeln!(w, "vn {} {} {}", n[0], n[1], n[2])?;
     }
-    if let Some(uvs) = uvs {
-        for t in uvs {
-            writeln!(w, "vt {} {}", t[0], 1.0 - t[1])?;
-        }
-    }
-    let face = |w: &mut dyn Write, t: &[u32; 3]| -> io::Result<()> {
-        let [a, b, c] = t.map(|i| i + 1);
-        if uvs.is_some() {
-            writeln!(w, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}")
-        } else {
-            writeln!(w, "f {a}//{a} {b}//{b} {c}//{c}")
-        }
-    };
-    match textured {
-        Some(lit) => {
-            for (name, want) in [("photo", true), ("skin", false)] {
-                writeln!(w, "usemtl {name}")?;
-                for (t, _) in mesh
-                    .triangles()
-                    .iter()
-                    .zip(lit)
-                    .filter(|(_, l)| **l == want)
-                {
-                    face(w, t)?;
+    match layout {
+        Some(layout) => {
+            for t in layout.uvs() {
+                writeln!(w, "vt {} {}", t[0], 1.0 - t[1])?;
+            }
+            writeln!(w, "usemtl face")?;
+            // Layout index k ≥ n is a seam copy of vertex duplicates[k − n].
+            let n = mesh.positions().len();
+            let vertex = |k: u32| -> u32 {
+                if (k as usize) < n {
+                    k
+                } else {
+                    layout.duplicates()[k as usize - n]
                 }
+            };
+            for t in layout.triangles() {
+                let [a, b, c] = t.map(|k| (vertex(k) + 1, k + 1));
+                writeln!(
+                    w,
+                    "f {}/{}/{} {}/{}/{} {}/{}/{}",
+                    a.0, a.1, a.0, b.0, b.1, b.0, c.0, c.1, c.0
+                )?;
             }
         }
         None => {
+            let uvs = mesh.uvs();
+            if let Some(uvs) = uvs {
+                for t in uvs {
+                    writeln!(w, "vt {} {}", t[0], 1.0 - t[1])?;
+                }
+            }
             for t in mesh.triangles() {
-                face(w, t)?;
+                let [a, b, c] = t.map(|i| i + 1);
+                if uvs.is_some() {
+                    writeln!(w, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}")?;
+                } else {
+                    writeln!(w, "f {a}//{a} {b}//{b} {c}//{c}")?;
+                }
             }
         }
     }

@@ -13,10 +13,10 @@
 //! them) and they project inside the photo. Every other triangle would smear
 //! the pixels of whatever covers it, so it gets a neutral skin colour instead —
 //! the median photo colour on the cheeks (between the jaw line and the lower
-//! nose), or [`DEFAULT_SKIN`] when those are not in the photo. The writers put
-//! the two kinds of triangles into two primitives (glTF) or two material groups
-//! (OBJ) sharing the same vertices: valid glTF that Blender and three.js import
-//! as one object with two materials.
+//! nose), or [`DEFAULT_SKIN`] when those are not in the photo. The preview
+//! draws with this projection; the glb and OBJ writers instead embed the photo
+//! baked into the head's own layout ([`crate::bake::bake_mesh`]), one
+//! material on one primitive.
 
 use crate::raster::DepthBuffer;
 use crate::{FaceMesh, RegenError, project};

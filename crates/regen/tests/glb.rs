@@ -4,7 +4,8 @@
 mod common;
 
 use regen::{
-    Photo, RegenOptions, glb_bytes, project, regenerate, regenerate_with, write_glb, write_mesh_glb,
+    GlbOptions, Photo, RegenOptions, glb_bytes, glb_bytes_with, project, regenerate,
+    regenerate_with, write_glb, write_mesh_glb,
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -58,6 +59,69 @@ fn positions(doc: &gltf::Gltf, prim: &gltf::Primitive<'_>) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// The node's rotation as a matrix (identity when it has none).
+fn node_rotation(doc: &gltf::Gltf) -> nalgebra::Matrix3<f64> {
+    let node = doc.nodes().next().expect("a node");
+    let (t, [x, y, z, w], s) = node.transform().decomposed();
+    assert_eq!((t, s), ([0.0; 3], [1.0; 3]), "only a rotation on the node");
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        f64::from(w),
+        f64::from(x),
+        f64::from(y),
+        f64::from(z),
+    ));
+    *q.to_rotation_matrix().matrix()
+}
+
+/// Vertex data through the node's transform: scene coordinates.
+fn scene(doc: &gltf::Gltf, data: &[[f32; 3]]) -> Vec<[f64; 3]> {
+    let r = node_rotation(doc);
+    data.iter()
+        .map(|p| (r * nalgebra::Vector3::from(p.map(f64::from))).into())
+        .collect()
+}
+
+#[track_caller]
+fn assert_close(a: &[[f64; 3]], b: &[[f32; 3]], tol: f64) {
+    assert_eq!(a.len(), b.len());
+    for (k, (p, q)) in a.iter().zip(b).enumerate() {
+        for c in 0..3 {
+            assert!(
+                (p[c] - f64::from(q[c])).abs() <= tol,
+                "vertex {k}: {p:?} vs {q:?}"
+            );
+        }
+    }
+}
+
+/// The vertices an importer that makes one vertex per (primitive, used glTF
+/// vertex) creates — Blender's glTF importer does this: it keeps each
+/// primitive's used vertices in index order and splits those shared by
+/// primitives. Returns the glTF vertex behind each imported vertex.
+fn importer_vertices(doc: &gltf::Gltf) -> Vec<u32> {
+    let blob = doc.blob.as_deref().unwrap();
+    let mut out = Vec::new();
+    for mesh in doc.meshes() {
+        for p in mesh.primitives() {
+            let mut used: Vec<u32> = p
+                .reader(|_| Some(blob))
+                .read_indices()
+                .unwrap()
+                .into_u32()
+                .collect();
+            used.sort_unstable();
+            used.dedup();
+            out.extend(used);
+        }
+    }
+    out
+}
+
+fn extras(doc: &gltf::Gltf) -> serde_json::Value {
+    let gmesh = doc.meshes().next().unwrap();
+    serde_json::from_str(gmesh.extras().as_ref().unwrap().get()).unwrap()
+}
+
 #[test]
 fn plain_glb_round_trips_and_validates() {
     let db = common::template();
@@ -83,23 +147,23 @@ fn plain_glb_round_trips_and_validates() {
     let p = &prims[0];
     let pos = p.get(&gltf::Semantic::Positions).unwrap();
     assert_eq!(pos.count(), mesh.positions().len());
-    // min/max are the exact bounds.
+    let written = positions(&doc, p);
+    // min/max are the exact bounds of what is written.
     let min: Vec<f32> = serde_json::from_value(pos.min().unwrap()).unwrap();
     let max: Vec<f32> = serde_json::from_value(pos.max().unwrap()).unwrap();
     for c in 0..3 {
-        let lo = mesh
-            .positions()
-            .iter()
-            .map(|q| q[c])
-            .fold(f32::INFINITY, f32::min);
-        let hi = mesh
-            .positions()
+        let lo = written.iter().map(|q| q[c]).fold(f32::INFINITY, f32::min);
+        let hi = written
             .iter()
             .map(|q| q[c])
             .fold(f32::NEG_INFINITY, f32::max);
         assert_eq!((min[c], max[c]), (lo, hi));
     }
-    assert_eq!(positions(&doc, p), mesh.positions());
+    // The pose is on the node: the node's rotation is R_head, and the scene
+    // shows the posed mesh.
+    let r = node_rotation(&doc);
+    assert!((r - fit.camera.rotation.matrix()).amax() < 1e-6);
+    assert_close(&scene(&doc, &written), mesh.positions(), 1e-6);
     let blob = doc.blob.as_deref().unwrap();
     let indices: Vec<u32> = p
         .reader(|_| Some(blob))
@@ -109,23 +173,48 @@ fn plain_glb_round_trips_and_validates() {
         .collect();
     assert_eq!(indices, mesh.triangles().as_flattened());
     let normals: Vec<[f32; 3]> = p.reader(|_| Some(blob)).read_normals().unwrap().collect();
-    assert_eq!(normals, mesh.normals());
+    assert_close(&scene(&doc, &normals), mesh.normals(), 1e-6);
     // The template's uvs are carried as TEXCOORD_0.
     assert!(p.get(&gltf::Semantic::TexCoords(0)).is_some());
     assert!(p.morph_targets().next().is_none());
     // The landmark vertices of the glb project to the fitted landmarks.
-    let extras: serde_json::Value =
-        serde_json::from_str(gmesh.extras().as_ref().unwrap().get()).unwrap();
-    let lv: Vec<u32> = serde_json::from_value(extras["landmarkVertices"].clone()).unwrap();
+    let lv: Vec<u32> = serde_json::from_value(extras(&doc)["landmarkVertices"].clone()).unwrap();
     assert_eq!(lv, mesh.landmark_vertices());
-    let glb_pos = positions(&doc, p);
+    let glb_pos = scene(&doc, &written);
     let m = mesh.image_from_model().unwrap();
     for (k, &v) in lv.iter().enumerate() {
-        let a = project(m, glb_pos[v as usize].map(f64::from));
+        let a = project(m, glb_pos[v as usize]);
         let b = project(m, mesh.landmarks()[k]);
         assert!((a[0] - b[0]).abs() < 0.01 && (a[1] - b[1]).abs() < 0.01);
     }
     validate(&path);
+
+    // Baked pose: the posed vertices themselves, no node transform.
+    let bytes = glb_bytes_with(&mesh, None, &GlbOptions { bake_pose: true }).unwrap();
+    let doc = read_back(&bytes);
+    assert!(doc.nodes().next().unwrap().rotation().is_none_or_identity());
+    let p = doc.meshes().next().unwrap().primitives().next().unwrap();
+    assert_eq!(positions(&doc, &p), mesh.positions());
+}
+
+/// `Option<rotation>` of a node: absent or the identity.
+trait NoRotation {
+    fn is_none_or_identity(&self) -> bool;
+}
+impl NoRotation for Option<[f32; 4]> {
+    fn is_none_or_identity(&self) -> bool {
+        self.is_none_or(|q| q == [0.0, 0.0, 0.0, 1.0])
+    }
+}
+
+trait NodeRotation {
+    fn rotation(&self) -> Option<[f32; 4]>;
+}
+impl NodeRotation for gltf::Node<'_> {
+    fn rotation(&self) -> Option<[f32; 4]> {
+        let (_, q, _) = self.transform().decomposed();
+        (q != [0.0, 0.0, 0.0, 1.0]).then_some(q)
+    }
 }
 
 #[test]
@@ -136,43 +225,33 @@ fn morph_targets_round_trip_and_validate() {
     let bytes = glb_bytes(&mesh, None).unwrap();
     let doc = read_back(&bytes);
     let gmesh = doc.meshes().next().unwrap();
-    let extras: serde_json::Value =
-        serde_json::from_str(gmesh.extras().as_ref().unwrap().get()).unwrap();
-    assert_eq!(
-        extras["targetNames"],
-        serde_json::json!(db.expression_names())
-    );
-    let weights: Vec<f32> = gmesh.weights().unwrap().to_vec();
-    assert_eq!(
-        weights,
-        fit.expression_weights
-            .iter()
-            .map(|&b| b as f32)
-            .collect::<Vec<_>>()
-    );
-    let blob = doc.blob.as_deref().unwrap();
     let targets = mesh.morph_targets().unwrap();
+    // Every target the typical fit moves is written, with its name and weight.
+    let moving: Vec<usize> = (0..targets.len())
+        .filter(|&e| targets.deltas()[e].iter().flatten().any(|c| c.abs() > 1e-7))
+        .collect();
+    let names: Vec<&String> = moving.iter().map(|&e| &targets.names()[e]).collect();
+    assert_eq!(extras(&doc)["targetNames"], serde_json::json!(names));
+    let weights: Vec<f32> = gmesh.weights().unwrap().to_vec();
+    let want: Vec<f32> = moving
+        .iter()
+        .map(|&e| fit.expression_weights[e] as f32)
+        .collect();
+    assert_eq!(weights, want);
+    let blob = doc.blob.as_deref().unwrap();
     let mut sparse = 0;
-    for p in gmesh.primitives() {
-        let read: Vec<_> = p.reader(|_| Some(blob)).read_morph_targets().collect();
-        assert_eq!(read.len(), db.expression_count());
-        for (e, (pos, _, _)) in read.into_iter().enumerate() {
-            let got: Vec<[f32; 3]> = pos.unwrap().collect();
-            assert_eq!(got.len(), mesh.positions().len());
-            for (g, want) in got.iter().zip(&targets.deltas()[e]) {
-                for c in 0..3 {
-                    assert!(
-                        (g[c] - want[c]).abs() <= 1e-7,
-                        "target {e}: {g:?} vs {want:?}"
-                    );
-                }
-            }
-        }
-        sparse += p
-            .morph_targets()
-            .filter(|t| t.positions().unwrap().sparse().is_some())
-            .count();
+    let p = gmesh.primitives().next().unwrap();
+    let read: Vec<_> = p.reader(|_| Some(blob)).read_morph_targets().collect();
+    assert_eq!(read.len(), moving.len());
+    for (k, (pos, _, _)) in read.into_iter().enumerate() {
+        let got: Vec<[f32; 3]> = pos.unwrap().collect();
+        // Written in the head frame, the node's rotation poses them.
+        assert_close(&scene(&doc, &got), &targets.deltas()[moving[k]], 1e-7);
     }
+    sparse += p
+        .morph_targets()
+        .filter(|t| t.positions().unwrap().sparse().is_some())
+        .count();
     // Expressions move only the front of the test head: those targets are sparse.
     assert!(sparse > 0);
     let dir = tempfile::tempdir().unwrap();
@@ -182,10 +261,11 @@ fn morph_targets_round_trip_and_validate() {
 }
 
 #[test]
-fn textured_glb_embeds_the_photo_and_validates() {
+fn textured_glb_is_one_primitive_with_the_baked_texture_and_validates() {
     let db = common::template();
     let fit = common::typical_fit(&db);
     let mesh = regenerate(&db, &fit).unwrap();
+    let n = mesh.positions().len();
     let dir = tempfile::tempdir().unwrap();
     // PNG made in memory, JPEG read from a file.
     let png = Photo::from_rgb(common::photo_image(640, 480)).unwrap();
@@ -202,56 +282,58 @@ fn textured_glb_embeds_the_photo_and_validates() {
         let gltf::image::Source::View { view, mime_type } = image.source() else {
             panic!("image not embedded")
         };
-        assert_eq!(mime_type, photo.format().mime_type());
+        // The baked texture, whatever the photo's format.
+        assert_eq!(mime_type, "image/png");
         let blob = doc.blob.as_deref().unwrap();
+        let embedded = &blob[view.offset()..view.offset() + view.length()];
+        let baked = regen::bake::bake_mesh(&mesh, &photo).unwrap();
+        assert_eq!(embedded, &baked.png[..]);
+        let tex = image::load_from_memory(embedded).unwrap();
         assert_eq!(
-            &blob[view.offset()..view.offset() + view.length()],
-            photo.encoded()
+            (tex.width(), tex.height()),
+            (regen::bake::BAKE_WIDTH, regen::bake::BAKE_HEIGHT)
         );
+        // One primitive, textured; the sampler repeats in u.
         let prims: Vec<_> = doc.meshes().next().unwrap().primitives().collect();
-        // Seen triangles with the photo, the back of the head in skin colour.
-        assert_eq!(prims.len(), 2);
-        assert!(
-            prims[0]
-                .material()
-                .pbr_metallic_roughness()
-                .base_color_texture()
-                .is_some()
-        );
-        assert!(
-            prims[1]
-                .material()
-                .pbr_metallic_roughness()
-                .base_color_texture()
-                .is_none()
-        );
-        let count = |p: &gltf::Primitive<'_>| p.indices().unwrap().count() / 3;
-        assert_eq!(count(&prims[0]) + count(&prims[1]), mesh.triangles().len());
-        assert!(
-            count(&prims[0]) > mesh.triangles().len() / 4,
-            "most of the front is textured"
-        );
-        assert!(
-            count(&prims[1]) > mesh.triangles().len() / 4,
-            "the back is not"
-        );
-        // Both primitives use the same vertices.
+        assert_eq!(prims.len(), 1);
+        let info = prims[0]
+            .material()
+            .pbr_metallic_roughness()
+            .base_color_texture()
+            .expect("textured");
         assert_eq!(
-            prims[0].get(&gltf::Semantic::Positions).unwrap().index(),
-            prims[1].get(&gltf::Semantic::Positions).unwrap().index()
+            info.texture().sampler().wrap_s(),
+            gltf::texture::WrappingMode::Repeat
         );
-        // Texture coordinates are each vertex's pixel.
-        let uvs: Vec<[f32; 2]> = prims[0]
-            .reader(|_| Some(blob))
-            .read_tex_coords(0)
-            .unwrap()
-            .into_f32()
-            .collect();
+        // Every triangle, the original vertices first, then the seam copies.
+        assert_eq!(
+            prims[0].indices().unwrap().count() / 3,
+            mesh.triangles().len()
+        );
+        let written = positions(&doc, &prims[0]);
+        let dups = baked.layout.duplicates();
+        assert!(!dups.is_empty(), "the test head has a seam at the back");
+        assert_eq!(written.len(), n + dups.len());
+        let posed = scene(&doc, &written);
+        assert_close(&posed[..n], mesh.positions(), 1e-6);
+        for (k, &orig) in dups.iter().enumerate() {
+            assert_eq!(written[n + k], written[orig as usize]);
+        }
+        // An importer makes exactly the vertices written, in order: the
+        // landmark vertices are valid for the primitive as written.
+        let imported = importer_vertices(&doc);
+        assert_eq!(imported, (0..written.len() as u32).collect::<Vec<_>>());
+        let lv: Vec<u32> =
+            serde_json::from_value(extras(&doc)["landmarkVertices"].clone()).unwrap();
         let m = mesh.image_from_model().unwrap();
-        for (uv, p) in uvs.iter().zip(mesh.positions()).step_by(11) {
-            let px = project(m, p.map(f64::from));
-            assert!((f64::from(uv[0]) - (px[0] + 0.5) / 640.0).abs() < 1e-6);
-            assert!((f64::from(uv[1]) - (px[1] + 0.5) / 480.0).abs() < 1e-6);
+        for (k, &v) in lv.iter().enumerate() {
+            let a = project(m, posed[imported[v as usize] as usize]);
+            let b = project(m, mesh.landmarks()[k]);
+            assert!((a[0] - b[0]).abs() < 0.01 && (a[1] - b[1]).abs() < 0.01);
+        }
+        // Morph targets cover the seam copies too.
+        for t in prims[0].reader(|_| Some(blob)).read_morph_targets() {
+            assert_eq!(t.0.unwrap().count(), written.len());
         }
         validate(&path);
     }
@@ -266,6 +348,7 @@ fn template_mesh_glb_validates() {
     let doc = read_back(&std::fs::read(&path).unwrap());
     let p = doc.meshes().next().unwrap().primitives().next().unwrap();
     assert_eq!(positions(&doc, &p), db.vertices(2, 1));
+    assert!(doc.nodes().next().unwrap().rotation().is_none_or_identity());
     validate(&path);
     // Out of range is an error, and no file appears.
     let bad = dir.path().join("bad.glb");
@@ -290,10 +373,10 @@ fn a_photo_needs_a_camera() {
     ));
 }
 
-/// At β = one expression, that expression's target moves nothing: the glb must
-/// still be read by strict readers (the `gltf` crate) and the validator.
+/// At β = one expression, that expression's target moves nothing: it is not
+/// written, and `extras.droppedTargets` says so.
 #[test]
-fn an_all_zero_morph_target_is_readable() {
+fn an_all_zero_morph_target_is_left_out_and_named() {
     let db = common::template();
     let one_hot = common::fit(
         &db,
@@ -306,12 +389,16 @@ fn an_all_zero_morph_target_is_readable() {
     let mesh = regenerate(&db, &one_hot).unwrap();
     let bytes = glb_bytes(&mesh, None).unwrap();
     let doc = read_back(&bytes);
-    let blob = doc.blob.as_deref().unwrap();
+    let names = db.expression_names();
+    let ex = extras(&doc);
+    assert_eq!(ex["droppedTargets"], serde_json::json!([names[1]]));
+    let written: Vec<String> = serde_json::from_value(ex["targetNames"].clone()).unwrap();
+    assert!(!written.contains(&names[1]));
     let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
-    let targets: Vec<_> = prim.reader(|_| Some(blob)).read_morph_targets().collect();
-    let zero: Vec<[f32; 3]> = targets.into_iter().nth(1).unwrap().0.unwrap().collect();
-    assert_eq!(zero.len(), mesh.positions().len());
-    assert!(zero.iter().all(|d| *d == [0.0; 3]));
+    assert_eq!(prim.morph_targets().count(), written.len());
+    let weights = doc.meshes().next().unwrap().weights().unwrap().to_vec();
+    assert_eq!(weights.len(), written.len());
+    assert!(weights.iter().all(|&w| w == 0.0));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("zero.glb");
     kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();

@@ -3,9 +3,7 @@
 mod common;
 
 use regen::preview::PANEL;
-use regen::{
-    Photo, PreviewInput, RegenError, preview, project, regenerate, write_obj, write_preview,
-};
+use regen::{Photo, PreviewInput, RegenError, preview, regenerate, write_obj, write_preview};
 
 fn load(path: &std::path::Path) -> (Vec<tobj::Model>, Vec<tobj::Material>) {
     let opts = tobj::LoadOptions {
@@ -18,7 +16,7 @@ fn load(path: &std::path::Path) -> (Vec<tobj::Model>, Vec<tobj::Material>) {
 }
 
 #[test]
-fn textured_obj_has_mtl_texture_and_two_material_groups() {
+fn textured_obj_has_the_baked_texture_and_one_material() {
     let db = common::template();
     let fit = common::typical_fit(&db);
     let mesh = regenerate(&db, &fit).unwrap();
@@ -26,22 +24,22 @@ fn textured_obj_has_mtl_texture_and_two_material_groups() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("face.obj");
     write_obj(&path, &mesh, Some(&photo)).unwrap();
+    // The texture the glb embeds: the photo baked into the head's layout.
+    let baked = regen::bake::bake_mesh(&mesh, &photo).unwrap();
     assert_eq!(
         std::fs::read(dir.path().join("face_texture.png")).unwrap(),
-        photo.encoded()
+        baked.png
     );
     let (models, materials) = load(&path);
     let names: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
-    assert_eq!(names, ["photo", "skin"]);
+    assert_eq!(names, ["face"]);
     assert_eq!(
         materials[0].diffuse_texture.as_deref(),
         Some("face_texture.png")
     );
-    // One model per material group; together all triangles, vertices as written.
-    let triangles: usize = models.iter().map(|m| m.mesh.indices.len() / 3).sum();
-    assert_eq!(triangles, mesh.triangles().len());
-    assert_eq!(models.len(), 2);
-    // The vertex lists as written (tobj compacts them per group).
+    assert_eq!(models.len(), 1);
+    assert_eq!(models[0].mesh.indices.len() / 3, mesh.triangles().len());
+    // One `v` per mesh vertex (landmark indices hold), one `vt` per layout vertex.
     let text = std::fs::read_to_string(&path).unwrap();
     let rows = |tag: &str| -> Vec<Vec<f64>> {
         text.lines()
@@ -50,23 +48,45 @@ fn textured_obj_has_mtl_texture_and_two_material_groups() {
             .collect()
     };
     let (v, vt) = (rows("v "), rows("vt "));
+    let n = mesh.positions().len();
     assert_eq!(
         (v.len(), vt.len(), rows("vn ").len()),
-        (
-            mesh.positions().len(),
-            mesh.positions().len(),
-            mesh.positions().len()
-        )
+        (n, baked.layout.uvs().len(), n)
     );
-    let m_img = mesh.image_from_model().unwrap();
+    assert!(vt.len() > n, "seam copies of texture coordinates");
     for (k, p) in mesh.positions().iter().enumerate() {
         for c in 0..3 {
             assert!((v[k][c] - f64::from(p[c])).abs() < 1e-6);
         }
-        // vt = (u, 1 − v) of the photo projection.
-        let px = project(m_img, p.map(f64::from));
-        assert!((vt[k][0] - (px[0] + 0.5) / 640.0).abs() < 1e-5);
-        assert!((vt[k][1] - (1.0 - (px[1] + 0.5) / 480.0)).abs() < 1e-5);
+    }
+    // Faces: v/vt/vn with v the original vertex of the layout's vt.
+    let faces: Vec<Vec<[usize; 3]>> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("f "))
+        .map(|l| {
+            l.split_whitespace()
+                .map(|c| {
+                    let i: Vec<usize> = c.split('/').map(|x| x.parse().unwrap()).collect();
+                    [i[0] - 1, i[1] - 1, i[2] - 1]
+                })
+                .collect()
+        })
+        .collect();
+    for (f, t) in faces.iter().zip(baked.layout.triangles()) {
+        for (corner, &k) in f.iter().zip(t) {
+            assert_eq!(corner[1], k as usize);
+            let orig = if corner[1] < n {
+                corner[1]
+            } else {
+                baked.layout.duplicates()[corner[1] - n] as usize
+            };
+            assert_eq!((corner[0], corner[2]), (orig, orig));
+        }
+    }
+    // vt = (u, 1 − v) of the layout.
+    for (t, uv) in vt.iter().zip(baked.layout.uvs()) {
+        assert!((t[0] - f64::from(uv[0])).abs() < 1e-6);
+        assert!((t[1] - (1.0 - f64::from(uv[1]))).abs() < 1e-6);
     }
 }
 

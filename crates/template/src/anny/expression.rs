@@ -16,7 +16,9 @@ pub struct Expression {
     pub units: &'static [(&'static str, f64)],
 }
 
-/// The 52 ARKit face units (file stems of the `.target` files).
+/// The 52 ARKit face units (file stems of the `.target` files), spelt as
+/// ARKit's `ARFaceAnchor.BlendShapeLocation` raw values (`jawOpen`,
+/// `mouthSmileLeft`, …), in alphabetical order.
 pub const FACE_UNITS: [&str; 52] = [
     "browDownLeft",
     "browDownRight",
@@ -203,6 +205,36 @@ pub const EXPRESSIONS: [Expression; 20] = [
     },
 ];
 
+/// The ARKit blendshape coefficients of expression weights β of the default
+/// template: every template expression `e` is `Σ_u w_eu · U_u` over the 52
+/// face units ([`EXPRESSIONS`]), and a fitted face is `Σ_e β_e` of them, so
+///
+/// ```text
+/// c_u = Σ_e β_e · w_eu          (u in FACE_UNITS order)
+/// ```
+///
+/// reproduces the fitted expression exactly: `Σ_u c_u · U_u = Σ_e β_e · D_e`
+/// with `D_e` the expression offsets the database was built from. Returns
+/// `None` when `weights` does not have one weight per expression (20). The
+/// coefficients are ARKit's only for meshes built from these units — the
+/// default template; another template's expressions are meshes of their own
+/// with no unit decomposition, so callers must not apply this to them.
+#[must_use]
+pub fn arkit_coefficients(weights: &[f64]) -> Option<[f64; 52]> {
+    if weights.len() != EXPRESSIONS.len() {
+        return None;
+    }
+    let mut c = [0.0; 52];
+    for (e, &b) in EXPRESSIONS.iter().zip(weights) {
+        for &(unit, w) in e.units {
+            if let Some(k) = FACE_UNITS.iter().position(|u| *u == unit) {
+                c[k] += b * w;
+            }
+        }
+    }
+    Some(c)
+}
+
 /// Entry of a face unit in the wheel.
 #[must_use]
 pub fn unit_entry(unit: &str) -> String {
@@ -228,6 +260,29 @@ mod tests {
         }
         assert!(EXPRESSIONS[0].units.is_empty());
         assert!(EXPRESSIONS[1..].iter().all(|e| !e.units.is_empty()));
+    }
+
+    #[test]
+    fn arkit_coefficients_sum_the_unit_weights() {
+        assert_eq!(arkit_coefficients(&[0.0; 19]), None);
+        let mut beta = [0.0; 20];
+        assert_eq!(arkit_coefficients(&beta), Some([0.0; 52]));
+        // Half smile, half grin: mouthSmileLeft = 0.5 · 0.8 + 0.5 · 1.0.
+        beta[2] = 0.5;
+        beta[17] = 0.5;
+        let c = arkit_coefficients(&beta).unwrap();
+        let at = |name: &str| c[FACE_UNITS.iter().position(|u| *u == name).unwrap()];
+        assert!((at("mouthSmileLeft") - 0.9).abs() < 1e-15);
+        assert!((at("jawOpen") - 0.125).abs() < 1e-15);
+        assert_eq!(at("browDownLeft"), 0.0);
+        // Linear in β.
+        let mut twice = beta;
+        twice.iter_mut().for_each(|b| *b *= 2.0);
+        let c2 = arkit_coefficients(&twice).unwrap();
+        assert!(c.iter().zip(&c2).all(|(a, b)| (2.0 * a - b).abs() < 1e-15));
+        let mut sorted = FACE_UNITS;
+        sorted.sort_unstable();
+        assert_eq!(sorted, FACE_UNITS);
     }
 
     #[test]
