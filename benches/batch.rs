@@ -69,6 +69,8 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
                     preview: None,
                     photo: None,
                     durability: Durability::NoSync,
+                    morph_targets: kfm::MorphTargetSet::Expressions,
+                    bake_pose: false,
                 };
                 kfm::write_fit(&**db, &fit, &outputs).expect("write");
             });

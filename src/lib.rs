@@ -46,9 +46,10 @@ pub use psks;
 pub use regen;
 pub use template;
 
+pub mod arkit;
 mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
 pub use model::{Fit, FitError};
-pub use output::{FitOutputs, FitReport, OutputError, caption, write_fit};
+pub use output::{FitOutputs, FitReport, MorphTargetSet, OutputError, caption, write_fit};
 pub use regen::MeshFormat;

@@ -22,13 +22,33 @@ pub struct FitReport<'a> {
     /// a report and a mesh from different runs (a run killed between the
     /// two renames) disagree here.
     pub mesh_sha256: &'a str,
-    /// 68 indices into the POSITION accessor of the first primitive of the
-    /// first mesh in the output (OBJ: 0-based `v` lines).
+    /// 68 indices into the POSITION accessor of the glb's one primitive (the
+    /// vertices as written: seam copies of a textured glb come after them;
+    /// OBJ: 0-based `v` lines).
     pub landmark_vertices: &'a [u32],
     /// Maps an output-mesh vertex `(x, y, z, 1)` to image pixels: the scaled
     /// orthographic projection `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (orthogonal
-    /// rows of equal norm), see [`regen::image_from_model`].
+    /// rows of equal norm), see [`regen::image_from_model`]. A glb's vertices
+    /// are in the head frame with the pose on the node: apply the node's
+    /// rotation first (its scene coordinates are the output mesh).
     pub image_from_model: regen::ImageFromModel,
+    /// ARKit's 52 blendshape coefficients of the fitted expression, by ARKit
+    /// name (`c_u = Σ_e β_e · w_eu`, exact for the default template, whose
+    /// expressions are made of these units; absent for other templates, whose
+    /// expressions have no such decomposition). See [`crate::arkit`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arkit: Option<std::collections::BTreeMap<&'static str, f64>>,
+}
+
+/// Which morph targets a glb gets.
+#[derive(Debug, Clone, Copy, Default)]
+pub enum MorphTargetSet<'a> {
+    /// The fitted identity's template expressions, at the fitted β (the default).
+    #[default]
+    Expressions,
+    /// The 52 ARKit units on the fitted identity's neutral face, at the fitted
+    /// ARKit coefficients (default template only; [`crate::arkit`]).
+    Arkit(&'a crate::arkit::ArkitUnits),
 }
 
 /// Where the outputs of one fit go, and how.
@@ -48,6 +68,11 @@ pub struct FitOutputs<'a> {
     pub photo: Option<&'a Photo>,
     /// Whether each file is fsynced before its rename.
     pub durability: Durability,
+    /// The glb's morph targets.
+    pub morph_targets: MorphTargetSet<'a>,
+    /// Write posed vertices instead of the head frame with the pose on the
+    /// glb's node ([`regen::GlbOptions::bake_pose`]).
+    pub bake_pose: bool,
 }
 
 /// Why the outputs of a fit could not be written.
@@ -103,10 +128,22 @@ pub fn write_fit(
         });
     }
     let files: Vec<(PathBuf, Vec<u8>)> = match outputs.format {
-        MeshFormat::Glb => vec![(
-            outputs.mesh.to_path_buf(),
-            regen::glb_bytes(&mesh, outputs.photo)?,
-        )],
+        MeshFormat::Glb => {
+            let options = regen::GlbOptions {
+                bake_pose: outputs.bake_pose,
+            };
+            let bytes = match outputs.morph_targets {
+                MorphTargetSet::Expressions => {
+                    regen::glb_bytes_with(&mesh, outputs.photo, &options)?
+                }
+                MorphTargetSet::Arkit(units) => {
+                    let targets = units.morph_targets(template, fit, &mesh)?;
+                    let arkit = mesh.clone().with_morph_targets(targets)?;
+                    regen::glb_bytes_with(&arkit, outputs.photo, &options)?
+                }
+            };
+            vec![(outputs.mesh.to_path_buf(), bytes)]
+        }
         MeshFormat::Obj => regen::obj_files(outputs.mesh, &mesh, outputs.photo)?,
     };
     let mesh_sha256 = files
@@ -121,6 +158,8 @@ pub fn write_fit(
         mesh_sha256: &mesh_sha256,
         landmark_vertices: mesh.landmark_vertices(),
         image_from_model: regen::image_from_model(fit),
+        arkit: crate::arkit::fit_arkit(template, fit)
+            .map(|c| crate::arkit::ARKIT_NAMES.iter().copied().zip(c).collect()),
     };
     let mut report = serde_json::to_vec_pretty(&report).map_err(|source| OutputError::Report {
         path: outputs.report.to_path_buf(),

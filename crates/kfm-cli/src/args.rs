@@ -102,6 +102,16 @@ pub struct FitArgs {
     /// with a ridge prior toward the path search's: closer landmarks, ~2 ms more per fit).
     #[arg(long)]
     pub refine: bool,
+    /// The glb's morph targets: `expressions` (the fitted identity's template
+    /// expressions at the fitted weights) or `arkit` (ARKit's 52 blendshapes,
+    /// named as ARKit names them, on the fitted identity's neutral face at the
+    /// fitted coefficients; default template only, reads the anny wheel).
+    #[arg(long, value_name = "SET", default_value = "expressions", value_parser = ["expressions", "arkit"])]
+    pub morph_targets: String,
+    /// Write the glb's vertices posed (head pose baked in) instead of in the
+    /// head frame with the pose as the node's rotation.
+    #[arg(long)]
+    pub bake_pose: bool,
     /// Mesh format for a batch, `glb` or `obj` [default: glb] (with --out, the
     /// extension says it).
     #[arg(long, value_name = "FORMAT", value_parser = parse_format)]

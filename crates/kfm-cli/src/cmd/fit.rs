@@ -91,6 +91,7 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         }
     }
     let landmarks = points.to_arrays();
+    let arkit = arkit_units(args)?;
     let outputs = FitOutputs {
         input,
         mesh: out,
@@ -99,6 +100,8 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         preview: args.preview.as_deref().map(|p| (p, &landmarks[..])),
         photo: photo.as_ref(),
         durability: Durability::Sync,
+        morph_targets: morph_target_set(arkit.as_ref()),
+        bake_pose: args.bake_pose,
     };
     let fit_and_write = |db: &Arc<TemplateDb>| -> CliResult<Result<kfm::Fit, OutputError>> {
         let fit = new_fitter(db, options)?
@@ -124,6 +127,31 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         fit.timings_ms.total
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The ARKit units when `--morph-targets arkit` asks for them: the default
+/// template only (its expressions are made of them), read from the anny wheel.
+fn arkit_units(args: &FitArgs) -> CliResult<Option<kfm::arkit::ArkitUnits>> {
+    if args.morph_targets != "arkit" {
+        return Ok(None);
+    }
+    let spec: Result<kfm::template::TemplateSpec, _> = args.template.template.parse();
+    if !matches!(spec, Ok(kfm::template::TemplateSpec::Default)) {
+        return Err(CliError::input(anyhow!(
+            "--morph-targets arkit needs the default template (its expressions are made of \
+             ARKit's 52 units); --template {} has no ARKit decomposition",
+            args.template.template
+        )));
+    }
+    let mut options = kfm::template::LoadOptions::from_env();
+    options.anny_wheel.clone_from(&args.template.anny_wheel);
+    kfm::arkit::ArkitUnits::load(&options, &kfm::template::NoProgress)
+        .map(Some)
+        .map_err(CliError::failure)
+}
+
+fn morph_target_set(units: Option<&kfm::arkit::ArkitUnits>) -> kfm::MorphTargetSet<'_> {
+    units.map_or(kfm::MorphTargetSet::Expressions, kfm::MorphTargetSet::Arkit)
 }
 
 fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
@@ -231,6 +259,8 @@ fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode
         dir,
         format,
         template_files: &template_files,
+        arkit: arkit_units(args)?,
+        bake_pose: args.bake_pose,
     };
     let db = Arc::new(super::template::load(&args.template)?);
     let bar = Bar::new();
@@ -268,6 +298,8 @@ struct Batch<'a> {
     dir: &'a Path,
     format: MeshFormat,
     template_files: &'a [PathBuf],
+    arkit: Option<kfm::arkit::ArkitUnits>,
+    bake_pose: bool,
 }
 
 impl Batch<'_> {
@@ -327,6 +359,8 @@ impl Batch<'_> {
             // per-face cost, and the rename still guarantees that no reader
             // ever sees a partial file.
             durability: Durability::NoSync,
+            morph_targets: morph_target_set(self.arkit.as_ref()),
+            bake_pose: self.bake_pose,
         };
         match kfm::write_fit(db, &fit, &outputs) {
             Ok(_) => Ok(()),
