@@ -3,6 +3,7 @@
 
 mod util;
 
+mod blender;
 mod distance;
 mod eval;
 mod fit;

@@ -251,11 +251,48 @@ pub fn read_glb(path: &Path) -> Glb {
 }
 
 impl Glb {
-    /// POSITION of the first primitive of the first mesh.
+    /// POSITION of the first primitive of the first mesh, through the first
+    /// node's transform (scene coordinates: the posed mesh).
     pub fn positions(&self) -> Vec<[f32; 3]> {
+        let m = self.node_matrix();
+        self.raw_positions()
+            .into_iter()
+            .map(|p| std::array::from_fn(|r| (0..3).map(|c| m[c][r] * p[c]).sum::<f32>() + m[3][r]))
+            .collect()
+    }
+
+    /// POSITION of the first primitive of the first mesh, as stored.
+    pub fn raw_positions(&self) -> Vec<[f32; 3]> {
         let mesh = self.doc.meshes().next().expect("a mesh");
         let prim = mesh.primitives().next().expect("a primitive");
         let reader = prim.reader(|_| Some(&self.blob[..]));
         reader.read_positions().expect("positions").collect()
+    }
+
+    /// The first node's transform, column-major (glTF's order).
+    pub fn node_matrix(&self) -> [[f32; 4]; 4] {
+        self.doc
+            .nodes()
+            .next()
+            .expect("a node")
+            .transform()
+            .matrix()
+    }
+
+    /// The POSITION deltas of every morph target of the first primitive, as stored.
+    pub fn morph_targets(&self) -> Vec<Vec<[f32; 3]>> {
+        let mesh = self.doc.meshes().next().expect("a mesh");
+        let prim = mesh.primitives().next().expect("a primitive");
+        let reader = prim.reader(|_| Some(&self.blob[..]));
+        reader
+            .read_morph_targets()
+            .map(|(p, _, _)| p.expect("position deltas").collect())
+            .collect()
+    }
+
+    /// The first mesh's `extras`.
+    pub fn extras(&self) -> serde_json::Value {
+        let mesh = self.doc.meshes().next().expect("a mesh");
+        serde_json::from_str(mesh.extras().as_ref().expect("extras").get()).expect("JSON extras")
     }
 }

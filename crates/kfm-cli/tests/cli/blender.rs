@@ -1,0 +1,249 @@
+//! The glb as importers see it: one primitive, so an importer makes exactly
+//! the vertices written and `landmarkVertices` index them; the pose on the
+//! node; no all-zero morph target. Checked by Blender's own glTF importer when
+//! `blender` is on PATH (a loud SKIP otherwise), and always by a pure-Rust
+//! emulation of its vertex handling.
+
+use crate::fit::TEMPLATE;
+use crate::util::{Dir, read_glb, repo_root, validate_glb};
+use serde_json::Value;
+use std::process::Command;
+
+/// Fits `examples/camera.json` (yaw 30°) with its photo; returns the dir and the report.
+fn textured_fit(extra: &[&str]) -> (Dir, Value) {
+    let dir = Dir::new();
+    let ex = repo_root().join("examples");
+    let (lm, photo) = (ex.join("camera.json"), ex.join("camera.png"));
+    let mut args = vec![
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        lm.to_str().expect("utf-8 path"),
+        "--image",
+        photo.to_str().expect("utf-8 path"),
+        "-o",
+        "face.glb",
+    ];
+    args.extend_from_slice(extra);
+    dir.kfm(&args).ok();
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("face.json")).expect("report"))
+            .expect("JSON report");
+    (dir, report)
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+/// Scene-coordinate landmark vertices land on the report's fitted landmarks.
+#[track_caller]
+fn assert_landmarks_land(scene: &[[f64; 3]], report: &Value, what: &str) {
+    let m: Vec<Vec<f64>> = report["image_from_model"]
+        .as_array()
+        .expect("2x4")
+        .iter()
+        .map(numbers)
+        .collect();
+    let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
+        .as_array()
+        .expect("68")
+        .iter()
+        .map(numbers)
+        .collect();
+    let lv = numbers(&report["landmark_vertices"]);
+    assert_eq!(lv.len(), 68);
+    for (j, (&v, f)) in lv.iter().zip(&fitted).enumerate() {
+        let p = scene[v as usize];
+        let px: Vec<f64> = (0..2)
+            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
+            .collect();
+        let err = (px[0] - f[0]).hypot(px[1] - f[1]);
+        assert!(
+            err < 0.5,
+            "{what}: landmark {j} (vertex {v}) is {err:.2} px off"
+        );
+    }
+}
+
+/// The vertices an importer that keeps each primitive's used vertices in
+/// index order (splitting those shared by primitives: Blender's importer)
+/// creates, as the glTF vertex behind each.
+fn importer_vertices(glb: &crate::util::Glb) -> Vec<u32> {
+    let mut out = Vec::new();
+    for mesh in glb.doc.meshes() {
+        for p in mesh.primitives() {
+            let mut used: Vec<u32> = p
+                .reader(|_| Some(&glb.blob[..]))
+                .read_indices()
+                .expect("indices")
+                .into_u32()
+                .collect();
+            used.sort_unstable();
+            used.dedup();
+            out.extend(used);
+        }
+    }
+    out
+}
+
+#[test]
+fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
+    let (dir, report) = textured_fit(&[]);
+    let glb = read_glb(&dir.join("face.glb"));
+    validate_glb(&dir.join("face.glb"));
+    let prims = glb
+        .doc
+        .meshes()
+        .next()
+        .expect("a mesh")
+        .primitives()
+        .count();
+    assert_eq!(prims, 1);
+    let n = glb.raw_positions().len();
+    let imported = importer_vertices(&glb);
+    assert_eq!(imported, (0..n as u32).collect::<Vec<_>>());
+    let scene: Vec<[f64; 3]> = glb.positions().iter().map(|p| p.map(f64::from)).collect();
+    assert_landmarks_land(&scene, &report, "glb");
+    // The node's rotation is the report's R_head; the vertices are unposed.
+    let m = glb.node_matrix();
+    let r = &report["camera"]["rotation"];
+    for i in 0..3 {
+        for j in 0..3 {
+            let want = r[i][j].as_f64().expect("rotation entry");
+            assert!((f64::from(m[j][i]) - want).abs() < 1e-6, "R[{i}][{j}]");
+        }
+        assert_eq!(m[3][i], 0.0, "no translation");
+    }
+    // No all-zero target.
+    for (k, d) in glb.morph_targets().iter().enumerate() {
+        assert!(
+            d.iter().flatten().any(|c| c.abs() > 1e-7),
+            "target {k} is zero"
+        );
+    }
+    // --bake-pose: posed vertices, no node transform, same scene.
+    let (dir, _) = textured_fit(&["--bake-pose"]);
+    let baked = read_glb(&dir.join("face.glb"));
+    assert_eq!(baked.node_matrix()[0], [1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(baked.raw_positions(), baked.positions());
+    for (a, b) in baked.positions().iter().zip(&scene) {
+        for c in 0..3 {
+            assert!((f64::from(a[c]) - b[c]).abs() < 1e-6);
+        }
+    }
+}
+
+/// Blender 3.x's importer, run headless: its vertex count, where the 68
+/// landmark vertices land, the shape keys and the object's rotation.
+#[test]
+fn blender_imports_the_textured_glb_as_written() {
+    if Command::new("blender").arg("--version").output().is_err() {
+        eprintln!(
+            "\n\n*** SKIP blender_imports_the_textured_glb_as_written: `blender` is not on PATH \
+             (apt install blender) — only the pure-Rust importer check ran ***\n"
+        );
+        return;
+    }
+    let (dir, report) = textured_fit(&[]);
+    let glb = read_glb(&dir.join("face.glb"));
+    let script = format!(
+        r#"
+import bpy, json
+try:
+    import numpy
+    # Blender 3.4's importer uses np.bool, gone since numpy 1.24 (Debian 12 ships 1.24).
+    if not hasattr(numpy, "bool"):
+        numpy.bool = bool
+except ImportError:
+    pass
+for o in list(bpy.data.objects):
+    bpy.data.objects.remove(o)
+bpy.ops.import_scene.gltf(filepath={path:?})
+obj = [o for o in bpy.data.objects if o.type == 'MESH'][0]
+me = obj.data
+mw = obj.matrix_world
+lv = {lv}
+# Blender is +z up: glTF (x, y, z) is Blender (x, -z, y).
+world = [tuple(mw @ me.vertices[i].co) for i in lv]
+out = {{
+    "vertices": len(me.vertices),
+    "landmarks": [[p[0], p[2], -p[1]] for p in world],
+    "keys": [k.name for k in me.shape_keys.key_blocks] if me.shape_keys else [],
+    "rotation": [list(r) for r in mw.to_3x3()],
+    "materials": len(me.materials),
+}}
+print("KFM:" + json.dumps(out))
+"#,
+        path = dir.join("face.glb").display().to_string(),
+        lv = report["landmark_vertices"],
+    );
+    let out = Command::new("blender")
+        .args(["-b", "--factory-startup", "--python-expr", &script])
+        .output()
+        .expect("run blender");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if stdout.contains("No module named 'numpy'") {
+        // Debian's blender package does not pull in its importer's numpy.
+        eprintln!(
+            "\n\n*** SKIP blender_imports_the_textured_glb_as_written: Blender's glTF importer \
+             needs numpy (apt install python3-numpy) — only the pure-Rust importer check ran ***\n"
+        );
+        return;
+    }
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("KFM:"))
+        .unwrap_or_else(|| {
+            panic!(
+                "blender printed no result:\n{stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    let got: Value = serde_json::from_str(line).expect("JSON from blender");
+    // Exactly the vertices written: no split.
+    assert_eq!(
+        got["vertices"].as_u64(),
+        Some(glb.raw_positions().len() as u64)
+    );
+    assert_eq!(got["materials"].as_u64(), Some(1));
+    // The 68 landmark vertices, in Blender's world, land on the fitted landmarks.
+    let mut scene = vec![[0.0; 3]; glb.raw_positions().len()];
+    let lv = numbers(&report["landmark_vertices"]);
+    for (k, &v) in lv.iter().enumerate() {
+        let p = numbers(&got["landmarks"][k]);
+        scene[v as usize] = [p[0], p[1], p[2]];
+    }
+    assert_landmarks_land(&scene, &report, "blender");
+    // Shape keys: Blender's Basis, then the targets as named in the glb.
+    let mut keys = vec![Value::from("Basis")];
+    keys.extend(
+        glb.extras()["targetNames"]
+            .as_array()
+            .expect("targetNames")
+            .iter()
+            .cloned(),
+    );
+    assert_eq!(got["keys"], Value::Array(keys));
+    // The object carries the head pose (in Blender's axes: C · R · Cᵀ, C: glTF → Blender).
+    let r = &report["camera"]["rotation"];
+    let c = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+    for i in 0..3 {
+        for j in 0..3 {
+            let want: f64 = (0..3)
+                .flat_map(|a| (0..3).map(move |b| (a, b)))
+                .map(|(a, b)| c[i][a] * r[a][b].as_f64().unwrap_or(f64::NAN) * c[j][b])
+                .sum();
+            let have = got["rotation"][i][j].as_f64().expect("number");
+            assert!(
+                (have - want).abs() < 1e-5,
+                "rotation[{i}][{j}] {have} vs {want}"
+            );
+        }
+    }
+}
