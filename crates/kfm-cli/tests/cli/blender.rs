@@ -247,3 +247,103 @@ print("KFM:" + json.dumps(out))
         }
     }
 }
+
+/// `--morph-targets arkit`: the 52 units (those that move the head) named as
+/// ARKit names them, at the report's coefficients, reproduce the fitted face.
+#[test]
+fn arkit_morph_targets_reproduce_the_fitted_face() {
+    // Another template has no ARKit decomposition: refused before any work.
+    let dir = Dir::new();
+    let lm = repo_root().join("examples/astronaut.json");
+    let lm = lm.to_str().expect("utf-8 path");
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        lm,
+        "-o",
+        "f.glb",
+        "--morph-targets",
+        "arkit",
+    ])
+    .bad_input(&["--morph-targets arkit", "default template"]);
+    assert!(dir.files().is_empty());
+    if !crate::util::default_template_available() {
+        return;
+    }
+    let cache = crate::util::shared_cache();
+    dir.kfm_with_cache(&["fit", "-l", lm, "-o", "expr.glb"], &cache)
+        .ok();
+    dir.kfm_with_cache(
+        &[
+            "fit",
+            "-l",
+            lm,
+            "-o",
+            "arkit.glb",
+            "--morph-targets",
+            "arkit",
+        ],
+        &cache,
+    )
+    .ok();
+    validate_glb(&dir.join("arkit.glb"));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("arkit.json")).expect("report"))
+            .expect("JSON");
+    let arkit = report["arkit"].as_object().expect("arkit coefficients");
+    assert_eq!(arkit.len(), 52);
+    assert!(arkit.contains_key("jawOpen") && arkit.contains_key("mouthSmileLeft"));
+    // The matrix is [R | c] with R the rotation.
+    let m = &report["camera"]["matrix"];
+    for i in 0..3 {
+        for j in 0..3 {
+            assert_eq!(m[i][j], report["camera"]["rotation"][i][j]);
+        }
+    }
+    let glb = read_glb(&dir.join("arkit.glb"));
+    let extras = glb.extras();
+    let names: Vec<&str> = extras["targetNames"]
+        .as_array()
+        .expect("names")
+        .iter()
+        .map(|v| v.as_str().expect("name"))
+        .collect();
+    let dropped = extras["droppedTargets"].as_array().map_or(0, Vec::len);
+    assert_eq!(names.len() + dropped, 52);
+    let weights = glb
+        .doc
+        .meshes()
+        .next()
+        .expect("mesh")
+        .weights()
+        .expect("weights")
+        .to_vec();
+    for (name, w) in names.iter().zip(&weights) {
+        let c = arkit[*name].as_f64().expect("coefficient");
+        assert!((f64::from(*w) - c).abs() < 1e-6, "{name}: {w} vs {c}");
+    }
+    // rest + Σ c_u Δ_u (head frame, through the node) is the fitted mesh.
+    let rest = glb.raw_positions();
+    let targets = glb.morph_targets();
+    let rot = glb.node_matrix();
+    let fitted = read_glb(&dir.join("expr.glb")).positions();
+    let mut worst = 0.0f64;
+    for (v, p) in rest.iter().enumerate() {
+        let mut q = p.map(f64::from);
+        for (d, w) in targets.iter().zip(&weights) {
+            for c in 0..3 {
+                q[c] += f64::from(*w) * f64::from(d[v][c]);
+            }
+        }
+        for r in 0..3 {
+            let s: f64 = (0..3).map(|c| f64::from(rot[c][r]) * q[c]).sum();
+            worst = worst.max((s - f64::from(fitted[v][r])).abs());
+        }
+    }
+    assert!(
+        worst < 1e-5,
+        "the ARKit blend is {worst:.1e} m from the fitted mesh"
+    );
+}
