@@ -63,9 +63,10 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
                 let fit = fitter.fit(&landmarks).expect("fit");
                 let outputs = FitOutputs {
                     input,
-                    mesh: &mesh,
+                    source: None,
+                    mesh: Some(&mesh),
                     format: MeshFormat::Glb,
-                    report: &report,
+                    report: Some(&report),
                     preview: None,
                     photo: None,
                     durability: Durability::NoSync,

@@ -50,5 +50,5 @@ mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
 pub use model::{Fit, FitError};
-pub use output::{FitOutputs, FitReport, OutputError, caption, write_fit};
+pub use output::{FaceSource, FitOutputs, FitReport, OutputError, WrittenFit, caption, write_fit};
 pub use regen::MeshFormat;

@@ -8,7 +8,7 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// The fit report (`face.json`): the method-neutral fit plus what ties it to
-/// the written mesh.
+/// the written mesh (the mesh fields are left out when no mesh is written).
 #[derive(Debug, Serialize)]
 pub struct FitReport<'a> {
     /// The fit: method, weights, camera, pose, errors, timings, method details.
@@ -16,19 +16,42 @@ pub struct FitReport<'a> {
     pub fit: &'a Fit,
     /// The landmark file that was fitted.
     pub input: &'a Path,
+    /// Where in its file the face was, and what the file says about it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<FaceSource<'a>>,
     /// The mesh written.
-    pub mesh: &'a Path,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<&'a Path>,
     /// sha256 (lower-case hex) of the mesh file's bytes (the `.obj` for OBJ):
     /// a report and a mesh from different runs (a run killed between the
     /// two renames) disagree here.
-    pub mesh_sha256: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_sha256: Option<&'a str>,
     /// 68 indices into the POSITION accessor of the first primitive of the
     /// first mesh in the output (OBJ: 0-based `v` lines).
-    pub landmark_vertices: &'a [u32],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub landmark_vertices: Option<&'a [u32]>,
     /// Maps an output-mesh vertex `(x, y, z, 1)` to image pixels: the scaled
     /// orthographic projection `[[s, 0, 0, t_x], [0, −s, 0, t_y]]` (orthogonal
     /// rows of equal norm), see [`regen::image_from_model`].
     pub image_from_model: regen::ImageFromModel,
+}
+
+/// Where a fitted face came from in its landmark file (the report's `source`).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FaceSource<'a> {
+    /// The format the file was read as (`json`, `pts`, `openface_csv`, `text`).
+    pub format: crate::dlm::Format,
+    /// Whether the file's coordinates were normalised and scaled to pixels.
+    pub normalised: bool,
+    /// 0-based position of the document in a stream of several (JSON Lines
+    /// on standard input); absent for a file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub document: Option<usize>,
+    /// The face's `index` in the file and the file's metadata for it
+    /// (OpenFace: `line`, `frame`, `face_id`, `timestamp`, `confidence`).
+    #[serde(flatten)]
+    pub face: &'a crate::dlm::FaceInfo,
 }
 
 /// Where the outputs of one fit go, and how.
@@ -36,12 +59,17 @@ pub struct FitReport<'a> {
 pub struct FitOutputs<'a> {
     /// The landmark file fitted (recorded in the report).
     pub input: &'a Path,
-    /// The mesh file.
-    pub mesh: &'a Path,
+    /// Where in the file the face was (recorded in the report).
+    pub source: Option<FaceSource<'a>>,
+    /// The mesh file; `None` writes no mesh and skips regenerating it unless
+    /// a preview is asked for (pose and weights only, the fastest).
+    pub mesh: Option<&'a Path>,
     /// Its format.
     pub format: MeshFormat,
-    /// The report file (JSON).
-    pub report: &'a Path,
+    /// The report file (JSON, pretty-printed); `None` writes none and the
+    /// caller gets the report as one line from [`WrittenFit::report`] (for
+    /// standard output or JSON Lines).
+    pub report: Option<&'a Path>,
     /// A preview PNG, drawn with these input landmarks.
     pub preview: Option<(&'a Path, &'a [[f64; 2]])>,
     /// The photo: texture for the mesh and background of the preview.
@@ -81,11 +109,21 @@ pub enum OutputError {
     },
 }
 
+/// What [`write_fit`] made.
+#[derive(Debug)]
+pub struct WrittenFit {
+    /// The regenerated mesh (`None` when neither a mesh nor a preview was asked for).
+    pub mesh: Option<FaceMesh>,
+    /// The report as one line of JSON (no newline) when
+    /// [`FitOutputs::report`] is `None`; `None` when it was written to that file.
+    pub report: Option<String>,
+}
+
 /// Regenerates the mesh of `fit` and writes it, the report and the preview
 /// as one [`Transaction`]: everything is computed and staged in temporary
 /// files first, then renamed; when anything fails, every output path is left
 /// as it was (an earlier file of the same name survives). The report records
-/// the mesh file's sha256. Returns the mesh.
+/// the mesh file's sha256. Returns the mesh and the report.
 ///
 /// # Errors
 /// See [`OutputError`]; every message names the file.
@@ -93,45 +131,59 @@ pub fn write_fit(
     template: &dyn FaceModel,
     fit: &Fit,
     outputs: &FitOutputs<'_>,
-) -> Result<FaceMesh, OutputError> {
-    let mesh = regen::regenerate(template, fit)?;
-    // One flipped bit in an unhashed cache section gives NaN meshes: cheap to
-    // catch here (one pass over the vertices), before anything is written.
-    if !mesh.positions().iter().flatten().all(|c| c.is_finite()) {
-        return Err(OutputError::NonFinite {
-            path: outputs.mesh.to_path_buf(),
-        });
-    }
-    let files: Vec<(PathBuf, Vec<u8>)> = match outputs.format {
-        MeshFormat::Glb => vec![(
-            outputs.mesh.to_path_buf(),
-            regen::glb_bytes(&mesh, outputs.photo)?,
-        )],
-        MeshFormat::Obj => regen::obj_files(outputs.mesh, &mesh, outputs.photo)?,
+) -> Result<WrittenFit, OutputError> {
+    let report_path = outputs.report.unwrap_or(outputs.input);
+    let mesh = if outputs.mesh.is_some() || outputs.preview.is_some() {
+        let mesh = regen::regenerate(template, fit)?;
+        // One flipped bit in an unhashed cache section gives NaN meshes: cheap to
+        // catch here (one pass over the vertices), before anything is written.
+        if !mesh.positions().iter().flatten().all(|c| c.is_finite()) {
+            return Err(OutputError::NonFinite {
+                path: outputs
+                    .mesh
+                    .or(outputs.preview.map(|(p, _)| p))
+                    .unwrap_or(report_path)
+                    .to_path_buf(),
+            });
+        }
+        Some(mesh)
+    } else {
+        None
     };
-    let mesh_sha256 = files
-        .iter()
-        .find(|(p, _)| p == outputs.mesh)
-        .map(|(_, bytes)| hex(&Sha256::digest(bytes)))
-        .unwrap_or_default();
+    let files: Vec<(PathBuf, Vec<u8>)> = match (outputs.mesh, &mesh) {
+        (Some(path), Some(mesh)) => match outputs.format {
+            MeshFormat::Glb => vec![(path.to_path_buf(), regen::glb_bytes(mesh, outputs.photo)?)],
+            MeshFormat::Obj => regen::obj_files(path, mesh, outputs.photo)?,
+        },
+        _ => Vec::new(),
+    };
+    let mesh_sha256 = outputs.mesh.and_then(|mesh_path| {
+        files
+            .iter()
+            .find(|(p, _)| p == mesh_path)
+            .map(|(_, bytes)| hex(&Sha256::digest(bytes)))
+    });
     let report = FitReport {
         fit,
         input: outputs.input,
+        source: outputs.source,
         mesh: outputs.mesh,
-        mesh_sha256: &mesh_sha256,
-        landmark_vertices: mesh.landmark_vertices(),
+        mesh_sha256: mesh_sha256.as_deref(),
+        landmark_vertices: outputs
+            .mesh
+            .and(mesh.as_ref())
+            .map(|m| &m.landmark_vertices()[..]),
         image_from_model: regen::image_from_model(fit),
     };
-    let mut report = serde_json::to_vec_pretty(&report).map_err(|source| OutputError::Report {
-        path: outputs.report.to_path_buf(),
+    let report_error = |source| OutputError::Report {
+        path: report_path.to_path_buf(),
         source,
-    })?;
-    report.push(b'\n');
-    let preview = match outputs.preview {
-        Some((path, landmarks)) => {
+    };
+    let preview = match (outputs.preview, &mesh) {
+        (Some((path, landmarks)), Some(mesh)) => {
             let caption = caption(fit);
             let input = regen::PreviewInput {
-                mesh: &mesh,
+                mesh,
                 input_landmarks: landmarks,
                 photo: outputs.photo,
                 caption: Some(&caption),
@@ -145,7 +197,7 @@ pub fn write_fit(
                 })?;
             Some((path, png))
         }
-        None => None,
+        _ => None,
     };
     let mut tx = Transaction::new(outputs.durability);
     let stage = |tx: &mut Transaction, path: &Path, bytes: &[u8]| -> Result<(), OutputError> {
@@ -155,12 +207,20 @@ pub fn write_fit(
     for (path, bytes) in &files {
         stage(&mut tx, path, bytes)?;
     }
-    stage(&mut tx, outputs.report, &report)?;
+    let report = match outputs.report {
+        Some(path) => {
+            let mut bytes = serde_json::to_vec_pretty(&report).map_err(report_error)?;
+            bytes.push(b'\n');
+            stage(&mut tx, path, &bytes)?;
+            None
+        }
+        None => Some(serde_json::to_string(&report).map_err(report_error)?),
+    };
     if let Some((path, png)) = &preview {
         stage(&mut tx, path, png)?;
     }
     tx.commit().map_err(|e| OutputError::Regen(e.into()))?;
-    Ok(mesh)
+    Ok(WrittenFit { mesh, report })
 }
 
 /// Lower-case hex of `bytes`.

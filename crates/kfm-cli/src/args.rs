@@ -61,31 +61,62 @@ pub struct TemplateArg {
 #[derive(Debug, Args)]
 #[command(after_help = fit_after_help())]
 pub struct FitArgs {
-    /// Landmark files (68 points: JSON or iBUG .pts). With --out-dir, any number
-    /// of files and directories of them.
+    /// Landmark files: JSON, iBUG .pts, OpenFace CSV, np.savetxt text or a
+    /// MediaPipe mesh; directories of them; `-` for standard input (one file,
+    /// or JSON documents one after another, e.g. one per line). A file with
+    /// several faces fits them all.
     #[arg(long, short = 'l', value_name = "FILE", num_args = 1.., required = true)]
     pub landmarks: Vec<PathBuf>,
-    /// Output mesh: `.glb` (glTF binary) or `.obj`.
-    #[arg(
-        long,
-        short = 'o',
-        value_name = "FILE",
-        conflicts_with = "out_dir",
-        required_unless_present = "out_dir"
-    )]
+    /// Output mesh: `.glb` (glTF binary) or `.obj`; with several faces in the
+    /// file, `<stem>_<n>.glb` for face n. Without --out and --out-dir no mesh
+    /// is written: pose and weights only, the fastest mode (the report goes
+    /// to standard output as JSON Lines unless --report FILE).
+    #[arg(long, short = 'o', value_name = "FILE", conflicts_with = "out_dir")]
     pub out: Option<PathBuf>,
-    /// Batch output directory: writes DIR/<stem>.glb and DIR/<stem>.json per input.
+    /// Batch output directory: writes DIR/<stem>.glb and DIR/<stem>.json per
+    /// face (<stem>_<n> for face n of a file of several).
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
-    /// The fit report (JSON); default: the output's path with `.json`.
+    /// The fit report (JSON); default: the output's path with `.json`; `-`:
+    /// standard output, one line of JSON per face.
     #[arg(long, value_name = "FILE", conflicts_with = "out_dir")]
     pub report: Option<PathBuf>,
-    /// The photo the landmarks came from: texture the mesh with it.
-    #[arg(long, value_name = "PHOTO", conflicts_with = "out_dir")]
+    /// Write the reports as JSON Lines, one per face in input order, to
+    /// standard output or FILE (instead of one .json per face); a face that
+    /// fails gives a line with "error".
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
+    pub jsonl: Option<PathBuf>,
+    /// Only face N (0-based, as listed in the file) of each file.
+    #[arg(long, value_name = "N")]
+    pub face: Option<usize>,
+    /// The photo the landmarks came from: texture the mesh with it (its size
+    /// also scales normalised coordinates).
+    #[arg(long, value_name = "PHOTO", conflicts_with = "images")]
     pub image: Option<PathBuf>,
+    /// A folder of photos matched to the landmark files by stem
+    /// (DIR/<stem>.png, .jpg or .jpeg): texture, preview background and size.
+    #[arg(long, value_name = "DIR")]
+    pub images: Option<PathBuf>,
+    /// The image size WxH (e.g. 1280x720), for normalised coordinates
+    /// (MediaPipe's [0, 1]) without a photo.
+    #[arg(long, value_name = "WxH", value_parser = parse_image_size)]
+    pub image_size: Option<kfm::dlm::ImageSize>,
+    /// The coordinates are pixels even if they all lie within [0, 1] (tiny
+    /// synthetic point sets); without it such files count as normalised.
+    #[arg(long)]
+    pub pixels: bool,
     /// Write a preview PNG: landmarks over the photo and a render of the mesh.
     #[arg(long, value_name = "PNG", conflicts_with = "out_dir")]
     pub preview: Option<PathBuf>,
+    /// Write a preview PNG per face into DIR (<stem>.png).
+    #[arg(long, value_name = "DIR", conflicts_with = "preview")]
+    pub preview_dir: Option<PathBuf>,
+    /// Faces fitted in parallel [default: the number of CPUs].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// No progress bar, no summary, no per-face line (errors are still printed).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
     #[command(flatten)]
     pub template: TemplateArg,
     /// Fitting method (see METHODS below).
@@ -108,6 +139,17 @@ pub struct FitArgs {
     pub format: Option<MeshFormat>,
 }
 
+fn parse_image_size(s: &str) -> Result<kfm::dlm::ImageSize, String> {
+    let bad = || format!("{s:?}: give the image size as WxH, e.g. 1280x720");
+    let (w, h) = s.split_once(['x', 'X', '×']).ok_or_else(bad)?;
+    let width: u32 = w.trim().parse().map_err(|_| bad())?;
+    let height: u32 = h.trim().parse().map_err(|_| bad())?;
+    if width == 0 || height == 0 {
+        return Err(format!("{s:?}: the width and height must be at least 1"));
+    }
+    Ok(kfm::dlm::ImageSize { width, height })
+}
+
 fn parse_format(s: &str) -> Result<MeshFormat, String> {
     s.parse()
         .map_err(|e: kfm::regen::ParseMeshFormatError| e.to_string())
@@ -125,7 +167,10 @@ fn fit_after_help() -> String {
          kfm fit --landmarks examples/astronaut.json --out face.glb\n  \
          kfm fit --landmarks pts.json --image photo.png --out face.glb --preview preview.png\n  \
          kfm fit --landmarks pts.json --out face.glb --method psks-refine\n  \
-         kfm fit --landmarks faces/ --out-dir fitted/",
+         kfm fit --landmarks faces/ --out-dir fitted/ --images photos/ --jobs 4\n  \
+         kfm fit --landmarks openface.csv --jsonl poses.jsonl       # pose and weights only, one line per row\n  \
+         kfm fit --landmarks mediapipe.json --image-size 1280x720 --out face.glb\n  \
+         cat pts.json | kfm fit --landmarks - --jsonl | jq .pose",
     );
     s
 }

@@ -3,7 +3,8 @@
 //! Exit codes: 0 success; 1 the work failed (an output could not be written, a
 //! template could not be built, some faces of a batch failed); 2 bad usage or
 //! bad input (a landmark file, a template spec, an argument, a size over a
-//! sanity cap); 130 interrupted (SIGINT), 143 terminated (SIGTERM), after the
+//! sanity cap); 141 standard output was closed by its reader (`| head`),
+//! ended quietly, as a process killed by SIGPIPE; 130 interrupted (SIGINT), 143 terminated (SIGTERM), after the
 //! temporary files are removed.
 
 use std::fmt;
@@ -12,6 +13,9 @@ use std::fmt;
 pub const EXIT_FAILURE: u8 = 1;
 /// Exit code for bad usage or bad input.
 pub const EXIT_USAGE: u8 = 2;
+/// Exit code when standard output was closed by its reader: 128 + SIGPIPE,
+/// what a shell reports for a tool that SIGPIPE killed.
+pub const EXIT_PIPE: u8 = 141;
 
 /// An error that ends the command.
 #[derive(Debug)]
@@ -20,6 +24,8 @@ pub enum CliError {
     Input(anyhow::Error),
     /// The work failed (exit 1).
     Failure(anyhow::Error),
+    /// Standard output was closed by its reader: end quietly (exit 141).
+    Closed,
 }
 
 impl CliError {
@@ -28,6 +34,7 @@ impl CliError {
         match self {
             Self::Input(_) => EXIT_USAGE,
             Self::Failure(_) => EXIT_FAILURE,
+            Self::Closed => EXIT_PIPE,
         }
     }
 
@@ -47,6 +54,7 @@ impl fmt::Display for CliError {
         // One line: the whole cause chain joined, as ripgrep does.
         let e = match self {
             Self::Input(e) | Self::Failure(e) => e,
+            Self::Closed => return f.write_str("standard output was closed"),
         };
         // Errors that already quote their source in their own message are
         // not repeated.

@@ -8,6 +8,7 @@
 mod args;
 mod cmd;
 mod error;
+mod out;
 mod progress;
 
 use clap::Parser;
@@ -25,14 +26,14 @@ fn handle_signals() {
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
             kfm::io::remove_live_temps();
-            eprintln!(
+            out::eprint_line(&format!(
                 "\nkfm: {}; temporary files removed",
                 if signal == SIGINT {
                     "interrupted"
                 } else {
                     "terminated"
                 }
-            );
+            ));
             std::process::exit(128 + signal);
         }
     });
@@ -44,17 +45,33 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             // clap's own rendering: help and version go to stdout with exit 0,
-            // usage errors to stderr with exit 2.
-            let code = if e.use_stderr() { error::EXIT_USAGE } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
+            // usage errors to stderr with exit 2. A closed or full stdout
+            // ends quietly with a non-zero status.
+            if e.use_stderr() {
+                let _ = e.print();
+                return ExitCode::from(error::EXIT_USAGE);
+            }
+            let text = if std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+                e.render().ansi().to_string()
+            } else {
+                e.render().to_string()
+            };
+            return match out::print(&text) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => report(&e),
+            };
         }
     };
     match cmd::run(cli) {
         Ok(code) => code,
-        Err(e) => {
-            eprintln!("kfm: {e}");
-            ExitCode::from(e.exit_code())
-        }
+        Err(e) => report(&e),
     }
+}
+
+/// Prints `e` (unless standard output was merely closed) and gives its exit code.
+fn report(e: &error::CliError) -> ExitCode {
+    if !matches!(e, error::CliError::Closed) {
+        out::eprint_line(&format!("kfm: {e}"));
+    }
+    ExitCode::from(e.exit_code())
 }

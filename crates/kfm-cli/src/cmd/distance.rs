@@ -53,8 +53,7 @@ pub fn run(args: &DistanceArgs) -> CliResult<()> {
             )));
         }
     };
-    print!("{}", super::to_json_line(&report)?);
-    Ok(())
+    crate::out::print(&super::to_json_line(&report)?)
 }
 
 /// Pre-shapes of both configurations, with errors that name the file at fault.

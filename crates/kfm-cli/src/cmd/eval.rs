@@ -68,9 +68,9 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
             bar.finish();
             let report = report.map_err(CliError::failure)?;
             if json {
-                print!("{}", super::to_json_line(&report)?);
+                crate::out::print(&super::to_json_line(&report)?)?;
             } else {
-                print!("{}", report.to_table());
+                crate::out::print(&report.to_table())?;
             }
             Ok(())
         }

@@ -1,129 +1,892 @@
-//! `kfm fit`: one face, or a batch with `--out-dir`.
+//! `kfm fit`: every face of one file or of a batch, to meshes and reports,
+//! or (without `--out`/`--out-dir`) to reports only.
+//!
+//! The faces are processed in input order, in chunks: the files of a chunk
+//! are read (and their photos opened) in parallel, then its faces are fitted
+//! and written in parallel, then their report lines and messages are emitted
+//! in order. So memory stays bounded on any number of inputs, and JSON Lines
+//! output follows the input order.
+
+mod inputs;
+mod summary;
 
 use crate::args::FitArgs;
 use crate::error::{CliError, CliResult, EXIT_FAILURE};
 use crate::progress::Bar;
-use anyhow::{Context, anyhow};
-use kfm::regen::Durability;
+use anyhow::anyhow;
+use inputs::{Doc, Inputs, StdinDocs};
+use kfm::dlm::{Coordinates, FaceInfo, Faces, ReadOptions};
+use kfm::regen::{Durability, Photo};
 use kfm::template::TemplateDb;
-use kfm::{FitOptions, FitOutputs, Fitter, MeshFormat, Method, OutputError};
+use kfm::{FaceSource, FitOptions, FitOutputs, Fitter, MeshFormat, Method, OutputError};
 use rayon::prelude::*;
-use std::collections::BTreeMap;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use summary::Summary;
+
+/// Faces fitted per chunk and thread.
+const FACES_PER_THREAD: usize = 32;
+/// Files read per chunk and thread (photos decoded at once: fewer).
+const FILES_PER_THREAD: usize = 16;
 
 pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
     let options = fit_options(args)?;
-    match (&args.out, &args.out_dir) {
-        (Some(out), None) => single(args, out, &options),
-        (None, Some(dir)) => batch(args, dir, &options),
-        _ => Err(CliError::input(anyhow!(
-            "give either --out FILE or --out-dir DIR"
-        ))),
+    let plan = Plan::new(args)?;
+    match args.jobs {
+        Some(0) => Err(CliError::input(anyhow!("--jobs 0: give at least 1"))),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| CliError::failure(anyhow!("--jobs {n}: cannot start the threads: {e}")))?
+            .install(|| plan.run(&options)),
+        None => plan.run(&options),
     }
 }
 
-fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCode> {
-    if args.format.is_some() {
-        return Err(CliError::input(anyhow!(
-            "--format is for --out-dir batches: with --out the extension (.glb or .obj) says the format"
-        )));
-    }
-    let [input] = args.landmarks.as_slice() else {
-        return Err(CliError::input(anyhow!(
-            "--out takes one landmark file ({} given): use --out-dir DIR for a batch",
-            args.landmarks.len()
-        )));
-    };
-    let format = MeshFormat::from_path(out).ok_or_else(|| {
-        CliError::input(anyhow!(
-            "{}: the output must end in .glb or .obj",
-            out.display()
-        ))
-    })?;
-    let report = args
-        .report
-        .clone()
-        .unwrap_or_else(|| out.with_extension("json"));
-    let mut inputs = vec![input.as_path()];
-    inputs.extend(args.image.as_deref());
-    // Read the inputs before the template, so a bad file fails fast.
-    let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
-    let photo = args
-        .image
-        .as_deref()
-        .map(|p| kfm::regen::Photo::open(p).map_err(CliError::input))
-        .transpose()?;
-    // Every output, the OBJ's `.mtl` and texture included, against every
-    // input (the template's files too) and each other — before any write.
-    let side_files = match format {
-        MeshFormat::Obj => {
-            kfm::regen::obj_side_files(out, photo.as_ref().map(kfm::regen::Photo::format))
+/// Where the meshes go.
+#[derive(Debug)]
+enum Mode {
+    /// `--out FILE` (`<stem>_<n>` beside it for face n of several).
+    Single { out: PathBuf, format: MeshFormat },
+    /// `--out-dir DIR`.
+    Dir { dir: PathBuf, format: MeshFormat },
+    /// No mesh: pose and weights only.
+    Bare,
+}
+
+/// Where the reports go when they are lines.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Lines {
+    Stdout,
+    File(PathBuf),
+}
+
+/// Everything decided before the first face.
+struct Plan<'a> {
+    args: &'a FitArgs,
+    mode: Mode,
+    lines: Option<Lines>,
+    inputs: Inputs,
+    read: ReadOptions,
+    photo: Option<Arc<Photo>>,
+    template_files: Vec<PathBuf>,
+    durability: Durability,
+}
+
+/// One face to fit, or what a document gave instead.
+enum Item {
+    Face(Box<Task>),
+    Skipped(Arc<DocInfo>, kfm::dlm::SkippedFace),
+    Failed(Option<Arc<DocInfo>>, CliError),
+}
+
+/// What the faces of one document share.
+struct DocInfo {
+    input: PathBuf,
+    origin: PathBuf,
+    stem: String,
+    document: Option<usize>,
+    format: kfm::dlm::Format,
+    normalised: bool,
+    photo: Option<Arc<Photo>>,
+    photo_path: Option<PathBuf>,
+}
+
+/// One face and where its outputs go.
+struct Task {
+    doc: Arc<DocInfo>,
+    info: FaceInfo,
+    landmarks: kfm::dlm::Landmarks,
+    mesh: Option<PathBuf>,
+    report: Option<PathBuf>,
+    preview: Option<PathBuf>,
+}
+
+/// How one face ended.
+enum Outcome {
+    Done {
+        fit: Box<kfm::Fit>,
+        line: Option<String>,
+    },
+    Damaged,
+    Failed(CliError),
+}
+
+impl<'a> Plan<'a> {
+    fn new(args: &'a FitArgs) -> CliResult<Self> {
+        let input_err = |m: String| Err(CliError::input(anyhow!(m)));
+        let inputs = Inputs::collect(&args.landmarks)?;
+        let files = match &inputs {
+            Inputs::Files(f) => f.len(),
+            Inputs::Stdin => 1,
+        };
+        let stdin = matches!(inputs, Inputs::Stdin);
+        let mode = match (&args.out, &args.out_dir) {
+            (Some(out), _) => {
+                if args.format.is_some() {
+                    return input_err(
+                        "--format is for --out-dir batches: with --out the extension (.glb or .obj) says the format".into(),
+                    );
+                }
+                if files != 1 {
+                    return input_err(format!(
+                        "--out takes one landmark file ({files} given): use --out-dir DIR for a batch, or --jsonl for reports only"
+                    ));
+                }
+                let format = MeshFormat::from_path(out).ok_or_else(|| {
+                    CliError::input(anyhow!(
+                        "{}: the output must end in .glb or .obj",
+                        out.display()
+                    ))
+                })?;
+                Mode::Single {
+                    out: out.clone(),
+                    format,
+                }
+            }
+            (None, Some(dir)) => {
+                if stdin {
+                    return input_err(
+                        "--landmarks - with --out-dir: outputs are named after input files; give --out FILE, or --jsonl for reports".into(),
+                    );
+                }
+                Mode::Dir {
+                    dir: dir.clone(),
+                    format: args.format.unwrap_or(MeshFormat::Glb),
+                }
+            }
+            (None, None) => {
+                if args.format.is_some() {
+                    return input_err(
+                        "--format needs --out-dir (no mesh is written without --out or --out-dir)"
+                            .into(),
+                    );
+                }
+                Mode::Bare
+            }
+        };
+        let report_is_stdout = args.report.as_deref() == Some(Path::new("-"));
+        if args.jsonl.is_some() && args.report.is_some() {
+            return input_err("give --jsonl or --report, not both".into());
         }
-        MeshFormat::Glb => Vec::new(),
-    };
-    let mut outputs = vec![out];
-    outputs.extend(side_files.iter().map(PathBuf::as_path));
-    outputs.push(report.as_path());
-    outputs.extend(args.preview.as_deref());
-    super::guard_outputs(
-        &inputs,
-        &args.template,
-        &outputs,
-        "give --out, --report and --preview other names",
-    )?;
-    super::clean_output_dirs(outputs.iter().copied());
-    if let (Some(photo), Some(size)) = (&photo, points.image_size()) {
-        // The landmarks are pixels of one picture; texturing from another
-        // would put the face in the wrong place.
-        if (photo.width(), photo.height()) != (size.width, size.height) {
-            return Err(CliError::input(anyhow!(
-                "{}: the photo is {}×{} but {} gives landmarks on a {}×{} image",
-                args.image.as_deref().unwrap_or(input).display(),
-                photo.width(),
-                photo.height(),
-                input.display(),
-                size.width,
-                size.height
-            )));
+        let lines = match (&args.jsonl, &args.report, &mode) {
+            (Some(p), _, _) if p.as_os_str() == "-" => Some(Lines::Stdout),
+            (Some(p), _, _) => Some(Lines::File(p.clone())),
+            (None, _, _) if report_is_stdout => Some(Lines::Stdout),
+            (None, None, Mode::Bare) => Some(Lines::Stdout),
+            _ => None,
+        };
+        for (flag, given) in [
+            ("--report FILE", args.report.is_some() && !report_is_stdout),
+            ("--preview", args.preview.is_some()),
+            ("--image", args.image.is_some()),
+        ] {
+            if given && files != 1 {
+                return input_err(format!(
+                    "{flag} takes one landmark file ({files} given): use --jsonl, --preview-dir or --images for a batch"
+                ));
+            }
+        }
+        if args.image_size.is_some() && (args.image.is_some() || args.images.is_some()) {
+            return input_err(
+                "--image-size: the photo (--image, --images) gives the size already".into(),
+            );
+        }
+        // An output folder that is an input folder would mix outputs with
+        // inputs (a second run would fit its own reports): refused once.
+        let folders = Inputs::folders(&args.landmarks);
+        let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        for (flag, dir) in [
+            ("--out-dir", args.out_dir.as_deref()),
+            ("--preview-dir", args.preview_dir.as_deref()),
+        ] {
+            let Some(dir) = dir else { continue };
+            if let Some(folder) = folders.iter().find(|f| same(f, dir)) {
+                return input_err(format!(
+                    "{flag} {}: that is the folder of the landmark files ({}); its outputs would mix with the inputs: give another folder",
+                    dir.display(),
+                    folder.display()
+                ));
+            }
+            if let Some(images) = args.images.as_deref().filter(|i| same(i, dir)) {
+                return input_err(format!(
+                    "{flag} {}: that is the --images folder ({}): give another folder",
+                    dir.display(),
+                    images.display()
+                ));
+            }
+        }
+        if let Some(images) = &args.images {
+            if !images.is_dir() {
+                return input_err(format!("--images {}: not a directory", images.display()));
+            }
+        }
+        let photo = args
+            .image
+            .as_deref()
+            .map(|p| Photo::open(p).map(Arc::new).map_err(CliError::input))
+            .transpose()?;
+        let read = ReadOptions::default()
+            .with_image_size(args.image_size)
+            .with_coordinates(if args.pixels {
+                Coordinates::Pixels
+            } else {
+                Coordinates::Auto
+            });
+        let template_files = super::template::input_files(&args.template)?;
+        let durability = if files == 1 && !stdin && !matches!(mode, Mode::Dir { .. }) {
+            Durability::Sync
+        } else {
+            // A batch skips fsync: at ~11 ms a file it would dominate the
+            // per-face cost, and the rename still guarantees that no reader
+            // ever sees a partial file.
+            Durability::NoSync
+        };
+        Ok(Self {
+            args,
+            mode,
+            lines,
+            inputs,
+            read,
+            photo,
+            template_files,
+            durability,
+        })
+    }
+
+    /// Fits every face; the exit code says whether some failed.
+    fn run(&self, options: &FitOptions) -> CliResult<ExitCode> {
+        for dir in [self.mode_dir(), self.args.preview_dir.as_deref()]
+            .into_iter()
+            .flatten()
+        {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                CliError::failure(anyhow!(
+                    "{}: cannot create the output directory: {e}",
+                    dir.display()
+                ))
+            })?;
+            kfm::io::clean_stale_temps(dir, kfm::io::STALE_AGE);
+        }
+        match &self.lines {
+            Some(Lines::File(path)) => {
+                self.guard(&[path.as_path()], None)?;
+                super::clean_output_dirs([path.as_path()]);
+                let mut result = None;
+                let written = kfm::io::write_atomically(path, Durability::Sync, |w| {
+                    let r = self.faces(
+                        options,
+                        &mut |line: &str| {
+                            w.write_all(line.as_bytes())
+                                .and_then(|()| w.write_all(b"\n"))
+                                .map_err(|e| CliError::failure(anyhow!("{}: {e}", path.display())))
+                        },
+                        &mut || Ok(()),
+                    );
+                    let ok = r.is_ok();
+                    result = Some(r);
+                    if ok {
+                        Ok(())
+                    } else {
+                        Err(std::io::Error::other("the run failed; nothing written"))
+                    }
+                });
+                let result = result.unwrap_or_else(|| {
+                    Err(CliError::failure(anyhow!(
+                        "{}: not written",
+                        path.display()
+                    )))
+                })?;
+                written.map_err(CliError::failure)?;
+                Ok(result)
+            }
+            Some(Lines::Stdout) => {
+                let mut out = crate::out::Stdout::lock();
+                let out = std::cell::RefCell::new(&mut out);
+                self.faces(
+                    options,
+                    &mut |line| out.borrow_mut().line(line),
+                    &mut || out.borrow_mut().flush(),
+                )
+            }
+            None => self.faces(options, &mut |_| Ok(()), &mut || Ok(())),
         }
     }
-    let landmarks = points.to_arrays();
-    let outputs = FitOutputs {
-        input,
-        mesh: out,
-        format,
-        report: &report,
-        preview: args.preview.as_deref().map(|p| (p, &landmarks[..])),
-        photo: photo.as_ref(),
-        durability: Durability::Sync,
-    };
-    let fit_and_write = |db: &Arc<TemplateDb>| -> CliResult<Result<kfm::Fit, OutputError>> {
-        let fit = new_fitter(db, options)?
-            .fit(&points)
-            .map_err(|e| fit_error(input, e))?;
-        Ok(kfm::write_fit(&**db, &fit, &outputs).map(|_| fit))
-    };
-    let db = Arc::new(super::template::load(&args.template)?);
-    let fit = match fit_and_write(&db)? {
-        // A damaged template: verify it, rebuild an automatic cache, once.
-        Err(OutputError::NonFinite { .. }) => {
-            drop(db);
-            let db = Arc::new(super::template::repair(&args.template)?);
-            fit_and_write(&db)?
+
+    fn mode_dir(&self) -> Option<&Path> {
+        match &self.mode {
+            Mode::Dir { dir, .. } => Some(dir),
+            _ => None,
         }
-        other => other,
     }
-    .map_err(CliError::failure)?;
-    println!(
-        "{}: {}, {:.2} ms",
-        out.display(),
-        kfm::caption(&fit),
-        fit.timings_ms.total
-    );
-    Ok(ExitCode::SUCCESS)
+
+    /// Refuses `outputs` when one is an input (landmark file, photo, template) or another output.
+    fn guard(&self, outputs: &[&Path], doc: Option<&DocInfo>) -> CliResult<()> {
+        let mut guard = kfm::io::OutputGuard::new(match self.mode {
+            Mode::Dir { .. } => "use another --out-dir",
+            _ => "give --out, --report, --jsonl and --preview other names",
+        });
+        guard.inputs(self.template_files.iter().map(PathBuf::as_path));
+        if let Inputs::Files(files) = &self.inputs {
+            if files.len() == 1 {
+                guard.inputs(files.iter().map(PathBuf::as_path));
+            }
+        }
+        guard.inputs(self.args.image.as_deref());
+        if let Some(doc) = doc {
+            if doc.document.is_none() && doc.input.as_os_str() != "-" {
+                guard.input(&doc.input);
+            }
+            guard.inputs(doc.photo_path.as_deref());
+        }
+        guard
+            .outputs(outputs.iter().copied())
+            .map_err(CliError::input)?;
+        Ok(())
+    }
+
+    /// Reads, fits and writes every face, in chunks; `line` takes each report
+    /// line (when reports are lines), `flush` ends each chunk.
+    fn faces(
+        &self,
+        options: &FitOptions,
+        line: &mut dyn FnMut(&str) -> CliResult<()>,
+        flush: &mut dyn FnMut() -> CliResult<()>,
+    ) -> CliResult<ExitCode> {
+        let threads = rayon::current_num_threads().max(1);
+        let files_per_chunk = threads
+            * if self.args.images.is_some() {
+                2
+            } else {
+                FILES_PER_THREAD
+            };
+        let faces_per_chunk = threads * FACES_PER_THREAD;
+        let mut docs: Box<dyn Iterator<Item = CliResult<Doc>>> = match &self.inputs {
+            Inputs::Files(files) => Box::new(files.iter().map(|p| Doc::file(p))),
+            Inputs::Stdin => {
+                let mut stdin = StdinDocs::new();
+                Box::new(std::iter::from_fn(move || stdin.next_doc().transpose()))
+            }
+        };
+        let file_count = match &self.inputs {
+            Inputs::Files(f) => f.len(),
+            Inputs::Stdin => 0,
+        };
+        let bar = Bar::faces(self.args.quiet, file_count as u64);
+        let mut summary = Summary::default();
+        let mut claimed: HashMap<PathBuf, String> = HashMap::new();
+        let mut fitter: Option<(Arc<TemplateDb>, Fitter)> = None;
+        let mut repaired = false;
+        let mut first = true;
+        let mut files_seen = 0usize;
+        let mut faces_seen = 0usize;
+        loop {
+            let chunk: Vec<CliResult<Doc>> = docs.by_ref().take(files_per_chunk).collect();
+            if chunk.is_empty() {
+                break;
+            }
+            let complete = first && chunk.len() < files_per_chunk;
+            files_seen += chunk.len();
+            let items: Vec<Item> = chunk
+                .into_par_iter()
+                .map(|doc| self.read(doc))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
+                .collect();
+            let mut items = self.claim(items, &mut claimed)?;
+            // One face of one file, not a batch: its failure is the command's.
+            let alone =
+                complete && file_count <= 1 && items.len() == 1 && self.mode_dir().is_none();
+            first = false;
+            faces_seen += items.iter().filter(|i| matches!(i, Item::Face(_))).count();
+            bar.set_length((faces_seen + file_count.saturating_sub(files_seen)) as u64);
+            if alone {
+                if let Some(Item::Failed(_, _)) = items.first() {
+                    let Some(Item::Failed(_, e)) = items.pop() else {
+                        unreachable!()
+                    };
+                    return Err(e);
+                }
+            }
+            for part in items.chunks(faces_per_chunk) {
+                let mut outcomes =
+                    self.fit_part(part, options, &mut fitter, &mut repaired, &bar)?;
+                if alone {
+                    if let Some(Some(Outcome::Failed(_))) = outcomes.first() {
+                        let Some(Some(Outcome::Failed(e))) = outcomes.pop() else {
+                            unreachable!()
+                        };
+                        return Err(e);
+                    }
+                }
+                for (item, outcome) in part.iter().zip(outcomes) {
+                    self.emit(item, outcome, &bar, &mut summary, line)?;
+                }
+                flush()?;
+            }
+        }
+        bar.finish();
+        let batch = self.mode_dir().is_some()
+            || summary.fitted + summary.failed + summary.skipped > 1
+            || summary.failed > 0;
+        if batch && !self.args.quiet {
+            let into = match &self.mode {
+                Mode::Dir { dir, .. } => format!(" into {}", dir.display()),
+                _ => String::new(),
+            };
+            for l in summary.lines(&into) {
+                crate::out::eprint_line(&l);
+            }
+        }
+        Ok(if summary.failed > 0 {
+            ExitCode::from(EXIT_FAILURE)
+        } else {
+            ExitCode::SUCCESS
+        })
+    }
+
+    /// Fits and writes the faces of `part` in parallel (loading the template
+    /// before the first face; on a damaged one, repairing it once and fitting
+    /// the spoiled faces again).
+    fn fit_part(
+        &self,
+        part: &[Item],
+        options: &FitOptions,
+        fitter: &mut Option<(Arc<TemplateDb>, Fitter)>,
+        repaired: &mut bool,
+        bar: &Bar,
+    ) -> CliResult<Vec<Option<Outcome>>> {
+        let has_faces = part.iter().any(|i| matches!(i, Item::Face(_)));
+        if has_faces && fitter.is_none() {
+            let db = Arc::new(super::template::load_quietly(
+                &self.args.template,
+                self.args.quiet,
+            )?);
+            let f = new_fitter(&db, options)?;
+            *fitter = Some((db, f));
+        }
+        let mut outcomes: Vec<Option<Outcome>> = {
+            let (db, f) = match &*fitter {
+                Some((db, f)) => (Some(db), Some(f)),
+                None => (None, None),
+            };
+            part.par_iter()
+                .map(|item| match (item, db, f) {
+                    (Item::Face(task), Some(db), Some(f)) => {
+                        let o = self.one(task, db, f);
+                        bar.inc(1);
+                        Some(o)
+                    }
+                    _ => None,
+                })
+                .collect()
+        };
+        if outcomes.iter().any(|o| matches!(o, Some(Outcome::Damaged))) {
+            // A damaged template: verify it, rebuild an automatic cache,
+            // and fit the faces it spoiled once more.
+            if !*repaired {
+                *repaired = true;
+                drop(fitter.take());
+                let db = Arc::new(super::template::repair(&self.args.template)?);
+                let f = new_fitter(&db, options)?;
+                *fitter = Some((db, f));
+            }
+            if let Some((db, f)) = &*fitter {
+                for (item, o) in part.iter().zip(outcomes.iter_mut()) {
+                    if let (Item::Face(task), Some(Outcome::Damaged)) = (item, &o) {
+                        *o = Some(match self.one(task, db, f) {
+                            Outcome::Damaged => Outcome::Failed(CliError::failure(anyhow!(
+                                "{}: the regenerated mesh has non-finite vertex positions after the template was rebuilt",
+                                task.doc.origin.display()
+                            ))),
+                            other => other,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(outcomes)
+    }
+
+    /// Reads one document: its faces with their outputs named and guarded.
+    fn read(&self, doc: CliResult<Doc>) -> Vec<Item> {
+        let doc = match doc {
+            Ok(d) => d,
+            Err(e) => return vec![Item::Failed(None, e)],
+        };
+        match self.read_faces(&doc) {
+            Ok(items) => items,
+            Err(e) => vec![Item::Failed(None, e)],
+        }
+    }
+
+    fn read_faces(&self, doc: &Doc) -> CliResult<Vec<Item>> {
+        let (photo, photo_path) = match (&self.photo, &self.args.images) {
+            (Some(p), _) => (Some(Arc::clone(p)), self.args.image.clone()),
+            (None, Some(dir)) => {
+                let path = ["png", "jpg", "jpeg", "PNG", "JPG", "JPEG"]
+                    .iter()
+                    .map(|ext| dir.join(format!("{}.{ext}", doc.stem)))
+                    .find(|p| p.is_file())
+                    .ok_or_else(|| {
+                        CliError::input(anyhow!(
+                            "{}: no photo {}/{}.png, .jpg or .jpeg (--images)",
+                            doc.origin.display(),
+                            dir.display(),
+                            doc.stem
+                        ))
+                    })?;
+                (
+                    Some(Arc::new(Photo::open(&path).map_err(CliError::input)?)),
+                    Some(path),
+                )
+            }
+            (None, None) => (None, None),
+        };
+        let read = match &photo {
+            Some(p) => self.read.with_image_size(Some(kfm::dlm::ImageSize {
+                width: p.width(),
+                height: p.height(),
+            })),
+            None => self.read,
+        };
+        let faces: Faces = match &doc.bytes {
+            Some(bytes) => kfm::dlm::parse_faces(bytes, &doc.origin, &read),
+            None => kfm::dlm::read_faces(&doc.origin, &read),
+        }
+        .map_err(CliError::input)?;
+        let listed = faces.faces.len() + faces.skipped.len();
+        let numbered = listed > 1 && self.args.face.is_none();
+        let info = Arc::new(DocInfo {
+            input: doc.input.clone(),
+            origin: doc.origin.clone(),
+            stem: doc.stem.clone(),
+            document: doc.document,
+            format: faces.format,
+            normalised: faces.normalised,
+            photo,
+            photo_path,
+        });
+        if matches!(self.mode, Mode::Single { .. })
+            || (self.args.report.is_some() && self.lines.is_none())
+            || self.args.preview.is_some()
+        {
+            if doc.document.is_some_and(|d| d > 0) {
+                return Err(CliError::input(anyhow!(
+                    "{}: standard input holds several documents: outputs named by --out, --report or --preview need one; use --jsonl (or --report -)",
+                    doc.origin.display()
+                )));
+            }
+        }
+        let chosen: Vec<kfm::dlm::Face> = match self.args.face {
+            Some(n) => vec![faces.get(n).map_err(CliError::input)?.clone()],
+            None => {
+                if faces.is_empty() {
+                    let Faces { path, skipped, .. } = faces;
+                    return Err(CliError::input(kfm::dlm::InputError::NoFaces {
+                        path,
+                        skipped: skipped.len(),
+                        reason: skipped.first().map(|s| s.reason.clone()),
+                    }));
+                }
+                faces.faces.clone()
+            }
+        };
+        let mut items: Vec<(usize, Item)> = Vec::new();
+        if self.args.face.is_none() {
+            for s in &faces.skipped {
+                items.push((s.info.index, Item::Skipped(Arc::clone(&info), s.clone())));
+            }
+        }
+        for face in chosen {
+            let item = match self.task(&info, face, numbered) {
+                Ok(task) => Item::Face(Box::new(task)),
+                Err(e) => Item::Failed(Some(Arc::clone(&info)), e),
+            };
+            let index = match &item {
+                Item::Face(t) => t.info.index,
+                _ => usize::MAX,
+            };
+            items.push((index, item));
+        }
+        items.sort_by_key(|(i, _)| *i);
+        Ok(items.into_iter().map(|(_, i)| i).collect())
+    }
+
+    /// Names and guards the outputs of one face.
+    fn task(&self, doc: &Arc<DocInfo>, face: kfm::dlm::Face, numbered: bool) -> CliResult<Task> {
+        let n = face.info.index;
+        let name = |stem: &str| {
+            if numbered {
+                format!("{stem}_{n}")
+            } else {
+                stem.to_owned()
+            }
+        };
+        let beside = |path: &Path| -> PathBuf {
+            if !numbered {
+                return path.to_path_buf();
+            }
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("face");
+            let file = match path.extension().and_then(|e| e.to_str()) {
+                Some(ext) => format!("{stem}_{n}.{ext}"),
+                None => format!("{stem}_{n}"),
+            };
+            path.with_file_name(file)
+        };
+        let (mesh, base) = match &self.mode {
+            Mode::Single { out, .. } => {
+                let mesh = beside(out);
+                let base = mesh
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("face")
+                    .to_owned();
+                (Some(mesh), base)
+            }
+            Mode::Dir { dir, format } => {
+                let base = name(&doc.stem);
+                (
+                    Some(dir.join(format!("{base}.{}", format.extension()))),
+                    base,
+                )
+            }
+            Mode::Bare => (None, name(&doc.stem)),
+        };
+        let report = match (&self.lines, &self.args.report, &self.mode, &mesh) {
+            (Some(_), _, _, _) => None,
+            (None, Some(r), _, _) => Some(beside(r)),
+            (None, None, Mode::Dir { dir, .. }, _) => Some(dir.join(format!("{base}.json"))),
+            (None, None, _, Some(m)) => Some(m.with_extension("json")),
+            (None, None, _, None) => None,
+        };
+        let preview = match (&self.args.preview, &self.args.preview_dir) {
+            (Some(p), _) => Some(beside(p)),
+            (None, Some(d)) => Some(d.join(format!("{base}.png"))),
+            (None, None) => None,
+        };
+        if let (Some(photo), Some(size)) = (&doc.photo, face.landmarks.image_size()) {
+            // The landmarks are pixels of one picture; texturing from another
+            // would put the face in the wrong place.
+            if (photo.width(), photo.height()) != (size.width, size.height) {
+                return Err(CliError::input(anyhow!(
+                    "{}: the photo is {}×{} but {} gives landmarks on a {}×{} image",
+                    doc.photo_path.as_deref().unwrap_or(&doc.origin).display(),
+                    photo.width(),
+                    photo.height(),
+                    doc.origin.display(),
+                    size.width,
+                    size.height
+                )));
+            }
+        }
+        let mut outputs: Vec<PathBuf> = Vec::new();
+        if let Some(m) = &mesh {
+            outputs.push(m.clone());
+            if self.format() == MeshFormat::Obj {
+                outputs.extend(kfm::regen::obj_side_files(
+                    m,
+                    doc.photo.as_deref().map(Photo::format),
+                ));
+            }
+        }
+        outputs.extend(report.iter().cloned());
+        outputs.extend(preview.iter().cloned());
+        let refs: Vec<&Path> = outputs.iter().map(PathBuf::as_path).collect();
+        self.guard(&refs, Some(doc))?;
+        Ok(Task {
+            doc: Arc::clone(doc),
+            info: face.info,
+            landmarks: face.landmarks,
+            mesh,
+            report,
+            preview,
+        })
+    }
+
+    fn format(&self) -> MeshFormat {
+        match &self.mode {
+            Mode::Single { format, .. } | Mode::Dir { format, .. } => *format,
+            Mode::Bare => MeshFormat::Glb,
+        }
+    }
+
+    /// Claims every output of the chunk's faces, in input order: a second
+    /// face writing a file already claimed fails (it would overwrite it).
+    fn claim(
+        &self,
+        items: Vec<Item>,
+        claimed: &mut HashMap<PathBuf, String>,
+    ) -> CliResult<Vec<Item>> {
+        let mut out = Vec::with_capacity(items.len());
+        for item in items {
+            let Item::Face(task) = item else {
+                out.push(item);
+                continue;
+            };
+            let who = format!("{} face {}", task.doc.origin.display(), task.info.index);
+            let mut files: Vec<&PathBuf> = task
+                .mesh
+                .iter()
+                .chain(&task.report)
+                .chain(&task.preview)
+                .collect();
+            files.dedup();
+            let clash = files.iter().find_map(|f| {
+                claimed
+                    .get(&kfm::io::file_key(f))
+                    .map(|other| (f.to_path_buf(), other.clone()))
+            });
+            if let Some((file, other)) = clash {
+                out.push(Item::Failed(
+                    Some(Arc::clone(&task.doc)),
+                    CliError::input(anyhow!(
+                        "{} and {who} would both write {}: rename one",
+                        other,
+                        file.display()
+                    )),
+                ));
+                continue;
+            }
+            for f in files {
+                claimed.insert(kfm::io::file_key(f), who.clone());
+            }
+            out.push(Item::Face(task));
+        }
+        Ok(out)
+    }
+
+    /// Fits and writes one face.
+    fn one(&self, task: &Task, db: &TemplateDb, fitter: &Fitter) -> Outcome {
+        let fit = match fitter.fit(&task.landmarks) {
+            Ok(f) => f,
+            Err(e) => return Outcome::Failed(fit_error(&task.doc.origin, e)),
+        };
+        let landmarks = task.landmarks.to_arrays();
+        let outputs = FitOutputs {
+            input: &task.doc.input,
+            source: Some(FaceSource {
+                format: task.doc.format,
+                normalised: task.doc.normalised,
+                document: task.doc.document,
+                face: &task.info,
+            }),
+            mesh: task.mesh.as_deref(),
+            format: self.format(),
+            report: task.report.as_deref(),
+            preview: task.preview.as_deref().map(|p| (p, &landmarks[..])),
+            photo: task.doc.photo.as_deref(),
+            durability: self.durability,
+        };
+        match kfm::write_fit(db, &fit, &outputs) {
+            Ok(written) => Outcome::Done {
+                fit: Box::new(fit),
+                line: written.report,
+            },
+            Err(OutputError::NonFinite { .. }) => Outcome::Damaged,
+            Err(e) => Outcome::Failed(CliError::failure(e)),
+        }
+    }
+
+    /// Emits one item's line and messages, and counts it.
+    fn emit(
+        &self,
+        item: &Item,
+        outcome: Option<Outcome>,
+        bar: &Bar,
+        summary: &mut Summary,
+        line: &mut dyn FnMut(&str) -> CliResult<()>,
+    ) -> CliResult<()> {
+        let lines = self.lines.is_some();
+        let error_line = |doc: Option<&DocInfo>,
+                          info: Option<&FaceInfo>,
+                          key: &str,
+                          message: &str| {
+            let mut v =
+                serde_json::json!({ "input": doc.map_or(Path::new("-"), |d| d.input.as_path()) });
+            if let (Some(doc), Some(info)) = (doc, info) {
+                v["source"] = serde_json::to_value(FaceSource {
+                    format: doc.format,
+                    normalised: doc.normalised,
+                    document: doc.document,
+                    face: info,
+                })
+                .unwrap_or_default();
+            } else if let Some(d) = doc.and_then(|d| d.document) {
+                v["source"] = serde_json::json!({ "document": d });
+            }
+            v[key] = serde_json::Value::from(message);
+            v.to_string()
+        };
+        match (item, outcome) {
+            (Item::Face(task), Some(Outcome::Done { fit, line: report })) => {
+                summary.add(&fit);
+                if let Some(report) = report {
+                    line(&report)?;
+                }
+                let shown = task.mesh.as_ref().or(task.report.as_ref());
+                if let (Some(shown), false) = (shown, self.args.quiet || self.mode_dir().is_some())
+                {
+                    let text = format!(
+                        "{}: {}, {:.2} ms",
+                        shown.display(),
+                        kfm::caption(&fit),
+                        fit.timings_ms.total
+                    );
+                    if self.lines == Some(Lines::Stdout) {
+                        bar.println(&text);
+                    } else {
+                        crate::out::print(&format!("{text}\n"))?;
+                    }
+                }
+            }
+            (Item::Face(task), Some(Outcome::Failed(e))) => {
+                summary.failed += 1;
+                bar.println(&format!("kfm: failed: {e}"));
+                if lines {
+                    line(&error_line(
+                        Some(&task.doc),
+                        Some(&task.info),
+                        "error",
+                        &e.to_string(),
+                    ))?;
+                }
+            }
+            (Item::Face(_), _) => {}
+            (Item::Skipped(doc, s), _) => {
+                summary.skipped += 1;
+                if !self.args.quiet {
+                    bar.println(&format!(
+                        "kfm: skipped: {}: face {}{}: {}",
+                        doc.origin.display(),
+                        s.info.index,
+                        s.info
+                            .line
+                            .map(|l| format!(" (line {l})"))
+                            .unwrap_or_default(),
+                        s.reason
+                    ));
+                }
+                if lines {
+                    line(&error_line(Some(doc), Some(&s.info), "skipped", &s.reason))?;
+                }
+            }
+            (Item::Failed(doc, e), _) => {
+                summary.failed += 1;
+                bar.println(&format!("kfm: failed: {e}"));
+                if lines {
+                    line(&error_line(doc.as_deref(), None, "error", &e.to_string()))?;
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
@@ -167,198 +930,4 @@ fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
 
 fn fit_error(input: &Path, e: kfm::FitError) -> CliError {
     CliError::input(anyhow!("{}: {e}", input.display()))
-}
-
-/// Landmark files named on the command line, directories expanded to the
-/// `.json` and `.pts` files they hold (sorted, so batches are reproducible).
-fn collect_inputs(paths: &[PathBuf]) -> CliResult<Vec<PathBuf>> {
-    let mut files = Vec::new();
-    for path in paths {
-        if path.is_dir() {
-            let entries = std::fs::read_dir(path)
-                .with_context(|| format!("{}: cannot list the directory", path.display()))
-                .map_err(CliError::input)?;
-            let mut found: Vec<PathBuf> = entries
-                .filter_map(Result::ok)
-                .map(|e| e.path())
-                .filter(|p| {
-                    p.is_file()
-                        && matches!(
-                            p.extension()
-                                .and_then(|e| e.to_str())
-                                .map(str::to_ascii_lowercase)
-                                .as_deref(),
-                            Some("json" | "pts")
-                        )
-                })
-                .collect();
-            found.sort();
-            if found.is_empty() {
-                return Err(CliError::input(anyhow!(
-                    "{}: the directory holds no .json or .pts landmark files",
-                    path.display()
-                )));
-            }
-            files.extend(found);
-        } else {
-            files.push(path.clone());
-        }
-    }
-    Ok(files)
-}
-
-fn batch(args: &FitArgs, dir: &Path, options: &FitOptions) -> CliResult<ExitCode> {
-    let inputs = collect_inputs(&args.landmarks)?;
-    // Two inputs with one stem would overwrite each other's outputs.
-    let mut stems: BTreeMap<String, &Path> = BTreeMap::new();
-    for input in &inputs {
-        let stem = stem_of(input)?;
-        if let Some(first) = stems.insert(stem.clone(), input) {
-            return Err(CliError::input(anyhow!(
-                "{} and {} would both write {stem}.*: rename one",
-                first.display(),
-                input.display()
-            )));
-        }
-    }
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("{}: cannot create the output directory", dir.display()))
-        .map_err(CliError::failure)?;
-    kfm::io::clean_stale_temps(dir, kfm::io::STALE_AGE);
-    let template_files = super::template::input_files(&args.template)?;
-    let format = args.format.unwrap_or(MeshFormat::Glb);
-    let batch = Batch {
-        dir,
-        format,
-        template_files: &template_files,
-    };
-    let db = Arc::new(super::template::load(&args.template)?);
-    let bar = Bar::new();
-    bar.start("fitting", inputs.len() as u64);
-    let (mut failed, damaged) = batch.run(&inputs, &db, options, &bar)?;
-    if !damaged.is_empty() {
-        // A damaged template: verify it, rebuild an automatic cache, and fit
-        // the faces it spoiled once more.
-        drop(db);
-        let db = Arc::new(super::template::repair(&args.template)?);
-        let (again, still) = batch.run(&damaged, &db, options, &bar)?;
-        failed += again + still.len();
-    }
-    bar.finish();
-    eprintln!(
-        "kfm: fitted {} of {} faces into {}{}",
-        inputs.len() - failed,
-        inputs.len(),
-        dir.display(),
-        if failed > 0 {
-            format!(", {failed} failed")
-        } else {
-            String::new()
-        }
-    );
-    Ok(if failed > 0 {
-        ExitCode::from(EXIT_FAILURE)
-    } else {
-        ExitCode::SUCCESS
-    })
-}
-
-/// What every face of a batch shares.
-struct Batch<'a> {
-    dir: &'a Path,
-    format: MeshFormat,
-    template_files: &'a [PathBuf],
-}
-
-impl Batch<'_> {
-    /// Fits and writes `inputs` in parallel; returns the number that failed
-    /// and those whose mesh came out non-finite (a damaged template).
-    fn run(
-        &self,
-        inputs: &[PathBuf],
-        db: &Arc<TemplateDb>,
-        options: &FitOptions,
-        bar: &Bar,
-    ) -> CliResult<(usize, Vec<PathBuf>)> {
-        let fitter = new_fitter(db, options)?;
-        let failed = AtomicUsize::new(0);
-        let damaged = std::sync::Mutex::new(Vec::new());
-        inputs.par_iter().for_each(|input| {
-            match self.one(input, db, &fitter) {
-                Ok(()) => {}
-                Err(Face::Damaged) => damaged
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push(input.clone()),
-                Err(Face::Failed(e)) => {
-                    failed.fetch_add(1, Ordering::Relaxed);
-                    bar.println(&format!("kfm: skipped: {e}"));
-                }
-            }
-            bar.inc(1);
-        });
-        let damaged = damaged
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        Ok((failed.into_inner(), damaged))
-    }
-
-    fn one(&self, input: &Path, db: &TemplateDb, fitter: &Fitter) -> Result<(), Face> {
-        let stem = stem_of(input)?;
-        let mesh = self.dir.join(format!("{stem}.{}", self.format.extension()));
-        let report = self.dir.join(format!("{stem}.json"));
-        let mut guard = kfm::io::OutputGuard::new("use another --out-dir");
-        guard
-            .input(input)
-            .inputs(self.template_files.iter().map(PathBuf::as_path));
-        guard
-            .outputs([mesh.as_path(), report.as_path()])
-            .map_err(CliError::input)?;
-        let points = kfm::dlm::read_landmarks(input).map_err(CliError::input)?;
-        let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
-        let outputs = FitOutputs {
-            input,
-            mesh: &mesh,
-            format: self.format,
-            report: &report,
-            preview: None,
-            photo: None,
-            // A batch skips fsync: at ~11 ms a file it would dominate the
-            // per-face cost, and the rename still guarantees that no reader
-            // ever sees a partial file.
-            durability: Durability::NoSync,
-        };
-        match kfm::write_fit(db, &fit, &outputs) {
-            Ok(_) => Ok(()),
-            Err(OutputError::NonFinite { .. }) => Err(Face::Damaged),
-            Err(e) => Err(CliError::failure(e).into()),
-        }
-    }
-}
-
-/// Why one face of a batch was not written.
-enum Face {
-    /// Its mesh came out non-finite: the template is damaged.
-    Damaged,
-    /// Any other error, reported and counted.
-    Failed(CliError),
-}
-
-impl From<CliError> for Face {
-    fn from(e: CliError) -> Self {
-        Self::Failed(e)
-    }
-}
-
-fn stem_of(input: &Path) -> CliResult<String> {
-    input
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .map(str::to_owned)
-        .ok_or_else(|| {
-            CliError::input(anyhow!(
-                "{}: not a file name kfm can name outputs after",
-                input.display()
-            ))
-        })
 }

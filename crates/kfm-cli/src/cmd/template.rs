@@ -17,8 +17,13 @@ fn spec_and_options(arg: &TemplateArg) -> CliResult<(TemplateSpec, LoadOptions)>
 
 /// Loads (preparing on first use, with a progress bar) the template of `arg`.
 pub(crate) fn load(arg: &TemplateArg) -> CliResult<TemplateDb> {
+    load_quietly(arg, false)
+}
+
+/// [`load`], with no progress output when `quiet`.
+pub(crate) fn load_quietly(arg: &TemplateArg, quiet: bool) -> CliResult<TemplateDb> {
     let (spec, options) = spec_and_options(arg)?;
-    let bar = Bar::new();
+    let bar = Bar::template(quiet);
     let db = kfm::template::load(&spec, &options, &bar).map_err(|e| spec_error(arg, e));
     bar.finish();
     db
@@ -35,7 +40,7 @@ pub(crate) fn input_files(arg: &TemplateArg) -> CliResult<Vec<std::path::PathBuf
 /// is refused as corrupt instead).
 pub(crate) fn repair(arg: &TemplateArg) -> CliResult<TemplateDb> {
     let (spec, options) = spec_and_options(arg)?;
-    let bar = Bar::new();
+    let bar = Bar::template(false);
     let db = kfm::template::repair(&spec, &options, &bar).map_err(|e| spec_error(arg, e));
     bar.finish();
     db
@@ -114,25 +119,26 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                 source: db.source(),
             };
             if json {
-                print!("{}", super::to_json_line(&info)?);
+                crate::out::print(&super::to_json_line(&info)?)
             } else {
-                println!("name         {}", info.name);
-                println!("source       {}", info.source);
-                println!("identities   {}", info.identities);
-                println!(
-                    "expressions  {}: {}",
+                crate::out::print(&format!(
+                    "name         {}\nsource       {}\nidentities   {}\n\
+                     expressions  {}: {}\nvertices     {}\ntriangles    {}\n\
+                     landmarks    {}\n",
+                    info.name,
+                    info.source,
+                    info.identities,
                     info.expressions,
-                    info.expression_names.join(", ")
-                );
-                println!("vertices     {}", info.vertices);
-                println!("triangles    {}", info.triangles);
-                println!("landmarks    {}", info.landmarks);
+                    info.expression_names.join(", "),
+                    info.vertices,
+                    info.triangles,
+                    info.landmarks
+                ))
             }
-            Ok(())
         }
         TemplateCommand::Prepare { template } => {
             let (spec, options) = spec_and_options(&template)?;
-            let bar = Bar::new();
+            let bar = Bar::template(false);
             let prepared =
                 kfm::template::prepare(&spec, &options, &bar).map_err(|e| spec_error(&template, e));
             bar.finish();
@@ -140,8 +146,7 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
             let path = kfm::template::cache_path(&spec, &options)
                 .map_err(template_error)?
                 .unwrap_or_else(|| std::path::PathBuf::from(&template.template));
-            println!("{}", path.display());
-            Ok(())
+            crate::out::print(&format!("{}\n", path.display()))
         }
         TemplateCommand::Export {
             template,
