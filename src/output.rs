@@ -41,6 +41,7 @@ pub struct FitReport<'a> {
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct FaceSource<'a> {
     /// The format the file was read as (`json`, `pts`, `openface_csv`, `text`).
+    #[serde(serialize_with = "format_name")]
     pub format: crate::dlm::Format,
     /// Whether the file's coordinates were normalised and scaled to pixels.
     pub normalised: bool,
@@ -52,6 +53,11 @@ pub struct FaceSource<'a> {
     /// (OpenFace: `line`, `frame`, `face_id`, `timestamp`, `confidence`).
     #[serde(flatten)]
     pub face: &'a crate::dlm::FaceInfo,
+}
+
+/// A format by its [`crate::dlm::Format::name`].
+fn format_name<S: serde::Serializer>(f: &crate::dlm::Format, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(f.name())
 }
 
 /// Where the outputs of one fit go, and how.

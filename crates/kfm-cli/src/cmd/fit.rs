@@ -79,7 +79,18 @@ struct Plan<'a> {
 enum Item {
     Face(Box<Task>),
     Skipped(Arc<DocInfo>, kfm::dlm::SkippedFace),
-    Failed(Option<Arc<DocInfo>>, CliError),
+    Failed(Failed),
+}
+
+/// A face or document that could not be fitted.
+struct Failed {
+    /// The report's `input`.
+    input: PathBuf,
+    /// Its document in a stream.
+    document: Option<usize>,
+    /// The face, when the document was read.
+    face: Option<(Arc<DocInfo>, FaceInfo)>,
+    error: CliError,
 }
 
 /// What the faces of one document share.
@@ -407,11 +418,11 @@ impl<'a> Plan<'a> {
             faces_seen += items.iter().filter(|i| matches!(i, Item::Face(_))).count();
             bar.set_length((faces_seen + file_count.saturating_sub(files_seen)) as u64);
             if alone {
-                if let Some(Item::Failed(_, _)) = items.first() {
-                    let Some(Item::Failed(_, e)) = items.pop() else {
+                if let Some(Item::Failed(_)) = items.first() {
+                    let Some(Item::Failed(f)) = items.pop() else {
                         unreachable!()
                     };
-                    return Err(e);
+                    return Err(f.error);
                 }
             }
             for part in items.chunks(faces_per_chunk) {
@@ -518,11 +529,23 @@ impl<'a> Plan<'a> {
     fn read(&self, doc: CliResult<Doc>) -> Vec<Item> {
         let doc = match doc {
             Ok(d) => d,
-            Err(e) => return vec![Item::Failed(None, e)],
+            Err(error) => {
+                return vec![Item::Failed(Failed {
+                    input: PathBuf::from("-"),
+                    document: None,
+                    face: None,
+                    error,
+                })];
+            }
         };
         match self.read_faces(&doc) {
             Ok(items) => items,
-            Err(e) => vec![Item::Failed(None, e)],
+            Err(error) => vec![Item::Failed(Failed {
+                input: doc.input.clone(),
+                document: doc.document,
+                face: None,
+                error,
+            })],
         }
     }
 
@@ -605,13 +628,16 @@ impl<'a> Plan<'a> {
             }
         }
         for face in chosen {
+            let index = face.info.index;
+            let face_info = face.info.clone();
             let item = match self.task(&info, face, numbered) {
                 Ok(task) => Item::Face(Box::new(task)),
-                Err(e) => Item::Failed(Some(Arc::clone(&info)), e),
-            };
-            let index = match &item {
-                Item::Face(t) => t.info.index,
-                _ => usize::MAX,
+                Err(error) => Item::Failed(Failed {
+                    input: info.input.clone(),
+                    document: info.document,
+                    face: Some((Arc::clone(&info), face_info)),
+                    error,
+                }),
             };
             items.push((index, item));
         }
@@ -744,14 +770,15 @@ impl<'a> Plan<'a> {
                     .map(|other| (f.to_path_buf(), other.clone()))
             });
             if let Some((file, other)) = clash {
-                out.push(Item::Failed(
-                    Some(Arc::clone(&task.doc)),
-                    CliError::input(anyhow!(
-                        "{} and {who} would both write {}: rename one",
-                        other,
+                out.push(Item::Failed(Failed {
+                    input: task.doc.input.clone(),
+                    document: task.doc.document,
+                    face: Some((Arc::clone(&task.doc), task.info.clone())),
+                    error: CliError::input(anyhow!(
+                        "{other} and {who} would both write {}: rename one",
                         file.display()
                     )),
-                ));
+                }));
                 continue;
             }
             for f in files {
@@ -804,13 +831,13 @@ impl<'a> Plan<'a> {
         line: &mut dyn FnMut(&str) -> CliResult<()>,
     ) -> CliResult<()> {
         let lines = self.lines.is_some();
-        let error_line = |doc: Option<&DocInfo>,
-                          info: Option<&FaceInfo>,
+        let error_line = |input: &Path,
+                          document: Option<usize>,
+                          face: Option<(&DocInfo, &FaceInfo)>,
                           key: &str,
                           message: &str| {
-            let mut v =
-                serde_json::json!({ "input": doc.map_or(Path::new("-"), |d| d.input.as_path()) });
-            if let (Some(doc), Some(info)) = (doc, info) {
+            let mut v = serde_json::json!({ "input": input });
+            if let Some((doc, info)) = face {
                 v["source"] = serde_json::to_value(FaceSource {
                     format: doc.format,
                     normalised: doc.normalised,
@@ -818,7 +845,7 @@ impl<'a> Plan<'a> {
                     face: info,
                 })
                 .unwrap_or_default();
-            } else if let Some(d) = doc.and_then(|d| d.document) {
+            } else if let Some(d) = document {
                 v["source"] = serde_json::json!({ "document": d });
             }
             v[key] = serde_json::Value::from(message);
@@ -851,8 +878,9 @@ impl<'a> Plan<'a> {
                 bar.println(&format!("kfm: failed: {e}"));
                 if lines {
                     line(&error_line(
-                        Some(&task.doc),
-                        Some(&task.info),
+                        &task.doc.input,
+                        task.doc.document,
+                        Some((&task.doc, &task.info)),
                         "error",
                         &e.to_string(),
                     ))?;
@@ -874,14 +902,27 @@ impl<'a> Plan<'a> {
                     ));
                 }
                 if lines {
-                    line(&error_line(Some(doc), Some(&s.info), "skipped", &s.reason))?;
+                    line(&error_line(
+                        &doc.input,
+                        doc.document,
+                        Some((doc, &s.info)),
+                        "skipped",
+                        &s.reason,
+                    ))?;
                 }
             }
-            (Item::Failed(doc, e), _) => {
+            (Item::Failed(f), _) => {
                 summary.failed += 1;
-                bar.println(&format!("kfm: failed: {e}"));
+                bar.println(&format!("kfm: failed: {}", f.error));
                 if lines {
-                    line(&error_line(doc.as_deref(), None, "error", &e.to_string()))?;
+                    let face = f.face.as_ref().map(|(d, i)| (&**d, i));
+                    line(&error_line(
+                        &f.input,
+                        f.document,
+                        face,
+                        "error",
+                        &f.error.to_string(),
+                    ))?;
                 }
             }
         }

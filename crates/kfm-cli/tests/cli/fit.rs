@@ -481,13 +481,10 @@ fn a_batch_never_overwrites_its_inputs() {
     let dir = Dir::new();
     let face = json_points(&synthetic_faces(1)[0]);
     dir.write("out/face.json", &face);
+    dir.write("out/other.json", &face);
+    // Refused once, before any file: not once per input.
     let run = dir.kfm(&["fit", "-t", TEMPLATE, "-l", "out", "--out-dir", "out"]);
-    assert_eq!(run.code(), 1, "{}", run.stderr());
-    assert!(
-        run.stderr().contains("overwrite") && run.stderr().contains("--out-dir"),
-        "{}",
-        run.stderr()
-    );
+    run.bad_input(&["--out-dir out", "folder of the landmark files"]);
     assert_eq!(
         std::fs::read_to_string(dir.join("out/face.json")).expect("input"),
         face

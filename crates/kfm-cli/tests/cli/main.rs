@@ -3,9 +3,12 @@
 
 mod util;
 
+mod batch;
 mod distance;
 mod eval;
 mod fit;
+mod formats;
+mod pipes;
 mod reliability;
 mod template;
 mod usage;

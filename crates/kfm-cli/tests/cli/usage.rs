@@ -24,8 +24,27 @@ fn unknown_subcommand_is_a_usage_error() {
 }
 
 #[test]
-fn fit_without_output_is_a_usage_error() {
-    let run = Dir::new().kfm(&["fit", "--landmarks", "a.json"]);
+fn fit_without_landmarks_is_a_usage_error() {
+    let run = Dir::new().kfm(&["fit", "--out", "a.glb"]);
     assert_eq!(run.code(), 2);
-    assert!(run.stderr().contains("--out"), "{}", run.stderr());
+    assert!(run.stderr().contains("--landmarks"), "{}", run.stderr());
+}
+
+#[test]
+fn fit_help_says_that_without_out_only_pose_and_weights_are_written_fastest() {
+    let out = Dir::new().kfm(&["fit", "--help"]).ok();
+    for needle in [
+        "pose and weights only, the fastest",
+        "--jsonl",
+        "--image-size",
+        "--pixels",
+        "--face",
+        "--jobs",
+        "--quiet",
+        "--images",
+        "--preview-dir",
+        "standard input",
+    ] {
+        assert!(out.contains(needle), "fit --help lacks {needle:?}: {out}");
+    }
 }

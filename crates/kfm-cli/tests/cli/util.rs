@@ -41,11 +41,55 @@ impl Dir {
 
     /// `kfm ARGS` with the template cache in `cache`.
     pub fn kfm_with_cache(&self, args: &[&str], cache: &Path) -> Run {
+        let mut cmd = self.command(args);
+        cmd.env("KFM_CACHE_DIR", cache);
+        let output = cmd.output().expect("run kfm");
+        Run { output }
+    }
+
+    /// The `kfm ARGS` command, not yet run (private cache, this directory).
+    pub fn command(&self, args: &[&str]) -> Command {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_kfm"));
         cmd.args(args)
             .current_dir(self.path())
-            .env("KFM_CACHE_DIR", cache);
-        let output = cmd.output().expect("run kfm");
+            .env("KFM_CACHE_DIR", self.join(".cache"));
+        cmd
+    }
+
+    /// `kfm ARGS` with `input` on its standard input.
+    pub fn kfm_stdin(&self, args: &[&str], input: &[u8]) -> Run {
+        use std::io::Write;
+        let mut child = self
+            .command(args)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("run kfm");
+        let mut stdin = child.stdin.take().expect("stdin");
+        // kfm may refuse before reading everything: a broken pipe here is fine.
+        let _ = stdin.write_all(input);
+        drop(stdin);
+        Run {
+            output: child.wait_with_output().expect("wait for kfm"),
+        }
+    }
+
+    /// `kfm ARGS` with standard output closed by its reader (`| head -0`).
+    pub fn kfm_closed_stdout(&self, args: &[&str]) -> Run {
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let output = self.command(args).stdout(writer).output().expect("run kfm");
+        Run { output }
+    }
+
+    /// `kfm ARGS` with standard output on `/dev/full` (every write fails: no space).
+    pub fn kfm_full_stdout(&self, args: &[&str]) -> Run {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("open /dev/full");
+        let output = self.command(args).stdout(full).output().expect("run kfm");
         Run { output }
     }
 
