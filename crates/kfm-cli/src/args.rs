@@ -28,7 +28,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Fit a face to landmark files and write glTF (or OBJ) meshes and fit reports.
-    Fit(FitArgs),
+    Fit(Box<FitArgs>),
     /// Kendall distance between two point configurations (any k ≥ 3, 2D or 3D).
     Distance(DistanceArgs),
     /// Inspect, prepare or export a template face database.
@@ -199,6 +199,14 @@ pub enum TemplateCommand {
     Prepare {
         #[command(flatten)]
         template: TemplateArg,
+    },
+    /// Remove kfm's prepared templates (`*.kfmt`, `*.kfmb`), downloaded anny
+    /// wheels and unused lock files from the cache directory ($KFM_CACHE_DIR);
+    /// they are rebuilt or fetched again on next use. Nothing else is touched.
+    Clean {
+        /// List what would be removed, remove nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Write one template mesh as glTF binary (or OBJ).
     Export {

@@ -19,11 +19,15 @@ fn validate(file: &Path) {
     let tool = repo_root().join("tools/gltf-validate");
     if !tool.join("node_modules/gltf-validator").exists() {
         assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but the glTF validator is not installed: run `npm ci --prefix tools/gltf-validate`"
+            std::env::var_os("CI").is_none()
+                && std::env::var_os("KFM_REQUIRE_ALL_CHECKS").is_none(),
+            "CI or KFM_REQUIRE_ALL_CHECKS is set but the glTF validator is not installed: run `npm ci --prefix tools/gltf-validate`"
         );
-        eprintln!(
-            "skipping the glTF validator (run `npm ci --prefix tools/gltf-validate` to enable it)"
+        // The real stderr: the harness captures eprintln! of passing tests.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "kfm tests: SKIPPED: the glTF validator: it is not installed; run `npm ci --prefix tools/gltf-validate` (or .ci/run)"
         );
         return;
     }

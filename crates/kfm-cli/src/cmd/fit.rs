@@ -596,16 +596,14 @@ impl<'a> Plan<'a> {
             photo,
             photo_path,
         });
-        if matches!(self.mode, Mode::Single { .. })
+        let named = matches!(self.mode, Mode::Single { .. })
             || (self.args.report.is_some() && self.lines.is_none())
-            || self.args.preview.is_some()
-        {
-            if doc.document.is_some_and(|d| d > 0) {
-                return Err(CliError::input(anyhow!(
-                    "{}: standard input holds several documents: outputs named by --out, --report or --preview need one; use --jsonl (or --report -)",
-                    doc.origin.display()
-                )));
-            }
+            || self.args.preview.is_some();
+        if named && doc.document.is_some_and(|d| d > 0) {
+            return Err(CliError::input(anyhow!(
+                "{}: standard input holds several documents: outputs named by --out, --report or --preview need one; use --jsonl (or --report -)",
+                doc.origin.display()
+            )));
         }
         let chosen: Vec<kfm::dlm::Face> = match self.args.face {
             Some(n) => vec![faces.get(n).map_err(CliError::input)?.clone()],

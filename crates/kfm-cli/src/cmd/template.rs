@@ -148,6 +148,7 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                 .unwrap_or_else(|| std::path::PathBuf::from(&template.template));
             crate::out::print(&format!("{}\n", path.display()))
         }
+        TemplateCommand::Clean { dry_run } => clean(dry_run),
         TemplateCommand::Export {
             template,
             identity,
@@ -221,4 +222,82 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
             Ok(())
         }
     }
+}
+
+/// Whether `name` in the cache's `sub` folder is a file kfm made there.
+fn is_kfm_cache_file(sub: &str, name: &str) -> bool {
+    match sub {
+        "templates" => std::path::Path::new(name)
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e == "kfmt" || e == "kfmb"),
+        "wheels" => name.starts_with("anny-") && name.ends_with(".whl"),
+        "locks" => name.ends_with(".lock"),
+        _ => false,
+    }
+}
+
+/// `kfm template clean [--dry-run]`: removes kfm's prepared templates,
+/// downloaded wheels and unused locks from the cache directory (and the
+/// temporary files of killed builds), printing each with its size.
+fn clean(dry_run: bool) -> CliResult<()> {
+    let cache = LoadOptions::from_env().cache_dir;
+    let mut text = String::new();
+    let mut total = 0u64;
+    let mut count = 0usize;
+    for sub in ["templates", "wheels", "locks"] {
+        let dir = cache.join(sub);
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut files: Vec<(std::path::PathBuf, u64)> = entries
+            .filter_map(Result::ok)
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+            .filter(|e| is_kfm_cache_file(sub, &e.file_name().to_string_lossy()))
+            .map(|e| (e.path(), e.metadata().map_or(0, |m| m.len())))
+            .collect();
+        files.sort();
+        for (path, size) in files {
+            // A lock another kfm process holds stays: it is building that cache.
+            let _held = if sub == "locks" {
+                match kfm::io::LockFile::try_acquire(&path) {
+                    Ok(Some(lock)) => Some(lock),
+                    _ => {
+                        text.push_str(&format!("in use, kept: {}\n", path.display()));
+                        continue;
+                    }
+                }
+            } else {
+                None
+            };
+            if !dry_run {
+                std::fs::remove_file(&path).map_err(|e| {
+                    CliError::failure(anyhow::anyhow!("{}: cannot remove: {e}", path.display()))
+                })?;
+            }
+            text.push_str(&format!(
+                "{} {} ({})\n",
+                if dry_run { "would remove" } else { "removed" },
+                path.display(),
+                megabytes(size)
+            ));
+            total += size;
+            count += 1;
+        }
+        if !dry_run {
+            // Temporary files of killed builds and downloads (never a live one).
+            kfm::io::clean_stale_temps(&dir, std::time::Duration::ZERO);
+        }
+    }
+    text.push_str(&format!(
+        "{} {count} files, {} in {}\n",
+        if dry_run { "would remove" } else { "removed" },
+        megabytes(total),
+        cache.display()
+    ));
+    crate::out::print(&text)
+}
+
+fn megabytes(bytes: u64) -> String {
+    format!("{:.1} MB", bytes as f64 / 1e6)
 }

@@ -178,3 +178,36 @@ fn readme_first_command_on_the_default_template() {
     let nme = report["nme"].as_f64().expect("nme");
     assert!(nme < 0.1, "NME {nme}");
 }
+
+#[test]
+fn template_clean_removes_kfms_cache_files_only_and_dry_run_removes_nothing() {
+    let dir = crate::util::Dir::new();
+    let cache = dir.join("cache");
+    dir.kfm_with_cache(&["template", "prepare", "-t", "synthetic:4x3"], &cache)
+        .ok();
+    dir.write("cache/wheels/anny-0.6.2-py3-none-any.whl", "wheel");
+    dir.write("cache/templates/notes.txt", "not kfm's");
+    let listed = dir
+        .kfm_with_cache(&["template", "clean", "--dry-run"], &cache)
+        .ok();
+    assert!(listed.contains("would remove 3 files"), "{listed}");
+    assert!(
+        listed.contains(".kfmt") && listed.contains("anny-0.6.2") && listed.contains(".lock"),
+        "{listed}"
+    );
+    let count = |sub: &str| std::fs::read_dir(cache.join(sub)).map_or(0, |d| d.count());
+    assert_eq!(
+        (count("templates"), count("wheels"), count("locks")),
+        (2, 1, 1)
+    );
+    let removed = dir.kfm_with_cache(&["template", "clean"], &cache).ok();
+    assert!(removed.contains("removed 3 files"), "{removed}");
+    assert_eq!(
+        (count("templates"), count("wheels"), count("locks")),
+        (1, 0, 0)
+    );
+    assert!(
+        cache.join("templates/notes.txt").exists(),
+        "other files are left alone"
+    );
+}

@@ -77,9 +77,15 @@ impl Dir {
 
     /// `kfm ARGS` with standard output closed by its reader (`| head -0`).
     pub fn kfm_closed_stdout(&self, args: &[&str]) -> Run {
-        let (reader, writer) = std::io::pipe().expect("a pipe");
+        // A connected socket whose peer is gone: every write fails with
+        // EPIPE, exactly as on a pipe whose reader has exited.
+        let (writer, reader) = std::os::unix::net::UnixStream::pair().expect("a socket pair");
         drop(reader);
-        let output = self.command(args).stdout(writer).output().expect("run kfm");
+        let output = self
+            .command(args)
+            .stdout(std::os::fd::OwnedFd::from(writer))
+            .output()
+            .expect("run kfm");
         Run { output }
     }
 
@@ -228,18 +234,31 @@ pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// Says loudly, on the real stderr (not captured by the test harness), that
+/// a check was skipped and why; with `KFM_REQUIRE_ALL_CHECKS` set (as
+/// `.ci/run` does) or under CI, a skip fails the test instead.
+#[track_caller]
+pub fn skipped(check: &str, how_to_run: &str) {
+    let message = format!("SKIPPED: {check}: {how_to_run}");
+    assert!(
+        std::env::var_os("KFM_REQUIRE_ALL_CHECKS").is_none() && std::env::var_os("CI").is_none(),
+        "{message} (KFM_REQUIRE_ALL_CHECKS or CI is set: every check must run)"
+    );
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "kfm tests: {message}");
+}
+
 /// Runs Khronos' glTF validator on `glb` and asserts 0 errors. Without the
-/// validator installed the check is skipped with a notice — except under CI,
-/// where a missing validator fails the test (so CI can never skip it).
+/// validator installed the check is skipped loudly — except under `.ci/run`
+/// (`KFM_REQUIRE_ALL_CHECKS`) or CI, where that fails the test.
 #[track_caller]
 pub fn validate_glb(glb: &Path) {
     let tool = repo_root().join("tools/gltf-validate");
     if !tool.join("node_modules/gltf-validator").exists() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but the glTF validator is not installed: npm ci --prefix tools/gltf-validate"
+        skipped(
+            "the glTF validator",
+            "it is not installed; run `npm ci --prefix tools/gltf-validate` (or .ci/run)",
         );
-        eprintln!("skipping the glTF validator: npm ci --prefix tools/gltf-validate to enable it");
         return;
     }
     let out = Command::new("node")
@@ -266,13 +285,17 @@ pub fn shared_cache() -> PathBuf {
 
 /// Whether the default template can be built here: a wheel was given
 /// (KFM_ANNY_WHEEL, as .ci/run does) or CI demands it. Elsewhere the tests of the
-/// default template are skipped with a notice rather than downloading a wheel.
+/// default template are skipped loudly rather than downloading a wheel (and
+/// fail under `KFM_REQUIRE_ALL_CHECKS`).
+#[track_caller]
 pub fn default_template_available() -> bool {
     if std::env::var_os("KFM_ANNY_WHEEL").is_some() || std::env::var_os("CI").is_some() {
         return true;
     }
-    eprintln!(
-        "skipping a default-template test: set KFM_ANNY_WHEEL to an anny-0.6.2 wheel to run it"
+    skipped(
+        "a default-template test",
+        "KFM_ANNY_WHEEL is not set; run .ci/run, or set it to an anny-0.6.2 wheel \
+         (python3 -m pip download --no-deps anny==0.6.2)",
     );
     false
 }
