@@ -51,5 +51,7 @@ mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
 pub use model::{Fit, FitError};
-pub use output::{FitOutputs, FitReport, MorphTargetSet, OutputError, caption, write_fit};
+pub use output::{
+    FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,
+};
 pub use regen::MeshFormat;

@@ -3,10 +3,13 @@
 
 mod util;
 
+mod batch;
 mod blender;
 mod distance;
 mod eval;
 mod fit;
+mod formats;
+mod pipes;
 mod reliability;
 mod template;
 mod usage;
