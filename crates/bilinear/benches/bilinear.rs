@@ -20,16 +20,12 @@
 
 use bilinear::{BasisOptions, BilinearModel, FitOptions, InitialState};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use nalgebra::{Matrix3, Rotation3};
 use psks::eval::{SyntheticEvalOptions, ground_truth_faces};
+use std::sync::Arc;
 use template::TemplateDb;
 use template::synthetic::{SyntheticSpec, generate};
 
-fn rot(m: &[[f64; 3]; 3]) -> Rotation3<f64> {
-    Rotation3::from_matrix_unchecked(Matrix3::from_fn(|i, j| m[i][j]))
-}
-
-fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, jaw: bool) {
+fn run(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>, faces_db: &TemplateDb, jaw: bool) {
     let o = SyntheticEvalOptions {
         faces: 16,
         noise_iod: 0.015,
@@ -40,7 +36,7 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
         ..SyntheticEvalOptions::default()
     };
     let faces = ground_truth_faces(faces_db, 0..faces_db.identity_count(), &o);
-    let psks = psks::Fitter::new(db, &psks::FitOptions::default());
+    let psks = psks::Fitter::new(Arc::clone(db), &psks::PsksOptions::default());
     let model = BilinearModel::from_template(db, &BasisOptions::default());
     let options = FitOptions {
         jaw_outline: jaw,
@@ -53,8 +49,7 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
             k = (k + 1) % faces.len();
             let points = black_box(&faces[k].landmarks);
             let i = psks.initial_search(points).expect("initial search");
-            let start =
-                InitialState::template_face(&model, i.identity, i.expression, rot(&i.rotation));
+            let start = InitialState::template_face(&model, i.identity, i.expression, i.rotation);
             black_box(model.fit(points, &start, &options).expect("fit"))
         });
     });
@@ -79,7 +74,7 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
     let fit = {
         let points = &faces[0].landmarks;
         let i = psks.initial_search(points).expect("initial search");
-        let start = InitialState::template_face(&model, i.identity, i.expression, rot(&i.rotation));
+        let start = InitialState::template_face(&model, i.identity, i.expression, i.rotation);
         model.fit(points, &start, &options).expect("fit")
     };
     let sparse = psks.fit_points(&faces[0].landmarks).expect("psks fit");
@@ -88,7 +83,11 @@ fn run(c: &mut Criterion, name: &str, db: &TemplateDb, faces_db: &TemplateDb, ja
         .collect();
     for (kind, alpha, beta) in [
         ("dense", &fit.identity_weights, &fit.expression_weights),
-        ("sparse", &sparse.alpha, &sparse.beta),
+        (
+            "sparse",
+            &sparse.identity_weights,
+            &sparse.expression_weights,
+        ),
         ("naive_dense", &naive, &fit.expression_weights),
     ] {
         g.bench_function(format!("regen/{name}/{kind}"), |b| {
@@ -103,7 +102,7 @@ fn benches(c: &mut Criterion) {
     run(
         c,
         "synthetic_150x20",
-        &generate(&SyntheticSpec::new(150, 20, 7)),
+        &Arc::new(generate(&SyntheticSpec::new(150, 20, 7))),
         &unseen,
         false,
     );
@@ -114,7 +113,7 @@ fn benches(c: &mut Criterion) {
     ) {
         Ok(db) => {
             let faces = psks::eval::identity_subset(&db, 140..150).expect("subset");
-            run(c, "default", &db, &faces, true);
+            run(c, "default", &Arc::new(db), &faces, true);
         }
         Err(e) => eprintln!("skipping the default template: {e}"),
     }

@@ -16,8 +16,10 @@
 //! ID_PRIOR, EX_PRIOR, NONNEG (0/1), INIT (initial | psks), JAW (0/1), METHODS.
 use bilinear::{BasisOptions, BilinearModel, FitOptions, InitialState};
 use kendall_core::{PreShape3, optimal_rotation};
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use model::FaceModel;
+use nalgebra::Vector3;
 use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
+use std::sync::Arc;
 use std::time::Instant;
 
 fn env<T: std::str::FromStr>(k: &str, d: T) -> T {
@@ -35,10 +37,6 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     let pos = q * (v.len() - 1) as f64;
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
-}
-
-fn rot(m: &[[f64; 3]; 3]) -> Rotation3<f64> {
-    Rotation3::from_matrix_unchecked(Matrix3::from_fn(|i, j| m[i][j]))
 }
 
 /// Mean landmark distance after similarity alignment, over the true 3D IOD.
@@ -167,10 +165,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         model.identity_rank(),
         model.expression_coupling_rank()
     );
-    let psks_default = psks::Fitter::try_new(&db, &psks::FitOptions::default())?;
-    let mut refine_options = psks::FitOptions::default();
+    let db = Arc::new(db);
+    let psks_default = psks::Fitter::try_new(Arc::clone(&db), &psks::PsksOptions::default())?;
+    let mut refine_options = psks::PsksOptions::default();
     refine_options.refine.enabled = true;
-    let psks_refine = psks::Fitter::try_new(&db, &refine_options)?;
+    let psks_refine = psks::Fitter::try_new(Arc::clone(&db), &refine_options)?;
     let methods: String = env("METHODS", "psks refine bilinear".to_string());
     println!(
         "{:<8} {:<9} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8}",
@@ -219,7 +218,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut acc = Acc::default();
             for (f, input) in faces.iter().zip(&inputs) {
                 let truth = full.landmarks(f.identity, f.expression);
-                let (yaw, _, _) = psks::yaw_pitch_roll(&f.rotation);
+                let (yaw, _, _) = model::yaw_pitch_roll(&f.rotation);
                 let t = Instant::now();
                 let (r, x3, nme) = match method {
                     "psks" | "refine" => {
@@ -231,18 +230,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         let Ok(fit) = fitter.fit_points(input) else {
                             continue;
                         };
-                        let x = psks::regenerate::blend_landmarks(&db, &fit.alpha, &fit.beta);
-                        (rot(&fit.rotation), x.to_vec(), fit.nme)
+                        let x = FaceModel::landmarks(
+                            &*db,
+                            &fit.identity_weights,
+                            &fit.expression_weights,
+                        );
+                        (fit.camera.rotation, x.to_vec(), fit.nme)
                     }
                     "none" => continue,
                     _ => {
                         let start = if init == "psks" {
                             let fit = psks_default.fit_points(input)?;
                             InitialState {
-                                identity_weights: fit.alpha.clone(),
-                                expression_weights: fit.beta.clone(),
-                                rotation: rot(&fit.rotation),
-                                scale_translation: Some((fit.scale, fit.translation)),
+                                identity_weights: fit.identity_weights.clone(),
+                                expression_weights: fit.expression_weights.clone(),
+                                rotation: fit.camera.rotation,
+                                scale_translation: Some((fit.camera.scale, fit.camera.translation)),
                             }
                         } else {
                             let i = psks_default.initial_search(input)?;
@@ -250,7 +253,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                                 &model,
                                 i.identity,
                                 i.expression,
-                                rot(&i.rotation),
+                                i.rotation,
                             )
                         };
                         let Ok(fit) = model.fit(input, &start, &fo) else {
@@ -262,7 +265,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     }
                 };
                 acc.ms.push(t.elapsed().as_secs_f64() * 1e3);
-                let pose = r.angle_to(&rot(&f.rotation)).to_degrees();
+                let pose = r.angle_to(&f.rotation).to_degrees();
                 if yaw.to_degrees().abs() <= 30.0 {
                     acc.pose_lo.push(pose);
                 } else {
@@ -309,7 +312,7 @@ fn perspective(
     };
     let d = 0.4 + 0.6 * uniform();
     let cam = bilinear::Camera {
-        rotation: rot(&f.rotation),
+        rotation: f.rotation,
         projection: bilinear::Projection::Perspective {
             focal_px: focal,
             principal_point: c,
@@ -341,7 +344,7 @@ fn outline(
     let mut out = f.landmarks;
     let mesh = db.vertices(f.identity, f.expression);
     let lm = db.landmarks(f.identity, f.expression);
-    let r = rot(&f.rotation);
+    let r = f.rotation;
     let view_x = (r.inverse() * Vector3::z()).x;
     let iod = model.mean_inter_ocular();
     // Pixels: the face's own similarity (scale from the clean IOD ratio).

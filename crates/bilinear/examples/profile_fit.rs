@@ -1,6 +1,6 @@
 //! Repeated fits for profiling: `cargo run --release -p kfm-bilinear --example profile_fit -- [synthetic|CACHE] [reps]`.
 use bilinear::{BasisOptions, BilinearModel, FitOptions, InitialState};
-use nalgebra::{Matrix3, Rotation3};
+use std::sync::Arc;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -20,7 +20,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..Default::default()
     };
     let faces = psks::eval::ground_truth_faces(&db, 0..db.identity_count(), &o);
-    let psks = psks::Fitter::new(&db, &psks::FitOptions::default());
+    let db = Arc::new(db);
+    let psks = psks::Fitter::new(Arc::clone(&db), &psks::PsksOptions::default());
     let rank = std::env::var("RANK")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -46,8 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|f| {
             let i = psks.initial_search(&f.landmarks).expect("initial");
-            let r = Rotation3::from_matrix_unchecked(Matrix3::from_fn(|a, b| i.rotation[a][b]));
-            InitialState::template_face(&model, i.identity, i.expression, r)
+            InitialState::template_face(&model, i.identity, i.expression, i.rotation)
         })
         .collect();
     // MODE=bilinear | psks | initial: time one stage only (for `perf stat`).
