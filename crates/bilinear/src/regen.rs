@@ -298,25 +298,14 @@ impl BilinearModel {
         self.mesh.as_ref().map(|m| (m.rho, m.residual))
     }
 
-    /// The base mesh and the morph targets of weights α, β (see [`crate::regen`]).
-    ///
-    /// # Errors
-    /// [`BilinearError::NoMeshBasis`]; [`BilinearError::TemplateMismatch`] when
-    /// `db` is not the template of the model; [`BilinearError::InvalidWeights`]
-    /// for weights of the wrong length or non-finite.
-    pub fn blend_mesh(
-        &self,
-        db: &TemplateDb,
-        alpha: &[f64],
-        beta: &[f64],
-    ) -> Result<MeshBlend, BilinearError> {
-        let mb = self.mesh.as_ref().ok_or(BilinearError::NoMeshBasis)?;
-        self.check_template(db)?;
-        crate::basis::check_weights("identity", alpha, self.identities)?;
-        crate::basis::check_weights("expression", beta, self.expressions)?;
+    /// The neutral identity blend `B_0` and the expression deltas
+    /// `D_e = B_e − B_0` on `A_e` of identity weights α (checked by the caller).
+    fn identity_parts(&self, db: &TemplateDb, alpha: &[f64]) -> IdentityParts {
+        let Some(mb) = self.mesh.as_ref() else {
+            unreachable!("checked by the callers")
+        };
         let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);
         let sa: f64 = alpha.iter().sum();
-        let sb: f64 = beta.iter().sum();
         // α in the model's span?
         let a: Vec<f64> = (0..self.rank)
             .map(|k| (0..n).map(|i| self.u[(i, k)] * alpha[i]).sum())
@@ -363,6 +352,135 @@ impl BilinearModel {
                 d
             })
             .collect();
+        IdentityParts {
+            b0,
+            deltas,
+            a,
+            sa,
+            in_span,
+            through_basis,
+        }
+    }
+
+    fn check_blend(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        beta: Option<&[f64]>,
+    ) -> Result<(), BilinearError> {
+        if self.mesh.is_none() {
+            return Err(BilinearError::NoMeshBasis);
+        }
+        self.check_template(db)?;
+        crate::basis::check_weights("identity", alpha, self.identities)?;
+        if let Some(beta) = beta {
+            crate::basis::check_weights("expression", beta, self.expressions)?;
+        }
+        Ok(())
+    }
+
+    /// The identity blends `B_e = Σ_i α_i V_{i,e}` of every expression e
+    /// (expression-major, `E × V` points) into `out`, overwriting it: `B_0`
+    /// through the identity modes (see [`crate::regen`]), then `B_e = B_0 + D_e`
+    /// on the vertices expression e moves.
+    ///
+    /// # Errors
+    /// As [`BilinearModel::blend_mesh`]; [`BilinearError::InvalidWeights`]
+    /// when `out` does not hold `E × V` points.
+    pub fn identity_blends(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), BilinearError> {
+        self.check_blend(db, alpha, None)?;
+        let (ne, nv) = (self.expressions, self.vertex_count);
+        if out.len() != ne * nv {
+            return Err(BilinearError::InvalidWeights {
+                kind: "identity",
+                problem: format!("an output of {} points for {ne} × {nv}", out.len()),
+            });
+        }
+        let Some(mb) = self.mesh.as_ref() else {
+            return Err(BilinearError::NoMeshBasis);
+        };
+        let parts = self.identity_parts(db, alpha);
+        for (e, chunk) in out.chunks_exact_mut(nv.max(1)).enumerate() {
+            let flat = chunk.as_flattened_mut();
+            flat.copy_from_slice(&parts.b0);
+            if e > 0 {
+                scatter_axpy(flat, 1.0, &mb.active[e], &parts.deltas[e]);
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds `M(α, β) = Σ_e β_e B_e` to `out` (`V` points), through the identity
+    /// modes like [`BilinearModel::identity_blends`].
+    ///
+    /// # Errors
+    /// As [`BilinearModel::blend_mesh`]; [`BilinearError::InvalidWeights`]
+    /// when `out` does not hold `V` points.
+    pub fn add_blend(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        beta: &[f64],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), BilinearError> {
+        self.check_blend(db, alpha, Some(beta))?;
+        if out.len() != self.vertex_count {
+            return Err(BilinearError::InvalidWeights {
+                kind: "identity",
+                problem: format!(
+                    "an output of {} points for {} vertices",
+                    out.len(),
+                    self.vertex_count
+                ),
+            });
+        }
+        let Some(mb) = self.mesh.as_ref() else {
+            return Err(BilinearError::NoMeshBasis);
+        };
+        let parts = self.identity_parts(db, alpha);
+        let sb: f64 = beta.iter().sum();
+        let flat = out.as_flattened_mut();
+        axpy32(flat, sb as f32, &parts.b0);
+        for e in 1..self.expressions {
+            let b = beta[e] as f32;
+            if b != 0.0 {
+                scatter_axpy(flat, b, &mb.active[e], &parts.deltas[e]);
+            }
+        }
+        Ok(())
+    }
+
+    /// The base mesh and the morph targets of weights α, β (see [`crate::regen`]).
+    ///
+    /// # Errors
+    /// [`BilinearError::NoMeshBasis`]; [`BilinearError::TemplateMismatch`] when
+    /// `db` is not the template of the model; [`BilinearError::InvalidWeights`]
+    /// for weights of the wrong length or non-finite.
+    pub fn blend_mesh(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        beta: &[f64],
+    ) -> Result<MeshBlend, BilinearError> {
+        self.check_blend(db, alpha, Some(beta))?;
+        let Some(mb) = self.mesh.as_ref() else {
+            return Err(BilinearError::NoMeshBasis);
+        };
+        let ne = self.expressions;
+        let sb: f64 = beta.iter().sum();
+        let IdentityParts {
+            b0,
+            deltas,
+            a,
+            sa,
+            in_span,
+            through_basis,
+        } = self.identity_parts(db, alpha);
         // M = sβ B_0 + Σ_{e≥1} β_e D_e.
         let mut base = b0.clone();
         base.iter_mut().for_each(|x| *x *= sb as f32);
@@ -381,7 +499,6 @@ impl BilinearModel {
                 to_points(t)
             })
             .collect();
-        // Landmarks in f64.
         // Landmarks in f64: the model is exact for its own α (sum 1, in the span).
         let landmarks = if in_span && (sa - 1.0).abs() <= 1e-12 {
             let mut x = vec![0.0; 3 * self.row_count()];
@@ -397,6 +514,16 @@ impl BilinearModel {
             through_basis,
         })
     }
+}
+
+/// `B_0` and the `D_e` of some α, with its coefficients.
+struct IdentityParts {
+    b0: Vec<f32>,
+    deltas: Vec<Vec<f32>>,
+    a: Vec<f64>,
+    sa: f64,
+    in_span: bool,
+    through_basis: bool,
 }
 
 /// `Σ_i Σ_e α_i β_e L_{i,e}` over the non-zero weights.

@@ -47,11 +47,16 @@ pub enum Method {
     /// `ridge` and `rounds` are read from the options, `enabled` is forced on).
     /// Name `psks-refine`.
     PsksRefine(psks::PsksOptions),
+    /// The default: PSKS's initial search, then the template's statistical
+    /// prior beyond the convex hull (a reduced identity basis × the template
+    /// expressions, jaw outline, optional perspective;
+    /// [`method::psks_prior`]). Name `psks-prior`.
+    PsksPrior(method::psks_prior::PsksPriorOptions),
 }
 
 impl Default for Method {
     fn default() -> Self {
-        Method::Psks(psks::PsksOptions::default())
+        Method::PsksPrior(method::psks_prior::PsksPriorOptions::default())
     }
 }
 
@@ -64,8 +69,12 @@ impl Method {
     /// Every method: its name and a one-line description, in `--help` order.
     pub const ALL: &'static [(&'static str, &'static str)] = &[
         (
+            "psks-prior",
+            "the default: psks's initial search, then a reduced identity basis with the template's prior, jaw outline, optional perspective",
+        ),
+        (
             "psks",
-            "the paper's path search in Kendall shape space (convex weights; the default)",
+            "the paper's path search in Kendall shape space (convex weights)",
         ),
         (
             "psks-refine",
@@ -73,20 +82,24 @@ impl Method {
         ),
     ];
 
-    /// The method's name (`psks`, `psks-refine`), as in [`Method::ALL`] and `Fit::method`.
+    /// The method's name (`psks-prior`, `psks`, `psks-refine`), as in
+    /// [`Method::ALL`] and `Fit::method`.
     #[must_use]
     pub fn name(&self) -> &'static str {
         match self {
             Method::Psks(_) => "psks",
             Method::PsksRefine(_) => "psks-refine",
+            Method::PsksPrior(_) => "psks-prior",
         }
     }
 
-    /// The PSKS options of a PSKS method (every method today).
+    /// The PSKS options of a method that runs PSKS (every method today;
+    /// `psks-prior` uses those of the initial search).
     #[must_use]
     pub fn psks_options(&self) -> Option<&psks::PsksOptions> {
         match self {
             Method::Psks(o) | Method::PsksRefine(o) => Some(o),
+            Method::PsksPrior(o) => Some(&o.psks),
         }
     }
 
@@ -94,6 +107,15 @@ impl Method {
     pub fn psks_options_mut(&mut self) -> Option<&mut psks::PsksOptions> {
         match self {
             Method::Psks(o) | Method::PsksRefine(o) => Some(o),
+            Method::PsksPrior(o) => Some(&mut o.psks),
+        }
+    }
+
+    /// The options of `psks-prior`, when this is it (for `--jaw`, `--focal-length`).
+    pub fn psks_prior_options_mut(&mut self) -> Option<&mut method::psks_prior::PsksPriorOptions> {
+        match self {
+            Method::PsksPrior(o) => Some(o),
+            _ => None,
         }
     }
 
@@ -106,6 +128,7 @@ impl Method {
         Ok(match self {
             Method::Psks(o) => Arc::new(method::psks::Psks::try_new(model, o, false)?),
             Method::PsksRefine(o) => Arc::new(method::psks::Psks::try_new(model, o, true)?),
+            Method::PsksPrior(o) => Arc::new(method::psks_prior::PsksPrior::try_new(model, o)?),
         })
     }
 
@@ -132,13 +155,16 @@ impl FromStr for Method {
         match s.trim().to_ascii_lowercase().as_str() {
             "psks" => Ok(Method::Psks(psks::PsksOptions::default())),
             "psks-refine" => Ok(Method::PsksRefine(psks::PsksOptions::default())),
+            "psks-prior" => Ok(Method::PsksPrior(
+                method::psks_prior::PsksPriorOptions::default(),
+            )),
             _ => Err(ParseMethodError(s.to_owned())),
         }
     }
 }
 
 /// Options of a fit: which method, with its options. The default is
-/// [`Method::Psks`] with the measured best PSKS options.
+/// [`Method::PsksPrior`] with its measured options.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitOptions {
     /// The method.
@@ -202,6 +228,17 @@ impl Fitter {
     pub fn method(&self) -> &dyn FitMethod {
         &*self.method
     }
+
+    /// The face model to regenerate this fitter's fits with: the method's own
+    /// ([`FitMethod::face_model`], e.g. `psks-prior`'s reduced-basis blend,
+    /// fast for dense identity weights) or the template. Its blends equal the
+    /// template's (up to f32 rounding).
+    #[must_use]
+    pub fn face_model(&self) -> Arc<dyn model::FaceModel> {
+        self.method
+            .face_model()
+            .unwrap_or_else(|| Arc::clone(&self.model) as Arc<dyn model::FaceModel>)
+    }
 }
 
 /// Fits `model` to `landmarks` once (builds a [`Fitter`] for this one call; to
@@ -241,6 +278,6 @@ mod tests {
         );
         let e = "bilinear".parse::<Method>().unwrap_err().to_string();
         assert!(e.contains("bilinear") && e.contains("psks-refine"), "{e}");
-        assert_eq!(FitOptions::default().method.name(), "psks");
+        assert_eq!(FitOptions::default().method.name(), "psks-prior");
     }
 }

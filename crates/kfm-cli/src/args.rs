@@ -89,8 +89,19 @@ pub struct FitArgs {
     #[command(flatten)]
     pub template: TemplateArg,
     /// Fitting method (see METHODS below).
-    #[arg(long, value_name = "METHOD", default_value = "psks")]
+    #[arg(long, value_name = "METHOD", default_value = "psks-prior")]
     pub method: String,
+    /// psks-prior: where the input's jaw points 0–16 lie, `outline` (the
+    /// face's visible outline, as detectors report them) or `fixed` (fixed
+    /// skin points, as in synthetic data) [default: outline].
+    #[arg(long, value_name = "MODE")]
+    pub jaw: Option<String>,
+    /// psks-prior: a perspective camera with this focal length in pixels, or
+    /// `auto` to estimate it (~10× slower); principal point: the image centre
+    /// when the landmark file gives the image size, else the landmarks'
+    /// centroid [default: weak perspective].
+    #[arg(long, value_name = "PX|auto")]
+    pub focal_length: Option<String>,
     /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
     /// (the explicit 125-rotation tensor).
     #[arg(long, value_name = "KIND")]

@@ -55,6 +55,45 @@ pub trait FaceModel: Send + Sync {
         out: &mut [[f32; 3]],
     ) -> Result<(), FitError>;
 
+    /// Overwrites `out` (`expression_count() × vertex_count()` entries,
+    /// expression-major) with the identity blends `B_e = M(α, δ_e) = Σ_i α_i V_{i,e}`
+    /// of every expression e: the fitted identity wearing each expression
+    /// (what regeneration turns into morph targets).
+    ///
+    /// The provided implementation blends each expression with
+    /// [`FaceModel::try_blend_mesh`] (cost: non-zero α × E meshes); a model
+    /// with a cheaper factorisation for dense α (a reduced identity basis)
+    /// overrides it, with the same result up to f32 rounding.
+    ///
+    /// # Errors
+    /// [`FitError::WeightCount`]; [`FitError::BufferLength`] when
+    /// `out.len() != expression_count() · vertex_count()`.
+    fn try_identity_blends(
+        &self,
+        identity_weights: &[f64],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), FitError> {
+        let (ne, v) = (self.expression_count(), self.vertex_count());
+        if out.len() != ne * v {
+            return Err(FitError::BufferLength {
+                len: out.len(),
+                vertices: ne * v,
+            });
+        }
+        out.fill([0.0; 3]);
+        let mut one_hot = vec![0.0; ne];
+        for (e, chunk) in out.chunks_exact_mut(v.max(1)).enumerate().take(ne) {
+            one_hot[e] = 1.0;
+            let blended = self.try_blend_mesh(identity_weights, &one_hot, chunk);
+            one_hot[e] = 0.0;
+            blended?;
+        }
+        if v == 0 {
+            self.check_weights(identity_weights, &one_hot)?;
+        }
+        Ok(())
+    }
+
     /// [`FaceModel::try_landmarks`] for weights known to fit.
     ///
     /// # Panics

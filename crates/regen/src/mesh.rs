@@ -17,7 +17,12 @@
 //! also the mesh's morph targets.
 //!
 //! The blends go through the [`FaceModel`] trait (any model, any real
-//! weights; zero weights cost nothing), never through a fitting method.
+//! weights; zero weights cost nothing), never through a fitting method. The
+//! morph targets come from [`FaceModel::try_identity_blends`], which a model
+//! with a reduced identity basis implements at a cost independent of how many
+//! identity weights are non-zero (e.g. `bilinear::ReducedFaceModel`, what the
+//! `psks-prior` fitter hands out as its face model): regen itself depends on
+//! `model` only.
 //!
 //! # Posing
 //! The output mesh lives in the photo's camera frame in glTF axes (+x right,
@@ -280,18 +285,13 @@ pub fn regenerate_with(
     let mut base = vec![[0.0f32; 3]; v];
     let mut morph_targets = None;
     if options.morph_targets {
-        // Identity blends B_e = M(α, δ_e) for every expression, then M = Σ_e β_e B_e.
-        let mut one_hot = vec![0.0; model.expression_count()];
-        let blends: Vec<Vec<[f32; 3]>> = (0..model.expression_count())
-            .map(|e| {
-                let mut b = vec![[0.0f32; 3]; v];
-                one_hot[e] = 1.0;
-                let blended = model.try_blend_mesh(alpha, &one_hot, &mut b);
-                one_hot[e] = 0.0;
-                blended.map(|()| b)
-            })
-            .collect::<Result<_, _>>()
+        // Identity blends B_e = M(α, δ_e) for every expression (through the
+        // model, which may factor them for dense α), then M = Σ_e β_e B_e.
+        let mut all = vec![[0.0f32; 3]; model.expression_count() * v];
+        model
+            .try_identity_blends(alpha, &mut all)
             .map_err(blend_error)?;
+        let blends: Vec<Vec<[f32; 3]>> = all.chunks_exact(v.max(1)).map(<[_]>::to_vec).collect();
         for (e, &b) in beta.iter().enumerate().filter(|&(_, &b)| b != 0.0) {
             let w = b as f32;
             for (y, x) in base

@@ -2,6 +2,7 @@
 //! [`FitMethod`], built by [`crate::Method::build`].
 
 pub mod psks;
+pub mod psks_prior;
 
 /// A fitting method built for one face model.
 ///
@@ -18,4 +19,12 @@ pub trait FitMethod: Send + Sync + std::fmt::Debug {
     /// [`model::FitError::DegenerateLandmarks`] when the landmarks cannot be
     /// fitted; other variants as the method documents.
     fn fit(&self, landmarks: &dlm::Landmarks) -> Result<model::Fit, model::FitError>;
+
+    /// The face model to regenerate this method's fits with, when it is not
+    /// the template itself (e.g. the template blended through a reduced
+    /// identity basis, so that dense weights regenerate fast); `None` (the
+    /// provided default) means the template. See [`crate::Fitter::face_model`].
+    fn face_model(&self) -> Option<std::sync::Arc<dyn model::FaceModel>> {
+        None
+    }
 }

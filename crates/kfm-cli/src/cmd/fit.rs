@@ -101,10 +101,9 @@ fn single(args: &FitArgs, out: &Path, options: &FitOptions) -> CliResult<ExitCod
         durability: Durability::Sync,
     };
     let fit_and_write = |db: &Arc<TemplateDb>| -> CliResult<Result<kfm::Fit, OutputError>> {
-        let fit = new_fitter(db, options)?
-            .fit(&points)
-            .map_err(|e| fit_error(input, e))?;
-        Ok(kfm::write_fit(&**db, &fit, &outputs).map(|_| fit))
+        let fitter = new_fitter(db, options)?;
+        let fit = fitter.fit(&points).map_err(|e| fit_error(input, e))?;
+        Ok(kfm::write_fit(&*fitter.face_model(), &fit, &outputs).map(|_| fit))
     };
     let db = Arc::new(super::template::load(&args.template)?);
     let fit = match fit_and_write(&db)? {
@@ -135,8 +134,10 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
         // `--refine` is `--method psks-refine`, kept for old command lines.
         method = match method {
             Method::Psks(o) | Method::PsksRefine(o) => Method::PsksRefine(o),
+            Method::PsksPrior(o) => Method::PsksRefine(o.psks),
         };
     }
+    prior_options(args, &mut method)?;
     let psks = method.psks_options_mut();
     for (flag, value) in [("--search", &args.search), ("--dlm", &args.dlm)] {
         if value.is_some() && psks.is_none() {
@@ -159,6 +160,32 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
         }
     }
     Ok(FitOptions::from(method))
+}
+
+/// `--jaw` and `--focal-length`, the options of psks-prior.
+fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
+    let prior = method.psks_prior_options_mut();
+    for (flag, value) in [("--jaw", &args.jaw), ("--focal-length", &args.focal_length)] {
+        if value.is_some() && prior.is_none() {
+            return Err(CliError::input(anyhow!(
+                "{flag} is an option of --method psks-prior, not of --method {}",
+                args.method
+            )));
+        }
+    }
+    if let Some(o) = prior {
+        if let Some(jaw) = &args.jaw {
+            o.jaw = jaw
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
+        }
+        if let Some(f) = &args.focal_length {
+            o.focal_length = f
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
+        }
+    }
+    Ok(())
 }
 
 fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
@@ -284,7 +311,7 @@ impl Batch<'_> {
         let failed = AtomicUsize::new(0);
         let damaged = std::sync::Mutex::new(Vec::new());
         inputs.par_iter().for_each(|input| {
-            match self.one(input, db, &fitter) {
+            match self.one(input, &fitter) {
                 Ok(()) => {}
                 Err(Face::Damaged) => damaged
                     .lock()
@@ -303,7 +330,7 @@ impl Batch<'_> {
         Ok((failed.into_inner(), damaged))
     }
 
-    fn one(&self, input: &Path, db: &TemplateDb, fitter: &Fitter) -> Result<(), Face> {
+    fn one(&self, input: &Path, fitter: &Fitter) -> Result<(), Face> {
         let stem = stem_of(input)?;
         let mesh = self.dir.join(format!("{stem}.{}", self.format.extension()));
         let report = self.dir.join(format!("{stem}.json"));
@@ -328,7 +355,7 @@ impl Batch<'_> {
             // ever sees a partial file.
             durability: Durability::NoSync,
         };
-        match kfm::write_fit(db, &fit, &outputs) {
+        match kfm::write_fit(&*fitter.face_model(), &fit, &outputs) {
             Ok(_) => Ok(()),
             Err(OutputError::NonFinite { .. }) => Err(Face::Damaged),
             Err(e) => Err(CliError::failure(e).into()),

@@ -1,0 +1,456 @@
+//! `psks-prior`, the default method: the paper's PSKS as the initialiser, then
+//! the template's statistical prior beyond the convex hull (crate `bilinear`).
+//!
+//! 1. PSKS's factored initial search (`psks::Fitter::initial_search`): the
+//!    closest template face `(i, e)` and its view;
+//! 2. from there, `bilinear::BilinearModel::fit`: a joint Levenberg–Marquardt
+//!    over the camera, `r` identity coefficients of a reduced identity basis
+//!    (prior `a ~ N(0, I/n)`, the template's own covariance) and the
+//!    expression weights (non-negative, prior centred on expression e), with
+//!    the jaw points 0–16 re-picked on the face's outline at each pose
+//!    ([`Jaw::Outline`], the default) and an optional perspective camera
+//!    ([`FocalLength`]).
+//!
+//! The bilinear model is built once per template (≈ 0.2 s on the default
+//! template) and stored next to the prepared template cache
+//! (`cache_dir/templates/bilinear-…​.kfmb`, written atomically under
+//! `cache_dir/locks/`), so later processes read it (≈ 3 ms); a missing or
+//! unwritable cache only costs the build ([`ModelCache`]).
+//!
+//! The fit's `details` are a [`PsksPriorDetails`]; [`PsksPrior::face_model`]
+//! is the template blended through the reduced basis
+//! (`bilinear::ReducedFaceModel`), which regeneration uses so that dense
+//! identity weights stay cheap.
+
+use super::FitMethod;
+use bilinear::{BasisOptions, BilinearModel, CameraModel, InitialState, ReducedFaceModel};
+use model::{FIT_FORMAT_VERSION, FaceModel, Fit, FitError, Pose, Timings};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use template::TemplateDb;
+
+/// Where the jaw points 0–16 of the input lie.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Jaw {
+    /// On the face's visible outline, as landmark detectors report them: on
+    /// the side turned away they are matched to the silhouette (the default).
+    #[default]
+    Outline,
+    /// On fixed skin points (the template's jaw vertices), as in synthetic data.
+    Fixed,
+}
+
+impl std::str::FromStr for Jaw {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "outline" => Ok(Jaw::Outline),
+            "fixed" => Ok(Jaw::Fixed),
+            _ => Err(format!(
+                "unknown jaw mode {s:?}: expected \"outline\" or \"fixed\""
+            )),
+        }
+    }
+}
+
+/// The camera model of the fit.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FocalLength {
+    /// Weak perspective (scaled orthographic): the default, see the crate
+    /// docs for the measurement.
+    #[default]
+    WeakPerspective,
+    /// Perspective with this focal length, pixels.
+    Pixels(f64),
+    /// Perspective with the focal length estimated per face (a golden-section
+    /// search over the face's distance, ten whole fits: ~10× the time).
+    Auto,
+}
+
+impl std::str::FromStr for FocalLength {
+    type Err = String;
+    /// `auto`, `none`/`weak`, or a positive number of pixels.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "auto" => Ok(FocalLength::Auto),
+            "none" | "weak" => Ok(FocalLength::WeakPerspective),
+            v => match v.parse::<f64>() {
+                Ok(f) if f > 0.0 && f.is_finite() => Ok(FocalLength::Pixels(f)),
+                _ => Err(format!(
+                    "focal length {s:?}: give a positive number of pixels or \"auto\""
+                )),
+            },
+        }
+    }
+}
+
+/// Where the built bilinear model is kept between processes.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelCache {
+    /// For a template opened from a prepared cache (memory-mapped): the
+    /// template cache's directory, `template::LoadOptions::from_env().cache_dir`
+    /// (`KFM_CACHE_DIR`, else the platform cache). In-memory templates
+    /// (synthetic, hand-built) are not cached.
+    #[default]
+    Auto,
+    /// This cache directory (the model goes to `DIR/templates/`, locks to `DIR/locks/`).
+    Dir(PathBuf),
+    /// Always build.
+    Off,
+}
+
+/// Options of [`PsksPrior`].
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct PsksPriorOptions {
+    /// PSKS's options for the initial search (`search`, `dlm`, `view_grid`,
+    /// `refine_top`; the path search and refinement are not run).
+    pub psks: psks::PsksOptions,
+    /// The reduced basis.
+    pub basis: BasisOptions,
+    /// The fit (its `jaw_outline` and `camera` are set from [`Self::jaw`] and
+    /// [`Self::focal_length`]).
+    pub fit: bilinear::FitOptions,
+    /// Jaw outline correspondences or fixed jaw vertices.
+    pub jaw: Jaw,
+    /// The camera.
+    pub focal_length: FocalLength,
+    /// Where the built model is kept.
+    pub cache: ModelCache,
+}
+
+/// What a `psks-prior` fit records in `Fit::details`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PsksPriorDetails {
+    /// The template face (identity, expression) PSKS's initial search found.
+    pub initial_template: [usize; 2],
+    /// `outline` or `fixed`.
+    pub jaw: Jaw,
+    /// The template vertex each jaw point 0–16 corresponds to at the fitted pose.
+    pub jaw_vertices: Vec<u32>,
+    /// The camera model asked for.
+    pub focal_length: FocalLength,
+    /// Where the principal point of a perspective camera came from:
+    /// `image_centre` (the landmarks' image size) or `landmark_centroid`.
+    pub principal_point_source: Option<String>,
+    /// Identity modes of the basis.
+    pub identity_rank: usize,
+    /// The identity coefficients `a` (`α = 1/n + U_r a`).
+    pub identity_coefficients: Vec<f64>,
+    /// RMS landmark residual (pixels) after the initial camera and after each
+    /// Levenberg–Marquardt iteration.
+    pub residual_history: Vec<f64>,
+}
+
+impl PsksPriorDetails {
+    /// The details of a `psks-prior` fit.
+    ///
+    /// # Errors
+    /// When `fit.details` is not a `psks-prior` record.
+    pub fn of(fit: &Fit) -> Result<Self, serde_json::Error> {
+        serde_json::from_value(fit.details.clone())
+    }
+}
+
+/// The prepared `psks-prior` method.
+#[derive(Debug)]
+pub struct PsksPrior {
+    psks: psks::Fitter,
+    model: Arc<BilinearModel>,
+    face_model: Arc<ReducedFaceModel>,
+    options: PsksPriorOptions,
+}
+
+fn bilinear_error(e: bilinear::BilinearError) -> FitError {
+    match e {
+        bilinear::BilinearError::DegenerateLandmarks(m) => FitError::DegenerateLandmarks(m),
+        bilinear::BilinearError::DegenerateTemplate { template, problem } => {
+            FitError::DegenerateTemplate {
+                name: template,
+                problem,
+            }
+        }
+        other => FitError::InvalidOptions(other.to_string()),
+    }
+}
+
+impl PsksPrior {
+    /// Prepares the method over `db`: PSKS's initial search and the bilinear
+    /// model (read from, or built and written to, the [`ModelCache`]).
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOptions`] for out-of-range options;
+    /// [`FitError::DegenerateTemplate`] when the template cannot carry the model.
+    pub fn try_new(db: Arc<TemplateDb>, options: &PsksPriorOptions) -> Result<Self, FitError> {
+        let mut psks_options = options.psks.clone();
+        psks_options.refine.enabled = false;
+        let psks = psks::Fitter::try_new(Arc::clone(&db), &psks_options)?;
+        if let FocalLength::Pixels(f) = options.focal_length {
+            if !(f > 0.0 && f.is_finite()) {
+                return Err(FitError::InvalidOptions(format!(
+                    "focal length {f} px must be positive"
+                )));
+            }
+        }
+        let basis = BasisOptions {
+            mesh: true,
+            jaw_outline: true,
+            ..options.basis.clone()
+        };
+        let model = Arc::new(cached_model(&db, &basis, &options.cache)?);
+        let face_model = Arc::new(
+            ReducedFaceModel::try_new(Arc::clone(&db), Arc::clone(&model))
+                .map_err(bilinear_error)?,
+        );
+        Ok(Self {
+            psks,
+            model,
+            face_model,
+            options: options.clone(),
+        })
+    }
+
+    /// The bilinear model.
+    #[must_use]
+    pub fn model(&self) -> &Arc<BilinearModel> {
+        &self.model
+    }
+
+    fn camera_model(
+        &self,
+        landmarks: &dlm::Landmarks,
+        points: &[[f64; 2]; 68],
+    ) -> (CameraModel, Option<String>) {
+        let centre = || match landmarks.image_size() {
+            Some(s) => (
+                [f64::from(s.width) / 2.0, f64::from(s.height) / 2.0],
+                "image_centre".to_owned(),
+            ),
+            None => {
+                let n = points.len() as f64;
+                let c = points
+                    .iter()
+                    .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+                (c, "landmark_centroid".to_owned())
+            }
+        };
+        match self.options.focal_length {
+            FocalLength::WeakPerspective => (CameraModel::Orthographic, None),
+            FocalLength::Pixels(focal_px) => {
+                let (principal_point, src) = centre();
+                (
+                    CameraModel::Perspective {
+                        focal_px,
+                        principal_point,
+                    },
+                    Some(src),
+                )
+            }
+            FocalLength::Auto => {
+                let (principal_point, src) = centre();
+                (
+                    CameraModel::PerspectiveEstimated { principal_point },
+                    Some(src),
+                )
+            }
+        }
+    }
+}
+
+/// The model camera of a bilinear camera: the orthographic part at the head
+/// origin, and the perspective part when there is one.
+fn model_camera(c: &bilinear::Camera) -> model::Camera {
+    match c.projection {
+        bilinear::Projection::ScaledOrthographic { scale, translation } => {
+            model::Camera::orthographic(c.rotation, scale, translation)
+        }
+        bilinear::Projection::Perspective {
+            focal_px,
+            principal_point,
+            translation: t,
+        } => {
+            let depth = -t[2];
+            let scale = focal_px / depth;
+            let mut camera = model::Camera::orthographic(
+                c.rotation,
+                scale,
+                [
+                    principal_point[0] + scale * t[0],
+                    principal_point[1] - scale * t[1],
+                ],
+            );
+            camera.perspective = Some(model::Perspective {
+                focal_px,
+                principal_point,
+                depth,
+            });
+            camera
+        }
+    }
+}
+
+impl FitMethod for PsksPrior {
+    fn name(&self) -> &str {
+        "psks-prior"
+    }
+
+    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+        let t0 = Instant::now();
+        let points = landmarks.to_arrays();
+        let initial = self.psks.initial_search(&points)?;
+        let t1 = Instant::now();
+        let (camera, principal_point_source) = self.camera_model(landmarks, &points);
+        let options = bilinear::FitOptions {
+            jaw_outline: self.options.jaw == Jaw::Outline,
+            camera,
+            ..self.options.fit.clone()
+        };
+        let start = InitialState::template_face(
+            &self.model,
+            initial.identity,
+            initial.expression,
+            initial.rotation,
+        );
+        let fit = self
+            .model
+            .fit(&points, &start, &options)
+            .map_err(bilinear_error)?;
+        let t2 = Instant::now();
+        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
+        let camera = model_camera(&fit.camera);
+        let db = self.psks.template();
+        let details = PsksPriorDetails {
+            initial_template: [initial.identity, initial.expression],
+            jaw: self.options.jaw,
+            jaw_vertices: fit.jaw_vertices,
+            focal_length: self.options.focal_length,
+            principal_point_source,
+            identity_rank: self.model.identity_rank(),
+            identity_coefficients: fit.identity_coefficients,
+            residual_history: fit.rms_history,
+        };
+        let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+        Ok(Fit {
+            version: FIT_FORMAT_VERSION,
+            method: self.name().to_owned(),
+            template: db.name().to_owned(),
+            identity_weights: fit.identity_weights,
+            expression_weights: fit.expression_weights,
+            identity_names: db.identity_names().to_vec(),
+            expression_names: db.expression_names().to_vec(),
+            pose: Pose::of(&camera.rotation),
+            camera,
+            fitted_landmarks: fit.fitted_landmarks,
+            kendall_error,
+            nme,
+            timings_ms: Timings {
+                total: ms(t0, t2),
+                stages: [("initial_search", ms(t0, t1)), ("bilinear_fit", ms(t1, t2))]
+                    .into_iter()
+                    .map(|(k, v)| (k.to_owned(), v))
+                    .collect(),
+            },
+            // A derived Serialize of plain fields into a Value cannot fail.
+            details: serde_json::to_value(details).unwrap_or_default(),
+        })
+    }
+
+    fn face_model(&self) -> Option<Arc<dyn FaceModel>> {
+        Some(Arc::clone(&self.face_model) as Arc<dyn FaceModel>)
+    }
+}
+
+/// The cache file of the model of `db` with `basis` under `dir`: named by the
+/// template's name, counts, a few landmark coordinates and the options (the
+/// file itself carries the full template fingerprint, checked on reading).
+fn cache_file(dir: &Path, db: &TemplateDb, basis: &BasisOptions) -> PathBuf {
+    // FNV-1a over the key's bytes.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    eat(db.name().as_bytes());
+    for n in [
+        db.identity_count(),
+        db.expression_count(),
+        db.vertex_count(),
+    ] {
+        eat(&(n as u64).to_le_bytes());
+    }
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    for (i, e) in [(0, 0), (ni / 2, ne / 2), (ni - 1, ne - 1)] {
+        for p in db.landmarks(i, e) {
+            for c in p {
+                eat(&c.to_le_bytes());
+            }
+        }
+    }
+    eat(serde_json::to_string(basis).unwrap_or_default().as_bytes());
+    let kind: String = db
+        .name()
+        .chars()
+        .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
+        .take(40)
+        .collect();
+    dir.join("templates")
+        .join(format!("bilinear-{kind}-{h:016x}.kfmb"))
+}
+
+/// The largest model file read back (the default template's is ≈ 3 MB).
+const MAX_MODEL_BYTES: u64 = 1 << 30;
+
+fn read_model(path: &Path, db: &TemplateDb) -> Option<BilinearModel> {
+    let bytes = kfm_io::read_bounded(path, MAX_MODEL_BYTES, "bilinear model").ok()?;
+    BilinearModel::read_from(db, &mut bytes.as_slice()).ok()
+}
+
+/// The model of `db`: read from the cache when it holds a current one,
+/// otherwise built (and written to the cache, best effort, under its lock).
+fn cached_model(
+    db: &TemplateDb,
+    basis: &BasisOptions,
+    cache: &ModelCache,
+) -> Result<BilinearModel, FitError> {
+    let build = || BilinearModel::try_from_template(db, basis).map_err(bilinear_error);
+    let dir = match cache {
+        ModelCache::Off => return build(),
+        ModelCache::Dir(d) => d.clone(),
+        ModelCache::Auto if db.is_memory_mapped() => template::LoadOptions::from_env().cache_dir,
+        ModelCache::Auto => return build(),
+    };
+    let path = cache_file(&dir, db, basis);
+    if let Some(m) = read_model(&path, db) {
+        return Ok(m);
+    }
+    // One builder at a time: the others wait and then read its file.
+    let lock = path.file_name().and_then(|name| {
+        let locks = dir.join("locks");
+        std::fs::create_dir_all(&locks).ok()?;
+        let mut name = name.to_owned();
+        name.push(".lock");
+        kfm_io::LockFile::acquire(&locks.join(name)).ok()
+    });
+    if lock.is_some() {
+        if let Some(m) = read_model(&path, db) {
+            return Ok(m);
+        }
+    }
+    let model = build()?;
+    let mut bytes = Vec::new();
+    if model.write_to(db, &mut bytes).is_ok() {
+        if let Some(parent) = path.parent() {
+            let _ = std::fs::create_dir_all(parent);
+        }
+        // Best effort: an unwritable cache only costs the next process the build.
+        let _ = kfm_io::write_bytes_atomically(&path, kfm_io::Durability::NoSync, &bytes);
+    }
+    drop(lock);
+    Ok(model)
+}
