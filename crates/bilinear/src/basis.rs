@@ -57,8 +57,9 @@ pub struct BasisOptions {
     pub strip_candidates: usize,
     /// Half height of a strip's band, as a fraction of the 3D outer inter-ocular distance.
     pub strip_band_iod: f64,
-    /// How far towards the midline a strip reaches: candidates have
-    /// `|x| ≥ (1 − strip_reach)·|x_jaw|` on the mean neutral face.
+    /// How far inwards a strip reaches, as a fraction of the jaw point's
+    /// distance from the midline `|x_jaw|` on the mean neutral face (measured
+    /// in the section plane, see [`crate::contour`]).
     pub strip_reach: f64,
     /// Build the mesh part for regeneration ([`BilinearModel::blend_mesh`]).
     pub mesh: bool,
@@ -72,9 +73,9 @@ impl Default for BasisOptions {
         Self {
             identity_rank: 40,
             jaw_outline: true,
-            strip_candidates: 8,
+            strip_candidates: 12,
             strip_band_iod: 0.05,
-            strip_reach: 0.3,
+            strip_reach: 0.6,
             mesh: true,
             tolerance: 1e-6,
         }

@@ -73,5 +73,5 @@ pub use basis::{BasisOptions, BilinearModel};
 pub use camera::{Camera, CameraModel, Projection};
 pub use error::BilinearError;
 pub use face_model::ReducedFaceModel;
-pub use fit::{BilinearFit, FitOptions, InitialState};
+pub use fit::{BilinearFit, FitOptions, InitialState, JawPick};
 pub use regen::MeshBlend;
