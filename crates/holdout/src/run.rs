@@ -56,15 +56,40 @@ pub fn evaluate(
     calibration: &[Face],
     table: &mut Table,
 ) -> Result<Vec<Score>, HoldoutError> {
+    evaluate_with_progress(name, fitter, faces, calibration, table, &|| {})
+}
+
+/// [`evaluate`], calling `fitted` after every fit (calibration faces once,
+/// test faces once per jaw variant: `calibration.len() + 2·faces.len()` calls,
+/// from any thread), e.g. to advance a progress bar.
+///
+/// # Errors
+/// As [`evaluate`].
+pub fn evaluate_with_progress(
+    name: &str,
+    fitter: &fit::Fitter,
+    faces: &[Face],
+    calibration: &[Face],
+    table: &mut Table,
+    fitted: &(dyn Fn() + Sync),
+) -> Result<Vec<Score>, HoldoutError> {
     let cal: Vec<Estimate> = calibration
         .par_iter()
-        .map(|f| estimate(fitter, f, Jaw::Fixed))
+        .map(|f| {
+            let e = estimate(fitter, f, Jaw::Fixed);
+            fitted();
+            e
+        })
         .collect::<Result<_, _>>()?;
     let offset = FrameOffset::calibrate(calibration.iter().zip(&cal))?;
     let scores: Vec<Score> = faces
         .par_iter()
         .flat_map_iter(|face| Jaw::ALL.into_iter().map(move |jaw| (face, jaw)))
-        .map(|(face, jaw)| metrics::score(face, jaw, &estimate(fitter, face, jaw)?, &offset))
+        .map(|(face, jaw)| {
+            let e = estimate(fitter, face, jaw);
+            fitted();
+            metrics::score(face, jaw, &e?, &offset)
+        })
         .collect::<Result<_, _>>()?;
     table.add(name, offset, &scores);
     Ok(scores)

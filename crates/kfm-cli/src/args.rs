@@ -213,4 +213,41 @@ pub enum EvalCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The hold-out benchmark: faces made from the default model's sources
+    /// outside its template (new identities and expressions, yaw ±60°, half
+    /// in perspective, jaw fixed and on the outline); pose error, 3D landmark
+    /// error and 2D NME per method, jaw variant and yaw range.
+    Holdout(HoldoutArgs),
+}
+
+/// `kfm eval holdout`.
+#[derive(Debug, Args)]
+pub struct HoldoutArgs {
+    /// Test faces (each fitted twice: jaw fixed and on the outline).
+    #[arg(long, default_value_t = 300)]
+    pub faces: usize,
+    /// Frontal calibration faces (each method's frame offset).
+    #[arg(long, default_value_t = 40)]
+    pub calibration: usize,
+    /// Seed of the hold-out set.
+    #[arg(long, default_value_t = 2019)]
+    pub seed: u64,
+    /// Methods to score, comma-separated.
+    #[arg(
+        long,
+        value_name = "A,B",
+        default_value = "psks,psks-refine,psks-prior"
+    )]
+    pub methods: String,
+    /// psks-prior's jaw mode (`outline` or `fixed`) for the psks-prior rows.
+    #[arg(long, value_name = "MODE")]
+    pub jaw: Option<String>,
+    /// psks-prior's camera (`PX` or `auto`) for the psks-prior rows.
+    #[arg(long, value_name = "PX|auto")]
+    pub focal_length: Option<String>,
+    #[command(flatten)]
+    pub template: TemplateArg,
+    /// Print JSON instead of a markdown table.
+    #[arg(long)]
+    pub json: bool,
 }

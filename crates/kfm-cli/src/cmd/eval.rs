@@ -1,7 +1,9 @@
-//! `kfm eval synthetic`: accuracy on ground truth.
+//! `kfm eval synthetic | holdout`: accuracy on ground truth.
 
-use crate::args::EvalCommand;
+use crate::args::{EvalCommand, HoldoutArgs};
 use crate::error::{CliError, CliResult};
+use anyhow::anyhow;
+use std::sync::Arc;
 
 /// Most faces one `kfm eval synthetic` run fits (their landmarks and fits are
 /// held in memory; 100 000 take minutes already).
@@ -9,6 +11,7 @@ const MAX_FACES: usize = 100_000;
 
 pub fn run(command: EvalCommand) -> CliResult<()> {
     match command {
+        EvalCommand::Holdout(args) => holdout(&args),
         EvalCommand::Synthetic {
             faces,
             noise,
@@ -75,4 +78,97 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
             Ok(())
         }
     }
+}
+
+/// Most hold-out faces per run.
+const MAX_HOLDOUT_FACES: usize = 100_000;
+
+fn holdout(args: &HoldoutArgs) -> CliResult<()> {
+    for (flag, n) in [("--faces", args.faces), ("--calibration", args.calibration)] {
+        if n == 0 {
+            return Err(CliError::input(anyhow!("{flag} 0: give at least 1")));
+        }
+        if n > MAX_HOLDOUT_FACES {
+            return Err(CliError::input(anyhow!(
+                "{flag} {n}: at most {MAX_HOLDOUT_FACES} faces per run"
+            )));
+        }
+    }
+    let mut methods = Vec::new();
+    for name in args
+        .methods
+        .split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+    {
+        let mut method: kfm::Method = name
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--methods {}: {e}", args.methods)))?;
+        let mut label = method.name().to_owned();
+        if let Some(o) = method.psks_prior_options_mut() {
+            if let Some(jaw) = &args.jaw {
+                o.jaw = jaw
+                    .parse()
+                    .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
+                label.push_str(&format!(" (jaw {jaw})"));
+            }
+            if let Some(f) = &args.focal_length {
+                o.focal_length = f
+                    .parse()
+                    .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
+                label.push_str(&format!(" (focal {f})"));
+            }
+        }
+        methods.push((label, method));
+    }
+    if methods.is_empty() {
+        return Err(CliError::input(anyhow!(
+            "--methods: name at least one method"
+        )));
+    }
+    let config = holdout::HoldoutConfig {
+        seed: args.seed,
+        ..holdout::HoldoutConfig::default()
+    };
+    let db = Arc::new(super::template::load(&args.template)?);
+    let mut anny = kfm::template::anny::AnnyOptions {
+        cache_dir: kfm::template::LoadOptions::from_env().cache_dir,
+        wheel: None,
+    };
+    anny.wheel.clone_from(&args.template.anny_wheel);
+    let bar = crate::progress::Bar::new();
+    let generator = holdout::Generator::load(&anny, config, &bar);
+    bar.finish();
+    let generator = generator.map_err(CliError::failure)?;
+    let bar = crate::progress::Bar::new();
+    bar.start("making the hold-out faces", 0);
+    let faces = generator.faces(args.faces).map_err(CliError::failure)?;
+    let calibration = generator
+        .calibration_faces(args.calibration)
+        .map_err(CliError::failure)?;
+    let mut table = holdout::Table::new();
+    for (label, method) in methods {
+        let fitter =
+            kfm::Fitter::new(Arc::clone(&db), &method.into()).map_err(CliError::failure)?;
+        bar.start(
+            &format!("scoring {label}"),
+            (calibration.len() + 2 * faces.len()) as u64,
+        );
+        holdout::run::evaluate_with_progress(
+            &label,
+            &fitter,
+            &faces,
+            &calibration,
+            &mut table,
+            &|| bar.inc(1),
+        )
+        .map_err(CliError::failure)?;
+    }
+    bar.finish();
+    if args.json {
+        print!("{}", super::to_json_line(&table)?);
+    } else {
+        print!("{table}");
+    }
+    Ok(())
 }

@@ -46,3 +46,45 @@ fn eval_rejects_empty_and_absurd_settings() {
     dir.kfm(&["eval", "synthetic", "--noise", "3"])
         .bad_input(&["--noise"]);
 }
+
+#[test]
+fn eval_holdout_scores_each_method_on_both_jaw_variants() {
+    if !crate::util::default_template_available() {
+        return;
+    }
+    let dir = Dir::new();
+    let cache = crate::util::shared_cache();
+    let args = [
+        "eval",
+        "holdout",
+        "--faces",
+        "6",
+        "--calibration",
+        "3",
+        "--methods",
+        "psks,psks-prior",
+        "--json",
+    ];
+    let v: Value = serde_json::from_str(&dir.kfm_with_cache(&args, &cache).ok()).expect("JSON");
+    let rows = v["rows"].as_array().expect("rows");
+    for method in ["psks", "psks-prior"] {
+        for jaw in ["Fixed", "Outline"] {
+            let all = rows
+                .iter()
+                .find(|r| r["method"] == method && r["jaw"] == jaw && r["yaw"] == "all")
+                .unwrap_or_else(|| panic!("no {method}/{jaw} row in {v}"));
+            assert_eq!(all["faces"], 6, "{all}");
+            let pose = all["pose_deg"]["median"].as_f64().expect("pose");
+            assert!(pose.is_finite() && pose < 20.0, "{all}");
+            let nme = all["nme"]["median"].as_f64().expect("nme");
+            assert!(nme > 0.0 && nme < 0.1, "{all}");
+        }
+    }
+    assert_eq!(v["offsets"].as_array().map(Vec::len), Some(2), "{v}");
+    let table = dir.kfm_with_cache(&args[..args.len() - 1], &cache).ok();
+    assert!(table.contains("| psks-prior | outline |"), "{table}");
+    dir.kfm(&["eval", "holdout", "--faces", "0"])
+        .bad_input(&["--faces"]);
+    dir.kfm(&["eval", "holdout", "--methods", "nope"])
+        .bad_input(&["--methods", "nope"]);
+}
