@@ -41,6 +41,16 @@ pub enum CameraModel {
         /// Principal point, pixels.
         principal_point: [f64; 2],
     },
+    /// Perspective with the focal length a parameter of the joint fit (log f,
+    /// the seventh pose parameter, with a weak prior σ(log f) = 1 around the
+    /// start): one fit, not a search. Starts with the face `distance_iod`
+    /// inter-ocular distances of the model's mean face away.
+    PerspectiveJoint {
+        /// Principal point, pixels.
+        principal_point: [f64; 2],
+        /// Starting distance, in 3D inter-ocular distances of the mean face.
+        distance_iod: f64,
+    },
 }
 
 /// The projection part of a [`Camera`].

@@ -71,6 +71,9 @@ pub struct FitOptions {
     pub jaw_outline: bool,
     /// How a jaw point's correspondence is picked on the side turned away.
     pub jaw_pick: JawPick,
+    /// `w_f`: weight of the prior on log f around its start for
+    /// [`CameraModel::PerspectiveJoint`] (`λ_f = w_f·σ²`, σ(log f) = 1/√w_f).
+    pub focal_prior: f64,
     /// The camera.
     pub camera: CameraModel,
 }
@@ -104,6 +107,7 @@ impl Default for FitOptions {
             expression_prior_initial: true,
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
+            focal_prior: 1.0,
             camera: CameraModel::Orthographic,
         }
     }
@@ -119,6 +123,7 @@ impl FitOptions {
             ("noise_iod", self.noise_iod),
             ("identity_prior", self.identity_prior),
             ("expression_prior", self.expression_prior),
+            ("focal_prior", self.focal_prior),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(format!("{name} = {v} must be finite and ≥ 0"));
@@ -141,6 +146,19 @@ impl FitOptions {
             CameraModel::PerspectiveEstimated { principal_point } => {
                 if !point_ok(principal_point) {
                     return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+            }
+            CameraModel::PerspectiveJoint {
+                principal_point,
+                distance_iod,
+            } => {
+                if !point_ok(principal_point) {
+                    return bad(format!("principal point {principal_point:?} is not finite"));
+                }
+                if !(distance_iod > 0.0 && distance_iod.is_finite()) {
+                    return bad(format!(
+                        "starting distance {distance_iod} IOD must be positive"
+                    ));
                 }
             }
         }
@@ -436,16 +454,25 @@ impl BilinearModel {
             })?,
         };
         match options.camera {
-            CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw),
+            CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw, false),
             CameraModel::Perspective {
                 focal_px,
                 principal_point,
             } => {
                 s.camera = perspective_from(&s.camera, focal_px, principal_point);
-                self.run(&mut s, points, options, iod, jaw)
+                self.run(&mut s, points, options, iod, jaw, false)
             }
             CameraModel::PerspectiveEstimated { principal_point } => {
                 self.estimate_focal(s, points, options, iod, jaw, principal_point)
+            }
+            CameraModel::PerspectiveJoint {
+                principal_point,
+                distance_iod,
+            } => {
+                let d = distance_iod * self.iod;
+                let f = s.camera.scale_at_origin() * d;
+                s.camera = perspective_from(&s.camera, f, principal_point);
+                self.run(&mut s, points, options, iod, jaw, true)
             }
         }
     }
@@ -474,7 +501,7 @@ impl BilinearModel {
             };
             let d = log_d.exp() * self.iod;
             s.camera = perspective_from(&s.camera, s0 * d, c);
-            let fit = self.run(&mut s, points, options, iod, jaw)?;
+            let fit = self.run(&mut s, points, options, iod, jaw, false)?;
             let last = fit.rms_history.last().copied().unwrap_or(f64::INFINITY);
             Ok((last, fit))
         };
@@ -505,6 +532,7 @@ impl BilinearModel {
         options: &FitOptions,
         iod: f64,
         jaw: bool,
+        free_focal: bool,
     ) -> Result<BilinearFit, BilinearError> {
         let sigma2 = (options.noise_iod * iod).powi(2);
         let lambda_a = options.identity_prior * self.identities as f64 * sigma2;
@@ -515,7 +543,28 @@ impl BilinearModel {
             JawPick::Nearest => Some(&points[..]),
         };
         let (r, ne, s3) = (self.rank, self.expressions, 3 * K);
-        let np = 6 + r + (ne - 1);
+        // A free focal length (log f) is the 7th pose parameter.
+        let free = match (free_focal, s.camera.projection) {
+            (
+                true,
+                Projection::Perspective {
+                    focal_px,
+                    principal_point,
+                    ..
+                },
+            ) => Some((focal_px.ln(), principal_point)),
+            _ => None,
+        };
+        let pc = 6 + usize::from(free.is_some());
+        let np = pc + r + (ne - 1);
+        // σ(log f) = 1/√w_f: a weak prior towards the start.
+        let lambda_f = options.focal_prior * sigma2;
+        let log_f = |c: &Camera| match c.projection {
+            Projection::Perspective { focal_px, .. } => focal_px.ln(),
+            Projection::ScaledOrthographic { .. } => 0.0,
+        };
+        let focal_prior =
+            |c: &Camera| free.map_or(0.0, |(l0, _)| lambda_f * (log_f(c) - l0).powi(2));
         let mut y = vec![0.0; r * s3];
         let mut base = vec![0.0; s3];
         let mut z = vec![0.0; ne * s3];
@@ -546,7 +595,6 @@ impl BilinearModel {
         let mut res = DVector::<f64>::zeros(2 * K);
         for it in 0..options.iterations {
             if jaw && it > 0 {
-                s.refresh();
                 let before = s.corr;
                 s.pick_jaw(jaw, margin, observed);
                 if s.corr != before {
@@ -581,18 +629,22 @@ impl BilinearModel {
                     res[ri] = points[j][i] - p[i];
                     let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
                     col[..6].copy_from_slice(&pose[i]);
+                    if let Some((_, c)) = free {
+                        // ∂pixel/∂log f = pixel − c.
+                        col[6] = p[i] - c[i];
+                    }
                     let (y0, y1, y2) = (
                         &yt[o * r..(o + 1) * r],
                         &yt[(o + 1) * r..(o + 2) * r],
                         &yt[(o + 2) * r..(o + 3) * r],
                     );
-                    for (k, out) in col[6..6 + r].iter_mut().enumerate() {
+                    for (k, out) in col[pc..pc + r].iter_mut().enumerate() {
                         *out = jr[0] * y0[k] + jr[1] * y1[k] + jr[2] * y2[k];
                     }
                     let z0 = &z[o..o + 3];
                     for e in 1..ne {
                         let ze = &z[e * s3 + o..e * s3 + o + 3];
-                        col[5 + r + e] = jr[0] * (ze[0] - z0[0])
+                        col[pc - 1 + r + e] = jr[0] * (ze[0] - z0[0])
                             + jr[1] * (ze[1] - z0[1])
                             + jr[2] * (ze[2] - z0[2]);
                     }
@@ -602,14 +654,18 @@ impl BilinearModel {
             let mut normal = &jt * jt.transpose();
             let mut grad = &jt * &res;
             for k in 0..r {
-                normal[(6 + k, 6 + k)] += lambda_a;
-                grad[6 + k] -= lambda_a * s.a[k];
+                normal[(pc + k, pc + k)] += lambda_a;
+                grad[pc + k] -= lambda_a * s.a[k];
             }
             for e in 1..ne {
-                normal[(5 + r + e, 5 + r + e)] += lambda_b;
-                grad[5 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
+                normal[(pc - 1 + r + e, pc - 1 + r + e)] += lambda_b;
+                grad[pc - 1 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
             }
-            let cost0 = res.norm_squared() + prior(&s.a, &s.beta);
+            if let Some((l0, _)) = free {
+                normal[(6, 6)] += lambda_f;
+                grad[6] -= lambda_f * (log_f(&s.camera) - l0);
+            }
+            let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
             let mut accepted = false;
             let mut converged = false;
@@ -623,14 +679,23 @@ impl BilinearModel {
                     mu *= 10.0;
                     continue;
                 };
-                let Some(camera) = crate::camera::apply_delta(&s.camera, &delta) else {
+                let Some(mut camera) = crate::camera::apply_delta(&s.camera, &delta) else {
                     mu *= 10.0;
                     continue;
                 };
-                let a: Vec<f64> = (0..r).map(|k| s.a[k] + delta[6 + k]).collect();
+                if free.is_some() {
+                    if let Projection::Perspective { focal_px, .. } = &mut camera.projection {
+                        *focal_px *= delta[6].exp();
+                        if !(focal_px.is_finite() && *focal_px > 0.0) {
+                            mu *= 10.0;
+                            continue;
+                        }
+                    }
+                }
+                let a: Vec<f64> = (0..r).map(|k| s.a[k] + delta[pc + k]).collect();
                 let mut beta = s.beta.clone();
                 for e in 1..ne {
-                    beta[e] += delta[5 + r + e];
+                    beta[e] += delta[pc - 1 + r + e];
                     if options.expression_nonnegative {
                         beta[e] = beta[e].max(0.0);
                     }
@@ -649,7 +714,8 @@ impl BilinearModel {
                         (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
                     })
                     .sum::<f64>()
-                    + prior(&a, &beta);
+                    + prior(&a, &beta)
+                    + focal_prior(&camera);
                 if cost.is_finite() && cost <= cost0 {
                     converged = cost > cost0 * (1.0 - 1e-6);
                     (s.a, s.beta, s.camera) = (a, beta, camera);
@@ -661,6 +727,8 @@ impl BilinearModel {
                 }
                 mu *= 10.0;
             }
+            // The rows at the accepted shape, for the residual (and the next pick).
+            s.refresh();
             history.push(s.rms(points));
             if !accepted || (converged && !jaw) {
                 break;

@@ -65,9 +65,12 @@ pub enum FocalLength {
     WeakPerspective,
     /// Perspective with this focal length, pixels.
     Pixels(f64),
-    /// Perspective with the focal length estimated per face (a golden-section
-    /// search over the face's distance, ten whole fits: ~10× the time).
+    /// Perspective with the focal length estimated per face, as a parameter
+    /// of the joint fit (`bilinear::CameraModel::PerspectiveJoint`).
     Auto,
+    /// Perspective with the focal length found by a golden-section search
+    /// over the face's distance (ten whole fits: ~10× the time).
+    AutoSearch,
 }
 
 impl std::str::FromStr for FocalLength {
@@ -76,6 +79,7 @@ impl std::str::FromStr for FocalLength {
     fn from_str(s: &str) -> Result<Self, String> {
         match s.trim().to_ascii_lowercase().as_str() {
             "auto" => Ok(FocalLength::Auto),
+            "auto-search" => Ok(FocalLength::AutoSearch),
             "none" | "weak" => Ok(FocalLength::WeakPerspective),
             v => match v.parse::<f64>() {
                 Ok(f) if f > 0.0 && f.is_finite() => Ok(FocalLength::Pixels(f)),
@@ -253,6 +257,16 @@ impl PsksPrior {
             FocalLength::Auto => {
                 let (principal_point, src) = centre();
                 (
+                    CameraModel::PerspectiveJoint {
+                        principal_point,
+                        distance_iod: START_DISTANCE_IOD,
+                    },
+                    Some(src),
+                )
+            }
+            FocalLength::AutoSearch => {
+                let (principal_point, src) = centre();
+                (
                     CameraModel::PerspectiveEstimated { principal_point },
                     Some(src),
                 )
@@ -260,6 +274,10 @@ impl PsksPrior {
         }
     }
 }
+
+/// Where [`FocalLength::Auto`] starts: the face this many inter-ocular
+/// distances away (≈ 0.65 m for an adult).
+const START_DISTANCE_IOD: f64 = 10.0;
 
 /// The model camera of a bilinear camera: the orthographic part at the head
 /// origin, and the perspective part when there is one.
