@@ -1,5 +1,6 @@
 //! A batch of 200 faces end to end, as `kfm fit --out-dir` runs it: read each
-//! landmark file, fit, regenerate the mesh (with the fitted identity's 20
+//! landmark file, fit (the default method), regenerate the mesh (through the
+//! fitter's face model) (with the fitted identity's 20
 //! expressions as morph targets), write the glb and the report — in parallel
 //! on all cores, files renamed into place without fsync (the batch's
 //! durability). One iteration is the whole batch; criterion's throughput line
@@ -50,6 +51,9 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
     let out = dir.path().join("out");
     std::fs::create_dir_all(&out).expect("out dir");
     let fitter = Fitter::new(Arc::clone(db), &FitOptions::default()).expect("a fitter");
+    // The default method's own face model: its reduced-basis blend keeps the
+    // dense identity weights' morph targets cheap.
+    let face_model = fitter.face_model();
     let mut g = c.benchmark_group("batch_200");
     g.sample_size(10)
         .throughput(Throughput::Elements(FACES as u64));
@@ -70,7 +74,7 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
                     photo: None,
                     durability: Durability::NoSync,
                 };
-                kfm::write_fit(&**db, &fit, &outputs).expect("write");
+                kfm::write_fit(&*face_model, &fit, &outputs).expect("write");
             });
         });
     });

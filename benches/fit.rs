@@ -5,6 +5,15 @@
 //!
 //! * `path_search`: Algorithms 1 and 3 from a precomputed initial DLM.
 //! * `fit`: initial (factored) search + path search + the fit result.
+//!
+//! The default method (`psks-prior`: PSKS's initial search + the bilinear
+//! prior fit, through `kfm::Fitter`, the whole `model::Fit`):
+//!
+//! * `default_fit/synthetic_150x20`: on the same faces (jaw outline on, the
+//!   default options);
+//! * `default_fit/default`: on the default template (when it can be built
+//!   here: `KFM_ANNY_WHEEL` or the cache), faces of its last identities at
+//!   yaw ±60°, pitch and roll ±30°, 1.5 % IOD noise.
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
@@ -53,6 +62,50 @@ fn bench(c: &mut Criterion) {
         });
     });
     g.finish();
+
+    let mut g = c.benchmark_group("default_fit");
+    default_fit(&mut g, "synthetic_150x20", &db, &faces);
+    match kfm::template::load(
+        &kfm::template::TemplateSpec::Default,
+        &kfm::template::LoadOptions::from_env(),
+        &kfm::template::NoProgress,
+    ) {
+        Ok(default) => {
+            let o = SyntheticEvalOptions {
+                faces: 16,
+                noise_iod: 0.015,
+                max_yaw_deg: 60.0,
+                max_pitch_deg: 30.0,
+                max_roll_deg: 30.0,
+                ..SyntheticEvalOptions::default()
+            };
+            let faces = ground_truth_faces(&default, 140..150, &o);
+            default_fit(&mut g, "default", &Arc::new(default), &faces);
+        }
+        Err(e) => eprintln!("skipping default_fit/default: {e}"),
+    }
+    g.finish();
+}
+
+fn default_fit(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    db: &Arc<kfm::template::TemplateDb>,
+    faces: &[kfm::psks::eval::GroundTruthFace],
+) {
+    let fitter = kfm::Fitter::new(Arc::clone(db), &kfm::FitOptions::default()).expect("a fitter");
+    assert_eq!(fitter.options().method.name(), "psks-prior");
+    let landmarks: Vec<kfm::dlm::Landmarks> = faces
+        .iter()
+        .map(|f| kfm::dlm::Landmarks::try_from_points(&f.landmarks).expect("landmarks"))
+        .collect();
+    let mut k = 0;
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            k = (k + 1) % landmarks.len();
+            black_box(fitter.fit(black_box(&landmarks[k])).expect("fit"))
+        });
+    });
 }
 
 criterion_group!(benches, bench);

@@ -383,11 +383,13 @@ fn build(
         name: Some("face".to_owned()),
         ..Default::default()
     });
+    let mut nodes = vec![node];
+    nodes.extend(perspective_camera(&mut bin.root, mesh));
     let scene = bin.root.push(json::Scene {
         extensions: None,
         extras: Default::default(),
         name: None,
-        nodes: vec![node],
+        nodes,
     });
     bin.root.scene = Some(scene);
     while bin.bytes.len() % 4 != 0 {
@@ -475,4 +477,46 @@ fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
         normals: None,
         tangents: None,
     }
+}
+
+/// The photo's camera as a glTF perspective camera node, when the fit has a
+/// perspective part: the mesh is posed in camera axes about the head origin,
+/// which sits at `(x₀, y₀, −depth)` from the camera
+/// (`(x₀, −y₀) = (translation − principal_point)·depth/f`, see
+/// [`model::Camera`]), so the camera node is at `(−x₀, −y₀, depth)`, looking
+/// down −z. The field of view assumes the principal point is the image
+/// centre: `yfov = 2·atan(c_y / f)`, `aspectRatio = c_x / c_y`.
+fn perspective_camera(root: &mut json::Root, mesh: &FaceMesh) -> Option<json::Index<json::Node>> {
+    let p = mesh.perspective()?;
+    let m = mesh.image_from_model()?;
+    let (f, [cx, cy], d) = (p.focal_px, p.principal_point, p.depth);
+    let finite = [f, cx, cy, d, m[0][3], m[1][3]]
+        .iter()
+        .all(|v| v.is_finite());
+    if !(finite && f > 0.0 && d > 0.0 && cx > 0.0 && cy > 0.0) {
+        return None;
+    }
+    let x0 = (m[0][3] - cx) * d / f;
+    let y0 = -(m[1][3] - cy) * d / f;
+    let camera = root.push(json::Camera {
+        name: Some("photo".to_owned()),
+        orthographic: None,
+        perspective: Some(json::camera::Perspective {
+            aspect_ratio: Some((cx / cy) as f32),
+            yfov: (2.0 * (cy / f).atan()) as f32,
+            zfar: None,
+            znear: (0.01 * d).max(1e-4) as f32,
+            extensions: None,
+            extras: Default::default(),
+        }),
+        type_: json::validation::Checked::Valid(json::camera::Type::Perspective),
+        extensions: None,
+        extras: Default::default(),
+    });
+    Some(root.push(json::Node {
+        camera: Some(camera),
+        name: Some("photo camera".to_owned()),
+        translation: Some([-x0 as f32, -y0 as f32, d as f32]),
+        ..Default::default()
+    }))
 }

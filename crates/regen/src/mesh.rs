@@ -98,6 +98,7 @@ pub struct FaceMesh {
     landmark_vertices: [u32; LANDMARK_COUNT],
     landmarks: [[f64; 3]; LANDMARK_COUNT],
     image_from_model: Option<ImageFromModel>,
+    perspective: Option<model::Perspective>,
     morph_targets: Option<MorphTargets>,
 }
 
@@ -143,6 +144,7 @@ impl FaceMesh {
             landmark_vertices: *template.landmark_vertices(),
             landmarks: *template.landmarks(identity, expression),
             image_from_model: None,
+            perspective: None,
             morph_targets: None,
         })
     }
@@ -181,6 +183,12 @@ impl FaceMesh {
     #[must_use]
     pub fn image_from_model(&self) -> Option<&ImageFromModel> {
         self.image_from_model.as_ref()
+    }
+    /// The perspective part of the fit's camera, when the method estimated
+    /// one (then the glb also holds a glTF camera, see [`crate::glb`]).
+    #[must_use]
+    pub fn perspective(&self) -> Option<&model::Perspective> {
+        self.perspective.as_ref()
     }
     /// The morph targets, when regenerated with them.
     #[must_use]
@@ -342,6 +350,7 @@ pub fn regenerate_with(
         landmark_vertices: *model.landmark_vertices(),
         landmarks,
         image_from_model: Some(image_from_model(fit)),
+        perspective: fit.camera.perspective,
         morph_targets,
     })
 }

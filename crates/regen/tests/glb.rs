@@ -317,3 +317,47 @@ fn an_all_zero_morph_target_is_readable() {
     kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
     validate(&path);
 }
+
+/// A fit with a perspective part gets a glTF perspective camera node that
+/// sees the head origin where the fit's camera projects it; a weak-perspective
+/// fit gets none.
+#[test]
+fn perspective_fits_carry_a_gltf_camera() {
+    let db = common::template();
+    let mut fit = common::typical_fit(&db);
+    let plain = glb_bytes(&regenerate(&db, &fit).unwrap(), None).unwrap();
+    assert_eq!(gltf::Gltf::from_slice(&plain).unwrap().cameras().count(), 0);
+    let (f, c, depth) = (1000.0, [640.0, 480.0], 0.8);
+    fit.camera.scale = f / depth;
+    fit.camera.perspective = Some(model::Perspective {
+        focal_px: f,
+        principal_point: c,
+        depth,
+    });
+    let bytes = glb_bytes(&regenerate(&db, &fit).unwrap(), None).unwrap();
+    let gltf = gltf::Gltf::from_slice(&bytes).unwrap();
+    let camera = gltf.cameras().next().expect("a camera");
+    let gltf::camera::Projection::Perspective(p) = camera.projection() else {
+        panic!("not a perspective camera");
+    };
+    assert!((f64::from(p.yfov()) - 2.0 * (c[1] / f).atan()).abs() < 1e-6);
+    assert!((f64::from(p.aspect_ratio().unwrap()) - c[0] / c[1]).abs() < 1e-6);
+    let node = gltf
+        .nodes()
+        .find(|n| n.camera().is_some())
+        .expect("a camera node");
+    let t = node.transform().decomposed().0;
+    // The head origin, seen from the camera node, projects to the fit's translation.
+    let (x, y, z) = (-f64::from(t[0]), -f64::from(t[1]), -f64::from(t[2]));
+    let pixel = [c[0] + f * x / -z, c[1] - f * y / -z];
+    for k in 0..2 {
+        assert!(
+            (pixel[k] - fit.camera.translation[k]).abs() < 1e-3,
+            "{pixel:?}"
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("persp.glb");
+    std::fs::write(&path, &bytes).unwrap();
+    validate(&path);
+}
