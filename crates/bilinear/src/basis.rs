@@ -309,6 +309,22 @@ impl BilinearModel {
     pub fn template_name(&self) -> &str {
         &self.template
     }
+    /// Whether every stored number is finite (a model built from a damaged
+    /// template, e.g. a NaN vertex, is not; it must not be stored or used).
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        let f64s = [&self.mean, &self.h0, &self.c, &self.q, &self.spectrum];
+        let mesh_ok = self.mesh.as_ref().is_none_or(|m| {
+            m.nbar.iter().chain(&m.g).all(|x| x.is_finite())
+                && m.dbar.iter().chain(&m.dq).flatten().all(|x| x.is_finite())
+                && m.w.iter().all(|x| x.is_finite())
+        });
+        mesh_ok
+            && self.iod.is_finite()
+            && self.u.iter().all(|x| x.is_finite())
+            && f64s.iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
     /// Template identities `n`.
     #[must_use]
     pub fn identity_count(&self) -> usize {

@@ -426,7 +426,9 @@ const MAX_MODEL_BYTES: u64 = 1 << 30;
 
 fn read_model(path: &Path, db: &TemplateDb) -> Option<BilinearModel> {
     let bytes = kfm_io::read_bounded(path, MAX_MODEL_BYTES, "bilinear model").ok()?;
-    BilinearModel::read_from(db, &mut bytes.as_slice()).ok()
+    BilinearModel::read_from(db, &mut bytes.as_slice())
+        .ok()
+        .filter(BilinearModel::is_finite)
 }
 
 /// The model of `db`: read from the cache when it holds a current one,
@@ -462,7 +464,9 @@ fn cached_model(
     }
     let model = build()?;
     let mut bytes = Vec::new();
-    if model.write_to(db, &mut bytes).is_ok() {
+    // A damaged template (a non-finite vertex) gives a non-finite model: used
+    // once (regeneration then reports the damage), never stored.
+    if model.is_finite() && model.write_to(db, &mut bytes).is_ok() {
         if let Some(parent) = path.parent() {
             let _ = std::fs::create_dir_all(parent);
         }

@@ -57,12 +57,18 @@ fn assert_mesh_matches_report(glb: &Path, report: &Value) {
         .iter()
         .map(f64s)
         .collect();
-    let vertices: Vec<usize> = report["landmark_vertices"]
+    let mut vertices: Vec<usize> = report["landmark_vertices"]
         .as_array()
         .expect("68")
         .iter()
         .map(|v| v.as_u64().expect("index") as usize)
         .collect();
+    // psks-prior fits the jaw points 0–16 at the outline vertices it records.
+    if let Some(jaw) = report["details"]["jaw_vertices"].as_array() {
+        for (j, v) in jaw.iter().enumerate() {
+            vertices[j] = v.as_u64().expect("index") as usize;
+        }
+    }
     assert_eq!((fitted.len(), vertices.len()), (68, 68));
     for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
         let p = positions[v].map(f64::from);
@@ -135,13 +141,22 @@ fn synthetic_face_glb_agrees_with_its_report() {
     ] {
         assert!(!report[key].is_null(), "report lacks {key}");
     }
-    assert_eq!(report["method"], "psks");
+    assert_eq!(report["method"], "psks-prior");
     assert_eq!(report["version"], 2);
-    // PSKS's own record: the path list and the energy history.
-    for key in ["path", "energy_history", "refined"] {
+    // psks-prior's own record: the initial template face, the jaw
+    // correspondences and the residual history.
+    for key in [
+        "initial_template",
+        "jaw_vertices",
+        "residual_history",
+        "jaw",
+    ] {
         assert!(!report["details"][key].is_null(), "details lack {key}");
     }
-    assert_eq!(report["details"]["refined"], false);
+    assert_eq!(
+        report["details"]["jaw_vertices"].as_array().map(Vec::len),
+        Some(17)
+    );
     validate_glb(&dir.join("face.glb"));
 }
 
@@ -503,7 +518,7 @@ fn refine_fits_at_least_as_well_and_the_mesh_agrees() {
     dir.write("in.json", json_points(&synthetic_faces(2)[1]));
     // `--refine` is kept as the alias of `--method psks-refine`: the same fit.
     for (out, extra) in [
-        ("plain.glb", &[][..]),
+        ("plain.glb", &["--method", "psks"][..]),
         ("refined.glb", &["--refine"][..]),
         ("method.glb", &["--method", "psks-refine"][..]),
     ] {

@@ -488,7 +488,9 @@ fn i1_a_bit_rotted_cache_is_rebuilt_or_refused_never_written_as_nan() {
     crate::util::validate_glb(&dir.join("ok.glb"));
     let run = dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "--out-dir", "batch"]);
     assert_eq!(run.code(), 0, "{}", run.stderr());
-    // An explicit cache is refused, and nothing is written.
+    // An explicit cache is refused, and nothing is written. (psks regenerates
+    // from the template's vertices; the default psks-prior blends through its
+    // stored, healthy model of this template and writes a correct mesh.)
     let run = dir.kfm(&[
         "fit",
         "-t",
@@ -497,6 +499,8 @@ fn i1_a_bit_rotted_cache_is_rebuilt_or_refused_never_written_as_nan() {
         "in.json",
         "-o",
         "bad.glb",
+        "--method",
+        "psks",
     ]);
     run.bad_input(&["explicit.kfmt", "corrupt"]);
     assert!(!dir.join("bad.glb").exists());
