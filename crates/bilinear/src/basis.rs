@@ -57,8 +57,9 @@ pub struct BasisOptions {
     pub strip_candidates: usize,
     /// Half height of a strip's band, as a fraction of the 3D outer inter-ocular distance.
     pub strip_band_iod: f64,
-    /// How far towards the midline a strip reaches: candidates have
-    /// `|x| ≥ (1 − strip_reach)·|x_jaw|` on the mean neutral face.
+    /// How far inwards a strip reaches, as a fraction of the jaw point's
+    /// distance from the midline `|x_jaw|` on the mean neutral face (measured
+    /// in the section plane, see [`crate::contour`]).
     pub strip_reach: f64,
     /// Build the mesh part for regeneration ([`BilinearModel::blend_mesh`]).
     pub mesh: bool,
@@ -72,9 +73,9 @@ impl Default for BasisOptions {
         Self {
             identity_rank: 40,
             jaw_outline: true,
-            strip_candidates: 8,
+            strip_candidates: 12,
             strip_band_iod: 0.05,
-            strip_reach: 0.3,
+            strip_reach: 0.6,
             mesh: true,
             tolerance: 1e-6,
         }
@@ -308,6 +309,22 @@ impl BilinearModel {
     pub fn template_name(&self) -> &str {
         &self.template
     }
+    /// Whether every stored number is finite (a model built from a damaged
+    /// template, e.g. a NaN vertex, is not; it must not be stored or used).
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        let f64s = [&self.mean, &self.h0, &self.c, &self.q, &self.spectrum];
+        let mesh_ok = self.mesh.as_ref().is_none_or(|m| {
+            m.nbar.iter().chain(&m.g).all(|x| x.is_finite())
+                && m.dbar.iter().chain(&m.dq).flatten().all(|x| x.is_finite())
+                && m.w.iter().all(|x| x.is_finite())
+        });
+        mesh_ok
+            && self.iod.is_finite()
+            && self.u.iter().all(|x| x.is_finite())
+            && f64s.iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
     /// Template identities `n`.
     #[must_use]
     pub fn identity_count(&self) -> usize {

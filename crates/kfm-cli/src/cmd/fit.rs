@@ -492,8 +492,8 @@ impl<'a> Plan<'a> {
             };
             part.par_iter()
                 .map(|item| match (item, db, f) {
-                    (Item::Face(task), Some(db), Some(f)) => {
-                        let o = self.one(task, db, f);
+                    (Item::Face(task), Some(_), Some(f)) => {
+                        let o = self.one(task, f);
                         bar.inc(1);
                         Some(o)
                     }
@@ -511,10 +511,10 @@ impl<'a> Plan<'a> {
                 let f = new_fitter(&db, options)?;
                 *fitter = Some((db, f));
             }
-            if let Some((db, f)) = &*fitter {
+            if let Some((_, f)) = &*fitter {
                 for (item, o) in part.iter().zip(outcomes.iter_mut()) {
                     if let (Item::Face(task), Some(Outcome::Damaged)) = (item, &o) {
-                        *o = Some(match self.one(task, db, f) {
+                        *o = Some(match self.one(task, f) {
                             Outcome::Damaged => Outcome::Failed(CliError::failure(anyhow!(
                                 "{}: the regenerated mesh has non-finite vertex positions after the template was rebuilt",
                                 task.doc.origin.display()
@@ -791,7 +791,7 @@ impl<'a> Plan<'a> {
     }
 
     /// Fits and writes one face.
-    fn one(&self, task: &Task, db: &TemplateDb, fitter: &Fitter) -> Outcome {
+    fn one(&self, task: &Task, fitter: &Fitter) -> Outcome {
         let fit = match fitter.fit(&task.landmarks) {
             Ok(f) => f,
             Err(e) => return Outcome::Failed(fit_error(&task.doc.origin, e)),
@@ -814,7 +814,7 @@ impl<'a> Plan<'a> {
             morph_targets: morph_target_set(self.arkit.as_ref()),
             bake_pose: self.args.bake_pose,
         };
-        match kfm::write_fit(db, &fit, &outputs) {
+        match kfm::write_fit(&*fitter.face_model(), &fit, &outputs) {
             Ok(written) => Outcome::Done {
                 fit: Box::new(fit),
                 line: written.report,
@@ -967,8 +967,10 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
         // `--refine` is `--method psks-refine`, kept for old command lines.
         method = match method {
             Method::Psks(o) | Method::PsksRefine(o) => Method::PsksRefine(o),
+            Method::PsksPrior(o) => Method::PsksRefine(o.psks),
         };
     }
+    prior_options(args, &mut method)?;
     let psks = method.psks_options_mut();
     for (flag, value) in [("--search", &args.search), ("--dlm", &args.dlm)] {
         if value.is_some() && psks.is_none() {
@@ -991,6 +993,32 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
         }
     }
     Ok(FitOptions::from(method))
+}
+
+/// `--jaw` and `--focal-length`, the options of psks-prior.
+fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
+    let prior = method.psks_prior_options_mut();
+    for (flag, value) in [("--jaw", &args.jaw), ("--focal-length", &args.focal_length)] {
+        if value.is_some() && prior.is_none() {
+            return Err(CliError::input(anyhow!(
+                "{flag} is an option of --method psks-prior, not of --method {}",
+                args.method
+            )));
+        }
+    }
+    if let Some(o) = prior {
+        if let Some(jaw) = &args.jaw {
+            o.jaw = jaw
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
+        }
+        if let Some(f) = &args.focal_length {
+            o.focal_length = f
+                .parse()
+                .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
+        }
+    }
+    Ok(())
 }
 
 fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
