@@ -257,6 +257,38 @@ pub fn parse_faces(
     faces_from_document(doc, origin, options)
 }
 
+/// The points of one face held in memory (a numpy array, a detector's
+/// return value): 68 points, or a MediaPipe mesh of 468/478.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PointArray<'a> {
+    /// `[x, y]` per point.
+    Planar(&'a [[f64; 2]]),
+    /// `[x, y, z]` per point: z is checked (finite, in range) and dropped.
+    Spatial(&'a [[f64; 3]]),
+}
+
+/// The face of points already in memory, read as [`parse_faces`] reads one
+/// face of a file: a MediaPipe mesh is mapped to the 68 with
+/// [`mediapipe::TO_IBUG`], and [`ReadOptions`] say what the coordinates are
+/// (normalised ones are scaled to pixels with `options.image_size`, or
+/// refused without it). Errors name [`crate::IN_MEMORY_ORIGIN`].
+///
+/// # Errors
+/// [`InputError::WrongPointCount`], [`InputError::NormalisedWithoutSize`],
+/// [`InputError::ImageSizeZero`] and the errors of [`Landmarks::try_new`].
+pub fn face_from_points(points: PointArray<'_>, options: &ReadOptions) -> Result<Face, InputError> {
+    let origin = Path::new(crate::IN_MEMORY_ORIGIN);
+    if let Some(size) = options.image_size {
+        check_image_size(size, origin)?;
+    }
+    let points = match points {
+        PointArray::Planar(p) => RawPoints::Planar(p.to_vec()),
+        PointArray::Spatial(p) => RawPoints::Spatial(p.to_vec()),
+    };
+    let doc = RawDocument::single(Format::Json, points, false);
+    faces_from_document(doc, origin, options)?.into_first()
+}
+
 fn faces_from_document(
     doc: RawDocument,
     origin: &Path,

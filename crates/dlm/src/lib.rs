@@ -55,8 +55,8 @@ mod variant;
 pub use dlm::{Dlm, Dlm2, Dlm3};
 pub use error::{DlmError, InputError};
 pub use faces::{
-    Coordinates, Face, FaceInfo, Faces, Format, NORMALISED_RANGE, ReadOptions, SkippedFace,
-    parse_faces, read_faces,
+    Coordinates, Face, FaceInfo, Faces, Format, NORMALISED_RANGE, PointArray, ReadOptions,
+    SkippedFace, face_from_points, parse_faces, read_faces,
 };
 pub use input::{
     MAX_INPUT_BYTES, parse_configuration, parse_landmarks, read_configuration, read_landmarks,

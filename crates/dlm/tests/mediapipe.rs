@@ -210,3 +210,50 @@ fn the_pairs_are_reflections_on_a_real_mesh() {
     assert!(jaw[..9].windows(2).all(|w| w[0].y < w[1].y));
     assert!(jaw[8..].windows(2).all(|w| w[0].y > w[1].y));
 }
+
+/// Points in memory read as the file holding them is read.
+#[test]
+fn face_from_points_reads_as_parse_faces() {
+    use dlm::{Coordinates, ImageSize, PointArray, ReadOptions, face_from_points, parse_faces};
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mediapipe_478.json");
+    let bytes = std::fs::read(&path).unwrap();
+    let size = Some(ImageSize {
+        width: 415,
+        height: 415,
+    });
+    let options = ReadOptions::default().with_image_size(size);
+    let from_file = parse_faces(&bytes, &path, &options)
+        .unwrap()
+        .into_first()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+    let mesh: Vec<[f64; 3]> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| ["x", "y", "z"].map(|k| p[k].as_f64().unwrap()))
+        .collect();
+    let spatial = face_from_points(PointArray::Spatial(&mesh), &options).unwrap();
+    assert_eq!(spatial.landmarks, from_file.landmarks);
+    assert_eq!(spatial.info.points_in_file, REFINED_MESH_POINTS);
+    let planar: Vec<[f64; 2]> = mesh[..MESH_POINTS]
+        .iter()
+        .map(|&[x, y, _]| [x, y])
+        .collect();
+    let planar = face_from_points(PointArray::Planar(&planar), &options).unwrap();
+    assert_eq!(planar.landmarks, from_file.landmarks);
+    // Normalised without a size is refused, never taken as pixels.
+    let e = face_from_points(PointArray::Spatial(&mesh), &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("<points>"), "{e}");
+    // Pixels stay pixels; a wrong count is named.
+    let pixels = ReadOptions::default().with_coordinates(Coordinates::Pixels);
+    let px = face_from_points(PointArray::Spatial(&mesh), &pixels).unwrap();
+    assert_eq!(px.landmarks.to_arrays()[8][0], mesh[152][0]);
+    let e = face_from_points(PointArray::Planar(&planar_of(&mesh[..10])), &options).unwrap_err();
+    assert_eq!(e.to_string(), "<points>: expected 68 points, found 10");
+}
+
+fn planar_of(points: &[[f64; 3]]) -> Vec<[f64; 2]> {
+    points.iter().map(|&[x, y, _]| [x, y]).collect()
+}
