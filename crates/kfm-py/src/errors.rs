@@ -1,0 +1,58 @@
+//! Rust errors → Python exceptions, with the Rust message.
+//!
+//! Bad input (points, options, a template spec or file that names nothing
+//! usable) is `ValueError`; a file that cannot be read or written is
+//! `OSError`; anything else (a failed download, a damaged cache) is
+//! `RuntimeError`.
+
+use kfm::template::TemplateError;
+use pyo3::PyErr;
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+
+/// A fit error: every variant is about the input or the options.
+pub(crate) fn fit_error(e: kfm::FitError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// A template error, naming the spec unless the message already does.
+pub(crate) fn template_error(spec: &str, e: TemplateError) -> PyErr {
+    let message = e.to_string();
+    let message = if message.contains(spec) {
+        message
+    } else {
+        format!("template {spec:?}: {message}")
+    };
+    match e {
+        TemplateError::Spec { .. }
+        | TemplateError::Missing { .. }
+        | TemplateError::Synthetic(_)
+        | TemplateError::LandmarkFile { .. }
+        | TemplateError::MissingLandmarks { .. }
+        | TemplateError::Obj { .. }
+        | TemplateError::Topology { .. }
+        | TemplateError::NotACache { .. } => PyValueError::new_err(message),
+        TemplateError::File(ref io) if io.is_bad_input() => PyValueError::new_err(message),
+        TemplateError::Io { .. } | TemplateError::File(_) => PyOSError::new_err(message),
+        _ => PyRuntimeError::new_err(message),
+    }
+}
+
+/// An error writing a fit's outputs: the file system's (`OSError`), or a
+/// fit that cannot be regenerated (`ValueError`).
+pub(crate) fn output_error(e: kfm::OutputError) -> PyErr {
+    match e {
+        kfm::OutputError::Regen(kfm::regen::RegenError::Write { .. }) => {
+            PyOSError::new_err(e.to_string())
+        }
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// An error writing a mesh: the file system's (`OSError`), or a mesh that
+/// cannot be encoded (`ValueError`).
+pub(crate) fn write_error(e: kfm::regen::RegenError) -> PyErr {
+    match e {
+        kfm::regen::RegenError::Write { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}

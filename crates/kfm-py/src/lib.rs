@@ -1,0 +1,257 @@
+//! `kfm` from Python: the native module `kfm._kfm` behind the `kfm` package.
+//!
+//! [`PyFitter`] (`kfm.Fitter`) owns a [`kfm::Fitter`] (the template and the
+//! method's prepared data, built once); `fit` turns one face given as a numpy
+//! array — 68 points, or a MediaPipe mesh of 468/478 — into a [`PyFitResult`]
+//! (`kfm.FitResult`), and `fit_many` fits many faces on rayon's threads with
+//! the GIL released. Points are read by [`kfm::dlm::face_from_points`], so an
+//! array is read exactly as a landmark file holding the same points
+//! (normalised coordinates scaled with the image size, never taken as
+//! pixels). Bad input raises `ValueError` with the Rust message.
+#![deny(missing_docs)]
+
+mod errors;
+mod points;
+mod result;
+
+use errors::{fit_error, template_error};
+use kfm::template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec};
+use points::{FaceInput, read_face};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+use result::PyFitResult;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// What `fit_many` does with a face that cannot be fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OnError {
+    /// Raise `ValueError` naming the face (the first failing face in input order).
+    Raise,
+    /// Put `None` in its place.
+    Skip,
+}
+
+/// A fitting method built once for one template; fit any number of faces
+/// from any number of threads.
+#[pyclass(name = "Fitter", module = "kfm", frozen)]
+#[derive(Debug)]
+struct PyFitter {
+    inner: kfm::Fitter,
+    spec: String,
+}
+
+#[pymethods]
+impl PyFitter {
+    #[new]
+    #[pyo3(signature = (template = "default", method = None, *, cache_dir = None, anny_wheel = None, template_landmarks = None))]
+    fn new(
+        py: Python<'_>,
+        template: &str,
+        method: Option<&str>,
+        cache_dir: Option<PathBuf>,
+        anny_wheel: Option<PathBuf>,
+        template_landmarks: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let method = match method {
+            None => kfm::Method::default(),
+            Some(name) => name
+                .parse::<kfm::Method>()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?,
+        };
+        let spec = TemplateSpec::parse(template).map_err(|e| template_error(template, e))?;
+        let mut options = LoadOptions::from_env();
+        if let Some(dir) = cache_dir {
+            options = options.with_cache_dir(dir);
+        }
+        options.anny_wheel = anny_wheel.or_else(|| {
+            std::env::var_os("KFM_ANNY_WHEEL")
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+        });
+        options.landmarks = template_landmarks;
+        let options_fit = kfm::FitOptions::from(method);
+        let inner = py.detach(|| -> PyResult<kfm::Fitter> {
+            let db: TemplateDb = kfm::template::load(&spec, &options, &NoProgress)
+                .map_err(|e| template_error(template, e))?;
+            kfm::Fitter::new(Arc::new(db), &options_fit).map_err(fit_error)
+        })?;
+        Ok(Self {
+            inner,
+            spec: template.to_owned(),
+        })
+    }
+
+    /// The method's name (as in `kfm.methods()`).
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.inner.options().method.name()
+    }
+
+    /// The template's name (recorded in every fit).
+    #[getter]
+    fn template(&self) -> String {
+        kfm::model::FaceModel::name(&**self.inner.template()).to_owned()
+    }
+
+    /// Identity names, parallel to `FitResult.identity_weights`.
+    #[getter]
+    fn identity_names(&self) -> Vec<String> {
+        kfm::model::FaceModel::identity_names(&**self.inner.template()).to_vec()
+    }
+
+    /// Expression names, parallel to `FitResult.expression_weights`.
+    #[getter]
+    fn expression_names(&self) -> Vec<String> {
+        kfm::model::FaceModel::expression_names(&**self.inner.template()).to_vec()
+    }
+
+    /// Fits one face.
+    #[pyo3(signature = (points, image_size = None, *, coordinates = "auto"))]
+    fn fit(
+        &self,
+        py: Python<'_>,
+        points: &Bound<'_, PyAny>,
+        image_size: Option<(u32, u32)>,
+        coordinates: &str,
+    ) -> PyResult<PyFitResult> {
+        let input = FaceInput::new(image_size, coordinates)?;
+        let landmarks = read_face(points, &input, None)?;
+        let fitter = &self.inner;
+        let fit = py.detach(|| fitter.fit(&landmarks)).map_err(fit_error)?;
+        Ok(PyFitResult::new(Arc::clone(fitter.template()), fit))
+    }
+
+    /// Fits many faces in parallel, the GIL released.
+    #[pyo3(signature = (faces, image_size = None, *, coordinates = "auto", errors = "raise", threads = None))]
+    fn fit_many(
+        &self,
+        py: Python<'_>,
+        faces: &Bound<'_, PyAny>,
+        image_size: Option<&Bound<'_, PyAny>>,
+        coordinates: &str,
+        errors: &str,
+        threads: Option<usize>,
+    ) -> PyResult<Vec<Option<PyFitResult>>> {
+        let on_error = match errors {
+            "raise" => OnError::Raise,
+            "skip" => OnError::Skip,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "errors must be \"raise\" or \"skip\", not {other:?}"
+                )));
+            }
+        };
+        if threads == Some(0) {
+            return Err(PyValueError::new_err("threads must be at least 1"));
+        }
+        let items: Vec<Bound<'_, PyAny>> = faces
+            .try_iter()
+            .map_err(|_| PyTypeError::new_err("faces must be an iterable of point arrays"))?
+            .collect::<PyResult<_>>()?;
+        let sizes = image_sizes(image_size, items.len())?;
+        // Read every face with the GIL held (cheap), then fit without it.
+        let mut landmarks = Vec::with_capacity(items.len());
+        for (index, (item, size)) in items.iter().zip(sizes).enumerate() {
+            let input = FaceInput::new(size, coordinates)?;
+            match read_face(item, &input, Some(index)) {
+                Ok(l) => landmarks.push(Ok(l)),
+                Err(e) if on_error == OnError::Skip && e.is_instance_of::<PyValueError>(py) => {
+                    landmarks.push(Err(()));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let fitter = &self.inner;
+        let fits = py.detach(|| -> Result<Vec<_>, rayon::ThreadPoolBuildError> {
+            let run = || {
+                landmarks
+                    .par_iter()
+                    .map(|l| l.as_ref().ok().map(|l| fitter.fit(l)))
+                    .collect::<Vec<_>>()
+            };
+            Ok(match threads {
+                None => run(),
+                Some(n) => rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()?
+                    .install(run),
+            })
+        });
+        let fits = fits.map_err(|e| PyValueError::new_err(format!("threads: {e}")))?;
+        let template = fitter.template();
+        let mut out = Vec::with_capacity(fits.len());
+        for (index, fit) in fits.into_iter().enumerate() {
+            out.push(match fit {
+                Some(Ok(fit)) => Some(PyFitResult::new(Arc::clone(template), fit)),
+                Some(Err(e)) if on_error == OnError::Raise => {
+                    return Err(PyValueError::new_err(format!("face {index}: {e}")));
+                }
+                Some(Err(_)) | None => None,
+            });
+        }
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "kfm.Fitter(template={:?}, method={:?})",
+            self.spec,
+            self.method()
+        )
+    }
+}
+
+/// `image_size` of `fit_many`: none, one `(width, height)` for every face,
+/// or a sequence of them (or `None`) parallel to the faces.
+fn image_sizes(
+    image_size: Option<&Bound<'_, PyAny>>,
+    faces: usize,
+) -> PyResult<Vec<Option<(u32, u32)>>> {
+    let Some(size) = image_size.filter(|s| !s.is_none()) else {
+        return Ok(vec![None; faces]);
+    };
+    if let Ok(one) = size.extract::<(u32, u32)>() {
+        return Ok(vec![Some(one); faces]);
+    }
+    let each: Vec<Option<(u32, u32)>> = size.extract().map_err(|_| {
+        PyValueError::new_err(
+            "image_size must be (width, height), or a sequence of them (or None) with one per face",
+        )
+    })?;
+    if each.len() != faces {
+        return Err(PyValueError::new_err(format!(
+            "image_size gives {} sizes for {faces} faces",
+            each.len()
+        )));
+    }
+    Ok(each)
+}
+
+/// Every fitting method: `(name, description)`, the default first.
+#[pyfunction]
+fn methods() -> Vec<(&'static str, &'static str)> {
+    let default = kfm::Method::default();
+    let mut all: Vec<_> = kfm::Method::ALL.to_vec();
+    all.sort_by_key(|(name, _)| *name != default.name());
+    all
+}
+
+/// The name of the default method (`kfm::Method::default()`).
+#[pyfunction]
+fn default_method() -> &'static str {
+    kfm::Method::default().name()
+}
+
+/// The native part of the `kfm` package.
+#[pymodule]
+fn _kfm(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyFitter>()?;
+    m.add_class::<PyFitResult>()?;
+    m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(default_method, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("LANDMARK_COUNT", kfm::dlm::LANDMARK_COUNT)?;
+    Ok(())
+}

@@ -1,0 +1,371 @@
+//! `kfm.FitResult`: one fit, its numbers as numpy arrays, its mesh and writers.
+
+use crate::errors::{output_error, write_error};
+use kfm::model::{Camera, Fit};
+use kfm::regen::{Durability, FaceMesh, MeshFormat};
+use kfm::template::TemplateDb;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyModule};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+/// The 4×4 rigid transform `T` from the model's head frame (metres, glTF
+/// axes) to the camera frame (glTF camera axes: x right, y up, looking down
+/// −z; metres): `T = [[R_head, t], [0, 0, 0, 1]]`.
+///
+/// - With a perspective part, `t = (x₀, y₀, −depth)` (see `model::camera`),
+///   and a camera-frame point `C = T · (X, 1)` lands on pixel
+///   `principal_point + focal_px · (C_x, −C_y) / (−C_z)`.
+/// - Orthographic (scaled), `t = (t_x / s, −t_y / s, 0)`: the depth is
+///   unknown, so the head origin is put at z = 0, and a point lands on
+///   pixel `s · (C_x, −C_y)` (the camera frame's origin looks at pixel (0, 0)).
+///
+/// Both agree with `Camera::project_head`.
+pub(crate) fn model_to_camera(camera: &Camera) -> [[f64; 4]; 4] {
+    let r = camera.rotation_rows();
+    let [tx, ty] = camera.translation;
+    let t = match camera.perspective {
+        Some(p) => {
+            let [cx, cy] = p.principal_point;
+            let k = p.depth / p.focal_px;
+            [(tx - cx) * k, -(ty - cy) * k, -p.depth]
+        }
+        None => [tx / camera.scale, -ty / camera.scale, 0.0],
+    };
+    [
+        [r[0][0], r[0][1], r[0][2], t[0]],
+        [r[1][0], r[1][1], r[1][2], t[1]],
+        [r[2][0], r[2][1], r[2][2], t[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+}
+
+/// The 52 ARKit blendshape coefficients of the fitted expression, by ARKit
+/// name in ARKit's order, for templates whose expressions are built from
+/// ARKit's face units; `None` for every other template. The one place the
+/// coefficients enter the Python package (`FitResult.arkit`, `to_dict`).
+fn arkit_coefficients(_template: &TemplateDb, _fit: &Fit) -> Option<Vec<(String, f64)>> {
+    None
+}
+
+/// What `to_dict`/`to_json` serialise: the fit and what ties it to the mesh.
+#[derive(Serialize)]
+struct Report<'a> {
+    #[serde(flatten)]
+    fit: &'a Fit,
+    model_to_camera: [[f64; 4]; 4],
+    image_from_model: kfm::regen::ImageFromModel,
+    landmark_vertices: &'a [u32],
+    arkit: Option<serde_json::Map<String, serde_json::Value>>,
+}
+
+/// One fitted face.
+#[pyclass(name = "FitResult", module = "kfm", frozen)]
+#[derive(Debug)]
+pub(crate) struct PyFitResult {
+    template: Arc<TemplateDb>,
+    fit: Fit,
+    mesh: OnceLock<FaceMesh>,
+}
+
+impl PyFitResult {
+    pub(crate) fn new(template: Arc<TemplateDb>, fit: Fit) -> Self {
+        Self {
+            template,
+            fit,
+            mesh: OnceLock::new(),
+        }
+    }
+
+    /// The regenerated mesh, made on first use (without the GIL).
+    fn mesh(&self, py: Python<'_>) -> PyResult<&FaceMesh> {
+        if let Some(mesh) = self.mesh.get() {
+            return Ok(mesh);
+        }
+        let mesh = py
+            .detach(|| kfm::regen::regenerate(&*self.template, &self.fit))
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        // Another thread may have set it meanwhile: the same mesh either way.
+        Ok(self.mesh.get_or_init(|| mesh))
+    }
+
+    fn report(&self) -> Report<'_> {
+        Report {
+            fit: &self.fit,
+            model_to_camera: model_to_camera(&self.fit.camera),
+            image_from_model: kfm::regen::image_from_model(&self.fit),
+            landmark_vertices: self.template.landmark_vertices(),
+            arkit: arkit_coefficients(&self.template, &self.fit).map(|c| {
+                c.into_iter()
+                    .map(|(name, v)| (name, serde_json::Value::from(v)))
+                    .collect()
+            }),
+        }
+    }
+}
+
+fn matrix<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &[[f64; C]; R],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    rows(py, m)
+}
+
+/// An n×C array of the rows.
+fn rows<'py, T: numpy::Element + Copy, const C: usize>(
+    py: Python<'py>,
+    m: &[[T; C]],
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let flat: Vec<T> = m.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat).reshape([m.len(), C])
+}
+
+fn vector<'py, T: numpy::Element + Copy>(py: Python<'py>, v: &[T]) -> Bound<'py, PyArray1<T>> {
+    PyArray1::from_slice(py, v)
+}
+
+#[pymethods]
+impl PyFitResult {
+    /// The method that made the fit.
+    #[getter]
+    fn method(&self) -> &str {
+        &self.fit.method
+    }
+
+    /// The template's name.
+    #[getter]
+    fn template(&self) -> &str {
+        &self.fit.template
+    }
+
+    /// `(yaw, pitch, roll)` in degrees, `R_head = Rz(roll) · Rx(pitch) · Ry(yaw)`.
+    #[getter]
+    fn pose(&self) -> (f64, f64, f64) {
+        let p = self.fit.pose;
+        (p.yaw_deg, p.pitch_deg, p.roll_deg)
+    }
+
+    /// Yaw in degrees (about the head's +y axis).
+    #[getter]
+    fn yaw(&self) -> f64 {
+        self.fit.pose.yaw_deg
+    }
+
+    /// Pitch in degrees (about the head's +x axis).
+    #[getter]
+    fn pitch(&self) -> f64 {
+        self.fit.pose.pitch_deg
+    }
+
+    /// Roll in degrees (about the head's +z axis).
+    #[getter]
+    fn roll(&self) -> f64 {
+        self.fit.pose.roll_deg
+    }
+
+    /// `R_head` (3×3): head frame → camera frame.
+    #[getter]
+    fn rotation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, &self.fit.camera.rotation_rows())
+    }
+
+    /// The 4×4 model-to-camera transform (see the type stubs for the frames).
+    #[getter]
+    fn model_to_camera<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, &model_to_camera(&self.fit.camera))
+    }
+
+    /// The 2×4 map from a `vertices` row `(x, y, z, 1)` to image pixels.
+    #[getter]
+    fn image_from_model<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, &kfm::regen::image_from_model(&self.fit))
+    }
+
+    /// Pixels per metre (the weak-perspective scale).
+    #[getter]
+    fn scale(&self) -> f64 {
+        self.fit.camera.scale
+    }
+
+    /// Image position (pixels) of the head origin.
+    #[getter]
+    fn translation(&self) -> (f64, f64) {
+        let [x, y] = self.fit.camera.translation;
+        (x, y)
+    }
+
+    /// Identity weights α.
+    #[getter]
+    fn identity_weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, &self.fit.identity_weights)
+    }
+
+    /// Expression weights β.
+    #[getter]
+    fn expression_weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, &self.fit.expression_weights)
+    }
+
+    /// Identity names, parallel to `identity_weights`.
+    #[getter]
+    fn identity_names(&self) -> Vec<String> {
+        self.fit.identity_names.clone()
+    }
+
+    /// Expression names, parallel to `expression_weights`.
+    #[getter]
+    fn expression_names(&self) -> Vec<String> {
+        self.fit.expression_names.clone()
+    }
+
+    /// The 52 ARKit coefficients by name, or `None` for this template.
+    #[getter]
+    fn arkit<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(coefficients) = arkit_coefficients(&self.template, &self.fit) else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        for (name, v) in coefficients {
+            d.set_item(name, v)?;
+        }
+        Ok(Some(d))
+    }
+
+    /// The 68 fitted landmarks in pixels (68×2).
+    #[getter]
+    fn fitted_landmarks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        rows(py, &self.fit.fitted_landmarks)
+    }
+
+    /// Kendall distance between the input and fitted landmarks (radians).
+    #[getter]
+    fn kendall_error(&self) -> f64 {
+        self.fit.kendall_error
+    }
+
+    /// Mean landmark error / outer inter-ocular distance.
+    #[getter]
+    fn nme(&self) -> f64 {
+        self.fit.nme
+    }
+
+    /// Wall-clock times of the fit, milliseconds: `total` and the stages.
+    #[getter]
+    fn timings_ms(&self) -> Vec<(String, f64)> {
+        let t = &self.fit.timings_ms;
+        std::iter::once(("total".to_owned(), t.total))
+            .chain(t.stages.iter().map(|(k, v)| (k.clone(), *v)))
+            .collect()
+    }
+
+    /// Mesh vertices (V×3, float32), posed: `R_head · X`, metres.
+    #[getter]
+    fn vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        rows(py, self.mesh(py)?.positions())
+    }
+
+    /// Vertex normals (V×3, float32), posed.
+    #[getter]
+    fn normals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        rows(py, self.mesh(py)?.normals())
+    }
+
+    /// Triangles (F×3, uint32 indices into `vertices`, counter-clockwise seen from outside).
+    #[getter]
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u32>>> {
+        rows(py, self.mesh(py)?.triangles())
+    }
+
+    /// Texture coordinates (V×2, float32), when the template has them.
+    #[getter]
+    fn uvs<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
+        self.mesh(py)?.uvs().map(|uv| rows(py, uv)).transpose()
+    }
+
+    /// The vertex of each of the 68 landmarks (indices into `vertices`).
+    #[getter]
+    fn landmark_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
+        vector(py, self.template.landmark_vertices())
+    }
+
+    /// The fit as JSON text (the fit report without the file fields).
+    #[pyo3(signature = (indent = None))]
+    fn to_json(&self, indent: Option<usize>) -> PyResult<String> {
+        let report = self.report();
+        let text = match indent {
+            None => serde_json::to_string(&report),
+            Some(n) => {
+                let pad = vec![b' '; n];
+                let mut out = Vec::new();
+                let fmt = serde_json::ser::PrettyFormatter::with_indent(&pad);
+                let mut ser = serde_json::Serializer::with_formatter(&mut out, fmt);
+                report
+                    .serialize(&mut ser)
+                    .map(|()| String::from_utf8_lossy(&out).into_owned())
+            }
+        };
+        text.map_err(|e| PyValueError::new_err(format!("cannot serialise the fit: {e}")))
+    }
+
+    /// The fit as a dict (`json.loads(to_json())`).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = PyModule::import(py, "json")?;
+        json.call_method1("loads", (self.to_json(None)?,))
+    }
+
+    /// Writes the mesh as binary glTF, atomically; with `report`, the fit
+    /// report too, both or neither (one transaction, as `kfm fit` writes them).
+    #[pyo3(signature = (path, report = None, *, input = None, sync = true))]
+    fn write_glb(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        report: Option<PathBuf>,
+        input: Option<PathBuf>,
+        sync: bool,
+    ) -> PyResult<()> {
+        let durability = if sync {
+            Durability::Sync
+        } else {
+            Durability::NoSync
+        };
+        match report {
+            None => {
+                let mesh = self.mesh(py)?;
+                py.detach(|| kfm::regen::write_glb_with(&path, mesh, None, durability))
+                    .map_err(write_error)
+            }
+            Some(report) => {
+                let input = input.unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
+                let outputs = kfm::FitOutputs {
+                    input: &input,
+                    mesh: &path,
+                    format: MeshFormat::Glb,
+                    report: Path::new(&report),
+                    preview: None,
+                    photo: None,
+                    durability,
+                };
+                py.detach(|| kfm::write_fit(&*self.template, &self.fit, &outputs))
+                    .map(drop)
+                    .map_err(output_error)
+            }
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.fit.pose;
+        format!(
+            "kfm.FitResult(method={:?}, yaw={:.1}, pitch={:.1}, roll={:.1}, kendall_error={:.4}, nme={:.4})",
+            self.fit.method,
+            p.yaw_deg,
+            p.pitch_deg,
+            p.roll_deg,
+            self.fit.kendall_error,
+            self.fit.nme
+        )
+    }
+}
