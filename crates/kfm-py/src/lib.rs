@@ -253,5 +253,6 @@ fn _kfm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_method, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("LANDMARK_COUNT", kfm::dlm::LANDMARK_COUNT)?;
+    m.add("MEDIAPIPE_TO_IBUG", kfm::dlm::mediapipe::TO_IBUG.to_vec())?;
     Ok(())
 }

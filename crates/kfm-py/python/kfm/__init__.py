@@ -13,6 +13,7 @@ released; ``kfm.distributed`` maps fits over landmark files on a Dask cluster.
 
 from ._kfm import (
     LANDMARK_COUNT,
+    MEDIAPIPE_TO_IBUG,
     FitResult,
     Fitter,
     __version__,
@@ -22,6 +23,7 @@ from ._kfm import (
 
 __all__ = [
     "LANDMARK_COUNT",
+    "MEDIAPIPE_TO_IBUG",
     "FitResult",
     "Fitter",
     "__version__",

@@ -1,0 +1,190 @@
+"""Type stubs of kfm's native module (re-exported by ``kfm``)."""
+
+from collections.abc import Iterable, Sequence
+from os import PathLike
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+LANDMARK_COUNT: int
+MEDIAPIPE_TO_IBUG: list[int]
+"""``MEDIAPIPE_TO_IBUG[i]`` is the MediaPipe face-mesh vertex read as iBUG
+landmark ``i`` (the table ``fit`` applies to 468/478-point meshes)."""
+
+Points = npt.ArrayLike
+"""One face: an array of shape (68, 2) or (68, 3) (iBUG order, z dropped),
+or a MediaPipe face mesh of shape (468, 2|3) or (478, 2|3)."""
+
+ImageSize = tuple[int, int]
+"""(width, height) in pixels."""
+
+Coordinates = Literal["auto", "pixels", "normalised", "normalized"]
+StrPath = Union[str, PathLike[str]]
+
+def methods() -> list[tuple[str, str]]:
+    """Every fitting method as (name, description), the default first."""
+
+def default_method() -> str:
+    """The name of the default fitting method."""
+
+class Fitter:
+    """A fitting method built once for one template; fit any number of faces,
+    from any number of threads (the GIL is released while fitting).
+
+    ``template``: ``"default"`` (built from the CC0 anny model on first use,
+    then cached), ``"synthetic:IDSxEXPRS[:SEED]"``, a FaceWarehouse root, a
+    folder of ``identity/expression.obj`` files or a prepared cache file.
+    ``method``: a name from :func:`methods`; ``None`` is the default method.
+    ``cache_dir`` defaults to ``$KFM_CACHE_DIR`` (else the platform cache
+    folder), ``anny_wheel`` to ``$KFM_ANNY_WHEEL``.
+
+    Raises ``ValueError`` for an unknown method or an unusable template
+    spec, ``OSError`` when a template file cannot be read, ``RuntimeError``
+    when the default model cannot be built.
+    """
+
+    def __init__(
+        self,
+        template: str = "default",
+        method: Optional[str] = None,
+        *,
+        cache_dir: Optional[StrPath] = None,
+        anny_wheel: Optional[StrPath] = None,
+        template_landmarks: Optional[StrPath] = None,
+    ) -> None: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def template(self) -> str: ...
+    @property
+    def identity_names(self) -> list[str]: ...
+    @property
+    def expression_names(self) -> list[str]: ...
+    def fit(
+        self,
+        points: Points,
+        image_size: Optional[ImageSize] = None,
+        *,
+        coordinates: Coordinates = "auto",
+    ) -> FitResult:
+        """Fits one face.
+
+        Pixel coordinates are 0-based (x right, y down). Normalised
+        coordinates (MediaPipe's, every x and y within [-0.5, 1.5] for
+        ``"auto"``) are scaled with ``image_size`` and refused without it,
+        never taken as pixels. Raises ``ValueError`` for a bad shape,
+        non-finite or degenerate points, or normalised points without a size.
+        """
+
+    def fit_many(
+        self,
+        faces: Iterable[Points],
+        image_size: Union[None, ImageSize, Sequence[Optional[ImageSize]]] = None,
+        *,
+        coordinates: Coordinates = "auto",
+        errors: Literal["raise", "skip"] = "raise",
+        threads: Optional[int] = None,
+    ) -> list[Optional[FitResult]]:
+        """Fits many faces in parallel (rayon, the GIL released), in order.
+
+        ``faces``: any iterable of faces, e.g. face_alignment's list of
+        (68, 2) arrays or an (N, 68, 2) array. ``image_size``: one for all
+        faces, or one per face. ``errors="raise"`` raises ``ValueError``
+        naming the first bad face (``"face 3: ..."``); ``"skip"`` puts
+        ``None`` in its place. ``threads``: the number of threads (default:
+        rayon's global pool, all cores or ``$RAYON_NUM_THREADS``).
+        The results equal those of ``fit`` one face at a time.
+        """
+
+class FitResult:
+    """One fitted face. Frames: the head frame has +x to the subject's left,
+    +y up, +z out of the face (glTF axes, metres); the camera frame has glTF
+    camera axes (x right, y up, looking down -z). Pixels: x right, y down.
+    """
+
+    @property
+    def method(self) -> str: ...
+    @property
+    def template(self) -> str: ...
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(yaw, pitch, roll) in degrees, R = Rz(roll) Rx(pitch) Ry(yaw)."""
+    @property
+    def yaw(self) -> float: ...
+    @property
+    def pitch(self) -> float: ...
+    @property
+    def roll(self) -> float: ...
+    @property
+    def rotation(self) -> npt.NDArray[np.float64]:
+        """R_head (3, 3): head frame -> camera frame."""
+    @property
+    def model_to_camera(self) -> npt.NDArray[np.float64]:
+        """The 4x4 transform [[R_head, t], [0, 0, 0, 1]] from the head frame
+        to the camera frame. With a perspective camera t = (x0, y0, -depth)
+        and a camera point C lands on ``principal_point + focal * (C_x, -C_y)
+        / -C_z``; orthographic (the depth unknown) t = (tx/s, -ty/s, 0) and C
+        lands on ``s * (C_x, -C_y)``."""
+    @property
+    def image_from_model(self) -> npt.NDArray[np.float64]:
+        """(2, 4): pixel = M @ (x, y, z, 1) for a row of ``vertices``."""
+    @property
+    def scale(self) -> float:
+        """Pixels per metre."""
+    @property
+    def translation(self) -> tuple[float, float]:
+        """Image position (pixels) of the head origin."""
+    @property
+    def identity_weights(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def expression_weights(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def identity_names(self) -> list[str]: ...
+    @property
+    def expression_names(self) -> list[str]: ...
+    @property
+    def arkit(self) -> Optional[dict[str, float]]:
+        """The 52 ARKit blendshape coefficients of the fitted expression by
+        ARKit name, for templates whose expressions are built from ARKit's
+        face units; ``None`` when they are unavailable for the template."""
+    @property
+    def fitted_landmarks(self) -> npt.NDArray[np.float64]:
+        """The 68 fitted landmarks in pixels, (68, 2)."""
+    @property
+    def kendall_error(self) -> float: ...
+    @property
+    def nme(self) -> float: ...
+    @property
+    def timings_ms(self) -> list[tuple[str, float]]: ...
+    @property
+    def vertices(self) -> npt.NDArray[np.float32]:
+        """The mesh's vertices (V, 3), posed (R_head X), metres."""
+    @property
+    def normals(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def faces(self) -> npt.NDArray[np.uint32]:
+        """Triangles (F, 3) indexing ``vertices``, counter-clockwise outside."""
+    @property
+    def uvs(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def landmark_vertices(self) -> npt.NDArray[np.uint32]:
+        """The vertex of each of the 68 landmarks."""
+    def to_json(self, indent: Optional[int] = None) -> str:
+        """The fit report (the fit, model_to_camera, image_from_model,
+        landmark_vertices, arkit) as JSON."""
+    def to_dict(self) -> dict[str, Any]: ...
+    def write_glb(
+        self,
+        path: StrPath,
+        report: Optional[StrPath] = None,
+        *,
+        input: Optional[StrPath] = None,
+        sync: bool = True,
+    ) -> None:
+        """Writes the mesh as binary glTF, atomically (never a partial file).
+        With ``report``, also ``kfm fit``'s JSON report, both or neither;
+        ``input`` is the landmark file recorded in it. ``sync=False`` skips
+        the fsync (batches). Raises ``OSError`` when a file cannot be written.
+        """
