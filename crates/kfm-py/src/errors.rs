@@ -56,3 +56,12 @@ pub(crate) fn write_error(e: kfm::regen::RegenError) -> PyErr {
         _ => PyValueError::new_err(e.to_string()),
     }
 }
+
+/// A landmark file that cannot be read: `OSError` when the file system
+/// failed, `ValueError` for its contents (or a path that is not a file).
+pub(crate) fn input_error(e: kfm::dlm::InputError) -> PyErr {
+    match e {
+        kfm::dlm::InputError::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}

@@ -14,7 +14,7 @@ mod errors;
 mod points;
 mod result;
 
-use errors::{fit_error, template_error};
+use errors::{fit_error, input_error, template_error};
 use kfm::template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec};
 use points::{FaceInput, read_face};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -121,6 +121,48 @@ impl PyFitter {
         let fitter = &self.inner;
         let fit = py.detach(|| fitter.fit(&landmarks)).map_err(fit_error)?;
         Ok(PyFitResult::new(Arc::clone(fitter.template()), fit))
+    }
+
+    /// Fits every face of a landmark file (any format `kfm fit` reads), in
+    /// file order, on this thread.
+    #[pyo3(signature = (path, image_size = None, *, coordinates = "auto"))]
+    fn fit_file(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        image_size: Option<(u32, u32)>,
+        coordinates: &str,
+    ) -> PyResult<Vec<PyFitResult>> {
+        let input = FaceInput::new(image_size, coordinates)?;
+        let fitter = &self.inner;
+        py.detach(|| {
+            let faces = kfm::dlm::read_faces(&path, input.options()).map_err(input_error)?;
+            let several = faces.len() > 1;
+            faces
+                .faces
+                .into_iter()
+                .map(|face| {
+                    let fit = fitter.fit(&face.landmarks).map_err(|e| {
+                        let e = fit_error(e);
+                        if several {
+                            PyValueError::new_err(format!(
+                                "{}: face {}: {e}",
+                                path.display(),
+                                face.info.index
+                            ))
+                        } else {
+                            PyValueError::new_err(format!("{}: {e}", path.display()))
+                        }
+                    })?;
+                    let source = result::Source {
+                        path: path.clone(),
+                        info: face.info,
+                        several,
+                    };
+                    Ok(PyFitResult::new(Arc::clone(fitter.template()), fit).with_source(source))
+                })
+                .collect()
+        })
     }
 
     /// Fits many faces in parallel, the GIL released.

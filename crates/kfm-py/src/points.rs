@@ -15,6 +15,11 @@ pub(crate) struct FaceInput {
 }
 
 impl FaceInput {
+    /// The read options.
+    pub(crate) fn options(&self) -> &ReadOptions {
+        &self.options
+    }
+
     /// `image_size` is `(width, height)`; `coordinates` `auto`, `pixels` or `normalised`.
     pub(crate) fn new(image_size: Option<(u32, u32)>, coordinates: &str) -> PyResult<Self> {
         let coordinates = match coordinates {

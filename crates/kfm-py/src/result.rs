@@ -62,6 +62,17 @@ struct Report<'a> {
     arkit: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
+/// The landmark file a face was read from, and where in it.
+#[derive(Debug, Clone)]
+pub(crate) struct Source {
+    /// The file.
+    pub(crate) path: PathBuf,
+    /// The face's place and metadata in it.
+    pub(crate) info: kfm::dlm::FaceInfo,
+    /// Whether the file holds several faces.
+    pub(crate) several: bool,
+}
+
 /// One fitted face.
 #[pyclass(name = "FitResult", module = "kfm", frozen)]
 #[derive(Debug)]
@@ -69,6 +80,7 @@ pub(crate) struct PyFitResult {
     template: Arc<TemplateDb>,
     fit: Fit,
     mesh: OnceLock<FaceMesh>,
+    source: Option<Source>,
 }
 
 impl PyFitResult {
@@ -77,6 +89,15 @@ impl PyFitResult {
             template,
             fit,
             mesh: OnceLock::new(),
+            source: None,
+        }
+    }
+
+    /// The same result, read from `source`.
+    pub(crate) fn with_source(self, source: Source) -> Self {
+        Self {
+            source: Some(source),
+            ..self
         }
     }
 
@@ -129,6 +150,44 @@ fn vector<'py, T: numpy::Element + Copy>(py: Python<'py>, v: &[T]) -> Bound<'py,
 
 #[pymethods]
 impl PyFitResult {
+    /// The landmark file of the face (`Fitter.fit_file`), else `None`.
+    #[getter]
+    fn input(&self) -> Option<PathBuf> {
+        self.source.as_ref().map(|s| s.path.clone())
+    }
+
+    /// The face's 0-based index in its file (`Fitter.fit_file`), else `None`.
+    #[getter]
+    fn face_index(&self) -> Option<usize> {
+        self.source.as_ref().map(|s| s.info.index)
+    }
+
+    /// The file stem for this face's outputs: `<stem>` for a file of one
+    /// face, `<stem>_<index>` for one of several (`None` without a file).
+    #[getter]
+    fn output_stem(&self) -> Option<String> {
+        let s = self.source.as_ref()?;
+        let stem = s.path.file_stem()?.to_string_lossy().into_owned();
+        Some(if s.several {
+            format!("{stem}_{}", s.info.index)
+        } else {
+            stem
+        })
+    }
+
+    /// What the file says about the face (index, OpenFace frame, face_id, …).
+    #[getter]
+    fn face_info<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(s) = &self.source else {
+            return Ok(None);
+        };
+        let text = serde_json::to_string(&s.info)
+            .map_err(|e| PyValueError::new_err(format!("cannot serialise the face info: {e}")))?;
+        Ok(Some(
+            PyModule::import(py, "json")?.call_method1("loads", (text,))?,
+        ))
+    }
+
     /// The method that made the fit.
     #[getter]
     fn method(&self) -> &str {
@@ -339,7 +398,9 @@ impl PyFitResult {
                     .map_err(write_error)
             }
             Some(report) => {
-                let input = input.unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
+                let input = input
+                    .or_else(|| self.source.as_ref().map(|s| s.path.clone()))
+                    .unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
                 let outputs = kfm::FitOutputs {
                     input: &input,
                     mesh: &path,

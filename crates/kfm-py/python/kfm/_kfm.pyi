@@ -1,6 +1,7 @@
 """Type stubs of kfm's native module (re-exported by ``kfm``)."""
 
 from collections.abc import Iterable, Sequence
+import pathlib
 from os import PathLike
 from typing import Any, Literal, Optional, Union
 
@@ -78,6 +79,18 @@ class Fitter:
         non-finite or degenerate points, or normalised points without a size.
         """
 
+    def fit_file(
+        self,
+        path: StrPath,
+        image_size: Optional[ImageSize] = None,
+        *,
+        coordinates: Coordinates = "auto",
+    ) -> list[FitResult]:
+        """Fits every face of a landmark file (any format ``kfm fit`` reads:
+        JSON in its shapes, iBUG .pts, OpenFace 2.0 CSV, text), in file order,
+        on the calling thread. Raises ``ValueError`` for a file that cannot
+        be used, ``OSError`` when it cannot be read."""
+
     def fit_many(
         self,
         faces: Iterable[Points],
@@ -104,6 +117,20 @@ class FitResult:
     camera axes (x right, y up, looking down -z). Pixels: x right, y down.
     """
 
+    @property
+    def input(self) -> Optional[pathlib.Path]:
+        """The landmark file (``fit_file``), else ``None``."""
+    @property
+    def face_index(self) -> Optional[int]:
+        """The face's 0-based index in its file (``fit_file``), else ``None``."""
+    @property
+    def output_stem(self) -> Optional[str]:
+        """``<stem>`` for a file of one face, ``<stem>_<index>`` for one of
+        several; ``None`` without a file."""
+    @property
+    def face_info(self) -> Optional[dict[str, Any]]:
+        """What the file says about the face (index, line, OpenFace frame,
+        face_id, timestamp, confidence, points_in_file)."""
     @property
     def method(self) -> str: ...
     @property
