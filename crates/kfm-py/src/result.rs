@@ -1,7 +1,7 @@
 //! `kfm.FitResult`: one fit, its numbers as numpy arrays, its mesh and writers.
 
 use crate::errors::{output_error, write_error};
-use kfm::model::{Camera, Fit};
+use kfm::model::Fit;
 use kfm::regen::{Durability, FaceMesh, MeshFormat};
 use kfm::template::TemplateDb;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
@@ -12,53 +12,23 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-/// The 4×4 rigid transform `T` from the model's head frame (metres, glTF
-/// axes) to the camera frame (glTF camera axes: x right, y up, looking down
-/// −z; metres): `T = [[R_head, t], [0, 0, 0, 1]]`.
-///
-/// - With a perspective part, `t = (x₀, y₀, −depth)` (see `model::camera`),
-///   and a camera-frame point `C = T · (X, 1)` lands on pixel
-///   `principal_point + focal_px · (C_x, −C_y) / (−C_z)`.
-/// - Orthographic (scaled), `t = (t_x / s, −t_y / s, 0)`: the depth is
-///   unknown, so the head origin is put at z = 0, and a point lands on
-///   pixel `s · (C_x, −C_y)` (the camera frame's origin looks at pixel (0, 0)).
-///
-/// Both agree with `Camera::project_head`.
-pub(crate) fn model_to_camera(camera: &Camera) -> [[f64; 4]; 4] {
-    let r = camera.rotation_rows();
-    let [tx, ty] = camera.translation;
-    let t = match camera.perspective {
-        Some(p) => {
-            let [cx, cy] = p.principal_point;
-            let k = p.depth / p.focal_px;
-            [(tx - cx) * k, -(ty - cy) * k, -p.depth]
-        }
-        None => [tx / camera.scale, -ty / camera.scale, 0.0],
-    };
-    [
-        [r[0][0], r[0][1], r[0][2], t[0]],
-        [r[1][0], r[1][1], r[1][2], t[1]],
-        [r[2][0], r[2][1], r[2][2], t[2]],
-        [0.0, 0.0, 0.0, 1.0],
-    ]
-}
-
 /// The 52 ARKit blendshape coefficients of the fitted expression, by ARKit
-/// name in ARKit's order, for templates whose expressions are built from
-/// ARKit's face units; `None` for every other template. The one place the
-/// coefficients enter the Python package (`FitResult.arkit`, `to_dict`).
-fn arkit_coefficients(_template: &TemplateDb, _fit: &Fit) -> Option<Vec<(String, f64)>> {
-    None
+/// name in ARKit's order, for the default template (whose expressions are
+/// made of ARKit's face units, [`kfm::arkit`]); `None` for other templates.
+fn arkit_coefficients(template: &TemplateDb, fit: &Fit) -> Option<Vec<(&'static str, f64)>> {
+    let c = kfm::arkit::fit_arkit(template, fit)?;
+    Some(kfm::arkit::ARKIT_NAMES.iter().copied().zip(c).collect())
 }
 
-/// What `to_dict`/`to_json` serialise: the fit and what ties it to the mesh.
+/// What `to_dict`/`to_json` serialise: the fields of `kfm fit`'s report
+/// that do not name files (the camera's 4×4 is `camera.matrix`).
 #[derive(Serialize)]
 struct Report<'a> {
     #[serde(flatten)]
     fit: &'a Fit,
-    model_to_camera: [[f64; 4]; 4],
     image_from_model: kfm::regen::ImageFromModel,
     landmark_vertices: &'a [u32],
+    #[serde(skip_serializing_if = "Option::is_none")]
     arkit: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
@@ -116,12 +86,11 @@ impl PyFitResult {
     fn report(&self) -> Report<'_> {
         Report {
             fit: &self.fit,
-            model_to_camera: model_to_camera(&self.fit.camera),
             image_from_model: kfm::regen::image_from_model(&self.fit),
             landmark_vertices: self.template.landmark_vertices(),
             arkit: arkit_coefficients(&self.template, &self.fit).map(|c| {
                 c.into_iter()
-                    .map(|(name, v)| (name, serde_json::Value::from(v)))
+                    .map(|(name, v)| (name.to_owned(), serde_json::Value::from(v)))
                     .collect()
             }),
         }
@@ -231,10 +200,10 @@ impl PyFitResult {
         matrix(py, &self.fit.camera.rotation_rows())
     }
 
-    /// The 4×4 model-to-camera transform (see the type stubs for the frames).
+    /// The 4×4 model-to-camera transform (`model::Camera::model_to_camera`).
     #[getter]
     fn model_to_camera<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        matrix(py, &model_to_camera(&self.fit.camera))
+        matrix(py, &self.fit.camera.model_to_camera())
     }
 
     /// The 2×4 map from a `vertices` row `(x, y, z, 1)` to image pixels.
@@ -409,6 +378,8 @@ impl PyFitResult {
                     preview: None,
                     photo: None,
                     durability,
+                    morph_targets: kfm::MorphTargetSet::default(),
+                    bake_pose: false,
                 };
                 py.detach(|| kfm::write_fit(&*self.template, &self.fit, &outputs))
                     .map(drop)

@@ -123,14 +123,19 @@ def test_to_dict_and_json(fitter, astronaut):
     assert "\n  " in r.to_json(indent=2)
     assert d["method"] == r.method
     assert d["identity_weights"] == r.identity_weights.tolist()
-    assert d["model_to_camera"] == r.model_to_camera.tolist()
+    assert d["camera"]["matrix"] == r.model_to_camera.tolist()
     assert d["image_from_model"] == r.image_from_model.tolist()
     assert d["landmark_vertices"] == r.landmark_vertices.tolist()
     assert d["pose"] == {"yaw_deg": r.yaw, "pitch_deg": r.pitch, "roll_deg": r.roll}
-    if r.arkit is None:
-        assert d["arkit"] is None
-    else:
-        assert len(r.arkit) == 52 and d["arkit"] == r.arkit
+    # The default template's expressions are made of ARKit's 52 units.
+    assert len(r.arkit) == 52 and d["arkit"] == r.arkit
+    assert list(r.arkit)[:3] == ["browDownLeft", "browDownRight", "browInnerUp"]
+    assert all(np.isfinite(v) for v in r.arkit.values())
+
+
+def test_arkit_is_none_for_other_templates(astronaut):
+    r = kfm.Fitter("synthetic:6x4:3").fit(astronaut)
+    assert r.arkit is None and "arkit" not in r.to_dict()
 
 
 def test_mediapipe_mesh(fitter, mediapipe_mesh, astronaut):

@@ -174,8 +174,9 @@ class FitResult:
     @property
     def arkit(self) -> Optional[dict[str, float]]:
         """The 52 ARKit blendshape coefficients of the fitted expression by
-        ARKit name, for templates whose expressions are built from ARKit's
-        face units; ``None`` when they are unavailable for the template."""
+        ARKit name, in ARKit's order (exact for the default template, whose
+        expressions are made of ARKit's face units); ``None`` for other
+        templates, whose expressions have no such decomposition."""
     @property
     def fitted_landmarks(self) -> npt.NDArray[np.float64]:
         """The 68 fitted landmarks in pixels, (68, 2)."""
@@ -199,8 +200,9 @@ class FitResult:
     def landmark_vertices(self) -> npt.NDArray[np.uint32]:
         """The vertex of each of the 68 landmarks."""
     def to_json(self, indent: Optional[int] = None) -> str:
-        """The fit report (the fit, model_to_camera, image_from_model,
-        landmark_vertices, arkit) as JSON."""
+        """The fields of ``kfm fit``'s report that name no file (the fit with
+        ``camera.matrix``, image_from_model, landmark_vertices, and arkit for
+        the default template) as JSON."""
     def to_dict(self) -> dict[str, Any]: ...
     def write_glb(
         self,
