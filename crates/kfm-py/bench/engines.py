@@ -4,11 +4,14 @@ local single-threaded workers fitting the same faces.
     python crates/kfm-py/bench/engines.py [--faces 2000] [--chunk 50] [--engines dask,ray]
 
 Each engine starts a local cluster of W worker processes of one thread each
-(W = 1, then 2) and runs, timed: the start; 1000 no-op tasks (per-task
+(W = 1 and 2) and runs, timed: the start; 1000 no-op tasks (per-task
 overhead); then ``kfm.distributed.fit_chunk`` over ``--faces`` landmark files
 (perturbed copies of examples/astronaut.json) in chunks of ``--chunk``, each
 worker fitting one face at a time and writing a glb and a report per face.
-A warm-up task per worker builds its Fitter (template load) before timing.
+Every worker builds its Fitter (template load) before timing. Dask's two
+clusters run interleaved ``--repeats`` times (best kept) and report the
+workers' CPU time, which shows how many cores the run really had on a
+shared machine; Ray (one instance per process) runs each size once.
 """
 
 import argparse
@@ -40,25 +43,44 @@ def noop(x):
     return x
 
 
-def run_dask(workers, files, out, chunk):
+def warm() -> None:
+    """Builds this worker's Fitter (returns nothing: a Fitter is not picklable)."""
+    kd._fitter("default", None)
+
+
+def cpu_seconds() -> float:
+    """This process's CPU time (user + system), seconds."""
+    return time.process_time()
+
+
+def dask_clusters(workers_list, files, out):
+    """One started local cluster (and client) per worker count, warmed up."""
     from dask.distributed import Client, LocalCluster
 
-    t = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-    client = Client(cluster)
-    start = time.perf_counter() - t
-    try:
-        client.gather(client.map(kd.fit_chunk, [files[:1]] * workers, out_dir=out, pure=False))  # warm-up
+    made = {}
+    for w in workers_list:
+        t = time.perf_counter()
+        cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        start = time.perf_counter() - t
+        # Warm-up: every worker builds its Fitter (template load).
+        client.run(warm)
         t = time.perf_counter()
         client.gather(client.map(noop, range(1000), pure=False))
         overhead = (time.perf_counter() - t) / 1000
-        t = time.perf_counter()
-        recs = client.gather(client.map(kd.fit_chunk, kd.chunks(files, chunk), out_dir=out, pure=False))
-        fit = time.perf_counter() - t
-    finally:
-        client.close()
-        cluster.close()
-    return start, overhead, fit, sum(len(r) for r in recs)
+        made[w] = (cluster, client, start, overhead)
+    return made
+
+
+def dask_fit(client, files, out, chunk):
+    """Wall time, records and the workers' CPU seconds of one run."""
+    before = client.run(cpu_seconds)
+    t = time.perf_counter()
+    recs = client.gather(client.map(kd.fit_chunk, kd.chunks(files, chunk), out_dir=out, pure=False))
+    wall = time.perf_counter() - t
+    after = client.run(cpu_seconds)
+    cpu = sum(after[k] - before[k] for k in after)
+    return wall, sum(len(r) for r in recs), cpu
 
 
 def run_ray(workers, files, out, chunk):
@@ -87,6 +109,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--faces", type=int, default=2000)
     ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--engines", default="dask,ray")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -95,15 +118,41 @@ def main() -> int:
         out = tmp / "out"
         out.mkdir()
         for engine in a.engines.split(","):
-            run = {"dask": run_dask, "ray": run_ray}[engine]
-            times = {}
-            for w in (1, 2):
-                start, overhead, fit, n = run(w, files, str(out), a.chunk)
-                assert n == a.faces, n
-                times[w] = fit
-                print(f"{engine}: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms, "
-                      f"{a.faces} faces {fit:.2f} s ({1e3 * fit / a.faces:.2f} ms/face)", flush=True)
-            print(f"{engine}: speed-up with 2 workers {times[1] / times[2]:.2f}x", flush=True)
+            if engine == "dask":
+                # Both clusters up at once, runs interleaved (1, 2, 1, 2, …), so
+                # that both see the same load of a shared machine.
+                made = dask_clusters((1, 2), files, str(out))
+                walls = {1: [], 2: []}
+                try:
+                    for _ in range(a.repeats):
+                        for w in (1, 2):
+                            wall, n, cpu = dask_fit(made[w][1], files, str(out), a.chunk)
+                            assert n == a.faces, n
+                            walls[w].append(wall)
+                            print(f"dask: {w} worker(s): {a.faces} faces {wall:.2f} s "
+                                  f"({1e3 * wall / n:.2f} ms/face), workers' CPU {cpu:.2f} s "
+                                  f"({1e3 * cpu / n:.2f} ms/face, {cpu / wall:.2f} cores busy)", flush=True)
+                finally:
+                    for cluster, client, _, _ in made.values():
+                        client.close()
+                        cluster.close()
+                for w in (1, 2):
+                    _, _, start, overhead = made[w]
+                    print(f"dask: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms", flush=True)
+                best = {w: min(v) for w, v in walls.items()}
+                pairs = sorted(one / two for one, two in zip(walls[1], walls[2]))
+                print(f"dask: speed-up with 2 workers {best[1] / best[2]:.2f}x (best of {a.repeats}: "
+                      f"{best[1]:.2f} s vs {best[2]:.2f} s); interleaved pairs: "
+                      f"{', '.join(f'{p:.2f}x' for p in pairs)}, median {pairs[len(pairs) // 2]:.2f}x", flush=True)
+            else:
+                times = {}
+                for w in (1, 2):
+                    start, overhead, fit, n = run_ray(w, files, str(out), a.chunk)
+                    assert n == a.faces, n
+                    times[w] = fit
+                    print(f"ray: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms, "
+                          f"{a.faces} faces {fit:.2f} s ({1e3 * fit / a.faces:.2f} ms/face)", flush=True)
+                print(f"ray: speed-up with 2 workers {times[1] / times[2]:.2f}x", flush=True)
     return 0
 
 

@@ -4,15 +4,16 @@
 
 Writes ``--faces`` perturbed copies of examples/astronaut.json (Gaussian
 pixel noise, σ = 2 px, seed 7) into a temporary folder, then times, best of
-``--repeats``:
+``--repeats`` (interleaved):
 
 - ``kfm fit --landmarks DIR --out-dir OUT`` (the CLI batch: reads, fits and
   writes a glb and a report per face on all cores), per face;
 - ``Fitter.fit_many`` on the same faces as numpy arrays (fits only), per face;
 - ``fit_many`` then ``write_glb(mesh, report, sync=False)`` per face (what
-  the CLI batch writes), per face;
+  the CLI batch writes) from a pool of one thread per core (``write_glb``
+  releases the GIL), per face;
 
-and prints the ratios Python / CLI. The template is loaded before timing in
+repeats interleaved, and prints the ratios Python / CLI. The template is loaded before timing in
 Python; the CLI's time includes its start and template load (~50 ms once).
 """
 
@@ -24,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -54,14 +56,6 @@ def main() -> int:
             doc = {"landmarks": f.tolist(), "image": base["image"]}
             (src / f"face{i:05d}.json").write_text(json.dumps(doc))
 
-        def best(fn) -> float:
-            times = []
-            for _ in range(a.repeats):
-                t = time.perf_counter()
-                fn()
-                times.append(time.perf_counter() - t)
-            return min(times)
-
         def cli() -> None:
             out = tmp / "cli"
             subprocess.run(
@@ -77,12 +71,22 @@ def main() -> int:
         def py_write() -> None:
             out = tmp / "py"
             out.mkdir(exist_ok=True)
-            for i, r in enumerate(fitter.fit_many(faces)):
+
+            def write(item) -> None:
+                i, r = item
                 r.write_glb(out / f"face{i:05d}.glb", out / f"face{i:05d}.json", sync=False)
 
-        t_cli = best(cli)
-        t_fit = best(py_fit)
-        t_write = best(py_write)
+            with ThreadPoolExecutor(os.cpu_count()) as pool:
+                list(pool.map(write, enumerate(fitter.fit_many(faces))))
+
+        # Interleaved repeats, so that all three see the same machine load.
+        times: dict = {cli: [], py_fit: [], py_write: []}
+        for _ in range(a.repeats):
+            for fn, ts in times.items():
+                t = time.perf_counter()
+                fn()
+                ts.append(time.perf_counter() - t)
+        t_cli, t_fit, t_write = (min(ts) for ts in times.values())
     n = a.faces
     print(f"faces {n}, method {method}, cores {os.cpu_count()}, best of {a.repeats}")
     print(f"CLI batch (fit + glb + report):    {1e3 * t_cli / n:7.3f} ms/face")
