@@ -130,3 +130,18 @@ def test_write_glb_failure_writes_nothing(fitter, astronaut, tmp_path):
     with pytest.raises(OSError):
         r.write_glb(tmp_path / "face.glb", tmp_path / "no-such-dir" / "face.json")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fit_many_releases_the_gil(fitter, astronaut):
+    """Python code runs while fit_many works: a call that held the GIL would
+    let the loop below run at most once or twice before it returned."""
+    faces = perturbed(astronaut, 600, seed=5)
+    done = threading.Event()
+    t = threading.Thread(target=lambda: (fitter.fit_many(faces, threads=1), done.set()))
+    spins = 0
+    t.start()
+    while not done.is_set():
+        spins += 1
+        done.wait(0.001)
+    t.join()
+    assert spins > 20, spins
