@@ -204,7 +204,7 @@ pub struct BuiltinOptions {
     pub common: CommonIdentity,
     /// Intensities `t ∈ (0, 1]` of each expression: one reference model per
     /// expression and intensity, `β = (1 − t)·neutral + t·expression`.
-    /// Default `[0.5, 1.0]`, chosen on hold-out seed 7 (not the benchmark's).
+    /// Default `[0.3, 0.6, 1.0]`, chosen on hold-out seed 7 (not the benchmark's).
     pub intensities: Vec<f64>,
 }
 
@@ -212,7 +212,7 @@ impl Default for BuiltinOptions {
     fn default() -> Self {
         Self {
             common: CommonIdentity::Mean,
-            intensities: vec![0.5, 1.0],
+            intensities: vec![0.3, 0.6, 1.0],
         }
     }
 }
