@@ -118,10 +118,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let intensities: Option<Vec<f64>> = flag("--intensities")
         .map(|s| s.split(',').map(str::parse).collect::<Result<_, _>>())
         .transpose()?;
-    let per_label: usize = args
-        .first()
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(100);
+    let per_label: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(100);
 
     let opts = LoadOptions::from_env();
     let db = Arc::new(template::load(&TemplateSpec::Default, &opts, &NoProgress)?);
@@ -149,7 +146,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|k| {
             let label = k % LABELS.len();
             let mut scene = g.scene(k);
-            let mut rng = SplitMix64::new(seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ (k as u64) ^ 0xc1a5);
+            let mut rng =
+                SplitMix64::new(seed.wrapping_mul(0x2545_f491_4f6c_dd1d) ^ (k as u64) ^ 0xc1a5);
             rng.next_u64();
             scene.recipe.expression = recipe(label, &mut rng);
             let yaw = scene.pose.yaw_deg.abs();
@@ -162,7 +160,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (label, predicted, yaw)
         })
         .collect();
-    eprintln!("{n} faces (seed {seed}) in {:.1} s", t0.elapsed().as_secs_f64());
+    eprintln!(
+        "{n} faces (seed {seed}) in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
 
     let bands: [(&str, fn(f64) -> bool); 3] = [
         ("|yaw| ≤ 30°", |y| y <= 30.0),
@@ -182,14 +183,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|t| m[t][t] as f64 / m[t].iter().sum::<usize>().max(1) as f64)
             .collect();
         let mean = acc.iter().sum::<f64>() / 4.0;
-        println!("\n### {band} (seed {seed}): mean per-class accuracy {:.1} %\n", 100.0 * mean);
-        println!("| true \\ predicted | neutral | happy | negative | exaggerated | fit failed | accuracy | paper (RAF-DB) |");
+        println!(
+            "\n### {band} (seed {seed}): mean per-class accuracy {:.1} %\n",
+            100.0 * mean
+        );
+        println!(
+            "| true \\ predicted | neutral | happy | negative | exaggerated | fit failed | accuracy | paper (RAF-DB) |"
+        );
         println!("|---|---|---|---|---|---|---|---|");
         for t in 0..4 {
             let paper = PAPER[t].map_or("—".to_owned(), |p| format!("{:.0} %", 100.0 * p));
             println!(
                 "| {} | {} | {} | {} | {} | {} | {:.1} % | {paper} |",
-                LABELS[t], m[t][0], m[t][1], m[t][2], m[t][3], m[t][4], 100.0 * acc[t]
+                LABELS[t],
+                m[t][0],
+                m[t][1],
+                m[t][2],
+                m[t][3],
+                m[t][4],
+                100.0 * acc[t]
             );
         }
         report.push(serde_json::json!({

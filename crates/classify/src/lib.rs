@@ -174,7 +174,10 @@ pub fn try_expression_model(
     let x = model
         .try_landmarks(common, expression_weights)
         .map_err(ClassifyError::Model)?;
-    let points: Vec<Point<3>> = x.iter().map(|p| Point::<3>::new(p[0], p[1], p[2])).collect();
+    let points: Vec<Point<3>> = x
+        .iter()
+        .map(|p| Point::<3>::new(p[0], p[1], p[2]))
+        .collect();
     PreShape3::try_new(&points).map_err(|source| ClassifyError::Shape {
         label: "input".into(),
         source,
@@ -383,12 +386,7 @@ impl References {
     ) -> Result<Self, ClassifyError> {
         let groups = groups
             .into_iter()
-            .map(|(l, fits)| {
-                (
-                    l,
-                    fits.into_iter().map(|f| f.expression_weights).collect(),
-                )
-            })
+            .map(|(l, fits)| (l, fits.into_iter().map(|f| f.expression_weights).collect()))
             .collect();
         Self::from_weights(model, common.weights(model)?, groups)
     }
@@ -445,7 +443,11 @@ impl References {
     /// # Panics
     /// On any error of [`References::try_classify_weights`].
     #[must_use]
-    pub fn classify_weights(&self, model: &dyn FaceModel, expression_weights: &[f64]) -> Classification {
+    pub fn classify_weights(
+        &self,
+        model: &dyn FaceModel,
+        expression_weights: &[f64],
+    ) -> Classification {
         match self.try_classify_weights(model, expression_weights) {
             Ok(c) => c,
             Err(e) => panic!("classify_weights: {e}"),
@@ -596,8 +598,18 @@ mod tests {
         let refs = References::builtin(&db, &BuiltinOptions::default()).unwrap();
         let labels: Vec<_> = refs.labels().collect();
         assert_eq!(labels, ["neutral", "happy", "negative", "exaggerated"]);
-        for (e, want) in [(0, "neutral"), (2, "happy"), (17, "happy"), (5, "negative"), (1, "exaggerated")] {
-            assert_eq!(refs.classify_weights(&db, &onehot(20, e)).label, want, "expression {e}");
+        for (e, want) in [
+            (0, "neutral"),
+            (2, "happy"),
+            (17, "happy"),
+            (5, "negative"),
+            (1, "exaggerated"),
+        ] {
+            assert_eq!(
+                refs.classify_weights(&db, &onehot(20, e)).label,
+                want,
+                "expression {e}"
+            );
         }
     }
 
@@ -617,7 +629,10 @@ mod tests {
             References::from_weights(
                 &db,
                 c.clone(),
-                vec![("x".into(), vec![onehot(20, 0)]), ("x".into(), vec![onehot(20, 1)])]
+                vec![
+                    ("x".into(), vec![onehot(20, 0)]),
+                    ("x".into(), vec![onehot(20, 1)])
+                ]
             ),
             Err(ClassifyError::DuplicateLabel(_))
         ));

@@ -37,6 +37,37 @@ pub enum Command {
     /// Measure accuracy on ground truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Classify each face's expression (neutral, happy, negative, exaggerated,
+    /// or the labels of --reference) by Kendall distance of identity-free
+    /// 3D expression models (the paper's section 6.4).
+    Classify(ClassifyArgs),
+}
+
+/// `kfm classify`.
+#[derive(Debug, Args)]
+pub struct ClassifyArgs {
+    /// Landmark files (any format `kfm fit` reads) or directories of them.
+    #[arg(long, short = 'l', value_name = "FILE", num_args = 1.., required = true)]
+    pub landmarks: Vec<PathBuf>,
+    /// A reference group: DIR/<label>/ folders of landmark files; their fits
+    /// become the labels' reference models [default: the built-in group from
+    /// the template's own expressions].
+    #[arg(long, value_name = "DIR")]
+    pub reference: Option<PathBuf>,
+    /// One line of JSON per face (label, distance to every label, pose).
+    #[arg(long)]
+    pub json: bool,
+    /// Fitting method.
+    #[arg(long, value_name = "METHOD", default_value = "psks")]
+    pub method: String,
+    /// The coordinates are pixels even if they all lie within [0, 1].
+    #[arg(long)]
+    pub pixels: bool,
+    /// Faces classified in parallel [default: the number of CPUs].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    #[command(flatten)]
+    pub template: TemplateArg,
 }
 
 /// Where the template comes from.

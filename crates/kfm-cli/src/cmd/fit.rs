@@ -7,7 +7,7 @@
 //! in order. So memory stays bounded on any number of inputs, and JSON Lines
 //! output follows the input order.
 
-mod inputs;
+pub(crate) mod inputs;
 mod summary;
 
 use crate::args::FitArgs;

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+mod classify;
 mod distance;
 mod eval;
 mod fit;
@@ -16,6 +17,7 @@ pub fn run(cli: Cli) -> CliResult<ExitCode> {
         Command::Fit(args) => fit::run(&args),
         Command::Distance(args) => distance::run(&args).map(|()| ExitCode::SUCCESS),
         Command::Template(command) => template::run(command).map(|()| ExitCode::SUCCESS),
+        Command::Classify(args) => classify::run(&args),
         Command::Eval(command) => eval::run(command).map(|()| ExitCode::SUCCESS),
     }
 }

@@ -5,6 +5,7 @@ mod util;
 
 mod batch;
 mod blender;
+mod classify;
 mod distance;
 mod eval;
 mod fit;

@@ -1,0 +1,77 @@
+//! `kfm classify`.
+
+use crate::util::{Dir, face_points, json_points};
+
+const T: &str = "synthetic:12x20x400:3";
+
+fn lines(out: &str) -> Vec<serde_json::Value> {
+    out.lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+#[test]
+fn builtin_group_gives_one_json_line_per_face_with_every_label() {
+    let dir = Dir::new();
+    dir.write("faces/a.json", json_points(&face_points(1)));
+    dir.write("faces/b.json", json_points(&face_points(2)));
+    let v = lines(
+        &dir.kfm(&["classify", "-l", "faces", "--json", "-t", T])
+            .ok(),
+    );
+    assert_eq!(v.len(), 2);
+    for line in &v {
+        let d = line["distances"].as_object().unwrap();
+        let labels: Vec<_> = d.keys().cloned().collect();
+        assert_eq!(labels.len(), 4, "{line}");
+        for l in ["neutral", "happy", "negative", "exaggerated"] {
+            assert!(d.contains_key(l), "{line}");
+        }
+        let label = line["label"].as_str().unwrap();
+        let best = d
+            .iter()
+            .min_by(|a, b| a.1.as_f64().unwrap().total_cmp(&b.1.as_f64().unwrap()))
+            .unwrap();
+        assert_eq!(best.0, label, "{line}");
+    }
+}
+
+#[test]
+fn a_reference_face_is_at_distance_zero_of_its_own_label() {
+    let dir = Dir::new();
+    dir.write("refs/one/a.json", json_points(&face_points(1)));
+    dir.write("refs/two/b.json", json_points(&face_points(5)));
+    dir.write("x.json", json_points(&face_points(5)));
+    let v = lines(
+        &dir.kfm(&[
+            "classify",
+            "-l",
+            "x.json",
+            "--reference",
+            "refs",
+            "--json",
+            "-t",
+            T,
+        ])
+        .ok(),
+    );
+    assert_eq!(v[0]["label"], "two", "{}", v[0]);
+    assert!(
+        v[0]["distances"]["two"].as_f64().unwrap() < 1e-9,
+        "{}",
+        v[0]
+    );
+    let text = dir
+        .kfm(&["classify", "-l", "x.json", "--reference", "refs", "-t", T])
+        .ok();
+    assert!(text.starts_with("x.json#0: two (one "), "{text}");
+}
+
+#[test]
+fn a_reference_folder_without_labels_is_bad_input() {
+    let dir = Dir::new();
+    dir.write("refs/readme.txt", "no labels here");
+    dir.write("x.json", json_points(&face_points(1)));
+    dir.kfm(&["classify", "-l", "x.json", "--reference", "refs", "-t", T])
+        .bad_input(&["refs", "no label folders"]);
+}
