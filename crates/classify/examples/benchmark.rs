@@ -5,7 +5,10 @@
 //! method and classified with the built-in reference group; a confusion
 //! matrix per pose band (|yaw| ≤ 30°, > 30°) beside the paper's Table 1.
 //!
-//! `cargo run --release -p kfm-classify --example benchmark -- [faces per label] [--seed S] [--json OUT]`
+//! `cargo run --release -p kfm-classify --example benchmark -- [faces per label] [--seed S] [--json OUT] [--png OUT.png]`
+//!
+//! The PNG's labels need a TrueType font: `KFM_PLOT_FONT` or DejaVu Sans at
+//! its Debian path.
 //!
 //! The benchmark seed is 2019 (the hold-out default); the built-in group's
 //! intensities were chosen on seed 7 and never on 2019.
@@ -20,7 +23,12 @@
 //!   mouthShrugLower);
 //! - exaggerated: jawOpen 0.5–1, browInnerUp 0.5–1, browOuterUp 0.4–1,
 //!   eyeWide 0.3–1, mouthStretch with probability ⅓.
-#![allow(clippy::unwrap_used, clippy::cast_precision_loss)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::cast_precision_loss,
+    clippy::type_complexity,
+    clippy::needless_range_loop
+)]
 
 use classify::{BuiltinOptions, References};
 use holdout::{Generator, HoldoutConfig, Jaw};
@@ -171,6 +179,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("all", |_| true),
     ];
     let mut report = Vec::new();
+    let mut matrices = Vec::new();
     for (band, inside) in bands {
         // confusion[true][predicted], last column: fit failed
         let mut m = [[0usize; 5]; 4];
@@ -204,12 +213,96 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 100.0 * acc[t]
             );
         }
+        matrices.push((band, m, mean));
         report.push(serde_json::json!({
             "band": band, "seed": seed, "confusion": m, "accuracy": acc, "mean_accuracy": mean,
         }));
     }
+    if let Some(path) = flag("--png") {
+        plot(&path, &matrices[..2], seed)?;
+    }
     if let Some(path) = json {
         std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")?;
     }
+    Ok(())
+}
+
+/// The two pose bands' confusion matrices (row-normalised, cell colour the
+/// share of the true class) side by side.
+fn plot(
+    path: &str,
+    m: &[(&str, [[usize; 5]; 4], f64)],
+    seed: u64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let font = std::env::var("KFM_PLOT_FONT")
+        .unwrap_or_else(|_| "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf".into());
+    let bytes: &'static [u8] = Box::leak(std::fs::read(&font)?.into_boxed_slice());
+    plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+        .map_err(|_| "cannot register the font")?;
+    let root = BitMapBackend::new(path, (1400, 640)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (title, body) = root.split_vertically(60);
+    title.draw(&Text::new(
+        format!("kfm classify: built-in references, hold-out seed {seed} (rows: true label, share of row)"),
+        (20, 18),
+        ("sans-serif", 24).into_font(),
+    ))?;
+    let names = ["neutral", "happy", "negative", "exagg."];
+    for (area, (band, mat, mean)) in body.split_evenly((1, 2)).iter().zip(m) {
+        let (x0, y0) = (130i32, 60i32);
+        let cell = 110i32;
+        area.draw(&Text::new(
+            format!("{band}: mean per-class accuracy {:.1} %", 100.0 * mean),
+            (20, 10),
+            ("sans-serif", 22).into_font(),
+        ))?;
+        for t in 0..4 {
+            let total = mat[t].iter().sum::<usize>().max(1) as f64;
+            area.draw(&Text::new(
+                names[t],
+                (20, y0 + cell * t as i32 + cell / 2 - 10),
+                ("sans-serif", 20).into_font(),
+            ))?;
+            for p in 0..4 {
+                let share = mat[t][p] as f64 / total;
+                let shade = (255.0 * (1.0 - share)) as u8;
+                let colour = if t == p {
+                    RGBColor(shade, shade, 255)
+                } else {
+                    RGBColor(255, shade, shade)
+                };
+                let (x, y) = (x0 + cell * p as i32, y0 + cell * t as i32);
+                area.draw(&Rectangle::new(
+                    [(x, y), (x + cell - 4, y + cell - 4)],
+                    colour.filled(),
+                ))?;
+                let ink = if share > 0.55 { WHITE } else { BLACK };
+                area.draw(&Text::new(
+                    format!("{:.0} %", 100.0 * share),
+                    (x + 28, y + 36),
+                    ("sans-serif", 22).into_font().color(&ink),
+                ))?;
+                area.draw(&Text::new(
+                    format!("n={}", mat[t][p]),
+                    (x + 34, y + 66),
+                    ("sans-serif", 14).into_font().color(&ink),
+                ))?;
+            }
+        }
+        for p in 0..4 {
+            area.draw(&Text::new(
+                names[p],
+                (x0 + cell * p as i32 + 20, y0 + cell * 4 + 6),
+                ("sans-serif", 20).into_font(),
+            ))?;
+        }
+        area.draw(&Text::new(
+            "predicted ->",
+            (x0 + 150, y0 + cell * 4 + 34),
+            ("sans-serif", 16).into_font(),
+        ))?;
+    }
+    root.present()?;
     Ok(())
 }
