@@ -1,6 +1,7 @@
 //! The method contract: names, determinism, equivalence with psks, sharing.
 #![allow(clippy::unwrap_used)]
 
+use fit::method::psks_prior::PsksPriorDetails;
 use fit::{FitOptions, Fitter, Method};
 use psks::PsksDetails;
 use psks::eval::{SyntheticEvalOptions, ground_truth_faces, identity_subset};
@@ -47,10 +48,15 @@ fn every_method_fits_and_records_its_name() {
             assert_eq!(fit.method, *name);
             assert_eq!(fit.version, model::FIT_FORMAT_VERSION);
             assert!(fit.nme > 0.0 && fit.nme < 0.1, "{name}: {}", fit.nme);
-            let details = PsksDetails::of(&fit).unwrap();
-            assert!(!details.path.is_empty());
-            if *name == "psks" {
-                assert!(!details.refined);
+            // Each method's own record in `details`.
+            if *name == "psks-prior" {
+                let details = PsksPriorDetails::of(&fit).unwrap();
+                assert_eq!(details.jaw_vertices.len(), 17);
+                assert!(!details.residual_history.is_empty());
+            } else {
+                let details = PsksDetails::of(&fit).unwrap();
+                assert!(!details.path.is_empty());
+                assert_eq!(details.refined, *name == "psks-refine");
             }
             // Deterministic, and what the convenience function gives.
             assert_eq!(untimed(fitter.fit(&face).unwrap()), untimed(fit.clone()));

@@ -439,10 +439,14 @@ impl<'a> Plan<'a> {
                         return Err(e);
                     }
                 }
+                let mut captions = Vec::new();
                 for (item, outcome) in part.iter().zip(outcomes) {
-                    self.emit(item, outcome, &bar, &mut summary, line)?;
+                    self.emit(item, outcome, &bar, &mut summary, line, &mut captions)?;
                 }
                 flush()?;
+                for caption in &captions {
+                    bar.println(caption);
+                }
             }
         }
         bar.finish();
@@ -832,6 +836,7 @@ impl<'a> Plan<'a> {
         bar: &Bar,
         summary: &mut Summary,
         line: &mut dyn FnMut(&str) -> CliResult<()>,
+        captions: &mut Vec<String>,
     ) -> CliResult<()> {
         let lines = self.lines.is_some();
         let error_line = |input: &Path,
@@ -870,7 +875,9 @@ impl<'a> Plan<'a> {
                         fit.timings_ms.total
                     );
                     if self.lines == Some(Lines::Stdout) {
-                        bar.println(&text);
+                        // To stderr once the lines are flushed: a closed
+                        // standard output then ends kfm before any caption.
+                        captions.push(text);
                     } else {
                         crate::out::print(&format!("{text}\n"))?;
                     }

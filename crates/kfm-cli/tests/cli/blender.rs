@@ -56,8 +56,14 @@ fn assert_landmarks_land(scene: &[[f64; 3]], report: &Value, what: &str) {
         .iter()
         .map(numbers)
         .collect();
-    let lv = numbers(&report["landmark_vertices"]);
+    let mut lv = numbers(&report["landmark_vertices"]);
     assert_eq!(lv.len(), 68);
+    // psks-prior fits the jaw points 0–16 at the outline vertices it records.
+    if let Some(jaw) = report["details"]["jaw_vertices"].as_array() {
+        for (j, v) in jaw.iter().enumerate() {
+            lv[j] = v.as_f64().expect("index");
+        }
+    }
     for (j, (&v, f)) in lv.iter().zip(&fitted).enumerate() {
         let p = scene[v as usize];
         let px: Vec<f64> = (0..2)

@@ -155,13 +155,31 @@ fn assert_quiet_end(closed: &Run, full: &Run) {
         assert!(!run.stderr().contains("panicked"), "{}", run.stderr());
     }
     assert_eq!(closed.code(), 141, "{}", closed.stderr());
-    assert!(closed.stderr().is_empty(), "{}", closed.stderr());
+    // Nothing but the plain progress lines a template build prints when it
+    // takes over a second (a loaded machine): no message, no caption.
+    let stderr = closed.stderr();
+    let unexpected = stderr.lines().filter(|l| !is_progress_line(l)).count();
+    assert_eq!(unexpected, 0, "{stderr}");
     assert_eq!(full.code(), 1, "{}", full.stderr());
     assert!(
         full.stderr().contains("standard output"),
         "{}",
         full.stderr()
     );
+}
+
+/// `kfm: <stage>: NN% (…)` or `kfm: <stage>: done (… s)` (crates/kfm-cli/src/progress.rs).
+fn is_progress_line(line: &str) -> bool {
+    let Some(rest) = line.strip_prefix("kfm: ") else {
+        return false;
+    };
+    let Some((_, tail)) = rest.rsplit_once(": ") else {
+        return false;
+    };
+    let percent = tail
+        .split_once("% (")
+        .is_some_and(|(n, _)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+    percent || (tail.starts_with("done (") && tail.ends_with(" s)"))
 }
 
 fn both(dir: &Dir, args: &[&str]) -> (Run, Run) {
