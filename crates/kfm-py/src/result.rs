@@ -326,10 +326,18 @@ impl PyFitResult {
         self.mesh(py)?.uvs().map(|uv| rows(py, uv)).transpose()
     }
 
-    /// The vertex of each of the 68 landmarks (indices into `vertices`).
+    /// The vertex behind each of the 68 fitted landmarks (indices into
+    /// `vertices`): the template's landmark vertices, with the jaw points
+    /// 0–16 at the outline vertices a `psks-prior` fit matched them to.
     #[getter]
     fn landmark_vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
-        vector(py, self.template.landmark_vertices())
+        let mut vertices = self.template.landmark_vertices().to_vec();
+        if let Ok(details) = kfm::fit::method::psks_prior::PsksPriorDetails::of(&self.fit) {
+            for (v, &jaw) in vertices.iter_mut().zip(&details.jaw_vertices) {
+                *v = jaw;
+            }
+        }
+        vector(py, &vertices)
     }
 
     /// The fit as JSON text (the fit report without the file fields).

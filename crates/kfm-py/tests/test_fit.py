@@ -125,7 +125,11 @@ def test_to_dict_and_json(fitter, astronaut):
     assert d["identity_weights"] == r.identity_weights.tolist()
     assert d["camera"]["matrix"] == r.model_to_camera.tolist()
     assert d["image_from_model"] == r.image_from_model.tolist()
-    assert d["landmark_vertices"] == r.landmark_vertices.tolist()
+    # The report keeps the template's landmark vertices; the result's jaw
+    # points are the outline vertices the default method matched them to.
+    assert d["method"] == "psks-prior"
+    assert d["landmark_vertices"][17:] == r.landmark_vertices.tolist()[17:]
+    assert d["details"]["jaw_vertices"] == r.landmark_vertices.tolist()[:17]
     assert d["pose"] == {"yaw_deg": r.yaw, "pitch_deg": r.pitch, "roll_deg": r.roll}
     # The default template's expressions are made of ARKit's 52 units.
     assert len(r.arkit) == 52 and d["arkit"] == r.arkit

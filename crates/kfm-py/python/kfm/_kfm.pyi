@@ -198,7 +198,10 @@ class FitResult:
     def uvs(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property
     def landmark_vertices(self) -> npt.NDArray[np.uint32]:
-        """The vertex of each of the 68 landmarks."""
+        """The vertex behind each of the 68 fitted landmarks (with the default
+        method ``psks-prior`` the jaw points 0–16 are the outline vertices the
+        fit matched them to; the template's fixed ones are in the report's
+        ``landmark_vertices``)."""
     def to_json(self, indent: Optional[int] = None) -> str:
         """The fields of ``kfm fit``'s report that name no file (the fit with
         ``camera.matrix``, image_from_model, landmark_vertices, and arkit for
