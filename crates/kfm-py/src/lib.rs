@@ -1,8 +1,8 @@
 //! `kfm` from Python: the native module `kfm._kfm` behind the `kfm` package.
 //!
-//! [`PyFitter`] (`kfm.Fitter`) owns a [`kfm::Fitter`] (the template and the
+//! `PyFitter` (`kfm.Fitter`) owns a [`kfm::Fitter`] (the template and the
 //! method's prepared data, built once); `fit` turns one face given as a numpy
-//! array — 68 points, or a MediaPipe mesh of 468/478 — into a [`PyFitResult`]
+//! array — 68 points, or a MediaPipe mesh of 468/478 — into a `PyFitResult`
 //! (`kfm.FitResult`), and `fit_many` fits many faces on rayon's threads with
 //! the GIL released. Points are read by [`kfm::dlm::face_from_points`], so an
 //! array is read exactly as a landmark file holding the same points
