@@ -127,3 +127,40 @@ fn options_round_trip_through_json_and_bad_ones_are_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn select_keeps_the_lower_residual_of_weak_and_perspective() {
+    use fit::method::psks_prior::FocalLength;
+    let fitter = |focal: FocalLength| {
+        let mut method: Method = "psks-prior".parse().unwrap();
+        method.psks_prior_options_mut().unwrap().focal_length = focal;
+        Fitter::new(db(), &FitOptions::from(method)).unwrap()
+    };
+    let (select, weak, auto) = (
+        fitter(FocalLength::Select),
+        fitter(FocalLength::WeakPerspective),
+        fitter(FocalLength::Auto),
+    );
+    let rms = |f: &model::Fit| {
+        *PsksPriorDetails::of(f)
+            .unwrap()
+            .residual_history
+            .last()
+            .unwrap()
+    };
+    for face in faces(6) {
+        let s = select.fit(&face).unwrap();
+        let (w, a) = (weak.fit(&face).unwrap(), auto.fit(&face).unwrap());
+        let best = if rms(&a) < rms(&w) { &a } else { &w };
+        assert_eq!(rms(&s), rms(best));
+        assert_eq!(s.fitted_landmarks, best.fitted_landmarks);
+        assert_eq!(s.camera, best.camera);
+        assert_eq!(s.camera.perspective.is_some(), std::ptr::eq(best, &a));
+    }
+    // The default camera is this selection.
+    let mut default: Method = "psks-prior".parse().unwrap();
+    assert_eq!(
+        default.psks_prior_options_mut().map(|o| o.focal_length),
+        Some(FocalLength::Select)
+    );
+}

@@ -158,11 +158,13 @@ pub struct FitArgs {
     /// skin points, as in synthetic data) [default: outline].
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
-    /// psks-prior: a perspective camera with this focal length in pixels, or
-    /// `auto` to estimate it (~10× slower); principal point: the image centre
-    /// when the landmark file gives the image size, else the landmarks'
-    /// centroid [default: weak perspective].
-    #[arg(long, value_name = "PX|auto")]
+    /// psks-prior's camera: `select` (fit weak perspective and perspective
+    /// with an estimated focal length, keep the lower residual), `weak`, a
+    /// perspective focal length in pixels, `auto` (perspective, focal length
+    /// estimated) or `auto-search` (a golden-section search, ~10× slower);
+    /// principal point: the image centre when the landmark file gives the
+    /// image size, else the landmarks' centroid [default: select].
+    #[arg(long, value_name = "select|weak|PX|auto")]
     pub focal_length: Option<String>,
     /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
     /// (the explicit 125-rotation tensor).
@@ -336,8 +338,8 @@ pub struct HoldoutArgs {
     /// psks-prior's jaw mode (`outline` or `fixed`) for the psks-prior rows.
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
-    /// psks-prior's camera (`PX` or `auto`) for the psks-prior rows.
-    #[arg(long, value_name = "PX|auto")]
+    /// psks-prior's camera (`select`, `weak`, `PX`, `auto`) for the psks-prior rows [default: select].
+    #[arg(long, value_name = "select|weak|PX|auto")]
     pub focal_length: Option<String>,
     #[command(flatten)]
     pub template: TemplateArg,

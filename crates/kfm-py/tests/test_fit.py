@@ -148,7 +148,9 @@ def test_mediapipe_mesh(fitter, mediapipe_mesh, astronaut):
     size = (415, 415)
     r = fitter.fit(mediapipe_mesh, image_size=size)
     picked = mediapipe_mesh[kfm.MEDIAPIPE_TO_IBUG, :2] * 415.0 - 0.5
-    same_fit(r, fitter.fit(picked, coordinates="pixels"))
+    # With the image size, as the mesh had it: the perspective candidate of
+    # the default camera puts its principal point at the image centre.
+    same_fit(r, fitter.fit(picked, image_size=size, coordinates="pixels"))
     same_fit(r, fitter.fit(mediapipe_mesh[:468], image_size=size))
     same_fit(r, fitter.fit(mediapipe_mesh[:, :2], image_size=size, coordinates="normalised"))
     # The same face as dlib's 68 points of the photo: a similar pose.

@@ -8,8 +8,10 @@
 //!    (prior `a ~ N(0, I/n)`, the template's own covariance) and the
 //!    expression weights (non-negative, prior centred on expression e), with
 //!    the jaw points 0–16 re-picked on the face's outline at each pose
-//!    ([`Jaw::Outline`], the default) and an optional perspective camera
-//!    ([`FocalLength`]).
+//!    ([`Jaw::Outline`], the default) and the camera of [`FocalLength`]: by
+//!    default weak perspective and a perspective camera with the focal
+//!    length estimated jointly are both fitted, and the one with the lower
+//!    residual kept ([`FocalLength::Select`]).
 //!
 //! The bilinear model is built once per template (≈ 0.2 s on the default
 //! template) and stored next to the prepared template cache
@@ -59,9 +61,7 @@ impl std::str::FromStr for Jaw {
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FocalLength {
-    /// Weak perspective (scaled orthographic): the default, see the crate
-    /// docs for the measurement.
-    #[default]
+    /// Weak perspective (scaled orthographic) only.
     WeakPerspective,
     /// Perspective with this focal length, pixels.
     Pixels(f64),
@@ -71,6 +71,16 @@ pub enum FocalLength {
     /// Perspective with the focal length found by a golden-section search
     /// over the face's distance (ten whole fits: ~10× the time).
     AutoSearch,
+    /// Both weak perspective and [`FocalLength::Auto`], keeping the fit with
+    /// the lower RMS landmark residual: a face close to the camera gets
+    /// perspective, and a joint focal estimate that went astray (large yaw,
+    /// a distant face) falls back to weak perspective. Twice the fit's time.
+    /// Chosen on hold-out seed 7 over a margin (keep perspective only below
+    /// 0.8–0.95 × the weak residual, or above up to 1.1 ×): no margin was best.
+    /// The default: on the hold-out benchmark (seed 2019) it lowers the pose
+    /// error median from 3.1° (weak) and 3.2° (`Auto`) to 2.0° (fixed jaw).
+    #[default]
+    Select,
 }
 
 impl std::str::FromStr for FocalLength {
@@ -80,11 +90,12 @@ impl std::str::FromStr for FocalLength {
         match s.trim().to_ascii_lowercase().as_str() {
             "auto" => Ok(FocalLength::Auto),
             "auto-search" => Ok(FocalLength::AutoSearch),
+            "select" => Ok(FocalLength::Select),
             "none" | "weak" => Ok(FocalLength::WeakPerspective),
             v => match v.parse::<f64>() {
                 Ok(f) if f > 0.0 && f.is_finite() => Ok(FocalLength::Pixels(f)),
                 _ => Err(format!(
-                    "focal length {s:?}: give a positive number of pixels or \"auto\""
+                    "focal length {s:?}: give a positive number of pixels, \"auto\" or \"select\""
                 )),
             },
         }
@@ -254,7 +265,7 @@ impl PsksPrior {
                     Some(src),
                 )
             }
-            FocalLength::Auto => {
+            FocalLength::Auto | FocalLength::Select => {
                 let (principal_point, src) = centre();
                 (
                     CameraModel::PerspectiveJoint {
@@ -333,10 +344,30 @@ impl FitMethod for PsksPrior {
             initial.expression,
             initial.rotation,
         );
-        let fit = self
+        let mut fit = self
             .model
             .fit(&points, &start, &options)
             .map_err(bilinear_error)?;
+        let mut principal_point_source = principal_point_source;
+        if self.options.focal_length == FocalLength::Select {
+            let weak = self
+                .model
+                .fit(
+                    &points,
+                    &start,
+                    &bilinear::FitOptions {
+                        camera: CameraModel::Orthographic,
+                        ..options
+                    },
+                )
+                .map_err(bilinear_error)?;
+            let rms =
+                |f: &bilinear::BilinearFit| f.rms_history.last().copied().unwrap_or(f64::INFINITY);
+            if !(rms(&fit) < rms(&weak)) {
+                fit = weak;
+                principal_point_source = None;
+            }
+        }
         let t2 = Instant::now();
         let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
         let camera = model_camera(&fit.camera);

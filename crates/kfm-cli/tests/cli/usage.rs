@@ -45,6 +45,8 @@ fn fit_help_says_that_without_out_only_pose_and_weights_are_written_fastest() {
         "--preview-dir",
         "standard input",
     ] {
-        assert!(out.contains(needle), "fit --help lacks {needle:?}: {out}");
+        // Lines are wrapped to the terminal: compare with whitespace folded.
+        let flat = out.split_whitespace().collect::<Vec<_>>().join(" ");
+        assert!(flat.contains(needle), "fit --help lacks {needle:?}: {out}");
     }
 }
