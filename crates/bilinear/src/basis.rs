@@ -620,7 +620,8 @@ pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
 }
 
 /// Mean over identities of mesh (·, e), f64.
-fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
+#[must_use]
+pub fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
     let n = db.identity_count();
     let mut m = vec![[0.0; 3]; db.vertex_count()];
     for i in 0..n {
@@ -637,8 +638,9 @@ fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
 }
 
 /// The values at the model rows of mesh (i, e): the 68 landmarks from the
-/// template's f64 landmarks, the other rows from its f32 vertices.
-fn row_values(db: &TemplateDb, i: usize, e: usize, rows: &[u32], x: &mut [f64]) {
+/// template's f64 landmarks, the other rows from its f32 vertices
+/// (`x` holds `3·rows.len()` values).
+pub fn row_values(db: &TemplateDb, i: usize, e: usize, rows: &[u32], x: &mut [f64]) {
     let lm = db.landmarks(i, e);
     let v = db.vertices(i, e);
     for (r, &vert) in rows.iter().enumerate() {

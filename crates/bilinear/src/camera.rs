@@ -199,7 +199,7 @@ pub(crate) fn similarity_init(
 
 /// The derivatives of the pixel of head-frame point `x` with respect to the
 /// six pose parameters: `ω` (left perturbation), then `(s, t_x, t_y)` or `T`.
-pub(crate) fn pose_rows(camera: &Camera, x: [f64; 3]) -> [[f64; 6]; 2] {
+pub fn pose_rows(camera: &Camera, x: [f64; 3]) -> [[f64; 6]; 2] {
     let ry = camera.rotation * Vector3::from(x);
     let (dy, rest): ([[f64; 3]; 2], [[f64; 3]; 2]) = match camera.projection {
         Projection::ScaledOrthographic { scale, .. } => (
@@ -240,7 +240,7 @@ pub(crate) fn pose_rows(camera: &Camera, x: [f64; 3]) -> [[f64; 6]; 2] {
 /// The camera moved by a pose increment (the parameters of [`pose_rows`]);
 /// `None` when it leaves the valid range (scale ≤ 0, face behind the camera)
 /// or is not finite.
-pub(crate) fn apply_delta(camera: &Camera, delta: &[f64]) -> Option<Camera> {
+pub fn apply_delta(camera: &Camera, delta: &[f64]) -> Option<Camera> {
     if !delta[..6].iter().all(|v| v.is_finite()) {
         return None;
     }
@@ -264,7 +264,7 @@ pub(crate) fn apply_delta(camera: &Camera, delta: &[f64]) -> Option<Camera> {
 
 /// Gauss–Newton steps of the pose (see the module docs) for the model points
 /// `x` against `points`; the projection kind is kept.
-pub(crate) fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) {
+pub fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) {
     for _ in 0..steps {
         let mut jtj = Matrix6::<f64>::zeros();
         let mut jtr = Vector6::<f64>::zeros();

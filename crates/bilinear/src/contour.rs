@@ -35,8 +35,12 @@ use dlm::LANDMARK_COUNT;
 pub const JAW_POINTS: usize = 17;
 
 /// The candidate vertices (without the fixed vertex) of each jaw point, on the
-/// mean neutral face `mesh` (see the module docs).
-pub(crate) fn build_strips(
+/// mean neutral face `mesh` (see the module docs); `iod` is that face's 3D
+/// outer inter-ocular distance, `options` gives the strip sizes
+/// (`strip_candidates`, `strip_band_iod`, `strip_reach`). Used by the
+/// bilinear model and by the classical baselines (crate `kfm-baselines`).
+#[must_use]
+pub fn build_strips(
     mesh: &[[f64; 3]],
     landmarks: &[u32; LANDMARK_COUNT],
     iod: f64,
@@ -116,8 +120,10 @@ pub(crate) fn build_strips(
 /// `x` holds the model at all rows (`3S`), `project` maps a head-frame point to
 /// pixels, `view_x` is the x component of the direction to the camera in the
 /// head frame, and `margin` (pixels) is how much further out a candidate must
-/// project to replace the fixed vertex.
-pub(crate) fn select(
+/// project to replace the fixed vertex. `strips[j]` lists jaw point j's
+/// candidate rows, its fixed landmark row `j` first; `observed` (the input
+/// landmarks) selects [`crate::JawPick::Nearest`], `None` the outermost pick.
+pub fn select(
     strips: &[Vec<usize>],
     x: &[f64],
     project: &dyn Fn([f64; 3]) -> [f64; 2],
