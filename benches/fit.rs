@@ -14,6 +14,11 @@
 //! * `default_fit/default`: on the default template (when it can be built
 //!   here: `KFM_ANNY_WHEEL` or the cache), faces of its last identities at
 //!   yaw ±60°, pitch and roll ±30°, 1.5 % IOD noise.
+//!
+//! The paper's competitors (crate `kfm-baselines`, default options), on the
+//! same default-template faces: `baseline_fit/3dmm` (linear morphable model,
+//! eos-style fit) and `baseline_fit/bilinear` (FaceWarehouse Tucker model,
+//! ALS); target ≤ 5 ms each. `cargo bench --bench fit -- baseline_fit`.
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use kfm::psks::eval::{SyntheticEvalOptions, ground_truth_faces};
@@ -64,7 +69,13 @@ fn bench(c: &mut Criterion) {
     g.finish();
 
     let mut g = c.benchmark_group("default_fit");
-    default_fit(&mut g, "synthetic_150x20", &db, &faces);
+    default_fit(
+        &mut g,
+        "synthetic_150x20",
+        &db,
+        &faces,
+        &kfm::FitOptions::default(),
+    );
     match kfm::template::load(
         &kfm::template::TemplateSpec::Default,
         &kfm::template::LoadOptions::from_env(),
@@ -80,11 +91,21 @@ fn bench(c: &mut Criterion) {
                 ..SyntheticEvalOptions::default()
             };
             let faces = ground_truth_faces(&default, 140..150, &o);
-            default_fit(&mut g, "default", &Arc::new(default), &faces);
+            let default = Arc::new(default);
+            default_fit(&mut g, "default", &default, &faces, &kfm::FitOptions::default());
+            g.finish();
+            let mut g = c.benchmark_group("baseline_fit");
+            for name in ["3dmm", "bilinear"] {
+                let method: kfm::Method = name.parse().expect("a listed method");
+                default_fit(&mut g, name, &default, &faces, &method.into());
+            }
+            g.finish();
         }
-        Err(e) => eprintln!("skipping default_fit/default: {e}"),
+        Err(e) => {
+            eprintln!("skipping default_fit/default and baseline_fit: {e}");
+            g.finish();
+        }
     }
-    g.finish();
 }
 
 fn default_fit(
@@ -92,9 +113,9 @@ fn default_fit(
     name: &str,
     db: &Arc<kfm::template::TemplateDb>,
     faces: &[kfm::psks::eval::GroundTruthFace],
+    options: &kfm::FitOptions,
 ) {
-    let fitter = kfm::Fitter::new(Arc::clone(db), &kfm::FitOptions::default()).expect("a fitter");
-    assert_eq!(fitter.options().method.name(), "psks-prior");
+    let fitter = kfm::Fitter::new(Arc::clone(db), options).expect("a fitter");
     let landmarks: Vec<kfm::dlm::Landmarks> = faces
         .iter()
         .map(|f| kfm::dlm::Landmarks::try_from_points(&f.landmarks).expect("landmarks"))

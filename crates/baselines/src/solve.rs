@@ -149,8 +149,10 @@ fn normal_equations(
     lambda: &[f64],
     mu: &[f64],
 ) -> (DMatrix<f64>, DVector<f64>) {
-    let mut m = a.tr_mul(a);
-    let mut rhs = a.tr_mul(y);
+    // Aᵀ A through the matrix product (blocked, vectorised).
+    let at = a.transpose();
+    let mut m = &at * a;
+    let mut rhs = &at * y;
     for k in 0..lambda.len() {
         m[(k, k)] += lambda[k];
         rhs[k] += lambda[k] * mu[k];
@@ -218,7 +220,7 @@ pub(crate) fn pose_and_part(
             })
             .collect();
         if delta.iter().zip(&lower).any(|(d, l)| d < l) {
-            delta = bounded(&a, &y, &lam, &centre, &lower, &delta, 300)?;
+            delta = bounded(&a, &y, &lam, &centre, &lower)?;
         }
     }
     let moved = bilinear::camera::apply_delta(camera, &delta[..6])?;
@@ -226,36 +228,79 @@ pub(crate) fn pose_and_part(
     Some((moved, next))
 }
 
-/// [`ridge`] with `w ≥ lower` (entrywise; `−∞` for a free entry): projected
-/// coordinate descent on the normal equations from `start` (clamped), at most
-/// `sweeps` sweeps.
+/// [`ridge`] with `w ≥ lower` (entrywise; `−∞` for a free entry). The free
+/// entries F are eliminated (Schur complement of the normal equations
+/// `M w = g`: `S = M_BB − M_BF M_FF⁻¹ M_FB`, `h = g_B − M_BF M_FF⁻¹ g_F`), the
+/// small bounded problem `S w_B = h, w_B ≥ lower_B` is solved by an active
+/// set (entries that break their bound are fixed at it; a fixed entry whose
+/// gradient points inwards is released, the largest first; at most `4|B|`
+/// rounds), then `w_F = M_FF⁻¹ (g_F − M_FB w_B)`.
 fn bounded(
     a: &DMatrix<f64>,
     y: &DVector<f64>,
     lambda: &[f64],
     mu: &[f64],
     lower: &[f64],
-    start: &[f64],
-    sweeps: usize,
 ) -> Option<Vec<f64>> {
-    let (m, rhs) = normal_equations(a, y, lambda, mu);
-    let n = rhs.len();
-    if (0..n).any(|k| !(m[(k, k)] > 0.0)) {
-        return None;
+    let (m, g) = normal_equations(a, y, lambda, mu);
+    let n = g.len();
+    let (fi, bi): (Vec<usize>, Vec<usize>) = (0..n).partition(|&k| lower[k] == f64::NEG_INFINITY);
+    let pick = |rows: &[usize], cols: &[usize]| {
+        DMatrix::from_fn(rows.len(), cols.len(), |i, j| m[(rows[i], cols[j])])
+    };
+    let (mff, mfb) = (pick(&fi, &fi), pick(&fi, &bi));
+    let gf = DVector::from_fn(fi.len(), |i, _| g[fi[i]]);
+    let gb = DVector::from_fn(bi.len(), |i, _| g[bi[i]]);
+    let chol = mff.cholesky()?;
+    let x_fb = chol.solve(&mfb);
+    let x_g = chol.solve(&gf);
+    let sm = pick(&bi, &bi) - mfb.transpose() * &x_fb;
+    let h = gb - mfb.transpose() * &x_g;
+    let lb: Vec<f64> = bi.iter().map(|&k| lower[k]).collect();
+    let nb = bi.len();
+    let mut fixed = vec![false; nb];
+    let mut wb = vec![0.0; nb];
+    for _ in 0..4 * nb.max(1) {
+        let open: Vec<usize> = (0..nb).filter(|&k| !fixed[k]).collect();
+        for k in 0..nb {
+            if fixed[k] {
+                wb[k] = lb[k];
+            }
+        }
+        let sub = DMatrix::from_fn(open.len(), open.len(), |i, j| sm[(open[i], open[j])]);
+        let rhs = DVector::from_fn(open.len(), |i, _| {
+            let k = open[i];
+            h[k] - (0..nb).filter(|&l| fixed[l]).map(|l| sm[(k, l)] * lb[l]).sum::<f64>()
+        });
+        let sol = if open.is_empty() { DVector::zeros(0) } else { sub.cholesky()?.solve(&rhs) };
+        let mut broke = false;
+        for (i, &k) in open.iter().enumerate() {
+            wb[k] = sol[i];
+            if sol[i] < lb[k] {
+                fixed[k] = true;
+                broke = true;
+            }
+        }
+        if broke {
+            continue;
+        }
+        let grad = &h - &sm * DVector::from_column_slice(&wb);
+        let release = (0..nb)
+            .filter(|&k| fixed[k] && grad[k] > 1e-12 * sm[(k, k)].abs().max(1e-300))
+            .max_by(|&p, &q| grad[p].total_cmp(&grad[q]));
+        match release {
+            Some(k) => fixed[k] = false,
+            None => break,
+        }
     }
-    let mut w: Vec<f64> = start.iter().zip(lower).map(|(v, l)| v.max(*l)).collect();
-    let scale = (0..n).map(|k| m[(k, k)]).fold(0.0f64, f64::max);
-    for _ in 0..sweeps {
-        let mut change = 0.0f64;
-        for k in 0..n {
-            let g: f64 = rhs[k] - (0..n).map(|l| m[(k, l)] * w[l]).sum::<f64>();
-            let next = (w[k] + g / m[(k, k)]).max(lower[k]);
-            change = change.max((next - w[k]).abs() * m[(k, k)] / scale);
-            w[k] = next;
-        }
-        if change < 1e-14 {
-            break;
-        }
+    let wbv = DVector::from_column_slice(&wb);
+    let wf = &x_g - &x_fb * &wbv;
+    let mut w = vec![0.0; n];
+    for (i, &k) in fi.iter().enumerate() {
+        w[k] = wf[i];
+    }
+    for (i, &k) in bi.iter().enumerate() {
+        w[k] = wb[i];
     }
     w.iter().all(|v| v.is_finite()).then_some(w)
 }
@@ -326,13 +371,17 @@ mod tests {
     fn nonnegative_ridge_matches_the_unconstrained_one_inside_and_clamps_outside() {
         let a = DMatrix::from_fn(6, 2, |r, c| f64::from((r * 3 + c * 5) as u32 % 7) + 1.0);
         let y = &a * DVector::from_vec(vec![0.5, 2.0]);
-        let lower = [0.0, 0.0];
-        let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower, &[0.0, 0.0], 500).unwrap();
+        let lower = [f64::NEG_INFINITY, 0.0];
+        let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower).unwrap();
         assert!((w[0] - 0.5).abs() < 1e-6 && (w[1] - 2.0).abs() < 1e-6, "{w:?}");
-        let y = &a * DVector::from_vec(vec![-1.0, 2.0]);
-        let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower, &[0.0, 0.0], 500).unwrap();
-        assert_eq!(w[0], 0.0);
+        let y = &a * DVector::from_vec(vec![2.0, -1.0]);
+        let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower).unwrap();
+        assert_eq!(w[1], 0.0);
+        // The free entry is then the least-squares fit of column 0 alone.
+        let col = a.column(0);
+        let best = col.dot(&y) / col.dot(&col);
+        assert!((w[0] - best).abs() < 1e-9, "{w:?} vs {best}");
         let u = ridge(&a, &y, &[0.0, 0.0], &[0.0, 0.0]).unwrap();
-        assert!((u[0] + 1.0).abs() < 1e-9);
+        assert!((u[1] + 1.0).abs() < 1e-9);
     }
 }

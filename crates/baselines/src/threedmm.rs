@@ -90,7 +90,8 @@ pub struct FitOptions {
     /// The landmark noise σ the priors assume, as a fraction of the input's
     /// inter-ocular distance.
     pub noise_iod: f64,
-    /// `w_c`: weight of the shape prior (1 = the PCA variances).
+    /// `w_c`: weight of the shape prior (1 = the PCA variances). Default 3:
+    /// see the crate docs.
     pub shape_prior: f64,
     /// `w_β`: weight of the expression prior.
     pub expression_prior: f64,
@@ -105,7 +106,7 @@ impl Default for FitOptions {
             iterations: 6,
             camera_steps: 3,
             noise_iod: 0.01,
-            shape_prior: 1.0,
+            shape_prior: 3.0,
             expression_prior: 1.0,
             jaw_outline: true,
         }
@@ -113,7 +114,11 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
-    fn validate(&self) -> Result<(), BaselineError> {
+    /// Checks the options.
+    ///
+    /// # Errors
+    /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
+    pub fn validate(&self) -> Result<(), BaselineError> {
         let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
         if self.iterations == 0 {
             return bad("iterations must be ≥ 1".into());

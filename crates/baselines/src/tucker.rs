@@ -88,6 +88,7 @@ pub struct FitOptions {
     /// inter-ocular distance.
     pub noise_iod: f64,
     /// Weight of the identity prior (1 = the template identities' variances).
+    /// Default 3: see the crate docs.
     pub identity_prior: f64,
     /// Weight of the expression prior.
     pub expression_prior: f64,
@@ -104,7 +105,7 @@ impl Default for FitOptions {
             iterations: 6,
             camera_steps: 3,
             noise_iod: 0.01,
-            identity_prior: 1.0,
+            identity_prior: 3.0,
             expression_prior: 1.0,
             jaw_outline: true,
             line_search: true,
@@ -113,7 +114,11 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
-    fn validate(&self) -> Result<(), BaselineError> {
+    /// Checks the options.
+    ///
+    /// # Errors
+    /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
+    pub fn validate(&self) -> Result<(), BaselineError> {
         let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
         if self.iterations == 0 {
             return bad("iterations must be ≥ 1".into());
@@ -306,27 +311,41 @@ impl TuckerModel {
         3 * self.rows.len()
     }
 
-    /// `C ×_exp w_exp`: `r_id` columns at all rows.
-    fn identity_columns(&self, w_exp: &[f64]) -> Vec<f64> {
-        let (s3, r_id, r_exp) = (self.s3(), self.identity_rank(), self.expression_rank());
+    /// `C ×_exp w_exp` of a core with `s3` values per entry: `r_id` columns.
+    fn identity_columns(&self, core: &[f64], s3: usize, w_exp: &[f64]) -> Vec<f64> {
+        let (r_id, r_exp) = (self.identity_rank(), self.expression_rank());
         let mut out = vec![0.0; r_id * s3];
         for k in 0..r_id {
             for (l, &w) in w_exp.iter().enumerate() {
                 let o = (k * r_exp + l) * s3;
-                axpy(&mut out[k * s3..(k + 1) * s3], w, &self.core[o..o + s3]);
+                axpy(&mut out[k * s3..(k + 1) * s3], w, &core[o..o + s3]);
             }
         }
         out
     }
 
-    /// `C ×_id w_id`: `r_exp` columns at all rows.
-    fn expression_columns(&self, w_id: &[f64]) -> Vec<f64> {
-        let (s3, r_exp) = (self.s3(), self.expression_rank());
+    /// `C ×_id w_id` of a core with `s3` values per entry: `r_exp` columns.
+    fn expression_columns(&self, core: &[f64], s3: usize, w_id: &[f64]) -> Vec<f64> {
+        let r_exp = self.expression_rank();
         let mut out = vec![0.0; r_exp * s3];
         for (k, &w) in w_id.iter().enumerate() {
             for l in 0..r_exp {
                 let o = (k * r_exp + l) * s3;
-                axpy(&mut out[l * s3..(l + 1) * s3], w, &self.core[o..o + s3]);
+                axpy(&mut out[l * s3..(l + 1) * s3], w, &core[o..o + s3]);
+            }
+        }
+        out
+    }
+
+    /// The core at the rows `corr` (`3·68` values per entry).
+    fn gather(&self, corr: &[usize; K]) -> Vec<f64> {
+        let (s3, t3) = (self.s3(), 3 * K);
+        let entries = self.identity_rank() * self.expression_rank();
+        let mut out = vec![0.0; entries * t3];
+        for q in 0..entries {
+            for (j, &r) in corr.iter().enumerate() {
+                out[q * t3 + 3 * j..q * t3 + 3 * j + 3]
+                    .copy_from_slice(&self.core[q * s3 + 3 * r..q * s3 + 3 * r + 3]);
             }
         }
         out
@@ -349,7 +368,7 @@ impl TuckerModel {
     pub fn landmarks(&self, w_id: &[f64], w_exp: &[f64]) -> Result<[[f64; 3]; K], BaselineError> {
         check("identity", w_id, self.identity_rank())?;
         check("expression", w_exp, self.expression_rank())?;
-        let x = Self::combine(&self.identity_columns(w_exp), w_id, self.s3());
+        let x = Self::combine(&self.identity_columns(&self.core, self.s3(), w_exp), w_id, self.s3());
         Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
     }
 
@@ -374,14 +393,19 @@ impl TuckerModel {
             || BaselineError::DegenerateLandmarks("the landmarks have no extent".into());
         let mut w_id = self.id_prior.mean.clone();
         let mut w_exp: Vec<f64> = self.u_exp.row(0).iter().copied().collect();
-        let mut corr: [usize; K] = std::array::from_fn(|j| j);
-        let mut cols_id = self.identity_columns(&w_exp);
-        let mut x = Self::combine(&cols_id, &w_id, s3);
-        let zero = vec![0.0; s3];
+        // The solves see the 68 current rows only (`sub`, `t3` values per
+        // core entry, correspondences 0..68); the jaw pick sees all rows.
+        let ident: [usize; K] = std::array::from_fn(|j| j);
+        let mut corr = ident;
+        let t3 = 3 * K;
+        let mut sub = self.gather(&corr);
+        let mut cols_id = self.identity_columns(&sub, t3, &w_exp);
+        let mut x = Self::combine(&cols_id, &w_id, t3);
+        let zero = vec![0.0; t3];
         let mut history = Vec::with_capacity(options.iterations + 1);
         // The classical start: the affine camera of the mean neutral face.
         let mut camera =
-            solve::scaled_orthographic(&at_rows(&x, &corr), points, options.camera_steps)
+            solve::scaled_orthographic(&at_rows(&x, &ident), points, options.camera_steps)
                 .ok_or_else(no_extent)?;
         let prior = |w: &[f64], p: &ModePrior, lambda: &[f64]| -> f64 {
             w.iter()
@@ -390,16 +414,24 @@ impl TuckerModel {
                 .map(|((w, m), l)| l * (w - m).powi(2))
                 .sum()
         };
-        let energy = |camera: &Camera, x: &[f64], corr: &[usize; K], w_id: &[f64], w_exp: &[f64]| {
-            K as f64 * solve::rms(camera, x, corr, points).powi(2)
+        let energy = |camera: &Camera, x: &[f64], w_id: &[f64], w_exp: &[f64]| {
+            K as f64 * solve::rms(camera, x, &ident, points).powi(2)
                 + prior(w_id, &self.id_prior, &lambda_id)
                 + prior(w_exp, &self.exp_prior, &lambda_exp)
         };
+        let pick = |camera: &Camera, w_id: &[f64], w_exp: &[f64], corr: &mut [usize; K]| {
+            let full = Self::combine(&self.identity_columns(&self.core, s3, w_exp), w_id, s3);
+            let before = *corr;
+            self.rows.pick_jaw(&full, camera, points, iod, corr);
+            *corr != before
+        };
         for it in 0..options.iterations {
-            if jaw {
-                self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
+            if jaw && pick(&camera, &w_id, &w_exp, &mut corr) {
+                sub = self.gather(&corr);
+                cols_id = self.identity_columns(&sub, t3, &w_exp);
+                x = Self::combine(&cols_id, &w_id, t3);
             }
-            history.push(solve::rms(&camera, &x, &corr, points));
+            history.push(solve::rms(&camera, &x, &ident, points));
             let (prev_id, prev_exp) = (w_id.clone(), w_exp.clone());
             // Identity with the expression fixed, then expression with the
             // identity fixed, each with a pose step.
@@ -407,8 +439,8 @@ impl TuckerModel {
                 &camera,
                 &zero,
                 &cols_id,
-                s3,
-                &corr,
+                t3,
+                &ident,
                 points,
                 &w_id,
                 &lambda_id,
@@ -416,13 +448,13 @@ impl TuckerModel {
                 None,
             )
             .ok_or_else(no_extent)?;
-            let cols_exp = self.expression_columns(&w_id);
+            let cols_exp = self.expression_columns(&sub, t3, &w_id);
             (camera, w_exp) = solve::pose_and_part(
                 &camera,
                 &zero,
                 &cols_exp,
-                s3,
-                &corr,
+                t3,
+                &ident,
                 points,
                 &w_exp,
                 &lambda_exp,
@@ -430,8 +462,8 @@ impl TuckerModel {
                 None,
             )
             .ok_or_else(no_extent)?;
-            x = Self::combine(&cols_exp, &w_exp, s3);
-            cols_id = self.identity_columns(&w_exp);
+            x = Self::combine(&cols_exp, &w_exp, t3);
+            cols_id = self.identity_columns(&sub, t3, &w_exp);
             if options.line_search && it > 0 {
                 // Extrapolate the sweep (Bro 1998): w ← w_prev + f·(w − w_prev),
                 // f = (it + 1)^{1/3}, kept when the energy falls.
@@ -440,23 +472,27 @@ impl TuckerModel {
                     a.iter().zip(b).map(|(p, n)| p + f * (n - p)).collect()
                 };
                 let (e_id, e_exp) = (ext(&prev_id, &w_id), ext(&prev_exp, &w_exp));
-                let e_cols = self.identity_columns(&e_exp);
-                let e_x = Self::combine(&e_cols, &e_id, s3);
+                let e_cols = self.identity_columns(&sub, t3, &e_exp);
+                let e_x = Self::combine(&e_cols, &e_id, t3);
                 let mut e_camera = camera;
-                bilinear::camera::refine_pose(&mut e_camera, &at_rows(&e_x, &corr), points, options.camera_steps);
-                if energy(&e_camera, &e_x, &corr, &e_id, &e_exp)
-                    < energy(&camera, &x, &corr, &w_id, &w_exp)
-                {
+                bilinear::camera::refine_pose(
+                    &mut e_camera,
+                    &at_rows(&e_x, &ident),
+                    points,
+                    options.camera_steps,
+                );
+                if energy(&e_camera, &e_x, &e_id, &e_exp) < energy(&camera, &x, &w_id, &w_exp) {
                     (w_id, w_exp, x, cols_id, camera) = (e_id, e_exp, e_x, e_cols, e_camera);
                 }
             }
         }
-        if jaw {
-            self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
+        if jaw && pick(&camera, &w_id, &w_exp, &mut corr) {
+            sub = self.gather(&corr);
+            x = Self::combine(&self.identity_columns(&sub, t3, &w_exp), &w_id, t3);
         }
-        bilinear::camera::refine_pose(&mut camera, &at_rows(&x, &corr), points, options.camera_steps);
-        history.push(solve::rms(&camera, &x, &corr, points));
-        let fitted_landmarks = at_rows(&x, &corr)
+        bilinear::camera::refine_pose(&mut camera, &at_rows(&x, &ident), points, options.camera_steps);
+        history.push(solve::rms(&camera, &x, &ident, points));
+        let fitted_landmarks = at_rows(&x, &ident)
             .into_iter()
             .map(|p| camera.project(p))
             .collect();

@@ -52,6 +52,15 @@ pub enum Method {
     /// expressions, jaw outline, optional perspective;
     /// [`method::psks_prior`]). Name `psks-prior`.
     PsksPrior(method::psks_prior::PsksPriorOptions),
+    /// The paper's first competitor: a linear 3D morphable model of the
+    /// template (whole-mesh PCA of the neutral identities, mean expression
+    /// blendshapes) fitted as eos / Bas et al. ([`method::threedmm`]). Name `3dmm`.
+    #[serde(rename = "3dmm")]
+    ThreeDmm(method::threedmm::ThreeDmmOptions),
+    /// The paper's second competitor: the FaceWarehouse bilinear model (Tucker
+    /// core of the template, alternating least squares with Tikhonov priors;
+    /// [`method::bilinear_als`]). Name `bilinear`.
+    Bilinear(method::bilinear_als::BilinearAlsOptions),
 }
 
 impl Default for Method {
@@ -80,6 +89,14 @@ impl Method {
             "psks-refine",
             "psks, then affine identity and expression weights with a ridge prior (closer landmarks, ~2 ms more)",
         ),
+        (
+            "3dmm",
+            "baseline: linear 3D morphable model (PCA identities + expression blendshapes), eos-style fit",
+        ),
+        (
+            "bilinear",
+            "baseline: FaceWarehouse bilinear model (Tucker core), alternating least squares",
+        ),
     ];
 
     /// The method's name (`psks-prior`, `psks`, `psks-refine`), as in
@@ -90,16 +107,19 @@ impl Method {
             Method::Psks(_) => "psks",
             Method::PsksRefine(_) => "psks-refine",
             Method::PsksPrior(_) => "psks-prior",
+            Method::ThreeDmm(_) => "3dmm",
+            Method::Bilinear(_) => "bilinear",
         }
     }
 
-    /// The PSKS options of a method that runs PSKS (every method today;
-    /// `psks-prior` uses those of the initial search).
+    /// The PSKS options of a method that runs PSKS (`psks-prior` uses those
+    /// of the initial search; the baselines `3dmm` and `bilinear` run none).
     #[must_use]
     pub fn psks_options(&self) -> Option<&psks::PsksOptions> {
         match self {
             Method::Psks(o) | Method::PsksRefine(o) => Some(o),
             Method::PsksPrior(o) => Some(&o.psks),
+            Method::ThreeDmm(_) | Method::Bilinear(_) => None,
         }
     }
 
@@ -108,6 +128,18 @@ impl Method {
         match self {
             Method::Psks(o) | Method::PsksRefine(o) => Some(o),
             Method::PsksPrior(o) => Some(&mut o.psks),
+            Method::ThreeDmm(_) | Method::Bilinear(_) => None,
+        }
+    }
+
+    /// Where the input's jaw points lie, for the methods that fit the jaw
+    /// outline (`psks-prior`, `3dmm`, `bilinear`; for `--jaw`).
+    pub fn jaw_mut(&mut self) -> Option<&mut method::psks_prior::Jaw> {
+        match self {
+            Method::PsksPrior(o) => Some(&mut o.jaw),
+            Method::ThreeDmm(o) => Some(&mut o.jaw),
+            Method::Bilinear(o) => Some(&mut o.jaw),
+            Method::Psks(_) | Method::PsksRefine(_) => None,
         }
     }
 
@@ -129,6 +161,8 @@ impl Method {
             Method::Psks(o) => Arc::new(method::psks::Psks::try_new(model, o, false)?),
             Method::PsksRefine(o) => Arc::new(method::psks::Psks::try_new(model, o, true)?),
             Method::PsksPrior(o) => Arc::new(method::psks_prior::PsksPrior::try_new(model, o)?),
+            Method::ThreeDmm(o) => Arc::new(method::threedmm::ThreeDmm::try_new(model, o)?),
+            Method::Bilinear(o) => Arc::new(method::bilinear_als::BilinearAls::try_new(model, o)?),
         })
     }
 
@@ -157,6 +191,12 @@ impl FromStr for Method {
             "psks-refine" => Ok(Method::PsksRefine(psks::PsksOptions::default())),
             "psks-prior" => Ok(Method::PsksPrior(
                 method::psks_prior::PsksPriorOptions::default(),
+            )),
+            "3dmm" => Ok(Method::ThreeDmm(
+                method::threedmm::ThreeDmmOptions::default(),
+            )),
+            "bilinear" => Ok(Method::Bilinear(
+                method::bilinear_als::BilinearAlsOptions::default(),
             )),
             _ => Err(ParseMethodError(s.to_owned())),
         }
@@ -276,8 +316,8 @@ mod tests {
             "PSKS-Refine".parse::<Method>().map(|m| m.name()),
             Ok("psks-refine")
         );
-        let e = "bilinear".parse::<Method>().unwrap_err().to_string();
-        assert!(e.contains("bilinear") && e.contains("psks-refine"), "{e}");
+        let e = "eos".parse::<Method>().unwrap_err().to_string();
+        assert!(e.contains("eos") && e.contains("3dmm") && e.contains("bilinear"), "{e}");
         assert_eq!(FitOptions::default().method.name(), "psks-prior");
     }
 }

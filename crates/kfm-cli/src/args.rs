@@ -153,7 +153,7 @@ pub struct FitArgs {
     /// Fitting method (see METHODS below).
     #[arg(long, value_name = "METHOD", default_value = "psks-prior")]
     pub method: String,
-    /// psks-prior: where the input's jaw points 0–16 lie, `outline` (the
+    /// psks-prior, 3dmm, bilinear: where the input's jaw points 0–16 lie, `outline` (the
     /// face's visible outline, as detectors report them) or `fixed` (fixed
     /// skin points, as in synthetic data) [default: outline].
     #[arg(long, value_name = "MODE")]

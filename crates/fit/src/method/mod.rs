@@ -1,8 +1,10 @@
 //! The fitting methods: one module per method, each a type implementing
 //! [`FitMethod`], built by [`crate::Method::build`].
 
+pub mod bilinear_als;
 pub mod psks;
 pub mod psks_prior;
+pub mod threedmm;
 
 /// A fitting method built for one face model.
 ///

@@ -968,6 +968,12 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
         method = match method {
             Method::Psks(o) | Method::PsksRefine(o) => Method::PsksRefine(o),
             Method::PsksPrior(o) => Method::PsksRefine(o.psks),
+            Method::ThreeDmm(_) | Method::Bilinear(_) => {
+                return Err(CliError::input(anyhow!(
+                    "--refine is the PSKS refinement (--method psks-refine), not an option of --method {}",
+                    args.method
+                )));
+            }
         };
     }
     prior_options(args, &mut method)?;
@@ -995,28 +1001,29 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
     Ok(FitOptions::from(method))
 }
 
-/// `--jaw` and `--focal-length`, the options of psks-prior.
+/// `--jaw` (psks-prior, 3dmm, bilinear) and `--focal-length` (psks-prior).
 fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
-    let prior = method.psks_prior_options_mut();
-    for (flag, value) in [("--jaw", &args.jaw), ("--focal-length", &args.focal_length)] {
-        if value.is_some() && prior.is_none() {
+    if let Some(jaw) = &args.jaw {
+        let Some(slot) = method.jaw_mut() else {
             return Err(CliError::input(anyhow!(
-                "{flag} is an option of --method psks-prior, not of --method {}",
+                "--jaw is an option of --method psks-prior, 3dmm and bilinear, not of --method {}",
                 args.method
             )));
-        }
+        };
+        *slot = jaw
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
     }
-    if let Some(o) = prior {
-        if let Some(jaw) = &args.jaw {
-            o.jaw = jaw
-                .parse()
-                .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
-        }
-        if let Some(f) = &args.focal_length {
-            o.focal_length = f
-                .parse()
-                .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
-        }
+    if let Some(f) = &args.focal_length {
+        let Some(o) = method.psks_prior_options_mut() else {
+            return Err(CliError::input(anyhow!(
+                "--focal-length is an option of --method psks-prior, not of --method {}",
+                args.method
+            )));
+        };
+        o.focal_length = f
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
     }
     Ok(())
 }

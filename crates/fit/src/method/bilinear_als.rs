@@ -1,0 +1,141 @@
+//! `bilinear`: the paper's second competitor, the FaceWarehouse bilinear face
+//! model (Cao et al. 2014; Vlasic et al. 2005) of the template: its HOSVD
+//! (Tucker) core with chosen identity and expression ranks, fitted by
+//! alternating least squares over pose, identity and expression weights with
+//! Tikhonov priors ([`baselines::tucker`]). Classical from the start (mean
+//! identity, neutral expression, affine camera): not PSKS, and not the
+//! reduced basis of `psks-prior`.
+//!
+//! The fit's weights are the template's (`α = U_id w_id`, `β = U_exp w_exp`),
+//! so the template regenerates it exactly; the `details` are a
+//! [`BilinearDetails`].
+
+use super::FitMethod;
+use super::psks_prior::Jaw;
+use super::threedmm::{baseline_error, orthographic_camera};
+use baselines::tucker::{FitOptions, ModelOptions, TuckerModel};
+use model::{FIT_FORMAT_VERSION, Fit, FitError, Pose, Timings};
+use std::sync::Arc;
+use std::time::Instant;
+use template::TemplateDb;
+
+/// Options of [`BilinearAls`].
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct BilinearAlsOptions {
+    /// The model (core ranks, jaw outline candidates).
+    pub model: ModelOptions,
+    /// The fit (its `jaw_outline` is set from [`Self::jaw`]).
+    pub fit: FitOptions,
+    /// Jaw outline correspondences or fixed jaw vertices.
+    pub jaw: Jaw,
+}
+
+/// What a `bilinear` fit records in `Fit::details`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BilinearDetails {
+    /// `[r_id, r_exp]`, the core's ranks.
+    pub ranks: [usize; 2],
+    /// `w_id`.
+    pub identity_coefficients: Vec<f64>,
+    /// `w_exp`.
+    pub expression_coefficients: Vec<f64>,
+    /// `outline` or `fixed`.
+    pub jaw: Jaw,
+    /// The template vertex each jaw point 0–16 corresponds to at the fitted pose.
+    pub jaw_vertices: Vec<u32>,
+    /// RMS landmark residual (pixels) at the start of each sweep, then at the end.
+    pub residual_history: Vec<f64>,
+}
+
+impl BilinearDetails {
+    /// The details of a `bilinear` fit.
+    ///
+    /// # Errors
+    /// When `fit.details` is not a `bilinear` record.
+    pub fn of(fit: &Fit) -> Result<Self, serde_json::Error> {
+        serde_json::from_value(fit.details.clone())
+    }
+}
+
+/// The prepared `bilinear` method.
+#[derive(Debug)]
+pub struct BilinearAls {
+    db: Arc<TemplateDb>,
+    model: TuckerModel,
+    options: BilinearAlsOptions,
+}
+
+impl BilinearAls {
+    /// Builds the Tucker model of `db`.
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOptions`] for out-of-range options (checked here,
+    /// before any face); [`FitError::DegenerateTemplate`] when the template
+    /// cannot carry the model.
+    pub fn try_new(db: Arc<TemplateDb>, options: &BilinearAlsOptions) -> Result<Self, FitError> {
+        let model = TuckerModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
+        let options = BilinearAlsOptions {
+            fit: FitOptions {
+                jaw_outline: options.jaw == Jaw::Outline,
+                ..options.fit.clone()
+            },
+            ..options.clone()
+        };
+        options.fit.validate().map_err(baseline_error)?;
+        Ok(Self { db, model, options })
+    }
+
+    /// The Tucker model.
+    #[must_use]
+    pub fn model(&self) -> &TuckerModel {
+        &self.model
+    }
+}
+
+impl FitMethod for BilinearAls {
+    fn name(&self) -> &str {
+        "bilinear"
+    }
+
+    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+        let t0 = Instant::now();
+        let points = landmarks.to_arrays();
+        let fit = self
+            .model
+            .fit(&points, &self.options.fit)
+            .map_err(baseline_error)?;
+        let t1 = Instant::now();
+        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
+        let camera = orthographic_camera(&fit.camera);
+        let details = BilinearDetails {
+            ranks: [self.model.identity_rank(), self.model.expression_rank()],
+            identity_coefficients: fit.identity_coefficients,
+            expression_coefficients: fit.expression_coefficients,
+            jaw: self.options.jaw,
+            jaw_vertices: fit.jaw_vertices,
+            residual_history: fit.rms_history,
+        };
+        let ms = (t1 - t0).as_secs_f64() * 1e3;
+        Ok(Fit {
+            version: FIT_FORMAT_VERSION,
+            method: self.name().to_owned(),
+            template: self.db.name().to_owned(),
+            identity_weights: fit.identity_weights,
+            expression_weights: fit.expression_weights,
+            identity_names: self.db.identity_names().to_vec(),
+            expression_names: self.db.expression_names().to_vec(),
+            pose: Pose::of(&camera.rotation),
+            camera,
+            fitted_landmarks: fit.fitted_landmarks,
+            kendall_error,
+            nme,
+            timings_ms: Timings {
+                total: ms,
+                stages: [("als".to_owned(), ms)].into_iter().collect(),
+            },
+            // A derived Serialize of plain fields into a Value cannot fail.
+            details: serde_json::to_value(details).unwrap_or_default(),
+        })
+    }
+}

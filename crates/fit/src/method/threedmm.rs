@@ -1,0 +1,163 @@
+//! `3dmm`: the paper's first competitor, a linear 3D morphable model of the
+//! template fitted as eos and Bas et al. fit theirs (crate `baselines`,
+//! [`baselines::threedmm`]): the whole-mesh PCA of the template's neutral
+//! identities with its variances as the prior, the template's mean
+//! expression deltas as non-negative blendshapes, the scaled orthographic
+//! camera from eos's affine estimate, and the jaw outline of
+//! `bilinear::contour`. Classical from the start: no PSKS.
+//!
+//! The fit's weights are the template's (`α = 1/n + U_r c/√(n−1)`,
+//! `β₀ = 1 − Σβ`), so the template regenerates it; the `details` are a
+//! [`ThreeDmmDetails`].
+
+use super::FitMethod;
+use super::psks_prior::Jaw;
+use baselines::threedmm::{FitOptions, ModelOptions, MorphableModel};
+use model::{FIT_FORMAT_VERSION, Fit, FitError, Pose, Timings};
+use std::sync::Arc;
+use std::time::Instant;
+use template::TemplateDb;
+
+/// Options of [`ThreeDmm`].
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ThreeDmmOptions {
+    /// The model (components, jaw outline candidates).
+    pub model: ModelOptions,
+    /// The fit (its `jaw_outline` is set from [`Self::jaw`]).
+    pub fit: FitOptions,
+    /// Jaw outline correspondences or fixed jaw vertices.
+    pub jaw: Jaw,
+}
+
+/// What a `3dmm` fit records in `Fit::details`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ThreeDmmDetails {
+    /// Shape components of the model.
+    pub components: usize,
+    /// The shape coefficients c (standard deviations of the PCA).
+    pub shape_coefficients: Vec<f64>,
+    /// `outline` or `fixed`.
+    pub jaw: Jaw,
+    /// The template vertex each jaw point 0–16 corresponds to at the fitted pose.
+    pub jaw_vertices: Vec<u32>,
+    /// RMS landmark residual (pixels) at the start of each iteration, then at the end.
+    pub residual_history: Vec<f64>,
+}
+
+impl ThreeDmmDetails {
+    /// The details of a `3dmm` fit.
+    ///
+    /// # Errors
+    /// When `fit.details` is not a `3dmm` record.
+    pub fn of(fit: &Fit) -> Result<Self, serde_json::Error> {
+        serde_json::from_value(fit.details.clone())
+    }
+}
+
+/// The error of a baseline as the method-neutral error.
+pub(crate) fn baseline_error(e: baselines::BaselineError) -> FitError {
+    use baselines::BaselineError as B;
+    match e {
+        B::DegenerateLandmarks(m) => FitError::DegenerateLandmarks(m),
+        B::DegenerateTemplate { template, problem } => FitError::DegenerateTemplate {
+            name: template,
+            problem,
+        },
+        other => FitError::InvalidOptions(other.to_string()),
+    }
+}
+
+/// The model camera of a baseline's scaled orthographic camera.
+pub(crate) fn orthographic_camera(c: &bilinear::Camera) -> model::Camera {
+    match c.projection {
+        bilinear::Projection::ScaledOrthographic { scale, translation } => {
+            model::Camera::orthographic(c.rotation, scale, translation)
+        }
+        // The baselines only make scaled orthographic cameras.
+        bilinear::Projection::Perspective { .. } => {
+            model::Camera::orthographic(c.rotation, c.scale_at_origin(), [0.0; 2])
+        }
+    }
+}
+
+/// The prepared `3dmm` method.
+#[derive(Debug)]
+pub struct ThreeDmm {
+    db: Arc<TemplateDb>,
+    model: MorphableModel,
+    options: ThreeDmmOptions,
+}
+
+impl ThreeDmm {
+    /// Builds the morphable model of `db` (≈ 0.1 s on the default template).
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOptions`] for out-of-range options (checked here,
+    /// before any face); [`FitError::DegenerateTemplate`] when the template
+    /// cannot carry the model.
+    pub fn try_new(db: Arc<TemplateDb>, options: &ThreeDmmOptions) -> Result<Self, FitError> {
+        let model = MorphableModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
+        let options = ThreeDmmOptions {
+            fit: FitOptions {
+                jaw_outline: options.jaw == Jaw::Outline,
+                ..options.fit.clone()
+            },
+            ..options.clone()
+        };
+        options.fit.validate().map_err(baseline_error)?;
+        Ok(Self { db, model, options })
+    }
+
+    /// The morphable model.
+    #[must_use]
+    pub fn model(&self) -> &MorphableModel {
+        &self.model
+    }
+}
+
+impl FitMethod for ThreeDmm {
+    fn name(&self) -> &str {
+        "3dmm"
+    }
+
+    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+        let t0 = Instant::now();
+        let points = landmarks.to_arrays();
+        let fit = self
+            .model
+            .fit(&points, &self.options.fit)
+            .map_err(baseline_error)?;
+        let t1 = Instant::now();
+        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
+        let camera = orthographic_camera(&fit.camera);
+        let details = ThreeDmmDetails {
+            components: self.model.components(),
+            shape_coefficients: fit.shape_coefficients,
+            jaw: self.options.jaw,
+            jaw_vertices: fit.jaw_vertices,
+            residual_history: fit.rms_history,
+        };
+        let ms = (t1 - t0).as_secs_f64() * 1e3;
+        Ok(Fit {
+            version: FIT_FORMAT_VERSION,
+            method: self.name().to_owned(),
+            template: self.db.name().to_owned(),
+            identity_weights: fit.identity_weights,
+            expression_weights: fit.expression_weights,
+            identity_names: self.db.identity_names().to_vec(),
+            expression_names: self.db.expression_names().to_vec(),
+            pose: Pose::of(&camera.rotation),
+            camera,
+            fitted_landmarks: fit.fitted_landmarks,
+            kendall_error,
+            nme,
+            timings_ms: Timings {
+                total: ms,
+                stages: [("3dmm_fit".to_owned(), ms)].into_iter().collect(),
+            },
+            // A derived Serialize of plain fields into a Value cannot fail.
+            details: serde_json::to_value(details).unwrap_or_default(),
+        })
+    }
+}
