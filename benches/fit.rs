@@ -92,7 +92,13 @@ fn bench(c: &mut Criterion) {
             };
             let faces = ground_truth_faces(&default, 140..150, &o);
             let default = Arc::new(default);
-            default_fit(&mut g, "default", &default, &faces, &kfm::FitOptions::default());
+            default_fit(
+                &mut g,
+                "default",
+                &default,
+                &faces,
+                &kfm::FitOptions::default(),
+            );
             g.finish();
             let mut g = c.benchmark_group("baseline_fit");
             for name in ["3dmm", "bilinear"] {

@@ -48,7 +48,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let iter = env("ITER", 6usize);
     let noise = env("NOISE", 0.01f64);
     let (ws, we) = (env("W_SHAPE", 1.0f64), env("W_EXPR", 1.0f64));
-    type FitFn<'a> = Box<dyn Fn(&[[f64; 2]; 68]) -> (Vec<f64>, Vec<f64>, bilinear::Camera, Vec<[f64; 2]>) + 'a>;
+    type FitFn<'a> =
+        Box<dyn Fn(&[[f64; 2]; 68]) -> (Vec<f64>, Vec<f64>, bilinear::Camera, Vec<[f64; 2]>) + 'a>;
     let fit: FitFn<'_> = match method {
         "3dmm" => {
             let m = threedmm::MorphableModel::try_from_template(
@@ -63,12 +64,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 noise_iod: noise,
                 shape_prior: ws,
                 expression_prior: we,
-                jaw_outline: false,
+                jaw_outline: std::env::var("JAW").is_ok(),
                 ..Default::default()
             };
             Box::new(move |p| {
                 let f = m.fit(p, &fo).unwrap();
-                (f.identity_weights, f.expression_weights, f.camera, f.fitted_landmarks)
+                (
+                    f.identity_weights,
+                    f.expression_weights,
+                    f.camera,
+                    f.fitted_landmarks,
+                )
             })
         }
         _ => {
@@ -85,12 +91,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 noise_iod: noise,
                 identity_prior: ws,
                 expression_prior: we,
-                jaw_outline: false,
+                jaw_outline: std::env::var("JAW").is_ok(),
                 ..Default::default()
             };
             Box::new(move |p| {
                 let f = m.fit(p, &fo).unwrap();
-                (f.identity_weights, f.expression_weights, f.camera, f.fitted_landmarks)
+                (
+                    f.identity_weights,
+                    f.expression_weights,
+                    f.camera,
+                    f.fitted_landmarks,
+                )
             })
         }
     };
@@ -110,7 +121,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         nme.push(err);
         let x = train.try_landmarks(&a, &b)?;
         let t = db.landmarks(face.identity, face.expression);
-        let iod3 = (0..3).map(|c| (t[36][c] - t[45][c]).powi(2)).sum::<f64>().sqrt();
+        let iod3 = (0..3)
+            .map(|c| (t[36][c] - t[45][c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let d: f64 = x
             .iter()
             .zip(t)

@@ -26,10 +26,14 @@
 //! | bilinear, 40, `w_id` 0.3 / 10 | 0.0156 / 0.0183 | 0.103 / 0.072 | 2.72° / 2.06° | |
 //! | bilinear, 40, `r_exp` 10 | 0.0167 | 0.085 | 2.54° | 6.3 |
 //! | bilinear, 40, 10 sweeps | 0.0159 | 0.085 | 2.27° | 16.5 |
-//! | **bilinear, 40 × 20, `w_id` 3, 6 sweeps (default)** | 0.0169 | 0.074 | 2.09° | 9.6 |
+//! | bilinear, 40 × 20, `w_id` 3, 6 sweeps | 0.0169 | 0.074 | 2.09° | 9.6 |
+//! | same, jaw outline on | 0.0168 | 0.072 | 2.15° | 12.6 |
+//! | **bilinear, 40 × 10, `w_id` 3, 6 sweeps, jaw outline on (default)** | 0.0176 | 0.077 | 2.25° | 5.1 |
 //!
 //! Components / ranks: 40 (more gain little in 3D and cost time; fewer lose
-//! 3D accuracy). Prior weights: 3 (1 fits the noise, 10 under-fits the 2D
+//! 3D accuracy); the expression rank 10 of the template's 20 (as
+//! FaceWarehouse kept 25 of its 47): 7 % more 3D error than full rank at 40 %
+//! of the time. Prior weights: 3 (1 fits the noise, 10 under-fits the 2D
 //! landmarks for little 3D gain). The expression prior weight 1 (0.3 and 3
 //! measured within ±4 %). Six iterations.
 //!

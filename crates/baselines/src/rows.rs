@@ -45,8 +45,7 @@ impl Rows {
         let mut vertices = lm.to_vec();
         let mut strips = vec![Vec::new(); JAW_POINTS];
         if jaw_outline {
-            let cands =
-                bilinear::contour::build_strips(&mean, lm, iod, &BasisOptions::default());
+            let cands = bilinear::contour::build_strips(&mean, lm, iod, &BasisOptions::default());
             for (j, cands) in cands.into_iter().enumerate() {
                 if cands.is_empty() {
                     continue;
@@ -88,6 +87,13 @@ impl Rows {
     #[must_use]
     pub fn has_jaw_outline(&self) -> bool {
         self.strips.iter().any(|s| !s.is_empty())
+    }
+
+    /// The candidate rows of jaw point `j` (its own row first; empty when it
+    /// has no strip or `j ≥ 17`).
+    #[must_use]
+    pub fn strip(&self, j: usize) -> &[usize] {
+        self.strips.get(j).map_or(&[], Vec::as_slice)
     }
 
     /// The 3D outer inter-ocular distance of the template's mean neutral face.

@@ -48,7 +48,9 @@ pub fn scaled_orthographic(x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) ->
         .iter()
         .fold(Vector3::zeros(), |a, p| a + Vector3::from(*p))
         / n;
-    let bm = points.iter().fold([0.0; 2], |a, p| [a[0] + p[0], a[1] + p[1]]);
+    let bm = points
+        .iter()
+        .fold([0.0; 2], |a, p| [a[0] + p[0], a[1] + p[1]]);
     let bm = [bm[0] / n, bm[1] / n];
     let mut sxx = Matrix3::<f64>::zeros();
     let mut sbx = [Vector3::<f64>::zeros(); 2];
@@ -99,12 +101,7 @@ pub fn scaled_orthographic(x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) ->
 /// The design matrix of a linear model part under a scaled orthographic
 /// camera: row `2j + i` of column k is `(∂π/∂X)_i · col_k[corr_j]`, where
 /// `cols` holds the columns at every row (`k·3S + 3·row + c`).
-pub(crate) fn design(
-    camera: &Camera,
-    cols: &[f64],
-    s3: usize,
-    corr: &[usize; K],
-) -> DMatrix<f64> {
+pub(crate) fn design(camera: &Camera, cols: &[f64], s3: usize, corr: &[usize; K]) -> DMatrix<f64> {
     let count = cols.len() / s3.max(1);
     let jac = camera.jacobian([0.0; 3]);
     DMatrix::from_fn(2 * K, count, |row, k| {
@@ -140,7 +137,9 @@ pub(crate) fn ridge(
 ) -> Option<Vec<f64>> {
     let (m, rhs) = normal_equations(a, y, lambda, mu);
     let w = m.cholesky()?.solve(&rhs);
-    w.iter().all(|v| v.is_finite()).then(|| w.as_slice().to_vec())
+    w.iter()
+        .all(|v| v.is_finite())
+        .then(|| w.as_slice().to_vec())
 }
 
 fn normal_equations(
@@ -270,9 +269,16 @@ fn bounded(
         let sub = DMatrix::from_fn(open.len(), open.len(), |i, j| sm[(open[i], open[j])]);
         let rhs = DVector::from_fn(open.len(), |i, _| {
             let k = open[i];
-            h[k] - (0..nb).filter(|&l| fixed[l]).map(|l| sm[(k, l)] * lb[l]).sum::<f64>()
+            h[k] - (0..nb)
+                .filter(|&l| fixed[l])
+                .map(|l| sm[(k, l)] * lb[l])
+                .sum::<f64>()
         });
-        let sol = if open.is_empty() { DVector::zeros(0) } else { sub.cholesky()?.solve(&rhs) };
+        let sol = if open.is_empty() {
+            DVector::zeros(0)
+        } else {
+            sub.cholesky()?.solve(&rhs)
+        };
         let mut broke = false;
         for (i, &k) in open.iter().enumerate() {
             wb[k] = sol[i];
@@ -354,7 +360,11 @@ mod tests {
         let x: Vec<[f64; 3]> = (0..30)
             .map(|k| {
                 let t = f64::from(k);
-                [0.05 * (t * 0.7).sin(), 0.04 * (t * 1.3).cos(), 0.03 * (t * 0.37).sin()]
+                [
+                    0.05 * (t * 0.7).sin(),
+                    0.04 * (t * 1.3).cos(),
+                    0.03 * (t * 0.37).sin(),
+                ]
             })
             .collect();
         let b: Vec<[f64; 2]> = x.iter().map(|p| truth.project(*p)).collect();
@@ -373,7 +383,10 @@ mod tests {
         let y = &a * DVector::from_vec(vec![0.5, 2.0]);
         let lower = [f64::NEG_INFINITY, 0.0];
         let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower).unwrap();
-        assert!((w[0] - 0.5).abs() < 1e-6 && (w[1] - 2.0).abs() < 1e-6, "{w:?}");
+        assert!(
+            (w[0] - 0.5).abs() < 1e-6 && (w[1] - 2.0).abs() < 1e-6,
+            "{w:?}"
+        );
         let y = &a * DVector::from_vec(vec![2.0, -1.0]);
         let w = bounded(&a, &y, &[0.0, 0.0], &[0.0, 0.0], &lower).unwrap();
         assert_eq!(w[1], 0.0);

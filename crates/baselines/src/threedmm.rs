@@ -16,8 +16,8 @@
 //! Face Model's). The expression part is the template's mean blendshape deltas
 //! (eos's blendshapes), with weights `β_e ≥ 0`.
 //!
-//! In the template's weights the face is `α = 1/n + U_r c/√(n−1)` (summing to
-//! 1) and `β₀ = 1 − Σ_{e≥1} β_e`: the template blend `Σ α_i β_e V_{i,e}` equals
+//! In the template's weights the face is `α = 1/n + U_r c/√(n−1)` (which sums
+//! to one) and `β₀ = 1 − Σ_{e≥1} β_e`: the template blend `Σ α_i β_e V_{i,e}` equals
 //! `S(c, β)` when the template's expression deltas do not depend on the
 //! identity (the default template's, see `bilinear::basis`); otherwise it
 //! differs by the identity-dependent part of the deltas.
@@ -182,7 +182,10 @@ impl MorphableModel {
     /// [`BaselineError::DegenerateTemplate`] when the template has fewer than
     /// two identities, its neutral faces do not vary or its mean face has no
     /// inter-ocular distance.
-    pub fn try_from_template(db: &TemplateDb, options: &ModelOptions) -> Result<Self, BaselineError> {
+    pub fn try_from_template(
+        db: &TemplateDb,
+        options: &ModelOptions,
+    ) -> Result<Self, BaselineError> {
         if options.components == 0 {
             return Err(BaselineError::InvalidModelOptions(
                 "components must be ≥ 1".into(),
@@ -217,7 +220,9 @@ impl MorphableModel {
         drop(d);
         let total: f64 = values.iter().map(|v| v.max(0.0)).sum();
         if !(total > 0.0 && total.is_finite()) {
-            return Err(degenerate("the neutral faces are the same for every identity".into()));
+            return Err(degenerate(
+                "the neutral faces are the same for every identity".into(),
+            ));
         }
         // The centred Gram matrix has 1 in its null space: n − 1 components.
         let sigma: Vec<f64> = values[..n - 1]
@@ -349,7 +354,9 @@ impl MorphableModel {
         check("expression", beta, self.expressions - 1)?;
         let mut x = vec![0.0; self.mean.len()];
         self.evaluate(c, beta, &mut x);
-        Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
+        Ok(std::array::from_fn(|j| {
+            [x[3 * j], x[3 * j + 1], x[3 * j + 2]]
+        }))
     }
 
     /// Fits the model to 68 landmarks (pixels, x right, y down, iBUG order):
@@ -358,7 +365,11 @@ impl MorphableModel {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`]; [`BaselineError::DegenerateLandmarks`]
     /// for non-finite points, coincident eye corners or points with no extent.
-    pub fn fit(&self, points: &[[f64; 2]; K], options: &FitOptions) -> Result<MorphableFit, BaselineError> {
+    pub fn fit(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+    ) -> Result<MorphableFit, BaselineError> {
         options.validate()?;
         let iod = solve::inter_ocular(points)?;
         let (r, nb, s3) = (self.components(), self.expressions - 1, self.mean.len());
@@ -410,11 +421,21 @@ impl MorphableModel {
             c = w[..r].to_vec();
             beta = w[r..].to_vec();
             self.evaluate(&c, &beta, &mut x);
-            bilinear::camera::refine_pose(&mut camera, &at_rows(&x, &corr), points, options.camera_steps);
+            bilinear::camera::refine_pose(
+                &mut camera,
+                &at_rows(&x, &corr),
+                points,
+                options.camera_steps,
+            );
         }
         if jaw {
             self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
-            bilinear::camera::refine_pose(&mut camera, &at_rows(&x, &corr), points, options.camera_steps);
+            bilinear::camera::refine_pose(
+                &mut camera,
+                &at_rows(&x, &corr),
+                points,
+                options.camera_steps,
+            );
         }
         history.push(solve::rms(&camera, &x, &corr, points));
         let fitted_landmarks = at_rows(&x, &corr)

@@ -28,7 +28,8 @@
 //! expression `w_exp = U_exp[0, ·]` and the affine camera of that face made a
 //! scaled rotation (the same estimate as [`crate::threedmm`]). Each iteration
 //! 1. re-picks the jaw points on the outline at the current pose
-//!    ([`crate::Rows::pick_jaw`]);
+//!    ([`crate::Rows::pick_jaw`]; in the first three sweeps, where the pose
+//!    settles, and once more at the end);
 //! 2. `w_id` with `w_exp` fixed: the model is linear in `w_id` with columns
 //!    `C ×_exp w_exp`; a regularised linear least-squares solve, together with
 //!    one Gauss–Newton step of the pose ([`crate::solve`]);
@@ -53,6 +54,10 @@ use template::TemplateDb;
 
 const K: usize = LANDMARK_COUNT;
 
+/// Sweeps that re-pick the jaw correspondences (then once more at the end):
+/// the pose settles within the first sweeps.
+const PICKS: usize = 3;
+
 /// Options of [`TuckerModel::try_from_template`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -60,7 +65,8 @@ pub struct ModelOptions {
     /// Identity rank `r_id` of the core (capped at the identities). Default 40:
     /// see the crate docs.
     pub identity_rank: usize,
-    /// Expression rank `r_exp` (capped at the expressions). Default 20.
+    /// Expression rank `r_exp` (capped at the expressions). Default 10: see
+    /// the crate docs.
     pub expression_rank: usize,
     /// Build the jaw outline candidates ([`crate::Rows`]).
     pub jaw_outline: bool,
@@ -70,7 +76,7 @@ impl Default for ModelOptions {
     fn default() -> Self {
         Self {
             identity_rank: 40,
-            expression_rank: 20,
+            expression_rank: 10,
             jaw_outline: true,
         }
     }
@@ -150,7 +156,13 @@ impl ModePrior {
         let (n, r) = (u.nrows() as f64, u.ncols());
         let mean: Vec<f64> = (0..r).map(|k| u.column(k).sum() / n).collect();
         let var: Vec<f64> = (0..r)
-            .map(|k| u.column(k).iter().map(|x| (x - mean[k]).powi(2)).sum::<f64>() / n)
+            .map(|k| {
+                u.column(k)
+                    .iter()
+                    .map(|x| (x - mean[k]).powi(2))
+                    .sum::<f64>()
+                    / n
+            })
             .collect();
         let floor = 1e-9 * var.iter().fold(0.0f64, |a, &b| a.max(b)).max(1e-300);
         Self {
@@ -171,6 +183,9 @@ pub struct TuckerModel {
     u_exp: DMatrix<f64>,
     /// The core at the rows: `core[(k·r_exp + l)·3S + o]`.
     core: Vec<f64>,
+    /// The same, row-major: `core_rows[(row·r_id·r_exp + k·r_exp + l)·3 + c]`
+    /// (one contiguous block per row, for evaluating a few rows).
+    core_rows: Vec<f64>,
     id_prior: ModePrior,
     exp_prior: ModePrior,
 }
@@ -204,7 +219,10 @@ impl TuckerModel {
     /// [`BaselineError::InvalidModelOptions`] for a zero rank;
     /// [`BaselineError::DegenerateTemplate`] when the template has fewer than
     /// two identities, no shape or coincident eye corners.
-    pub fn try_from_template(db: &TemplateDb, options: &ModelOptions) -> Result<Self, BaselineError> {
+    pub fn try_from_template(
+        db: &TemplateDb,
+        options: &ModelOptions,
+    ) -> Result<Self, BaselineError> {
         if options.identity_rank == 0 || options.expression_rank == 0 {
             return Err(BaselineError::InvalidModelOptions(format!(
                 "ranks must be ≥ 1 (identity_rank {}, expression_rank {})",
@@ -245,7 +263,10 @@ impl TuckerModel {
             let cols = DMatrix::from_fn(s3, ne, |o, e| t[(o, e * n + i)]);
             g_exp += cols.tr_mul(&cols);
         }
-        let (r_id, r_exp) = (options.identity_rank.min(n), options.expression_rank.min(ne));
+        let (r_id, r_exp) = (
+            options.identity_rank.min(n),
+            options.expression_rank.min(ne),
+        );
         let (_, v_id) = eigen_descending(g_id);
         let (_, v_exp) = eigen_descending(g_exp);
         let u_id = v_id.columns(0, r_id).into_owned();
@@ -265,8 +286,18 @@ impl TuckerModel {
                 }
             }
         }
+        let entries = r_id * r_exp;
+        let mut core_rows = vec![0.0; core.len()];
+        for q in 0..entries {
+            for r in 0..rows.len() {
+                for c in 0..3 {
+                    core_rows[(r * entries + q) * 3 + c] = core[q * s3 + 3 * r + c];
+                }
+            }
+        }
         Ok(Self {
             template: db.name().to_owned(),
+            core_rows,
             rows,
             id_prior: ModePrior::of(&u_id),
             exp_prior: ModePrior::of(&u_exp),
@@ -339,16 +370,36 @@ impl TuckerModel {
 
     /// The core at the rows `corr` (`3·68` values per entry).
     fn gather(&self, corr: &[usize; K]) -> Vec<f64> {
-        let (s3, t3) = (self.s3(), 3 * K);
+        let t3 = 3 * K;
         let entries = self.identity_rank() * self.expression_rank();
         let mut out = vec![0.0; entries * t3];
-        for q in 0..entries {
-            for (j, &r) in corr.iter().enumerate() {
-                out[q * t3 + 3 * j..q * t3 + 3 * j + 3]
-                    .copy_from_slice(&self.core[q * s3 + 3 * r..q * s3 + 3 * r + 3]);
+        for (j, &r) in corr.iter().enumerate() {
+            let block = &self.core_rows[r * entries * 3..(r + 1) * entries * 3];
+            for q in 0..entries {
+                out[q * t3 + 3 * j..q * t3 + 3 * j + 3].copy_from_slice(&block[3 * q..3 * q + 3]);
             }
         }
         out
+    }
+
+    /// `X(w_id, w_exp)` at the rows `which` into `x` (all rows; the others
+    /// are left as they are).
+    fn evaluate_rows(&self, w_id: &[f64], w_exp: &[f64], which: &[usize], x: &mut [f64]) {
+        let entries = self.identity_rank() * self.expression_rank();
+        let omega: Vec<f64> = w_id
+            .iter()
+            .flat_map(|a| w_exp.iter().map(move |b| a * b))
+            .collect();
+        for &r in which {
+            let block = &self.core_rows[r * entries * 3..(r + 1) * entries * 3];
+            let mut p = [0.0; 3];
+            for (q, &o) in omega.iter().enumerate() {
+                p[0] += o * block[3 * q];
+                p[1] += o * block[3 * q + 1];
+                p[2] += o * block[3 * q + 2];
+            }
+            x[3 * r..3 * r + 3].copy_from_slice(&p);
+        }
     }
 
     /// `Σ_k w_k cols_k`.
@@ -368,8 +419,14 @@ impl TuckerModel {
     pub fn landmarks(&self, w_id: &[f64], w_exp: &[f64]) -> Result<[[f64; 3]; K], BaselineError> {
         check("identity", w_id, self.identity_rank())?;
         check("expression", w_exp, self.expression_rank())?;
-        let x = Self::combine(&self.identity_columns(&self.core, self.s3(), w_exp), w_id, self.s3());
-        Ok(std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]]))
+        let x = Self::combine(
+            &self.identity_columns(&self.core, self.s3(), w_exp),
+            w_id,
+            self.s3(),
+        );
+        Ok(std::array::from_fn(|j| {
+            [x[3 * j], x[3 * j + 1], x[3 * j + 2]]
+        }))
     }
 
     /// Fits the model to 68 landmarks (pixels, x right, y down, iBUG order):
@@ -378,7 +435,11 @@ impl TuckerModel {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`]; [`BaselineError::DegenerateLandmarks`]
     /// for non-finite points, coincident eye corners or points with no extent.
-    pub fn fit(&self, points: &[[f64; 2]; K], options: &FitOptions) -> Result<TuckerFit, BaselineError> {
+    pub fn fit(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+    ) -> Result<TuckerFit, BaselineError> {
         options.validate()?;
         let iod = solve::inter_ocular(points)?;
         let s3 = self.s3();
@@ -419,20 +480,32 @@ impl TuckerModel {
                 + prior(w_id, &self.id_prior, &lambda_id)
                 + prior(w_exp, &self.exp_prior, &lambda_exp)
         };
-        let pick = |camera: &Camera, w_id: &[f64], w_exp: &[f64], corr: &mut [usize; K]| {
-            let full = Self::combine(&self.identity_columns(&self.core, s3, w_exp), w_id, s3);
+        // The jaw pick sees the rows it reads: the jaw landmarks, and the
+        // strips of the jaw points on the side turned away from the camera.
+        let mut full = vec![0.0; s3];
+        let jaw_rows: Vec<usize> = (0..bilinear::contour::JAW_POINTS).collect();
+        let mut pick = |camera: &Camera, w_id: &[f64], w_exp: &[f64], corr: &mut [usize; K]| {
+            self.evaluate_rows(w_id, w_exp, &jaw_rows, &mut full);
+            let view_x = camera.view_direction().x;
+            let far: Vec<usize> = jaw_rows
+                .iter()
+                .filter(|&&j| full[3 * j] * view_x < 0.0)
+                .flat_map(|&j| self.rows.strip(j).iter().skip(1).copied())
+                .collect();
+            self.evaluate_rows(w_id, w_exp, &far, &mut full);
             let before = *corr;
             self.rows.pick_jaw(&full, camera, points, iod, corr);
             *corr != before
         };
         for it in 0..options.iterations {
-            if jaw && pick(&camera, &w_id, &w_exp, &mut corr) {
+            if jaw && it < PICKS && pick(&camera, &w_id, &w_exp, &mut corr) {
                 sub = self.gather(&corr);
                 cols_id = self.identity_columns(&sub, t3, &w_exp);
                 x = Self::combine(&cols_id, &w_id, t3);
             }
             history.push(solve::rms(&camera, &x, &ident, points));
             let (prev_id, prev_exp) = (w_id.clone(), w_exp.clone());
+            let prev_cols = cols_id.clone();
             // Identity with the expression fixed, then expression with the
             // identity fixed, each with a pose step.
             (camera, w_id) = solve::pose_and_part(
@@ -472,7 +545,8 @@ impl TuckerModel {
                     a.iter().zip(b).map(|(p, n)| p + f * (n - p)).collect()
                 };
                 let (e_id, e_exp) = (ext(&prev_id, &w_id), ext(&prev_exp, &w_exp));
-                let e_cols = self.identity_columns(&sub, t3, &e_exp);
+                // The columns are linear in w_exp: extrapolated as well.
+                let e_cols = ext(&prev_cols, &cols_id);
                 let e_x = Self::combine(&e_cols, &e_id, t3);
                 let mut e_camera = camera;
                 bilinear::camera::refine_pose(
@@ -490,7 +564,12 @@ impl TuckerModel {
             sub = self.gather(&corr);
             x = Self::combine(&self.identity_columns(&sub, t3, &w_exp), &w_id, t3);
         }
-        bilinear::camera::refine_pose(&mut camera, &at_rows(&x, &ident), points, options.camera_steps);
+        bilinear::camera::refine_pose(
+            &mut camera,
+            &at_rows(&x, &ident),
+            points,
+            options.camera_steps,
+        );
         history.push(solve::rms(&camera, &x, &ident, points));
         let fitted_landmarks = at_rows(&x, &ident)
             .into_iter()

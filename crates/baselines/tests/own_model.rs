@@ -38,8 +38,9 @@ const NOISE_FREE: f64 = 1e-4;
 #[test]
 fn threedmm_recovers_its_own_faces() {
     let db = generate(&SyntheticSpec::new(40, 8, 11).with_vertices(600));
-    let model = threedmm::MorphableModel::try_from_template(&db, &threedmm::ModelOptions::default())
-        .unwrap();
+    let model =
+        threedmm::MorphableModel::try_from_template(&db, &threedmm::ModelOptions::default())
+            .unwrap();
     let options = threedmm::FitOptions {
         noise_iod: NOISE_FREE,
         iterations: 10,
@@ -47,7 +48,9 @@ fn threedmm_recovers_its_own_faces() {
     };
     let mut rng = SplitMix64::new(5);
     for (yaw, pitch, roll) in [(0.0, 0.0, 0.0), (25.0, -10.0, 6.0), (-40.0, 15.0, -8.0)] {
-        let c: Vec<f64> = (0..model.components()).map(|_| 0.8 * rng.normal()).collect();
+        let c: Vec<f64> = (0..model.components())
+            .map(|_| 0.8 * rng.normal())
+            .collect();
         let mut beta = vec![0.0; model.expression_count() - 1];
         let nb = beta.len();
         beta[rng.index(nb)] = 0.7;
@@ -67,7 +70,8 @@ fn threedmm_recovers_its_own_faces() {
 #[test]
 fn tucker_recovers_its_own_faces() {
     let db = generate(&SyntheticSpec::new(40, 8, 12).with_vertices(600));
-    let model = tucker::TuckerModel::try_from_template(&db, &tucker::ModelOptions::default()).unwrap();
+    let model =
+        tucker::TuckerModel::try_from_template(&db, &tucker::ModelOptions::default()).unwrap();
     let options = tucker::FitOptions {
         noise_iod: NOISE_FREE,
         iterations: 30,
@@ -145,7 +149,10 @@ fn bad_options_and_landmarks_are_refused() {
         expression_prior: f64::INFINITY,
         ..tucker::FitOptions::default()
     };
-    assert!(matches!(t.fit(&points, &o), Err(BaselineError::InvalidFitOptions(_))));
+    assert!(matches!(
+        t.fit(&points, &o),
+        Err(BaselineError::InvalidFitOptions(_))
+    ));
     let mut nan = points;
     nan[3][1] = f64::NAN;
     assert!(matches!(

@@ -317,7 +317,10 @@ mod tests {
             Ok("psks-refine")
         );
         let e = "eos".parse::<Method>().unwrap_err().to_string();
-        assert!(e.contains("eos") && e.contains("3dmm") && e.contains("bilinear"), "{e}");
+        assert!(
+            e.contains("eos") && e.contains("3dmm") && e.contains("bilinear"),
+            "{e}"
+        );
         assert_eq!(FitOptions::default().method.name(), "psks-prior");
     }
 }

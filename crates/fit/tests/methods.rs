@@ -47,10 +47,26 @@ fn every_method_fits_and_records_its_name() {
             assert_eq!(fit.method, *name);
             assert_eq!(fit.version, model::FIT_FORMAT_VERSION);
             assert!(fit.nme > 0.0 && fit.nme < 0.1, "{name}: {}", fit.nme);
-            let details = PsksDetails::of(&fit).unwrap();
-            assert!(!details.path.is_empty());
-            if *name == "psks" {
-                assert!(!details.refined);
+            match *name {
+                "3dmm" => {
+                    let d = fit::method::threedmm::ThreeDmmDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                }
+                "psks-prior" => {
+                    let d = fit::method::psks_prior::PsksPriorDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                }
+                "bilinear" => {
+                    let d = fit::method::bilinear_als::BilinearDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                }
+                _ => {
+                    let details = PsksDetails::of(&fit).unwrap();
+                    assert!(!details.path.is_empty());
+                    if *name == "psks" {
+                        assert!(!details.refined);
+                    }
+                }
             }
             // Deterministic, and what the convenience function gives.
             assert_eq!(untimed(fitter.fit(&face).unwrap()), untimed(fit.clone()));

@@ -7,8 +7,13 @@
 //! `bilinear::contour`. Classical from the start: no PSKS.
 //!
 //! The fit's weights are the template's (`α = 1/n + U_r c/√(n−1)`,
-//! `β₀ = 1 − Σβ`), so the template regenerates it; the `details` are a
-//! [`ThreeDmmDetails`].
+//! `β₀ = 1 − Σβ`), so the template regenerates it. The reported
+//! `fitted_landmarks` (and the Kendall error and NME) are those of the
+//! regenerated mesh, the template blend `Σ α_i β_e V_{i,e}` at the fitted
+//! landmark and jaw vertices: the same as the morphable model's when the
+//! template's expression deltas do not depend on the identity (the default
+//! template), within the identity-dependent part of the deltas otherwise.
+//! The `details` are a [`ThreeDmmDetails`].
 
 use super::FitMethod;
 use super::psks_prior::Jaw;
@@ -81,6 +86,37 @@ pub(crate) fn orthographic_camera(c: &bilinear::Camera) -> model::Camera {
     }
 }
 
+/// The 68 landmarks of the template blend `Σ α_i β_e V_{i,e}` (head frame),
+/// the jaw points 0–16 at `jaw_vertices`.
+fn regenerated_landmarks(
+    db: &TemplateDb,
+    alpha: &[f64],
+    beta: &[f64],
+    jaw_vertices: &[u32],
+) -> Result<Vec<[f64; 3]>, FitError> {
+    use model::FaceModel;
+    let mut x = db.try_landmarks(alpha, beta)?.to_vec();
+    let lm = db.landmark_vertices();
+    for (j, &v) in jaw_vertices.iter().enumerate() {
+        if v == lm[j] {
+            continue;
+        }
+        let mut p = [0.0; 3];
+        for (i, &a) in alpha.iter().enumerate() {
+            for (e, &b) in beta.iter().enumerate() {
+                if a * b != 0.0 {
+                    let q = db.vertices(i, e)[v as usize];
+                    for c in 0..3 {
+                        p[c] += a * b * f64::from(q[c]);
+                    }
+                }
+            }
+        }
+        x[j] = p;
+    }
+    Ok(x)
+}
+
 /// The prepared `3dmm` method.
 #[derive(Debug)]
 pub struct ThreeDmm {
@@ -97,7 +133,8 @@ impl ThreeDmm {
     /// before any face); [`FitError::DegenerateTemplate`] when the template
     /// cannot carry the model.
     pub fn try_new(db: Arc<TemplateDb>, options: &ThreeDmmOptions) -> Result<Self, FitError> {
-        let model = MorphableModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
+        let model =
+            MorphableModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
         let options = ThreeDmmOptions {
             fit: FitOptions {
                 jaw_outline: options.jaw == Jaw::Outline,
@@ -128,8 +165,17 @@ impl FitMethod for ThreeDmm {
             .model
             .fit(&points, &self.options.fit)
             .map_err(baseline_error)?;
+        let fitted_landmarks = regenerated_landmarks(
+            &self.db,
+            &fit.identity_weights,
+            &fit.expression_weights,
+            &fit.jaw_vertices,
+        )?
+        .into_iter()
+        .map(|p| fit.camera.project(p))
+        .collect::<Vec<_>>();
         let t1 = Instant::now();
-        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
+        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fitted_landmarks)?;
         let camera = orthographic_camera(&fit.camera);
         let details = ThreeDmmDetails {
             components: self.model.components(),
@@ -149,7 +195,7 @@ impl FitMethod for ThreeDmm {
             expression_names: self.db.expression_names().to_vec(),
             pose: Pose::of(&camera.rotation),
             camera,
-            fitted_landmarks: fit.fitted_landmarks,
+            fitted_landmarks,
             kendall_error,
             nme,
             timings_ms: Timings {

@@ -26,7 +26,7 @@ pub(crate) fn synthetic_faces(faces: usize) -> Vec<[[f64; 2]; 68]> {
         .collect()
 }
 
-fn read_json(path: &Path) -> Value {
+pub(crate) fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
@@ -43,7 +43,7 @@ fn f64s(v: &Value) -> Vec<f64> {
 /// projected through its `image_from_model`, land on its `fitted_landmarks`
 /// within 0.5 px.
 #[track_caller]
-fn assert_mesh_matches_report(glb: &Path, report: &Value) {
+pub(crate) fn assert_mesh_matches_report(glb: &Path, report: &Value) {
     let m: Vec<Vec<f64>> = report["image_from_model"]
         .as_array()
         .expect("2x4")

@@ -3,6 +3,7 @@
 
 mod util;
 
+mod baselines;
 mod batch;
 mod blender;
 mod classify;
