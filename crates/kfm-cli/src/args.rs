@@ -312,6 +312,41 @@ pub enum EvalCommand {
     /// in perspective, jaw fixed and on the outline); pose error, 3D landmark
     /// error and 2D NME per method, jaw variant and yaw range.
     Holdout(HoldoutArgs),
+    /// The paper's comparison (Tables 2 and 3): every method on the same
+    /// synthetic ground-truth faces (identities held out of the models) and,
+    /// with --real, a folder of landmark files; Kendall error and NME per
+    /// expression group (Annoy, Happy, Surprise, Normal) and pose group
+    /// (|yaw| ≤ 20° / > 20°), time per fit beside the paper's seconds.
+    Compare(CompareArgs),
+}
+
+/// `kfm eval compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Synthetic faces.
+    #[arg(long, default_value_t = 200)]
+    pub faces: usize,
+    /// Identities 0..N of the template are held out of the models and make the faces.
+    #[arg(long, default_value_t = 20)]
+    pub held_out: usize,
+    /// Seed of the synthetic faces.
+    #[arg(long, default_value_t = 2019)]
+    pub seed: u64,
+    /// Methods, comma-separated.
+    #[arg(
+        long,
+        value_name = "A,B",
+        default_value = "psks,psks-prior,3dmm,bilinear"
+    )]
+    pub methods: String,
+    /// A folder of real landmark files (.json, .pts): Kendall error and NME only.
+    #[arg(long, value_name = "DIR")]
+    pub real: Option<PathBuf>,
+    #[command(flatten)]
+    pub template: TemplateArg,
+    /// Print JSON instead of markdown tables.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `kfm eval holdout`.

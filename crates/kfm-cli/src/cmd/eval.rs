@@ -1,4 +1,4 @@
-//! `kfm eval synthetic | holdout`: accuracy on ground truth.
+//! `kfm eval synthetic | holdout` (and `compare`, in `compare.rs`): accuracy on ground truth.
 
 use crate::args::{EvalCommand, HoldoutArgs};
 use crate::error::{CliError, CliResult};
@@ -12,6 +12,7 @@ const MAX_FACES: usize = 100_000;
 pub fn run(command: EvalCommand) -> CliResult<()> {
     match command {
         EvalCommand::Holdout(args) => holdout(&args),
+        EvalCommand::Compare(args) => super::compare::run(&args),
         EvalCommand::Synthetic {
             faces,
             noise,

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 mod classify;
+mod compare;
 mod distance;
 mod eval;
 mod fit;

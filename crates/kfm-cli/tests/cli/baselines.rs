@@ -86,3 +86,68 @@ fn help_lists_the_baselines() {
         assert!(out.contains(method), "--help lacks {method}: {out}");
     }
 }
+
+#[test]
+fn eval_compare_scores_every_method_and_refuses_bad_options() {
+    let dir = Dir::new();
+    dir.write("real/a.json", json_points(&synthetic_faces(1)[0]));
+    let out = dir
+        .kfm(&[
+            "eval",
+            "compare",
+            "-t",
+            TEMPLATE,
+            "--faces",
+            "6",
+            "--held-out",
+            "3",
+            "--methods",
+            "psks,3dmm,bilinear",
+            "--real",
+            "real",
+            "--json",
+        ])
+        .ok();
+    let report: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let methods = report["methods"].as_array().expect("methods");
+    assert_eq!(methods.len(), 3);
+    for m in methods {
+        let all = &m["groups"]["synthetic"]["all"];
+        assert_eq!(all["faces"], 6, "{m}");
+        assert!(all["kendall_error"].as_f64().expect("kendall") > 0.0);
+        assert_eq!(m["groups"]["real"]["all"]["faces"], 1, "{m}");
+        assert!(m["paper_seconds"].is_array(), "{m}");
+    }
+    // Seeded: the accuracy is the same on a rerun.
+    let again: serde_json::Value = serde_json::from_str(
+        &dir.kfm(&[
+            "eval",
+            "compare",
+            "-t",
+            TEMPLATE,
+            "--faces",
+            "6",
+            "--held-out",
+            "3",
+            "--methods",
+            "psks,3dmm,bilinear",
+            "--real",
+            "real",
+            "--json",
+        ])
+        .ok(),
+    )
+    .expect("JSON");
+    for (a, b) in methods
+        .iter()
+        .zip(again["methods"].as_array().expect("methods"))
+    {
+        assert_eq!(a["groups"], b["groups"]);
+    }
+    dir.kfm(&["eval", "compare", "-t", TEMPLATE, "--held-out", "0"])
+        .bad_input(&["--held-out"]);
+    dir.kfm(&["eval", "compare", "-t", TEMPLATE, "--methods", "eos"])
+        .bad_input(&["eos"]);
+    dir.kfm(&["eval", "compare", "-t", TEMPLATE, "--real", "nowhere"])
+        .bad_input(&["nowhere"]);
+}
