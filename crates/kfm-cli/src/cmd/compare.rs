@@ -1,5 +1,6 @@
 //! `kfm eval compare`: every method on the same faces, as the paper's Tables
-//! 2 and 3 — Kendall error (kfm's, full Procrustes in 2D) and NME per
+//! 2 and 3 — Kendall error (kfm's, full Procrustes in 2D, and the paper's
+//! Eq. 15 on its nose-frame DLM) and NME per
 //! expression group and pose group, and the time per fit beside the paper's
 //! seconds.
 //!
@@ -73,7 +74,10 @@ fn pose_group(yaw_deg: f64) -> &'static str {
 #[derive(Debug, Clone, serde::Serialize)]
 struct Cell {
     faces: usize,
+    /// kfm's Kendall error (full Procrustes distance in 2D).
     kendall_error: f64,
+    /// The paper's Eq. 15 on its own DLM (nose-frame, Eqs. 11–14).
+    kendall_error_paper: f64,
     nme: f64,
     pose_error_deg: Option<f64>,
 }
@@ -81,6 +85,7 @@ struct Cell {
 #[derive(Debug, Default)]
 struct Acc {
     kendall: Vec<f64>,
+    paper: Vec<f64>,
     nme: Vec<f64>,
     pose: Vec<f64>,
 }
@@ -93,6 +98,7 @@ impl Acc {
         Cell {
             faces: self.kendall.len(),
             kendall_error: self.kendall.iter().sum::<f64>() / n,
+            kendall_error_paper: self.paper.iter().sum::<f64>() / n,
             nme: self.nme.iter().sum::<f64>() / n,
             pose_error_deg: pose.get(pose.len() / 2).copied(),
         }
@@ -189,13 +195,14 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
         );
         let mut groups: BTreeMap<String, BTreeMap<String, Acc>> = BTreeMap::new();
         let mut seconds = 0.0;
-        let mut add = |set: &str, group: &str, k: f64, n: f64, p: Option<f64>| {
+        let mut add = |set: &str, group: &str, k: [f64; 2], n: f64, p: Option<f64>| {
             let acc = groups
                 .entry(set.to_owned())
                 .or_default()
                 .entry(group.to_owned())
                 .or_default();
-            acc.kendall.push(k);
+            acc.kendall.push(k[0]);
+            acc.paper.push(k[1]);
             acc.nme.push(n);
             acc.pose.extend(p);
         };
@@ -210,12 +217,20 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
             let err = kfm::model::rotation_angle_between(&fit.camera.rotation, &face.rotation)
                 .to_degrees();
             let (yaw, _, _) = kfm::model::yaw_pitch_roll(&face.rotation);
+            let paper = paper_kendall_error(&landmarks, &fit.fitted_landmarks)
+                .map_err(|e| CliError::failure(anyhow!("{name}: synthetic face: {e}")))?;
             for group in [
                 "all",
                 expression_group(&names[face.expression]),
                 pose_group(yaw.to_degrees()),
             ] {
-                add("synthetic", group, fit.kendall_error, fit.nme, Some(err));
+                add(
+                    "synthetic",
+                    group,
+                    [fit.kendall_error, paper],
+                    fit.nme,
+                    Some(err),
+                );
             }
             bar.inc(1);
         }
@@ -225,8 +240,10 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
                 .fit(landmarks)
                 .map_err(|e| CliError::input(anyhow!("{}: {name}: {e}", path.display())))?;
             seconds += t.elapsed().as_secs_f64();
+            let paper = paper_kendall_error(landmarks, &fit.fitted_landmarks)
+                .map_err(|e| CliError::input(anyhow!("{}: {name}: {e}", path.display())))?;
             for group in ["all", pose_group(fit.pose.yaw_deg)] {
-                add("real", group, fit.kendall_error, fit.nme, None);
+                add("real", group, [fit.kendall_error, paper], fit.nme, None);
             }
             bar.inc(1);
         }
@@ -254,6 +271,21 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
     } else {
         crate::out::print(&markdown(&report))
     }
+}
+
+/// The paper's Kendall error (Eq. 15 on its nose-frame DLMs, Eqs. 11–14)
+/// between the input and the fitted landmarks.
+fn paper_kendall_error(
+    input: &kfm::dlm::Landmarks,
+    fitted: &[[f64; 2]],
+) -> Result<f64, kfm::dlm::DlmError> {
+    use kfm::dlm::{Dlm2, DlmVariant};
+    let points: Vec<_> = fitted
+        .iter()
+        .map(|p| kfm::kendall_core::Point::<2>::new(p[0], p[1]))
+        .collect();
+    let a = Dlm2::try_from_landmarks(input, DlmVariant::Paper)?;
+    a.try_distance(&Dlm2::try_new(&points, DlmVariant::Paper)?)
 }
 
 /// The landmark files of a folder (`.json`, `.pts`), sorted by name.
@@ -325,6 +357,25 @@ fn markdown(r: &Report) -> String {
                 "| {} | paper (JAFFE A/H/S/N; LFW1/2; Helen1/2) | {} | {} | {} | {} | – | {} / {} | {} / {} | – |",
                 m.method, v[0], v[1], v[2], v[3], v[4], v[6], v[5], v[7]
             );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nThe paper's Kendall error (Eq. 15 on its nose-frame DLM, mean) per group\n"
+    );
+    let _ = writeln!(s, "| method | data | {} |", cols.join(" | "));
+    let _ = writeln!(s, "|---|---|{}", "---|".repeat(cols.len()));
+    for m in &r.methods {
+        for (set, groups) in &m.groups {
+            let cells: Vec<String> = cols
+                .iter()
+                .map(|c| {
+                    groups.get(*c).map_or("–".to_owned(), |g| {
+                        format!("{:.4}", g.kendall_error_paper)
+                    })
+                })
+                .collect();
+            let _ = writeln!(s, "| {} | {set} | {} |", m.method, cells.join(" | "));
         }
     }
     let _ = writeln!(
