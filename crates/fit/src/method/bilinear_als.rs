@@ -12,9 +12,9 @@
 
 use super::FitMethod;
 use super::psks_prior::Jaw;
-use super::threedmm::{baseline_error, orthographic_camera};
+use super::threedmm::{BaselineResult, baseline_error};
 use baselines::tucker::{FitOptions, ModelOptions, TuckerModel};
-use model::{FIT_FORMAT_VERSION, Fit, FitError, Pose, Timings};
+use model::{Fit, FitError};
 use std::sync::Arc;
 use std::time::Instant;
 use template::TemplateDb;
@@ -105,9 +105,6 @@ impl FitMethod for BilinearAls {
             .model
             .fit(&points, &self.options.fit)
             .map_err(baseline_error)?;
-        let t1 = Instant::now();
-        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
-        let camera = orthographic_camera(&fit.camera);
         let details = BilinearDetails {
             ranks: [self.model.identity_rank(), self.model.expression_rank()],
             identity_coefficients: fit.identity_coefficients,
@@ -116,26 +113,18 @@ impl FitMethod for BilinearAls {
             jaw_vertices: fit.jaw_vertices,
             residual_history: fit.rms_history,
         };
-        let ms = (t1 - t0).as_secs_f64() * 1e3;
-        Ok(Fit {
-            version: FIT_FORMAT_VERSION,
-            method: self.name().to_owned(),
-            template: self.db.name().to_owned(),
+        BaselineResult {
+            name: self.name(),
+            db: &self.db,
+            points: &points,
+            camera: &fit.camera,
             identity_weights: fit.identity_weights,
             expression_weights: fit.expression_weights,
-            identity_names: self.db.identity_names().to_vec(),
-            expression_names: self.db.expression_names().to_vec(),
-            pose: Pose::of(&camera.rotation),
-            camera,
             fitted_landmarks: fit.fitted_landmarks,
-            kendall_error,
-            nme,
-            timings_ms: Timings {
-                total: ms,
-                stages: [("als".to_owned(), ms)].into_iter().collect(),
-            },
             // A derived Serialize of plain fields into a Value cannot fail.
             details: serde_json::to_value(details).unwrap_or_default(),
-        })
+            stage: ("als", t0.elapsed().as_secs_f64() * 1e3),
+        }
+        .into_fit()
     }
 }

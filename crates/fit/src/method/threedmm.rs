@@ -86,6 +86,51 @@ pub(crate) fn orthographic_camera(c: &bilinear::Camera) -> model::Camera {
     }
 }
 
+/// What a baseline's fit becomes as the method-neutral [`Fit`].
+pub(crate) struct BaselineResult<'a> {
+    pub name: &'a str,
+    pub db: &'a TemplateDb,
+    pub points: &'a [[f64; 2]; 68],
+    pub camera: &'a bilinear::Camera,
+    pub identity_weights: Vec<f64>,
+    pub expression_weights: Vec<f64>,
+    pub fitted_landmarks: Vec<[f64; 2]>,
+    /// The method's record (`Fit::details`).
+    pub details: serde_json::Value,
+    /// The fit's name for its one timed stage, and the milliseconds.
+    pub stage: (&'static str, f64),
+}
+
+impl BaselineResult<'_> {
+    /// The [`Fit`]: metrics of `fitted_landmarks` against `points`, the
+    /// camera as a [`model::Camera`], the template's names.
+    pub(crate) fn into_fit(self) -> Result<Fit, FitError> {
+        let (kendall_error, nme) =
+            model::metrics::landmark_errors(self.points, &self.fitted_landmarks)?;
+        let camera = orthographic_camera(self.camera);
+        let (stage, ms) = self.stage;
+        Ok(Fit {
+            version: FIT_FORMAT_VERSION,
+            method: self.name.to_owned(),
+            template: self.db.name().to_owned(),
+            identity_weights: self.identity_weights,
+            expression_weights: self.expression_weights,
+            identity_names: self.db.identity_names().to_vec(),
+            expression_names: self.db.expression_names().to_vec(),
+            pose: Pose::of(&camera.rotation),
+            camera,
+            fitted_landmarks: self.fitted_landmarks,
+            kendall_error,
+            nme,
+            timings_ms: Timings {
+                total: ms,
+                stages: [(stage.to_owned(), ms)].into_iter().collect(),
+            },
+            details: self.details,
+        })
+    }
+}
+
 /// The 68 landmarks of the template blend `Σ α_i β_e V_{i,e}` (head frame),
 /// the jaw points 0–16 at `jaw_vertices`.
 fn regenerated_landmarks(
@@ -174,9 +219,6 @@ impl FitMethod for ThreeDmm {
         .into_iter()
         .map(|p| fit.camera.project(p))
         .collect::<Vec<_>>();
-        let t1 = Instant::now();
-        let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fitted_landmarks)?;
-        let camera = orthographic_camera(&fit.camera);
         let details = ThreeDmmDetails {
             components: self.model.components(),
             shape_coefficients: fit.shape_coefficients,
@@ -184,26 +226,18 @@ impl FitMethod for ThreeDmm {
             jaw_vertices: fit.jaw_vertices,
             residual_history: fit.rms_history,
         };
-        let ms = (t1 - t0).as_secs_f64() * 1e3;
-        Ok(Fit {
-            version: FIT_FORMAT_VERSION,
-            method: self.name().to_owned(),
-            template: self.db.name().to_owned(),
+        BaselineResult {
+            name: self.name(),
+            db: &self.db,
+            points: &points,
+            camera: &fit.camera,
             identity_weights: fit.identity_weights,
             expression_weights: fit.expression_weights,
-            identity_names: self.db.identity_names().to_vec(),
-            expression_names: self.db.expression_names().to_vec(),
-            pose: Pose::of(&camera.rotation),
-            camera,
             fitted_landmarks,
-            kendall_error,
-            nme,
-            timings_ms: Timings {
-                total: ms,
-                stages: [("3dmm_fit".to_owned(), ms)].into_iter().collect(),
-            },
             // A derived Serialize of plain fields into a Value cannot fail.
             details: serde_json::to_value(details).unwrap_or_default(),
-        })
+            stage: ("3dmm_fit", t0.elapsed().as_secs_f64() * 1e3),
+        }
+        .into_fit()
     }
 }
