@@ -6,9 +6,11 @@
 //! The model is built from the first 130 identities of the template; the
 //! faces are identities 130–149 wearing random template expressions at
 //! |yaw| ≤ 60°, |pitch|, |roll| ≤ 30°, with 1.5 % IOD landmark noise (fixed
-//! jaw vertices), seed 3. Options from the environment: `COMPONENTS`
-//! (3dmm) or `RID`/`REXP` (bilinear), `W_SHAPE`/`W_EXPR` (prior weights),
-//! `ITER`, `NOISE` (the prior's σ, IOD). Prints the median 2D NME, the median
+//! jaw vertices), seed 3. Options from the environment (unset: the
+//! library's defaults): `COMPONENTS` (3dmm) or `RID`/`REXP` (bilinear),
+//! `W_SHAPE`/`W_EXPR` (prior weights), `ITER`, `NOISE` (the prior's σ, IOD),
+//! `JAW=1` (fit the jaw outline; off by default here, the faces' jaw points
+//! are fixed vertices). Prints the median 2D NME, the median
 //! 3D landmark error / IOD (the regenerated template blend against the true
 //! landmarks, head frame), the median pose error and the mean time per fit.
 #![allow(clippy::unwrap_used, clippy::print_stdout)]
@@ -47,7 +49,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let truth = psks::eval::ground_truth_faces(&db, 130..150, &o);
     let iter = env("ITER", 6usize);
     let noise = env("NOISE", 0.01f64);
-    let (ws, we) = (env("W_SHAPE", 1.0f64), env("W_EXPR", 1.0f64));
+    // Unset options are the library's defaults.
+    let (ws, we) = if method == "3dmm" {
+        let d = threedmm::FitOptions::default();
+        (
+            env("W_SHAPE", d.shape_prior),
+            env("W_EXPR", d.expression_prior),
+        )
+    } else {
+        let d = tucker::FitOptions::default();
+        (
+            env("W_SHAPE", d.identity_prior),
+            env("W_EXPR", d.expression_prior),
+        )
+    };
     type FitFn<'a> =
         Box<dyn Fn(&[[f64; 2]; 68]) -> (Vec<f64>, Vec<f64>, bilinear::Camera, Vec<[f64; 2]>) + 'a>;
     let fit: FitFn<'_> = match method {
@@ -55,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let m = threedmm::MorphableModel::try_from_template(
                 &train,
                 &threedmm::ModelOptions {
-                    components: env("COMPONENTS", 40),
+                    components: env("COMPONENTS", threedmm::ModelOptions::default().components),
                     jaw_outline: true,
                 },
             )?;
@@ -81,8 +96,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let m = tucker::TuckerModel::try_from_template(
                 &train,
                 &tucker::ModelOptions {
-                    identity_rank: env("RID", 40),
-                    expression_rank: env("REXP", 20),
+                    identity_rank: env("RID", tucker::ModelOptions::default().identity_rank),
+                    expression_rank: env("REXP", tucker::ModelOptions::default().expression_rank),
                     jaw_outline: true,
                 },
             )?;

@@ -11,7 +11,8 @@
 //! fits 200 faces of the other 20 (random template expressions, |yaw| ≤ 60°,
 //! |pitch|, |roll| ≤ 30°, 1.5 % IOD noise, fixed jaw, seed 3); medians
 //! (2D NME; 3D landmark error / IOD of the regenerated template blend, head
-//! frame; pose error), measured under load (2 shared cores):
+//! frame; pose error), measured under load (2 shared cores); the bold rows
+//! are the defaults (`… tune -- CACHE 3dmm 200`; `JAW=1 … bilinear 200`):
 //!
 //! | method, options | NME | 3D / IOD | pose | ms/fit |
 //! |---|---|---|---|---|
