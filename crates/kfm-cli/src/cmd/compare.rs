@@ -318,89 +318,88 @@ fn read_folder(dir: &std::path::Path) -> CliResult<Vec<(std::path::PathBuf, kfm:
         .collect()
 }
 
+/// The group columns of the markdown tables.
+const COLUMNS: [&str; 8] = [
+    "Annoy",
+    "Happy",
+    "Surprise",
+    "Normal",
+    "other",
+    "|yaw| ≤ 20°",
+    "|yaw| > 20°",
+    "all",
+];
+
+/// One markdown table: a row per method and data set, a cell per group
+/// (`–` where the group is empty), `paper` an extra row per method.
+fn group_table(
+    s: &mut String,
+    title: &str,
+    r: &Report,
+    cell: &dyn Fn(&Cell) -> String,
+    paper: &dyn Fn(&MethodReport) -> Option<String>,
+) {
+    use std::fmt::Write as _;
+    let _ = writeln!(s, "{title}\n");
+    let _ = writeln!(s, "| method | data | {} |", COLUMNS.join(" | "));
+    let _ = writeln!(s, "|---|---|{}", "---|".repeat(COLUMNS.len()));
+    for m in &r.methods {
+        for (set, groups) in &m.groups {
+            let cells: Vec<String> = COLUMNS
+                .iter()
+                .map(|c| groups.get(*c).map_or("–".to_owned(), cell))
+                .collect();
+            let _ = writeln!(s, "| {} | {set} | {} |", m.method, cells.join(" | "));
+        }
+        if let Some(row) = paper(m) {
+            let _ = writeln!(s, "{row}");
+        }
+    }
+    let _ = writeln!(s);
+}
+
 fn markdown(r: &Report) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let cols = [
-        "Annoy",
-        "Happy",
-        "Surprise",
-        "Normal",
-        "other",
-        "|yaw| ≤ 20°",
-        "|yaw| > 20°",
-        "all",
-    ];
-    let _ = writeln!(
-        s,
-        "Kendall error (mean) per group — {} synthetic faces of {} (seed {}), {} real\n",
+    let title = format!(
+        "Kendall error (mean) per group — {} synthetic faces of {} (seed {}), {} real",
         r.synthetic_faces, r.template, r.seed, r.real_faces
     );
-    let _ = writeln!(s, "| method | data | {} |", cols.join(" | "));
-    let _ = writeln!(s, "|---|---|{}", "---|".repeat(cols.len()));
-    for m in &r.methods {
-        for (set, groups) in &m.groups {
-            let cells: Vec<String> = cols
-                .iter()
-                .map(|c| {
-                    groups.get(*c).map_or("–".to_owned(), |g| {
-                        format!("{:.4} ({})", g.kendall_error, g.faces)
-                    })
-                })
-                .collect();
-            let _ = writeln!(s, "| {} | {set} | {} |", m.method, cells.join(" | "));
-        }
-        if let Some(p) = m.paper_kendall {
+    let paper_row = |m: &MethodReport| {
+        m.paper_kendall.map(|p| {
             let v: Vec<String> = p.iter().map(|x| format!("{x:.4}")).collect();
-            let _ = writeln!(
-                s,
+            format!(
                 "| {} | paper (JAFFE A/H/S/N; LFW1/2; Helen1/2) | {} | {} | {} | {} | – | {} / {} | {} / {} | – |",
                 m.method, v[0], v[1], v[2], v[3], v[4], v[6], v[5], v[7]
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        "\nThe paper's Kendall error (Eq. 15 on its nose-frame DLM, mean) per group\n"
+            )
+        })
+    };
+    let none = |_: &MethodReport| None;
+    group_table(
+        &mut s,
+        &title,
+        r,
+        &|g| format!("{:.4} ({})", g.kendall_error, g.faces),
+        &paper_row,
     );
-    let _ = writeln!(s, "| method | data | {} |", cols.join(" | "));
-    let _ = writeln!(s, "|---|---|{}", "---|".repeat(cols.len()));
-    for m in &r.methods {
-        for (set, groups) in &m.groups {
-            let cells: Vec<String> = cols
-                .iter()
-                .map(|c| {
-                    groups.get(*c).map_or("–".to_owned(), |g| {
-                        format!("{:.4}", g.kendall_error_paper)
-                    })
-                })
-                .collect();
-            let _ = writeln!(s, "| {} | {set} | {} |", m.method, cells.join(" | "));
-        }
-    }
-    let _ = writeln!(
-        s,
-        "\nNME (mean) and pose error (median, synthetic) per group\n"
+    group_table(
+        &mut s,
+        "The paper's Kendall error (Eq. 15 on its nose-frame DLM, mean) per group",
+        r,
+        &|g| format!("{:.4}", g.kendall_error_paper),
+        &none,
     );
-    let _ = writeln!(s, "| method | data | {} |", cols.join(" | "));
-    let _ = writeln!(s, "|---|---|{}", "---|".repeat(cols.len()));
-    for m in &r.methods {
-        for (set, groups) in &m.groups {
-            let cells: Vec<String> = cols
-                .iter()
-                .map(|c| {
-                    groups
-                        .get(*c)
-                        .map_or("–".to_owned(), |g| match g.pose_error_deg {
-                            Some(p) => format!("{:.4} / {p:.2}°", g.nme),
-                            None => format!("{:.4}", g.nme),
-                        })
-                })
-                .collect();
-            let _ = writeln!(s, "| {} | {set} | {} |", m.method, cells.join(" | "));
-        }
-    }
-    let _ = writeln!(s, "\nTime per fit (Table 2)\n");
+    group_table(
+        &mut s,
+        "NME (mean) and pose error (median, synthetic) per group",
+        r,
+        &|g| match g.pose_error_deg {
+            Some(p) => format!("{:.4} / {p:.2}°", g.nme),
+            None => format!("{:.4}", g.nme),
+        },
+        &none,
+    );
+    let _ = writeln!(s, "Time per fit (Table 2)\n");
     let _ = writeln!(
         s,
         "| method | this machine, ms per fit | paper, s per face (JAFFE / LFW / Helen) |"
