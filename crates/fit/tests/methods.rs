@@ -49,14 +49,25 @@ fn every_method_fits_and_records_its_name() {
             assert_eq!(fit.version, model::FIT_FORMAT_VERSION);
             assert!(fit.nme > 0.0 && fit.nme < 0.1, "{name}: {}", fit.nme);
             // Each method's own record in `details`.
-            if *name == "psks-prior" {
-                let details = PsksPriorDetails::of(&fit).unwrap();
-                assert_eq!(details.jaw_vertices.len(), 17);
-                assert!(!details.residual_history.is_empty());
-            } else {
-                let details = PsksDetails::of(&fit).unwrap();
-                assert!(!details.path.is_empty());
-                assert_eq!(details.refined, *name == "psks-refine");
+            match *name {
+                "3dmm" => {
+                    let d = fit::method::threedmm::ThreeDmmDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                }
+                "psks-prior" => {
+                    let d = PsksPriorDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                    assert!(!d.residual_history.is_empty());
+                }
+                "bilinear" => {
+                    let d = fit::method::bilinear_als::BilinearDetails::of(&fit).unwrap();
+                    assert_eq!(d.jaw_vertices.len(), 17);
+                }
+                _ => {
+                    let details = PsksDetails::of(&fit).unwrap();
+                    assert!(!details.path.is_empty());
+                    assert_eq!(details.refined, *name == "psks-refine");
+                }
             }
             // Deterministic, and what the convenience function gives.
             assert_eq!(untimed(fitter.fit(&face).unwrap()), untimed(fit.clone()));
