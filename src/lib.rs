@@ -19,6 +19,7 @@
 //! | [`psks`] | the DLM tensor, the initial search, the path search, the refinement |
 //! | [`fit`](mod@fit) | fitting methods as values: `FitOptions`, `Method`, the owning `Fitter` |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//! | [`track`](mod@track) | video takes: one identity, per-frame pose and expression, smoothed curves (`Tracker`) |
 //! | [`io`] | atomic writes, multi-file commits, bounded reads, output guards, locks |
 //!
 //! `docs/ARCHITECTURE.md` has the data flow and where each kind of change goes.
@@ -45,6 +46,7 @@ pub use model;
 pub use psks;
 pub use regen;
 pub use template;
+pub use ::track;
 
 pub mod arkit;
 mod output;
@@ -55,3 +57,4 @@ pub use output::{
     FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,
 };
 pub use regen::MeshFormat;
+pub use ::track::{Frame, Take, TrackOptions, Tracker};

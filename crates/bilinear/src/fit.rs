@@ -114,7 +114,7 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
-    fn validate(&self) -> Result<(), BilinearError> {
+    pub(crate) fn validate(&self) -> Result<(), BilinearError> {
         let bad = |m: String| Err(BilinearError::InvalidFitOptions(m));
         if self.iterations == 0 {
             return bad("iterations must be ≥ 1".into());
@@ -287,7 +287,7 @@ impl State<'_> {
 /// Cholesky `M = UᵀU` on row-major rows (every update is a contiguous axpy, so
 /// it vectorises); `None` when M is not (numerically) positive definite or the
 /// solution is not finite.
-fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
+pub(crate) fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
     let n = b.len();
     // M is symmetric: its column-major storage read row-major is M.
     let mut u = m.as_slice().to_vec();

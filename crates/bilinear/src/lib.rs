@@ -67,6 +67,7 @@ mod error;
 pub mod face_model;
 pub mod fit;
 pub mod regen;
+pub mod sequence;
 pub mod store;
 
 pub use basis::{BasisOptions, BilinearModel};
@@ -75,3 +76,4 @@ pub use error::BilinearError;
 pub use face_model::ReducedFaceModel;
 pub use fit::{BilinearFit, FitOptions, InitialState, JawPick};
 pub use regen::MeshBlend;
+pub use sequence::{FixedIdentity, FrameFit, FrameStart, SharedIdentityFit};

@@ -530,9 +530,25 @@ impl Generator {
         scene: Scene,
         rng: &mut SplitMix64,
     ) -> Result<Face, HoldoutError> {
+        let head = self.head_mesh(&scene.recipe);
+        self.realise_head(index, scene, &head, rng)
+    }
+
+    /// [`Generator::realise`] with the scene's head mesh given (the
+    /// recipe's [`Generator::head_mesh`], e.g. an identity built once and
+    /// expression deltas added per video frame).
+    ///
+    /// # Errors
+    /// As [`Generator::realise`].
+    pub fn realise_head(
+        &self,
+        index: usize,
+        scene: Scene,
+        head: &[[f64; 3]],
+        rng: &mut SplitMix64,
+    ) -> Result<Face, HoldoutError> {
         let rotation = scene.pose.rotation();
         let t = Vector3::from(scene.camera.head_centre);
-        let head = self.head_mesh(&scene.recipe);
         let points: Vec<Vector3<f64>> = head
             .iter()
             .map(|p| rotation * Vector3::from(*p) + t)

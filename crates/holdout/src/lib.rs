@@ -33,9 +33,11 @@ pub mod metrics;
 pub mod run;
 pub mod silhouette;
 mod table;
+pub mod take;
 
 pub use config::HoldoutConfig;
 pub use error::HoldoutError;
 pub use generator::{Camera, Face, Generator, Jaw, Pose, Projection, Recipe, Scene};
 pub use metrics::{Estimate, FrameOffset, Score};
 pub use table::{Row, Summary, Table};
+pub use take::{Motion, TakeConfig};

@@ -27,4 +27,11 @@ pub trait FitMethod: Send + Sync + std::fmt::Debug {
     fn face_model(&self) -> Option<std::sync::Arc<dyn model::FaceModel>> {
         None
     }
+
+    /// The reduced bilinear model the method fits, when it fits one
+    /// (`psks-prior`); `None` (the provided default) otherwise. Sequence
+    /// tracking holds its identity fixed in this model.
+    fn bilinear_model(&self) -> Option<std::sync::Arc<bilinear::BilinearModel>> {
+        None
+    }
 }

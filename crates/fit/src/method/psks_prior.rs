@@ -281,7 +281,8 @@ const START_DISTANCE_IOD: f64 = 10.0;
 
 /// The model camera of a bilinear camera: the orthographic part at the head
 /// origin, and the perspective part when there is one.
-fn model_camera(c: &bilinear::Camera) -> model::Camera {
+#[must_use]
+pub fn model_camera(c: &bilinear::Camera) -> model::Camera {
     match c.projection {
         bilinear::Projection::ScaledOrthographic { scale, translation } => {
             model::Camera::orthographic(c.rotation, scale, translation)
@@ -308,6 +309,34 @@ fn model_camera(c: &bilinear::Camera) -> model::Camera {
             });
             camera
         }
+    }
+}
+
+/// The bilinear camera of a model camera ([`model_camera`]'s inverse): with a
+/// perspective part `T = ((x₀ − c_x)/s, (c_y − y₀)/s, −depth)`, `s = f/depth`.
+#[must_use]
+pub fn bilinear_camera(c: &model::Camera) -> bilinear::Camera {
+    let projection = match c.perspective {
+        None => bilinear::Projection::ScaledOrthographic {
+            scale: c.scale,
+            translation: c.translation,
+        },
+        Some(p) => {
+            let s = p.focal_px / p.depth;
+            bilinear::Projection::Perspective {
+                focal_px: p.focal_px,
+                principal_point: p.principal_point,
+                translation: [
+                    (c.translation[0] - p.principal_point[0]) / s,
+                    (p.principal_point[1] - c.translation[1]) / s,
+                    -p.depth,
+                ],
+            }
+        }
+    };
+    bilinear::Camera {
+        rotation: c.rotation,
+        projection,
     }
 }
 
@@ -379,6 +408,10 @@ impl FitMethod for PsksPrior {
 
     fn face_model(&self) -> Option<Arc<dyn FaceModel>> {
         Some(Arc::clone(&self.face_model) as Arc<dyn FaceModel>)
+    }
+
+    fn bilinear_model(&self) -> Option<Arc<BilinearModel>> {
+        Some(Arc::clone(&self.model))
     }
 }
 

@@ -1,0 +1,250 @@
+//! The tracker on synthetic takes (`holdout::take`). Needs the default
+//! template and the anny wheel (`KFM_CACHE_DIR`, `KFM_ANNY_WHEEL`); without
+//! them the tests print a skip notice and pass, unless `CI` or
+//! `KFM_REQUIRE_ALL_CHECKS` is set.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use holdout::take::{Corruption, TakeConfig};
+use holdout::{Generator, HoldoutConfig, Jaw, Motion};
+use model::Pose;
+use std::sync::{Arc, OnceLock};
+use track::{Frame, FrameStatus, TrackError, TrackOptions, Tracker};
+
+struct Setup {
+    fitter: fit::Fitter,
+    generator: Generator,
+}
+
+fn setup() -> Option<&'static Setup> {
+    static S: OnceLock<Option<Setup>> = OnceLock::new();
+    S.get_or_init(|| {
+        let opts = template::LoadOptions::from_env();
+        let made = template::load(
+            &template::TemplateSpec::Default,
+            &opts,
+            &template::NoProgress,
+        )
+        .map_err(|e| e.to_string())
+        .and_then(|db| {
+            let anny = template::anny::AnnyOptions {
+                cache_dir: opts.cache_dir.clone(),
+                wheel: std::env::var_os("KFM_ANNY_WHEEL").map(Into::into),
+            };
+            let generator = Generator::load(&anny, HoldoutConfig::default(), &template::NoProgress)
+                .map_err(|e| e.to_string())?;
+            let fitter = fit::Fitter::new(Arc::new(db), &fit::FitOptions::default())
+                .map_err(|e| e.to_string())?;
+            Ok(Setup { fitter, generator })
+        });
+        match made {
+            Ok(s) => Some(s),
+            Err(e) => {
+                assert!(
+                    std::env::var_os("CI").is_none()
+                        && std::env::var_os("KFM_REQUIRE_ALL_CHECKS").is_none(),
+                    "the default template or the anny sources are missing: {e}"
+                );
+                use std::io::Write;
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "kfm tests: SKIPPED: kfm-track: no default template / anny wheel ({e})"
+                );
+                None
+            }
+        }
+    })
+    .as_ref()
+}
+
+fn tracker(s: &Setup) -> Tracker {
+    Tracker::new(s.fitter.clone(), &TrackOptions::default()).unwrap()
+}
+
+fn angles(p: &Pose) -> [f64; 3] {
+    [p.yaw_deg, p.pitch_deg, p.roll_deg]
+}
+
+#[test]
+fn a_still_take_gives_a_constant_pose() {
+    let Some(s) = setup() else { return };
+    let config = TakeConfig {
+        motion: Motion::Still,
+        seconds: 4.0,
+        ..TakeConfig::default()
+    };
+    let take = s.generator.take(3, &config, Jaw::Outline).unwrap();
+    let tracked = tracker(s).track(&track::eval::frames(&take)).unwrap();
+    let per_frame = track::eval::per_frame_fits(&s.fitter, &take);
+    let clean: Vec<bool> = take
+        .frames
+        .iter()
+        .map(|f| f.corruption == Corruption::None)
+        .collect();
+    for a in 0..3 {
+        let mut v: Vec<f64> = tracked.frames.iter().map(|f| angles(&f.pose)[a]).collect();
+        v.sort_by(f64::total_cmp);
+        let median = v[v.len() / 2];
+        let off = v.iter().map(|x| (x - median).abs()).fold(0.0, f64::max);
+        let pf_off = per_frame
+            .iter()
+            .zip(&clean)
+            .filter_map(|(f, c)| {
+                f.as_ref()
+                    .filter(|_| *c)
+                    .map(|f| (angles(&f.pose)[a] - median).abs())
+            })
+            .fold(0.0, f64::max);
+        eprintln!(
+            "angle {a}: tracked strays {off:.3}°, per-frame fits {pf_off:.3}° (clean frames)"
+        );
+        assert!(
+            off < 1.5 && off < 0.6 * pf_off,
+            "angle {a}: the tracked pose strays {off:.3}° from its median (per-frame {pf_off:.3}°)"
+        );
+        let truth = angles(&Pose::of(&take.frames[0].face.rotation))[a];
+        assert!(
+            (median - truth).abs() < 4.0,
+            "angle {a}: {median:.2}° vs true {truth:.2}°"
+        );
+    }
+    let tracked_poses: Vec<Option<Pose>> = tracked.frames.iter().map(|f| Some(f.pose)).collect();
+    let per_frame_poses: Vec<Option<Pose>> = per_frame
+        .iter()
+        .map(|f| f.as_ref().map(|f| f.pose))
+        .collect();
+    let (jt, jp) = (
+        track::eval::jitter(&tracked_poses, &clean),
+        track::eval::jitter(&per_frame_poses, &clean),
+    );
+    assert!(jt < 0.25 * jp, "jitter {jt:.4}° vs per-frame {jp:.4}°");
+}
+
+#[test]
+fn the_identity_of_a_take_is_the_single_image_fit_of_its_best_frame() {
+    let Some(s) = setup() else { return };
+    let config = TakeConfig {
+        motion: Motion::YawSweep,
+        seconds: 4.0,
+        ..TakeConfig::default()
+    };
+    let take = s.generator.take(4, &config, Jaw::Outline).unwrap();
+    let tracked = tracker(s).track(&track::eval::frames(&take)).unwrap();
+    let best = take.frames[tracked.best_frame].input.as_ref().unwrap();
+    let single = s.fitter.fit(best).unwrap();
+    let model = s.fitter.face_model();
+    let neutral: Vec<f64> = (0..model.expression_count())
+        .map(|e| f64::from(u8::from(e == 0)))
+        .collect();
+    let a = model
+        .try_landmarks(&tracked.identity_weights, &neutral)
+        .unwrap();
+    let b = model
+        .try_landmarks(&single.identity_weights, &neutral)
+        .unwrap();
+    let d = holdout::metrics::landmark_error_3d(&a, &b).unwrap();
+    assert!(d < 0.02, "take identity vs best frame: {d:.4} IOD");
+    // ... and no further from the truth than that frame's fit
+    let to_truth = |x| holdout::metrics::landmark_error_3d(x, &take.neutral_landmarks).unwrap();
+    assert!(
+        to_truth(&a) <= to_truth(&b) + 0.002,
+        "take {:.4} vs best frame {:.4}",
+        to_truth(&a),
+        to_truth(&b)
+    );
+    assert!(tracked.identity_frames.contains(&tracked.best_frame));
+}
+
+#[test]
+fn dropped_and_outlier_frames_do_not_break_the_curves() {
+    let Some(s) = setup() else { return };
+    let config = TakeConfig {
+        motion: Motion::Mixed,
+        seconds: 6.0,
+        drop_rate: 0.05,
+        burst: 8,
+        outliers: 6,
+        ..TakeConfig::default()
+    };
+    let take = s.generator.take(5, &config, Jaw::Outline).unwrap();
+    let tracked = tracker(s).track(&track::eval::frames(&take)).unwrap();
+    assert_eq!(tracked.frames.len(), take.frames.len());
+    let corrupted: Vec<usize> = (0..take.frames.len())
+        .filter(|&k| take.frames[k].corruption != Corruption::None)
+        .collect();
+    assert!(corrupted.len() > 15, "{} corrupted frames", corrupted.len());
+    for &k in &corrupted {
+        let status = tracked.frames[k].status;
+        assert!(
+            matches!(status, FrameStatus::Missing | FrameStatus::Outlier),
+            "frame {k} ({:?}) is {status:?}",
+            take.frames[k].corruption
+        );
+    }
+    // The curves stay smooth through the gaps: no second difference of the
+    // angles is far above the truth's own.
+    for k in 1..tracked.frames.len() - 1 {
+        let [a, b, c] = [k - 1, k, k + 1].map(|i| angles(&tracked.frames[i].pose));
+        let [ta, tb, tc] =
+            [k - 1, k, k + 1].map(|i| angles(&Pose::of(&take.frames[i].face.rotation)));
+        for i in 0..3 {
+            let d2 = (a[i] - 2.0 * b[i] + c[i]).abs();
+            let t2 = (ta[i] - 2.0 * tb[i] + tc[i]).abs();
+            assert!(
+                d2 < t2 + 1.0,
+                "frame {k} angle {i}: |Δ²| {d2:.3}° (truth {t2:.3}°)"
+            );
+        }
+    }
+    // ... and the bridged frames are as right as their neighbours.
+    let model = s.fitter.face_model();
+    let offset = holdout::FrameOffset::NONE;
+    let per_frame = track::eval::per_frame_fits(&s.fitter, &take);
+    let score =
+        track::eval::score_take(&*model, &take, &per_frame, &tracked, &offset, 0.0).unwrap();
+    assert!(
+        score.tracked.bridged_pose_deg < score.tracked.pose_deg + 1.5,
+        "bridged {:.2}° vs tracked {:.2}°",
+        score.tracked.bridged_pose_deg,
+        score.tracked.pose_deg
+    );
+}
+
+#[test]
+fn takes_without_faces_or_with_bad_times_are_errors_and_other_methods_are_refused() {
+    let Some(s) = setup() else { return };
+    let t = tracker(s);
+    let empty: Vec<Frame> = (0..5)
+        .map(|k| Frame {
+            time: f64::from(k) / 30.0,
+            landmarks: None,
+        })
+        .collect();
+    assert!(matches!(t.track(&empty), Err(TrackError::NoFace)));
+    let take = s
+        .generator
+        .take(
+            6,
+            &TakeConfig {
+                seconds: 0.5,
+                ..TakeConfig::default()
+            },
+            Jaw::Outline,
+        )
+        .unwrap();
+    let mut frames = track::eval::frames(&take);
+    frames[3].time = frames[1].time;
+    let e = t.track(&frames).unwrap_err();
+    assert!(
+        matches!(e, TrackError::InvalidOptions(ref m) if m.contains("frame 3")),
+        "{e}"
+    );
+    let psks = fit::Fitter::new(
+        Arc::clone(s.fitter.template()),
+        &"psks".parse::<fit::Method>().unwrap().into(),
+    )
+    .unwrap();
+    assert!(matches!(
+        Tracker::new(psks, &TrackOptions::default()),
+        Err(TrackError::NotBilinear(m)) if m == "psks"
+    ));
+}
