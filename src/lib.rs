@@ -38,6 +38,7 @@
 #![deny(missing_docs)]
 
 pub use ::fit;
+pub use ::track;
 pub use dlm;
 pub use kendall_core;
 /// Safe file I/O: the atomic writer, commits, bounded reads, output guards.
@@ -46,15 +47,14 @@ pub use model;
 pub use psks;
 pub use regen;
 pub use template;
-pub use ::track;
 
 pub mod arkit;
 mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
+pub use ::track::{Frame, Take, TrackOptions, Tracker};
 pub use model::{Fit, FitError};
 pub use output::{
     FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,
 };
 pub use regen::MeshFormat;
-pub use ::track::{Frame, Take, TrackOptions, Tracker};

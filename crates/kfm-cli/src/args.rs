@@ -41,6 +41,59 @@ pub enum Command {
     /// or the labels of --reference) by Kendall distance of identity-free
     /// 3D expression models (the paper's section 6.4).
     Classify(ClassifyArgs),
+    /// Track one face through video landmarks (one set per frame) into an
+    /// animated glb: one identity, smoothed pose and expression curves.
+    Track(Box<TrackArgs>),
+}
+
+/// `kfm track`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    kfm track --landmarks frames.jsonl --out take.glb --report take.jsonl\n  \
+    kfm track --landmarks openface.csv --out take.glb --smoothing 2\n  \
+    kfm track --landmarks frames/ --fps 25 --out take.glb")]
+pub struct TrackArgs {
+    /// The frames: a JSONL file (one landmark set per line in any JSON form
+    /// kfm reads, optional \"t\" in seconds or \"frame\"; a line without
+    /// landmarks is a frame without a face), a directory of landmark files
+    /// (one frame each, in name order) or an OpenFace 2.0 CSV (its timestamp
+    /// or frame; rows with success 0 are frames without a face).
+    #[arg(long, short = 'l', value_name = "FILE|DIR")]
+    pub landmarks: PathBuf,
+    /// The animated glb: the take's identity with the expressions as morph
+    /// targets, keyframes of the morph weights, head rotation and translation.
+    #[arg(long, short = 'o', value_name = "FILE.glb")]
+    pub out: PathBuf,
+    /// Per-frame report, JSON Lines: a "take" line (identity, counts,
+    /// timings), then one "frame" line per frame (time, status, pose, camera,
+    /// expression weights, NME, the per-frame fit before smoothing).
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Frames per second, for frames without a time.
+    #[arg(long, value_name = "FPS", default_value_t = 30.0)]
+    pub fps: f64,
+    /// Smoothing strength: 1 the default (keeps fast head motion), larger
+    /// smoother, smaller closer to the per-frame fits.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub smoothing: f64,
+    /// The smoother: `kalman` (constant-velocity Kalman + RTS, the default),
+    /// `one-euro` (causal) or `off`.
+    #[arg(long, value_name = "KIND", default_value = "kalman")]
+    pub smoother: String,
+    /// Where the input's jaw points 0–16 lie: `outline` (detectors) or `fixed`.
+    #[arg(long, value_name = "MODE")]
+    pub jaw: Option<String>,
+    /// The image size WxH, for normalised coordinates.
+    #[arg(long, value_name = "WxH", value_parser = parse_image_size)]
+    pub image_size: Option<kfm::dlm::ImageSize>,
+    /// The coordinates are pixels even if they all lie within [0, 1].
+    #[arg(long)]
+    pub pixels: bool,
+    /// No progress and no summary line (errors are still printed).
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub template: TemplateArg,
 }
 
 /// `kfm classify`.

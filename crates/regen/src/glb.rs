@@ -35,6 +35,10 @@
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices
 //! (into this primitive's POSITION).
 
+mod animation;
+
+pub use animation::{Animation, animated_glb_bytes, write_animated_glb};
+
 use crate::bake::bake_mesh;
 use crate::photo::Photo;
 use crate::{FaceMesh, MorphTargets, RegenError, vertex_normals};
@@ -354,6 +358,14 @@ fn prepare(
 }
 
 fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>, RegenError> {
+    finish(build_root(prep, mesh)?.0)
+}
+
+/// The document and BIN chunk of [`build`] before [`finish`], and the face node.
+fn build_root(
+    prep: &Prepared,
+    mesh: &FaceMesh,
+) -> Result<(Bin, json::Index<json::Node>), RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.triangles.is_empty() {
@@ -481,7 +493,7 @@ fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>,
         nodes,
     });
     bin.root.scene = Some(scene);
-    finish(bin)
+    Ok((bin, node))
 }
 
 /// Pads the BIN chunk, adds the buffer and serialises the JSON.

@@ -26,7 +26,10 @@ mod raster;
 
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
-pub use glb::{GlbOptions, glb_bytes, glb_bytes_with, write_glb, write_glb_with, write_mesh_glb};
+pub use glb::{
+    Animation, GlbOptions, animated_glb_bytes, glb_bytes, glb_bytes_with, write_animated_glb,
+    write_glb, write_glb_with, write_mesh_glb,
+};
 /// How durable a write is (every writer goes through [`kfm_io`]).
 pub use kfm_io::Durability;
 pub use mesh::{

@@ -452,3 +452,60 @@ fn perspective_fits_carry_a_gltf_camera() {
     std::fs::write(&path, &bytes).unwrap();
     validate(&path);
 }
+
+#[test]
+fn an_animated_glb_has_one_keyframe_per_frame_on_the_kept_targets_and_validates() {
+    use regen::{Animation, animated_glb_bytes};
+    let db = common::template();
+    let fit = common::typical_fit(&db);
+    let mesh = regenerate(&db, &fit).unwrap();
+    let targets = mesh.morph_targets().unwrap();
+    let kept: Vec<usize> = (0..targets.len())
+        .filter(|&e| targets.deltas()[e].iter().flatten().any(|c| c.abs() > 1e-7))
+        .collect();
+    let n = 5;
+    let animation = Animation {
+        name: "take".into(),
+        times: (0..n).map(|k| k as f32 / 30.0).collect(),
+        rotations: (0..n)
+            .map(|k| {
+                let (s, c) = (0.05 * k as f32).sin_cos();
+                [0.0, s, 0.0, c]
+            })
+            .collect(),
+        translations: Some((0..n).map(|k| [0.01 * k as f32, 0.0, 0.0]).collect()),
+        weights: (0..n)
+            .map(|k| (0..targets.len()).map(|e| (k * 100 + e) as f32).collect())
+            .collect(),
+    };
+    let bytes = animated_glb_bytes(&mesh, &animation).unwrap();
+    let doc = read_back(&bytes);
+    let blob = doc.blob.as_deref().unwrap();
+    let anim = doc.animations().next().unwrap();
+    assert_eq!(anim.channels().count(), 3);
+    for ch in anim.channels() {
+        let r = ch.reader(|_| Some(blob));
+        let times: Vec<f32> = r.read_inputs().unwrap().collect();
+        assert_eq!(times, animation.times);
+        if let Some(gltf::animation::util::ReadOutputs::MorphTargetWeights(w)) = r.read_outputs() {
+            let w: Vec<f32> = w.into_f32().collect();
+            // The all-zero targets' columns are left out, the rest in order.
+            let want: Vec<f32> = (0..n)
+                .flat_map(|k| kept.iter().map(move |&e| (k * 100 + e) as f32))
+                .collect();
+            assert_eq!(w, want);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("take.glb");
+    kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
+    validate(&path);
+    // An animation that does not fit the mesh is refused.
+    let mut bad = animation.clone();
+    bad.weights[2].pop();
+    assert!(animated_glb_bytes(&mesh, &bad).is_err());
+    let mut bad = animation;
+    bad.times[3] = bad.times[2];
+    let e = animated_glb_bytes(&mesh, &bad).unwrap_err().to_string();
+    assert!(e.contains("keyframe 3"), "{e}");
+}

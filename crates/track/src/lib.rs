@@ -34,6 +34,7 @@
 #![allow(clippy::needless_range_loop)]
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+pub mod animation;
 mod error;
 pub mod eval;
 mod options;

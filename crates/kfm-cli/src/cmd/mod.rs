@@ -5,6 +5,7 @@ mod distance;
 mod eval;
 mod fit;
 mod template;
+mod track;
 
 use crate::args::{Cli, Command};
 use crate::error::CliResult;
@@ -19,6 +20,7 @@ pub fn run(cli: Cli) -> CliResult<ExitCode> {
         Command::Template(command) => template::run(command).map(|()| ExitCode::SUCCESS),
         Command::Classify(args) => classify::run(&args),
         Command::Eval(command) => eval::run(command).map(|()| ExitCode::SUCCESS),
+        Command::Track(args) => track::run(&args),
     }
 }
 

@@ -13,4 +13,5 @@ mod formats;
 mod pipes;
 mod reliability;
 mod template;
+mod track;
 mod usage;

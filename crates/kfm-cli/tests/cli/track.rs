@@ -1,0 +1,144 @@
+//! `kfm track`.
+
+use crate::util::{Dir, face_points, read_glb, validate_glb};
+
+const T: &str = "synthetic:12x20x400:3";
+
+/// A take: `face_points(1)` turned in the image by a slow roll (±12°) and
+/// moved sideways, with a little jitter, `n` frames; the frames in `missing`
+/// have no landmarks.
+fn take_lines(n: usize, missing: &[usize]) -> String {
+    let base = face_points(1);
+    let mut out = String::new();
+    for k in 0..n {
+        let t = k as f64 / 30.0;
+        let line = if missing.contains(&k) {
+            serde_json::json!({ "t": t, "landmarks": null })
+        } else {
+            let a = 12f64.to_radians() * (std::f64::consts::TAU * t / 2.0).sin();
+            let dx = 20.0 * (std::f64::consts::TAU * t / 3.0).sin();
+            let jitter = face_points(100 + k as u64);
+            let pts: Vec<[f64; 2]> = base
+                .iter()
+                .zip(&jitter)
+                .zip(&face_points(1))
+                .map(|((p, j), q)| {
+                    let (x, y) = (p[0] - 200.0, p[1] - 200.0);
+                    [
+                        200.0 + dx + a.cos() * x - a.sin() * y + (j[0] - q[0]) * 0.5,
+                        200.0 + a.sin() * x + a.cos() * y + (j[1] - q[1]) * 0.5,
+                    ]
+                })
+                .collect();
+            serde_json::json!({ "t": t, "landmarks": pts })
+        };
+        out.push_str(&line.to_string());
+        out.push('\n');
+    }
+    out
+}
+
+fn lines(text: &str) -> Vec<serde_json::Value> {
+    text.lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+#[test]
+fn a_jsonl_take_becomes_an_animated_glb_and_a_per_frame_report() {
+    let dir = Dir::new();
+    dir.write("take.jsonl", take_lines(60, &[10, 11, 12, 40]));
+    dir.kfm(&[
+        "track",
+        "-l",
+        "take.jsonl",
+        "-o",
+        "take.glb",
+        "--report",
+        "take.jsonl.out",
+        "-t",
+        T,
+    ])
+    .ok();
+    let glb = dir.join("take.glb");
+    validate_glb(&glb);
+    let glb_doc = read_glb(&glb);
+    let doc = &glb_doc.doc;
+    let anim = doc.animations().next().expect("an animation");
+    let paths: Vec<_> = anim
+        .channels()
+        .map(|c| format!("{:?}", c.target().property()))
+        .collect();
+    for p in ["Rotation", "Translation", "MorphTargetWeights"] {
+        assert!(paths.iter().any(|x| x == p), "{paths:?}");
+    }
+    for c in anim.channels() {
+        assert_eq!(c.sampler().input().count(), 60, "one keyframe per frame");
+    }
+    let mesh = doc.meshes().next().unwrap();
+    let prim = mesh.primitives().next().unwrap();
+    assert!(prim.morph_targets().count() > 0);
+    let report = lines(&std::fs::read_to_string(dir.join("take.jsonl.out")).unwrap());
+    assert_eq!(report.len(), 61, "a take line and one line per frame");
+    assert_eq!(report[0]["kind"], "take");
+    assert_eq!(report[0]["frames"], 60);
+    assert_eq!(report[0]["missing"], 4);
+    for k in [10, 11, 12, 40] {
+        assert_eq!(report[k + 1]["status"], "missing", "{}", report[k + 1]);
+        assert!(report[k + 1]["pose"]["yaw_deg"].is_f64());
+    }
+    // The roll follows the image rotation (±12°), smoothly.
+    let roll: Vec<f64> = report[1..]
+        .iter()
+        .map(|l| l["pose"]["roll_deg"].as_f64().unwrap())
+        .collect();
+    let span = roll.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - roll.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(span > 15.0 && span < 30.0, "roll span {span}");
+}
+
+#[test]
+fn a_directory_of_frames_is_read_in_name_order_and_unreadable_files_are_bridged() {
+    let dir = Dir::new();
+    let text = take_lines(20, &[]);
+    for (k, line) in text.lines().enumerate() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        dir.write(&format!("frames/f{k:03}.json"), v["landmarks"].to_string());
+    }
+    dir.write("frames/f005.json", "[[1, 2]]");
+    let run = dir.kfm(&[
+        "track", "-l", "frames", "-o", "take.glb", "--report", "r.jsonl", "--fps", "25", "-t", T,
+    ]);
+    assert_eq!(run.code(), 0, "{}", run.stderr());
+    assert!(
+        run.stderr().contains("skipped (bridged)"),
+        "{}",
+        run.stderr()
+    );
+    let report = lines(&std::fs::read_to_string(dir.join("r.jsonl")).unwrap());
+    assert_eq!(report.len(), 21);
+    assert_eq!(report[6]["status"], "missing");
+    assert!((report[2]["t"].as_f64().unwrap() - 1.0 / 25.0).abs() < 1e-12);
+}
+
+#[test]
+fn bad_takes_are_input_errors_and_write_nothing() {
+    let dir = Dir::new();
+    dir.write("take.jsonl", take_lines(10, &[]));
+    dir.kfm(&["track", "-l", "take.jsonl", "-o", "take.obj", "-t", T])
+        .bad_input(&["take.obj", ".glb"]);
+    dir.write("none.jsonl", take_lines(5, &[0, 1, 2, 3, 4]));
+    dir.kfm(&["track", "-l", "none.jsonl", "-o", "x.glb", "-t", T])
+        .bad_input(&["none.jsonl", "no frame"]);
+    dir.write("broken.jsonl", "[[1, 2]\n");
+    dir.kfm(&["track", "-l", "broken.jsonl", "-o", "x.glb", "-t", T])
+        .bad_input(&["broken.jsonl", "line 1"]);
+    let mut back = take_lines(3, &[]);
+    back.push_str(&take_lines(1, &[]));
+    dir.write("back.jsonl", back);
+    dir.kfm(&["track", "-l", "back.jsonl", "-o", "x.glb", "-t", T])
+        .bad_input(&["back.jsonl", "frame 3"]);
+    dir.kfm(&["track", "-l", "take.jsonl", "-o", "take.jsonl", "-t", T])
+        .bad_input(&["take.jsonl"]);
+    assert!(!dir.join("x.glb").exists() && !dir.join("take.obj").exists());
+}

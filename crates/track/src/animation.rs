@@ -1,0 +1,86 @@
+//! A tracked take as an animated glb: the take's identity on its neutral
+//! face with the template expressions as morph targets, and one keyframe
+//! per frame of the morph weights (the smoothed β_{e≥1}), the head rotation
+//! (`R_head` as the node's rotation) and, when `translation` is asked, the
+//! head's movement in the camera frame relative to the best frame (metres:
+//! `(t − t_best)/s` with the image y axis flipped for weak perspective, the
+//! change of `T` for a perspective camera).
+//!
+//! The mesh is `M = B_0 + Σ_e β_e (B_e − B_0)`, `B_e` the identity wearing
+//! expression e: at the keyframe weights this is the tracked face
+//! `Σ_e β_e B_e` exactly (β sums to 1).
+
+use crate::Take;
+use model::{FaceModel, Fit};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use regen::{Animation, FaceMesh, RegenError};
+
+/// The base mesh (identity, neutral, unposed, with the expressions as morph
+/// targets) and the animation of `take`, blended through `model` (e.g.
+/// `fit::Fitter::face_model`).
+///
+/// # Errors
+/// [`RegenError`] from regenerating the mesh (weights that do not match `model`).
+pub fn to_gltf(
+    take: &Take,
+    model: &dyn FaceModel,
+    translation: bool,
+) -> Result<(FaceMesh, Animation), RegenError> {
+    let ne = model.expression_count();
+    let best = take.best_frame.min(take.frames.len().saturating_sub(1));
+    let mut base: Fit = take.fit(best);
+    base.expression_weights = (0..ne).map(|e| f64::from(u8::from(e == 0))).collect();
+    base.camera = model::Camera::orthographic(Rotation3::identity(), 1.0, [0.0, 0.0]);
+    base.pose = model::Pose::of(&base.camera.rotation);
+    let mesh = regen::regenerate(model, &base)?;
+    let origin = |f: &crate::TrackedFrame| -> Vector3<f64> {
+        let c = &f.camera;
+        match c.perspective {
+            Some(p) => {
+                let s = p.focal_px / p.depth;
+                Vector3::new(
+                    (c.translation[0] - p.principal_point[0]) / s,
+                    (p.principal_point[1] - c.translation[1]) / s,
+                    -p.depth,
+                )
+            }
+            None => Vector3::new(c.translation[0] / c.scale, -c.translation[1] / c.scale, 0.0),
+        }
+    };
+    let reference = take.frames.get(best).map_or_else(Vector3::zeros, origin);
+    let times = take.frames.iter().map(|f| f.time as f32).collect();
+    let rotations = take
+        .frames
+        .iter()
+        .map(|f| {
+            let q = UnitQuaternion::from_rotation_matrix(&f.camera.rotation);
+            let q = [q.i, q.j, q.k, q.w].map(|c| c as f32);
+            let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
+            q.map(|c| c / n)
+        })
+        .collect();
+    let translations = translation.then(|| {
+        take.frames
+            .iter()
+            .map(|f| {
+                let d = origin(f) - reference;
+                [d.x as f32, d.y as f32, d.z as f32]
+            })
+            .collect()
+    });
+    let weights = take
+        .frames
+        .iter()
+        .map(|f| f.expression_weights.iter().map(|&b| b as f32).collect())
+        .collect();
+    Ok((
+        mesh,
+        Animation {
+            name: "take".to_owned(),
+            times,
+            rotations,
+            translations,
+            weights,
+        },
+    ))
+}
