@@ -283,6 +283,53 @@ impl State<'_> {
     }
 }
 
+/// The outer inter-ocular distance of finite landmarks.
+///
+/// # Errors
+/// [`BilinearError::DegenerateLandmarks`] for a non-finite point or coincident
+/// outer eye corners (36, 45).
+pub(crate) fn check_points(points: &[[f64; 2]; K]) -> Result<f64, BilinearError> {
+    if let Some(j) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(BilinearError::DegenerateLandmarks(format!(
+            "point {j} = {:?} is not finite",
+            points[j]
+        )));
+    }
+    let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
+    if !(iod > 0.0) {
+        return Err(BilinearError::DegenerateLandmarks(
+            "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
+        ));
+    }
+    Ok(iod)
+}
+
+/// The model landmarks projected and their NME against `points` (mean
+/// distance / `iod`).
+///
+/// # Errors
+/// [`BilinearError::DegenerateLandmarks`] when a projection is not finite.
+pub(crate) fn project_landmarks(
+    camera: &Camera,
+    landmarks_3d: &[[f64; 3]],
+    points: &[[f64; 2]; K],
+    iod: f64,
+) -> Result<(Vec<[f64; 2]>, f64), BilinearError> {
+    let fitted: Vec<[f64; 2]> = landmarks_3d.iter().map(|p| camera.project(*p)).collect();
+    if !fitted.iter().flatten().all(|v| v.is_finite()) {
+        return Err(BilinearError::DegenerateLandmarks(
+            "the fit diverged (non-finite projection)".into(),
+        ));
+    }
+    let nme = fitted
+        .iter()
+        .zip(points)
+        .map(|(f, b)| (f[0] - b[0]).hypot(f[1] - b[1]))
+        .sum::<f64>()
+        / (K as f64 * iod);
+    Ok((fitted, nme))
+}
+
 /// Solves `M x = b` for a symmetric positive definite M: right-looking
 /// Cholesky `M = UᵀU` on row-major rows (every update is a contiguous axpy, so
 /// it vectorises); `None` when M is not (numerically) positive definite or the
@@ -394,18 +441,7 @@ impl BilinearModel {
         options.validate()?;
         check_weights("identity", &initial.identity_weights, self.identities)?;
         check_weights("expression", &initial.expression_weights, self.expressions)?;
-        if let Some(j) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-            return Err(BilinearError::DegenerateLandmarks(format!(
-                "point {j} = {:?} is not finite",
-                points[j]
-            )));
-        }
-        let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
-        if !(iod > 0.0) {
-            return Err(BilinearError::DegenerateLandmarks(
-                "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
-            ));
-        }
+        let iod = check_points(points)?;
         if !initial.rotation.matrix().iter().all(|v| v.is_finite()) {
             return Err(BilinearError::InvalidInitialState(
                 "the rotation has a non-finite entry".into(),
@@ -739,18 +775,7 @@ impl BilinearModel {
         s.camera_step(points, 1);
 
         let landmarks_3d = s.current();
-        let fitted: Vec<[f64; 2]> = landmarks_3d.iter().map(|p| s.camera.project(*p)).collect();
-        if !fitted.iter().flatten().all(|v| v.is_finite()) {
-            return Err(BilinearError::DegenerateLandmarks(
-                "the fit diverged (non-finite projection)".into(),
-            ));
-        }
-        let nme = fitted
-            .iter()
-            .zip(points)
-            .map(|(f, b)| (f[0] - b[0]).hypot(f[1] - b[1]))
-            .sum::<f64>()
-            / (K as f64 * iod);
+        let (fitted, nme) = project_landmarks(&s.camera, &landmarks_3d, points, iod)?;
         if let Some(last) = history.last_mut() {
             *last = s.rms(points);
         }

@@ -27,7 +27,7 @@ use crate::BilinearError;
 use crate::basis::{BilinearModel, axpy, check_weights};
 use crate::camera::{Camera, Projection, apply_delta, pose_rows, refine_pose};
 use crate::contour::{JAW_POINTS, select};
-use crate::fit::{FitOptions, JawPick, solve_spd};
+use crate::fit::{FitOptions, JawPick, check_points, project_landmarks, solve_spd};
 use dlm::LANDMARK_COUNT;
 use nalgebra::DMatrix;
 
@@ -170,22 +170,6 @@ fn solve_arrow(m: &DMatrix<f64>, g: &[f64], r: usize, q: usize, nf: usize) -> Op
         out.extend((y - x * &xa).iter());
     }
     out.iter().all(|v| v.is_finite()).then_some(out)
-}
-
-fn check_points(points: &[[f64; 2]; K]) -> Result<f64, BilinearError> {
-    if let Some(j) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        return Err(BilinearError::DegenerateLandmarks(format!(
-            "point {j} = {:?} is not finite",
-            points[j]
-        )));
-    }
-    let iod = (points[36][0] - points[45][0]).hypot(points[36][1] - points[45][1]);
-    if !(iod > 0.0) {
-        return Err(BilinearError::DegenerateLandmarks(
-            "the outer eye corners (36, 45) coincide: no inter-ocular distance".into(),
-        ));
-    }
-    Ok(iod)
 }
 
 fn check_camera(camera: &Camera) -> Result<(), BilinearError> {
@@ -440,18 +424,7 @@ impl BilinearModel {
         iod: f64,
     ) -> Result<FrameFit, BilinearError> {
         let landmarks_3d = current(x, corr);
-        let fitted: Vec<[f64; 2]> = landmarks_3d.iter().map(|p| camera.project(*p)).collect();
-        if !fitted.iter().flatten().all(|v| v.is_finite()) {
-            return Err(BilinearError::DegenerateLandmarks(
-                "the fit diverged (non-finite projection)".into(),
-            ));
-        }
-        let nme = fitted
-            .iter()
-            .zip(points)
-            .map(|(f, b)| (f[0] - b[0]).hypot(f[1] - b[1]))
-            .sum::<f64>()
-            / (K as f64 * iod);
+        let (fitted, nme) = project_landmarks(&camera, &landmarks_3d, points, iod)?;
         Ok(FrameFit {
             camera,
             expression_weights: beta,

@@ -19,6 +19,28 @@
 //!    [`TrackOptions::outlier_nme`] × the take's median, or a jump off the
 //!    curve beyond [`TrackOptions::outlier_gate`] noise units) are bridged.
 //!
+//! # Choices, by measurement
+//! `cargo run --release -p kfm-track --example benchmark -- --seeds 7` (the
+//! tuning seed; the README's table is seeds 2019 and 2020), medians over its
+//! four 10 s takes (yaw sweep, nod, roll, mixed) unless said:
+//!
+//! * smoother: Kalman + RTS (time scales 0.03–0.3 s) against One Euro
+//!   (minimum cutoffs 0.4–3 Hz): pose 1.64–1.68° against 1.85–2.42° for One Euro (a
+//!   causal filter lags), jitter 3–36 % of per-frame fitting's against
+//!   16–18 %; the default strength (τ = 0.18 s) is where a fast head shake
+//!   (yaw ±35° at 1 Hz) still has its lowest pose error (1.40°; twice as
+//!   strong: 1.48°, lagging) while the jitter of the slower takes is 5 %;
+//! * the per-frame expression prior centred on the neutral face, not on the
+//!   previous frame (a temporal prior that lags): pose 2.45° against 3.15°,
+//!   3D 0.0133 against 0.0154 (measured early, on two 4 s takes of seed
+//!   2019, the README's seed: that one choice saw it);
+//! * one Gauss–Newton iteration per warm-started frame: 1–4 iterations gave
+//!   the same pose (1.67–1.69°), 3D error and jitter;
+//! * 8 identity candidates and 6 joint frames, chosen for speed (the
+//!   identity stage is about a third of the tracking time; not compared for
+//!   accuracy against more); the identity prior counted once over the frames
+//!   (3× or 6× it: identity error 0.0117, 0.0123 against 0.0114).
+//!
 //! ```no_run
 //! # fn demo(fitter: fit::Fitter, frames: Vec<track::Frame>) -> Result<(), track::TrackError> {
 //! let tracker = track::Tracker::new(fitter, &track::TrackOptions::default())?;
