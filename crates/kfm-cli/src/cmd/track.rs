@@ -141,26 +141,24 @@ type Row = (usize, Option<f64>, Option<u64>, Option<kfm::dlm::Landmarks>);
 fn read_file(path: &Path, args: &TrackArgs) -> CliResult<Input> {
     let faces = kfm::dlm::read_faces(path, &read_options(args)).map_err(CliError::input)?;
     // (position, time hint, frame hint, landmarks) of every listed row.
+    // One face: OpenFace's first face_id (files without ids: every row).
+    let first_id = faces
+        .faces
+        .iter()
+        .map(|f| &f.info)
+        .chain(faces.skipped.iter().map(|s| &s.info))
+        .min_by_key(|i| i.index)
+        .and_then(|i| i.face_id);
     let mut rows: Vec<Row> = faces
         .faces
         .into_iter()
-        .map(|f| {
-            (
-                f.info.index,
-                f.info.timestamp,
-                f.info.frame,
-                Some(f.landmarks),
-            )
-        })
-        .chain(
-            faces
-                .skipped
-                .into_iter()
-                .map(|s| (s.info.index, s.info.timestamp, s.info.frame, None)),
-        )
+        .map(|f| (f.info, Some(f.landmarks)))
+        .chain(faces.skipped.into_iter().map(|s| (s.info, None)))
+        .filter(|(info, _)| info.face_id == first_id)
+        .map(|(i, l)| (i.index, i.timestamp, i.frame, l))
         .collect();
     rows.sort_by_key(|r| r.0);
-    // One face per frame: several faces of one frame keep the first.
+    // One row per frame: a repeated frame number keeps its first row.
     rows.dedup_by(|b, a| a.2.is_some() && a.2 == b.2);
     let mut frames: Vec<Frame> = Vec::with_capacity(rows.len());
     let mut last_frame: Option<u64> = None;

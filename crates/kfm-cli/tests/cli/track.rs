@@ -142,3 +142,29 @@ fn bad_takes_are_input_errors_and_write_nothing() {
         .bad_input(&["take.jsonl"]);
     assert!(!dir.join("x.glb").exists() && !dir.join("take.obj").exists());
 }
+
+#[test]
+fn an_openface_csv_tracks_its_first_face_and_bridges_rows_without_success() {
+    let dir = Dir::new();
+    let csv = crate::util::repo_root().join("crates/dlm/tests/data/openface.csv");
+    dir.kfm(&[
+        "track",
+        "-l",
+        csv.to_str().unwrap(),
+        "-o",
+        "take.glb",
+        "--report",
+        "r.jsonl",
+        "-t",
+        T,
+    ])
+    .ok();
+    // Face 0 is in frame 1; its frame-2 row has success 0: a frame without a
+    // face (face 1, the other face id, is not tracked).
+    let report = lines(&std::fs::read_to_string(dir.join("r.jsonl")).unwrap());
+    assert_eq!(report[0]["frames"], 2, "{}", report[0]);
+    assert_eq!(report[1]["status"], "tracked");
+    assert_eq!(report[2]["status"], "missing");
+    assert!((report[2]["t"].as_f64().unwrap() - 0.033).abs() < 1e-12);
+    validate_glb(&dir.join("take.glb"));
+}
