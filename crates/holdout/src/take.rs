@@ -15,7 +15,7 @@
 //!   [`TakeConfig::expression_hold_s`] and blended over
 //!   [`TakeConfig::transition_s`] (smoothstep of the face-unit weights);
 //! - **per frame**: [`Generator::realise_head`] with the frame's pose,
-//!   expression and translation, noise [`HoldoutConfig::noise_iod`] of the
+//!   expression and translation, noise [`crate::HoldoutConfig::noise_iod`] of the
 //!   generator, from a stream of its own;
 //! - **dropped frames**: each frame with probability
 //!   [`TakeConfig::drop_rate`], plus one burst of [`TakeConfig::burst`]
