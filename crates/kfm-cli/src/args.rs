@@ -54,7 +54,7 @@ pub enum Command {
     kfm track --landmarks frames/ --fps 25 --out take.glb")]
 pub struct TrackArgs {
     /// The frames: a JSONL file (one landmark set per line in any JSON form
-    /// kfm reads, optional \"t\" in seconds or \"frame\"; a line without
+    /// kfm reads, optional "t" in seconds or "frame"; a line without
     /// landmarks is a frame without a face), a directory of landmark files
     /// (one frame each, in name order) or an OpenFace 2.0 CSV (its timestamp
     /// or frame; rows with success 0 are frames without a face).
