@@ -19,6 +19,7 @@
 //! | [`psks`] | the DLM tensor, the initial search, the path search, the refinement |
 //! | [`fit`](mod@fit) | fitting methods as values: `FitOptions`, `Method`, the owning `Fitter` |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//! | [`track`](mod@track) | video takes: one identity, per-frame pose and expression, smoothed curves (`Tracker`) |
 //! | [`io`] | atomic writes, multi-file commits, bounded reads, output guards, locks |
 //!
 //! `docs/ARCHITECTURE.md` has the data flow and where each kind of change goes.
@@ -37,6 +38,7 @@
 #![deny(missing_docs)]
 
 pub use ::fit;
+pub use ::track;
 pub use dlm;
 pub use kendall_core;
 /// Safe file I/O: the atomic writer, commits, bounded reads, output guards.
@@ -50,6 +52,7 @@ pub mod arkit;
 mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
+pub use ::track::{Frame, Take, TrackOptions, Tracker};
 pub use model::{Fit, FitError};
 pub use output::{
     FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,

@@ -424,9 +424,9 @@ fn wrong_extension_and_missing_template_are_bad_input() {
     ])
     .bad_input(&["--dlm"]);
     dir.kfm(&[
-        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--method", "bilinear",
+        "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--method", "eos",
     ])
-    .bad_input(&["--method", "bilinear", "psks-refine"]);
+    .bad_input(&["--method", "eos", "psks-refine"]);
     dir.kfm(&[
         "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "f.glb", "--image", "nope.png",
     ])

@@ -14,4 +14,5 @@ mod formats;
 mod pipes;
 mod reliability;
 mod template;
+mod track;
 mod usage;

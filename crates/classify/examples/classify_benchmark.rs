@@ -5,7 +5,7 @@
 //! method and classified with the built-in reference group; a confusion
 //! matrix per pose band (|yaw| ≤ 30°, > 30°) beside the paper's Table 1.
 //!
-//! `cargo run --release -p kfm-classify --example benchmark -- [faces per label] [--seed S] [--json OUT] [--png OUT.png]`
+//! `cargo run --release -p kfm-classify --example classify_benchmark -- [faces per label] [--seed S] [--json OUT] [--png OUT.png]`
 //!
 //! The PNG's labels need a TrueType font: `KFM_PLOT_FONT` or DejaVu Sans at
 //! its Debian path.
