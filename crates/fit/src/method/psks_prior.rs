@@ -392,7 +392,9 @@ impl FitMethod for PsksPrior {
                 .map_err(bilinear_error)?;
             let rms =
                 |f: &bilinear::BilinearFit| f.rms_history.last().copied().unwrap_or(f64::INFINITY);
-            if !(rms(&fit) < rms(&weak)) {
+            // A non-finite residual keeps weak perspective.
+            let perspective_is_better = rms(&fit) < rms(&weak);
+            if !perspective_is_better {
                 fit = weak;
                 principal_point_source = None;
             }
