@@ -4,7 +4,7 @@
 //! `blender` is on PATH (a loud SKIP otherwise), and always by a pure-Rust
 //! emulation of its vertex handling.
 
-use crate::fit::TEMPLATE;
+use crate::fit::{TEMPLATE, assert_positions_match_report};
 use crate::util::{Dir, read_glb, repo_root, validate_glb};
 use serde_json::Value;
 use std::process::Command;
@@ -39,42 +39,6 @@ fn numbers(v: &Value) -> Vec<f64> {
         .iter()
         .map(|x| x.as_f64().expect("number"))
         .collect()
-}
-
-/// Scene-coordinate landmark vertices land on the report's fitted landmarks.
-#[track_caller]
-fn assert_landmarks_land(scene: &[[f64; 3]], report: &Value, what: &str) {
-    let m: Vec<Vec<f64>> = report["image_from_model"]
-        .as_array()
-        .expect("2x4")
-        .iter()
-        .map(numbers)
-        .collect();
-    let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
-        .as_array()
-        .expect("68")
-        .iter()
-        .map(numbers)
-        .collect();
-    let mut lv = numbers(&report["landmark_vertices"]);
-    assert_eq!(lv.len(), 68);
-    // psks-prior fits the jaw points 0–16 at the outline vertices it records.
-    if let Some(jaw) = report["details"]["jaw_vertices"].as_array() {
-        for (j, v) in jaw.iter().enumerate() {
-            lv[j] = v.as_f64().expect("index");
-        }
-    }
-    for (j, (&v, f)) in lv.iter().zip(&fitted).enumerate() {
-        let p = scene[v as usize];
-        let px: Vec<f64> = (0..2)
-            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
-            .collect();
-        let err = (px[0] - f[0]).hypot(px[1] - f[1]);
-        assert!(
-            err < 0.5,
-            "{what}: landmark {j} (vertex {v}) is {err:.2} px off"
-        );
-    }
 }
 
 /// The vertices an importer that keeps each primitive's used vertices in
@@ -115,7 +79,7 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
     let imported = importer_vertices(&glb);
     assert_eq!(imported, (0..n as u32).collect::<Vec<_>>());
     let scene: Vec<[f64; 3]> = glb.positions().iter().map(|p| p.map(f64::from)).collect();
-    assert_landmarks_land(&scene, &report, "glb");
+    assert_positions_match_report(&scene, &report, "glb");
     // The node's rotation is the report's R_head; the vertices are unposed.
     let m = glb.node_matrix();
     let r = &report["camera"]["rotation"];
@@ -225,7 +189,7 @@ print("KFM:" + json.dumps(out))
         let p = numbers(&got["landmarks"][k]);
         scene[v as usize] = [p[0], p[1], p[2]];
     }
-    assert_landmarks_land(&scene, &report, "blender");
+    assert_positions_match_report(&scene, &report, "blender");
     // Shape keys: Blender's Basis, then the targets as named in the glb.
     let mut keys = vec![Value::from("Basis")];
     keys.extend(

@@ -44,13 +44,25 @@ fn f64s(v: &Value) -> Vec<f64> {
 /// within 0.5 px.
 #[track_caller]
 pub(crate) fn assert_mesh_matches_report(glb: &Path, report: &Value) {
+    let positions: Vec<[f64; 3]> = read_glb(glb)
+        .positions()
+        .iter()
+        .map(|p| p.map(f64::from))
+        .collect();
+    assert_positions_match_report(&positions, report, &glb.display().to_string());
+}
+
+/// `positions` (a mesh's vertices, as written or as an importer made them)
+/// at the report's 68 landmark vertices, projected through its
+/// `image_from_model`, land on its `fitted_landmarks` within 0.5 px.
+#[track_caller]
+pub(crate) fn assert_positions_match_report(positions: &[[f64; 3]], report: &Value, what: &str) {
     let m: Vec<Vec<f64>> = report["image_from_model"]
         .as_array()
         .expect("2x4")
         .iter()
         .map(f64s)
         .collect();
-    let positions = read_glb(glb).positions();
     let fitted: Vec<Vec<f64>> = report["fitted_landmarks"]
         .as_array()
         .expect("68")
@@ -71,14 +83,14 @@ pub(crate) fn assert_mesh_matches_report(glb: &Path, report: &Value) {
     }
     assert_eq!((fitted.len(), vertices.len()), (68, 68));
     for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
-        let p = positions[v].map(f64::from);
+        let p = positions[v];
         let px: Vec<f64> = (0..2)
             .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
             .collect();
         let err = (px[0] - f[0]).hypot(px[1] - f[1]);
         assert!(
             err < 0.5,
-            "landmark {j}: vertex {v} projects to {px:?}, the report says {f:?} ({err} px)"
+            "{what}: landmark {j}: vertex {v} projects to {px:?}, the report says {f:?} ({err} px)"
         );
     }
 }
