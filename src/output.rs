@@ -21,11 +21,14 @@ pub struct FitReport<'a> {
     /// The mesh written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mesh: Option<&'a Path>,
-    /// sha256 (lower-case hex) of the mesh file's bytes (the `.obj` for OBJ):
-    /// a report and a mesh from different runs (a run killed between the
-    /// two renames) disagree here.
+    /// BLAKE3 (lower-case hex, 256 bits) of the mesh file's bytes (the `.obj`
+    /// for OBJ): a report and a mesh from different runs (a run killed
+    /// between the two renames) disagree here. BLAKE3 rather than sha256
+    /// because it is the same strength at a fraction of the cost on CPUs
+    /// without SHA extensions, where sha256 of a textured glb cost more than
+    /// the fit itself; Python checks it with the `blake3` package.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mesh_sha256: Option<&'a str>,
+    pub mesh_blake3: Option<&'a str>,
     /// 68 indices into the POSITION accessor of the glb's one primitive (the
     /// vertices as written: seam copies of a textured glb come after them;
     /// OBJ: 0-based `v` lines).
@@ -153,7 +156,7 @@ pub struct WrittenFit {
 /// as one [`Transaction`]: everything is computed and staged in temporary
 /// files first, then renamed; when anything fails, every output path is left
 /// as it was (an earlier file of the same name survives). The report records
-/// the mesh file's sha256. Returns the mesh and the report.
+/// the mesh file's BLAKE3 hash. Returns the mesh and the report.
 ///
 /// # Errors
 /// See [`OutputError`]; every message names the file.
@@ -202,18 +205,18 @@ pub fn write_fit(
         },
         _ => Vec::new(),
     };
-    let mesh_sha256 = outputs.mesh.and_then(|mesh_path| {
+    let mesh_blake3 = outputs.mesh.and_then(|mesh_path| {
         files
             .iter()
             .find(|(p, _)| p == mesh_path)
-            .map(|(_, bytes)| crate::template::anny::wheel::sha256_hex(bytes))
+            .map(|(_, bytes)| blake3::hash(bytes).to_hex().to_string())
     });
     let report = FitReport {
         fit,
         input: outputs.input,
         source: outputs.source,
         mesh: outputs.mesh,
-        mesh_sha256: mesh_sha256.as_deref(),
+        mesh_blake3: mesh_blake3.as_deref(),
         landmark_vertices: outputs
             .mesh
             .and(mesh.as_ref())

@@ -48,6 +48,16 @@ def perturbed(points: np.ndarray, n: int, seed: int = 7, sigma: float = 2.0) -> 
     return [points + rng.normal(0.0, sigma, points.shape) for _ in range(n)]
 
 
+def mesh_blake3(path) -> str:
+    """The BLAKE3 hex digest of a file, as a fit report's `mesh_blake3` has it."""
+    try:
+        import blake3
+    except ImportError:
+        pytest.fail("the blake3 package is needed to check mesh_blake3 (pip install blake3)")
+    with open(path, "rb") as f:
+        return blake3.blake3(f.read()).hexdigest()
+
+
 def validate_glb(path: pathlib.Path) -> None:
     """Runs the Khronos glTF validator when installed (required in CI)."""
     import subprocess

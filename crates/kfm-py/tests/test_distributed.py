@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import kfm.distributed as kd
-from conftest import ASTRONAUT, in_ci, perturbed, validate_glb
+from conftest import ASTRONAUT, in_ci, mesh_blake3, perturbed, validate_glb
 
 try:
     from dask.distributed import Client, LocalCluster
@@ -65,7 +65,7 @@ def test_fit_files_on_two_workers(client, faces, tmp_path, fitter):
         assert report["identity_weights"] == direct.identity_weights.tolist()
         assert report["expression_weights"] == direct.expression_weights.tolist()
         assert report["input"] == r["input"]
-        assert report["mesh_sha256"] == hashlib.sha256(open(r["mesh"], "rb").read()).hexdigest()
+        assert report["mesh_blake3"] == mesh_blake3(r["mesh"])
         assert r["yaw"] == direct.yaw
     validate_glb(out / "pair_1.glb")
 

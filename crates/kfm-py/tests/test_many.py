@@ -1,6 +1,5 @@
 """fit_many, threads, and write_glb."""
 
-import hashlib
 import json
 import struct
 import threading
@@ -9,7 +8,7 @@ import numpy as np
 import pytest
 
 import kfm
-from conftest import perturbed, validate_glb
+from conftest import mesh_blake3, perturbed, validate_glb
 from test_fit import same_fit
 
 
@@ -117,7 +116,7 @@ def test_write_glb_with_report(fitter, astronaut, tmp_path):
     mesh, report = tmp_path / "a.glb", tmp_path / "a.json"
     r.write_glb(str(mesh), str(report), input="astronaut.json", sync=False)
     rep = json.loads(report.read_text())
-    assert rep["mesh_sha256"] == hashlib.sha256(mesh.read_bytes()).hexdigest()
+    assert rep["mesh_blake3"] == mesh_blake3(mesh)
     assert rep["input"] == "astronaut.json"
     assert rep["identity_weights"] == r.identity_weights.tolist()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.glb", "a.json"]

@@ -36,7 +36,7 @@ fn assert_fitted(report: &Value, format: &str, index: u64) {
         "{report}"
     );
     assert!(
-        report["mesh_sha256"]
+        report["mesh_blake3"]
             .as_str()
             .is_some_and(|s| s.len() == 64)
     );

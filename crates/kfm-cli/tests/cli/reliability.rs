@@ -5,7 +5,6 @@
 use crate::fit::{TEMPLATE, synthetic_faces};
 use crate::util::{Dir, json_points, repo_root};
 use serde_json::Value;
-use sha2::{Digest, Sha256};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -277,7 +276,7 @@ fn s2_special_files_at_an_output_are_written_never_replaced() {
     ]);
     assert_eq!(run.code(), 0, "{}", run.stderr());
     let report: Value = serde_json::from_str(&reader.join().unwrap()).unwrap();
-    assert!(report["mesh_sha256"].is_string());
+    assert!(report["mesh_blake3"].is_string());
     assert!(
         std::fs::symlink_metadata(&fifo)
             .unwrap()
@@ -507,7 +506,7 @@ fn i1_a_bit_rotted_cache_is_rebuilt_or_refused_never_written_as_nan() {
 }
 
 #[test]
-fn i2_the_report_records_the_sha256_of_its_mesh() {
+fn i2_the_report_records_the_blake3_of_its_mesh() {
     let dir = Dir::new();
     face(&dir, "in.json");
     for out in ["f.glb", "f.obj"] {
@@ -517,11 +516,8 @@ fn i2_the_report_records_the_sha256_of_its_mesh() {
         .ok();
         let report: Value =
             serde_json::from_slice(&std::fs::read(dir.join("r.json")).unwrap()).unwrap();
-        let digest: String = Sha256::digest(std::fs::read(dir.join(out)).unwrap())
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
-        assert_eq!(report["mesh_sha256"], Value::String(digest), "{out}");
+        let digest = blake3::hash(&std::fs::read(dir.join(out)).unwrap()).to_hex();
+        assert_eq!(report["mesh_blake3"], Value::String(digest.to_string()), "{out}");
     }
 }
 
