@@ -17,12 +17,16 @@
 //! ([`ArkitUnits::morph_targets`]). The unit deltas are the same for every
 //! identity, read from the anny wheel ([`ArkitUnits::load`]).
 //!
+//! A tracked take gets the same set ([`ArkitUnits::animate`]): the units
+//! as morph targets of the take's neutral face, keyed per frame at the
+//! frame's coefficients.
+//!
 //! Other templates (FaceWarehouse, OBJ folders, synthetic) have expressions
 //! that are meshes of their own, with no decomposition into units: for them
 //! [`fit_arkit`] is `None` and the report has no `arkit` field.
 
 use crate::model::{FaceModel, Fit};
-use crate::regen::{FaceMesh, MorphTargets, RegenError};
+use crate::regen::{Animation, FaceMesh, MorphTargets, RegenError};
 use nalgebra::{Matrix3, Vector3};
 use template::anny::{self, AnnyError, AnnyOptions, Sources, expression};
 use template::{LoadOptions, Progress};
@@ -156,5 +160,44 @@ impl ArkitUnits {
             Some(rest32),
             n,
         )
+    }
+
+    /// The animated glb of a tracked take with the 52 ARKit units as its
+    /// morph targets instead of the template expressions: the base mesh and
+    /// node keyframes of [`track::animation::to_gltf`], the units on the
+    /// take's neutral face, and per frame the frame's ARKit coefficients as
+    /// the morph weights (at which the mesh is the tracked face exactly; see
+    /// the module docs).
+    ///
+    /// # Errors
+    /// As [`ArkitUnits::morph_targets`]: [`RegenError::InvalidFit`] when
+    /// `model` is not the default template.
+    pub fn animate(
+        &self,
+        take: &track::Take,
+        model: &dyn FaceModel,
+        translation: bool,
+    ) -> Result<(FaceMesh, Animation), RegenError> {
+        let (mesh, mut animation) = track::animation::to_gltf(take, model, translation)?;
+        let base = track::animation::base_fit(take, model);
+        let targets = self.morph_targets(model, &base, &mesh)?;
+        let mesh = mesh.with_morph_targets(targets)?;
+        animation.weights = take
+            .frames
+            .iter()
+            .map(|f| {
+                arkit_coefficients(&f.expression_weights)
+                    .map(|c| c.iter().map(|&x| x as f32).collect())
+                    .ok_or_else(|| {
+                        RegenError::InvalidFit(format!(
+                            "frame {}: {} expression weights, the default template has {}",
+                            f.index,
+                            f.expression_weights.len(),
+                            expression::EXPRESSIONS.len()
+                        ))
+                    })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok((mesh, animation))
     }
 }

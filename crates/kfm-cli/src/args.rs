@@ -83,6 +83,12 @@ pub struct TrackArgs {
     /// Where the input's jaw points 0–16 lie: `outline` (detectors) or `fixed`.
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
+    /// The glb's morph targets: `expressions` (the template's, keyed at the
+    /// tracked weights) or `arkit` (ARKit's 52 blendshapes named as ARKit
+    /// names them, keyed at each frame's coefficients, for ARKit rigs;
+    /// default template only).
+    #[arg(long, value_name = "SET", default_value = "expressions", value_parser = ["expressions", "arkit"])]
+    pub morph_targets: String,
     /// The image size WxH, for normalised coordinates.
     #[arg(long, value_name = "WxH", value_parser = parse_image_size)]
     pub image_size: Option<kfm::dlm::ImageSize>,

@@ -2,7 +2,10 @@
 //! on seeded synthetic takes, one take per motion and seed.
 //!
 //! `cargo run --release -p kfm-track --example track_benchmark -- [--seeds 2019,2020] [--seconds 10]
-//!  [--configs kalman:1,one-euro:1,off:1] [--json OUT.json]`
+//!  [--configs kalman:1,one-euro:1,off:1] [--stream] [--json OUT.json]`
+//!
+//! `--stream` tracks frame by frame (`track::Stream`, causal) instead of
+//! whole takes.
 //!
 //! The first config is the table's "tracked" column; every config is
 //! summarised below it (median over takes of each metric). Needs the default
@@ -113,7 +116,13 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
                 take.frames.len()
             );
             for (c, tracker) in trackers.iter().enumerate() {
-                let (tracked, score) = eval::track_and_score(tracker, &take, &per_frame, &offset)?;
+                let (tracked, score) = eval::track_and_score(
+                    tracker,
+                    &take,
+                    &per_frame,
+                    &offset,
+                    args.iter().any(|a| a == "--stream"),
+                )?;
                 let [ok, missing, outlier, failed] = tracked.counts();
                 eprintln!(
                     "  {:?}:{}: pose {:.2}° vs {:.2}°, 3D {:.4} vs {:.4}, jitter {:.3}° vs {:.3}° (truth {:.3}°), identity {:.4} vs {:.4} (spread {:.4}), frames {ok}/{missing}/{outlier}/{failed}, {:.3} ms/frame {:?}",

@@ -15,6 +15,19 @@ use model::{FaceModel, Fit};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use regen::{Animation, FaceMesh, RegenError};
 
+/// The fit the animation's base mesh is regenerated from: the take's
+/// identity, the neutral expression, no pose (identity rotation, unit scale).
+#[must_use]
+pub fn base_fit(take: &Take, model: &dyn FaceModel) -> Fit {
+    let ne = model.expression_count();
+    let best = take.best_frame.min(take.frames.len().saturating_sub(1));
+    let mut base: Fit = take.fit(best);
+    base.expression_weights = (0..ne).map(|e| f64::from(u8::from(e == 0))).collect();
+    base.camera = model::Camera::orthographic(Rotation3::identity(), 1.0, [0.0, 0.0]);
+    base.pose = model::Pose::of(&base.camera.rotation);
+    base
+}
+
 /// The base mesh (identity, neutral, unposed, with the expressions as morph
 /// targets) and the animation of `take`, blended through `model` (e.g.
 /// `fit::Fitter::face_model`).
@@ -26,13 +39,8 @@ pub fn to_gltf(
     model: &dyn FaceModel,
     translation: bool,
 ) -> Result<(FaceMesh, Animation), RegenError> {
-    let ne = model.expression_count();
     let best = take.best_frame.min(take.frames.len().saturating_sub(1));
-    let mut base: Fit = take.fit(best);
-    base.expression_weights = (0..ne).map(|e| f64::from(u8::from(e == 0))).collect();
-    base.camera = model::Camera::orthographic(Rotation3::identity(), 1.0, [0.0, 0.0]);
-    base.pose = model::Pose::of(&base.camera.rotation);
-    let mesh = regen::regenerate(model, &base)?;
+    let mesh = regen::regenerate(model, &base_fit(take, model))?;
     let origin = |f: &crate::TrackedFrame| -> Vector3<f64> {
         let c = &f.camera;
         match c.perspective {

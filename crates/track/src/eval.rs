@@ -253,7 +253,9 @@ pub fn score_take(
     })
 }
 
-/// Tracks a take with `tracker` and scores it against `per_frame` fits.
+/// Tracks a take with `tracker` (the whole take at once, or frame by frame
+/// through a [`crate::Stream`] when `stream`) and scores it against
+/// `per_frame` fits.
 ///
 /// # Errors
 /// [`crate::TrackError`] from the tracker (boxed with the metric errors).
@@ -262,10 +264,15 @@ pub fn track_and_score(
     truth: &Truth,
     per_frame: &[Option<Fit>],
     offset: &FrameOffset,
+    stream: bool,
 ) -> Result<(Take, TakeScore), Box<dyn std::error::Error + Send + Sync>> {
     let input = frames(truth);
     let t = std::time::Instant::now();
-    let take = tracker.track(&input)?;
+    let take = if stream {
+        tracker.track_stream(&input)?
+    } else {
+        tracker.track(&input)?
+    };
     let ms = t.elapsed().as_secs_f64() * 1e3;
     let model = tracker.fitter().face_model();
     let score = score_take(&*model, truth, per_frame, &take, offset, ms)?;

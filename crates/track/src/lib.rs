@@ -61,11 +61,13 @@ mod error;
 pub mod eval;
 mod options;
 pub mod smooth;
+pub mod stream;
 mod tracker;
 
 pub use error::TrackError;
 pub use options::TrackOptions;
 pub use smooth::Smoother;
+pub use stream::Stream;
 pub use tracker::{Frame, FrameStatus, Take, TrackedFrame, Tracker};
 
 /// The method a [`Tracker`]'s fitter runs: `psks-prior` with a weak

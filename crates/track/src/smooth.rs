@@ -169,6 +169,78 @@ fn hold(values: &[Option<f64>]) -> Vec<f64> {
         .collect()
 }
 
+/// The forward (causal) half of the Kalman smoother of one channel (module
+/// docs): a constant-velocity state `(x, ẋ)` with covariance `P`, advanced in
+/// time by [`KalmanFilter::predict`] and corrected by
+/// [`KalmanFilter::update`]. [`smooth`] runs it forwards and then the RTS
+/// pass backwards; [`crate::Stream`] runs it alone, frame by frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KalmanFilter {
+    /// State `[x, ẋ]`.
+    x: [f64; 2],
+    /// Covariance `[p00, p01, p11]`.
+    p: [f64; 3],
+    /// The time of the state, seconds.
+    t: f64,
+    /// Process noise density `q`.
+    q: f64,
+    /// Measurement variance `r = σ²`.
+    r: f64,
+}
+
+impl KalmanFilter {
+    /// A filter at time `t` on its first measurement `z`, for noise `sigma`,
+    /// strength `strength` and median frame interval `dt0` (module docs); the
+    /// velocity starts vague, so the first measurements settle it.
+    #[must_use]
+    pub fn new(t: f64, z: f64, sigma: f64, strength: f64, dt0: f64) -> Self {
+        let r = sigma * sigma;
+        Self {
+            x: [z, 0.0],
+            p: [r, 0.0, r / (dt0 * dt0)],
+            t,
+            q: r / (dt0 * (strength * KALMAN_TAU).powi(4)),
+            r,
+        }
+    }
+
+    /// Advances the state to time `t` (`F`, `Q` of the module docs); a time
+    /// not after the state's advances by 1 ns.
+    pub fn predict(&mut self, t: f64) {
+        let (x, p, q) = (self.x, self.p, self.q);
+        let dt = (t - self.t).max(1e-9);
+        self.x = [x[0] + dt * x[1], x[1]];
+        self.p = [
+            p[0] + 2.0 * dt * p[1] + dt * dt * p[2] + q * dt.powi(3) / 3.0,
+            p[1] + dt * p[2] + q * dt * dt / 2.0,
+            p[2] + q * dt,
+        ];
+        self.t = t;
+    }
+
+    /// Corrects the state with measurement `z`.
+    pub fn update(&mut self, z: f64) {
+        let (x, p) = (self.x, self.p);
+        let s = p[0] + self.r;
+        let (k0, k1) = (p[0] / s, p[1] / s);
+        let nu = z - x[0];
+        self.x = [x[0] + k0 * nu, x[1] + k1 * nu];
+        self.p = [p[0] * (1.0 - k0), p[1] * (1.0 - k0), p[2] - k1 * p[1]];
+    }
+
+    /// The filtered value `x`.
+    #[must_use]
+    pub fn value(&self) -> f64 {
+        self.x[0]
+    }
+
+    /// A new noise level `sigma` (and strength, frame interval), the state kept.
+    pub fn set_noise(&mut self, sigma: f64, strength: f64, dt0: f64) {
+        self.r = sigma * sigma;
+        self.q = self.r / (dt0 * (strength * KALMAN_TAU).powi(4));
+    }
+}
+
 fn kalman(times: &[f64], values: &[Option<f64>], sigma: f64, strength: f64) -> Vec<f64> {
     let n = values.len();
     let (Some(first), Some(last)) = (
@@ -178,37 +250,29 @@ fn kalman(times: &[f64], values: &[Option<f64>], sigma: f64, strength: f64) -> V
         return vec![0.0; n];
     };
     let dt0 = median_interval(times);
-    let r = sigma * sigma;
-    let q = r / (dt0 * (strength * KALMAN_TAU).powi(4));
     // Filtered and predicted states and covariances, [x, v] and [p00, p01, p11].
     let mut xf = vec![[0.0; 2]; n];
     let mut pf = vec![[0.0; 3]; n];
     let mut xp = vec![[0.0; 2]; n];
     let mut pp = vec![[0.0; 3]; n];
-    let mut x = [values[first].unwrap_or(0.0), 0.0];
-    // A vague velocity: the first measurements settle it.
-    let mut p = [r, 0.0, r / (dt0 * dt0)];
+    let mut filter = KalmanFilter::new(
+        times[first],
+        values[first].unwrap_or(0.0),
+        sigma,
+        strength,
+        dt0,
+    );
     for t in first..=last {
         if t > first {
-            let dt = (times[t] - times[t - 1]).max(1e-9);
-            x = [x[0] + dt * x[1], x[1]];
-            p = [
-                p[0] + 2.0 * dt * p[1] + dt * dt * p[2] + q * dt.powi(3) / 3.0,
-                p[1] + dt * p[2] + q * dt * dt / 2.0,
-                p[2] + q * dt,
-            ];
+            filter.predict(times[t]);
         }
-        xp[t] = x;
-        pp[t] = p;
+        xp[t] = filter.x;
+        pp[t] = filter.p;
         if let Some(z) = values[t] {
-            let s = p[0] + r;
-            let (k0, k1) = (p[0] / s, p[1] / s);
-            let nu = z - x[0];
-            x = [x[0] + k0 * nu, x[1] + k1 * nu];
-            p = [p[0] * (1.0 - k0), p[1] * (1.0 - k0), p[2] - k1 * p[1]];
+            filter.update(z);
         }
-        xf[t] = x;
-        pf[t] = p;
+        xf[t] = filter.x;
+        pf[t] = filter.p;
     }
     // RTS: x_s(t) = x_f(t) + C (x_s(t+1) − x_p(t+1)), C = P_f Fᵀ P_p(t+1)⁻¹.
     let mut out = vec![0.0; n];
@@ -256,28 +320,67 @@ fn kalman(times: &[f64], values: &[Option<f64>], sigma: f64, strength: f64) -> V
     out
 }
 
-fn one_euro(times: &[f64], values: &[Option<f64>], sigma: f64, strength: f64) -> Vec<f64> {
-    let alpha = |cutoff: f64, dt: f64| {
-        let tau = 1.0 / (2.0 * std::f64::consts::PI * cutoff);
-        1.0 / (1.0 + tau / dt)
-    };
-    let min_cutoff = ONE_EURO_MIN_CUTOFF / strength;
-    let mut state: Option<(f64, f64, f64)> = None; // (x̂, ẋ̂, time)
-    let mut out = Vec::with_capacity(values.len());
-    for (t, v) in times.iter().zip(values) {
-        match (*v, state) {
-            (Some(z), None) => state = Some((z, 0.0, *t)),
-            (Some(z), Some((x, dx, t0))) => {
+/// The One Euro filter of one channel (module docs), causal: one
+/// [`OneEuroFilter::update`] per measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OneEuroFilter {
+    /// `(x̂, ẋ̂, time)` after the first measurement.
+    state: Option<(f64, f64, f64)>,
+    min_cutoff: f64,
+    sigma: f64,
+}
+
+impl OneEuroFilter {
+    /// A filter for noise `sigma` (> 0) and strength `strength` (> 0).
+    #[must_use]
+    pub fn new(sigma: f64, strength: f64) -> Self {
+        Self {
+            state: None,
+            min_cutoff: ONE_EURO_MIN_CUTOFF / strength,
+            sigma,
+        }
+    }
+
+    /// Filters measurement `z` at time `t`; returns the filtered value.
+    pub fn update(&mut self, t: f64, z: f64) -> f64 {
+        let alpha = |cutoff: f64, dt: f64| {
+            let tau = 1.0 / (2.0 * std::f64::consts::PI * cutoff);
+            1.0 / (1.0 + tau / dt)
+        };
+        let next = match self.state {
+            None => (z, 0.0, t),
+            Some((x, dx, t0)) => {
                 let dt = (t - t0).max(1e-9);
                 let d = (z - x) / dt;
                 let dx = dx + alpha(ONE_EURO_D_CUTOFF, dt) * (d - dx);
-                let cutoff = min_cutoff + ONE_EURO_BETA * dx.abs() / sigma;
-                let x = x + alpha(cutoff, dt) * (z - x);
-                state = Some((x, dx, *t));
+                let cutoff = self.min_cutoff + ONE_EURO_BETA * dx.abs() / self.sigma;
+                (x + alpha(cutoff, dt) * (z - x), dx, t)
             }
-            (None, _) => {}
+        };
+        self.state = Some(next);
+        next.0
+    }
+
+    /// A new noise level `sigma`, the state kept.
+    pub fn set_noise(&mut self, sigma: f64) {
+        self.sigma = sigma;
+    }
+
+    /// The last filtered value (`None` before the first measurement).
+    #[must_use]
+    pub fn value(&self) -> Option<f64> {
+        self.state.map(|s| s.0)
+    }
+}
+
+fn one_euro(times: &[f64], values: &[Option<f64>], sigma: f64, strength: f64) -> Vec<f64> {
+    let mut filter = OneEuroFilter::new(sigma, strength);
+    let mut out = Vec::with_capacity(values.len());
+    for (t, v) in times.iter().zip(values) {
+        if let Some(z) = *v {
+            filter.update(*t, z);
         }
-        out.push(state.map_or(f64::NAN, |s| s.0));
+        out.push(filter.value().unwrap_or(f64::NAN));
     }
     let first = out.iter().copied().find(|v| v.is_finite()).unwrap_or(0.0);
     for v in &mut out {

@@ -147,7 +147,17 @@ pub struct Tracker {
 }
 
 /// The number of smoothed camera parameters: ω (3), then `ln s, t_x, t_y` or `T`.
-const CAMERA_CHANNELS: usize = 6;
+pub(crate) const CAMERA_CHANNELS: usize = 6;
+
+/// Frame `k`'s time must be finite and after the previous frame's.
+pub(crate) fn check_time(k: usize, time: f64, previous: Option<f64>) -> Result<(), TrackError> {
+    if !time.is_finite() || previous.is_some_and(|p| !(time > p)) {
+        return Err(TrackError::InvalidOptions(format!(
+            "frame {k}: time {time} is not finite and after the previous frame's"
+        )));
+    }
+    Ok(())
+}
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -259,7 +269,7 @@ impl Tracker {
     /// among those whose residual is not an outlier's, then one identity
     /// fitted jointly to them. Returns the identity, the frames used and the
     /// best frame.
-    fn identity(&self, frames: &[Frame]) -> Result<(FixedIdentity, Vec<usize>, usize), TrackError> {
+    pub(crate) fn identity(&self, frames: &[Frame]) -> Result<(FixedIdentity, Vec<usize>, usize), TrackError> {
         let present: Vec<usize> = (0..frames.len())
             .filter(|&k| frames[k].landmarks.is_some())
             .collect();
@@ -364,13 +374,8 @@ impl Tracker {
     /// not finite and increasing.
     pub fn track(&self, frames: &[Frame]) -> Result<Take, TrackError> {
         let t0 = Instant::now();
-        if let Some(k) = (0..frames.len()).find(|&k| {
-            !frames[k].time.is_finite() || (k > 0 && !(frames[k].time > frames[k - 1].time))
-        }) {
-            return Err(TrackError::InvalidOptions(format!(
-                "frame {k}: time {} is not finite and after the previous frame's",
-                frames[k].time
-            )));
+        for (k, f) in frames.iter().enumerate() {
+            check_time(k, f.time, k.checked_sub(1).map(|j| frames[j].time))?;
         }
         let (identity, identity_frames, best_frame) = self.identity(frames)?;
         let t1 = Instant::now();
@@ -403,64 +408,12 @@ impl Tracker {
         })
     }
 
-    /// Per-frame fits with the identity fixed, each warm-started from the
-    /// last accepted frame (a single-image fit after a long gap, at the start,
-    /// or when the warm start lost the face).
+    /// Per-frame fits with the identity fixed (see [`Stepper`]).
     fn fit_frames(&self, frames: &[Frame], identity: &FixedIdentity) -> Vec<Result<FrameFit, ()>> {
-        let mut prev: Option<(f64, FrameFit)> = None;
-        let mut recent: Vec<f64> = Vec::new();
-        let mut bad_before = false;
-        let cold = |lm: &dlm::Landmarks, points: &[[f64; 2]; LANDMARK_COUNT]| {
-            let fit = self.fitter.fit(lm).ok()?;
-            self.model
-                .fit_frame(identity, points, &Self::start_of(&fit), &self.fit_options)
-                .ok()
-        };
+        let mut stepper = Stepper::default();
         frames
             .iter()
-            .map(|frame| {
-                let Some(lm) = frame.landmarks.as_ref() else {
-                    return Err(());
-                };
-                let points = lm.to_arrays();
-                let warm = prev
-                    .as_ref()
-                    .filter(|(t, _)| frame.time - t <= self.options.max_gap_s)
-                    .and_then(|(_, p)| {
-                        self.model
-                            .fit_frame(identity, &points, &p.start(), &self.frame_options)
-                            .ok()
-                    });
-                // The typical residual of the last accepted frames.
-                let typical = if recent.is_empty() {
-                    f64::INFINITY
-                } else {
-                    median(recent.clone())
-                };
-                let limit = self.options.outlier_nme * typical;
-                // A lone bad frame is a bad detection (an outlier, bridged
-                // later); the second in a row means the warm start lost the
-                // face: start again from a single-image fit.
-                let fit = match warm {
-                    Some(w) if w.nme <= limit => Some(w),
-                    Some(w) if !bad_before => Some(w),
-                    Some(w) => match cold(lm, &points) {
-                        Some(c) if c.nme < w.nme => Some(c),
-                        _ => Some(w),
-                    },
-                    None => cold(lm, &points),
-                };
-                let fit = fit.ok_or(())?;
-                bad_before = fit.nme > limit;
-                if !bad_before || recent.is_empty() {
-                    recent.push(fit.nme);
-                    if recent.len() > 30 {
-                        recent.remove(0);
-                    }
-                    prev = Some((frame.time, fit.clone()));
-                }
-                Ok(fit)
-            })
+            .map(|frame| stepper.step(self, identity, frame))
             .collect()
     }
 
@@ -497,15 +450,10 @@ impl Tracker {
             return Err(TrackError::NoFace);
         };
         let reference = reference_fit.camera.rotation;
-        let ne = self.model.expression_count();
-        let channels = CAMERA_CHANNELS + ne - 1;
+        let channels = self.channels();
         let measured: Vec<Option<Vec<f64>>> = (0..n)
             .map(|k| match (status[k], ok[k]) {
-                (FrameStatus::Tracked, Some(f)) => {
-                    let mut v = pack(&f.camera, &reference).to_vec();
-                    v.extend_from_slice(&f.expression_weights[1..]);
-                    Some(v)
-                }
+                (FrameStatus::Tracked, Some(f)) => Some(Self::measure(f, &reference)),
                 _ => None,
             })
             .collect();
@@ -568,34 +516,141 @@ impl Tracker {
         };
         (0..n)
             .map(|k| {
-                let like = nearest(k);
-                let cam: [f64; CAMERA_CHANNELS] = std::array::from_fn(|c| curves[c][k]);
-                let camera = unpack(&cam, &like.camera, &reference);
-                let mut beta = vec![0.0; ne];
-                for e in 1..ne {
-                    beta[e] = curves[CAMERA_CHANNELS + e - 1][k].max(0.0);
-                }
-                beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
-                let points = frames[k].landmarks.as_ref().map(dlm::Landmarks::to_arrays);
-                let f = self
-                    .model
-                    .frame_at(identity, like, camera, &beta, points.as_ref())?;
-                let head = identity.landmarks(&f.expression_weights)?;
-                let camera = model_camera(&f.camera);
-                Ok(TrackedFrame {
-                    index: k,
-                    time: times[k],
-                    status: status[k],
-                    pose: Pose::of(&camera.rotation),
-                    camera,
-                    expression_weights: f.expression_weights,
-                    head_landmarks: head,
-                    fitted_landmarks: f.fitted_landmarks,
-                    nme: points.is_some().then_some(f.nme),
-                    raw_pose: ok[k].map(|r| Pose::of(&r.camera.rotation)),
-                    raw_nme: ok[k].map(|r| r.nme),
-                })
+                let values: Vec<f64> = curves.iter().map(|c| c[k]).collect();
+                self.assemble(identity, &reference, k, &frames[k], status[k], nearest(k), ok[k], &values)
             })
             .collect()
+    }
+
+    /// Frame `k` of a take from its smoothed channel values (`values`: the
+    /// camera's [`CAMERA_CHANNELS`], then `β_1…`), posed like `like` (the
+    /// nearest accepted frame's fit, whose jaw correspondences it borrows).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn assemble(
+        &self,
+        identity: &FixedIdentity,
+        reference: &Rotation3<f64>,
+        k: usize,
+        frame: &Frame,
+        status: FrameStatus,
+        like: &FrameFit,
+        raw: Option<&FrameFit>,
+        values: &[f64],
+    ) -> Result<TrackedFrame, TrackError> {
+        let ne = self.model.expression_count();
+        let cam: [f64; CAMERA_CHANNELS] = std::array::from_fn(|c| values[c]);
+        let camera = unpack(&cam, &like.camera, reference);
+        let mut beta = vec![0.0; ne];
+        for e in 1..ne {
+            beta[e] = values[CAMERA_CHANNELS + e - 1].max(0.0);
+        }
+        beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
+        let points = frame.landmarks.as_ref().map(dlm::Landmarks::to_arrays);
+        let f = self
+            .model
+            .frame_at(identity, like, camera, &beta, points.as_ref())?;
+        let head = identity.landmarks(&f.expression_weights)?;
+        let camera = model_camera(&f.camera);
+        Ok(TrackedFrame {
+            index: k,
+            time: frame.time,
+            status,
+            pose: Pose::of(&camera.rotation),
+            camera,
+            expression_weights: f.expression_weights,
+            head_landmarks: head,
+            fitted_landmarks: f.fitted_landmarks,
+            nme: points.is_some().then_some(f.nme),
+            raw_pose: raw.map(|r| Pose::of(&r.camera.rotation)),
+            raw_nme: raw.map(|r| r.nme),
+        })
+    }
+
+    /// The number of smoothed channels: the camera's, then `β_1…`.
+    pub(crate) fn channels(&self) -> usize {
+        CAMERA_CHANNELS + self.model.expression_count() - 1
+    }
+
+    /// The smoothed channels of a frame fit, against the reference rotation.
+    pub(crate) fn measure(fit: &FrameFit, reference: &Rotation3<f64>) -> Vec<f64> {
+        let mut v = pack(&fit.camera, reference).to_vec();
+        v.extend_from_slice(&fit.expression_weights[1..]);
+        v
+    }
+}
+
+/// The per-frame fitting state of a take: each frame is warm-started from
+/// the last accepted one (a single-image fit after a gap longer than
+/// [`TrackOptions::max_gap_s`], at the start, or when the warm start lost the
+/// face), and judged against the typical residual of the last accepted ones.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Stepper {
+    prev: Option<(f64, FrameFit)>,
+    recent: Vec<f64>,
+    bad_before: bool,
+}
+
+impl Stepper {
+    /// Fits one frame (`Err` without landmarks or when no fit succeeds).
+    pub(crate) fn step(
+        &mut self,
+        tracker: &Tracker,
+        identity: &FixedIdentity,
+        frame: &Frame,
+    ) -> Result<FrameFit, ()> {
+        let cold = |lm: &dlm::Landmarks, points: &[[f64; 2]; LANDMARK_COUNT]| {
+            let fit = tracker.fitter.fit(lm).ok()?;
+            tracker
+                .model
+                .fit_frame(identity, points, &Tracker::start_of(&fit), &tracker.fit_options)
+                .ok()
+        };
+        let Some(lm) = frame.landmarks.as_ref() else {
+            return Err(());
+        };
+        let points = lm.to_arrays();
+        let warm = self
+            .prev
+            .as_ref()
+            .filter(|(t, _)| frame.time - t <= tracker.options.max_gap_s)
+            .and_then(|(_, p)| {
+                tracker
+                    .model
+                    .fit_frame(identity, &points, &p.start(), &tracker.frame_options)
+                    .ok()
+            });
+        let limit = tracker.options.outlier_nme * self.typical();
+        // A lone bad frame is a bad detection (an outlier, bridged later);
+        // the second in a row means the warm start lost the face: start
+        // again from a single-image fit.
+        let fit = match warm {
+            Some(w) if w.nme <= limit => Some(w),
+            Some(w) if !self.bad_before => Some(w),
+            Some(w) => match cold(lm, &points) {
+                Some(c) if c.nme < w.nme => Some(c),
+                _ => Some(w),
+            },
+            None => cold(lm, &points),
+        };
+        let fit = fit.ok_or(())?;
+        self.bad_before = fit.nme > limit;
+        if !self.bad_before || self.recent.is_empty() {
+            self.recent.push(fit.nme);
+            if self.recent.len() > 30 {
+                self.recent.remove(0);
+            }
+            self.prev = Some((frame.time, fit.clone()));
+        }
+        Ok(fit)
+    }
+
+    /// The typical residual (median NME) of the last accepted frames;
+    /// infinite before the first.
+    pub(crate) fn typical(&self) -> f64 {
+        if self.recent.is_empty() {
+            f64::INFINITY
+        } else {
+            median(self.recent.clone())
+        }
     }
 }

@@ -249,3 +249,123 @@ fn takes_without_faces_or_with_bad_times_are_errors_and_other_methods_are_refuse
         Err(TrackError::NotBilinear(m)) if m == "psks"
     ));
 }
+
+#[test]
+fn a_stream_returns_every_frame_once_in_order_and_tracks_nearly_as_well_as_the_take() {
+    let Some(s) = setup() else { return };
+    let config = TakeConfig {
+        motion: Motion::Mixed,
+        seconds: 6.0,
+        drop_rate: 0.05,
+        burst: 8,
+        outliers: 6,
+        ..TakeConfig::default()
+    };
+    let take = s.generator.take(5, &config, Jaw::Outline).unwrap();
+    let frames = track::eval::frames(&take);
+    let t = tracker(s);
+    let mut stream = t.stream();
+    let mut out = Vec::new();
+    let mut faces = 0;
+    for (k, f) in frames.iter().enumerate() {
+        faces += usize::from(f.landmarks.is_some());
+        let ready = stream.push(f.clone()).unwrap();
+        let warm_up = t.options().identity_candidates;
+        match faces.cmp(&warm_up) {
+            std::cmp::Ordering::Less => assert!(ready.is_empty(), "frame {k} during the warm-up"),
+            std::cmp::Ordering::Equal if ready.len() > 1 || k == 0 => {
+                assert_eq!(ready.len(), k + 1, "the warm-up's end returns every held frame");
+            }
+            _ => assert_eq!(ready.len(), 1, "frame {k}: one frame per push after the warm-up"),
+        }
+        out.extend(ready);
+    }
+    assert!(stream.finish().unwrap().is_empty());
+    let indices: Vec<usize> = out.iter().map(|f| f.index).collect();
+    assert_eq!(indices, (0..frames.len()).collect::<Vec<_>>());
+    // Outliers are caught by their residual from the start and by the
+    // filter's prediction once the noise is known (after the warm-up).
+    let warm_up = (0..frames.len())
+        .scan(0, |faces, k| {
+            *faces += usize::from(frames[k].landmarks.is_some());
+            Some(*faces)
+        })
+        .position(|faces| faces == t.options().identity_candidates)
+        .unwrap();
+    for (k, f) in out.iter().enumerate().skip(warm_up + 1 + track::stream::NOISE_EVERY) {
+        if take.frames[k].corruption != Corruption::None {
+            assert!(
+                matches!(f.status, FrameStatus::Missing | FrameStatus::Outlier),
+                "frame {k} ({:?}) is {:?}",
+                take.frames[k].corruption,
+                f.status
+            );
+        }
+    }
+    // Scored like the whole take: causal, so a little worse, but far
+    // smoother than per-frame fitting and about as accurate.
+    let model = s.fitter.face_model();
+    let offset = holdout::FrameOffset::NONE;
+    let per_frame = track::eval::per_frame_fits(&s.fitter, &take);
+    let streamed = t.track_stream(&frames).unwrap();
+    assert_eq!(streamed.frames, out, "track_stream is the stream's frames");
+    let whole = t.track(&frames).unwrap();
+    let score = |take_: &track::Take| {
+        track::eval::score_take(&*model, &take, &per_frame, take_, &offset, 0.0).unwrap()
+    };
+    let (a, b) = (score(&streamed), score(&whole));
+    eprintln!(
+        "stream: pose {:.2}°, 3D {:.4}, jitter {:.3}°; whole take {:.2}°, {:.4}, {:.3}°; per-frame {:.2}°, {:.4}, {:.3}°",
+        a.tracked.pose_deg,
+        a.tracked.landmark_3d,
+        a.tracked.jitter_deg,
+        b.tracked.pose_deg,
+        b.tracked.landmark_3d,
+        b.tracked.jitter_deg,
+        a.per_frame.pose_deg,
+        a.per_frame.landmark_3d,
+        a.per_frame.jitter_deg,
+    );
+    assert!(a.tracked.jitter_deg < 0.4 * a.per_frame.jitter_deg);
+    assert!(a.tracked.pose_deg < a.per_frame.pose_deg + 0.5);
+    assert!(a.tracked.landmark_3d < a.per_frame.landmark_3d);
+}
+
+#[test]
+fn a_short_stream_is_tracked_at_its_finish_and_a_bad_time_is_refused_without_loss() {
+    let Some(s) = setup() else { return };
+    let config = TakeConfig {
+        motion: Motion::Still,
+        seconds: 0.2,
+        ..TakeConfig::default()
+    };
+    let take = s.generator.take(6, &config, Jaw::Outline).unwrap();
+    let frames = track::eval::frames(&take);
+    assert!(frames.len() < TrackOptions::default().identity_candidates);
+    let mut stream = tracker(s).stream();
+    assert!(stream.identity_weights().is_none());
+    assert!(stream.push(frames[0].clone()).unwrap().is_empty());
+    let e = stream.push(frames[0].clone()).unwrap_err();
+    assert!(
+        matches!(e, TrackError::InvalidOptions(ref m) if m.contains("frame 1")),
+        "{e}"
+    );
+    for f in &frames[1..] {
+        assert!(stream.push(f.clone()).unwrap().is_empty());
+    }
+    let out = stream.finish().unwrap();
+    assert_eq!(out.len(), frames.len(), "the refused frame was not taken");
+    assert!(stream.identity_weights().is_some());
+    let yaw: Vec<f64> = out.iter().map(|f| f.pose.yaw_deg).collect();
+    let spread = yaw.iter().fold(f64::NEG_INFINITY, |m, y| m.max(*y))
+        - yaw.iter().fold(f64::INFINITY, |m, y| m.min(*y));
+    assert!(spread < 1.5, "a still take: yaw spread {spread:.3}°");
+    let mut empty = tracker(s).stream();
+    empty
+        .push(Frame {
+            time: 0.0,
+            landmarks: None,
+        })
+        .unwrap();
+    assert!(matches!(empty.finish(), Err(TrackError::NoFace)));
+}

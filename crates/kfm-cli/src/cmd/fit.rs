@@ -269,7 +269,7 @@ impl<'a> Plan<'a> {
             photo,
             template_files,
             durability,
-            arkit: arkit_units(args)?,
+            arkit: super::arkit_units(&args.template, &args.morph_targets)?,
         })
     }
 
@@ -938,27 +938,6 @@ impl<'a> Plan<'a> {
         }
         Ok(())
     }
-}
-
-/// The ARKit units when `--morph-targets arkit` asks for them: the default
-/// template only (its expressions are made of them), read from the anny wheel.
-fn arkit_units(args: &FitArgs) -> CliResult<Option<kfm::arkit::ArkitUnits>> {
-    if args.morph_targets != "arkit" {
-        return Ok(None);
-    }
-    let spec: Result<kfm::template::TemplateSpec, _> = args.template.template.parse();
-    if !matches!(spec, Ok(kfm::template::TemplateSpec::Default)) {
-        return Err(CliError::input(anyhow!(
-            "--morph-targets arkit needs the default template (its expressions are made of \
-             ARKit's 52 units); --template {} has no ARKit decomposition",
-            args.template.template
-        )));
-    }
-    let mut options = kfm::template::LoadOptions::from_env();
-    options.anny_wheel.clone_from(&args.template.anny_wheel);
-    kfm::arkit::ArkitUnits::load(&options, &kfm::template::NoProgress)
-        .map(Some)
-        .map_err(CliError::failure)
 }
 
 fn morph_target_set(units: Option<&kfm::arkit::ArkitUnits>) -> kfm::MorphTargetSet<'_> {

@@ -9,7 +9,7 @@ mod template;
 mod track;
 
 use crate::args::{Cli, Command};
-use crate::error::CliResult;
+use crate::error::{CliError, CliResult};
 use std::process::ExitCode;
 
 /// Runs the parsed command; `Ok` carries the exit code (a batch with failures
@@ -68,4 +68,28 @@ pub(crate) fn clean_output_dirs<'a>(outputs: impl IntoIterator<Item = &'a std::p
             seen.push(dir);
         }
     }
+}
+
+/// The ARKit units when `--morph-targets arkit` asks for them: the default
+/// template only (its expressions are made of them), read from the anny wheel.
+pub(crate) fn arkit_units(
+    template: &crate::args::TemplateArg,
+    morph_targets: &str,
+) -> CliResult<Option<kfm::arkit::ArkitUnits>> {
+    if morph_targets != "arkit" {
+        return Ok(None);
+    }
+    let spec: Result<kfm::template::TemplateSpec, _> = template.template.parse();
+    if !matches!(spec, Ok(kfm::template::TemplateSpec::Default)) {
+        return Err(CliError::input(anyhow::anyhow!(
+            "--morph-targets arkit needs the default template (its expressions are made of \
+             ARKit's 52 units); --template {} has no ARKit decomposition",
+            template.template
+        )));
+    }
+    let mut options = kfm::template::LoadOptions::from_env();
+    options.anny_wheel.clone_from(&template.anny_wheel);
+    kfm::arkit::ArkitUnits::load(&options, &kfm::template::NoProgress)
+        .map(Some)
+        .map_err(CliError::failure)
 }

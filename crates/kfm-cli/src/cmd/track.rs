@@ -309,6 +309,7 @@ pub fn run(args: &TrackArgs) -> CliResult<std::process::ExitCode> {
         &outputs,
         "choose another --out or --report",
     )?;
+    let arkit = super::arkit_units(&args.template, &args.morph_targets)?;
     let db = Arc::new(super::template::load_quietly(&args.template, args.quiet)?);
     let tracker = tracker(args, db)?;
     let bar = if args.quiet { None } else { Some(Bar::new()) };
@@ -325,8 +326,11 @@ pub fn run(args: &TrackArgs) -> CliResult<std::process::ExitCode> {
         b.finish();
     }
     let model = tracker.fitter().face_model();
-    let (mesh, animation) =
-        kfm::track::animation::to_gltf(&take, &*model, true).map_err(CliError::failure)?;
+    let (mesh, animation) = match &arkit {
+        Some(units) => units.animate(&take, &*model, true),
+        None => kfm::track::animation::to_gltf(&take, &*model, true),
+    }
+    .map_err(CliError::failure)?;
     let glb = kfm::regen::animated_glb_bytes(&mesh, &animation).map_err(CliError::failure)?;
     super::clean_output_dirs(outputs.iter().copied());
     let mut tx = kfm::io::Transaction::new(kfm::io::Durability::Sync);
