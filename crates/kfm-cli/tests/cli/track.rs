@@ -1,6 +1,6 @@
 //! `kfm track`.
 
-use crate::util::{Dir, face_points, read_glb, validate_glb};
+use crate::util::{Dir, face_points, read_glb, repo_root, validate_glb};
 
 const T: &str = "synthetic:12x20x400:3";
 
@@ -167,4 +167,90 @@ fn an_openface_csv_tracks_its_first_face_and_bridges_rows_without_success() {
     assert_eq!(report[2]["status"], "missing");
     assert!((report[2]["t"].as_f64().unwrap() - 0.033).abs() < 1e-12);
     validate_glb(&dir.join("take.glb"));
+}
+
+/// A take of the astronaut example's landmarks, turned in the image by a
+/// slow roll (±8°), `n` frames.
+fn astronaut_take(n: usize) -> String {
+    let file: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(repo_root().join("examples/astronaut.json")).expect("example"),
+    )
+    .expect("JSON");
+    let base: Vec<[f64; 2]> = serde_json::from_value(file["landmarks"].clone()).expect("points");
+    let mut out = String::new();
+    for k in 0..n {
+        let t = k as f64 / 30.0;
+        let a = 8f64.to_radians() * (std::f64::consts::TAU * t).sin();
+        let pts: Vec<[f64; 2]> = base
+            .iter()
+            .map(|p| {
+                let (x, y) = (p[0] - 190.0, p[1] - 110.0);
+                [190.0 + a.cos() * x - a.sin() * y, 110.0 + a.sin() * x + a.cos() * y]
+            })
+            .collect();
+        out.push_str(&serde_json::json!({ "t": t, "landmarks": pts }).to_string());
+        out.push('\n');
+    }
+    out
+}
+
+/// `--morph-targets arkit`: ARKit's units, named as ARKit names them, keyed
+/// per frame so that every frame's blend is the tracked face of the
+/// expression glb.
+#[test]
+fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
+    let dir = Dir::new();
+    dir.write("take.jsonl", take_lines(20, &[]));
+    dir.kfm(&[
+        "track", "-l", "take.jsonl", "-o", "a.glb", "-t", T, "--morph-targets", "arkit",
+    ])
+    .bad_input(&["--morph-targets arkit", "default template"]);
+    assert_eq!(dir.files(), ["take.jsonl"]);
+    if !crate::util::default_template_available() {
+        return;
+    }
+    let cache = crate::util::shared_cache();
+    dir.write("astronaut.jsonl", astronaut_take(24));
+    for (out, set) in [("expr.glb", "expressions"), ("arkit.glb", "arkit")] {
+        dir.kfm_with_cache(
+            &["track", "-l", "astronaut.jsonl", "-o", out, "--morph-targets", set],
+            &cache,
+        )
+        .ok();
+        validate_glb(&dir.join(out));
+    }
+    let blend = |glb: &crate::util::Glb, k: usize| -> Vec<[f64; 3]> {
+        let targets = glb.morph_targets();
+        let keys = glb.morph_weight_keys(targets.len());
+        assert_eq!(keys.len(), 24, "one keyframe per frame");
+        glb.raw_positions()
+            .iter()
+            .enumerate()
+            .map(|(v, p)| {
+                std::array::from_fn(|c| {
+                    f64::from(p[c])
+                        + targets
+                            .iter()
+                            .zip(&keys[k])
+                            .map(|(d, w)| f64::from(*w) * f64::from(d[v][c]))
+                            .sum::<f64>()
+                })
+            })
+            .collect()
+    };
+    let (expr, arkit) = (read_glb(&dir.join("expr.glb")), read_glb(&dir.join("arkit.glb")));
+    let names = arkit.extras()["targetNames"].clone();
+    let names: Vec<String> = serde_json::from_value(names).expect("target names");
+    assert!(names.len() > 20 && names.len() <= 52, "{} ARKit targets", names.len());
+    assert!(names.iter().any(|n| n == "jawOpen"), "{names:?}");
+    for k in [0, 11, 23] {
+        let (a, b) = (blend(&expr, k), blend(&arkit, k));
+        assert_eq!(a.len(), b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .flat_map(|(p, q)| (0..3).map(move |c| (p[c] - q[c]).abs()))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-5, "frame {k}: the ARKit blend is {worst:.1e} m off");
+    }
 }

@@ -362,4 +362,23 @@ impl Glb {
         let mesh = self.doc.meshes().next().expect("a mesh");
         serde_json::from_str(mesh.extras().as_ref().expect("extras").get()).expect("JSON extras")
     }
+
+    /// The morph-weight keyframes of the first animation, one row of weights
+    /// per keyframe (`targets` per row).
+    pub fn morph_weight_keys(&self, targets: usize) -> Vec<Vec<f32>> {
+        let anim = self.doc.animations().next().expect("an animation");
+        let channel = anim
+            .channels()
+            .find(|c| c.target().property() == gltf::animation::Property::MorphTargetWeights)
+            .expect("a morph weight channel");
+        let reader = channel.reader(|_| Some(&self.blob[..]));
+        let Some(gltf::animation::util::ReadOutputs::MorphTargetWeights(
+            gltf::animation::util::MorphTargetWeights::F32(w),
+        )) = reader.read_outputs()
+        else {
+            panic!("float morph weights");
+        };
+        let flat: Vec<f32> = w.collect();
+        flat.chunks(targets).map(<[f32]>::to_vec).collect()
+    }
 }
