@@ -52,7 +52,7 @@ pub mod arkit;
 mod output;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
-pub use ::track::{Frame, Take, TrackOptions, Tracker};
+pub use ::track::{Frame, Stream, Take, TrackOptions, Tracker};
 pub use model::{Fit, FitError};
 pub use output::{
     FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,

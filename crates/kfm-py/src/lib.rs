@@ -13,6 +13,7 @@
 mod errors;
 mod points;
 mod result;
+mod tracker;
 
 use errors::{fit_error, input_error, template_error};
 use kfm::template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec};
@@ -31,6 +32,38 @@ enum OnError {
     Raise,
     /// Put `None` in its place.
     Skip,
+}
+
+/// Template load options: the environment's, with the keyword arguments
+/// that `Fitter` and `Tracker` share.
+pub(crate) fn load_options(
+    cache_dir: Option<PathBuf>,
+    anny_wheel: Option<PathBuf>,
+    template_landmarks: Option<PathBuf>,
+) -> LoadOptions {
+    let mut options = LoadOptions::from_env();
+    if let Some(dir) = cache_dir {
+        options = options.with_cache_dir(dir);
+    }
+    options.anny_wheel = anny_wheel.or_else(|| {
+        std::env::var_os("KFM_ANNY_WHEEL")
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+    });
+    options.landmarks = template_landmarks;
+    options
+}
+
+/// Loads (or builds, on first use) a template without the GIL.
+pub(crate) fn load_template(
+    py: Python<'_>,
+    template: &str,
+    options: &LoadOptions,
+) -> PyResult<Arc<TemplateDb>> {
+    let spec = TemplateSpec::parse(template).map_err(|e| template_error(template, e))?;
+    py.detach(|| kfm::template::load(&spec, options, &NoProgress))
+        .map(Arc::new)
+        .map_err(|e| template_error(template, e))
 }
 
 /// A fitting method built once for one template; fit any number of faces
@@ -60,23 +93,12 @@ impl PyFitter {
                 .parse::<kfm::Method>()
                 .map_err(|e| PyValueError::new_err(e.to_string()))?,
         };
-        let spec = TemplateSpec::parse(template).map_err(|e| template_error(template, e))?;
-        let mut options = LoadOptions::from_env();
-        if let Some(dir) = cache_dir {
-            options = options.with_cache_dir(dir);
-        }
-        options.anny_wheel = anny_wheel.or_else(|| {
-            std::env::var_os("KFM_ANNY_WHEEL")
-                .filter(|v| !v.is_empty())
-                .map(PathBuf::from)
-        });
-        options.landmarks = template_landmarks;
+        let options = load_options(cache_dir, anny_wheel, template_landmarks);
+        let db = load_template(py, template, &options)?;
         let options_fit = kfm::FitOptions::from(method);
-        let inner = py.detach(|| -> PyResult<kfm::Fitter> {
-            let db: TemplateDb = kfm::template::load(&spec, &options, &NoProgress)
-                .map_err(|e| template_error(template, e))?;
-            kfm::Fitter::new(Arc::new(db), &options_fit).map_err(fit_error)
-        })?;
+        let inner = py
+            .detach(|| kfm::Fitter::new(db, &options_fit))
+            .map_err(fit_error)?;
         Ok(Self {
             inner,
             spec: template.to_owned(),
@@ -290,6 +312,9 @@ fn default_method() -> &'static str {
 fn _kfm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyFitter>()?;
     m.add_class::<PyFitResult>()?;
+    m.add_class::<tracker::PyTracker>()?;
+    m.add_class::<tracker::PyTake>()?;
+    m.add_class::<tracker::PyStream>()?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
     m.add_function(wrap_pyfunction!(default_method, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

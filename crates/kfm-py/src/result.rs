@@ -118,7 +118,7 @@ fn matrix<'py, const R: usize, const C: usize>(
 }
 
 /// An n×C array of the rows.
-fn rows<'py, T: numpy::Element + Copy, const C: usize>(
+pub(crate) fn rows<'py, T: numpy::Element + Copy, const C: usize>(
     py: Python<'py>,
     m: &[[T; C]],
 ) -> PyResult<Bound<'py, PyArray2<T>>> {
@@ -126,7 +126,10 @@ fn rows<'py, T: numpy::Element + Copy, const C: usize>(
     PyArray1::from_vec(py, flat).reshape([m.len(), C])
 }
 
-fn vector<'py, T: numpy::Element + Copy>(py: Python<'py>, v: &[T]) -> Bound<'py, PyArray1<T>> {
+pub(crate) fn vector<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    v: &[T],
+) -> Bound<'py, PyArray1<T>> {
     PyArray1::from_slice(py, v)
 }
 

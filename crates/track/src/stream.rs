@@ -24,11 +24,11 @@
 use crate::smooth::{self, KalmanFilter, OneEuroFilter, Smoother};
 use crate::tracker::{Stepper, check_time};
 use crate::{Frame, FrameStatus, Take, TrackError, TrackedFrame, Tracker};
-use model::Timings;
-use std::time::Instant;
 use bilinear::{FixedIdentity, FrameFit};
+use model::Timings;
 use nalgebra::Rotation3;
 use std::collections::VecDeque;
+use std::time::Instant;
 
 /// A stream re-measures the noise of its channels every this many frames.
 pub const NOISE_EVERY: usize = 30;

@@ -269,7 +269,10 @@ impl Tracker {
     /// among those whose residual is not an outlier's, then one identity
     /// fitted jointly to them. Returns the identity, the frames used and the
     /// best frame.
-    pub(crate) fn identity(&self, frames: &[Frame]) -> Result<(FixedIdentity, Vec<usize>, usize), TrackError> {
+    pub(crate) fn identity(
+        &self,
+        frames: &[Frame],
+    ) -> Result<(FixedIdentity, Vec<usize>, usize), TrackError> {
         let present: Vec<usize> = (0..frames.len())
             .filter(|&k| frames[k].landmarks.is_some())
             .collect();
@@ -517,7 +520,16 @@ impl Tracker {
         (0..n)
             .map(|k| {
                 let values: Vec<f64> = curves.iter().map(|c| c[k]).collect();
-                self.assemble(identity, &reference, k, &frames[k], status[k], nearest(k), ok[k], &values)
+                self.assemble(
+                    identity,
+                    &reference,
+                    k,
+                    &frames[k],
+                    status[k],
+                    nearest(k),
+                    ok[k],
+                    &values,
+                )
             })
             .collect()
     }
@@ -602,7 +614,12 @@ impl Stepper {
             let fit = tracker.fitter.fit(lm).ok()?;
             tracker
                 .model
-                .fit_frame(identity, points, &Tracker::start_of(&fit), &tracker.fit_options)
+                .fit_frame(
+                    identity,
+                    points,
+                    &Tracker::start_of(&fit),
+                    &tracker.fit_options,
+                )
                 .ok()
         };
         let Some(lm) = frame.landmarks.as_ref() else {

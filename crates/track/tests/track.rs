@@ -274,9 +274,17 @@ fn a_stream_returns_every_frame_once_in_order_and_tracks_nearly_as_well_as_the_t
         match faces.cmp(&warm_up) {
             std::cmp::Ordering::Less => assert!(ready.is_empty(), "frame {k} during the warm-up"),
             std::cmp::Ordering::Equal if ready.len() > 1 || k == 0 => {
-                assert_eq!(ready.len(), k + 1, "the warm-up's end returns every held frame");
+                assert_eq!(
+                    ready.len(),
+                    k + 1,
+                    "the warm-up's end returns every held frame"
+                );
             }
-            _ => assert_eq!(ready.len(), 1, "frame {k}: one frame per push after the warm-up"),
+            _ => assert_eq!(
+                ready.len(),
+                1,
+                "frame {k}: one frame per push after the warm-up"
+            ),
         }
         out.extend(ready);
     }
@@ -292,7 +300,11 @@ fn a_stream_returns_every_frame_once_in_order_and_tracks_nearly_as_well_as_the_t
         })
         .position(|faces| faces == t.options().identity_candidates)
         .unwrap();
-    for (k, f) in out.iter().enumerate().skip(warm_up + 1 + track::stream::NOISE_EVERY) {
+    for (k, f) in out
+        .iter()
+        .enumerate()
+        .skip(warm_up + 1 + track::stream::NOISE_EVERY)
+    {
         if take.frames[k].corruption != Corruption::None {
             assert!(
                 matches!(f.status, FrameStatus::Missing | FrameStatus::Outlier),

@@ -517,7 +517,11 @@ fn i2_the_report_records_the_blake3_of_its_mesh() {
         let report: Value =
             serde_json::from_slice(&std::fs::read(dir.join("r.json")).unwrap()).unwrap();
         let digest = blake3::hash(&std::fs::read(dir.join(out)).unwrap()).to_hex();
-        assert_eq!(report["mesh_blake3"], Value::String(digest.to_string()), "{out}");
+        assert_eq!(
+            report["mesh_blake3"],
+            Value::String(digest.to_string()),
+            "{out}"
+        );
     }
 }
 

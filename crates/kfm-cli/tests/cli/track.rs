@@ -185,7 +185,10 @@ fn astronaut_take(n: usize) -> String {
             .iter()
             .map(|p| {
                 let (x, y) = (p[0] - 190.0, p[1] - 110.0);
-                [190.0 + a.cos() * x - a.sin() * y, 110.0 + a.sin() * x + a.cos() * y]
+                [
+                    190.0 + a.cos() * x - a.sin() * y,
+                    110.0 + a.sin() * x + a.cos() * y,
+                ]
             })
             .collect();
         out.push_str(&serde_json::json!({ "t": t, "landmarks": pts }).to_string());
@@ -202,7 +205,15 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
     let dir = Dir::new();
     dir.write("take.jsonl", take_lines(20, &[]));
     dir.kfm(&[
-        "track", "-l", "take.jsonl", "-o", "a.glb", "-t", T, "--morph-targets", "arkit",
+        "track",
+        "-l",
+        "take.jsonl",
+        "-o",
+        "a.glb",
+        "-t",
+        T,
+        "--morph-targets",
+        "arkit",
     ])
     .bad_input(&["--morph-targets arkit", "default template"]);
     assert_eq!(dir.files(), ["take.jsonl"]);
@@ -213,7 +224,15 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
     dir.write("astronaut.jsonl", astronaut_take(24));
     for (out, set) in [("expr.glb", "expressions"), ("arkit.glb", "arkit")] {
         dir.kfm_with_cache(
-            &["track", "-l", "astronaut.jsonl", "-o", out, "--morph-targets", set],
+            &[
+                "track",
+                "-l",
+                "astronaut.jsonl",
+                "-o",
+                out,
+                "--morph-targets",
+                set,
+            ],
             &cache,
         )
         .ok();
@@ -238,10 +257,17 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
             })
             .collect()
     };
-    let (expr, arkit) = (read_glb(&dir.join("expr.glb")), read_glb(&dir.join("arkit.glb")));
+    let (expr, arkit) = (
+        read_glb(&dir.join("expr.glb")),
+        read_glb(&dir.join("arkit.glb")),
+    );
     let names = arkit.extras()["targetNames"].clone();
     let names: Vec<String> = serde_json::from_value(names).expect("target names");
-    assert!(names.len() > 20 && names.len() <= 52, "{} ARKit targets", names.len());
+    assert!(
+        names.len() > 20 && names.len() <= 52,
+        "{} ARKit targets",
+        names.len()
+    );
     assert!(names.iter().any(|n| n == "jawOpen"), "{names:?}");
     for k in [0, 11, 23] {
         let (a, b) = (blend(&expr, k), blend(&arkit, k));
@@ -251,6 +277,9 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
             .zip(&b)
             .flat_map(|(p, q)| (0..3).map(move |c| (p[c] - q[c]).abs()))
             .fold(0.0, f64::max);
-        assert!(worst < 1e-5, "frame {k}: the ARKit blend is {worst:.1e} m off");
+        assert!(
+            worst < 1e-5,
+            "frame {k}: the ARKit blend is {worst:.1e} m off"
+        );
     }
 }

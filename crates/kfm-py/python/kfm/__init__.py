@@ -7,7 +7,9 @@
 >>> result.vertices, result.faces            # numpy arrays
 >>> result.write_glb("face.glb", "face.json")
 
-``fitter.fit_many(faces)`` fits many faces on all cores with the GIL
+``kfm.Tracker().track(frames)`` tracks video landmarks (one identity,
+smooth curves, ``take.write_glb("take.glb")``); ``tracker.stream()`` does it
+frame by frame. ``fitter.fit_many(faces)`` fits many faces on all cores with the GIL
 released; ``kfm.distributed`` maps fits over landmark files on a Dask cluster.
 """
 
@@ -16,6 +18,9 @@ from ._kfm import (
     MEDIAPIPE_TO_IBUG,
     FitResult,
     Fitter,
+    Stream,
+    Take,
+    Tracker,
     __version__,
     default_method,
     methods,
@@ -26,6 +31,9 @@ __all__ = [
     "MEDIAPIPE_TO_IBUG",
     "FitResult",
     "Fitter",
+    "Stream",
+    "Take",
+    "Tracker",
     "__version__",
     "default_method",
     "methods",

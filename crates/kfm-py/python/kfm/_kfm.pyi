@@ -220,3 +220,93 @@ class FitResult:
         ``input`` is the landmark file recorded in it. ``sync=False`` skips
         the fsync (batches). Raises ``OSError`` when a file cannot be written.
         """
+
+class Tracker:
+    """Tracks video landmarks: one identity per take (fitted jointly on
+    well-spread frames, then held fixed), per-frame pose and expression
+    warm-started from the previous frame, smoothed curves (``kfm track``)."""
+
+    def __init__(
+        self,
+        template: str = "default",
+        *,
+        smoother: str = "kalman",
+        smoothing: float = 1.0,
+        jaw: Optional[str] = None,
+        cache_dir: Optional[StrPath] = None,
+        anny_wheel: Optional[StrPath] = None,
+        template_landmarks: Optional[StrPath] = None,
+    ) -> None:
+        """``smoother``: ``"kalman"`` (constant velocity + RTS, offline; the
+        default), ``"one-euro"`` or ``"off"``; ``smoothing`` > 0, larger is
+        smoother; ``jaw``: ``"outline"`` (detectors, the default) or ``"fixed"``."""
+    def track(
+        self,
+        frames: Sequence[Optional[Points]],
+        times: Optional[Sequence[float]] = None,
+        *,
+        fps: float = 30.0,
+        image_size: Optional[tuple[int, int]] = None,
+        coordinates: str = "auto",
+    ) -> Take:
+        """Tracks a whole take. ``frames``: one face per frame (as ``Fitter.fit``
+        takes it) or ``None`` for a frame without a face (bridged);
+        ``times`` in seconds, increasing (default ``k / fps``). Raises
+        ``ValueError`` for bad points (naming the frame) or a take with no face."""
+    def stream(self) -> Stream:
+        """Frame-by-frame (causal) tracking for live input."""
+    @property
+    def expression_names(self) -> list[str]: ...
+
+class Take:
+    """A tracked take: one row per frame."""
+
+    @property
+    def times(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def status(self) -> list[str]:
+        """``"tracked"``, ``"missing"``, ``"outlier"`` or ``"failed"`` per frame
+        (all but tracked are bridged by the smoother)."""
+    @property
+    def poses(self) -> npt.NDArray[np.float64]:
+        """(n, 3): yaw, pitch, roll in degrees."""
+    @property
+    def rotations(self) -> npt.NDArray[np.float64]:
+        """(n, 3, 3) model-to-camera rotations."""
+    @property
+    def expression_weights(self) -> npt.NDArray[np.float64]:
+        """(n, expressions), each row summing to 1."""
+    @property
+    def arkit(self) -> Optional[npt.NDArray[np.float64]]:
+        """(n, 52) ARKit coefficients (default template), else ``None``."""
+    @property
+    def nme(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def identity_weights(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def best_frame(self) -> int: ...
+    @property
+    def identity_frames(self) -> list[int]: ...
+    def write_glb(self, path: StrPath, *, morph_targets: str = "expressions", sync: bool = True) -> None:
+        """The animated glb (atomically): ``morph_targets`` ``"expressions"``
+        or ``"arkit"`` (ARKit's 52 names; default template)."""
+    def __len__(self) -> int: ...
+
+class Stream:
+    """Frame-by-frame tracking: ``push`` returns the frames that are ready
+    (none during the warm-up of the first 8 faces, then one per push)."""
+
+    def push(
+        self,
+        points: Optional[Points],
+        time: float,
+        *,
+        image_size: Optional[tuple[int, int]] = None,
+        coordinates: str = "auto",
+    ) -> list[dict[str, Any]]:
+        """Each frame as a dict: index, time, status, pose (yaw, pitch, roll),
+        rotation (3×3), expression_weights, nme."""
+    def finish(self) -> list[dict[str, Any]]:
+        """The frames still held by the warm-up (a take shorter than it)."""
+    @property
+    def identity_weights(self) -> Optional[npt.NDArray[np.float64]]: ...
