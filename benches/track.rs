@@ -60,6 +60,10 @@ fn benches(c: &mut Criterion) {
     g.bench_function("mixed_10s_30fps", |b| {
         b.iter(|| tracker.track(&frames).expect("tracked"));
     });
+    // Frame by frame (`Tracker::stream`), the same take.
+    g.bench_function("stream_mixed_10s_30fps", |b| {
+        b.iter(|| tracker.track_stream(&frames).expect("streamed"));
+    });
     g.finish();
 
     let tracked = tracker.track(&frames).expect("tracked");

@@ -61,6 +61,19 @@ fn tracker(s: &Setup) -> Tracker {
     Tracker::new(s.fitter.clone(), &TrackOptions::default()).unwrap()
 }
 
+/// A 6 s mixed-motion take with dropped frames, a burst of 8 and 6 outliers.
+fn corrupted_take(s: &Setup) -> holdout::take::Take {
+    let config = TakeConfig {
+        motion: Motion::Mixed,
+        seconds: 6.0,
+        drop_rate: 0.05,
+        burst: 8,
+        outliers: 6,
+        ..TakeConfig::default()
+    };
+    s.generator.take(5, &config, Jaw::Outline).unwrap()
+}
+
 fn angles(p: &Pose) -> [f64; 3] {
     [p.yaw_deg, p.pitch_deg, p.roll_deg]
 }
@@ -158,15 +171,7 @@ fn the_identity_of_a_take_is_the_single_image_fit_of_its_best_frame() {
 #[test]
 fn dropped_and_outlier_frames_do_not_break_the_curves() {
     let Some(s) = setup() else { return };
-    let config = TakeConfig {
-        motion: Motion::Mixed,
-        seconds: 6.0,
-        drop_rate: 0.05,
-        burst: 8,
-        outliers: 6,
-        ..TakeConfig::default()
-    };
-    let take = s.generator.take(5, &config, Jaw::Outline).unwrap();
+    let take = corrupted_take(s);
     let tracked = tracker(s).track(&track::eval::frames(&take)).unwrap();
     assert_eq!(tracked.frames.len(), take.frames.len());
     let corrupted: Vec<usize> = (0..take.frames.len())
@@ -253,15 +258,7 @@ fn takes_without_faces_or_with_bad_times_are_errors_and_other_methods_are_refuse
 #[test]
 fn a_stream_returns_every_frame_once_in_order_and_tracks_nearly_as_well_as_the_take() {
     let Some(s) = setup() else { return };
-    let config = TakeConfig {
-        motion: Motion::Mixed,
-        seconds: 6.0,
-        drop_rate: 0.05,
-        burst: 8,
-        outliers: 6,
-        ..TakeConfig::default()
-    };
-    let take = s.generator.take(5, &config, Jaw::Outline).unwrap();
+    let take = corrupted_take(s);
     let frames = track::eval::frames(&take);
     let t = tracker(s);
     let mut stream = t.stream();
