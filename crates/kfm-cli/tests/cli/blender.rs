@@ -317,3 +317,122 @@ fn arkit_morph_targets_reproduce_the_fitted_face() {
         "the ARKit blend is {worst:.1e} m from the fitted mesh"
     );
 }
+
+/// `kfm track`'s animated glb plays in Blender: imported by Blender's own
+/// glTF importer, the head object has one keyframe per frame, and at each
+/// keyframe its rotation (back in glTF axes) is the frame's reported
+/// rotation and its shape keys are the frame's expression weights.
+#[test]
+fn blender_plays_a_tracked_take() {
+    if Command::new("blender").arg("--version").output().is_err() {
+        eprintln!(
+            "\n\n*** SKIP blender_plays_a_tracked_take: `blender` is not on PATH \
+             (apt install blender) ***\n"
+        );
+        return;
+    }
+    let dir = Dir::new();
+    let frames = 12;
+    dir.write("take.jsonl", crate::track::take_lines(frames, &[4]));
+    dir.kfm(&[
+        "track",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "take.jsonl",
+        "-o",
+        "take.glb",
+        "--report",
+        "take.out",
+    ])
+    .ok();
+    let report: Vec<Value> = std::fs::read_to_string(dir.join("take.out"))
+        .expect("report")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON line"))
+        .collect();
+    let script = format!(
+        r#"
+import bpy, json
+try:
+    import numpy
+    if not hasattr(numpy, "bool"):
+        numpy.bool = bool
+except ImportError:
+    pass
+for o in list(bpy.data.objects):
+    bpy.data.objects.remove(o)
+bpy.ops.import_scene.gltf(filepath={path:?})
+obj = [o for o in bpy.data.objects if o.type == 'MESH' and o.data.shape_keys][0]
+keys = obj.data.shape_keys
+rot = [c for c in obj.animation_data.action.fcurves if c.data_path == "rotation_quaternion"]
+times = [p.co[0] for p in rot[0].keyframe_points]
+frames = []
+scene = bpy.context.scene
+for t in times:
+    scene.frame_set(int(t), subframe=t - int(t))
+    m = obj.matrix_world.to_3x3()
+    # Blender (x, y, z) = glTF (x, -z, y): R_gltf = Cᵀ M C.
+    c = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+    r = [[sum(c[a][i] * m[a][b] * c[b][j] for a in range(3) for b in range(3)) for j in range(3)] for i in range(3)]
+    frames.append({{
+        "rotation": r,
+        "weights": {{k.name: k.value for k in keys.key_blocks if k.name != "Basis"}},
+    }})
+print("KFM:" + json.dumps({{"keyframes": len(times), "frames": frames}}))
+"#,
+        path = dir.join("take.glb").display().to_string(),
+    );
+    let out = Command::new("blender")
+        .args(["-b", "--factory-startup", "--python-expr", &script])
+        .output()
+        .expect("run blender");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if stdout.contains("No module named 'numpy'") {
+        eprintln!(
+            "\n\n*** SKIP blender_plays_a_tracked_take: Blender's glTF importer needs numpy \
+             (apt install python3-numpy) ***\n"
+        );
+        return;
+    }
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("KFM:"))
+        .unwrap_or_else(|| {
+            panic!(
+                "blender printed no result:\n{stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    let got: Value = serde_json::from_str(line).expect("JSON from blender");
+    assert_eq!(got["keyframes"].as_u64(), Some(frames as u64));
+    let names: Vec<String> =
+        serde_json::from_value(report[0]["expression_names"].clone()).expect("names");
+    for k in 0..frames {
+        let want = &report[k + 1];
+        let have = &got["frames"][k];
+        for i in 0..3 {
+            for j in 0..3 {
+                let (h, w) = (
+                    have["rotation"][i][j].as_f64().expect("number"),
+                    want["camera"]["rotation"][i][j].as_f64().expect("number"),
+                );
+                assert!(
+                    (h - w).abs() < 1e-4,
+                    "frame {k} rotation[{i}][{j}]: {h} vs {w}"
+                );
+            }
+        }
+        let weights = have["weights"].as_object().expect("shape keys");
+        assert!(!weights.is_empty());
+        for (name, value) in weights {
+            let e = names
+                .iter()
+                .position(|n| n == name)
+                .expect("a template expression");
+            let w = want["expression_weights"][e].as_f64().expect("weight");
+            let h = value.as_f64().expect("number");
+            assert!((h - w).abs() < 1e-4, "frame {k} {name}: {h} vs {w}");
+        }
+    }
+}

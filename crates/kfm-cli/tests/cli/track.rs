@@ -7,7 +7,7 @@ const T: &str = "synthetic:12x20x400:3";
 /// A take: `face_points(1)` turned in the image by a slow roll (±12°) and
 /// moved sideways, with a little jitter, `n` frames; the frames in `missing`
 /// have no landmarks.
-fn take_lines(n: usize, missing: &[usize]) -> String {
+pub(crate) fn take_lines(n: usize, missing: &[usize]) -> String {
     let base = face_points(1);
     let mut out = String::new();
     for k in 0..n {
