@@ -83,6 +83,14 @@ pub struct TrackArgs {
     /// Where the input's jaw points 0–16 lie: `outline` (detectors) or `fixed`.
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
+    /// Frames the take's identity is fitted on jointly (well-spread poses);
+    /// 12 with `--identity-candidates 16` is more accurate (README) at about
+    /// half the speed.
+    #[arg(long, value_name = "N", default_value_t = kfm::TrackOptions::default().identity_frames)]
+    pub identity_frames: usize,
+    /// Single-image fits, evenly spaced over the take, to choose those frames from.
+    #[arg(long, value_name = "N", default_value_t = kfm::TrackOptions::default().identity_candidates)]
+    pub identity_candidates: usize,
     /// The glb's morph targets: `expressions` (the template's, keyed at the
     /// tracked weights) or `arkit` (ARKit's 52 blendshapes named as ARKit
     /// names them, keyed at each frame's coefficients, for ARKit rigs;

@@ -2,7 +2,8 @@
 //! on seeded synthetic takes, one take per motion and seed.
 //!
 //! `cargo run --release -p kfm-track --example track_benchmark -- [--seeds 2019,2020] [--seconds 10]
-//!  [--configs kalman:1,one-euro:1,off:1] [--stream] [--json OUT.json]`
+//!  [--configs kalman:1,one-euro:1,off:1] [--stream] [--identity-frames 6]
+//!  [--identity-candidates 8] [--json OUT.json]`
 //!
 //! `--stream` tracks frame by frame (`track::Stream`, causal) instead of
 //! whole takes.
@@ -61,6 +62,12 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
 
     let frame_iterations: usize = arg(&args, "--frame-iterations")
         .map_or(Ok(TrackOptions::default().frame_iterations), |s| s.parse())?;
+    let identity_frames: usize = arg(&args, "--identity-frames")
+        .map_or(Ok(TrackOptions::default().identity_frames), |s| s.parse())?;
+    let identity_candidates: usize = arg(&args, "--identity-candidates")
+        .map_or(Ok(TrackOptions::default().identity_candidates), |s| {
+            s.parse()
+        })?;
     let opts = LoadOptions::from_env();
     let db = Arc::new(template::load(&TemplateSpec::Default, &opts, &NoProgress)?);
     let anny = template::anny::AnnyOptions {
@@ -77,6 +84,8 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
                     smoother,
                     smoothing,
                     frame_iterations,
+                    identity_frames,
+                    identity_candidates,
                     ..TrackOptions::default()
                 },
             )

@@ -229,9 +229,18 @@ fn tracker(args: &TrackArgs, db: Arc<kfm::template::TemplateDb>) -> CliResult<Tr
         .smoother
         .parse()
         .map_err(|e: String| CliError::input(anyhow!("--smoother: {e}")))?;
+    if args.identity_frames == 0 || args.identity_candidates == 0 {
+        return Err(CliError::input(anyhow!(
+            "--identity-frames {} --identity-candidates {}: give at least 1 of each",
+            args.identity_frames,
+            args.identity_candidates
+        )));
+    }
     let options = TrackOptions {
         smoother,
         smoothing: args.smoothing,
+        identity_frames: args.identity_frames,
+        identity_candidates: args.identity_candidates,
         ..TrackOptions::default()
     };
     Tracker::new(fitter, &options).map_err(|e| match e {

@@ -140,6 +140,29 @@ fn bad_takes_are_input_errors_and_write_nothing() {
         .bad_input(&["back.jsonl", "frame 3"]);
     dir.kfm(&["track", "-l", "take.jsonl", "-o", "take.jsonl", "-t", T])
         .bad_input(&["take.jsonl"]);
+    dir.kfm(&[
+        "track",
+        "-l",
+        "take.jsonl",
+        "-o",
+        "x.glb",
+        "-t",
+        T,
+        "--identity-frames",
+        "0",
+    ])
+    .bad_input(&["--identity-frames 0", "at least 1"]);
+    dir.kfm(&[
+        "track",
+        "-l",
+        "take.jsonl",
+        "-o",
+        "x.glb",
+        "-t",
+        T,
+        "--smoothing=-1",
+    ])
+    .bad_input(&["--smoothing", "positive"]);
     assert!(!dir.join("x.glb").exists() && !dir.join("take.obj").exists());
 }
 
