@@ -19,6 +19,7 @@
 //! | [`psks`] | the DLM tensor, the initial search, the path search, the refinement |
 //! | [`fit`](mod@fit) | fitting methods as values: `FitOptions`, `Method`, the owning `Fitter` |
 //! | [`regen`] | mesh regeneration, glTF/OBJ writers, previews |
+//! | [`edit`](mod@edit) | expression editing: new expression weights on a fit, the regenerated mesh, the photo re-rendered (`kfm edit`) |
 //! | [`track`](mod@track) | video takes: one identity, per-frame pose and expression, smoothed curves (`Tracker`) |
 //! | [`io`] | atomic writes, multi-file commits, bounded reads, output guards, locks |
 //!
@@ -37,6 +38,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub use ::edit;
 pub use ::fit;
 pub use ::track;
 pub use dlm;

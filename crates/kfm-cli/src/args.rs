@@ -44,6 +44,10 @@ pub enum Command {
     /// Track one face through video landmarks (one set per frame) into an
     /// animated glb: one identity, smoothed pose and expression curves.
     Track(Box<TrackArgs>),
+    /// Give a fitted face a new expression (weights by name or index, another
+    /// face's, or neutral): the regenerated glb, its report, and the photo
+    /// re-rendered with the new expression (the paper's section 6.5).
+    Edit(Box<crate::cmd::edit::EditArgs>),
 }
 
 /// `kfm track`.

@@ -23,6 +23,7 @@ pub mod obj;
 pub mod photo;
 pub mod preview;
 mod raster;
+pub mod render;
 
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};

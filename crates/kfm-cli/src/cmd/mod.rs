@@ -3,6 +3,7 @@
 mod classify;
 mod compare;
 mod distance;
+pub(crate) mod edit;
 mod eval;
 mod fit;
 mod template;
@@ -22,6 +23,7 @@ pub fn run(cli: Cli) -> CliResult<ExitCode> {
         Command::Classify(args) => classify::run(&args),
         Command::Eval(command) => eval::run(command).map(|()| ExitCode::SUCCESS),
         Command::Track(args) => track::run(&args),
+        Command::Edit(args) => edit::run(&args),
     }
 }
 
