@@ -2,7 +2,8 @@
 //! to the same height, in a row.
 //!
 //! `cargo run --release -p kfm-edit --example figure -- OUT.png REPORT.json IMAGE...`
-//! (REPORT: a fit report whose `fitted_landmarks` frame the crop.)
+//! (REPORT: a fit report whose `fitted_landmarks` frame the crop; the crop's
+//! side is `FIGURE_MARGIN` (default 1.5) times theirs.)
 
 use image::{RgbImage, imageops};
 use std::error::Error;
@@ -22,7 +23,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     }
     // A square around the landmarks, with room for the forehead.
-    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]) * 1.5;
+    let margin: f64 = std::env::var("FIGURE_MARGIN")
+        .ok()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(1.5);
+    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]) * margin;
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0 - 0.08 * side];
     const PANEL: u32 = 384;
     const GAP: u32 = 6;

@@ -247,13 +247,17 @@ impl Mouth {
         let centre = lips.iter().sum::<Vector2<f64>>() / 8.0;
         let (upper, lower) = (point(l, 62), point(l, 66));
         let skin = skin.map(f64::from);
+        // The interior is redder than the skin by the skin's own tint: a
+        // typical skin (g/r ≈ 0.78) gives g/r ≈ 0.47 (the cube), a grey photo stays grey.
+        let tint = [0, 1, 2].map(|k| (skin[k] / skin[0].max(1.0)).clamp(0.0, 1.0).powi(3));
+        let skin = [0, 1, 2].map(|k| skin[0] * tint[k]);
         Self {
             lips: Outline::new(lips, 1.0),
             centre,
             half_open: ((lower - upper).norm() / 2.0).max(0.5),
             top: upper.y,
-            rim: [skin[0] * 0.52, skin[1] * 0.27, skin[2] * 0.27],
-            deep: [skin[0] * 0.14, skin[1] * 0.055, skin[2] * 0.06],
+            rim: skin.map(|c| c * 0.5),
+            deep: skin.map(|c| c * 0.13),
         }
     }
 
@@ -394,7 +398,19 @@ pub fn render_edit(
             if w_mask <= 0.0 {
                 continue;
             }
+            // The fills' and the openings' colours, summed; the photo's part
+            // as its weight Σ c·shade, the weighted source point and the
+            // per-sample colours (used when the sources are far apart).
             let mut acc = [0.0f64; 3];
+            let mut photo_weight = 0.0;
+            let mut photo_src = [0.0f64; 2];
+            let mut photo_acc = [0.0f64; 3];
+            let mut spread = [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ];
             let mut hits = 0usize;
             let mut kinds = [0usize; 4];
             for sy in 0..SS {
@@ -438,9 +454,21 @@ pub fn render_edit(
                                 sample(&baked.image, uv[0] * bw - 0.5, uv[1] * bh - 0.5, true);
                             (texel.map(|v| v * shade), Kind::Unseen)
                         };
-                        let colour: [f64; 3] = std::array::from_fn(|k| {
-                            c * from_photo[k] * shade + (1.0 - c) * fill[k]
-                        });
+                        let cs = c * shade;
+                        if cs > 0.0 {
+                            photo_weight += cs;
+                            photo_src = [photo_src[0] + cs * src[0], photo_src[1] + cs * src[1]];
+                            spread = [
+                                spread[0].min(src[0]),
+                                spread[1].min(src[1]),
+                                spread[2].max(src[0]),
+                                spread[3].max(src[1]),
+                            ];
+                            for k in 0..3 {
+                                photo_acc[k] += cs * from_photo[k];
+                            }
+                        }
+                        let colour: [f64; 3] = std::array::from_fn(|k| (1.0 - c) * fill[k]);
                         (colour, if c >= 0.5 { Kind::Photo } else { fill_kind })
                     } else {
                         // Looking through the mesh at its own back: an opening.
@@ -470,7 +498,19 @@ pub fn render_edit(
             let m = w_mask * hits as f64 / (SS * SS) as f64;
             let k = y * pw + x;
             mask[k] = m as f32;
-            let render = acc.map(|c| c / hits as f64);
+            // One bilinear sample at the mean source point, unless the
+            // samples came from places over a pixel apart (an edge between
+            // parts that moved apart): no blur beyond the photo's own.
+            if photo_weight > 0.0 && (spread[2] - spread[0]).max(spread[3] - spread[1]) <= 1.0 {
+                let c = sample(
+                    img,
+                    photo_src[0] / photo_weight,
+                    photo_src[1] / photo_weight,
+                    false,
+                );
+                photo_acc = c.map(|v| v * photo_weight);
+            }
+            let render: [f64; 3] = std::array::from_fn(|k| (acc[k] + photo_acc[k]) / hits as f64);
             let old = img.get_pixel(x as u32, y as u32).0;
             out.put_pixel(
                 x as u32,
