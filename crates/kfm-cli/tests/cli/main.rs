@@ -8,6 +8,7 @@ mod batch;
 mod blender;
 mod classify;
 mod distance;
+mod edit;
 mod eval;
 mod fit;
 mod formats;
