@@ -19,7 +19,9 @@
 //! ```
 //!
 //! (`a_t`, `a'_t`: t's area in the photo before and after the edit; `n'_z`:
-//! how much it faces the camera after it): a triangle the photo never showed,
+//! how much it faces the camera after it; `seen_t`: the photo saw t and t
+//! does not project into the photo's own mouth opening, inner lips 60–67,
+//! whose pixels are teeth or the mouth's inside): a triangle the photo never showed,
 //! or showed so foreshortened that its pixels would be stretched more than
 //! 1.8 × in area, gives way to a fill, never to stretched photo pixels. The
 //! photo colour is re-shaded by the change of the Lambert term under a light
@@ -34,6 +36,10 @@
 //!   the upper lip. The template has no teeth yet, so none are drawn.
 //! - Back faces seen through the eye openings: the photo's own eye, moved
 //!   with the eye's landmarks (a translation, not a stretch).
+//! - Triangles that project into the photo's own mouth opening (the lips'
+//!   inner surfaces, which the photo shows as teeth or darkness): the lips'
+//!   colour, the median of the photo halfway between outer and inner lip
+//!   landmarks.
 //! - Anything else the photo did not show: the baked texture.
 //!
 //! # Compositing
@@ -280,6 +286,24 @@ impl Mouth {
     }
 }
 
+/// The lips' colour in the photo: the median of the points halfway between
+/// the outer (49–51, 55–57) and inner (61–63, 65–67) lip landmarks.
+fn lip_colour(img: &RgbImage, l: &[[f64; 2]; dlm::LANDMARK_COUNT]) -> [f64; 3] {
+    let pairs = [(50, 61), (51, 62), (52, 63), (58, 65), (57, 66), (56, 67)];
+    let samples: Vec<[f64; 3]> = pairs
+        .iter()
+        .map(|&(a, b)| {
+            let m = (point(l, a) + point(l, b)) / 2.0;
+            sample(img, m.x, m.y, false)
+        })
+        .collect();
+    std::array::from_fn(|k| {
+        let mut v: Vec<f64> = samples.iter().map(|s| s[k]).collect();
+        v.sort_by(f64::total_cmp);
+        (v[2] + v[3]) / 2.0
+    })
+}
+
 /// Re-renders `photo` (the photo `original` was fitted to) with the mesh
 /// `edited` (the same face with other expression weights, regenerated from
 /// the same camera): see the module docs.
@@ -345,12 +369,27 @@ pub fn render_edit(
     // Per triangle: the photo's confidence (module docs) and whether it faces us.
     let facing_e = facing(edited);
     let tri_px = |px: &[[f64; 3]], t: &[u32; 3]| t.map(|i| px[i as usize]);
+    // The photo's own mouth opening shows teeth or the mouth's inside, never
+    // the surface of a triangle that projects into it.
+    // Those triangles are the lips' inner surfaces: they take the lips' colour.
+    let open_mouth = Mouth::new(&lo, projection.skin());
+    let inner_lip: Vec<bool> = edited
+        .triangles()
+        .iter()
+        .map(|t| {
+            let centre = tri_px(&orig_px, t)
+                .iter()
+                .fold(Vector2::zeros(), |c, p| c + Vector2::new(p[0], p[1]) / 3.0);
+            open_mouth.contains(centre)
+        })
+        .collect();
+    let lips = lip_colour(img, &lo);
     let confidence: Vec<f64> = edited
         .triangles()
         .iter()
         .enumerate()
         .map(|(k, t)| {
-            if !projection.textured()[k] {
+            if !projection.textured()[k] || inner_lip[k] {
                 return 0.0;
             }
             let before = area(tri_px(&orig_px, t));
@@ -441,6 +480,8 @@ pub fn render_edit(
                         let from_photo = sample(img, src[0], src[1], false);
                         let (fill, fill_kind) = if mouth.contains(p) {
                             (mouth.colour(p), Kind::Mouth)
+                        } else if inner_lip[t] {
+                            (lips.map(|v| v * shade), Kind::Unseen)
                         } else {
                             let lt = baked.layout.triangles()[t];
                             let uv = (0..3).fold([0.0; 2], |acc, k| {

@@ -167,7 +167,7 @@ pub fn run(args: &EditArgs) -> CliResult<std::process::ExitCode> {
             .map(|c| format!("{} {:.3} → {:.3}", c.name, c.old, c.new))
             .collect();
         let mut line = format!(
-            "kfm: {} edited ({}): {}",
+            "kfm: {} edited (base: {}): {}",
             args.fit.display(),
             edit.base,
             if changes.is_empty() {
