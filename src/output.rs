@@ -21,12 +21,9 @@ pub struct FitReport<'a> {
     /// The mesh written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mesh: Option<&'a Path>,
-    /// BLAKE3 (lower-case hex, 256 bits) of the mesh file's bytes (the `.obj`
-    /// for OBJ): a report and a mesh from different runs (a run killed
-    /// between the two renames) disagree here. BLAKE3 rather than sha256
-    /// because it is the same strength at a fraction of the cost on CPUs
-    /// without SHA extensions, where sha256 of a textured glb cost more than
-    /// the fit itself; Python checks it with the `blake3` package.
+    /// [`kfm_io::content_hash`] (BLAKE3, hex) of the mesh file's bytes (the
+    /// `.obj` for OBJ): a report and a mesh from different runs (a run killed
+    /// between the two renames) disagree here.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mesh_blake3: Option<&'a str>,
     /// 68 indices into the POSITION accessor of the glb's one primitive (the
@@ -209,7 +206,7 @@ pub fn write_fit(
         files
             .iter()
             .find(|(p, _)| p == mesh_path)
-            .map(|(_, bytes)| blake3::hash(bytes).to_hex().to_string())
+            .map(|(_, bytes)| kfm_io::content_hash(bytes))
     });
     let report = FitReport {
         fit,

@@ -290,9 +290,9 @@ pub struct EditReport<'a> {
     /// The mesh written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mesh: Option<&'a Path>,
-    /// sha256 (lower-case hex) of the mesh file's bytes.
+    /// [`kfm_io::content_hash`] of the mesh file's bytes (as a fit report's).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mesh_sha256: Option<String>,
+    pub mesh_blake3: Option<String>,
     /// 68 indices into the POSITION accessor of the glb's primitive.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub landmark_vertices: Option<&'a [u32]>,
@@ -396,7 +396,7 @@ pub fn write_edit(
         None => None,
     };
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-    let mut mesh_sha256 = None;
+    let mut mesh_blake3 = None;
     if let Some(path) = outputs.mesh {
         let options = regen::GlbOptions {
             bake_pose: outputs.bake_pose,
@@ -409,7 +409,7 @@ pub fn write_edit(
             _ => regen::glb_bytes_with(&edited, None, &options),
         }
         .map_err(regen_at(path))?;
-        mesh_sha256 = Some(template::anny::wheel::sha256_hex(&bytes));
+        mesh_blake3 = Some(kfm_io::content_hash(&bytes));
         files.push((path.to_path_buf(), bytes));
     }
     let rendered = match (outputs.photo, &original) {
@@ -465,7 +465,7 @@ pub fn write_edit(
             }),
         },
         mesh: outputs.mesh,
-        mesh_sha256,
+        mesh_blake3,
         landmark_vertices: outputs.mesh.map(|_| &edited.landmark_vertices()[..]),
         image_from_model: regen::image_from_model(&edit.edited),
     };

@@ -14,6 +14,7 @@
 //!   limit (FIFOs, devices and directories are refused before any read).
 //! - [`OutputGuard`]: refuses an output that resolves (canonical parent plus
 //!   file name) to an input or to another output.
+//! - [`content_hash`]: the BLAKE3 hash that pairs a report with its mesh.
 //! - [`LockFile`]: an advisory exclusive lock (other processes wait).
 //! - [`clean_stale_temps`]: removes temporary files of kfm's own naming left
 //!   by killed runs (only unlocked ones older than a minute).
@@ -28,6 +29,7 @@
 
 mod atomic;
 mod commit;
+mod digest;
 mod error;
 mod guard;
 pub mod json;
@@ -41,6 +43,7 @@ pub use atomic::{
     write_bytes_atomically,
 };
 pub use commit::Transaction;
+pub use digest::content_hash;
 pub use error::IoError;
 pub use guard::{OutputGuard, file_key};
 pub use live::{live_temp_count, remove_live_temps};

@@ -194,10 +194,9 @@ fn the_report_says_what_changed() {
             > 0.0
     );
     let glb = read_glb(&dir.join("smiling.glb"));
-    let sha = report["mesh_sha256"].as_str().expect("sha");
+    let digest = report["mesh_blake3"].as_str().expect("digest");
     let bytes = std::fs::read(dir.join("smiling.glb")).expect("glb");
-    use sha2::Digest;
-    assert_eq!(sha, format!("{:x}", sha2::Sha256::digest(&bytes)));
+    assert_eq!(digest, blake3::hash(&bytes).to_hex().as_str());
     assert!(glb.doc.meshes().count() >= 1);
 }
 
