@@ -370,6 +370,22 @@ impl MorphableModel {
         points: &[[f64; 2]; K],
         options: &FitOptions,
     ) -> Result<MorphableFit, BaselineError> {
+        self.fit_traced(points, options, None)
+    }
+
+    /// [`MorphableModel::fit`], appending to `energy` (when given) the MAP
+    /// objective `‖b − π(S)‖² + λ_c‖c‖² + λ_β‖β‖²` (pixels²) at the start of
+    /// each iteration and at the end: `iterations + 1` values. The fit is the
+    /// same with or without a trace.
+    ///
+    /// # Errors
+    /// As [`MorphableModel::fit`].
+    pub fn fit_traced(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        mut energy: Option<&mut Vec<f64>>,
+    ) -> Result<MorphableFit, BaselineError> {
         options.validate()?;
         let iod = solve::inter_ocular(points)?;
         let (r, nb, s3) = (self.components(), self.expressions - 1, self.mean.len());
@@ -401,6 +417,9 @@ impl MorphableModel {
                 self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
             }
             history.push(solve::rms(&camera, &x, &corr, points));
+            if let Some(trace) = energy.as_deref_mut() {
+                trace.push(objective(&history, &c, &beta, &lambda));
+            }
             // Shape and expressions together with a pose step: the face
             // m + Σ c_k σ_k p_k + Σ β_e B_e is linear in (c, β), β ≥ 0.
             let mut w = c.clone();
@@ -438,6 +457,9 @@ impl MorphableModel {
             );
         }
         history.push(solve::rms(&camera, &x, &corr, points));
+        if let Some(trace) = energy {
+            trace.push(objective(&history, &c, &beta, &lambda));
+        }
         let fitted_landmarks = at_rows(&x, &corr)
             .into_iter()
             .map(|p| camera.project(p))
@@ -458,6 +480,18 @@ impl MorphableModel {
             rms_history: history,
         })
     }
+}
+
+/// The MAP objective of the last RMS residual in `history` and the
+/// coefficients `(c, β)` with their prior weights `lambda` (zero-mean priors).
+fn objective(history: &[f64], c: &[f64], beta: &[f64], lambda: &[f64]) -> f64 {
+    let rms = history.last().copied().unwrap_or(0.0);
+    K as f64 * rms * rms
+        + c.iter()
+            .chain(beta)
+            .zip(lambda)
+            .map(|(w, l)| l * w * w)
+            .sum::<f64>()
 }
 
 /// `y += a·x`.

@@ -440,6 +440,22 @@ impl TuckerModel {
         points: &[[f64; 2]; K],
         options: &FitOptions,
     ) -> Result<TuckerFit, BaselineError> {
+        self.fit_traced(points, options, None)
+    }
+
+    /// [`TuckerModel::fit`], appending to `energy` (when given) the ALS
+    /// objective `‖b − π(X)‖² + λ_id Σ(w_id − μ)²/v + λ_exp Σ(w_exp − μ)²/v`
+    /// (pixels²) at the start of each sweep and at the end:
+    /// `iterations + 1` values. The fit is the same with or without a trace.
+    ///
+    /// # Errors
+    /// As [`TuckerModel::fit`].
+    pub fn fit_traced(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        mut trace: Option<&mut Vec<f64>>,
+    ) -> Result<TuckerFit, BaselineError> {
         options.validate()?;
         let iod = solve::inter_ocular(points)?;
         let s3 = self.s3();
@@ -504,6 +520,9 @@ impl TuckerModel {
                 x = Self::combine(&cols_id, &w_id, t3);
             }
             history.push(solve::rms(&camera, &x, &ident, points));
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(energy(&camera, &x, &w_id, &w_exp));
+            }
             let (prev_id, prev_exp) = (w_id.clone(), w_exp.clone());
             let prev_cols = cols_id.clone();
             // Identity with the expression fixed, then expression with the
@@ -571,6 +590,9 @@ impl TuckerModel {
             options.camera_steps,
         );
         history.push(solve::rms(&camera, &x, &ident, points));
+        if let Some(t) = trace {
+            t.push(energy(&camera, &x, &w_id, &w_exp));
+        }
         let fitted_landmarks = at_rows(&x, &ident)
             .into_iter()
             .map(|p| camera.project(p))

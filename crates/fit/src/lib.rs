@@ -251,6 +251,19 @@ impl Fitter {
         self.method.fit(landmarks)
     }
 
+    /// [`Fitter::fit`] with the method's energy per iteration appended to
+    /// `energy` ([`FitMethod::fit_traced`]).
+    ///
+    /// # Errors
+    /// As [`Fitter::fit`].
+    pub fn fit_traced(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: &mut Vec<f64>,
+    ) -> Result<Fit, FitError> {
+        self.method.fit_traced(landmarks, energy)
+    }
+
     /// The face model.
     #[must_use]
     pub fn template(&self) -> &Arc<TemplateDb> {

@@ -43,6 +43,9 @@ pub enum HoldoutError {
         /// The cause.
         source: model::FitError,
     },
+    /// A chart could not be drawn or encoded (no font registered, a bad font).
+    #[error("cannot draw a chart: {0}")]
+    Plot(String),
     /// A metric was asked for a calibration from no faces.
     #[error("the frame-offset calibration needs at least one frontal face")]
     EmptyCalibration,

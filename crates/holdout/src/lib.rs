@@ -12,7 +12,9 @@
 //!   error (convention-free, after a frame offset calibrated on frontal
 //!   faces), 3D landmark error after similarity alignment, 2D NME; and
 //!   [`Table`] summarises them per method, jaw variant and yaw range as
-//!   markdown or JSON.
+//!   markdown or JSON;
+//! - [`distortion`] is the paper's Fig. 7 (landmarks displaced by up to 5 mm
+//!   on the face) and [`plot`] draws its figures as PNG and SVG.
 //!
 //! ```no_run
 //! # fn demo() -> Result<(), holdout::HoldoutError> {
@@ -27,9 +29,11 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod config;
+pub mod distortion;
 mod error;
 pub mod generator;
 pub mod metrics;
+pub mod plot;
 pub mod run;
 pub mod silhouette;
 mod table;

@@ -15,13 +15,46 @@ use rayon::prelude::*;
 /// # Errors
 /// [`HoldoutError::Fit`] when the method fails on the face.
 pub fn estimate(fitter: &fit::Fitter, face: &Face, jaw: Jaw) -> Result<Estimate, HoldoutError> {
+    estimate_input(fitter, face.index, face.landmarks(jaw), None)
+}
+
+/// One fit of any `input` (e.g. a face's landmarks with some displaced,
+/// [`crate::distortion`]) as an [`Estimate`], the method's energy per
+/// iteration appended to `energy` when given ([`fit::Fitter::fit_traced`]).
+///
+/// # Errors
+/// [`HoldoutError::Fit`] (naming face `index`) when the method fails.
+pub fn estimate_input(
+    fitter: &fit::Fitter,
+    index: usize,
+    input: &dlm::Landmarks,
+    energy: Option<&mut Vec<f64>>,
+) -> Result<Estimate, HoldoutError> {
+    fit_and_estimate(fitter, index, input, energy).map(|(_, e)| e)
+}
+
+/// [`estimate_input`], returning the method's [`model::Fit`] as well (for
+/// its own metrics: Kendall error, NME against the input).
+///
+/// # Errors
+/// As [`estimate_input`].
+pub fn fit_and_estimate(
+    fitter: &fit::Fitter,
+    index: usize,
+    input: &dlm::Landmarks,
+    energy: Option<&mut Vec<f64>>,
+) -> Result<(model::Fit, Estimate), HoldoutError> {
     let failed = |e: model::FitError| HoldoutError::Fit {
-        face: face.index,
+        face: index,
         method: fitter.options().method.name(),
         source: e,
     };
     let t = std::time::Instant::now();
-    let fit = fitter.fit(face.landmarks(jaw)).map_err(failed)?;
+    let fit = match energy {
+        Some(e) => fitter.fit_traced(input, e),
+        None => fitter.fit(input),
+    }
+    .map_err(failed)?;
     let millis = t.elapsed().as_secs_f64() * 1e3;
     let head = fitter
         .template()
@@ -36,11 +69,12 @@ pub fn estimate(fitter: &fit::Fitter, face: &Face, jaw: Jaw) -> Result<Estimate,
                 fit.fitted_landmarks.len()
             )))
         })?;
-    Ok(Estimate {
+    let estimate = Estimate {
         landmarks_3d,
         landmarks_2d,
         millis: Some(millis),
-    })
+    };
+    Ok((fit, estimate))
 }
 
 /// Scores `fitter` on `faces` (both jaw variants) after calibrating its frame

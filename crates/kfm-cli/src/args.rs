@@ -373,6 +373,55 @@ pub enum EvalCommand {
     /// expression group (Annoy, Happy, Surprise, Normal) and pose group
     /// (|yaw| ≤ 20° / > 20°), time per fit beside the paper's seconds.
     Compare(CompareArgs),
+    /// The paper's Fig. 7: 8 and 16 landmarks of different facial regions
+    /// displaced by up to 5 mm on hold-out faces; each method's energy over
+    /// its iterations, and pose, 3D and 2D errors against the number displaced
+    /// and the displacement size, as PNG and SVG figures.
+    Distortion(DistortionArgs),
+}
+
+/// `kfm eval distortion`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    kfm eval distortion --out-dir fig7\n  \
+    kfm eval distortion --faces 20 --methods psks,3dmm --counts 4,8 --sizes 2,5 --json")]
+pub struct DistortionArgs {
+    /// Hold-out test faces (fixed jaw), each fitted once per setting.
+    #[arg(long, default_value_t = 60)]
+    pub faces: usize,
+    /// Frontal calibration faces (each method's frame offset).
+    #[arg(long, default_value_t = 20)]
+    pub calibration: usize,
+    /// Seed of the hold-out faces and of the displacements.
+    #[arg(long, default_value_t = 2019)]
+    pub seed: u64,
+    /// Methods, comma-separated.
+    #[arg(
+        long,
+        value_name = "A,B",
+        default_value = "psks,psks-prior,3dmm,bilinear"
+    )]
+    pub methods: String,
+    /// Numbers of displaced landmarks, comma-separated (0 is always measured).
+    #[arg(long, value_name = "N,M", default_value = "8,16")]
+    pub counts: String,
+    /// Displacement sizes in millimetres on the face, comma-separated (0 is
+    /// always measured).
+    #[arg(long, value_name = "MM,MM", default_value = "1,2,3,4,5")]
+    pub sizes: String,
+    /// The size of the sweep over the counts and of the energy curves, mm.
+    #[arg(long, value_name = "MM", default_value_t = 5.0)]
+    pub size: f64,
+    /// Write the figures (PNG and SVG, one per panel), distortion.json and
+    /// distortion.md into DIR (created; files of the same names are replaced).
+    /// The labels use the TrueType font KFM_PLOT_FONT, else DejaVu Sans.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub template: TemplateArg,
+    /// Print JSON instead of a markdown table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `kfm eval compare`.
@@ -397,6 +446,11 @@ pub struct CompareArgs {
     /// A folder of real landmark files (.json, .pts): Kendall error and NME only.
     #[arg(long, value_name = "DIR")]
     pub real: Option<PathBuf>,
+    /// Hold-out benchmark faces (`kfm eval holdout`'s, seed --seed, fixed
+    /// jaw; new identities and expressions outside the template) fitted by
+    /// the models of the whole template; 0 for none.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub holdout: usize,
     #[command(flatten)]
     pub template: TemplateArg,
     /// Print JSON instead of markdown tables.

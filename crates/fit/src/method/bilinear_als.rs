@@ -99,11 +99,30 @@ impl FitMethod for BilinearAls {
     }
 
     fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+        self.fit_with(landmarks, None)
+    }
+
+    fn fit_traced(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: &mut Vec<f64>,
+    ) -> Result<Fit, FitError> {
+        self.fit_with(landmarks, Some(energy))
+    }
+}
+
+impl BilinearAls {
+    /// The fit, its objective appended to `energy` when given.
+    fn fit_with(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: Option<&mut Vec<f64>>,
+    ) -> Result<Fit, FitError> {
         let t0 = Instant::now();
         let points = landmarks.to_arrays();
         let fit = self
             .model
-            .fit(&points, &self.options.fit)
+            .fit_traced(&points, &self.options.fit, energy)
             .map_err(baseline_error)?;
         let details = BilinearDetails {
             ranks: [self.model.identity_rank(), self.model.expression_rank()],

@@ -22,6 +22,26 @@ pub trait FitMethod: Send + Sync + std::fmt::Debug {
     /// fitted; other variants as the method documents.
     fn fit(&self, landmarks: &dlm::Landmarks) -> Result<model::Fit, model::FitError>;
 
+    /// [`FitMethod::fit`], appending the method's energy to `energy` at its
+    /// start and after each of its iterations, for convergence plots: `psks`
+    /// E_synthesis (the Kendall distance of the DLMs, after the initial search
+    /// and every accepted path step); `3dmm` and `bilinear` their MAP / ALS
+    /// objectives (pixels², data term plus priors); `psks-prior` the landmark
+    /// term `Σ‖b − π(X)‖²` of its Levenberg–Marquardt energy. The provided
+    /// default records nothing. The fit is the same as `fit`'s, and `fit`
+    /// itself pays nothing for the trace.
+    ///
+    /// # Errors
+    /// As [`FitMethod::fit`].
+    fn fit_traced(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: &mut Vec<f64>,
+    ) -> Result<model::Fit, model::FitError> {
+        let _ = energy;
+        self.fit(landmarks)
+    }
+
     /// The face model to regenerate this method's fits with, when it is not
     /// the template itself (e.g. the template blended through a reduced
     /// identity basis, so that dense weights regenerate fast); `None` (the

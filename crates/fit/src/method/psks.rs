@@ -45,4 +45,18 @@ impl FitMethod for Psks {
     fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
         self.fitter.fit(landmarks)
     }
+
+    /// E_synthesis after the initial search and every accepted path step
+    /// (`PsksDetails::energy_history`; the refinement does not change it).
+    fn fit_traced(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: &mut Vec<f64>,
+    ) -> Result<Fit, FitError> {
+        let fit = self.fitter.fit(landmarks)?;
+        if let Ok(d) = psks::PsksDetails::of(&fit) {
+            energy.extend(d.energy_history);
+        }
+        Ok(fit)
+    }
 }

@@ -356,6 +356,21 @@ impl FitMethod for PsksPrior {
         "psks-prior"
     }
 
+    /// The landmark term `Σ‖b − π(X)‖² = 68·rms²` after the initial camera
+    /// and after each iteration (`PsksPriorDetails::residual_history`).
+    fn fit_traced(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: &mut Vec<f64>,
+    ) -> Result<Fit, FitError> {
+        let fit = self.fit(landmarks)?;
+        if let Ok(d) = PsksPriorDetails::of(&fit) {
+            let k = model::LANDMARK_COUNT as f64;
+            energy.extend(d.residual_history.iter().map(|r| k * r * r));
+        }
+        Ok(fit)
+    }
+
     fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
         let t0 = Instant::now();
         let points = landmarks.to_arrays();

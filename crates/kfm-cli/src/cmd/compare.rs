@@ -9,13 +9,23 @@
 //! wearing every kind of template expression (random, seeded), |yaw| ≤ 60°,
 //! |pitch|, |roll| ≤ 30°, 1.5 % IOD noise, fixed jaw vertices (the baselines
 //! were tuned on identities 130–149, see crate `kfm-baselines`: not these);
-//! (b) with `--real DIR`, every landmark file in DIR (no ground truth: the
+//! (b) with `--holdout N`, the first N faces of the hold-out benchmark
+//! (`holdout::Generator`, seed `--seed`, fixed jaw: new anny identities and
+//! ARKit-unit expressions outside the template, half in perspective) fitted
+//! by models of the whole template, the pose error after each method's frame
+//! offset (`holdout::metrics`, calibrated on 20 frontal faces);
+//! (c) with `--real DIR`, every landmark file in DIR (no ground truth: the
 //! pose group is the fitted |yaw|, the expression group `real`).
 //!
 //! Expression groups (the paper's JAFFE columns), by the default template's
 //! expression names: Normal = neutral, eyes closed; Happy = smile, grin,
 //! dimpler; Surprise = mouth stretch, brow raiser, lip funneler; Annoy =
 //! anger, brow lower, sadness, chin raiser, lip puckerer; the rest `other`.
+//! A hold-out face's group is that of its strongest face unit: Happy =
+//! mouthSmile, cheekSquint, mouthDimple; Surprise = browInnerUp,
+//! browOuterUp, eyeWide, jawOpen, mouthStretch, mouthFunnel; Annoy =
+//! browDown, mouthFrown, noseSneer, mouthPress, mouthPucker, mouthShrug;
+//! Normal = eyeBlink; the rest `other`.
 //! Pose groups: |yaw| ≤ 20° and > 20° (the paper's LFW1/Helen1 and LFW2/Helen2).
 
 use crate::args::CompareArgs;
@@ -61,6 +71,32 @@ fn expression_group(name: &str) -> &'static str {
         _ => "other",
     }
 }
+
+/// The expression group of a hold-out face: that of its strongest face
+/// unit (see the module docs).
+fn unit_group(recipe: &holdout::Recipe) -> &'static str {
+    let strongest = recipe
+        .expression_names()
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((unit, _)) = strongest else {
+        return "Normal";
+    };
+    let unit = unit.trim_end_matches("Left").trim_end_matches("Right");
+    match unit {
+        "mouthSmile" | "cheekSquint" | "mouthDimple" => "Happy",
+        "browInnerUp" | "browOuterUp" | "eyeWide" | "jawOpen" | "mouthStretch" | "mouthFunnel" => {
+            "Surprise"
+        }
+        "browDown" | "mouthFrown" | "noseSneer" | "mouthPress" | "mouthPucker"
+        | "mouthShrugLower" | "mouthShrugUpper" => "Annoy",
+        "eyeBlink" => "Normal",
+        _ => "other",
+    }
+}
+
+/// Frontal faces that calibrate each method's frame offset on the hold-out set.
+const HOLDOUT_CALIBRATION: usize = 20;
 
 fn pose_group(yaw_deg: f64) -> &'static str {
     if yaw_deg.abs() <= 20.0 {
@@ -123,6 +159,7 @@ struct MethodReport {
 struct Report {
     template: String,
     synthetic_faces: usize,
+    holdout_faces: usize,
     real_faces: usize,
     seed: u64,
     methods: Vec<MethodReport>,
@@ -138,28 +175,30 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
             args.faces
         )));
     }
-    let mut methods = Vec::new();
-    for name in args
-        .methods
-        .split(',')
-        .map(str::trim)
-        .filter(|n| !n.is_empty())
-    {
-        let method: kfm::Method = name
-            .parse()
-            .map_err(|e| CliError::input(anyhow!("--methods {}: {e}", args.methods)))?;
-        methods.push(method);
-    }
-    if methods.is_empty() {
-        return Err(CliError::input(anyhow!(
-            "--methods: name at least one method"
-        )));
-    }
+    let methods = parse_methods(&args.methods)?;
     let real = match &args.real {
         None => Vec::new(),
         Some(dir) => read_folder(dir)?,
     };
-    let db = super::template::load(&args.template)?;
+    if args.holdout > super::eval::MAX_HOLDOUT_FACES {
+        return Err(CliError::input(anyhow!(
+            "--holdout {}: give 0 to {}",
+            args.holdout,
+            super::eval::MAX_HOLDOUT_FACES
+        )));
+    }
+    let db = Arc::new(super::template::load(&args.template)?);
+    let (holdout_faces, calibration) = if args.holdout > 0 {
+        let generator = super::eval::holdout_generator(&args.template, args.seed)?;
+        (
+            generator.faces(args.holdout).map_err(CliError::failure)?,
+            generator
+                .calibration_faces(HOLDOUT_CALIBRATION)
+                .map_err(CliError::failure)?,
+        )
+    } else {
+        (Vec::new(), Vec::new())
+    };
     let held = args.held_out;
     if held == 0 || held >= db.identity_count() {
         return Err(CliError::input(anyhow!(
@@ -189,10 +228,8 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
         let name = method.name().to_owned();
         let fitter = kfm::Fitter::new(Arc::clone(&train), &method.clone().into())
             .map_err(CliError::failure)?;
-        bar.start(
-            &format!("fitting with {name}"),
-            (truth.len() + real.len()) as u64,
-        );
+        let n_fits = truth.len() + real.len() + holdout_faces.len();
+        bar.start(&format!("fitting with {name}"), n_fits as u64);
         let mut groups: BTreeMap<String, BTreeMap<String, Acc>> = BTreeMap::new();
         let mut seconds = 0.0;
         let mut add = |set: &str, group: &str, k: [f64; 2], n: f64, p: Option<f64>| {
@@ -234,6 +271,44 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
             }
             bar.inc(1);
         }
+        if !holdout_faces.is_empty() {
+            use holdout::{Jaw, metrics, run};
+            let whole = kfm::Fitter::new(Arc::clone(&db), &method.clone().into())
+                .map_err(CliError::failure)?;
+            let failed =
+                |e: holdout::HoldoutError| CliError::failure(anyhow!("{name}: hold-out {e}"));
+            let cal = calibration
+                .iter()
+                .map(|f| run::estimate(&whole, f, Jaw::Fixed))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(failed)?;
+            let offset =
+                metrics::FrameOffset::calibrate(calibration.iter().zip(&cal)).map_err(failed)?;
+            for face in &holdout_faces {
+                let input = face.landmarks(Jaw::Fixed);
+                let t = Instant::now();
+                let (fit, estimate) =
+                    run::fit_and_estimate(&whole, face.index, input, None).map_err(failed)?;
+                seconds += t.elapsed().as_secs_f64();
+                let score = metrics::score(face, Jaw::Fixed, &estimate, &offset).map_err(failed)?;
+                let paper = paper_kendall_error(input, &fit.fitted_landmarks)
+                    .map_err(|e| CliError::failure(anyhow!("{name}: hold-out face: {e}")))?;
+                for group in [
+                    "all",
+                    unit_group(&face.scene.recipe),
+                    pose_group(face.yaw_deg()),
+                ] {
+                    add(
+                        "holdout",
+                        group,
+                        [fit.kendall_error, paper],
+                        fit.nme,
+                        Some(score.pose_deg),
+                    );
+                }
+                bar.inc(1);
+            }
+        }
         for (path, landmarks) in &real {
             let t = Instant::now();
             let fit = fitter
@@ -255,13 +330,14 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
                 .into_iter()
                 .map(|(set, g)| (set, g.into_iter().map(|(k, a)| (k, a.cell())).collect()))
                 .collect(),
-            ms_per_fit: seconds * 1e3 / (truth.len() + real.len()).max(1) as f64,
+            ms_per_fit: seconds * 1e3 / n_fits.max(1) as f64,
         });
     }
     bar.finish();
     let report = Report {
         template: db.name().to_owned(),
         synthetic_faces: truth.len(),
+        holdout_faces: holdout_faces.len(),
         real_faces: real.len(),
         seed: args.seed,
         methods: reports,
@@ -271,6 +347,23 @@ pub fn run(args: &CompareArgs) -> CliResult<()> {
     } else {
         crate::out::print(&markdown(&report))
     }
+}
+
+/// The methods of a `--methods A,B` list, with their default options.
+pub(crate) fn parse_methods(list: &str) -> CliResult<Vec<kfm::Method>> {
+    let mut methods = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        let method: kfm::Method = name
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--methods {list}: {e}")))?;
+        methods.push(method);
+    }
+    if methods.is_empty() {
+        return Err(CliError::input(anyhow!(
+            "--methods: name at least one method"
+        )));
+    }
+    Ok(methods)
 }
 
 /// The paper's Kendall error (Eq. 15 on its nose-frame DLMs, Eqs. 11–14)
@@ -362,8 +455,8 @@ fn markdown(r: &Report) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let title = format!(
-        "Kendall error (mean) per group — {} synthetic faces of {} (seed {}), {} real",
-        r.synthetic_faces, r.template, r.seed, r.real_faces
+        "Kendall error (mean) per group — {} synthetic faces of {} (seed {}), {} hold-out, {} real",
+        r.synthetic_faces, r.template, r.seed, r.holdout_faces, r.real_faces
     );
     let paper_row = |m: &MethodReport| {
         m.paper_kendall.map(|p| {
@@ -391,7 +484,7 @@ fn markdown(r: &Report) -> String {
     );
     group_table(
         &mut s,
-        "NME (mean) and pose error (median, synthetic) per group",
+        "NME (mean) and pose error (median; synthetic and hold-out) per group",
         r,
         &|g| match g.pose_error_deg {
             Some(p) => format!("{:.4} / {p:.2}°", g.nme),

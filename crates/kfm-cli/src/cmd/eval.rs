@@ -1,4 +1,4 @@
-//! `kfm eval synthetic | holdout` (and `compare`, in `compare.rs`): accuracy on ground truth.
+//! `kfm eval synthetic | holdout` (and `compare`, `distortion` in their modules): accuracy on ground truth.
 
 use crate::args::{EvalCommand, HoldoutArgs};
 use crate::error::{CliError, CliResult};
@@ -13,6 +13,7 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
     match command {
         EvalCommand::Holdout(args) => holdout(&args),
         EvalCommand::Compare(args) => super::compare::run(&args),
+        EvalCommand::Distortion(args) => super::distortion::run(&args),
         EvalCommand::Synthetic {
             faces,
             noise,
@@ -81,8 +82,29 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
     }
 }
 
+/// The hold-out benchmark's generator of seed `seed` (the default model's
+/// sources, from the template argument's anny wheel or the cache).
+pub(crate) fn holdout_generator(
+    template: &crate::args::TemplateArg,
+    seed: u64,
+) -> CliResult<holdout::Generator> {
+    let config = holdout::HoldoutConfig {
+        seed,
+        ..holdout::HoldoutConfig::default()
+    };
+    let mut anny = kfm::template::anny::AnnyOptions {
+        cache_dir: kfm::template::LoadOptions::from_env().cache_dir,
+        wheel: None,
+    };
+    anny.wheel.clone_from(&template.anny_wheel);
+    let bar = crate::progress::Bar::new();
+    let generator = holdout::Generator::load(&anny, config, &bar);
+    bar.finish();
+    generator.map_err(CliError::failure)
+}
+
 /// Most hold-out faces per run.
-const MAX_HOLDOUT_FACES: usize = 100_000;
+pub(crate) const MAX_HOLDOUT_FACES: usize = 100_000;
 
 fn holdout(args: &HoldoutArgs) -> CliResult<()> {
     for (flag, n) in [("--faces", args.faces), ("--calibration", args.calibration)] {
@@ -127,20 +149,8 @@ fn holdout(args: &HoldoutArgs) -> CliResult<()> {
             "--methods: name at least one method"
         )));
     }
-    let config = holdout::HoldoutConfig {
-        seed: args.seed,
-        ..holdout::HoldoutConfig::default()
-    };
     let db = Arc::new(super::template::load(&args.template)?);
-    let mut anny = kfm::template::anny::AnnyOptions {
-        cache_dir: kfm::template::LoadOptions::from_env().cache_dir,
-        wheel: None,
-    };
-    anny.wheel.clone_from(&args.template.anny_wheel);
-    let bar = crate::progress::Bar::new();
-    let generator = holdout::Generator::load(&anny, config, &bar);
-    bar.finish();
-    let generator = generator.map_err(CliError::failure)?;
+    let generator = holdout_generator(&args.template, args.seed)?;
     let bar = crate::progress::Bar::new();
     bar.start("making the hold-out faces", 0);
     let faces = generator.faces(args.faces).map_err(CliError::failure)?;

@@ -3,6 +3,7 @@
 mod classify;
 mod compare;
 mod distance;
+mod distortion;
 mod eval;
 mod fit;
 mod template;

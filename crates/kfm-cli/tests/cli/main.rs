@@ -8,6 +8,7 @@ mod batch;
 mod blender;
 mod classify;
 mod distance;
+mod distortion;
 mod eval;
 mod fit;
 mod formats;
