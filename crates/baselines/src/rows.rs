@@ -102,6 +102,15 @@ impl Rows {
         self.iod
     }
 
+    /// The template vertex of each jaw point 0–16 under the correspondences `corr`.
+    #[must_use]
+    pub fn jaw_vertices(&self, corr: &[usize; LANDMARK_COUNT]) -> Vec<u32> {
+        corr[..bilinear::contour::JAW_POINTS]
+            .iter()
+            .map(|&r| self.vertex(r))
+            .collect()
+    }
+
     /// Template mesh (i, e) at the rows into `out` (`3S` values).
     pub fn gather(&self, db: &TemplateDb, i: usize, e: usize, out: &mut [f64]) {
         bilinear::basis::row_values(db, i, e, &self.vertices, out);

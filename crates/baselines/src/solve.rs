@@ -30,6 +30,48 @@ pub fn inter_ocular(points: &[[f64; 2]; K]) -> Result<f64, BaselineError> {
     Ok(iod)
 }
 
+/// The checks both fits' options share: at least one iteration, and each
+/// named weight finite and ≥ 0.
+///
+/// # Errors
+/// [`BaselineError::InvalidFitOptions`] naming the first bad value.
+pub fn check_options(iterations: usize, weights: &[(&str, f64)]) -> Result<(), BaselineError> {
+    if iterations == 0 {
+        return Err(BaselineError::InvalidFitOptions(
+            "iterations must be ≥ 1".into(),
+        ));
+    }
+    match weights.iter().find(|(_, v)| !(*v >= 0.0 && v.is_finite())) {
+        Some((name, v)) => Err(BaselineError::InvalidFitOptions(format!(
+            "{name} = {v} must be finite and ≥ 0"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The start both fits share: the landmarks' inter-ocular distance (checked,
+/// [`inter_ocular`]) and the prior scale `σ² = (noise_iod · IOD)²` pixels².
+///
+/// # Errors
+/// As [`inter_ocular`].
+pub fn noise_scale(points: &[[f64; 2]; K], noise_iod: f64) -> Result<(f64, f64), BaselineError> {
+    let iod = inter_ocular(points)?;
+    Ok((iod, (noise_iod * iod).powi(2)))
+}
+
+/// The error of a camera or solve that found no extent in the landmarks.
+pub(crate) fn no_extent() -> BaselineError {
+    BaselineError::DegenerateLandmarks("the landmarks have no extent".into())
+}
+
+/// The model points `x` (all rows) at the correspondences `corr`, projected.
+pub(crate) fn project_rows(camera: &Camera, x: &[f64], corr: &[usize; K]) -> Vec<[f64; 2]> {
+    at_rows(x, corr)
+        .into_iter()
+        .map(|p| camera.project(p))
+        .collect()
+}
+
 /// The scaled orthographic camera of model points `x` (head frame) seen at
 /// `points`, as eos estimates it: the affine camera `b ≈ M X + t` by linear
 /// least squares (`M = (Σ b̃ X̃ᵀ)(Σ X̃ X̃ᵀ)⁻¹` on centred points, the Gold

@@ -119,20 +119,14 @@ impl FitOptions {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
-        if self.iterations == 0 {
-            return bad("iterations must be ≥ 1".into());
-        }
-        for (name, v) in [
-            ("noise_iod", self.noise_iod),
-            ("shape_prior", self.shape_prior),
-            ("expression_prior", self.expression_prior),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(format!("{name} = {v} must be finite and ≥ 0"));
-            }
-        }
-        Ok(())
+        solve::check_options(
+            self.iterations,
+            &[
+                ("noise_iod", self.noise_iod),
+                ("shape_prior", self.shape_prior),
+                ("expression_prior", self.expression_prior),
+            ],
+        )
     }
 }
 
@@ -387,9 +381,8 @@ impl MorphableModel {
         mut energy: Option<&mut Vec<f64>>,
     ) -> Result<MorphableFit, BaselineError> {
         options.validate()?;
-        let iod = solve::inter_ocular(points)?;
         let (r, nb, s3) = (self.components(), self.expressions - 1, self.mean.len());
-        let sigma2 = (options.noise_iod * iod).powi(2);
+        let (iod, sigma2) = solve::noise_scale(points, options.noise_iod)?;
         let mut lambda = vec![options.shape_prior * sigma2; r];
         lambda.extend(std::iter::repeat_n(
             options.expression_prior * self.expressions as f64 * sigma2,
@@ -400,8 +393,6 @@ impl MorphableModel {
         let mut cols = self.shape.clone();
         cols.extend_from_slice(&self.blendshapes);
         let jaw = options.jaw_outline && self.rows.has_jaw_outline();
-        let no_extent =
-            || BaselineError::DegenerateLandmarks("the landmarks have no extent".into());
         let mut c = vec![0.0; r];
         let mut beta = vec![0.0; nb];
         let mut corr: [usize; K] = std::array::from_fn(|j| j);
@@ -411,7 +402,7 @@ impl MorphableModel {
         // The affine camera of the mean face; later iterations refine it.
         let mut camera =
             solve::scaled_orthographic(&at_rows(&x, &corr), points, options.camera_steps)
-                .ok_or_else(no_extent)?;
+                .ok_or_else(solve::no_extent)?;
         for _ in 0..options.iterations {
             if jaw {
                 self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
@@ -436,7 +427,7 @@ impl MorphableModel {
                 &zero,
                 Some(r),
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             c = w[..r].to_vec();
             beta = w[r..].to_vec();
             self.evaluate(&c, &beta, &mut x);
@@ -460,10 +451,7 @@ impl MorphableModel {
         if let Some(trace) = energy {
             trace.push(objective(&history, &c, &beta, &lambda));
         }
-        let fitted_landmarks = at_rows(&x, &corr)
-            .into_iter()
-            .map(|p| camera.project(p))
-            .collect();
+        let fitted_landmarks = solve::project_rows(&camera, &x, &corr);
         let mut expression_weights = Vec::with_capacity(self.expressions);
         expression_weights.push(1.0 - beta.iter().sum::<f64>());
         expression_weights.extend_from_slice(&beta);
@@ -473,10 +461,7 @@ impl MorphableModel {
             expression_weights,
             camera,
             fitted_landmarks,
-            jaw_vertices: corr[..bilinear::contour::JAW_POINTS]
-                .iter()
-                .map(|&r| self.rows.vertex(r))
-                .collect(),
+            jaw_vertices: self.rows.jaw_vertices(&corr),
             rms_history: history,
         })
     }

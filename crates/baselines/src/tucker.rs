@@ -125,20 +125,14 @@ impl FitOptions {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
-        if self.iterations == 0 {
-            return bad("iterations must be ≥ 1".into());
-        }
-        for (name, v) in [
-            ("noise_iod", self.noise_iod),
-            ("identity_prior", self.identity_prior),
-            ("expression_prior", self.expression_prior),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(format!("{name} = {v} must be finite and ≥ 0"));
-            }
-        }
-        Ok(())
+        solve::check_options(
+            self.iterations,
+            &[
+                ("noise_iod", self.noise_iod),
+                ("identity_prior", self.identity_prior),
+                ("expression_prior", self.expression_prior),
+            ],
+        )
     }
 }
 
@@ -457,17 +451,14 @@ impl TuckerModel {
         mut trace: Option<&mut Vec<f64>>,
     ) -> Result<TuckerFit, BaselineError> {
         options.validate()?;
-        let iod = solve::inter_ocular(points)?;
         let s3 = self.s3();
-        let sigma2 = (options.noise_iod * iod).powi(2);
+        let (iod, sigma2) = solve::noise_scale(points, options.noise_iod)?;
         let scaled = |p: &ModePrior, w: f64| -> Vec<f64> {
             p.precision.iter().map(|q| w * sigma2 * q).collect()
         };
         let lambda_id = scaled(&self.id_prior, options.identity_prior);
         let lambda_exp = scaled(&self.exp_prior, options.expression_prior);
         let jaw = options.jaw_outline && self.rows.has_jaw_outline();
-        let no_extent =
-            || BaselineError::DegenerateLandmarks("the landmarks have no extent".into());
         let mut w_id = self.id_prior.mean.clone();
         let mut w_exp: Vec<f64> = self.u_exp.row(0).iter().copied().collect();
         // The solves see the 68 current rows only (`sub`, `t3` values per
@@ -483,7 +474,7 @@ impl TuckerModel {
         // The classical start: the affine camera of the mean neutral face.
         let mut camera =
             solve::scaled_orthographic(&at_rows(&x, &ident), points, options.camera_steps)
-                .ok_or_else(no_extent)?;
+                .ok_or_else(solve::no_extent)?;
         let prior = |w: &[f64], p: &ModePrior, lambda: &[f64]| -> f64 {
             w.iter()
                 .zip(&p.mean)
@@ -539,7 +530,7 @@ impl TuckerModel {
                 &self.id_prior.mean,
                 None,
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             let cols_exp = self.expression_columns(&sub, t3, &w_id);
             (camera, w_exp) = solve::pose_and_part(
                 &camera,
@@ -553,7 +544,7 @@ impl TuckerModel {
                 &self.exp_prior.mean,
                 None,
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             x = Self::combine(&cols_exp, &w_exp, t3);
             cols_id = self.identity_columns(&sub, t3, &w_exp);
             if options.line_search && it > 0 {
@@ -593,10 +584,7 @@ impl TuckerModel {
         if let Some(t) = trace {
             t.push(energy(&camera, &x, &w_id, &w_exp));
         }
-        let fitted_landmarks = at_rows(&x, &ident)
-            .into_iter()
-            .map(|p| camera.project(p))
-            .collect();
+        let fitted_landmarks = solve::project_rows(&camera, &x, &ident);
         let identity_weights = (&self.u_id * nalgebra::DVector::from_column_slice(&w_id))
             .as_slice()
             .to_vec();
@@ -610,10 +598,7 @@ impl TuckerModel {
             expression_weights,
             camera,
             fitted_landmarks,
-            jaw_vertices: corr[..bilinear::contour::JAW_POINTS]
-                .iter()
-                .map(|&r| self.rows.vertex(r))
-                .collect(),
+            jaw_vertices: self.rows.jaw_vertices(&corr),
             rms_history: history,
         })
     }
