@@ -147,6 +147,9 @@ pub struct MorphableModel {
     to_identity: DMatrix<f64>,
     /// `σ_k` (template units), all `n − 1`, descending.
     sigma: Vec<f64>,
+    /// The largest difference between two identities' expression deltas at
+    /// the rows (template units; 0 up to rounding for the default template).
+    coupling: f64,
 }
 
 /// The result of [`MorphableModel::fit`].
@@ -237,6 +240,10 @@ impl MorphableModel {
         // The neutral faces at the rows (s3 × n) and the expression means.
         let mut neutral = DMatrix::<f64>::zeros(s3, n);
         let mut means = vec![0.0; ne * s3];
+        // The expression deltas of identity 0, and how far any identity's
+        // deltas stray from them (0: the blendshapes are the template's own).
+        let mut first = vec![0.0; ne * s3];
+        let mut coupling = 0.0f64;
         for i in 0..n {
             for e in 0..ne {
                 rows.gather(db, i, e, &mut t);
@@ -245,6 +252,16 @@ impl MorphableModel {
                 }
                 if e == 0 {
                     neutral.column_mut(i).copy_from_slice(&t);
+                }
+                let base = neutral.column(i);
+                let d0 = &mut first[e * s3..(e + 1) * s3];
+                for o in 0..s3 {
+                    let d = t[o] - base[o];
+                    if i == 0 {
+                        d0[o] = d;
+                    } else {
+                        coupling = coupling.max((d - d0[o]).abs());
+                    }
                 }
             }
         }
@@ -272,6 +289,7 @@ impl MorphableModel {
             blendshapes,
             to_identity,
             sigma,
+            coupling,
         })
     }
 
@@ -304,6 +322,15 @@ impl MorphableModel {
     #[must_use]
     pub fn rows(&self) -> &Rows {
         &self.rows
+    }
+
+    /// Whether the template's expression deltas at the rows are the same for
+    /// every identity (within 10⁻⁶ of the mean face's inter-ocular distance,
+    /// f32 rounding): then the template blend of a fit's weights is the model
+    /// itself at the rows, `S(c, β)`.
+    #[must_use]
+    pub fn blendshapes_are_exact(&self) -> bool {
+        self.coupling <= 1e-6 * self.rows.inter_ocular()
     }
 
     /// The identity weights over the template of shape coefficients `c`.

@@ -10,9 +10,10 @@
 //! `β₀ = 1 − Σβ`), so the template regenerates it. The reported
 //! `fitted_landmarks` (and the Kendall error and NME) are those of the
 //! regenerated mesh, the template blend `Σ α_i β_e V_{i,e}` at the fitted
-//! landmark and jaw vertices: the same as the morphable model's when the
-//! template's expression deltas do not depend on the identity (the default
-//! template), within the identity-dependent part of the deltas otherwise.
+//! landmark and jaw vertices: the morphable model's own when the template's
+//! expression deltas do not depend on the identity (the default template;
+//! `MorphableModel::blendshapes_are_exact`, no blend computed), the blend
+//! itself otherwise.
 //! The `details` are a [`ThreeDmmDetails`].
 
 use super::FitMethod;
@@ -229,15 +230,22 @@ impl ThreeDmm {
             .model
             .fit_traced(&points, &self.options.fit, energy)
             .map_err(baseline_error)?;
-        let fitted_landmarks = regenerated_landmarks(
-            &self.db,
-            &fit.identity_weights,
-            &fit.expression_weights,
-            &fit.jaw_vertices,
-        )?
-        .into_iter()
-        .map(|p| fit.camera.project(p))
-        .collect::<Vec<_>>();
+        // The model's own landmarks are the template blend's when the
+        // template's expression deltas do not depend on the identity (the
+        // default template: no blend of 150 × 20 meshes per fit).
+        let fitted_landmarks = if self.model.blendshapes_are_exact() {
+            fit.fitted_landmarks
+        } else {
+            regenerated_landmarks(
+                &self.db,
+                &fit.identity_weights,
+                &fit.expression_weights,
+                &fit.jaw_vertices,
+            )?
+            .into_iter()
+            .map(|p| fit.camera.project(p))
+            .collect::<Vec<_>>()
+        };
         let details = ThreeDmmDetails {
             components: self.model.components(),
             shape_coefficients: fit.shape_coefficients,
