@@ -20,6 +20,9 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
+/// One error of a [`Cell`], as plotted.
+type Metric = fn(&Cell) -> f64;
+
 /// Pixel size of every figure.
 pub const SIZE: (u32, u32) = (900, 600);
 
@@ -299,7 +302,7 @@ pub fn distortion_figures(report: &DistortionReport) -> Vec<(String, Chart)> {
         },
     ));
     // (b) errors
-    let errors: [(&str, &str, fn(&Cell) -> f64); 3] = [
+    let errors: [(&str, &str, Metric); 3] = [
         ("pose", "pose error, degrees (mean)", |c| c.pose_deg.mean),
         ("3d", "3D landmark error, % of 3D IOD (mean)", |c| {
             100.0 * c.landmark_3d.mean
