@@ -12,7 +12,7 @@
 
 use super::FitMethod;
 use super::psks_prior::Jaw;
-use super::threedmm::{BaselineResult, baseline_error};
+use super::threedmm::{BaselineResult, baseline_error, baseline_fit_method};
 use baselines::tucker::{FitOptions, ModelOptions, TuckerModel};
 use model::{Fit, FitError};
 use std::sync::Arc;
@@ -93,23 +93,7 @@ impl BilinearAls {
     }
 }
 
-impl FitMethod for BilinearAls {
-    fn name(&self) -> &str {
-        "bilinear"
-    }
-
-    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
-        self.fit_with(landmarks, None)
-    }
-
-    fn fit_traced(
-        &self,
-        landmarks: &dlm::Landmarks,
-        energy: &mut Vec<f64>,
-    ) -> Result<Fit, FitError> {
-        self.fit_with(landmarks, Some(energy))
-    }
-}
+baseline_fit_method!(BilinearAls, "bilinear");
 
 impl BilinearAls {
     /// The fit, its objective appended to `energy` when given.

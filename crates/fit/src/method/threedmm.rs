@@ -132,6 +132,32 @@ impl BaselineResult<'_> {
     }
 }
 
+/// `impl FitMethod` for a baseline adapter `$ty` named `$name` whose
+/// inherent `fit_with(&self, &Landmarks, Option<&mut Vec<f64>>)` fits (the
+/// trace, when given, receives the baseline's objective per iteration).
+macro_rules! baseline_fit_method {
+    ($ty:ty, $name:literal) => {
+        impl FitMethod for $ty {
+            fn name(&self) -> &str {
+                $name
+            }
+
+            fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+                self.fit_with(landmarks, None)
+            }
+
+            fn fit_traced(
+                &self,
+                landmarks: &dlm::Landmarks,
+                energy: &mut Vec<f64>,
+            ) -> Result<Fit, FitError> {
+                self.fit_with(landmarks, Some(energy))
+            }
+        }
+    };
+}
+pub(crate) use baseline_fit_method;
+
 /// The 68 landmarks of the template blend `Σ α_i β_e V_{i,e}` (head frame),
 /// the jaw points 0–16 at `jaw_vertices`.
 fn regenerated_landmarks(
@@ -199,23 +225,7 @@ impl ThreeDmm {
     }
 }
 
-impl FitMethod for ThreeDmm {
-    fn name(&self) -> &str {
-        "3dmm"
-    }
-
-    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
-        self.fit_with(landmarks, None)
-    }
-
-    fn fit_traced(
-        &self,
-        landmarks: &dlm::Landmarks,
-        energy: &mut Vec<f64>,
-    ) -> Result<Fit, FitError> {
-        self.fit_with(landmarks, Some(energy))
-    }
-}
+baseline_fit_method!(ThreeDmm, "3dmm");
 
 impl ThreeDmm {
     /// The fit, its objective appended to `energy` when given.
