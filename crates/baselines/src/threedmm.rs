@@ -119,20 +119,14 @@ impl FitOptions {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
-        if self.iterations == 0 {
-            return bad("iterations must be ≥ 1".into());
-        }
-        for (name, v) in [
-            ("noise_iod", self.noise_iod),
-            ("shape_prior", self.shape_prior),
-            ("expression_prior", self.expression_prior),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(format!("{name} = {v} must be finite and ≥ 0"));
-            }
-        }
-        Ok(())
+        solve::check_options(
+            self.iterations,
+            &[
+                ("noise_iod", self.noise_iod),
+                ("shape_prior", self.shape_prior),
+                ("expression_prior", self.expression_prior),
+            ],
+        )
     }
 }
 
@@ -153,6 +147,9 @@ pub struct MorphableModel {
     to_identity: DMatrix<f64>,
     /// `σ_k` (template units), all `n − 1`, descending.
     sigma: Vec<f64>,
+    /// The largest difference between two identities' expression deltas at
+    /// the rows (template units; 0 up to rounding for the default template).
+    coupling: f64,
 }
 
 /// The result of [`MorphableModel::fit`].
@@ -243,6 +240,10 @@ impl MorphableModel {
         // The neutral faces at the rows (s3 × n) and the expression means.
         let mut neutral = DMatrix::<f64>::zeros(s3, n);
         let mut means = vec![0.0; ne * s3];
+        // The expression deltas of identity 0, and how far any identity's
+        // deltas stray from them (0: the blendshapes are the template's own).
+        let mut first = vec![0.0; ne * s3];
+        let mut coupling = 0.0f64;
         for i in 0..n {
             for e in 0..ne {
                 rows.gather(db, i, e, &mut t);
@@ -251,6 +252,16 @@ impl MorphableModel {
                 }
                 if e == 0 {
                     neutral.column_mut(i).copy_from_slice(&t);
+                }
+                let base = neutral.column(i);
+                let d0 = &mut first[e * s3..(e + 1) * s3];
+                for o in 0..s3 {
+                    let d = t[o] - base[o];
+                    if i == 0 {
+                        d0[o] = d;
+                    } else {
+                        coupling = coupling.max((d - d0[o]).abs());
+                    }
                 }
             }
         }
@@ -278,6 +289,7 @@ impl MorphableModel {
             blendshapes,
             to_identity,
             sigma,
+            coupling,
         })
     }
 
@@ -310,6 +322,15 @@ impl MorphableModel {
     #[must_use]
     pub fn rows(&self) -> &Rows {
         &self.rows
+    }
+
+    /// Whether the template's expression deltas at the rows are the same for
+    /// every identity (within 10⁻⁶ of the mean face's inter-ocular distance,
+    /// f32 rounding): then the template blend of a fit's weights is the model
+    /// itself at the rows, `S(c, β)`.
+    #[must_use]
+    pub fn blendshapes_are_exact(&self) -> bool {
+        self.coupling <= 1e-6 * self.rows.inter_ocular()
     }
 
     /// The identity weights over the template of shape coefficients `c`.
@@ -370,10 +391,25 @@ impl MorphableModel {
         points: &[[f64; 2]; K],
         options: &FitOptions,
     ) -> Result<MorphableFit, BaselineError> {
+        self.fit_traced(points, options, None)
+    }
+
+    /// [`MorphableModel::fit`], appending to `energy` (when given) the MAP
+    /// objective `‖b − π(S)‖² + λ_c‖c‖² + λ_β‖β‖²` (pixels²) at the start of
+    /// each iteration and at the end: `iterations + 1` values. The fit is the
+    /// same with or without a trace.
+    ///
+    /// # Errors
+    /// As [`MorphableModel::fit`].
+    pub fn fit_traced(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        mut energy: Option<&mut Vec<f64>>,
+    ) -> Result<MorphableFit, BaselineError> {
         options.validate()?;
-        let iod = solve::inter_ocular(points)?;
         let (r, nb, s3) = (self.components(), self.expressions - 1, self.mean.len());
-        let sigma2 = (options.noise_iod * iod).powi(2);
+        let (iod, sigma2) = solve::noise_scale(points, options.noise_iod)?;
         let mut lambda = vec![options.shape_prior * sigma2; r];
         lambda.extend(std::iter::repeat_n(
             options.expression_prior * self.expressions as f64 * sigma2,
@@ -384,8 +420,6 @@ impl MorphableModel {
         let mut cols = self.shape.clone();
         cols.extend_from_slice(&self.blendshapes);
         let jaw = options.jaw_outline && self.rows.has_jaw_outline();
-        let no_extent =
-            || BaselineError::DegenerateLandmarks("the landmarks have no extent".into());
         let mut c = vec![0.0; r];
         let mut beta = vec![0.0; nb];
         let mut corr: [usize; K] = std::array::from_fn(|j| j);
@@ -395,12 +429,15 @@ impl MorphableModel {
         // The affine camera of the mean face; later iterations refine it.
         let mut camera =
             solve::scaled_orthographic(&at_rows(&x, &corr), points, options.camera_steps)
-                .ok_or_else(no_extent)?;
+                .ok_or_else(solve::no_extent)?;
         for _ in 0..options.iterations {
             if jaw {
                 self.rows.pick_jaw(&x, &camera, points, iod, &mut corr);
             }
             history.push(solve::rms(&camera, &x, &corr, points));
+            if let Some(trace) = energy.as_deref_mut() {
+                trace.push(objective(&history, &c, &beta, &lambda));
+            }
             // Shape and expressions together with a pose step: the face
             // m + Σ c_k σ_k p_k + Σ β_e B_e is linear in (c, β), β ≥ 0.
             let mut w = c.clone();
@@ -417,7 +454,7 @@ impl MorphableModel {
                 &zero,
                 Some(r),
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             c = w[..r].to_vec();
             beta = w[r..].to_vec();
             self.evaluate(&c, &beta, &mut x);
@@ -438,10 +475,10 @@ impl MorphableModel {
             );
         }
         history.push(solve::rms(&camera, &x, &corr, points));
-        let fitted_landmarks = at_rows(&x, &corr)
-            .into_iter()
-            .map(|p| camera.project(p))
-            .collect();
+        if let Some(trace) = energy {
+            trace.push(objective(&history, &c, &beta, &lambda));
+        }
+        let fitted_landmarks = solve::project_rows(&camera, &x, &corr);
         let mut expression_weights = Vec::with_capacity(self.expressions);
         expression_weights.push(1.0 - beta.iter().sum::<f64>());
         expression_weights.extend_from_slice(&beta);
@@ -451,13 +488,22 @@ impl MorphableModel {
             expression_weights,
             camera,
             fitted_landmarks,
-            jaw_vertices: corr[..bilinear::contour::JAW_POINTS]
-                .iter()
-                .map(|&r| self.rows.vertex(r))
-                .collect(),
+            jaw_vertices: self.rows.jaw_vertices(&corr),
             rms_history: history,
         })
     }
+}
+
+/// The MAP objective of the last RMS residual in `history` and the
+/// coefficients `(c, β)` with their prior weights `lambda` (zero-mean priors).
+fn objective(history: &[f64], c: &[f64], beta: &[f64], lambda: &[f64]) -> f64 {
+    let rms = history.last().copied().unwrap_or(0.0);
+    K as f64 * rms * rms
+        + c.iter()
+            .chain(beta)
+            .zip(lambda)
+            .map(|(w, l)| l * w * w)
+            .sum::<f64>()
 }
 
 /// `y += a·x`.

@@ -125,20 +125,14 @@ impl FitOptions {
     /// # Errors
     /// [`BaselineError::InvalidFitOptions`] for out-of-range values.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        let bad = |m: String| Err(BaselineError::InvalidFitOptions(m));
-        if self.iterations == 0 {
-            return bad("iterations must be ≥ 1".into());
-        }
-        for (name, v) in [
-            ("noise_iod", self.noise_iod),
-            ("identity_prior", self.identity_prior),
-            ("expression_prior", self.expression_prior),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(format!("{name} = {v} must be finite and ≥ 0"));
-            }
-        }
-        Ok(())
+        solve::check_options(
+            self.iterations,
+            &[
+                ("noise_iod", self.noise_iod),
+                ("identity_prior", self.identity_prior),
+                ("expression_prior", self.expression_prior),
+            ],
+        )
     }
 }
 
@@ -440,18 +434,31 @@ impl TuckerModel {
         points: &[[f64; 2]; K],
         options: &FitOptions,
     ) -> Result<TuckerFit, BaselineError> {
+        self.fit_traced(points, options, None)
+    }
+
+    /// [`TuckerModel::fit`], appending to `energy` (when given) the ALS
+    /// objective `‖b − π(X)‖² + λ_id Σ(w_id − μ)²/v + λ_exp Σ(w_exp − μ)²/v`
+    /// (pixels²) at the start of each sweep and at the end:
+    /// `iterations + 1` values. The fit is the same with or without a trace.
+    ///
+    /// # Errors
+    /// As [`TuckerModel::fit`].
+    pub fn fit_traced(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        mut trace: Option<&mut Vec<f64>>,
+    ) -> Result<TuckerFit, BaselineError> {
         options.validate()?;
-        let iod = solve::inter_ocular(points)?;
         let s3 = self.s3();
-        let sigma2 = (options.noise_iod * iod).powi(2);
+        let (iod, sigma2) = solve::noise_scale(points, options.noise_iod)?;
         let scaled = |p: &ModePrior, w: f64| -> Vec<f64> {
             p.precision.iter().map(|q| w * sigma2 * q).collect()
         };
         let lambda_id = scaled(&self.id_prior, options.identity_prior);
         let lambda_exp = scaled(&self.exp_prior, options.expression_prior);
         let jaw = options.jaw_outline && self.rows.has_jaw_outline();
-        let no_extent =
-            || BaselineError::DegenerateLandmarks("the landmarks have no extent".into());
         let mut w_id = self.id_prior.mean.clone();
         let mut w_exp: Vec<f64> = self.u_exp.row(0).iter().copied().collect();
         // The solves see the 68 current rows only (`sub`, `t3` values per
@@ -467,7 +474,7 @@ impl TuckerModel {
         // The classical start: the affine camera of the mean neutral face.
         let mut camera =
             solve::scaled_orthographic(&at_rows(&x, &ident), points, options.camera_steps)
-                .ok_or_else(no_extent)?;
+                .ok_or_else(solve::no_extent)?;
         let prior = |w: &[f64], p: &ModePrior, lambda: &[f64]| -> f64 {
             w.iter()
                 .zip(&p.mean)
@@ -504,6 +511,9 @@ impl TuckerModel {
                 x = Self::combine(&cols_id, &w_id, t3);
             }
             history.push(solve::rms(&camera, &x, &ident, points));
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(energy(&camera, &x, &w_id, &w_exp));
+            }
             let (prev_id, prev_exp) = (w_id.clone(), w_exp.clone());
             let prev_cols = cols_id.clone();
             // Identity with the expression fixed, then expression with the
@@ -520,7 +530,7 @@ impl TuckerModel {
                 &self.id_prior.mean,
                 None,
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             let cols_exp = self.expression_columns(&sub, t3, &w_id);
             (camera, w_exp) = solve::pose_and_part(
                 &camera,
@@ -534,7 +544,7 @@ impl TuckerModel {
                 &self.exp_prior.mean,
                 None,
             )
-            .ok_or_else(no_extent)?;
+            .ok_or_else(solve::no_extent)?;
             x = Self::combine(&cols_exp, &w_exp, t3);
             cols_id = self.identity_columns(&sub, t3, &w_exp);
             if options.line_search && it > 0 {
@@ -571,10 +581,10 @@ impl TuckerModel {
             options.camera_steps,
         );
         history.push(solve::rms(&camera, &x, &ident, points));
-        let fitted_landmarks = at_rows(&x, &ident)
-            .into_iter()
-            .map(|p| camera.project(p))
-            .collect();
+        if let Some(t) = trace {
+            t.push(energy(&camera, &x, &w_id, &w_exp));
+        }
+        let fitted_landmarks = solve::project_rows(&camera, &x, &ident);
         let identity_weights = (&self.u_id * nalgebra::DVector::from_column_slice(&w_id))
             .as_slice()
             .to_vec();
@@ -588,10 +598,7 @@ impl TuckerModel {
             expression_weights,
             camera,
             fitted_landmarks,
-            jaw_vertices: corr[..bilinear::contour::JAW_POINTS]
-                .iter()
-                .map(|&r| self.rows.vertex(r))
-                .collect(),
+            jaw_vertices: self.rows.jaw_vertices(&corr),
             rms_history: history,
         })
     }

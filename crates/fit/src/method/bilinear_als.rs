@@ -12,7 +12,7 @@
 
 use super::FitMethod;
 use super::psks_prior::Jaw;
-use super::threedmm::{BaselineResult, baseline_error};
+use super::threedmm::{BaselineResult, baseline_error, baseline_fit_method};
 use baselines::tucker::{FitOptions, ModelOptions, TuckerModel};
 use model::{Fit, FitError};
 use std::sync::Arc;
@@ -93,17 +93,20 @@ impl BilinearAls {
     }
 }
 
-impl FitMethod for BilinearAls {
-    fn name(&self) -> &str {
-        "bilinear"
-    }
+baseline_fit_method!(BilinearAls, "bilinear");
 
-    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+impl BilinearAls {
+    /// The fit, its objective appended to `energy` when given.
+    fn fit_with(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: Option<&mut Vec<f64>>,
+    ) -> Result<Fit, FitError> {
         let t0 = Instant::now();
         let points = landmarks.to_arrays();
         let fit = self
             .model
-            .fit(&points, &self.options.fit)
+            .fit_traced(&points, &self.options.fit, energy)
             .map_err(baseline_error)?;
         let details = BilinearDetails {
             ranks: [self.model.identity_rank(), self.model.expression_rank()],

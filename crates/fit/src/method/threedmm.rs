@@ -10,9 +10,10 @@
 //! `β₀ = 1 − Σβ`), so the template regenerates it. The reported
 //! `fitted_landmarks` (and the Kendall error and NME) are those of the
 //! regenerated mesh, the template blend `Σ α_i β_e V_{i,e}` at the fitted
-//! landmark and jaw vertices: the same as the morphable model's when the
-//! template's expression deltas do not depend on the identity (the default
-//! template), within the identity-dependent part of the deltas otherwise.
+//! landmark and jaw vertices: the morphable model's own when the template's
+//! expression deltas do not depend on the identity (the default template;
+//! `MorphableModel::blendshapes_are_exact`, no blend computed), the blend
+//! itself otherwise.
 //! The `details` are a [`ThreeDmmDetails`].
 
 use super::FitMethod;
@@ -131,6 +132,32 @@ impl BaselineResult<'_> {
     }
 }
 
+/// `impl FitMethod` for a baseline adapter `$ty` named `$name` whose
+/// inherent `fit_with(&self, &Landmarks, Option<&mut Vec<f64>>)` fits (the
+/// trace, when given, receives the baseline's objective per iteration).
+macro_rules! baseline_fit_method {
+    ($ty:ty, $name:literal) => {
+        impl FitMethod for $ty {
+            fn name(&self) -> &str {
+                $name
+            }
+
+            fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+                self.fit_with(landmarks, None)
+            }
+
+            fn fit_traced(
+                &self,
+                landmarks: &dlm::Landmarks,
+                energy: &mut Vec<f64>,
+            ) -> Result<Fit, FitError> {
+                self.fit_with(landmarks, Some(energy))
+            }
+        }
+    };
+}
+pub(crate) use baseline_fit_method;
+
 /// The 68 landmarks of the template blend `Σ α_i β_e V_{i,e}` (head frame),
 /// the jaw points 0–16 at `jaw_vertices`.
 fn regenerated_landmarks(
@@ -198,27 +225,37 @@ impl ThreeDmm {
     }
 }
 
-impl FitMethod for ThreeDmm {
-    fn name(&self) -> &str {
-        "3dmm"
-    }
+baseline_fit_method!(ThreeDmm, "3dmm");
 
-    fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
+impl ThreeDmm {
+    /// The fit, its objective appended to `energy` when given.
+    fn fit_with(
+        &self,
+        landmarks: &dlm::Landmarks,
+        energy: Option<&mut Vec<f64>>,
+    ) -> Result<Fit, FitError> {
         let t0 = Instant::now();
         let points = landmarks.to_arrays();
         let fit = self
             .model
-            .fit(&points, &self.options.fit)
+            .fit_traced(&points, &self.options.fit, energy)
             .map_err(baseline_error)?;
-        let fitted_landmarks = regenerated_landmarks(
-            &self.db,
-            &fit.identity_weights,
-            &fit.expression_weights,
-            &fit.jaw_vertices,
-        )?
-        .into_iter()
-        .map(|p| fit.camera.project(p))
-        .collect::<Vec<_>>();
+        // The model's own landmarks are the template blend's when the
+        // template's expression deltas do not depend on the identity (the
+        // default template: no blend of 150 × 20 meshes per fit).
+        let fitted_landmarks = if self.model.blendshapes_are_exact() {
+            fit.fitted_landmarks
+        } else {
+            regenerated_landmarks(
+                &self.db,
+                &fit.identity_weights,
+                &fit.expression_weights,
+                &fit.jaw_vertices,
+            )?
+            .into_iter()
+            .map(|p| fit.camera.project(p))
+            .collect::<Vec<_>>()
+        };
         let details = ThreeDmmDetails {
             components: self.model.components(),
             shape_coefficients: fit.shape_coefficients,

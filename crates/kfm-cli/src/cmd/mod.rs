@@ -3,6 +3,7 @@
 mod classify;
 mod compare;
 mod distance;
+mod distortion;
 pub(crate) mod edit;
 mod eval;
 mod fit;
