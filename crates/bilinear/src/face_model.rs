@@ -80,6 +80,9 @@ impl FaceModel for ReducedFaceModel {
     fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
         self.db.landmark_vertices()
     }
+    fn parts(&self) -> &[model::FacePart] {
+        self.db.parts()
+    }
     fn try_landmarks(
         &self,
         identity_weights: &[f64],

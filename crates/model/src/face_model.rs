@@ -1,6 +1,6 @@
 //! The face-model contract.
 
-use crate::{FitError, LANDMARK_COUNT};
+use crate::{FacePart, FitError, LANDMARK_COUNT};
 
 /// A face model: meshes of one topology parametrised by identity weights α
 /// and expression weights β, with the vertex of each of the 68 iBUG landmarks.
@@ -31,6 +31,12 @@ pub trait FaceModel: Send + Sync {
     fn uvs(&self) -> Option<&[[f32; 2]]>;
     /// The vertex of each iBUG landmark.
     fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT];
+    /// Extra parts beside the face mesh (eyeballs, teeth, …; see
+    /// [`FacePart`]), blended with the same weights. The provided
+    /// implementation has none.
+    fn parts(&self) -> &[FacePart] {
+        &[]
+    }
 
     /// The 68 landmark vertices of `M(α, β)` in f64 (head frame).
     ///

@@ -27,6 +27,7 @@ mod error;
 mod face_model;
 mod fit;
 pub mod metrics;
+mod part;
 
 pub use camera::{
     Camera, Perspective, Pose, head_rotation, rotation_angle_between, rotation_problem,
@@ -35,6 +36,7 @@ pub use camera::{
 pub use error::FitError;
 pub use face_model::FaceModel;
 pub use fit::{FIT_FORMAT_VERSION, Fit, Timings};
+pub use part::{FacePart, PartMaterial};
 
 /// Landmarks per face (the iBUG 68-point scheme of `dlm`).
 pub const LANDMARK_COUNT: usize = dlm::LANDMARK_COUNT;

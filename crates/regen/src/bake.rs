@@ -28,7 +28,12 @@
 //!   camera (the posed normal's z, ramped from [`crate::photo::MIN_FACING`]);
 //! - the face mask: inside the outline of the fitted landmarks (jaw, then the
 //!   brows raised to the forehead), feathered at its edge, so that background
-//!   and hair are not painted on the head.
+//!   and hair are not painted on the head;
+//! - the skin test ([`SkinModel`]): away from the eyes, brows, nose and mouth
+//!   (where the colours are not skin's but belong to the face), a texel whose
+//!   photo colour is far from the skin colour of the cheeks, nose and chin
+//!   (hair over the forehead, an occluder, background inside the outline)
+//!   loses its confidence, so the fill replaces it.
 //!
 //! The rest of each texel's colour comes from its mirror texel (`1 − u`) as
 //! far as that one was seen, then from a smooth fill of the seen texels
@@ -191,6 +196,8 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     let scale = input.image_from_model[0][0].abs().max(f64::MIN_POSITIVE);
     let tolerance = (face_depth(input.positions) * 0.01).max(3.0 / (g * scale));
     let mask = FaceMask::new(input.landmarks);
+    let skin = SkinModel::new(input.photo, input.landmarks);
+    let features = Features::new(input.landmarks);
 
     // Photo colour and confidence per texel.
     let mut colour = vec![[0.0f64; 3]; tw * th];
@@ -215,11 +222,16 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
                 let facing = w[0] * f64::from(normals[t[0] as usize][2])
                     + w[1] * f64::from(normals[t[1] as usize][2])
                     + w[2] * f64::from(normals[t[2] as usize][2]);
-                let c = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let mut c = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
                 let k = y * tw + x;
                 if c > weight[k] {
-                    weight[k] = c;
-                    colour[k] = sample(input.photo, p[0], p[1]);
+                    let rgb = sample(input.photo, p[0], p[1]);
+                    let test = 1.0 - features.weight(p[0], p[1]);
+                    c *= 1.0 - test * (1.0 - skin.likelihood(rgb));
+                    if c > weight[k] {
+                        weight[k] = c;
+                        colour[k] = rgb;
+                    }
                 }
             });
         }
@@ -256,6 +268,9 @@ pub struct BakedTexture {
     pub image: RgbImage,
     /// The texture as PNG.
     pub png: Vec<u8>,
+    /// The photo's skin colour (the centre of its [`SkinModel`]), sRGB: what
+    /// skin parts such as the neck cap are painted with.
+    pub skin: [u8; 3],
 }
 
 /// The head-frame vertices of a mesh: `R_headᵀ · p` for a posed mesh, the
@@ -296,6 +311,7 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
         landmarks: &landmarks,
         photo: photo.image(),
     });
+    let skin = SkinModel::new(photo.image(), &landmarks).rgb();
     let mut png = Vec::new();
     image
         .write_to(&mut std::io::Cursor::new(&mut png), ImageFormat::Png)
@@ -303,7 +319,12 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
             path: "<baked texture>".into(),
             reason: e.to_string(),
         })?;
-    Ok(BakedTexture { layout, image, png })
+    Ok(BakedTexture {
+        layout,
+        image,
+        png,
+        skin,
+    })
 }
 
 /// Depth of the mesh along the camera axis (z extent), for the z-buffer tolerance.
@@ -392,25 +413,204 @@ impl FaceMask {
 
     /// 1 well inside, 0 outside, a smooth ramp over `feather` pixels inward from the edge.
     fn weight(&self, x: f64, y: f64) -> f64 {
-        let q = Vector2::new(x, y);
-        let n = self.polygon.len();
-        let mut inside = false;
-        let mut nearest = f64::INFINITY;
-        for k in 0..n {
-            let (a, b) = (self.polygon[k], self.polygon[(k + 1) % n]);
-            if (a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x) {
-                inside = !inside;
-            }
-            let ab = b - a;
-            let t = ((q - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-            nearest = nearest.min((a + ab * t - q).norm());
-        }
+        let (inside, nearest) = polygon_distance(&self.polygon, Vector2::new(x, y));
         if inside {
             smooth((nearest / self.feather).min(1.0))
         } else {
             0.0
         }
     }
+}
+
+/// The skin colour of a photo: a robust (median, MAD) model in Y′CbCr of
+/// the pixels in small discs on the cheeks (those not turned away), the
+/// nose and the chin of the fitted landmarks, so that a minority of them on
+/// hair or an occluder does not move it.
+///
+/// A colour `x` is at distance `d² = Σ_c ((x_c − m_c) / σ_c)²` (per channel
+/// median `m_c`, `σ_c = 1.4826 · MAD_c` clamped to [`SkinModel::MIN_SIGMA`],
+/// [`SkinModel::MAX_SIGMA`]),
+/// and skin with likelihood 1 up to [`SkinModel::NEAR`], falling smoothly to
+/// 0 at [`SkinModel::FAR`]. A grey photo has no chroma spread: only its
+/// luminance tells skin from hair and background.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkinModel {
+    centre: [f64; 3],
+    sigma: [f64; 3],
+}
+
+impl SkinModel {
+    /// Below this distance a colour is skin.
+    pub const NEAR: f64 = 2.0;
+    /// From this distance a colour is not skin.
+    pub const FAR: f64 = 3.0;
+    /// Floors of the spreads (Y′, Cb, Cr), 8-bit units: lighting moves Y′ more.
+    pub const MIN_SIGMA: [f64; 3] = [10.0, 4.0, 4.0];
+    /// Caps of the spreads: samples that mix skin with an occluder or
+    /// background must not widen the model to accept both.
+    pub const MAX_SIGMA: [f64; 3] = [25.0, 10.0, 10.0];
+    /// Radius of the sampling discs, in outer inter-ocular distances.
+    const DISC: f64 = 0.12;
+    /// A cheek narrower than this fraction of the other is not sampled.
+    const TURNED: f64 = 0.75;
+
+    /// The model of `photo`'s skin around the fitted `landmarks` (pixels);
+    /// [`crate::photo::DEFAULT_SKIN`] with the floors when no disc is in the photo.
+    #[must_use]
+    pub fn new(photo: &RgbImage, landmarks: &[[f64; 2]; LANDMARK_COUNT]) -> Self {
+        let p = |i: usize| Vector2::new(landmarks[i][0], landmarks[i][1]);
+        let mid = |a: usize, b: usize| (p(a) + p(b)) * 0.5;
+        // A cheek much narrower than the other in the photo is turned away
+        // (and what is there may be background or an occluder): skip it.
+        let (wr, wl) = ((p(31) - p(2)).norm(), (p(35) - p(14)).norm());
+        let mut centres = vec![mid(28, 29), mid(8, 57)];
+        if wr >= Self::TURNED * wl {
+            centres.extend([mid(2, 31), mid(3, 48)]);
+        }
+        if wl >= Self::TURNED * wr {
+            centres.extend([mid(14, 35), mid(13, 54)]);
+        }
+        let r = ((p(45) - p(36)).norm() * Self::DISC).max(1.5);
+        let (w, h) = (i64::from(photo.width()), i64::from(photo.height()));
+        let mut samples: [Vec<f64>; 3] = Default::default();
+        for c in centres {
+            let (x0, x1) = ((c.x - r).floor() as i64, (c.x + r).ceil() as i64);
+            let (y0, y1) = ((c.y - r).floor() as i64, (c.y + r).ceil() as i64);
+            for y in y0.max(0)..=y1.min(h - 1) {
+                for x in x0.max(0)..=x1.min(w - 1) {
+                    if (Vector2::new(x as f64, y as f64) - c).norm() <= r {
+                        let q = photo.get_pixel(x as u32, y as u32).0.map(f64::from);
+                        for (s, v) in samples.iter_mut().zip(ycbcr(q)) {
+                            s.push(v);
+                        }
+                    }
+                }
+            }
+        }
+        if samples[0].is_empty() {
+            return Self {
+                centre: ycbcr(crate::photo::DEFAULT_SKIN.map(f64::from)),
+                sigma: Self::MIN_SIGMA,
+            };
+        }
+        let mut centre = [0.0; 3];
+        let mut sigma = [0.0; 3];
+        for (k, s) in samples.iter_mut().enumerate() {
+            let m = median(s);
+            let mut dev: Vec<f64> = s.iter().map(|v| (v - m).abs()).collect();
+            centre[k] = m;
+            sigma[k] = (1.4826 * median(&mut dev)).clamp(Self::MIN_SIGMA[k], Self::MAX_SIGMA[k]);
+        }
+        Self { centre, sigma }
+    }
+
+    /// How much an sRGB colour (0–255 per channel) looks like this skin, in [0, 1].
+    #[must_use]
+    pub fn likelihood(&self, rgb: [f64; 3]) -> f64 {
+        let x = ycbcr(rgb);
+        let d = (0..3)
+            .map(|k| ((x[k] - self.centre[k]) / self.sigma[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        1.0 - smooth(((d - Self::NEAR) / (Self::FAR - Self::NEAR)).clamp(0.0, 1.0))
+    }
+
+    /// The model's centre as an sRGB colour.
+    #[must_use]
+    pub fn rgb(&self) -> [u8; 3] {
+        let [y, cb, cr] = self.centre;
+        let (cb, cr) = (cb - 128.0, cr - 128.0);
+        [
+            y + 1.402 * cr,
+            y - 0.344_136 * cb - 0.714_136 * cr,
+            y + 1.772 * cb,
+        ]
+        .map(|v| v.round().clamp(0.0, 255.0) as u8)
+    }
+}
+
+/// Full-range Y′CbCr (BT.601) of an sRGB colour, 8-bit units.
+fn ycbcr([r, g, b]: [f64; 3]) -> [f64; 3] {
+    [
+        0.299 * r + 0.587 * g + 0.114 * b,
+        128.0 - 0.168_736 * r - 0.331_264 * g + 0.5 * b,
+        128.0 + 0.5 * r - 0.418_688 * g - 0.081_312 * b,
+    ]
+}
+
+/// The median of some values (reorders them; 0 for none).
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = v.len() / 2;
+    *v.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// The face's features in the photo — each eye with its brow, the nose, the
+/// mouth — where colours that are not skin's belong to the face: 1 inside
+/// (and within a margin around them), falling to 0 over the margin.
+#[derive(Debug, Clone)]
+struct Features {
+    polygons: Vec<Vec<Vector2<f64>>>,
+    margin: f64,
+}
+
+impl Features {
+    /// The margin around the features, in outer inter-ocular distances.
+    const MARGIN: f64 = 0.08;
+
+    fn new(landmarks: &[[f64; 2]; LANDMARK_COUNT]) -> Self {
+        let p = |i: usize| Vector2::new(landmarks[i][0], landmarks[i][1]);
+        let ring = |idx: &[usize]| idx.iter().map(|&i| p(i)).collect::<Vec<_>>();
+        // Below the eyes by a third of the eye-to-nose-tip distance (the lids and bags).
+        let low = |i: usize| p(i) + (p(30) - p(i)) * 0.25;
+        let mut right: Vec<Vector2<f64>> = ring(&[17, 18, 19, 20, 21]);
+        right.extend([39, 40, 41, 36].map(low));
+        let mut left: Vec<Vector2<f64>> = ring(&[22, 23, 24, 25, 26]);
+        left.extend([45, 46, 47, 42].map(low));
+        Self {
+            polygons: vec![
+                right,
+                left,
+                ring(&[27, 35, 34, 33, 32, 31]),
+                ring(&[48, 49, 50, 51, 52, 53, 54, 55, 56, 57, 58, 59]),
+            ],
+            margin: ((p(45) - p(36)).norm() * Self::MARGIN).max(1.0),
+        }
+    }
+
+    fn weight(&self, x: f64, y: f64) -> f64 {
+        let q = Vector2::new(x, y);
+        let mut best: f64 = 0.0;
+        for poly in &self.polygons {
+            let (inside, nearest) = polygon_distance(poly, q);
+            let w = if inside {
+                1.0
+            } else {
+                1.0 - smooth((nearest / self.margin).min(1.0))
+            };
+            best = best.max(w);
+        }
+        best
+    }
+}
+
+/// Whether `q` is inside `polygon` (even–odd), and its distance to the outline.
+fn polygon_distance(polygon: &[Vector2<f64>], q: Vector2<f64>) -> (bool, f64) {
+    let n = polygon.len();
+    let mut inside = false;
+    let mut nearest = f64::INFINITY;
+    for k in 0..n {
+        let (a, b) = (polygon[k], polygon[(k + 1) % n]);
+        if (a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x) {
+            inside = !inside;
+        }
+        let ab = b - a;
+        let t = ((q - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+        nearest = nearest.min((a + ab * t - q).norm());
+    }
+    (inside, nearest)
 }
 
 /// Fills every texel from the weighted colours around it (pull–push): a

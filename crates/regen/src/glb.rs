@@ -278,6 +278,21 @@ struct Prepared {
     texture: Option<Vec<u8>>,
     /// The node's rotation `[x, y, z, w]`.
     rotation: Option<[f32; 4]>,
+    /// The extra parts, unposed like the face.
+    parts: Vec<PreparedPart>,
+    /// The colour of skin parts (the photo's skin when baked), sRGB.
+    skin: [u8; 3],
+}
+
+/// One extra part as written: a primitive of the `parts` mesh.
+struct PreparedPart {
+    name: String,
+    material: model::PartMaterial,
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    /// Deltas of the face's written targets, in their order (all parts or none).
+    targets: Vec<Vec<[f32; 3]>>,
 }
 
 /// Unposes (unless `bake_pose`), bakes the photo and lays the mesh out.
@@ -296,15 +311,38 @@ fn prepare(
     };
     let mut deltas: Vec<(String, f32, Vec<[f32; 3]>)> = Vec::new();
     let mut dropped = Vec::new();
+    let mut kept = Vec::new();
     if let Some(t) = targets {
-        for ((name, &w), d) in t.names().iter().zip(t.weights()).zip(t.deltas()) {
+        for (k, ((name, &w), d)) in t.names().iter().zip(t.weights()).zip(t.deltas()).enumerate() {
             if d.iter().flatten().any(|c| c.abs() > ZERO_DELTA) {
                 deltas.push((name.clone(), w, d.clone()));
+                kept.push(k);
             } else {
                 dropped.push(name.clone());
             }
         }
     }
+    // Parts carry the face's written targets when every part has deltas for them.
+    let part_targets = !kept.is_empty()
+        && mesh
+            .parts()
+            .iter()
+            .all(|p| p.deltas().is_some_and(|d| kept.iter().all(|&k| k < d.len())));
+    let mut parts: Vec<PreparedPart> = mesh
+        .parts()
+        .iter()
+        .map(|p| PreparedPart {
+            name: p.name().to_owned(),
+            material: p.material(),
+            positions: p.positions().to_vec(),
+            normals: p.normals().to_vec(),
+            triangles: p.triangles().to_vec(),
+            targets: match (part_targets, p.deltas()) {
+                (true, Some(d)) => kept.iter().map(|&k| d[k].clone()).collect(),
+                _ => Vec::new(),
+            },
+        })
+        .collect();
     let pose = mesh.pose().filter(|_| !options.bake_pose);
     let rotation = match pose {
         Some(r) => {
@@ -319,6 +357,13 @@ fn prepare(
             for (_, _, d) in &mut deltas {
                 unpose(d);
             }
+            for p in &mut parts {
+                unpose(&mut p.positions);
+                unpose(&mut p.normals);
+                for d in &mut p.targets {
+                    unpose(d);
+                }
+            }
             let q = UnitQuaternion::from_rotation_matrix(r);
             let q = [q.i, q.j, q.k, q.w].map(|c| c as f32);
             let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
@@ -326,6 +371,9 @@ fn prepare(
         }
         None => None,
     };
+    let skin = baked
+        .as_ref()
+        .map_or(crate::photo::DEFAULT_SKIN, |b| b.skin);
     let (uvs, triangles, texture) = match baked {
         Some(b) => {
             positions = b.layout.extend(&positions);
@@ -354,6 +402,8 @@ fn prepare(
         dropped,
         texture,
         rotation,
+        parts,
+        skin,
     })
 }
 
@@ -361,11 +411,12 @@ fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>,
     finish(build_root(prep, mesh)?.0)
 }
 
-/// The document and BIN chunk of [`build`] before [`finish`], and the face node.
+/// The document and BIN chunk of [`build`] before [`finish`], the face node
+/// and the parts node (when there are parts).
 fn build_root(
     prep: &Prepared,
     mesh: &FaceMesh,
-) -> Result<(Bin, json::Index<json::Node>), RegenError> {
+) -> Result<(Bin, json::Index<json::Node>, Option<json::Index<json::Node>>), RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.triangles.is_empty() {
@@ -484,6 +535,17 @@ fn build_root(
         rotation: prep.rotation.map(json::scene::UnitQuaternion),
         ..Default::default()
     });
+    let parts_node = parts_mesh(&mut bin, prep).map(|m| {
+        let child = bin.root.push(json::Node {
+            mesh: Some(m),
+            name: Some("parts".to_owned()),
+            ..Default::default()
+        });
+        child
+    });
+    if let Some(child) = parts_node {
+        bin.root.nodes[node.value()].children = Some(vec![child]);
+    }
     let mut nodes = vec![node];
     nodes.extend(perspective_camera(&mut bin.root, mesh));
     let scene = bin.root.push(json::Scene {
@@ -493,7 +555,86 @@ fn build_root(
         nodes,
     });
     bin.root.scene = Some(scene);
-    Ok((bin, node))
+    Ok((bin, node, parts_node))
+}
+
+/// The `parts` mesh: one primitive per part with its own vertices and a
+/// material per [`model::PartMaterial`], the face's written targets when
+/// the parts have them (`None` without parts).
+fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>> {
+    use json::accessor::{ComponentType as C, Type as T};
+    use json::buffer::Target;
+    if prep.parts.is_empty() {
+        return None;
+    }
+    let mut materials: BTreeMap<&'static str, json::Index<json::Material>> = BTreeMap::new();
+    let mut primitives = Vec::new();
+    for part in prep.parts.iter().filter(|p| !p.triangles.is_empty()) {
+        let n = part.positions.len();
+        let v = bin.view(&f32_bytes(&part.positions), Some(Target::ArrayBuffer));
+        let positions = bin.accessor(
+            Some(v),
+            n,
+            C::F32,
+            T::Vec3,
+            Some(bounds(&part.positions)),
+            None,
+        );
+        let v = bin.view(&f32_bytes(&part.normals), Some(Target::ArrayBuffer));
+        let normals = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
+        let indices = part.triangles.as_flattened();
+        let v = bin.view(&u32_bytes(indices), Some(Target::ElementArrayBuffer));
+        let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
+        let targets: Vec<json::mesh::MorphTarget> =
+            part.targets.iter().map(|d| morph_target(bin, d)).collect();
+        let kind = part.material;
+        let material = *materials.entry(kind.name()).or_insert_with(|| {
+            let c = if kind == model::PartMaterial::Skin {
+                prep.skin
+            } else {
+                kind.colour()
+            }
+            .map(linear);
+            let mut m = material(kind.name(), [c[0], c[1], c[2], 1.0], None);
+            if kind == model::PartMaterial::Sclera || kind == model::PartMaterial::Iris {
+                // A little gloss on the eye.
+                m.pbr_metallic_roughness.roughness_factor = json::material::StrengthFactor(0.35);
+            }
+            bin.root.push(m)
+        });
+        let mut attributes = BTreeMap::new();
+        attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
+        attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
+        let extras = serde_json::value::to_raw_value(&serde_json::json!({ "part": part.name }))
+            .ok();
+        primitives.push(json::mesh::Primitive {
+            attributes,
+            extensions: None,
+            extras,
+            indices: Some(idx),
+            material: Some(material),
+            mode: Valid(json::mesh::Mode::Triangles),
+            targets: (!targets.is_empty()).then_some(targets),
+        });
+    }
+    if primitives.is_empty() {
+        return None;
+    }
+    let with_targets = prep.parts.first().is_some_and(|p| !p.targets.is_empty());
+    let weights: Vec<f32> = prep.targets.iter().map(|t| t.1).collect();
+    let extras = with_targets
+        .then(|| {
+            let names: Vec<&str> = prep.targets.iter().map(|t| t.0.as_str()).collect();
+            serde_json::value::to_raw_value(&serde_json::json!({ "targetNames": names })).ok()
+        })
+        .flatten();
+    Some(bin.root.push(json::Mesh {
+        extensions: None,
+        extras,
+        name: Some("parts".to_owned()),
+        primitives,
+        weights: with_targets.then_some(weights),
+    }))
 }
 
 /// Pads the BIN chunk, adds the buffer and serialises the JSON.
@@ -530,14 +671,15 @@ fn finish(mut bin: Bin) -> Result<gltf::binary::Glb<'static>, RegenError> {
 fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
     use json::accessor::{ComponentType as C, Type as T};
     let n = deltas.len();
-    // Never empty: all-zero targets are left out (`prepare`).
+    // Empty only for a part's target (the face's all-zero targets are left
+    // out in `prepare`): then dense, as sparse accessors need an entry.
     let moving: Vec<u32> = deltas
         .iter()
         .enumerate()
         .filter(|(_, d)| d.iter().any(|c| c.abs() > ZERO_DELTA))
         .map(|(i, _)| i as u32)
         .collect();
-    let accessor = if moving.len() * 16 < n * 12 {
+    let accessor = if !moving.is_empty() && moving.len() * 16 < n * 12 {
         // Sparse: 4 index + 12 value bytes per moving vertex against 12 per vertex.
         let values: Vec<[f32; 3]> = moving.iter().map(|&i| deltas[i as usize]).collect();
         // min/max cover every value the accessor yields, the implicit zeros too.

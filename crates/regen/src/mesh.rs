@@ -147,8 +147,56 @@ impl MorphTargets {
     }
 }
 
+/// One extra part of a regenerated mesh (an eyeball piece, teeth, the mouth
+/// interior, the neck cap; see [`model::FacePart`]), posed like the face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartMesh {
+    name: String,
+    material: model::PartMaterial,
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    deltas: Option<Vec<Vec<[f32; 3]>>>,
+}
+
+impl PartMesh {
+    /// The part's name (`left eye iris`, `lower teeth`, …).
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// What it is made of.
+    #[must_use]
+    pub fn material(&self) -> model::PartMaterial {
+        self.material
+    }
+    /// Vertex positions (posed like the face's), metres.
+    #[must_use]
+    pub fn positions(&self) -> &[[f32; 3]] {
+        &self.positions
+    }
+    /// Unit vertex normals.
+    #[must_use]
+    pub fn normals(&self) -> &[[f32; 3]] {
+        &self.normals
+    }
+    /// Triangles into [`PartMesh::positions`].
+    #[must_use]
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+    /// Per morph target of the face (the template's expressions, in
+    /// [`MorphTargets`] order), this part's POSITION deltas; `None` when the
+    /// face's targets are another set (the part then stays as regenerated).
+    #[must_use]
+    pub fn deltas(&self) -> Option<&[Vec<[f32; 3]>]> {
+        self.deltas.as_deref()
+    }
+}
+
 /// A triangle mesh ready to be written: the regenerated face of a fit (posed
-/// into the photo's camera frame), or a plain template mesh.
+/// into the photo's camera frame), or a plain template mesh, with the
+/// model's extra parts ([`FaceMesh::parts`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaceMesh {
     positions: Vec<[f32; 3]>,
@@ -161,6 +209,7 @@ pub struct FaceMesh {
     perspective: Option<model::Perspective>,
     morph_targets: Option<MorphTargets>,
     pose: Option<Rotation3<f64>>,
+    parts: Vec<PartMesh>,
 }
 
 impl FaceMesh {
@@ -197,6 +246,28 @@ impl FaceMesh {
         }
         let positions = template.vertices(identity, expression).to_vec();
         let normals = vertex_normals(&positions, template.triangles());
+        let one_hot = |k: usize, n: usize| {
+            let mut w = vec![0.0; n];
+            w[k] = 1.0;
+            w
+        };
+        let (alpha, beta) = (
+            one_hot(identity, template.identity_count()),
+            one_hot(expression, template.expression_count()),
+        );
+        let parts = template
+            .parts()
+            .iter()
+            .map(|part| {
+                let mut p = part
+                    .try_blend(&alpha, &beta)
+                    .map_err(|e| RegenError::InvalidFit(e.to_string()))?;
+                for &(k, v) in part.welded() {
+                    p[k as usize] = positions[v as usize];
+                }
+                Ok(PartMesh::new(part, p, None))
+            })
+            .collect::<Result<_, RegenError>>()?;
         Ok(Self {
             positions,
             normals,
@@ -208,6 +279,7 @@ impl FaceMesh {
             perspective: None,
             morph_targets: None,
             pose: None,
+            parts,
         })
     }
 
@@ -278,7 +350,17 @@ impl FaceMesh {
             )));
         }
         self.morph_targets = Some(targets);
+        // The parts' deltas follow the template's expressions, not these targets.
+        for p in &mut self.parts {
+            p.deltas = None;
+        }
         Ok(self)
+    }
+    /// The model's extra parts (eyeballs, teeth, …), posed like the face;
+    /// empty for models without them.
+    #[must_use]
+    pub fn parts(&self) -> &[PartMesh] {
+        &self.parts
     }
     /// The landmarks projected into the image (the fitted landmarks), pixels.
     #[must_use]
@@ -377,6 +459,7 @@ pub fn regenerate_with(
 
     let mut base = vec![[0.0f32; 3]; v];
     let mut morph_targets = None;
+    let mut face_blends: Option<Vec<Vec<[f32; 3]>>> = None;
     if options.morph_targets {
         // Identity blends B_e = M(α, δ_e) for every expression (through the
         // model, which may factor them for dense α), then M = Σ_e β_e B_e.
@@ -385,6 +468,7 @@ pub fn regenerate_with(
             .try_identity_blends(alpha, &mut all)
             .map_err(blend_error)?;
         let blends: Vec<Vec<[f32; 3]>> = all.chunks_exact(v.max(1)).map(<[_]>::to_vec).collect();
+        face_blends = Some(blends.clone());
         for (e, &b) in beta.iter().enumerate().filter(|&(_, &b)| b != 0.0) {
             let w = b as f32;
             for (y, x) in base
@@ -417,6 +501,11 @@ pub fn regenerate_with(
             .try_blend_mesh(alpha, beta, &mut base)
             .map_err(blend_error)?;
     }
+    let parts = model
+        .parts()
+        .iter()
+        .map(|part| regenerate_part(part, alpha, beta, &base, face_blends.as_deref(), &r))
+        .collect::<Result<_, _>>()?;
     for p in &mut base {
         *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
     }
@@ -439,7 +528,62 @@ pub fn regenerate_with(
         perspective: fit.camera.perspective,
         morph_targets,
         pose: Some(fit.camera.rotation),
+        parts,
     })
+}
+
+impl PartMesh {
+    /// A part at head-frame positions `p`, posed by nothing, with `deltas`.
+    fn new(part: &model::FacePart, p: Vec<[f32; 3]>, deltas: Option<Vec<Vec<[f32; 3]>>>) -> Self {
+        Self {
+            name: part.name().to_owned(),
+            material: part.material(),
+            normals: vertex_normals(&p, part.triangles()),
+            positions: p,
+            triangles: part.triangles().to_vec(),
+            deltas,
+        }
+    }
+}
+
+/// A part of a fit: `R_head · P(α, β)` and, with the face's identity blends
+/// `face_blends`, its deltas `R_head · (B_e − P)` per expression; welded
+/// vertices take the face's head-frame position `face` (and its blends).
+fn regenerate_part(
+    part: &model::FacePart,
+    alpha: &[f64],
+    beta: &[f64],
+    face: &[[f32; 3]],
+    face_blends: Option<&[Vec<[f32; 3]>]>,
+    r: &Matrix3<f64>,
+) -> Result<PartMesh, RegenError> {
+    let blend_error = |e: model::FitError| {
+        RegenError::InvalidFit(format!("part {}: {e}", part.name()))
+    };
+    let mut p = part.try_blend(alpha, beta).map_err(blend_error)?;
+    for &(k, v) in part.welded() {
+        p[k as usize] = face[v as usize];
+    }
+    let deltas = match face_blends {
+        Some(fb) => {
+            let mut blends = part.try_identity_blends(alpha).map_err(blend_error)?;
+            let r32: Matrix3<f32> = r.cast();
+            for (e, b) in blends.iter_mut().enumerate() {
+                for &(k, v) in part.welded() {
+                    b[k as usize] = fb[e][v as usize];
+                }
+                for (d, m) in b.iter_mut().zip(&p) {
+                    *d = (r32 * (Vector3::from(*d) - Vector3::from(*m))).into();
+                }
+            }
+            Some(blends)
+        }
+        None => None,
+    };
+    for q in &mut p {
+        *q = (r * Vector3::from(*q).cast::<f64>()).cast::<f32>().into();
+    }
+    Ok(PartMesh::new(part, p, deltas))
 }
 
 /// Area-weighted unit vertex normals: the sum of the (unnormalised) cross

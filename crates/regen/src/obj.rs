@@ -10,7 +10,10 @@
 //! face_texture.png`). The `v` lines stay one per mesh vertex (landmark
 //! indices hold); the `vt` lines are the layout's coordinates, seam copies
 //! included, and each `f v/vt/vn` corner names its own `vt` (u past 1 at the
-//! seam: the texture repeats in u). All files are committed together ([`kfm_io::Transaction`]):
+//! seam: the texture repeats in u). The model's extra parts (eyeballs,
+//! teeth, …) follow the face as groups of their own (`g left_eye_iris`),
+//! their `v` lines after the face's, with flat `part_<material>` materials
+//! in the `.mtl` when there is one. All files are committed together ([`kfm_io::Transaction`]):
 //! each is staged as a temporary file, then all are renamed, and when any step
 //! fails every path is left as it was.
 
@@ -77,6 +80,7 @@ pub fn obj_files(
             "# kfm-regen: the photo baked into the head's cylindrical layout\n\
              newmtl face\nKa 0 0 0\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd {texture_name}"
         )
+        .and_then(|()| part_materials(&mut mtl, mesh, baked.skin))
         .map_err(|source| RegenError::Write {
             path: mtl_path.clone(),
             source,
@@ -126,6 +130,58 @@ pub fn write_obj_with(
         tx.stage_bytes(&file, &bytes)?;
     }
     Ok(tx.commit()?)
+}
+
+/// The material of each part material the mesh uses (`part_<name>`, flat colour).
+fn part_materials(w: &mut dyn Write, mesh: &FaceMesh, skin: [u8; 3]) -> io::Result<()> {
+    let mut done = Vec::new();
+    for p in mesh.parts() {
+        let m = p.material();
+        if done.contains(&m) {
+            continue;
+        }
+        done.push(m);
+        let c = if m == model::PartMaterial::Skin {
+            skin
+        } else {
+            m.colour()
+        }
+        .map(|v| f32::from(v) / 255.0);
+        writeln!(
+            w,
+            "newmtl part_{}\nKa 0 0 0\nKd {} {} {}\nKs 0 0 0\nillum 1",
+            m.name(),
+            c[0],
+            c[1],
+            c[2]
+        )?;
+    }
+    Ok(())
+}
+
+/// The parts after the face: a group each (`g left_eye_iris`, …) with its
+/// own `v`/`vn` lines, numbered after the face's, and its material when
+/// there is a material file.
+fn write_parts(w: &mut dyn Write, mesh: &FaceMesh, mtl: bool) -> io::Result<()> {
+    let mut offset = mesh.positions().len() as u32;
+    for p in mesh.parts() {
+        writeln!(w, "g {}", p.name().replace(' ', "_"))?;
+        if mtl {
+            writeln!(w, "usemtl part_{}", p.material().name())?;
+        }
+        for q in p.positions() {
+            writeln!(w, "v {} {} {}", q[0], q[1], q[2])?;
+        }
+        for n in p.normals() {
+            writeln!(w, "vn {} {} {}", n[0], n[1], n[2])?;
+        }
+        for t in p.triangles() {
+            let [a, b, c] = t.map(|i| i + offset + 1);
+            writeln!(w, "f {a}//{a} {b}//{b} {c}//{c}")?;
+        }
+        offset += p.positions().len() as u32;
+    }
+    Ok(())
 }
 
 fn write_body(
@@ -192,5 +248,5 @@ fn write_body(
             }
         }
     }
-    Ok(())
+    write_parts(w, mesh, mtl.is_some())
 }

@@ -4,8 +4,8 @@
 //! reads it as a zip without unpacking it, and makes a 150 × 20 database:
 //!
 //! - **mesh**: the head of MakeHuman's hm08 base mesh (skull, face, ears; no
-//!   body, no helper geometry such as eyeballs, eyelashes, teeth, tongue or
-//!   joint cubes), quads split into triangles, vertices renumbered compactly,
+//!   body, no helper geometry: eyeballs, teeth and tongue become separate
+//!   [`parts`]; eyelashes and joint cubes are dropped), quads split into triangles, vertices renumbered compactly,
 //!   per-vertex texture coordinates (seams resolved by first use);
 //! - **frame**: decimetres → metres; each identity translated so that the
 //!   bounding box of its neutral head is centred on the origin (its
@@ -16,7 +16,11 @@
 //!   (`id001`…): `identity_i = base + Σ_k w_ik · target_k`;
 //! - **expressions** ([`expression`]): FaceWarehouse's 20, each a weighted sum
 //!   of ARKit face units added on top: `mesh(i, e) = identity_i + Σ_u w_eu · unit_u`;
-//! - **landmarks** ([`landmarks`]): the project's own 68 vertex indices.
+//! - **landmarks** ([`landmarks`]): the project's own 68 vertex indices;
+//! - **parts** ([`parts`]): eyeballs, teeth, tongue, mouth interior and a neck
+//!   cap beside the head mesh (their own vertices, so the head's numbering,
+//!   landmarks and expressions do not change), made from hm08's helper
+//!   geometry blended with the same identity targets and face units.
 //!
 //! The parametric sources (head mesh, identity targets, face units, landmark
 //! vertices, mirror map) are read once into [`Sources`], which other users
@@ -25,6 +29,7 @@
 pub mod expression;
 pub mod identity;
 pub mod landmarks;
+pub mod parts;
 pub mod sources;
 pub mod wheel;
 
@@ -146,7 +151,7 @@ pub const NAME: &str = "default";
 /// head selection, the identity sampler, the expression table, the frame).
 /// Bumped whenever the output changes, so prepared caches keyed on it are
 /// rebuilt.
-pub const MODEL_VERSION: u32 = 1;
+pub const MODEL_VERSION: u32 = 2;
 /// Decimetres (MakeHuman units) to metres.
 const METRES_PER_UNIT: f64 = 0.1;
 

@@ -16,13 +16,18 @@
 //! | 8 | length of the metadata section |
 //! | 9 | length of the file |
 //! | 10 | checksum of the positions section |
-//! | 11–14 | zero |
-//! | 15 | checksum of the header (with this word zero), metadata, triangles, uvs and landmarks |
+//! | 11 | length of the parts section (bytes; 0 without parts) |
+//! | 12–14 | zero |
+//! | 15 | checksum of the header (with this word zero), metadata, triangles, uvs, landmarks and parts |
 //!
 //! Sections: metadata (JSON: name, source, identity and expression names, the
-//! 68 landmark vertices, the key of the spec it was prepared from), triangles
+//! 68 landmark vertices, the key of the spec it was prepared from, and per
+//! extra part its name, material and counts), triangles
 //! (`T × 3` u32), uvs (`V × 2` f32, when present), landmarks (`I·E × 68 × 3`
-//! f64), positions (`I·E × V × 3` f32, identity-major).
+//! f64), positions (`I·E × V × 3` f32, identity-major), parts (per part in
+//! the metadata's order: its triangles `× 3` u32, welded pairs `× 2` u32,
+//! identities `I × m × 3` f32, expression offsets `E × m × 3` f32; see
+//! [`model::FacePart`]). Version 2 added the parts.
 //!
 //! # What opening checks, and what it does not
 //!
@@ -48,7 +53,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Version of the prepared-cache format this build reads and writes.
-pub const FORMAT_VERSION: u64 = 1;
+pub const FORMAT_VERSION: u64 = 2;
 const MAGIC: [u8; 8] = *b"KFMTPLDB";
 const BYTE_ORDER: u64 = 0x0102_0304_0506_0708;
 const HEADER: usize = 128;
@@ -65,6 +70,95 @@ struct Metadata {
     landmark_vertices: Vec<u32>,
     #[serde(default)]
     key: String,
+    #[serde(default)]
+    parts: Vec<PartMeta>,
+}
+
+/// What the metadata records of an extra part (its data are in the parts section).
+#[derive(Serialize, Deserialize)]
+struct PartMeta {
+    name: String,
+    material: model::PartMaterial,
+    vertices: usize,
+    triangles: usize,
+    welded: usize,
+}
+
+impl PartMeta {
+    /// Bytes of the part in the parts section, for `meshes` = I + E.
+    fn bytes(&self, meshes: usize) -> Option<usize> {
+        let words = self
+            .triangles
+            .checked_mul(3)?
+            .checked_add(self.welded.checked_mul(2)?)?
+            .checked_add(meshes.checked_mul(self.vertices)?.checked_mul(3)?)?;
+        words.checked_mul(4)
+    }
+}
+
+/// The parts section of `parts` (module docs).
+fn parts_bytes(parts: &[model::FacePart]) -> Vec<u8> {
+    let mut out = Vec::new();
+    for p in parts {
+        out.extend_from_slice(bytemuck::cast_slice(p.triangles()));
+        for &(a, b) in p.welded() {
+            out.extend_from_slice(&a.to_ne_bytes());
+            out.extend_from_slice(&b.to_ne_bytes());
+        }
+        out.extend_from_slice(bytemuck::cast_slice(p.identities()));
+        out.extend_from_slice(bytemuck::cast_slice(p.expressions()));
+    }
+    out
+}
+
+/// Reads the parts section back (`None` when it does not match the metadata).
+fn read_parts(
+    metas: Vec<PartMeta>,
+    bytes: &[u8],
+    ni: usize,
+    ne: usize,
+) -> Result<Vec<model::FacePart>, String> {
+    let mut at = 0usize;
+    let mut take = |n: usize| -> Result<&[u8], String> {
+        let end = at
+            .checked_add(n)
+            .filter(|&e| e <= bytes.len())
+            .ok_or("the parts section is shorter than its metadata says")?;
+        let s = &bytes[at..end];
+        at = end;
+        Ok(s)
+    };
+    let words = |b: &[u8]| -> Vec<u32> {
+        b.chunks_exact(4)
+            .map(|c| u32::from_ne_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    };
+    let vec3 = |w: Vec<u32>| -> Vec<[f32; 3]> {
+        w.chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]].map(f32::from_bits))
+            .collect()
+    };
+    let mut parts = Vec::with_capacity(metas.len());
+    for m in metas {
+        let too_big = || format!("part {}: sizes overflow", m.name);
+        let t = words(take(m.triangles.checked_mul(12).ok_or_else(too_big)?)?);
+        let w = words(take(m.welded.checked_mul(8).ok_or_else(too_big)?)?);
+        let ids = vec3(words(take(
+            (ni * m.vertices).checked_mul(12).ok_or_else(too_big)?,
+        )?));
+        let exs = vec3(words(take(
+            (ne * m.vertices).checked_mul(12).ok_or_else(too_big)?,
+        )?));
+        let triangles = t.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let welded = w.chunks_exact(2).map(|c| (c[0], c[1])).collect();
+        parts.push(model::FacePart::try_new(
+            m.name, m.material, m.vertices, triangles, ids, exs, welded,
+        )?);
+    }
+    if at != bytes.len() {
+        return Err("the parts section is longer than its metadata says".into());
+    }
+    Ok(parts)
 }
 
 /// Byte ranges of the sections of a cache with the given counts.
@@ -75,12 +169,20 @@ struct Layout {
     uvs: Range<usize>,
     landmarks: Range<usize>,
     positions: Range<usize>,
+    parts: Range<usize>,
     total: usize,
 }
 
 impl Layout {
     /// `None` when the sizes overflow.
-    fn new(meshes: u64, vertices: u64, triangles: u64, uvs: bool, metadata: u64) -> Option<Self> {
+    fn new(
+        meshes: u64,
+        vertices: u64,
+        triangles: u64,
+        uvs: bool,
+        metadata: u64,
+        parts: u64,
+    ) -> Option<Self> {
         let mut at = HEADER;
         let mut section = |bytes: u64| -> Option<Range<usize>> {
             let start = at.checked_next_multiple_of(ALIGN)?;
@@ -93,12 +195,14 @@ impl Layout {
         let uvs = section(if uvs { vertices.checked_mul(8)? } else { 0 })?;
         let landmarks = section(meshes.checked_mul(LANDMARK_COUNT as u64 * 24)?)?;
         let positions = section(meshes.checked_mul(vertices)?.checked_mul(12)?)?;
+        let parts = section(parts)?;
         Some(Self {
             metadata,
             triangles,
             uvs,
             landmarks,
             positions,
+            parts,
             total: at,
         })
     }
@@ -112,7 +216,7 @@ fn header_bytes(words: &[u64; 16]) -> [u8; HEADER] {
     out
 }
 
-fn meta_checksum(header: &[u8; HEADER], sections: [&[u8]; 4]) -> u64 {
+fn meta_checksum(header: &[u8; HEADER], sections: [&[u8]; 5]) -> u64 {
     let mut c = Checksum::new(SEED_META);
     let mut h = *header;
     h[120..].fill(0);
@@ -153,7 +257,19 @@ pub fn write_cache(
         expression_names: db.expression_names().to_vec(),
         landmark_vertices: db.landmark_vertices().to_vec(),
         key: key.to_owned(),
+        parts: db
+            .parts()
+            .iter()
+            .map(|p| PartMeta {
+                name: p.name().to_owned(),
+                material: p.material(),
+                vertices: p.vertex_count(),
+                triangles: p.triangles().len(),
+                welded: p.welded().len(),
+            })
+            .collect(),
     };
+    let parts = parts_bytes(db.parts());
     let meta = serde_json::to_vec(&meta).map_err(|e| TemplateError::Io {
         path: path.to_path_buf(),
         source: e.into(),
@@ -161,13 +277,18 @@ pub fn write_cache(
     let meshes = (db.identity_count() * db.expression_count()) as u64;
     let (v, t) = (db.vertex_count() as u64, db.triangles().len() as u64);
     let uvs: &[u8] = db.uvs().map_or(&[], bytemuck::cast_slice);
-    let layout =
-        Layout::new(meshes, v, t, db.uvs().is_some(), meta.len() as u64).ok_or_else(|| {
-            TemplateError::Io {
-                path: path.to_path_buf(),
-                source: std::io::Error::other("database too large for a cache file"),
-            }
-        })?;
+    let layout = Layout::new(
+        meshes,
+        v,
+        t,
+        db.uvs().is_some(),
+        meta.len() as u64,
+        parts.len() as u64,
+    )
+    .ok_or_else(|| TemplateError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other("database too large for a cache file"),
+    })?;
     let triangles: &[u8] = bytemuck::cast_slice(db.triangles());
     let landmarks: &[u8] = bytemuck::cast_slice(db.landmark_points());
     let positions: &[u8] = bytemuck::cast_slice(db.positions());
@@ -185,7 +306,11 @@ pub fn write_cache(
     words[8] = meta.len() as u64;
     words[9] = layout.total as u64;
     words[10] = checksum(SEED_POSITIONS, positions);
-    words[15] = meta_checksum(&header_bytes(&words), [&meta, triangles, uvs, landmarks]);
+    words[11] = parts.len() as u64;
+    words[15] = meta_checksum(
+        &header_bytes(&words),
+        [&meta, triangles, uvs, landmarks, &parts],
+    );
 
     let mut at = 0usize;
     let mut put = |bytes: &[u8], start: usize, out: &mut dyn Write| -> std::io::Result<()> {
@@ -204,7 +329,8 @@ pub fn write_cache(
         put(triangles, layout.triangles.start, out)?;
         put(uvs, layout.uvs.start, out)?;
         put(landmarks, layout.landmarks.start, out)?;
-        put(positions, layout.positions.start, out)
+        put(positions, layout.positions.start, out)?;
+        put(&parts, layout.parts.start, out)
     })?;
     Ok(())
 }
@@ -320,7 +446,7 @@ fn open(path: &Path, access: Access) -> Result<Opened, TemplateError> {
             expected: FORMAT_VERSION,
         });
     }
-    let [_, _, _, ni, ne, v, t, uvs, meta, total, ..] = words;
+    let [_, _, _, ni, ne, v, t, uvs, meta, total, _, parts, ..] = words;
     if ni == 0 || ne == 0 || v == 0 || v > u64::from(u32::MAX) || uvs > 1 {
         return Err(corrupt(format!(
             "header counts {ni} × {ne} × {v} (uvs {uvs})"
@@ -328,7 +454,7 @@ fn open(path: &Path, access: Access) -> Result<Opened, TemplateError> {
     }
     let layout = ni
         .checked_mul(ne)
-        .and_then(|m| Layout::new(m, v, t, uvs == 1, meta))
+        .and_then(|m| Layout::new(m, v, t, uvs == 1, meta, parts))
         .ok_or_else(|| corrupt(format!("header sizes {ni} × {ne} × {v} overflow")))?;
     if layout.total as u64 != len {
         return Err(corrupt(format!(
@@ -392,11 +518,12 @@ fn open_cache_as(path: &Path, access: Access) -> Result<(TemplateDb, String, u64
         &layout.triangles,
         &layout.uvs,
         &layout.landmarks,
+        &layout.parts,
     ]
     .map(|r| &map[r.clone()]);
     if meta_checksum(&header, sections) != words[15] {
         return Err(corrupt(
-            "checksum mismatch in the header, names, topology or landmarks".into(),
+            "checksum mismatch in the header, names, topology, landmarks or parts".into(),
         ));
     }
     let meta: Metadata = serde_json::from_slice(sections[0])
@@ -420,6 +547,14 @@ fn open_cache_as(path: &Path, access: Access) -> Result<(TemplateDb, String, u64
         return Err(corrupt("a triangle vertex is out of range".into()));
     }
     let uvs = (words[7] == 1).then(|| bytemuck::cast_slice::<u8, [f32; 2]>(sections[2]).to_vec());
+    if meta
+        .parts
+        .iter()
+        .any(|p| p.bytes(ni + ne).is_none())
+    {
+        return Err(corrupt("part sizes overflow".into()));
+    }
+    let parts = read_parts(meta.parts, sections[4], ni, ne).map_err(corrupt)?;
     let db = TemplateDb::from_mapped(
         meta.name,
         meta.source,
@@ -432,7 +567,9 @@ fn open_cache_as(path: &Path, access: Access) -> Result<(TemplateDb, String, u64
         Arc::clone(&map),
         layout.positions.clone(),
         layout.landmarks.clone(),
-    );
+    )
+    .with_parts(parts)
+    .map_err(|e| corrupt(e.to_string()))?;
     // Spot check of the unhashed positions (first and last mesh only, so the
     // check touches a few pages).
     for (i, e) in [(0, 0), (ni - 1, ne - 1)] {

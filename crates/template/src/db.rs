@@ -22,6 +22,9 @@ pub struct TemplateDb {
     uvs: Option<Vec<[f32; 2]>>,
     vertex_count: usize,
     landmark_vertices: [u32; LANDMARK_COUNT],
+    /// Extra parts (eyeballs, teeth, …), each with its own vertices; empty
+    /// for templates without them.
+    parts: Vec<model::FacePart>,
     /// Positions (identity-major: mesh (i, e) is `positions[(i * E + e) * V ..][..V]`)
     /// and the landmark configurations (`landmarks[i * E + e]`, f64).
     storage: Storage,
@@ -124,6 +127,7 @@ impl TemplateDb {
             uvs,
             vertex_count,
             landmark_vertices,
+            parts: Vec::new(),
             storage: Storage::Owned {
                 positions,
                 landmarks,
@@ -181,6 +185,44 @@ impl TemplateDb {
     pub fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
         &self.landmark_vertices
     }
+    /// The extra parts (eyeballs, teeth, …; see [`model::FacePart`]); empty
+    /// for templates without them.
+    #[must_use]
+    pub fn parts(&self) -> &[model::FacePart] {
+        &self.parts
+    }
+
+    /// The database with extra parts (replacing any it had).
+    ///
+    /// # Errors
+    /// [`TemplateError::Inconsistent`] when a part's identity or expression
+    /// count differs from the database's, or a welded vertex is not a face vertex.
+    pub fn with_parts(mut self, parts: Vec<model::FacePart>) -> Result<Self, TemplateError> {
+        for p in &parts {
+            if p.identity_count() != self.identity_count()
+                || p.expression_count() != self.expression_count()
+            {
+                return Err(TemplateError::Inconsistent(format!(
+                    "part {} has {} × {} meshes, the database {} × {}",
+                    p.name(),
+                    p.identity_count(),
+                    p.expression_count(),
+                    self.identity_count(),
+                    self.expression_count()
+                )));
+            }
+            if p.welded().iter().any(|&(_, f)| f as usize >= self.vertex_count) {
+                return Err(TemplateError::Inconsistent(format!(
+                    "part {}: a welded face vertex is ≥ {}",
+                    p.name(),
+                    self.vertex_count
+                )));
+            }
+        }
+        self.parts = parts;
+        Ok(self)
+    }
+
     /// Vertex positions of mesh (identity, expression).
     ///
     /// # Panics
@@ -259,6 +301,7 @@ impl TemplateDb {
             uvs,
             vertex_count,
             landmark_vertices,
+            parts: Vec::new(),
             storage: Storage::Mapped {
                 map,
                 positions,
@@ -311,6 +354,9 @@ impl model::FaceModel for TemplateDb {
     }
     fn landmark_vertices(&self) -> &[u32; LANDMARK_COUNT] {
         TemplateDb::landmark_vertices(self)
+    }
+    fn parts(&self) -> &[model::FacePart] {
+        TemplateDb::parts(self)
     }
 
     fn try_landmarks(

@@ -5,7 +5,9 @@
 //!   keyframe (the targets the writer leaves out for being all zero drop
 //!   their columns, so the channel matches the primitive's targets);
 //! - `rotation` of the face node (unit quaternions `[x, y, z, w]`);
-//! - `translation` of the face node, when given.
+//! - `translation` of the face node, when given;
+//! - `weights` of the `parts` node (its child: eyeballs, teeth, …), the
+//!   face's, when its mesh carries the same targets.
 //!
 //! All channels use `LINEAR` interpolation (glTF interpolates rotations
 //! spherically). Players such as three.js and Blender read the animation as
@@ -126,14 +128,15 @@ fn build(mesh: &FaceMesh, animation: &Animation) -> Result<gltf::binary::Glb<'st
             .map(|(i, _)| i)
             .collect()
     });
-    let (mut bin, node) = build_root(&prep, mesh)?;
-    add_animation(&mut bin, node, animation, &kept);
+    let (mut bin, node, parts) = build_root(&prep, mesh)?;
+    add_animation(&mut bin, node, parts, animation, &kept);
     finish(bin)
 }
 
 fn add_animation(
     bin: &mut Bin,
     node: json::Index<json::Node>,
+    parts: Option<json::Index<json::Node>>,
     animation: &Animation,
     kept: &[usize],
 ) {
@@ -159,7 +162,12 @@ fn add_animation(
     });
     let mut samplers = Vec::new();
     let mut channels = Vec::new();
-    let mut add = |output: json::Index<json::Accessor>, path: Property| {
+    // The parts node's mesh takes the face's weights when it has the targets.
+    let parts = parts.filter(|p| {
+        let mesh = bin.root.nodes[p.value()].mesh;
+        mesh.is_some_and(|m| bin.root.meshes[m.value()].weights.is_some())
+    });
+    let mut add = |output: json::Index<json::Accessor>, path: Property, node| {
         samplers.push(Sampler {
             input,
             interpolation: Valid(Interpolation::Linear),
@@ -181,11 +189,11 @@ fn add_animation(
     };
     let v = bin.view(&super::f32_bytes(&animation.rotations), None);
     let out = bin.accessor(Some(v), n, C::F32, T::Vec4, None, None);
-    add(out, Property::Rotation);
+    add(out, Property::Rotation, node);
     if let Some(t) = &animation.translations {
         let v = bin.view(&super::f32_bytes(t), None);
         let out = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
-        add(out, Property::Translation);
+        add(out, Property::Translation, node);
     }
     if !kept.is_empty() {
         let w: Vec<f32> = animation
@@ -195,7 +203,10 @@ fn add_animation(
             .collect();
         let v = bin.view(&super::le_bytes(&w), None);
         let out = bin.accessor(Some(v), w.len(), C::F32, T::Scalar, None, None);
-        add(out, Property::MorphTargetWeights);
+        add(out, Property::MorphTargetWeights, node);
+        if let Some(p) = parts {
+            add(out, Property::MorphTargetWeights, p);
+        }
     }
     bin.root.push(json::Animation {
         name: Some(animation.name.clone()),

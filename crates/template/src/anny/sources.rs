@@ -15,7 +15,9 @@
 //!   the database's frame (+x the subject's left, +y up, +z out of the face).
 
 use super::assets::{self, Target, Wheel};
-use super::{AnnyError, METRES_PER_UNIT, NAME, expression, head, identity, landmarks, wheel};
+use super::{
+    AnnyError, METRES_PER_UNIT, NAME, expression, head, identity, landmarks, parts, wheel,
+};
 use super::{AnnyOptions, identity::Macro};
 use crate::{Progress, TemplateDb};
 use dlm::LANDMARK_COUNT;
@@ -49,6 +51,18 @@ pub struct Sources {
     units: Vec<HeadTarget>,
     landmark_vertices: [u32; LANDMARK_COUNT],
     mirror: Vec<u32>,
+    helpers: Helpers,
+}
+
+/// The hm08 helper geometry the extra parts are made from ([`parts`]):
+/// base positions (metres) and the same targets as the head, restricted to it.
+#[derive(Debug, Clone)]
+struct Helpers {
+    select: parts::Helpers,
+    base: Vec<[f64; 3]>,
+    local: Vec<HeadTarget>,
+    macros: Vec<HeadTarget>,
+    units: Vec<HeadTarget>,
 }
 
 impl Sources {
@@ -75,6 +89,7 @@ impl Sources {
             assets::bone_weight(&zip, &weights_text, &head::HEAD_BONES, obj.positions.len())?;
         drop(weights_text);
         let head = head::select(&obj, &weight);
+        let helper_select = parts::Helpers::select(&obj);
         let (landmark_version, landmark_vertices) = head_landmarks(&head)?;
 
         // Every target the model uses, read in parallel.
@@ -101,7 +116,7 @@ impl Sources {
             )
             .collect();
         progress.stage("default model: reading targets", entries.len() as u64);
-        let mut targets: Vec<HeadTarget> = entries
+        let (mut targets, mut helper_targets): (Vec<HeadTarget>, Vec<HeadTarget>) = entries
             .par_iter()
             .map_init(
                 || zip.clone(),
@@ -109,13 +124,31 @@ impl Sources {
                     let text = z.text(entry)?;
                     let t = assets::parse_target(z, entry, &text)?;
                     progress.advance(1);
-                    Ok(restrict(&t, &head.compact))
+                    Ok((
+                        restrict(&t, &head.compact),
+                        parts::restrict(&t, &helper_select.compact, METRES_PER_UNIT),
+                    ))
                 },
             )
-            .collect::<Result<_, AnnyError>>()?;
+            .collect::<Result<Vec<_>, AnnyError>>()?
+            .into_iter()
+            .unzip();
         let units = targets.split_off(local_names.len() + macro_names.len());
         let macros = targets.split_off(local_names.len());
         let local = targets;
+        let helper_units = helper_targets.split_off(local_names.len() + macro_names.len());
+        let helper_macros = helper_targets.split_off(local_names.len());
+        let helpers = Helpers {
+            base: helper_select
+                .vertices
+                .iter()
+                .map(|&v| obj.positions[v as usize].map(|c| c * METRES_PER_UNIT))
+                .collect(),
+            select: helper_select,
+            local: helper_targets,
+            macros: helper_macros,
+            units: helper_units,
+        };
 
         let base: Vec<[f64; 3]> = head
             .vertices
@@ -138,6 +171,7 @@ impl Sources {
             units,
             landmark_vertices,
             mirror,
+            helpers,
         })
     }
 
@@ -310,6 +344,8 @@ impl Sources {
                 }
             });
 
+        let parts = self.parts(&identities, &expressions, &centres)?;
+
         let identity_names = (0..identity::IDENTITIES)
             .map(|i| {
                 if i == 0 {
@@ -340,7 +376,61 @@ impl Sources {
             n,
             positions,
             self.landmark_vertices,
-        )?)
+        )?
+        .with_parts(parts)?)
+    }
+
+    /// The extra parts ([`parts`]) of the database's identities (uncentred
+    /// heads and their centres) and expressions (head offsets).
+    fn parts(
+        &self,
+        identities: &[Vec<[f64; 3]>],
+        expressions: &[Vec<[f64; 3]>],
+        centres: &[[f64; 3]],
+    ) -> Result<Vec<model::FacePart>, AnnyError> {
+        let h = &self.helpers;
+        let centred = |m: &[[f64; 3]], c: &[f64; 3]| -> Vec<[f64; 3]> {
+            m.iter()
+                .map(|p| [p[0] - c[0], p[1] - c[1], p[2] - c[2]])
+                .collect()
+        };
+        let helper_identities: Vec<Vec<[f64; 3]>> = (0..identity::IDENTITIES)
+            .into_par_iter()
+            .map(|i| {
+                let (m, local) = identity::sample(&self.plan, i);
+                let mut targets: Vec<(&HeadTarget, f64)> =
+                    h.macros.iter().zip(m.weights().iter().copied()).collect();
+                targets.extend(local.iter().map(|&(k, w)| (&h.local[k], w)));
+                centred(&parts::blend(&h.base, &targets), &centres[i])
+            })
+            .collect();
+        let zero = vec![[0.0; 3]; h.base.len()];
+        let helper_expressions: Vec<Vec<[f64; 3]>> = expression::EXPRESSIONS
+            .iter()
+            .map(|e| {
+                let units: Vec<(&HeadTarget, f64)> = template_expression_units(e)
+                    .into_iter()
+                    .map(|(k, w)| (&h.units[k], w))
+                    .collect();
+                parts::blend(&zero, &units)
+            })
+            .collect();
+        let head_identities: Vec<Vec<[f64; 3]>> = identities
+            .iter()
+            .zip(centres)
+            .map(|(m, c)| centred(m, c))
+            .collect();
+        parts::build(
+            &h.select,
+            &parts::PartInputs {
+                helper_identities: &helper_identities,
+                helper_expressions: &helper_expressions,
+                head_identities: &head_identities,
+                head_expressions: expressions,
+                head_triangles: &self.triangles,
+            },
+        )
+        .map_err(|m| AnnyError::Template(crate::TemplateError::Inconsistent(m)))
     }
 }
 

@@ -56,6 +56,8 @@ fn sources() -> Option<Sources> {
 /// sha256 over positions, triangles, landmark vertices and uvs of the default
 /// database as `build` made it before the sources were factored out (model
 /// version 1, landmarks v1). Change it only together with `MODEL_VERSION`.
+/// Model version 2 added the extra parts beside the head: the head itself
+/// (what this hashes) is unchanged.
 const DATABASE_SHA256: &str = "95300e039e00bf5eea9bd2820c5bed58c63d05f91b116c27ea5a557e3de2ed51";
 
 fn database_hash(db: &TemplateDb) -> String {
@@ -75,7 +77,7 @@ fn the_default_database_is_bit_for_bit_what_it_was() {
     let Some(s) = sources() else { return };
     assert_eq!(
         super::super::MODEL_VERSION,
-        1,
+        2,
         "update DATABASE_SHA256 with the model version"
     );
     let db = s.database(&NoProgress).unwrap();
@@ -135,4 +137,79 @@ fn the_mirror_map_agrees_with_the_wheels() {
     }
     eprintln!("mirror map: {paired} paired, {unpaired} without a partner in the head");
     assert!(paired > 9 * s.vertex_count() / 10);
+}
+
+/// The extra parts: all there, the neck cap's rim on the head, the lower
+/// teeth and the mouth cup following the jaw, the eyes in their sockets.
+#[test]
+fn the_default_parts_follow_the_head() {
+    let Some(s) = sources() else { return };
+    let db = s.database(&NoProgress).unwrap();
+    let names: Vec<&str> = db.parts().iter().map(model::FacePart::name).collect();
+    assert_eq!(
+        names,
+        [
+            "left eye pupil",
+            "left eye iris",
+            "left eye sclera",
+            "right eye pupil",
+            "right eye iris",
+            "right eye sclera",
+            "upper teeth",
+            "lower teeth",
+            "tongue",
+            "mouth interior",
+            "neck cap"
+        ]
+    );
+    let part = |n: &str| db.parts().iter().find(|p| p.name() == n).unwrap();
+    let one = |k: usize, n: usize| {
+        let mut v = vec![0.0; n];
+        v[k] = 1.0;
+        v
+    };
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    let stretch = db
+        .expression_names()
+        .iter()
+        .position(|n| n == "mouth stretch")
+        .unwrap();
+    for i in [0, 7, 149] {
+        // The cap's rim is the head's boundary, exactly, in every mesh.
+        let cap = part("neck cap");
+        for e in [0, stretch] {
+            let p = cap.try_blend(&one(i, ni), &one(e, ne)).unwrap();
+            for &(k, v) in cap.welded() {
+                let q = db.vertices(i, e)[v as usize];
+                for a in 0..3 {
+                    assert!((p[k as usize][a] - q[a]).abs() < 1e-5, "rim {k}: {p:?} {q:?}");
+                }
+            }
+        }
+        // Opening the mouth lowers the lower teeth and the cup's floor, not the upper teeth.
+        let mean_y = |n: &str, e: usize| {
+            let p = part(n).try_blend(&one(i, ni), &one(e, ne)).unwrap();
+            p.iter().map(|q| f64::from(q[1])).sum::<f64>() / p.len() as f64
+        };
+        let drop = |n: &str| mean_y(n, 0) - mean_y(n, stretch);
+        assert!(drop("lower teeth") > 0.005, "lower teeth drop {}", drop("lower teeth"));
+        assert!(drop("upper teeth").abs() < 0.002, "upper teeth drop {}", drop("upper teeth"));
+        assert!(drop("mouth interior") > 0.002);
+        // Each eye sits between its corners, behind them, and is hm08's 3 cm sphere.
+        let l = db.landmarks(i, 0);
+        for (side, (a, b)) in [("left", (42, 45)), ("right", (36, 39))] {
+            let sclera = part(&format!("{side} eye sclera"))
+                .try_blend(&one(i, ni), &one(0, ne))
+                .unwrap();
+            let c = sclera.iter().fold([0.0f64; 3], |acc, p| {
+                [0, 1, 2].map(|k| acc[k] + f64::from(p[k]) / sclera.len() as f64)
+            });
+            let mid = [0, 1, 2].map(|k| 0.5 * (l[a][k] + l[b][k]));
+            assert!((c[0] - mid[0]).abs() < 0.006 && (c[1] - mid[1]).abs() < 0.008, "{side} eye at {c:?}, corners' mid {mid:?}");
+            assert!(c[2] < mid[2], "{side} eye centre is behind the lids");
+            let width = sclera.iter().map(|p| f64::from(p[0])).fold(f64::MIN, f64::max)
+                - sclera.iter().map(|p| f64::from(p[0])).fold(f64::MAX, f64::min);
+            assert!((0.025..0.036).contains(&width), "{side} eye {width} m wide");
+        }
+    }
 }
