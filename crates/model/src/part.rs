@@ -270,7 +270,12 @@ mod tests {
             PartMaterial::Teeth,
             2,
             vec![],
-            vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [3.0, 0.0, 0.0], [0.0, 3.0, 0.0]],
+            vec![
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [3.0, 0.0, 0.0],
+                [0.0, 3.0, 0.0],
+            ],
             vec![
                 [0.0; 3],
                 [0.0; 3],
@@ -297,14 +302,19 @@ mod tests {
                     for k in 0..3 {
                         want[v][k] += a
                             * b
-                            * f64::from(p.identities()[i * 2 + v][k] + p.expressions()[e * 2 + v][k]);
+                            * f64::from(
+                                p.identities()[i * 2 + v][k] + p.expressions()[e * 2 + v][k],
+                            );
                     }
                 }
             }
         }
         for v in 0..2 {
             for k in 0..3 {
-                assert!((f64::from(got[v][k]) - want[v][k]).abs() < 1e-6, "{got:?} {want:?}");
+                assert!(
+                    (f64::from(got[v][k]) - want[v][k]).abs() < 1e-6,
+                    "{got:?} {want:?}"
+                );
             }
         }
         let blends = p.try_identity_blends(&alpha).unwrap();
@@ -316,7 +326,15 @@ mod tests {
     #[test]
     fn bad_parts_are_refused() {
         let bad = |m: usize, t: Vec<[u32; 3]>, w: Vec<(u32, u32)>| {
-            FacePart::try_new("b".into(), PartMaterial::Iris, m, t, vec![[0.0; 3]; 4], vec![[0.0; 3]; 4], w)
+            FacePart::try_new(
+                "b".into(),
+                PartMaterial::Iris,
+                m,
+                t,
+                vec![[0.0; 3]; 4],
+                vec![[0.0; 3]; 4],
+                w,
+            )
         };
         assert!(bad(3, vec![], vec![]).is_err());
         assert!(bad(2, vec![[0, 1, 2]], vec![]).is_err());

@@ -835,6 +835,97 @@ mod tests {
         assert!(back[0] > 150, "back {back:?}");
     }
 
+    /// A skin-coloured face with a dark "fringe" blob on the forehead and a
+    /// blue "occluder" blob on a cheek, both inside the face outline: neither
+    /// reaches the texture; the eyes' dark pixels (features) do.
+    #[test]
+    fn non_skin_blobs_inside_the_outline_do_not_reach_the_texture() {
+        let (p, t) = sphere(32, 64);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let skin = Rgb([210, 160, 130]);
+        let mut photo = RgbImage::from_pixel(400, 400, skin);
+        let blob = |photo: &mut RgbImage, cx: f64, cy: f64, r: f64, c: Rgb<u8>| {
+            for y in 0..400 {
+                for x in 0..400 {
+                    if (x as f64 - cx).hypot(y as f64 - cy) < r {
+                        photo.put_pixel(x, y, c);
+                    }
+                }
+            }
+        };
+        blob(&mut photo, 200.0, 128.0, 14.0, Rgb([70, 45, 20])); // fringe on the forehead
+        blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
+        blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
+        let mut lm = [[200.0, 200.0]; LANDMARK_COUNT];
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 120.0 * a.cos(), 200.0 + 120.0 * a.sin()];
+        }
+        for (k, l) in lm.iter_mut().enumerate().skip(17).take(10) {
+            *l = [200.0 - 110.0 + 220.0 * (k - 17) as f64 / 9.0, 150.0];
+        }
+        // Eyes, nose and mouth where a face has them.
+        for (k, x) in (36..42).zip([145.0, 152.0, 168.0, 175.0, 168.0, 152.0]) {
+            lm[k] = [
+                x,
+                if (37..39).contains(&k) {
+                    175.0
+                } else if k > 39 {
+                    185.0
+                } else {
+                    180.0
+                },
+            ];
+        }
+        for (k, x) in (42..48).zip([225.0, 232.0, 248.0, 255.0, 248.0, 232.0]) {
+            lm[k] = [
+                x,
+                if (43..45).contains(&k) {
+                    175.0
+                } else if k > 45 {
+                    185.0
+                } else {
+                    180.0
+                },
+            ];
+        }
+        for (k, y) in (27..31).zip([180.0, 195.0, 210.0, 225.0]) {
+            lm[k] = [200.0, y];
+        }
+        for (k, x) in (31..36).zip([185.0, 192.0, 200.0, 208.0, 215.0]) {
+            lm[k] = [x, 235.0];
+        }
+        for k in 48..60 {
+            let a = 2.0 * PI * (k - 48) as f64 / 12.0;
+            lm[k] = [200.0 - 30.0 * a.cos(), 270.0 - 10.0 * a.sin()];
+        }
+        let tex = bake(&BakeInput {
+            positions: &p,
+            normals: &p,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // Blue over red is 0.29 in the fringe, 0.62 in the skin, 1 in the eye:
+        // a texel below 0.45 is more than half fringe.
+        for px in tex.pixels() {
+            let [r, _, b] = px.0.map(f64::from);
+            assert!(b < 150.0, "blue occluder texel {:?}", px.0);
+            assert!(b > 0.45 * r, "fringe texel {:?}", px.0);
+        }
+        // The eye is a feature: its dark pixels are in the texture.
+        assert!(
+            tex.pixels().any(|px| px.0.iter().all(|&c| c < 25)),
+            "the eye's dark pixels are missing"
+        );
+        let model = SkinModel::new(&photo, &lm);
+        assert!(model.likelihood([210.0, 160.0, 130.0]) > 0.99);
+        assert!(model.likelihood([70.0, 45.0, 20.0]) < 0.01);
+        assert_eq!(model.rgb().map(i32::from).map(|c| c / 4), [52, 40, 32]);
+    }
+
     #[test]
     fn pull_push_fills_holes_with_the_nearest_colour_and_keeps_known_texels() {
         let (w, h) = (16, 8);

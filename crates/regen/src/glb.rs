@@ -313,7 +313,13 @@ fn prepare(
     let mut dropped = Vec::new();
     let mut kept = Vec::new();
     if let Some(t) = targets {
-        for (k, ((name, &w), d)) in t.names().iter().zip(t.weights()).zip(t.deltas()).enumerate() {
+        for (k, ((name, &w), d)) in t
+            .names()
+            .iter()
+            .zip(t.weights())
+            .zip(t.deltas())
+            .enumerate()
+        {
             if d.iter().flatten().any(|c| c.abs() > ZERO_DELTA) {
                 deltas.push((name.clone(), w, d.clone()));
                 kept.push(k);
@@ -324,10 +330,10 @@ fn prepare(
     }
     // Parts carry the face's written targets when every part has deltas for them.
     let part_targets = !kept.is_empty()
-        && mesh
-            .parts()
-            .iter()
-            .all(|p| p.deltas().is_some_and(|d| kept.iter().all(|&k| k < d.len())));
+        && mesh.parts().iter().all(|p| {
+            p.deltas()
+                .is_some_and(|d| kept.iter().all(|&k| k < d.len()))
+        });
     let mut parts: Vec<PreparedPart> = mesh
         .parts()
         .iter()
@@ -416,7 +422,14 @@ fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>,
 fn build_root(
     prep: &Prepared,
     mesh: &FaceMesh,
-) -> Result<(Bin, json::Index<json::Node>, Option<json::Index<json::Node>>), RegenError> {
+) -> Result<
+    (
+        Bin,
+        json::Index<json::Node>,
+        Option<json::Index<json::Node>>,
+    ),
+    RegenError,
+> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.triangles.is_empty() {
@@ -605,8 +618,8 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>>
         let mut attributes = BTreeMap::new();
         attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
         attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
-        let extras = serde_json::value::to_raw_value(&serde_json::json!({ "part": part.name }))
-            .ok();
+        let extras =
+            serde_json::value::to_raw_value(&serde_json::json!({ "part": part.name })).ok();
         primitives.push(json::mesh::Primitive {
             attributes,
             extensions: None,

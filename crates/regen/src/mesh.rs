@@ -557,9 +557,8 @@ fn regenerate_part(
     face_blends: Option<&[Vec<[f32; 3]>]>,
     r: &Matrix3<f64>,
 ) -> Result<PartMesh, RegenError> {
-    let blend_error = |e: model::FitError| {
-        RegenError::InvalidFit(format!("part {}: {e}", part.name()))
-    };
+    let blend_error =
+        |e: model::FitError| RegenError::InvalidFit(format!("part {}: {e}", part.name()));
     let mut p = part.try_blend(alpha, beta).map_err(blend_error)?;
     for &(k, v) in part.welded() {
         p[k as usize] = face[v as usize];

@@ -509,3 +509,118 @@ fn an_animated_glb_has_one_keyframe_per_frame_on_the_kept_targets_and_validates(
     let e = animated_glb_bytes(&mesh, &bad).unwrap_err().to_string();
     assert!(e.contains("keyframe 3"), "{e}");
 }
+
+/// The test template with two extra parts: a tetrahedron "eye" that moves
+/// with expression 1 and a welded "cap" on face vertices 0 and 1.
+fn template_with_parts() -> template::TemplateDb {
+    use model::{FacePart, PartMaterial};
+    let db = common::template();
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    let tetra = [
+        [0.0, 0.0, 0.1],
+        [0.01, 0.0, 0.09],
+        [0.0, 0.01, 0.09],
+        [-0.01, -0.01, 0.09],
+    ];
+    let ids: Vec<[f32; 3]> = (0..ni)
+        .flat_map(|i| tetra.map(|p| [p[0] + 0.001 * i as f32, p[1], p[2]]))
+        .collect();
+    let exs: Vec<[f32; 3]> = (0..ne)
+        .flat_map(|e| [[0.0, if e == 1 { -0.01 } else { 0.0 }, 0.0]; 4])
+        .collect();
+    let eye = FacePart::try_new(
+        "eye".into(),
+        PartMaterial::Iris,
+        4,
+        vec![[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]],
+        ids,
+        exs,
+        vec![],
+    )
+    .unwrap();
+    let cap = FacePart::try_new(
+        "cap".into(),
+        PartMaterial::Skin,
+        3,
+        vec![[0, 1, 2]],
+        vec![[0.0; 3]; 3 * ni],
+        vec![[0.0; 3]; 3 * ne],
+        vec![(0, 0), (1, 1)],
+    )
+    .unwrap();
+    db.with_parts(vec![eye, cap]).unwrap()
+}
+
+/// Extra parts are a mesh of their own under the face node: the face's
+/// primitive, vertex count, landmark vertices and morph targets are those
+/// of the same fit without parts; the parts carry the face's targets and
+/// follow the expression; the glb validates; welded vertices sit on the face.
+#[test]
+fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
+    let plain = common::template();
+    let db = template_with_parts();
+    let fit = common::typical_fit(&db);
+    let mesh = regenerate(&db, &fit).unwrap();
+    let without = regenerate(&plain, &fit).unwrap();
+    assert_eq!(mesh.positions(), without.positions());
+    assert_eq!(mesh.parts().len(), 2);
+    let cap = &mesh.parts()[1];
+    assert_eq!(cap.positions()[0], mesh.positions()[0]);
+    assert_eq!(cap.positions()[1], mesh.positions()[1]);
+    // The eye: Σ α_i A_i + Σ β_e D_e (Σα = Σβ = 1), posed.
+    let eye = &mesh.parts()[0];
+    let deltas = eye.deltas().unwrap();
+    assert_eq!(deltas.len(), db.expression_count());
+    // Weight 1 on expression 1 moves the eye 1 cm down in the head frame.
+    let r = fit.camera.rotation.matrix();
+    let down: Vec<f64> = (0..3).map(|k| r[(k, 1)] * -0.01).collect();
+    let want_shift = |e: usize| if e == 1 { 1.0 } else { 0.0 };
+    for e in 0..db.expression_count() {
+        let d = deltas[e][0];
+        let expect: Vec<f64> = down
+            .iter()
+            .map(|c| c * (want_shift(e) - fit.expression_weights[1]))
+            .collect();
+        for k in 0..3 {
+            assert!(
+                (f64::from(d[k]) - expect[k]).abs() < 1e-6,
+                "e {e}: {d:?} {expect:?}"
+            );
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let photo = Photo::from_rgb(common::photo_image(640, 480)).unwrap();
+    for (name, photo) in [("plain.glb", None), ("textured.glb", Some(&photo))] {
+        let path = dir.path().join(name);
+        write_glb(&path, &mesh, photo).unwrap();
+        validate(&path);
+        let with = read_back(&std::fs::read(&path).unwrap());
+        let alone = read_back(&glb_bytes(&without, photo).unwrap());
+        let face = |d: &gltf::Gltf| {
+            let m = d.meshes().next().unwrap();
+            assert_eq!(m.name(), Some("face"));
+            assert_eq!(m.primitives().count(), 1);
+            let p = m.primitives().next().unwrap();
+            (
+                positions(d, &p),
+                p.morph_targets().count(),
+                extras(d)["landmarkVertices"].clone(),
+            )
+        };
+        assert_eq!(face(&with), face(&alone));
+        let parts = with.meshes().nth(1).unwrap();
+        assert_eq!(parts.name(), Some("parts"));
+        assert_eq!(parts.primitives().count(), 2);
+        for p in parts.primitives() {
+            assert_eq!(p.morph_targets().count(), face(&with).1);
+            assert!(p.material().index().is_some());
+        }
+        let node = with.nodes().next().unwrap();
+        assert_eq!(
+            node.children()
+                .map(|c| c.name().map(str::to_owned))
+                .collect::<Vec<_>>(),
+            vec![Some("parts".to_owned())]
+        );
+    }
+}

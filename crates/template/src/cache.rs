@@ -547,11 +547,7 @@ fn open_cache_as(path: &Path, access: Access) -> Result<(TemplateDb, String, u64
         return Err(corrupt("a triangle vertex is out of range".into()));
     }
     let uvs = (words[7] == 1).then(|| bytemuck::cast_slice::<u8, [f32; 2]>(sections[2]).to_vec());
-    if meta
-        .parts
-        .iter()
-        .any(|p| p.bytes(ni + ne).is_none())
-    {
+    if meta.parts.iter().any(|p| p.bytes(ni + ne).is_none()) {
         return Err(corrupt("part sizes overflow".into()));
     }
     let parts = read_parts(meta.parts, sections[4], ni, ne).map_err(corrupt)?;

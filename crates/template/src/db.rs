@@ -211,7 +211,10 @@ impl TemplateDb {
                     self.expression_count()
                 )));
             }
-            if p.welded().iter().any(|&(_, f)| f as usize >= self.vertex_count) {
+            if p.welded()
+                .iter()
+                .any(|&(_, f)| f as usize >= self.vertex_count)
+            {
                 return Err(TemplateError::Inconsistent(format!(
                     "part {}: a welded face vertex is ≥ {}",
                     p.name(),

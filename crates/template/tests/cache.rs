@@ -20,6 +20,7 @@ fn assert_same(a: &TemplateDb, b: &TemplateDb) {
     assert_eq!(a.uvs(), b.uvs());
     assert_eq!(a.landmark_vertices(), b.landmark_vertices());
     assert_eq!(a.positions(), b.positions());
+    assert_eq!(a.parts(), b.parts());
     for i in 0..a.identity_count() {
         for e in 0..a.expression_count() {
             assert_eq!(a.vertices(i, e), b.vertices(i, e));
@@ -54,6 +55,46 @@ fn round_trip_is_identical_and_mapped() {
         std::fs::read_dir(dir.path().join("sub")).unwrap().count(),
         1
     );
+}
+
+/// Extra parts (format version 2) survive the round trip; a flipped byte in
+/// their section is caught by the checksum.
+#[test]
+fn round_trip_with_parts() {
+    use model::{FacePart, PartMaterial};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("parts.kfmt");
+    let db = small();
+    let (ni, ne) = (db.identity_count(), db.expression_count());
+    let part = |name: &str, m: usize, welded| {
+        FacePart::try_new(
+            name.into(),
+            PartMaterial::Teeth,
+            m,
+            vec![[0, 1, 2]],
+            (0..ni * m).map(|k| [k as f32, 0.5, -1.0]).collect(),
+            (0..ne * m).map(|k| [0.0, k as f32 * 0.01, 0.0]).collect(),
+            welded,
+        )
+        .unwrap()
+    };
+    let db = db
+        .with_parts(vec![part("a", 3, vec![]), part("b", 5, vec![(4, 7)])])
+        .unwrap();
+    write(&db, &path);
+    let back = open_cache(&path).unwrap();
+    assert_eq!(back.parts().len(), 2);
+    assert_same(&db, &back);
+    verify_cache(&path).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    let n = bytes.len();
+    bytes[n - 5] ^= 0x40;
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(matches!(
+        open_cache(&path),
+        Err(TemplateError::CacheCorrupt { .. })
+    ));
+    assert_eq!(FORMAT_VERSION, 2);
 }
 
 #[test]

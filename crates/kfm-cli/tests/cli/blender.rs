@@ -46,7 +46,8 @@ fn numbers(v: &Value) -> Vec<f64> {
 /// creates, as the glTF vertex behind each.
 fn importer_vertices(glb: &crate::util::Glb) -> Vec<u32> {
     let mut out = Vec::new();
-    for mesh in glb.doc.meshes() {
+    // The face mesh (the extra parts, eyeballs and teeth, are a mesh of their own).
+    for mesh in glb.doc.meshes().take(1) {
         for p in mesh.primitives() {
             let mut used: Vec<u32> = p
                 .reader(|_| Some(&glb.blob[..]))
@@ -135,7 +136,7 @@ except ImportError:
 for o in list(bpy.data.objects):
     bpy.data.objects.remove(o)
 bpy.ops.import_scene.gltf(filepath={path:?})
-obj = [o for o in bpy.data.objects if o.type == 'MESH'][0]
+obj = bpy.data.objects['face']
 me = obj.data
 mw = obj.matrix_world
 lv = {lv}

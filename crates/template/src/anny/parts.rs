@@ -187,7 +187,11 @@ fn local_triangles(vertices: &[u32], triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
 }
 
 fn mean(points: &[[f64; 3]]) -> Vector3<f64> {
-    points.iter().map(|p| Vector3::from(*p)).sum::<Vector3<f64>>() / points.len().max(1) as f64
+    points
+        .iter()
+        .map(|p| Vector3::from(*p))
+        .sum::<Vector3<f64>>()
+        / points.len().max(1) as f64
 }
 
 /// A sphere cap in rings of polar angle from the pole `axis`: vertices (unit
@@ -253,9 +257,7 @@ fn eye(
         return Ok(vec![]);
     }
     let (p, i) = (PUPIL_DEG.to_radians(), IRIS_DEG.to_radians());
-    let sclera: Vec<f64> = (0..=8)
-        .map(|k| i + (PI - i) * f64::from(k) / 8.0)
-        .collect();
+    let sclera: Vec<f64> = (0..=8).map(|k| i + (PI - i) * f64::from(k) / 8.0).collect();
     let pieces = [
         ("pupil", PartMaterial::Pupil, vec![0.0, p]),
         ("iris", PartMaterial::Iris, vec![p, 0.5 * (p + i), i]),
@@ -268,7 +270,10 @@ fn eye(
         .map(|m| {
             let pts = pick(m, vertices);
             let c = mean(&pts);
-            let r = pts.iter().map(|q| (Vector3::from(*q) - c).norm()).sum::<f64>()
+            let r = pts
+                .iter()
+                .map(|q| (Vector3::from(*q) - c).norm())
+                .sum::<f64>()
                 / pts.len() as f64;
             (c, r)
         })
@@ -316,7 +321,10 @@ fn bbox(points: impl Iterator<Item = [f64; 3]>) -> (Vector3<f64>, Vector3<f64>) 
 
 /// The mouth cup (module docs).
 fn mouth(helpers: &Helpers, input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
-    let (upper, lower) = (&helpers.groups[UPPER_TEETH].0, &helpers.groups[LOWER_TEETH].0);
+    let (upper, lower) = (
+        &helpers.groups[UPPER_TEETH].0,
+        &helpers.groups[LOWER_TEETH].0,
+    );
     if upper.is_empty() || lower.is_empty() {
         return Ok(None);
     }
@@ -326,7 +334,10 @@ fn mouth(helpers: &Helpers, input: &PartInputs<'_>) -> Result<Option<FacePart>, 
     // Pole at −z (the back), facing inward.
     let (dirs, triangles) = rings(&angles, -1.0, true);
     // Lower-teeth share of each vertex: 0 at the top, 1 at the bottom.
-    let lower_share: Vec<f64> = dirs.iter().map(|d| (0.5 - 0.5 * d.y).clamp(0.0, 1.0)).collect();
+    let lower_share: Vec<f64> = dirs
+        .iter()
+        .map(|d| (0.5 - 0.5 * d.y).clamp(0.0, 1.0))
+        .collect();
     let identities = input
         .helper_identities
         .iter()
@@ -434,7 +445,10 @@ fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
         triangles,
         flat(input.head_identities, with_centre),
         flat(input.head_expressions, with_centre),
-        rim.iter().enumerate().map(|(k, &v)| (k as u32, v)).collect(),
+        rim.iter()
+            .enumerate()
+            .map(|(k, &v)| (k as u32, v))
+            .collect(),
     )
     .map(Some)
 }

@@ -182,7 +182,10 @@ fn the_default_parts_follow_the_head() {
             for &(k, v) in cap.welded() {
                 let q = db.vertices(i, e)[v as usize];
                 for a in 0..3 {
-                    assert!((p[k as usize][a] - q[a]).abs() < 1e-5, "rim {k}: {p:?} {q:?}");
+                    assert!(
+                        (p[k as usize][a] - q[a]).abs() < 1e-5,
+                        "rim {k}: {p:?} {q:?}"
+                    );
                 }
             }
         }
@@ -192,8 +195,16 @@ fn the_default_parts_follow_the_head() {
             p.iter().map(|q| f64::from(q[1])).sum::<f64>() / p.len() as f64
         };
         let drop = |n: &str| mean_y(n, 0) - mean_y(n, stretch);
-        assert!(drop("lower teeth") > 0.005, "lower teeth drop {}", drop("lower teeth"));
-        assert!(drop("upper teeth").abs() < 0.002, "upper teeth drop {}", drop("upper teeth"));
+        assert!(
+            drop("lower teeth") > 0.005,
+            "lower teeth drop {}",
+            drop("lower teeth")
+        );
+        assert!(
+            drop("upper teeth").abs() < 0.002,
+            "upper teeth drop {}",
+            drop("upper teeth")
+        );
         assert!(drop("mouth interior") > 0.002);
         // Each eye sits between its corners, behind them, and is hm08's 3 cm sphere.
         let l = db.landmarks(i, 0);
@@ -205,10 +216,19 @@ fn the_default_parts_follow_the_head() {
                 [0, 1, 2].map(|k| acc[k] + f64::from(p[k]) / sclera.len() as f64)
             });
             let mid = [0, 1, 2].map(|k| 0.5 * (l[a][k] + l[b][k]));
-            assert!((c[0] - mid[0]).abs() < 0.006 && (c[1] - mid[1]).abs() < 0.008, "{side} eye at {c:?}, corners' mid {mid:?}");
+            assert!(
+                (c[0] - mid[0]).abs() < 0.006 && (c[1] - mid[1]).abs() < 0.008,
+                "{side} eye at {c:?}, corners' mid {mid:?}"
+            );
             assert!(c[2] < mid[2], "{side} eye centre is behind the lids");
-            let width = sclera.iter().map(|p| f64::from(p[0])).fold(f64::MIN, f64::max)
-                - sclera.iter().map(|p| f64::from(p[0])).fold(f64::MAX, f64::min);
+            let width = sclera
+                .iter()
+                .map(|p| f64::from(p[0]))
+                .fold(f64::MIN, f64::max)
+                - sclera
+                    .iter()
+                    .map(|p| f64::from(p[0]))
+                    .fold(f64::MAX, f64::min);
             assert!((0.025..0.036).contains(&width), "{side} eye {width} m wide");
         }
     }
