@@ -290,6 +290,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn blend_is_the_double_sum_of_additive_meshes() {
         let p = part();
         let (alpha, beta) = ([0.25, 0.75], [0.5, 0.3, 0.2]);

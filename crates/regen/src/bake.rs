@@ -896,9 +896,9 @@ mod tests {
         for (k, x) in (31..36).zip([185.0, 192.0, 200.0, 208.0, 215.0]) {
             lm[k] = [x, 235.0];
         }
-        for k in 48..60 {
+        for (k, l) in lm.iter_mut().enumerate().skip(48).take(12) {
             let a = 2.0 * PI * (k - 48) as f64 / 12.0;
-            lm[k] = [200.0 - 30.0 * a.cos(), 270.0 - 10.0 * a.sin()];
+            *l = [200.0 - 30.0 * a.cos(), 270.0 - 10.0 * a.sin()];
         }
         let tex = bake(&BakeInput {
             positions: &p,

@@ -419,17 +419,14 @@ fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>,
 
 /// The document and BIN chunk of [`build`] before [`finish`], the face node
 /// and the parts node (when there are parts).
-fn build_root(
-    prep: &Prepared,
-    mesh: &FaceMesh,
-) -> Result<
-    (
-        Bin,
-        json::Index<json::Node>,
-        Option<json::Index<json::Node>>,
-    ),
-    RegenError,
-> {
+type Built = (
+    Bin,
+    json::Index<json::Node>,
+    Option<json::Index<json::Node>>,
+);
+
+/// Builds [`Built`].
+fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.triangles.is_empty() {
@@ -549,12 +546,11 @@ fn build_root(
         ..Default::default()
     });
     let parts_node = parts_mesh(&mut bin, prep).map(|m| {
-        let child = bin.root.push(json::Node {
+        bin.root.push(json::Node {
             mesh: Some(m),
             name: Some("parts".to_owned()),
             ..Default::default()
-        });
-        child
+        })
     });
     if let Some(child) = parts_node {
         bin.root.nodes[node.value()].children = Some(vec![child]);

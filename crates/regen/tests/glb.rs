@@ -575,8 +575,8 @@ fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
     let r = fit.camera.rotation.matrix();
     let down: Vec<f64> = (0..3).map(|k| r[(k, 1)] * -0.01).collect();
     let want_shift = |e: usize| if e == 1 { 1.0 } else { 0.0 };
-    for e in 0..db.expression_count() {
-        let d = deltas[e][0];
+    for (e, de) in deltas.iter().enumerate() {
+        let d = de[0];
         let expect: Vec<f64> = down
             .iter()
             .map(|c| c * (want_shift(e) - fit.expression_weights[1]))

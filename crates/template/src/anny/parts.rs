@@ -398,10 +398,7 @@ pub fn boundary_loops(triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
         while next.get(&s).is_some_and(|v| !v.is_empty()) {
             let mut chain = vec![s];
             let mut at = s;
-            loop {
-                let Some(b) = next.get_mut(&at).and_then(Vec::pop) else {
-                    break;
-                };
+            while let Some(b) = next.get_mut(&at).and_then(Vec::pop) {
                 if b == s {
                     break;
                 }
