@@ -34,6 +34,15 @@
 //!
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices
 //! (into this primitive's POSITION).
+//!
+//! Extra parts of the model ([`crate::PartMesh`]: eyeballs, teeth, tongue,
+//! mouth interior, neck cap) are a second mesh `parts` on a child node
+//! `parts` of `face` (no transform of its own, so it turns with the head):
+//! one primitive per part, with its own POSITION/NORMAL, indices and a flat
+//! material per [`model::PartMaterial`] (skin parts take the photo's skin
+//! colour), and — when the face's targets are the template's expressions —
+//! the same written targets as the face (all-zero ones stored dense, as
+//! glTF needs every primitive of a mesh to have them) and the same weights.
 
 mod animation;
 

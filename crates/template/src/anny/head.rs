@@ -5,8 +5,8 @@
 //! cubes) and every one of its vertices carries at least [`HEAD_WEIGHT`] of
 //! the rig weights of the head bones ([`HEAD_BONES`]: head, jaw, eyes and the
 //! facial bones of the default rig). That is the skull, face and ears, cut
-//! under the jaw. The eyeballs are dropped: they are separate helper meshes the
-//! face units do not close the lids over, and kfm only needs the skin.
+//! under the jaw. The helper geometry is not part of the head: eyeballs,
+//! teeth and tongue become separate parts beside it ([`super::parts`]).
 //!
 //! Quads are split along their first diagonal (`a b c d` → `a b c`, `a c d`),
 //! which keeps the OBJ's counter-clockwise-from-outside winding. Vertices are
