@@ -154,29 +154,9 @@ print("KFM:" + json.dumps(out))
         path = dir.join("face.glb").display().to_string(),
         lv = report["landmark_vertices"],
     );
-    let out = Command::new("blender")
-        .args(["-b", "--factory-startup", "--python-expr", &script])
-        .output()
-        .expect("run blender");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    if stdout.contains("No module named 'numpy'") {
-        // Debian's blender package does not pull in its importer's numpy.
-        eprintln!(
-            "\n\n*** SKIP blender_imports_the_textured_glb_as_written: Blender's glTF importer \
-             needs numpy (apt install python3-numpy) — only the pure-Rust importer check ran ***\n"
-        );
+    let Some(got) = run_blender(&script, "blender_imports_the_textured_glb_as_written") else {
         return;
-    }
-    let line = stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("KFM:"))
-        .unwrap_or_else(|| {
-            panic!(
-                "blender printed no result:\n{stdout}\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            )
-        });
-    let got: Value = serde_json::from_str(line).expect("JSON from blender");
+    };
     // Exactly the vertices written: no split.
     assert_eq!(
         got["vertices"].as_u64(),
@@ -319,6 +299,35 @@ fn arkit_morph_targets_reproduce_the_fitted_face() {
     );
 }
 
+/// Runs `script` in headless Blender; returns the JSON it printed after
+/// `KFM:`, or `None` (after a loud skip naming `test`) when Blender's glTF
+/// importer lacks numpy.
+fn run_blender(script: &str, test: &str) -> Option<Value> {
+    let out = Command::new("blender")
+        .args(["-b", "--factory-startup", "--python-expr", script])
+        .output()
+        .expect("run blender");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if stdout.contains("No module named 'numpy'") {
+        // Debian's blender package does not pull in its importer's numpy.
+        eprintln!(
+            "\n\n*** SKIP {test}: Blender's glTF importer needs numpy \
+             (apt install python3-numpy) ***\n"
+        );
+        return None;
+    }
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("KFM:"))
+        .unwrap_or_else(|| {
+            panic!(
+                "blender printed no result:\n{stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    Some(serde_json::from_str(line).expect("JSON from blender"))
+}
+
 /// `kfm track`'s animated glb plays in Blender: imported by Blender's own
 /// glTF importer, the head object has one keyframe per frame, and at each
 /// keyframe its rotation (back in glTF axes) is the frame's reported
@@ -364,7 +373,8 @@ except ImportError:
 for o in list(bpy.data.objects):
     bpy.data.objects.remove(o)
 bpy.ops.import_scene.gltf(filepath={path:?})
-obj = [o for o in bpy.data.objects if o.type == 'MESH' and o.data.shape_keys][0]
+objs = [o for o in bpy.data.objects if o.type == 'MESH' and o.data.shape_keys]
+obj = next((o for o in objs if o.name == 'face'), objs[0])
 keys = obj.data.shape_keys
 rot = [c for c in obj.animation_data.action.fcurves if c.data_path == "rotation_quaternion"]
 times = [p.co[0] for p in rot[0].keyframe_points]
@@ -384,28 +394,9 @@ print("KFM:" + json.dumps({{"keyframes": len(times), "frames": frames}}))
 "#,
         path = dir.join("take.glb").display().to_string(),
     );
-    let out = Command::new("blender")
-        .args(["-b", "--factory-startup", "--python-expr", &script])
-        .output()
-        .expect("run blender");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    if stdout.contains("No module named 'numpy'") {
-        eprintln!(
-            "\n\n*** SKIP blender_plays_a_tracked_take: Blender's glTF importer needs numpy \
-             (apt install python3-numpy) ***\n"
-        );
+    let Some(got) = run_blender(&script, "blender_plays_a_tracked_take") else {
         return;
-    }
-    let line = stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("KFM:"))
-        .unwrap_or_else(|| {
-            panic!(
-                "blender printed no result:\n{stdout}\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            )
-        });
-    let got: Value = serde_json::from_str(line).expect("JSON from blender");
+    };
     assert_eq!(got["keyframes"].as_u64(), Some(frames as u64));
     let names: Vec<String> =
         serde_json::from_value(report[0]["expression_names"].clone()).expect("names");
