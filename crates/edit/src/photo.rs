@@ -45,7 +45,8 @@
 //! # Compositing
 //! The render replaces the photo with weight `m = mask · coverage`: `mask`
 //! is the union of the face outlines of the fit and the edit (the jaw, then
-//! the brows raised toward the forehead, as `regen::bake` outlines the face),
+//! the brows raised toward the forehead: `regen::mask::FeatheredPolygon::face`,
+//! which `regen::bake` uses too),
 //! 1 inside and ramping to 0 over 12 % of the inter-ocular distance at the
 //! edge, `coverage` the share of a pixel's samples on the mesh. Where `m = 0`
 //! the output pixel is the photo's, bit for bit.
@@ -53,6 +54,7 @@
 use crate::EditError;
 use image::{GrayImage, Luma, Rgb, RgbImage};
 use nalgebra::{Vector2, Vector3};
+use regen::mask::FeatheredPolygon;
 use regen::render::Coverage;
 use regen::{FaceMesh, Photo};
 use serde::Serialize;
@@ -66,8 +68,6 @@ const STRETCH: (f64, f64) = (1.8, 3.5);
 const FACING: (f64, f64) = (0.05, 0.25);
 /// The mask's feather, a fraction of the outer inter-ocular distance.
 const FEATHER_IOD: f64 = 0.12;
-/// Brows are raised by this fraction of the way from the nose base to them.
-const FOREHEAD: f64 = 0.4;
 
 /// The edited photo, its compositing mask, and what was filled.
 #[derive(Debug, Clone)]
@@ -113,72 +113,8 @@ pub struct PhotoStats {
     pub eye_pixels: usize,
 }
 
-/// A face outline with a feathered inside (see the module docs).
-#[derive(Debug, Clone)]
-pub(crate) struct Outline {
-    polygon: Vec<Vector2<f64>>,
-    feather: f64,
-}
-
 fn point(l: &[[f64; 2]], i: usize) -> Vector2<f64> {
     Vector2::new(l[i][0], l[i][1])
-}
-
-impl Outline {
-    /// The closed polygon `points` with a feather of `feather` pixels.
-    pub(crate) fn new(polygon: Vec<Vector2<f64>>, feather: f64) -> Self {
-        Self {
-            polygon,
-            feather: feather.max(1.0),
-        }
-    }
-
-    /// The face: jaw 0–16, then the brows 26…17 raised toward the forehead.
-    pub(crate) fn face(l: &[[f64; 2]; dlm::LANDMARK_COUNT], feather: f64) -> Self {
-        let brows = (17..27).map(|i| point(l, i)).sum::<Vector2<f64>>() / 10.0;
-        let up = (brows - point(l, 33)) * FOREHEAD;
-        let mut polygon: Vec<Vector2<f64>> = (0..17).map(|i| point(l, i)).collect();
-        polygon.extend((17..27).rev().map(|i| point(l, i) + up));
-        Self::new(polygon, feather)
-    }
-
-    /// Inside (even–odd) and the distance to the nearest edge.
-    fn inside_distance(&self, q: Vector2<f64>) -> (bool, f64) {
-        let n = self.polygon.len();
-        let mut inside = false;
-        let mut nearest = f64::INFINITY;
-        for k in 0..n {
-            let (a, b) = (self.polygon[k], self.polygon[(k + 1) % n]);
-            if (a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x) {
-                inside = !inside;
-            }
-            let ab = b - a;
-            let t = ((q - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-            nearest = nearest.min((a + ab * t - q).norm());
-        }
-        (inside, nearest)
-    }
-
-    /// 1 deep inside, 0 outside, a smooth ramp over the feather inward from the edge.
-    pub(crate) fn weight(&self, q: Vector2<f64>) -> f64 {
-        match self.inside_distance(q) {
-            (true, d) => smooth(d / self.feather),
-            (false, _) => 0.0,
-        }
-    }
-
-    /// The bounding box `[x_min, y_min, x_max, y_max]`.
-    fn bounds(&self) -> [f64; 4] {
-        self.polygon.iter().fold(
-            [
-                f64::INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NEG_INFINITY,
-            ],
-            |b, p| [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)],
-        )
-    }
 }
 
 /// `3t² − 2t³` on `[0, 1]`, clamped.
@@ -237,7 +173,7 @@ fn facing(mesh: &FaceMesh) -> Vec<f64> {
 
 /// The mouth: the inner lips' polygon and the colours of its interior.
 struct Mouth {
-    lips: Outline,
+    lips: FeatheredPolygon,
     centre: Vector2<f64>,
     /// Half the opening between the inner lips' midpoints (62, 66), pixels.
     half_open: f64,
@@ -258,7 +194,7 @@ impl Mouth {
         let tint = [0, 1, 2].map(|k| (skin[k] / skin[0].max(1.0)).clamp(0.0, 1.0).powi(3));
         let skin = [0, 1, 2].map(|k| skin[0] * tint[k]);
         Self {
-            lips: Outline::new(lips, 1.0),
+            lips: FeatheredPolygon::new(lips, 1.0),
             centre,
             half_open: ((lower - upper).norm() / 2.0).max(0.5),
             top: upper.y,
@@ -338,7 +274,10 @@ pub fn render_edit(
 
     let iod = (point(&le, 45) - point(&le, 36)).norm();
     let feather = FEATHER_IOD * iod;
-    let outlines = [Outline::face(&lo, feather), Outline::face(&le, feather)];
+    let outlines = [
+        FeatheredPolygon::face(&lo, feather),
+        FeatheredPolygon::face(&le, feather),
+    ];
     let [a, b] = [outlines[0].bounds(), outlines[1].bounds()];
     let x0 = a[0].min(b[0]).floor().max(0.0) as usize;
     let y0 = a[1].min(b[1]).floor().max(0.0) as usize;
@@ -591,7 +530,7 @@ mod tests {
             Vector2::new(100.0, 100.0),
             Vector2::new(0.0, 100.0),
         ];
-        let o = Outline::new(square, 10.0);
+        let o = FeatheredPolygon::new(square, 10.0);
         assert_eq!(o.weight(Vector2::new(-1.0, 50.0)), 0.0);
         assert_eq!(o.weight(Vector2::new(50.0, 50.0)), 1.0);
         let edge = o.weight(Vector2::new(5.0, 50.0));

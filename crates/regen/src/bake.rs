@@ -40,6 +40,7 @@
 //! (pull–push over a pyramid: every hole takes the average of the nearest
 //! seen colours, with no hard edge).
 
+use crate::mask::FeatheredPolygon;
 use crate::mesh::{ImageFromModel, project};
 use crate::raster::{DepthBuffer, rasterize};
 use crate::{FaceMesh, Photo, RegenError};
@@ -195,7 +196,7 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     let depth = DepthBuffer::render(gw, gh, &screen, input.layout.triangles());
     let scale = input.image_from_model[0][0].abs().max(f64::MIN_POSITIVE);
     let tolerance = (face_depth(input.positions) * 0.01).max(3.0 / (g * scale));
-    let mask = FaceMask::new(input.landmarks);
+    let mask = face_mask(input.landmarks);
     let skin = SkinModel::new(input.photo, input.landmarks);
     let features = Features::new(input.landmarks);
 
@@ -348,7 +349,7 @@ fn confidence(
     depth: &DepthBuffer,
     g: f64,
     tolerance: f64,
-    mask: &FaceMask,
+    mask: &FeatheredPolygon,
 ) -> f64 {
     if !(p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= pw - 0.5 && p[1] <= ph - 0.5) {
         return 0.0;
@@ -358,7 +359,7 @@ fn confidence(
     if face == 0.0 {
         return 0.0;
     }
-    let inside = mask.weight(p[0], p[1]);
+    let inside = mask.weight(Vector2::new(p[0], p[1]));
     if inside == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
         return 0.0;
     }
@@ -386,41 +387,15 @@ fn sample(photo: &RgbImage, x: f64, y: f64) -> [f64; 3] {
     })
 }
 
-/// The face region of the photo: the polygon of the jaw (0–16) and the brows
-/// (26 … 17) raised towards the forehead, feathered at its edge.
-#[derive(Debug, Clone)]
-struct FaceMask {
-    polygon: Vec<Vector2<f64>>,
-    feather: f64,
+/// The face region of the photo ([`FeatheredPolygon::face`]), feathered
+/// over [`FACE_FEATHER`] of the outer inter-ocular distance.
+fn face_mask(landmarks: &[[f64; 2]; LANDMARK_COUNT]) -> FeatheredPolygon {
+    let iod = (Vector2::from(landmarks[45]) - Vector2::from(landmarks[36])).norm();
+    FeatheredPolygon::face(landmarks, iod * FACE_FEATHER)
 }
 
-impl FaceMask {
-    /// Brows are raised by this fraction of the distance from the brows to the
-    /// nose's base: the forehead, up to where hair usually starts.
-    const FOREHEAD: f64 = 0.4;
-    /// The feather is this fraction of the outer inter-ocular distance.
-    const FEATHER: f64 = 0.08;
-
-    fn new(landmarks: &[[f64; 2]; LANDMARK_COUNT]) -> Self {
-        let p = |i: usize| Vector2::new(landmarks[i][0], landmarks[i][1]);
-        let brows = (17..27).map(p).sum::<Vector2<f64>>() / 10.0;
-        let up = (brows - p(33)) * Self::FOREHEAD;
-        let mut polygon: Vec<Vector2<f64>> = (0..17).map(p).collect();
-        polygon.extend((17..27).rev().map(|i| p(i) + up));
-        let feather = ((p(45) - p(36)).norm() * Self::FEATHER).max(1.0);
-        Self { polygon, feather }
-    }
-
-    /// 1 well inside, 0 outside, a smooth ramp over `feather` pixels inward from the edge.
-    fn weight(&self, x: f64, y: f64) -> f64 {
-        let (inside, nearest) = polygon_distance(&self.polygon, Vector2::new(x, y));
-        if inside {
-            smooth((nearest / self.feather).min(1.0))
-        } else {
-            0.0
-        }
-    }
-}
+/// The face mask's feather, a fraction of the outer inter-ocular distance.
+const FACE_FEATHER: f64 = 0.08;
 
 /// The skin colour of a photo: a robust (median, MAD) model in Y′CbCr of
 /// the pixels in small discs on the cheeks (those not turned away), the
@@ -584,7 +559,7 @@ impl Features {
         let q = Vector2::new(x, y);
         let mut best: f64 = 0.0;
         for poly in &self.polygons {
-            let (inside, nearest) = polygon_distance(poly, q);
+            let (inside, nearest) = crate::mask::polygon_distance(poly, q);
             let w = if inside {
                 1.0
             } else {
@@ -594,23 +569,6 @@ impl Features {
         }
         best
     }
-}
-
-/// Whether `q` is inside `polygon` (even–odd), and its distance to the outline.
-fn polygon_distance(polygon: &[Vector2<f64>], q: Vector2<f64>) -> (bool, f64) {
-    let n = polygon.len();
-    let mut inside = false;
-    let mut nearest = f64::INFINITY;
-    for k in 0..n {
-        let (a, b) = (polygon[k], polygon[(k + 1) % n]);
-        if (a.y > q.y) != (b.y > q.y) && q.x < a.x + (q.y - a.y) / (b.y - a.y) * (b.x - a.x) {
-            inside = !inside;
-        }
-        let ab = b - a;
-        let t = ((q - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-        nearest = nearest.min((a + ab * t - q).norm());
-    }
-    (inside, nearest)
 }
 
 /// Fills every texel from the weighted colours around it (pull–push): a

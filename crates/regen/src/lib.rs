@@ -18,6 +18,7 @@ mod error;
 mod font;
 mod format;
 pub mod glb;
+pub mod mask;
 pub mod mesh;
 pub mod obj;
 pub mod photo;
