@@ -454,16 +454,14 @@ impl Stream {
             .zip(&live.initial)
             .map(|(c, i)| c.value().unwrap_or(*i))
             .collect();
-        let like = live.like.clone();
-        let raw = fit.as_ref();
         tracker.assemble(
             &live.identity,
             &live.reference,
             k,
             frame,
             status,
-            &like,
-            raw,
+            &live.like,
+            fit.as_ref(),
             &values,
         )
     }
