@@ -2,7 +2,11 @@
 //! benchmark: N test faces (both jaw variants) and a separate set of frontal
 //! calibration faces for each method's frame offset (`holdout::run`).
 //!
-//! `cargo run --release -p kfm-holdout --example baseline -- [faces] [calibration faces] [--methods a,b] [--json OUT.json]`
+//! `cargo run --release -p kfm-holdout --example baseline -- [faces] [calibration faces] [--methods a,b] [--noise IOD] [--json OUT.json]`
+//!
+//! `--noise` replaces the landmark noise (share of the outer inter-ocular
+//! distance, default 0.015): `--noise 0` separates what noise costs from what
+//! one view of 68 points cannot tell.
 //! (needs the default template and the anny wheel: `KFM_CACHE_DIR`, `KFM_ANNY_WHEEL`).
 use holdout::{Generator, HoldoutConfig, Table};
 use std::sync::Arc;
@@ -15,7 +19,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .position(|a| a == "--json")
         .and_then(|i| args.get(i + 1))
         .cloned();
-    let numbers: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let noise: Option<f64> = args
+        .iter()
+        .position(|a| a == "--noise")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.parse())
+        .transpose()?;
+    let numbers: Vec<usize> = args
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i == 0 || args[i - 1] != "--noise")
+        .filter_map(|(_, a)| a.parse().ok())
+        .collect();
     let methods: Vec<String> = args
         .iter()
         .position(|a| a == "--methods")
@@ -31,7 +46,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cache_dir: opts.cache_dir.clone(),
         wheel: std::env::var_os("KFM_ANNY_WHEEL").map(Into::into),
     };
-    let config = HoldoutConfig::default();
+    let mut config = HoldoutConfig::default();
+    if let Some(noise) = noise {
+        config.noise_iod = noise;
+    }
     let g = Generator::load(&anny, config.clone(), &NoProgress)?;
     let t = std::time::Instant::now();
     let faces = g.faces(n)?;
