@@ -8,7 +8,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 out=$1; shift
 work=$(mktemp -d "$here/.work.XXXXXX")
 trap 'kill "$server" 2>/dev/null || true; rm -rf "$work"' EXIT
-query="yaws=0,45,90&cell=${CELL:-320}"
+query="yaws=${YAWS:-0,45,90}&pitch=${PITCH:-0}&cell=${CELL:-320}"
 n=0
 for glb in "$@"; do
   cp "$glb" "$work/$n.glb"

@@ -200,9 +200,12 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     let skin = SkinModel::new(input.photo, input.landmarks);
     let features = Features::new(input.landmarks);
 
-    // Photo colour and confidence per texel.
+    // Photo colour, confidence, facing and skin weight per texel.
     let mut colour = vec![[0.0f64; 3]; tw * th];
     let mut weight = vec![0.0f64; tw * th];
+    let mut facing_of = vec![0.0f64; tw * th];
+    let mut skin_weight = vec![0.0f64; tw * th];
+    let mut shown = vec![false; tw * th];
     for t in input.layout.triangles() {
         let uv = t.map(|i| input.layout.uvs()[i as usize]);
         // Texture space, texel centres at (i + ½, j + ½); copies past u = 1 wrap.
@@ -223,29 +226,55 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
                 let facing = w[0] * f64::from(normals[t[0] as usize][2])
                     + w[1] * f64::from(normals[t[1] as usize][2])
                     + w[2] * f64::from(normals[t[2] as usize][2]);
-                let mut c = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let [visible, inside] = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let mut c = visible * inside;
                 let k = y * tw + x;
+                shown[k] |= visible > 0.5;
                 if c > weight[k] {
                     let rgb = sample(input.photo, p[0], p[1]);
-                    let test = 1.0 - features.weight(p[0], p[1]);
+                    let test = 1.0 - features.weight(p[0], p[1], skin.brighter(rgb));
                     c *= 1.0 - test * (1.0 - skin.likelihood(rgb));
                     if c > weight[k] {
                         weight[k] = c;
                         colour[k] = rgb;
+                        facing_of[k] = facing;
+                        skin_weight[k] = c * test;
                     }
                 }
             });
         }
     }
 
-    // Mirror, then the smooth fill, for what the photo did not show.
-    let fill = pull_push(&colour, &weight, tw, th);
+    // Texels near the edge of what was taken fade out over EDGE_RAMP texels,
+    // so that photo and fill meet without a step. The edges are where the
+    // photo shows the surface but the mask or the skin test refuse it; what
+    // the photo does not show (turned away, hidden: the eye sockets, the
+    // inside of the lips) already fades with its facing.
+    let unseen: Vec<bool> = shown
+        .iter()
+        .zip(&weight)
+        .map(|(&s, &w)| s && w < 0.5)
+        .collect();
+    let near = edge_distance(&unseen, tw, th);
+    for (k, w) in weight.iter_mut().enumerate() {
+        let ramp = smooth((near[k] / EDGE_RAMP).min(1.0));
+        *w *= ramp;
+        skin_weight[k] *= ramp;
+    }
+    // The fill is made of skin only: the colours of eyes, brows and lips
+    // (which the skin test passes as features) would darken the skull.
+    let fill = pull_push(&colour, &skin_weight, tw, th);
     let mut out = RgbImage::new(BAKE_WIDTH, BAKE_HEIGHT);
     for y in 0..th {
         for x in 0..tw {
             let k = y * tw + x;
             let m = y * tw + (tw - 1 - x);
-            let (w, wm) = (weight[k], weight[m] * (1.0 - weight[k]));
+            // A texel seen more obliquely than its mirror gives way to it.
+            let lead = facing_of[m] - facing_of[k] - MIRROR_FACING[0];
+            let turned =
+                1.0 - smooth((lead / (MIRROR_FACING[1] - MIRROR_FACING[0])).clamp(0.0, 1.0));
+            let own = weight[k] * (1.0 - weight[m] * (1.0 - turned));
+            let (w, wm) = (own, weight[m] * (1.0 - own));
             let rest = 1.0 - w - wm;
             let c: [f64; 3] =
                 [0, 1, 2].map(|a| w * colour[k][a] + wm * colour[m][a] + rest * fill[k][a]);
@@ -257,6 +286,57 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
         }
     }
     out
+}
+
+/// Seen texels fade in over this many texels from the edge of the seen
+/// region (about 4 % of the face's width in the texture).
+const EDGE_RAMP: f64 = 24.0;
+
+/// A texel gives way to its mirror when the mirror faces the camera more:
+/// from when the mirror's posed normal z is larger by the first value, fully
+/// from the second (small differences keep the texel's own colour: a face is
+/// not so symmetric that its mirror image could stand in for it).
+const MIRROR_FACING: [f64; 2] = [0.05, 0.25];
+
+/// Per texel of a `w × h` grid, its distance in texels to the nearest
+/// `unseen` texel (two-pass chamfer, steps 1 and √2; beyond the border
+/// nothing is unseen).
+fn edge_distance(unseen: &[bool], w: usize, h: usize) -> Vec<f64> {
+    const DIAGONAL: f64 = std::f64::consts::SQRT_2;
+    let mut d: Vec<f64> = unseen
+        .iter()
+        .map(|&u| if u { 0.0 } else { f64::INFINITY })
+        .collect();
+    let at = |d: &[f64], x: isize, y: isize| {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            f64::INFINITY
+        } else {
+            d[y as usize * w + x as usize]
+        }
+    };
+    for y in 0..h as isize {
+        for x in 0..w as isize {
+            let k = y as usize * w + x as usize;
+            let v = d[k]
+                .min(at(&d, x - 1, y) + 1.0)
+                .min(at(&d, x, y - 1) + 1.0)
+                .min(at(&d, x - 1, y - 1) + DIAGONAL)
+                .min(at(&d, x + 1, y - 1) + DIAGONAL);
+            d[k] = v;
+        }
+    }
+    for y in (0..h as isize).rev() {
+        for x in (0..w as isize).rev() {
+            let k = y as usize * w + x as usize;
+            let v = d[k]
+                .min(at(&d, x + 1, y) + 1.0)
+                .min(at(&d, x, y + 1) + 1.0)
+                .min(at(&d, x + 1, y + 1) + DIAGONAL)
+                .min(at(&d, x - 1, y + 1) + DIAGONAL);
+            d[k] = v;
+        }
+    }
+    d
 }
 
 /// A mesh's photo baked into its cylindrical layout: what the glb and OBJ
@@ -338,8 +418,10 @@ fn face_depth(positions: &[[f32; 3]]) -> f64 {
     (hi - lo).max(0.0)
 }
 
-/// The confidence with which photo point `p` (pixel x, y and depth) shows the
-/// surface point facing the camera by `facing` (posed normal z).
+/// How well photo point `p` (pixel x, y and depth) shows the surface point
+/// facing the camera by `facing` (posed normal z): its visibility (inside
+/// the photo, not hidden, facing the camera) and how far inside the face
+/// mask it is. The confidence is their product.
 #[allow(clippy::too_many_arguments)]
 fn confidence(
     p: [f64; 3],
@@ -350,20 +432,16 @@ fn confidence(
     g: f64,
     tolerance: f64,
     mask: &FeatheredPolygon,
-) -> f64 {
+) -> [f64; 2] {
     if !(p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= pw - 0.5 && p[1] <= ph - 0.5) {
-        return 0.0;
+        return [0.0; 2];
     }
     let min = crate::photo::MIN_FACING;
     let face = ((facing - min) / (2.0 * min)).clamp(0.0, 1.0);
-    if face == 0.0 {
-        return 0.0;
+    if face == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
+        return [0.0; 2];
     }
-    let inside = mask.weight(Vector2::new(p[0], p[1]));
-    if inside == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
-        return 0.0;
-    }
-    smooth(face) * inside
+    [smooth(face), mask.weight(Vector2::new(p[0], p[1]))]
 }
 
 /// Smoothstep on [0, 1].
@@ -490,6 +568,12 @@ impl SkinModel {
         1.0 - smooth(((d - Self::NEAR) / (Self::FAR - Self::NEAR)).clamp(0.0, 1.0))
     }
 
+    /// Whether an sRGB colour is brighter (Y′) than the skin's centre.
+    #[must_use]
+    pub fn brighter(&self, rgb: [f64; 3]) -> bool {
+        ycbcr(rgb)[0] > self.centre[0]
+    }
+
     /// The model's centre as an sRGB colour.
     #[must_use]
     pub fn rgb(&self) -> [u8; 3] {
@@ -525,9 +609,16 @@ fn median(v: &mut [f64]) -> f64 {
 /// The face's features in the photo — each eye with its brow, the nose, the
 /// mouth — where colours that are not skin's belong to the face: 1 inside
 /// (and within a margin around them), falling to 0 over the margin.
+///
+/// Brows, lids, nostrils and lips are darker than skin; only the eyes'
+/// whites and the teeth are brighter, and they lie inside the eye contours
+/// and the inner lip contour. A colour brighter than the skin is a feature
+/// only there (near a brow it is background or an occluder: a camera, the
+/// sky).
 #[derive(Debug, Clone)]
 struct Features {
     polygons: Vec<Vec<Vector2<f64>>>,
+    bright: Vec<Vec<Vector2<f64>>>,
     margin: f64,
 }
 
@@ -551,14 +642,21 @@ impl Features {
                 ring(&[27, 35, 34, 33, 32, 31]),
                 ring(&[48, 49, 50, 51, 52, 53, 54, 55, 56, 57, 58, 59]),
             ],
+            bright: vec![
+                ring(&[36, 37, 38, 39, 40, 41]),
+                ring(&[42, 43, 44, 45, 46, 47]),
+                ring(&[60, 61, 62, 63, 64, 65, 66, 67]),
+            ],
             margin: ((p(45) - p(36)).norm() * Self::MARGIN).max(1.0),
         }
     }
 
-    fn weight(&self, x: f64, y: f64) -> f64 {
+    /// How much photo point `(x, y)` belongs to a feature, for a colour
+    /// darker than skin or, with `bright`, brighter.
+    fn weight(&self, x: f64, y: f64, bright: bool) -> f64 {
         let q = Vector2::new(x, y);
         let mut best: f64 = 0.0;
-        for poly in &self.polygons {
+        for poly in if bright { &self.bright } else { &self.polygons } {
             let (inside, nearest) = crate::mask::polygon_distance(poly, q);
             let w = if inside {
                 1.0
