@@ -891,28 +891,9 @@ mod tests {
         assert!(back[0] > 150, "back {back:?}");
     }
 
-    /// A skin-coloured face with a dark "fringe" blob on the forehead and a
-    /// blue "occluder" blob on a cheek, both inside the face outline: neither
-    /// reaches the texture; the eyes' dark pixels (features) do.
-    #[test]
-    fn non_skin_blobs_inside_the_outline_do_not_reach_the_texture() {
-        let (p, t) = sphere(32, 64);
-        let layout = UvLayout::cylindrical(&p, &t);
-        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
-        let skin = Rgb([210, 160, 130]);
-        let mut photo = RgbImage::from_pixel(400, 400, skin);
-        let blob = |photo: &mut RgbImage, cx: f64, cy: f64, r: f64, c: Rgb<u8>| {
-            for y in 0..400 {
-                for x in 0..400 {
-                    if (x as f64 - cx).hypot(y as f64 - cy) < r {
-                        photo.put_pixel(x, y, c);
-                    }
-                }
-            }
-        };
-        blob(&mut photo, 200.0, 128.0, 14.0, Rgb([70, 45, 20])); // fringe on the forehead
-        blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
-        blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
+    /// 68 landmarks of a face on the unit sphere seen frontally at 200 px per
+    /// unit, centred at pixel (200, 200): jaw arc, brows, eyes, nose, mouth.
+    fn face_landmarks() -> [[f64; 2]; LANDMARK_COUNT] {
         let mut lm = [[200.0, 200.0]; LANDMARK_COUNT];
         for (k, l) in lm.iter_mut().enumerate().take(17) {
             let a = PI * (k as f64 / 16.0);
@@ -956,6 +937,32 @@ mod tests {
             let a = 2.0 * PI * (k - 48) as f64 / 12.0;
             *l = [200.0 - 30.0 * a.cos(), 270.0 - 10.0 * a.sin()];
         }
+        lm
+    }
+
+    /// A skin-coloured face with a dark "fringe" blob on the forehead and a
+    /// blue "occluder" blob on a cheek, both inside the face outline: neither
+    /// reaches the texture; the eyes' dark pixels (features) do.
+    #[test]
+    fn non_skin_blobs_inside_the_outline_do_not_reach_the_texture() {
+        let (p, t) = sphere(32, 64);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let skin = Rgb([210, 160, 130]);
+        let mut photo = RgbImage::from_pixel(400, 400, skin);
+        let blob = |photo: &mut RgbImage, cx: f64, cy: f64, r: f64, c: Rgb<u8>| {
+            for y in 0..400 {
+                for x in 0..400 {
+                    if (x as f64 - cx).hypot(y as f64 - cy) < r {
+                        photo.put_pixel(x, y, c);
+                    }
+                }
+            }
+        };
+        blob(&mut photo, 200.0, 128.0, 14.0, Rgb([70, 45, 20])); // fringe on the forehead
+        blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
+        blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
+        let lm = face_landmarks();
         let tex = bake(&BakeInput {
             positions: &p,
             normals: &p,
@@ -980,6 +987,119 @@ mod tests {
         assert!(model.likelihood([210.0, 160.0, 130.0]) > 0.99);
         assert!(model.likelihood([70.0, 45.0, 20.0]) < 0.01);
         assert_eq!(model.rgb().map(i32::from).map(|c| c / 4), [52, 40, 32]);
+    }
+
+    /// A sphere turned 40° to the side, its photo a skin-coloured face whose
+    /// far half (head-frame x > 0) shows an occluder that passes the skin
+    /// test (a lighter grey, as a camera held to the face): the far side's
+    /// texels that face the camera much less than their mirror take the
+    /// near side's colour.
+    #[test]
+    fn a_turned_face_takes_its_far_side_from_the_mirror() {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let yaw = 40f64.to_radians();
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let turn = |q: &[f32; 3]| {
+            let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+            [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
+        };
+        let posed: Vec<[f32; 3]> = p.iter().map(turn).collect();
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let (near, far) = ([200.0, 150.0, 125.0], [214.0, 164.0, 139.0]);
+        let photo = RgbImage::from_fn(400, 400, |x, y| {
+            let (px, py) = (
+                (f64::from(x) - 200.0) / 200.0,
+                (200.0 - f64::from(y)) / 200.0,
+            );
+            let zz = 1.0 - px * px - py * py;
+            if zz <= 0.0 {
+                return Rgb([0, 0, 255]);
+            }
+            // The head-frame x of the visible surface point.
+            let x_head = px * c - zz.sqrt() * s;
+            Rgb(if x_head > 0.0 { far } else { near }.map(|v: f64| v as u8))
+        });
+        // The outline reaches over the occluder (as a detector's jaw does).
+        let mut lm = face_landmarks();
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
+        }
+        let tex = bake(&BakeInput {
+            positions: &posed,
+            normals: &posed,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // Far-side texels u ∈ [0.545, 0.6] (the mirror faces the camera by
+        // more than MIRROR_FACING[1] more; beyond 0.6 they are not seen).
+        let mut checked = 0;
+        for y in (BAKE_HEIGHT * 42 / 100)..(BAKE_HEIGHT * 58 / 100) {
+            for x in (BAKE_WIDTH * 545 / 1000)..(BAKE_WIDTH * 600 / 1000) {
+                let px = tex.get_pixel(x, y).0;
+                for (a, b) in px.iter().zip(near) {
+                    assert!(
+                        (f64::from(*a) - b).abs() <= 4.0,
+                        "texel ({x}, {y}) {px:?} is not the near side's {near:?}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 500);
+    }
+
+    /// A face whose forehead is lit brighter towards the hairline, with dark
+    /// eyes and hair above the hairline (inside the face outline): the
+    /// texture runs from the photo into the fill above the forehead without
+    /// a step, and the fill is not darkened by the eyes and the hair.
+    #[test]
+    fn photo_and_fill_meet_without_a_step_above_the_forehead() {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let lm = face_landmarks();
+        let photo = RgbImage::from_fn(400, 400, |x, y| {
+            let (fx, fy) = (f64::from(x), f64::from(y));
+            let eye = [160.0, 240.0]
+                .iter()
+                .any(|&ex| (fx - ex).hypot(fy - 180.0) < 14.0);
+            if eye {
+                Rgb([15, 12, 10])
+            } else if fy < 132.0 {
+                Rgb([60, 40, 25]) // hair
+            } else {
+                // Skin, brighter upwards by 0.25 levels a pixel.
+                let lift = (250.0 - fy).max(0.0) * 0.25;
+                Rgb([195.0 + lift, 150.0 + lift, 125.0 + lift].map(|v| v.min(255.0) as u8))
+            }
+        });
+        let tex = bake(&BakeInput {
+            positions: &p,
+            normals: &p,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // Up the middle column, from the nose to the top of the head.
+        let x = BAKE_WIDTH / 2;
+        let mut worst = 0;
+        for y in 1..BAKE_HEIGHT / 2 {
+            let (a, b) = (tex.get_pixel(x, y - 1).0, tex.get_pixel(x, y).0);
+            for (u, v) in a.iter().zip(b) {
+                worst = worst.max(u.abs_diff(v));
+            }
+            // Nothing of the hair's or the eyes' darkness.
+            assert!(b[0] > 180, "texel ({x}, {y}) {b:?}");
+        }
+        assert!(
+            worst <= 3,
+            "a step of {worst} levels between neighbouring texels"
+        );
     }
 
     #[test]
