@@ -349,8 +349,11 @@ pub struct BakedTexture {
     pub image: RgbImage,
     /// The texture as PNG.
     pub png: Vec<u8>,
-    /// The photo's skin colour (the centre of its [`SkinModel`]), sRGB: what
-    /// skin parts such as the neck cap are painted with.
+    /// What skin parts such as the neck cap are painted with (sRGB): the
+    /// texture's mean colour where they meet the face (their vertices that
+    /// repeat face vertices: the neck cap's rim), so that no edge shows
+    /// there; the photo's skin colour (the centre of its [`SkinModel`]) for
+    /// a mesh without such parts.
     pub skin: [u8; 3],
 }
 
@@ -392,7 +395,8 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
         landmarks: &landmarks,
         photo: photo.image(),
     });
-    let skin = SkinModel::new(photo.image(), &landmarks).rgb();
+    let skin = seam_colour(mesh, &layout, &image)
+        .unwrap_or_else(|| SkinModel::new(photo.image(), &landmarks).rgb());
     let mut png = Vec::new();
     image
         .write_to(&mut std::io::Cursor::new(&mut png), ImageFormat::Png)
@@ -406,6 +410,37 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
         png,
         skin,
     })
+}
+
+/// The mean texture colour at the face vertices that skin parts repeat
+/// (within 1 µm); `None` when no skin part touches the face.
+fn seam_colour(mesh: &FaceMesh, layout: &UvLayout, texture: &RgbImage) -> Option<[u8; 3]> {
+    let face = mesh.positions();
+    let (tw, th) = (texture.width(), texture.height());
+    let mut sum = [0.0f64; 3];
+    let mut n = 0usize;
+    for part in mesh.parts() {
+        if part.material() != model::PartMaterial::Skin {
+            continue;
+        }
+        for q in part.positions() {
+            let q = Vector3::from(*q);
+            let Some(i) = face
+                .iter()
+                .position(|p| (Vector3::from(*p) - q).norm_squared() < 1e-12)
+            else {
+                continue;
+            };
+            let [u, v] = layout.uvs()[i];
+            let x = ((f64::from(u).rem_euclid(1.0) * f64::from(tw)) as u32).min(tw - 1);
+            let y = ((f64::from(v) * f64::from(th)) as u32).min(th - 1);
+            for (s, c) in sum.iter_mut().zip(texture.get_pixel(x, y).0) {
+                *s += f64::from(c);
+            }
+            n += 1;
+        }
+    }
+    (n > 0).then(|| sum.map(|s| (s / n as f64).round().clamp(0.0, 255.0) as u8))
 }
 
 /// Depth of the mesh along the camera axis (z extent), for the z-buffer tolerance.
