@@ -33,12 +33,25 @@
 //!   (where the colours are not skin's but belong to the face), a texel whose
 //!   photo colour is far from the skin colour of the cheeks, nose and chin
 //!   (hair over the forehead, an occluder, background inside the outline)
-//!   loses its confidence, so the fill replaces it.
+//!   loses its confidence, so the fill replaces it. Features are darker than
+//!   skin but for the eyes' whites: a colour brighter than the skin is exempt
+//!   only inside the eye contours (near a brow or the lips it is the sky, a
+//!   camera held to the face, or teeth, which are a part of their own).
+//!
+//! Where the photo shows the surface but the mask or the skin test refuse
+//! it, the confidence of the texels around fades in over [`EDGE_RAMP`]
+//! texels (a chamfer distance in the texture), so the photo runs into the
+//! fill without a step.
 //!
 //! The rest of each texel's colour comes from its mirror texel (`1 − u`) as
-//! far as that one was seen, then from a smooth fill of the seen texels
+//! far as that one was seen, then from a smooth fill of the seen skin
 //! (pull–push over a pyramid: every hole takes the average of the nearest
-//! seen colours, with no hard edge).
+//! seen colours, with no hard edge; the features' texels are left out, so
+//! dark eyes, brows and lips do not darken the skull). A texel seen much more
+//! obliquely than its mirror also gives way to it ([`MIRROR_FACING`]): on a
+//! turned face the far cheek, which the photo shows edge-on or not at all
+//! (an occluder, background between the nose and the outline), takes the
+//! near cheek.
 
 use crate::mask::FeatheredPolygon;
 use crate::mesh::{ImageFromModel, project};
@@ -288,15 +301,16 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     out
 }
 
-/// Seen texels fade in over this many texels from the edge of the seen
-/// region (about 4 % of the face's width in the texture).
-const EDGE_RAMP: f64 = 24.0;
+/// Taken texels fade in over this many texels from the edge of what the
+/// mask and the skin test refused (about 7 % of the face's width in the
+/// texture).
+pub const EDGE_RAMP: f64 = 24.0;
 
 /// A texel gives way to its mirror when the mirror faces the camera more:
 /// from when the mirror's posed normal z is larger by the first value, fully
 /// from the second (small differences keep the texel's own colour: a face is
 /// not so symmetric that its mirror image could stand in for it).
-const MIRROR_FACING: [f64; 2] = [0.05, 0.25];
+pub const MIRROR_FACING: [f64; 2] = [0.05, 0.25];
 
 /// Per texel of a `w × h` grid, its distance in texels to the nearest
 /// `unseen` texel (two-pass chamfer, steps 1 and √2; beyond the border
@@ -646,10 +660,10 @@ fn median(v: &mut [f64]) -> f64 {
 /// (and within a margin around them), falling to 0 over the margin.
 ///
 /// Brows, lids, nostrils and lips are darker than skin; only the eyes'
-/// whites and the teeth are brighter, and they lie inside the eye contours
-/// and the inner lip contour. A colour brighter than the skin is a feature
-/// only there (near a brow it is background or an occluder: a camera, the
-/// sky).
+/// whites are brighter, and they lie inside the eye contours. A colour
+/// brighter than the skin is a feature only there: near a brow or the mouth
+/// it is background or an occluder (a camera, the sky) — or teeth, which
+/// are a part of their own and no colour for the lips.
 #[derive(Debug, Clone)]
 struct Features {
     polygons: Vec<Vec<Vector2<f64>>>,
@@ -680,7 +694,6 @@ impl Features {
             bright: vec![
                 ring(&[36, 37, 38, 39, 40, 41]),
                 ring(&[42, 43, 44, 45, 46, 47]),
-                ring(&[60, 61, 62, 63, 64, 65, 66, 67]),
             ],
             margin: ((p(45) - p(36)).norm() * Self::MARGIN).max(1.0),
         }
