@@ -550,7 +550,7 @@ impl SkinModel {
     pub const MIN_SIGMA: [f64; 3] = [10.0, 4.0, 4.0];
     /// Caps of the spreads: samples that mix skin with an occluder or
     /// background must not widen the model to accept both.
-    pub const MAX_SIGMA: [f64; 3] = [25.0, 10.0, 10.0];
+    pub const MAX_SIGMA: [f64; 3] = [18.0, 10.0, 10.0];
     /// Radius of the sampling discs, in outer inter-ocular distances.
     const DISC: f64 = 0.12;
     /// A cheek narrower than this fraction of the other is not sampled.
