@@ -33,12 +33,25 @@
 //!   (where the colours are not skin's but belong to the face), a texel whose
 //!   photo colour is far from the skin colour of the cheeks, nose and chin
 //!   (hair over the forehead, an occluder, background inside the outline)
-//!   loses its confidence, so the fill replaces it.
+//!   loses its confidence, so the fill replaces it. Features are darker than
+//!   skin but for the eyes' whites: a colour brighter than the skin is exempt
+//!   only inside the eye contours (near a brow or the lips it is the sky, a
+//!   camera held to the face, or teeth, which are a part of their own).
+//!
+//! Where the photo shows the surface but the mask or the skin test refuse
+//! it, the confidence of the texels around fades in over [`EDGE_RAMP`]
+//! texels (a chamfer distance in the texture), so the photo runs into the
+//! fill without a step.
 //!
 //! The rest of each texel's colour comes from its mirror texel (`1 − u`) as
-//! far as that one was seen, then from a smooth fill of the seen texels
+//! far as that one was seen, then from a smooth fill of the seen skin
 //! (pull–push over a pyramid: every hole takes the average of the nearest
-//! seen colours, with no hard edge).
+//! seen colours, with no hard edge; the features' texels are left out, so
+//! dark eyes, brows and lips do not darken the skull). A texel seen much more
+//! obliquely than its mirror also gives way to it ([`MIRROR_FACING`]): on a
+//! turned face the far cheek, which the photo shows edge-on or not at all
+//! (an occluder, background between the nose and the outline), takes the
+//! near cheek.
 
 use crate::mask::FeatheredPolygon;
 use crate::mesh::{ImageFromModel, project};
@@ -200,9 +213,12 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     let skin = SkinModel::new(input.photo, input.landmarks);
     let features = Features::new(input.landmarks);
 
-    // Photo colour and confidence per texel.
+    // Photo colour, confidence, facing and skin weight per texel.
     let mut colour = vec![[0.0f64; 3]; tw * th];
     let mut weight = vec![0.0f64; tw * th];
+    let mut facing_of = vec![0.0f64; tw * th];
+    let mut skin_weight = vec![0.0f64; tw * th];
+    let mut shown = vec![false; tw * th];
     for t in input.layout.triangles() {
         let uv = t.map(|i| input.layout.uvs()[i as usize]);
         // Texture space, texel centres at (i + ½, j + ½); copies past u = 1 wrap.
@@ -223,29 +239,55 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
                 let facing = w[0] * f64::from(normals[t[0] as usize][2])
                     + w[1] * f64::from(normals[t[1] as usize][2])
                     + w[2] * f64::from(normals[t[2] as usize][2]);
-                let mut c = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let [visible, inside] = confidence(p, facing, pw, ph, &depth, g, tolerance, &mask);
+                let mut c = visible * inside;
                 let k = y * tw + x;
+                shown[k] |= visible > 0.5;
                 if c > weight[k] {
                     let rgb = sample(input.photo, p[0], p[1]);
-                    let test = 1.0 - features.weight(p[0], p[1]);
+                    let test = 1.0 - features.weight(p[0], p[1], skin.brighter(rgb));
                     c *= 1.0 - test * (1.0 - skin.likelihood(rgb));
                     if c > weight[k] {
                         weight[k] = c;
                         colour[k] = rgb;
+                        facing_of[k] = facing;
+                        skin_weight[k] = c * test;
                     }
                 }
             });
         }
     }
 
-    // Mirror, then the smooth fill, for what the photo did not show.
-    let fill = pull_push(&colour, &weight, tw, th);
+    // Texels near the edge of what was taken fade out over EDGE_RAMP texels,
+    // so that photo and fill meet without a step. The edges are where the
+    // photo shows the surface but the mask or the skin test refuse it; what
+    // the photo does not show (turned away, hidden: the eye sockets, the
+    // inside of the lips) already fades with its facing.
+    let unseen: Vec<bool> = shown
+        .iter()
+        .zip(&weight)
+        .map(|(&s, &w)| s && w < 0.5)
+        .collect();
+    let near = edge_distance(&unseen, tw, th);
+    for (k, w) in weight.iter_mut().enumerate() {
+        let ramp = smooth((near[k] / EDGE_RAMP).min(1.0));
+        *w *= ramp;
+        skin_weight[k] *= ramp;
+    }
+    // The fill is made of skin only: the colours of eyes, brows and lips
+    // (which the skin test passes as features) would darken the skull.
+    let fill = pull_push(&colour, &skin_weight, tw, th);
     let mut out = RgbImage::new(BAKE_WIDTH, BAKE_HEIGHT);
     for y in 0..th {
         for x in 0..tw {
             let k = y * tw + x;
             let m = y * tw + (tw - 1 - x);
-            let (w, wm) = (weight[k], weight[m] * (1.0 - weight[k]));
+            // A texel seen more obliquely than its mirror gives way to it.
+            let lead = facing_of[m] - facing_of[k] - MIRROR_FACING[0];
+            let turned =
+                1.0 - smooth((lead / (MIRROR_FACING[1] - MIRROR_FACING[0])).clamp(0.0, 1.0));
+            let own = weight[k] * (1.0 - weight[m] * (1.0 - turned));
+            let (w, wm) = (own, weight[m] * (1.0 - own));
             let rest = 1.0 - w - wm;
             let c: [f64; 3] =
                 [0, 1, 2].map(|a| w * colour[k][a] + wm * colour[m][a] + rest * fill[k][a]);
@@ -259,6 +301,58 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     out
 }
 
+/// Taken texels fade in over this many texels from the edge of what the
+/// mask and the skin test refused (about 7 % of the face's width in the
+/// texture).
+pub const EDGE_RAMP: f64 = 24.0;
+
+/// A texel gives way to its mirror when the mirror faces the camera more:
+/// from when the mirror's posed normal z is larger by the first value, fully
+/// from the second (small differences keep the texel's own colour: a face is
+/// not so symmetric that its mirror image could stand in for it).
+pub const MIRROR_FACING: [f64; 2] = [0.05, 0.25];
+
+/// Per texel of a `w × h` grid, its distance in texels to the nearest
+/// `unseen` texel (two-pass chamfer, steps 1 and √2; beyond the border
+/// nothing is unseen).
+fn edge_distance(unseen: &[bool], w: usize, h: usize) -> Vec<f64> {
+    const DIAGONAL: f64 = std::f64::consts::SQRT_2;
+    let mut d: Vec<f64> = unseen
+        .iter()
+        .map(|&u| if u { 0.0 } else { f64::INFINITY })
+        .collect();
+    let at = |d: &[f64], x: isize, y: isize| {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            f64::INFINITY
+        } else {
+            d[y as usize * w + x as usize]
+        }
+    };
+    for y in 0..h as isize {
+        for x in 0..w as isize {
+            let k = y as usize * w + x as usize;
+            let v = d[k]
+                .min(at(&d, x - 1, y) + 1.0)
+                .min(at(&d, x, y - 1) + 1.0)
+                .min(at(&d, x - 1, y - 1) + DIAGONAL)
+                .min(at(&d, x + 1, y - 1) + DIAGONAL);
+            d[k] = v;
+        }
+    }
+    for y in (0..h as isize).rev() {
+        for x in (0..w as isize).rev() {
+            let k = y as usize * w + x as usize;
+            let v = d[k]
+                .min(at(&d, x + 1, y) + 1.0)
+                .min(at(&d, x, y + 1) + 1.0)
+                .min(at(&d, x + 1, y + 1) + DIAGONAL)
+                .min(at(&d, x - 1, y + 1) + DIAGONAL);
+            d[k] = v;
+        }
+    }
+    d
+}
+
 /// A mesh's photo baked into its cylindrical layout: what the glb and OBJ
 /// writers embed ([`bake_mesh`]).
 #[derive(Debug, Clone)]
@@ -269,8 +363,11 @@ pub struct BakedTexture {
     pub image: RgbImage,
     /// The texture as PNG.
     pub png: Vec<u8>,
-    /// The photo's skin colour (the centre of its [`SkinModel`]), sRGB: what
-    /// skin parts such as the neck cap are painted with.
+    /// What skin parts such as the neck cap are painted with (sRGB): the
+    /// texture's mean colour where they meet the face (their vertices that
+    /// repeat face vertices: the neck cap's rim), so that no edge shows
+    /// there; the photo's skin colour (the centre of its [`SkinModel`]) for
+    /// a mesh without such parts.
     pub skin: [u8; 3],
 }
 
@@ -312,7 +409,8 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
         landmarks: &landmarks,
         photo: photo.image(),
     });
-    let skin = SkinModel::new(photo.image(), &landmarks).rgb();
+    let skin = seam_colour(mesh, &layout, &image)
+        .unwrap_or_else(|| SkinModel::new(photo.image(), &landmarks).rgb());
     let mut png = Vec::new();
     image
         .write_to(&mut std::io::Cursor::new(&mut png), ImageFormat::Png)
@@ -328,6 +426,37 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
     })
 }
 
+/// The mean texture colour at the face vertices that skin parts repeat
+/// (within 1 µm); `None` when no skin part touches the face.
+fn seam_colour(mesh: &FaceMesh, layout: &UvLayout, texture: &RgbImage) -> Option<[u8; 3]> {
+    let face = mesh.positions();
+    let (tw, th) = (texture.width(), texture.height());
+    let mut sum = [0.0f64; 3];
+    let mut n = 0usize;
+    for part in mesh.parts() {
+        if part.material() != model::PartMaterial::Skin {
+            continue;
+        }
+        for q in part.positions() {
+            let q = Vector3::from(*q);
+            let Some(i) = face
+                .iter()
+                .position(|p| (Vector3::from(*p) - q).norm_squared() < 1e-12)
+            else {
+                continue;
+            };
+            let [u, v] = layout.uvs()[i];
+            let x = ((f64::from(u).rem_euclid(1.0) * f64::from(tw)) as u32).min(tw - 1);
+            let y = ((f64::from(v) * f64::from(th)) as u32).min(th - 1);
+            for (s, c) in sum.iter_mut().zip(texture.get_pixel(x, y).0) {
+                *s += f64::from(c);
+            }
+            n += 1;
+        }
+    }
+    (n > 0).then(|| sum.map(|s| (s / n as f64).round().clamp(0.0, 255.0) as u8))
+}
+
 /// Depth of the mesh along the camera axis (z extent), for the z-buffer tolerance.
 fn face_depth(positions: &[[f32; 3]]) -> f64 {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -338,8 +467,10 @@ fn face_depth(positions: &[[f32; 3]]) -> f64 {
     (hi - lo).max(0.0)
 }
 
-/// The confidence with which photo point `p` (pixel x, y and depth) shows the
-/// surface point facing the camera by `facing` (posed normal z).
+/// How well photo point `p` (pixel x, y and depth) shows the surface point
+/// facing the camera by `facing` (posed normal z): its visibility (inside
+/// the photo, not hidden, facing the camera) and how far inside the face
+/// mask it is. The confidence is their product.
 #[allow(clippy::too_many_arguments)]
 fn confidence(
     p: [f64; 3],
@@ -350,20 +481,16 @@ fn confidence(
     g: f64,
     tolerance: f64,
     mask: &FeatheredPolygon,
-) -> f64 {
+) -> [f64; 2] {
     if !(p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= pw - 0.5 && p[1] <= ph - 0.5) {
-        return 0.0;
+        return [0.0; 2];
     }
     let min = crate::photo::MIN_FACING;
     let face = ((facing - min) / (2.0 * min)).clamp(0.0, 1.0);
-    if face == 0.0 {
-        return 0.0;
+    if face == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
+        return [0.0; 2];
     }
-    let inside = mask.weight(Vector2::new(p[0], p[1]));
-    if inside == 0.0 || !depth.visible([(p[0] + 0.5) * g, (p[1] + 0.5) * g, p[2]], tolerance) {
-        return 0.0;
-    }
-    smooth(face) * inside
+    [smooth(face), mask.weight(Vector2::new(p[0], p[1]))]
 }
 
 /// Smoothstep on [0, 1].
@@ -423,7 +550,7 @@ impl SkinModel {
     pub const MIN_SIGMA: [f64; 3] = [10.0, 4.0, 4.0];
     /// Caps of the spreads: samples that mix skin with an occluder or
     /// background must not widen the model to accept both.
-    pub const MAX_SIGMA: [f64; 3] = [25.0, 10.0, 10.0];
+    pub const MAX_SIGMA: [f64; 3] = [18.0, 10.0, 10.0];
     /// Radius of the sampling discs, in outer inter-ocular distances.
     const DISC: f64 = 0.12;
     /// A cheek narrower than this fraction of the other is not sampled.
@@ -490,6 +617,12 @@ impl SkinModel {
         1.0 - smooth(((d - Self::NEAR) / (Self::FAR - Self::NEAR)).clamp(0.0, 1.0))
     }
 
+    /// Whether an sRGB colour is brighter (Y′) than the skin's centre.
+    #[must_use]
+    pub fn brighter(&self, rgb: [f64; 3]) -> bool {
+        ycbcr(rgb)[0] > self.centre[0]
+    }
+
     /// The model's centre as an sRGB colour.
     #[must_use]
     pub fn rgb(&self) -> [u8; 3] {
@@ -525,9 +658,16 @@ fn median(v: &mut [f64]) -> f64 {
 /// The face's features in the photo — each eye with its brow, the nose, the
 /// mouth — where colours that are not skin's belong to the face: 1 inside
 /// (and within a margin around them), falling to 0 over the margin.
+///
+/// Brows, lids, nostrils and lips are darker than skin; only the eyes'
+/// whites are brighter, and they lie inside the eye contours. A colour
+/// brighter than the skin is a feature only there: near a brow or the mouth
+/// it is background or an occluder (a camera, the sky) — or teeth, which
+/// are a part of their own and no colour for the lips.
 #[derive(Debug, Clone)]
 struct Features {
     polygons: Vec<Vec<Vector2<f64>>>,
+    bright: Vec<Vec<Vector2<f64>>>,
     margin: f64,
 }
 
@@ -551,14 +691,20 @@ impl Features {
                 ring(&[27, 35, 34, 33, 32, 31]),
                 ring(&[48, 49, 50, 51, 52, 53, 54, 55, 56, 57, 58, 59]),
             ],
+            bright: vec![
+                ring(&[36, 37, 38, 39, 40, 41]),
+                ring(&[42, 43, 44, 45, 46, 47]),
+            ],
             margin: ((p(45) - p(36)).norm() * Self::MARGIN).max(1.0),
         }
     }
 
-    fn weight(&self, x: f64, y: f64) -> f64 {
+    /// How much photo point `(x, y)` belongs to a feature, for a colour
+    /// darker than skin or, with `bright`, brighter.
+    fn weight(&self, x: f64, y: f64, bright: bool) -> f64 {
         let q = Vector2::new(x, y);
         let mut best: f64 = 0.0;
-        for poly in &self.polygons {
+        for poly in if bright { &self.bright } else { &self.polygons } {
             let (inside, nearest) = crate::mask::polygon_distance(poly, q);
             let w = if inside {
                 1.0
@@ -793,28 +939,9 @@ mod tests {
         assert!(back[0] > 150, "back {back:?}");
     }
 
-    /// A skin-coloured face with a dark "fringe" blob on the forehead and a
-    /// blue "occluder" blob on a cheek, both inside the face outline: neither
-    /// reaches the texture; the eyes' dark pixels (features) do.
-    #[test]
-    fn non_skin_blobs_inside_the_outline_do_not_reach_the_texture() {
-        let (p, t) = sphere(32, 64);
-        let layout = UvLayout::cylindrical(&p, &t);
-        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
-        let skin = Rgb([210, 160, 130]);
-        let mut photo = RgbImage::from_pixel(400, 400, skin);
-        let blob = |photo: &mut RgbImage, cx: f64, cy: f64, r: f64, c: Rgb<u8>| {
-            for y in 0..400 {
-                for x in 0..400 {
-                    if (x as f64 - cx).hypot(y as f64 - cy) < r {
-                        photo.put_pixel(x, y, c);
-                    }
-                }
-            }
-        };
-        blob(&mut photo, 200.0, 128.0, 14.0, Rgb([70, 45, 20])); // fringe on the forehead
-        blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
-        blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
+    /// 68 landmarks of a face on the unit sphere seen frontally at 200 px per
+    /// unit, centred at pixel (200, 200): jaw arc, brows, eyes, nose, mouth.
+    fn face_landmarks() -> [[f64; 2]; LANDMARK_COUNT] {
         let mut lm = [[200.0, 200.0]; LANDMARK_COUNT];
         for (k, l) in lm.iter_mut().enumerate().take(17) {
             let a = PI * (k as f64 / 16.0);
@@ -858,6 +985,32 @@ mod tests {
             let a = 2.0 * PI * (k - 48) as f64 / 12.0;
             *l = [200.0 - 30.0 * a.cos(), 270.0 - 10.0 * a.sin()];
         }
+        lm
+    }
+
+    /// A skin-coloured face with a dark "fringe" blob on the forehead and a
+    /// blue "occluder" blob on a cheek, both inside the face outline: neither
+    /// reaches the texture; the eyes' dark pixels (features) do.
+    #[test]
+    fn non_skin_blobs_inside_the_outline_do_not_reach_the_texture() {
+        let (p, t) = sphere(32, 64);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let skin = Rgb([210, 160, 130]);
+        let mut photo = RgbImage::from_pixel(400, 400, skin);
+        let blob = |photo: &mut RgbImage, cx: f64, cy: f64, r: f64, c: Rgb<u8>| {
+            for y in 0..400 {
+                for x in 0..400 {
+                    if (x as f64 - cx).hypot(y as f64 - cy) < r {
+                        photo.put_pixel(x, y, c);
+                    }
+                }
+            }
+        };
+        blob(&mut photo, 200.0, 128.0, 14.0, Rgb([70, 45, 20])); // fringe on the forehead
+        blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
+        blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
+        let lm = face_landmarks();
         let tex = bake(&BakeInput {
             positions: &p,
             normals: &p,
@@ -882,6 +1035,119 @@ mod tests {
         assert!(model.likelihood([210.0, 160.0, 130.0]) > 0.99);
         assert!(model.likelihood([70.0, 45.0, 20.0]) < 0.01);
         assert_eq!(model.rgb().map(i32::from).map(|c| c / 4), [52, 40, 32]);
+    }
+
+    /// A sphere turned 40° to the side, its photo a skin-coloured face whose
+    /// far half (head-frame x > 0) shows an occluder that passes the skin
+    /// test (a lighter grey, as a camera held to the face): the far side's
+    /// texels that face the camera much less than their mirror take the
+    /// near side's colour.
+    #[test]
+    fn a_turned_face_takes_its_far_side_from_the_mirror() {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let yaw = 40f64.to_radians();
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let turn = |q: &[f32; 3]| {
+            let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+            [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
+        };
+        let posed: Vec<[f32; 3]> = p.iter().map(turn).collect();
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let (near, far) = ([200.0, 150.0, 125.0], [214.0, 164.0, 139.0]);
+        let photo = RgbImage::from_fn(400, 400, |x, y| {
+            let (px, py) = (
+                (f64::from(x) - 200.0) / 200.0,
+                (200.0 - f64::from(y)) / 200.0,
+            );
+            let zz = 1.0 - px * px - py * py;
+            if zz <= 0.0 {
+                return Rgb([0, 0, 255]);
+            }
+            // The head-frame x of the visible surface point.
+            let x_head = px * c - zz.sqrt() * s;
+            Rgb(if x_head > 0.0 { far } else { near }.map(|v: f64| v as u8))
+        });
+        // The outline reaches over the occluder (as a detector's jaw does).
+        let mut lm = face_landmarks();
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
+        }
+        let tex = bake(&BakeInput {
+            positions: &posed,
+            normals: &posed,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // Far-side texels u ∈ [0.545, 0.6] (the mirror faces the camera by
+        // more than MIRROR_FACING[1] more; beyond 0.6 they are not seen).
+        let mut checked = 0;
+        for y in (BAKE_HEIGHT * 42 / 100)..(BAKE_HEIGHT * 58 / 100) {
+            for x in (BAKE_WIDTH * 545 / 1000)..(BAKE_WIDTH * 600 / 1000) {
+                let px = tex.get_pixel(x, y).0;
+                for (a, b) in px.iter().zip(near) {
+                    assert!(
+                        (f64::from(*a) - b).abs() <= 4.0,
+                        "texel ({x}, {y}) {px:?} is not the near side's {near:?}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 500);
+    }
+
+    /// A face whose forehead is lit brighter towards the hairline, with dark
+    /// eyes and hair above the hairline (inside the face outline): the
+    /// texture runs from the photo into the fill above the forehead without
+    /// a step, and the fill is not darkened by the eyes and the hair.
+    #[test]
+    fn photo_and_fill_meet_without_a_step_above_the_forehead() {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let lm = face_landmarks();
+        let photo = RgbImage::from_fn(400, 400, |x, y| {
+            let (fx, fy) = (f64::from(x), f64::from(y));
+            let eye = [160.0, 240.0]
+                .iter()
+                .any(|&ex| (fx - ex).hypot(fy - 180.0) < 14.0);
+            if eye {
+                Rgb([15, 12, 10])
+            } else if fy < 132.0 {
+                Rgb([60, 40, 25]) // hair
+            } else {
+                // Skin, brighter upwards by 0.25 levels a pixel.
+                let lift = (250.0 - fy).max(0.0) * 0.25;
+                Rgb([195.0 + lift, 150.0 + lift, 125.0 + lift].map(|v| v.min(255.0) as u8))
+            }
+        });
+        let tex = bake(&BakeInput {
+            positions: &p,
+            normals: &p,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        });
+        // Up the middle column, from the nose to the top of the head.
+        let x = BAKE_WIDTH / 2;
+        let mut worst = 0;
+        for y in 1..BAKE_HEIGHT / 2 {
+            let (a, b) = (tex.get_pixel(x, y - 1).0, tex.get_pixel(x, y).0);
+            for (u, v) in a.iter().zip(b) {
+                worst = worst.max(u.abs_diff(v));
+            }
+            // Nothing of the hair's or the eyes' darkness.
+            assert!(b[0] > 180, "texel ({x}, {y}) {b:?}");
+        }
+        assert!(
+            worst <= 3,
+            "a step of {worst} levels between neighbouring texels"
+        );
     }
 
     #[test]
