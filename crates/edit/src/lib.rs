@@ -318,13 +318,10 @@ pub struct WrittenEdit {
 fn textured_edit(original: &FaceMesh, edited: &FaceMesh) -> Result<FaceMesh, regen::RegenError> {
     let n = edited.positions().len();
     let targets = match edited.morph_targets() {
-        Some(t) => MorphTargets::try_new(
-            t.names().to_vec(),
-            t.weights().to_vec(),
-            t.deltas().to_vec(),
-            Some(edited.positions().to_vec()),
-            n,
-        )?,
+        // The rest at which the edited weights show the edited positions.
+        Some(t) => t
+            .clone()
+            .try_with_rest(t.rest_positions(edited.positions()))?,
         None => MorphTargets::try_new(
             Vec::new(),
             Vec::new(),

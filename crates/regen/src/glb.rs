@@ -49,8 +49,9 @@ mod animation;
 pub use animation::{Animation, animated_glb_bytes, write_animated_glb};
 
 use crate::bake::bake_mesh;
+use crate::mesh::TargetDelta;
 use crate::photo::Photo;
-use crate::{FaceMesh, MorphTargets, RegenError, vertex_normals};
+use crate::{FaceMesh, RegenError, vertex_normals};
 use gltf_json as json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
@@ -60,10 +61,6 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 use template::TemplateDb;
-
-/// Below this (metres) a morph delta counts as zero: f32 rounding of
-/// `B_e − M` for a vertex no expression moves is ~1e-8.
-const ZERO_DELTA: f32 = 1e-7;
 
 /// Options of the glb writer.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -92,8 +89,7 @@ pub fn glb_bytes_with(
     photo: Option<&Photo>,
     options: &GlbOptions,
 ) -> Result<Vec<u8>, RegenError> {
-    let glb = build(&prepare(mesh, photo, options)?, mesh)?;
-    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
+    Ok(build(&prepare(mesh, photo, options)?, mesh)?.into_vec())
 }
 
 /// Writes [`glb_bytes`] to `path` atomically and durably ([`kfm_io::write_atomically`]).
@@ -116,9 +112,7 @@ pub fn write_glb_with(
 ) -> Result<(), RegenError> {
     let glb = build(&prepare(mesh, photo, &GlbOptions::default())?, mesh)?;
     // Straight into the file: no copy of the whole asset in memory.
-    Ok(write_atomically(path, durability, |w| {
-        glb.to_writer(w).map_err(std::io::Error::other)
-    })?)
+    Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
 
 /// Writes template mesh (identity, expression), unposed in the head frame and
@@ -140,22 +134,52 @@ pub fn write_mesh_glb(
 struct Bin {
     bytes: Vec<u8>,
     root: json::Root,
+    /// The all-zero VEC3 accessor of each vertex count ([`zero_accessor`]).
+    zeros: BTreeMap<usize, json::Index<json::Accessor>>,
+    /// The index and value views of the zero accessors.
+    zero_views: Option<(
+        json::Index<json::buffer::View>,
+        json::Index<json::buffer::View>,
+    )>,
 }
 
 impl Bin {
+    fn new(capacity: usize) -> Self {
+        Self {
+            bytes: Vec::with_capacity(capacity),
+            root: json::Root::default(),
+            zeros: BTreeMap::new(),
+            zero_views: None,
+        }
+    }
+
+    fn pad(&mut self) {
+        while self.bytes.len() % 4 != 0 {
+            self.bytes.push(0);
+        }
+    }
+
     fn view(
         &mut self,
         data: &[u8],
         target: Option<json::buffer::Target>,
     ) -> json::Index<json::buffer::View> {
-        while self.bytes.len() % 4 != 0 {
-            self.bytes.push(0);
-        }
+        self.pad();
         let offset = self.bytes.len();
         self.bytes.extend_from_slice(data);
+        self.push_view(offset, data.len(), target)
+    }
+
+    /// A buffer view of `len` bytes at `offset` of the BIN chunk.
+    fn push_view(
+        &mut self,
+        offset: usize,
+        len: usize,
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::buffer::View> {
         self.root.push(json::buffer::View {
             buffer: json::Index::new(0),
-            byte_length: USize64::from(data.len()),
+            byte_length: USize64::from(len),
             byte_offset: Some(USize64::from(offset)),
             byte_stride: None,
             name: None,
@@ -225,6 +249,11 @@ fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
     le_bytes(data)
 }
 
+/// u16 values as little-endian bytes.
+fn le_u16_bytes(data: &[u16]) -> Vec<u8> {
+    data.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
 /// Per-component min and max. The data are finite (checked upstream), so plain
 /// comparisons do; they compile to min/max instructions, where `f32::min`'s NaN
 /// handling costs several times more on this hot path.
@@ -274,13 +303,14 @@ fn material(
 }
 
 /// The vertex data as written: one primitive (module docs).
-struct Prepared {
+struct Prepared<'a> {
+    /// The rest positions (unposed unless baked, laid out).
     positions: Vec<[f32; 3]>,
-    normals: Vec<[f32; 3]>,
-    uvs: Option<Vec<[f32; 2]>>,
-    triangles: Vec<[u32; 3]>,
+    normals: Cow<'a, [[f32; 3]]>,
+    uvs: Option<Cow<'a, [[f32; 2]]>>,
+    triangles: Cow<'a, [[u32; 3]]>,
     /// `(name, default weight, deltas)` of the targets written.
-    targets: Vec<(String, f32, Vec<[f32; 3]>)>,
+    targets: Vec<(&'a str, f32, TargetDelta)>,
     /// Names of the all-zero targets left out.
     dropped: Vec<String>,
     /// The baked texture, PNG.
@@ -288,37 +318,72 @@ struct Prepared {
     /// The node's rotation `[x, y, z, w]`.
     rotation: Option<[f32; 4]>,
     /// The extra parts, unposed like the face.
-    parts: Vec<PreparedPart>,
+    parts: Vec<PreparedPart<'a>>,
     /// The colour of skin parts (the photo's skin when baked), sRGB.
     skin: [u8; 3],
 }
 
 /// One extra part as written: a primitive of the `parts` mesh.
-struct PreparedPart {
-    name: String,
+struct PreparedPart<'a> {
+    name: &'a str,
     material: model::PartMaterial,
+    /// The rest positions.
     positions: Vec<[f32; 3]>,
-    normals: Vec<[f32; 3]>,
-    triangles: Vec<[u32; 3]>,
+    normals: Cow<'a, [[f32; 3]]>,
+    triangles: &'a [[u32; 3]],
     /// Deltas of the face's written targets, in their order (all parts or none).
-    targets: Vec<Vec<[f32; 3]>>,
+    targets: Vec<TargetDelta>,
 }
 
-/// Unposes (unless `bake_pose`), bakes the photo and lays the mesh out.
-fn prepare(
-    mesh: &FaceMesh,
+/// Applies `rt` to every point (no copy when there is no rotation to undo).
+fn unposed<'a>(data: &'a [[f32; 3]], rt: Option<&Matrix3<f32>>) -> Cow<'a, [[f32; 3]]> {
+    match rt {
+        Some(rt) => Cow::Owned(
+            data.iter()
+                .map(|p| (rt * Vector3::from(*p)).into())
+                .collect(),
+        ),
+        None => Cow::Borrowed(data),
+    }
+}
+
+fn unpose_in_place(data: &mut [[f32; 3]], rt: Option<&Matrix3<f32>>) {
+    if let Some(rt) = rt {
+        for p in data {
+            *p = (rt * Vector3::from(*p)).into();
+        }
+    }
+}
+
+/// Unposes (unless `bake_pose`), bakes the photo and lays the mesh out: the
+/// rest positions `positions − Σ_t w_t · delta_t` (or the targets' own rest
+/// positions) as POSITION, so that the default weights show the mesh.
+fn prepare<'a>(
+    mesh: &'a FaceMesh,
     photo: Option<&Photo>,
     options: &GlbOptions,
-) -> Result<Prepared, RegenError> {
+) -> Result<Prepared<'a>, RegenError> {
     let baked = photo.map(|p| bake_mesh(mesh, p)).transpose()?;
     let targets = mesh.morph_targets();
-    let rest = targets.and_then(MorphTargets::rest);
-    let mut positions = rest.unwrap_or(mesh.positions()).to_vec();
-    let mut normals = match rest {
-        Some(r) => vertex_normals(r, mesh.triangles()),
-        None => mesh.normals().to_vec(),
+    let pose = mesh.pose().filter(|_| !options.bake_pose);
+    let rt: Option<Matrix3<f32>> = pose.map(|r| r.matrix().transpose().cast());
+    let rt = rt.as_ref();
+    let mut positions = match targets {
+        Some(t) => t.rest_positions(mesh.positions()),
+        None => mesh.positions().to_vec(),
     };
-    let mut deltas: Vec<(String, f32, Vec<[f32; 3]>)> = Vec::new();
+    unpose_in_place(&mut positions, rt);
+    // NORMAL: of the targets' own rest positions, else of the mesh (the
+    // shape the default weights show).
+    let mut normals = match targets.and_then(crate::MorphTargets::rest) {
+        Some(r) => {
+            let mut n = vertex_normals(r, mesh.triangles());
+            unpose_in_place(&mut n, rt);
+            Cow::Owned(n)
+        }
+        None => unposed(mesh.normals(), rt),
+    };
+    let mut deltas: Vec<(&str, f32, TargetDelta)> = Vec::new();
     let mut dropped = Vec::new();
     let mut kept = Vec::new();
     if let Some(t) = targets {
@@ -329,11 +394,15 @@ fn prepare(
             .zip(t.deltas())
             .enumerate()
         {
-            if d.iter().flatten().any(|c| c.abs() > ZERO_DELTA) {
-                deltas.push((name.clone(), w, d.clone()));
-                kept.push(k);
-            } else {
+            if d.is_zero() {
                 dropped.push(name.clone());
+            } else {
+                let mut d = d.clone();
+                if let Some(rt) = rt {
+                    d.rotate(rt);
+                }
+                deltas.push((name.as_str(), w, d));
+                kept.push(k);
             }
         }
     }
@@ -343,68 +412,63 @@ fn prepare(
             p.deltas()
                 .is_some_and(|d| kept.iter().all(|&k| k < d.len()))
         });
-    let mut parts: Vec<PreparedPart> = mesh
+    let weights = targets.map_or(&[][..], crate::MorphTargets::weights);
+    let parts: Vec<PreparedPart<'_>> = mesh
         .parts()
         .iter()
-        .map(|p| PreparedPart {
-            name: p.name().to_owned(),
-            material: p.material(),
-            positions: p.positions().to_vec(),
-            normals: p.normals().to_vec(),
-            triangles: p.triangles().to_vec(),
-            targets: match (part_targets, p.deltas()) {
-                (true, Some(d)) => kept.iter().map(|&k| d[k].clone()).collect(),
-                _ => Vec::new(),
-            },
+        .map(|p| {
+            let all = p.deltas().filter(|_| part_targets);
+            let mut positions = match all {
+                Some(d) => crate::mesh::rest_of(p.positions(), weights, d),
+                None => p.positions().to_vec(),
+            };
+            unpose_in_place(&mut positions, rt);
+            PreparedPart {
+                name: p.name(),
+                material: p.material(),
+                positions,
+                normals: unposed(p.normals(), rt),
+                triangles: p.triangles(),
+                targets: all.map_or_else(Vec::new, |d| {
+                    kept.iter()
+                        .map(|&k| {
+                            let mut d = d[k].clone();
+                            if let Some(rt) = rt {
+                                d.rotate(rt);
+                            }
+                            d
+                        })
+                        .collect()
+                }),
+            }
         })
         .collect();
-    let pose = mesh.pose().filter(|_| !options.bake_pose);
-    let rotation = match pose {
-        Some(r) => {
-            let rt: Matrix3<f32> = r.matrix().transpose().cast();
-            let unpose = |v: &mut [[f32; 3]]| {
-                for p in v {
-                    *p = (rt * Vector3::from(*p)).into();
-                }
-            };
-            unpose(&mut positions);
-            unpose(&mut normals);
-            for (_, _, d) in &mut deltas {
-                unpose(d);
-            }
-            for p in &mut parts {
-                unpose(&mut p.positions);
-                unpose(&mut p.normals);
-                for d in &mut p.targets {
-                    unpose(d);
-                }
-            }
-            let q = UnitQuaternion::from_rotation_matrix(r);
-            let q = [q.i, q.j, q.k, q.w].map(|c| c as f32);
-            let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
-            Some(q.map(|c| c / n))
-        }
-        None => None,
-    };
+    let rotation = pose.map(|r| {
+        let q = UnitQuaternion::from_rotation_matrix(r);
+        let q = [q.i, q.j, q.k, q.w].map(|c| c as f32);
+        let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
+        q.map(|c| c / n)
+    });
     let skin = baked
         .as_ref()
         .map_or(crate::photo::DEFAULT_SKIN, |b| b.skin);
     let (uvs, triangles, texture) = match baked {
         Some(b) => {
+            let n = positions.len();
             positions = b.layout.extend(&positions);
-            normals = b.layout.extend(&normals);
+            normals = Cow::Owned(b.layout.extend(&normals));
             for (_, _, d) in &mut deltas {
-                *d = b.layout.extend(d);
+                d.extend_with_copies(n, b.layout.duplicates());
             }
             (
-                Some(b.layout.uvs().to_vec()),
-                b.layout.triangles().to_vec(),
+                Some(Cow::Owned(b.layout.uvs().to_vec())),
+                Cow::Owned(b.layout.triangles().to_vec()),
                 Some(b.png),
             )
         }
         None => (
-            mesh.uvs().map(<[_]>::to_vec),
-            mesh.triangles().to_vec(),
+            mesh.uvs().map(Cow::Borrowed),
+            Cow::Borrowed(mesh.triangles()),
             None,
         ),
     };
@@ -422,7 +486,7 @@ fn prepare(
     })
 }
 
-fn build(prep: &Prepared, mesh: &FaceMesh) -> Result<gltf::binary::Glb<'static>, RegenError> {
+fn build(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Chunks, RegenError> {
     finish(build_root(prep, mesh)?.0)
 }
 
@@ -435,7 +499,7 @@ type Built = (
 );
 
 /// Builds [`Built`].
-fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
+fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.triangles.is_empty() {
@@ -443,16 +507,32 @@ fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
     }
     let n = prep.positions.len();
     // An upper bound of the BIN chunk, so it is never reallocated (and copied):
-    // positions, normals, uvs, indices, dense targets, the texture, alignment.
-    let targets = prep.targets.len();
-    let capacity = n * (12 + 12 + 8 + 12 * targets)
+    // positions, normals, uvs, indices, targets (at most dense), the
+    // texture, the parts, alignment; and room for the header and JSON ([`finish`]).
+    let target_bytes = |t: &TargetDelta, n: usize| (16 * t.indices().len()).min(12 * n) + 8;
+    let parts: usize = prep
+        .parts
+        .iter()
+        .map(|p| {
+            let m = p.positions.len();
+            m * 24
+                + p.triangles.len() * 12
+                + p.targets.iter().map(|t| target_bytes(t, m)).sum::<usize>()
+                + 8
+        })
+        .sum();
+    let capacity = n * (12 + 12 + 8)
         + prep.triangles.len() * 12
+        + prep
+            .targets
+            .iter()
+            .map(|t| target_bytes(&t.2, n))
+            .sum::<usize>()
         + prep.texture.as_ref().map_or(0, Vec::len)
-        + 4 * (8 + 2 * targets);
-    let mut bin = Bin {
-        bytes: Vec::with_capacity(capacity),
-        root: json::Root::default(),
-    };
+        + parts
+        + 64
+        + JSON_RESERVE;
+    let mut bin = Bin::new(capacity);
     bin.root.asset.generator = Some(concat!("kfm-regen ", env!("CARGO_PKG_VERSION")).to_owned());
 
     let v = bin.view(&f32_bytes(&prep.positions), Some(Target::ArrayBuffer));
@@ -473,7 +553,7 @@ fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
     let targets: Vec<json::mesh::MorphTarget> = prep
         .targets
         .iter()
-        .map(|(_, _, d)| morph_target(&mut bin, d))
+        .map(|(_, _, d)| morph_target(&mut bin, d, n))
         .collect();
 
     let material = match &prep.texture {
@@ -532,7 +612,7 @@ fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
 
     let mut extras = serde_json::json!({ "landmarkVertices": mesh.landmark_vertices().to_vec() });
     if mesh.morph_targets().is_some() {
-        let names: Vec<&str> = prep.targets.iter().map(|t| t.0.as_str()).collect();
+        let names: Vec<&str> = prep.targets.iter().map(|t| t.0).collect();
         extras["targetNames"] = serde_json::json!(names);
         if !prep.dropped.is_empty() {
             extras["droppedTargets"] = serde_json::json!(prep.dropped);
@@ -579,7 +659,7 @@ fn build_root(prep: &Prepared, mesh: &FaceMesh) -> Result<Built, RegenError> {
 /// The `parts` mesh: one primitive per part with its own vertices and a
 /// material per [`model::PartMaterial`], the face's written targets when
 /// the parts have them (`None` without parts).
-fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>> {
+fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Mesh>> {
     use json::accessor::{ComponentType as C, Type as T};
     use json::buffer::Target;
     if prep.parts.is_empty() {
@@ -603,8 +683,11 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>>
         let indices = part.triangles.as_flattened();
         let v = bin.view(&u32_bytes(indices), Some(Target::ElementArrayBuffer));
         let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
-        let targets: Vec<json::mesh::MorphTarget> =
-            part.targets.iter().map(|d| morph_target(bin, d)).collect();
+        let targets: Vec<json::mesh::MorphTarget> = part
+            .targets
+            .iter()
+            .map(|d| morph_target(bin, d, n))
+            .collect();
         let kind = part.material;
         let material = *materials.entry(kind.name()).or_insert_with(|| {
             let c = if kind == model::PartMaterial::Skin {
@@ -642,7 +725,7 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>>
     let weights: Vec<f32> = prep.targets.iter().map(|t| t.1).collect();
     let extras = with_targets
         .then(|| {
-            let names: Vec<&str> = prep.targets.iter().map(|t| t.0.as_str()).collect();
+            let names: Vec<&str> = prep.targets.iter().map(|t| t.0).collect();
             serde_json::value::to_raw_value(&serde_json::json!({ "targetNames": names })).ok()
         })
         .flatten();
@@ -655,11 +738,53 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared) -> Option<json::Index<json::Mesh>>
     }))
 }
 
-/// Pads the BIN chunk, adds the buffer and serialises the JSON.
-fn finish(mut bin: Bin) -> Result<gltf::binary::Glb<'static>, RegenError> {
-    while bin.bytes.len() % 4 != 0 {
-        bin.bytes.push(0);
+/// Room kept free in front of the BIN chunk's bytes for the GLB header and
+/// the JSON chunk, so [`Chunks::into_vec`] moves the bytes within one buffer.
+const JSON_RESERVE: usize = 16 * 1024;
+
+/// A finished glb: the JSON chunk and the BIN chunk (both padded to 4 bytes).
+struct Chunks {
+    json: Vec<u8>,
+    bin: Vec<u8>,
+}
+
+impl Chunks {
+    /// The 12-byte header and the JSON chunk's 8-byte header and data.
+    fn head(&self) -> Vec<u8> {
+        let total = 12 + 8 + self.json.len() + 8 + self.bin.len();
+        let mut head = Vec::with_capacity(28 + self.json.len());
+        head.extend_from_slice(b"glTF");
+        for word in [2, total as u32, self.json.len() as u32, 0x4E4F_534A] {
+            head.extend_from_slice(&u32::to_le_bytes(word));
+        }
+        head.extend_from_slice(&self.json);
+        // The BIN chunk's header.
+        for word in [self.bin.len() as u32, 0x004E_4942] {
+            head.extend_from_slice(&u32::to_le_bytes(word));
+        }
+        head
     }
+
+    /// The glb: the BIN bytes stay in their buffer (which has room for the
+    /// head, see [`JSON_RESERVE`]) and the head goes in front of them.
+    fn into_vec(self) -> Vec<u8> {
+        let head = self.head();
+        let mut out = self.bin;
+        out.splice(0..0, head);
+        out
+    }
+
+    /// Writes the glb to `w` (header, JSON, BIN: no copy of the BIN chunk).
+    fn write_to(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        w.write_all(&self.head())?;
+        w.write_all(&self.bin)
+    }
+}
+
+/// Pads the BIN chunk, adds the buffer and serialises the JSON.
+fn finish(mut bin: Bin) -> Result<Chunks, RegenError> {
+    bin.pad();
+    // The header's total length is a u32: the BIN chunk must leave room for the JSON.
     if bin.bytes.len() > u32::MAX as usize / 2 {
         return Err(RegenError::Gltf(format!(
             "{} bytes of vertex data exceed glb's limit",
@@ -673,63 +798,128 @@ fn finish(mut bin: Bin) -> Result<gltf::binary::Glb<'static>, RegenError> {
         extensions: None,
         extras: Default::default(),
     });
-    let json = json::serialize::to_vec(&bin.root).map_err(|e| RegenError::Gltf(e.to_string()))?;
-    // `to_writer` computes the header's lengths itself.
-    Ok(gltf::binary::Glb {
-        header: gltf::binary::Header {
-            magic: *b"glTF",
-            version: 2,
-            length: 0,
-        },
-        json: Cow::Owned(json),
-        bin: Some(Cow::Owned(bin.bytes)),
+    let mut json =
+        json::serialize::to_vec(&bin.root).map_err(|e| RegenError::Gltf(e.to_string()))?;
+    if json.len() > u32::MAX as usize / 2 {
+        return Err(RegenError::Gltf(
+            "the glTF JSON exceeds glb's limit".to_owned(),
+        ));
+    }
+    // The JSON chunk is padded with spaces (glb spec).
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    Ok(Chunks {
+        json,
+        bin: bin.bytes,
     })
 }
 
-fn morph_target(bin: &mut Bin, deltas: &[[f32; 3]]) -> json::mesh::MorphTarget {
+/// The all-zero VEC3 accessor of `n` vertices, shared by every zero target of
+/// that vertex count: sparse with no buffer view and one explicit zero at
+/// vertex 0 (glTF allows an accessor with neither, read as zeros, but
+/// common readers such as the `gltf` crate reject it). The one index and
+/// value views are shared by all vertex counts.
+fn zero_accessor(bin: &mut Bin, n: usize) -> json::Index<json::Accessor> {
     use json::accessor::{ComponentType as C, Type as T};
-    let n = deltas.len();
-    // Empty only for a part's target (the face's all-zero targets are left
-    // out in `prepare`): then dense, as sparse accessors need an entry.
-    let moving: Vec<u32> = deltas
-        .iter()
-        .enumerate()
-        .filter(|(_, d)| d.iter().any(|c| c.abs() > ZERO_DELTA))
-        .map(|(i, _)| i as u32)
-        .collect();
-    let accessor = if !moving.is_empty() && moving.len() * 16 < n * 12 {
-        // Sparse: 4 index + 12 value bytes per moving vertex against 12 per vertex.
-        let values: Vec<[f32; 3]> = moving.iter().map(|&i| deltas[i as usize]).collect();
-        // min/max cover every value the accessor yields, the implicit zeros too.
-        let (mut lo, mut hi) = bounds(&values);
-        for k in 0..3 {
-            lo[k] = lo[k].min(0.0);
-            hi[k] = hi[k].max(0.0);
+    if let Some(&a) = bin.zeros.get(&n) {
+        return a;
+    }
+    let (iv, vv) = match bin.zero_views {
+        Some(v) => v,
+        None => {
+            let iv = bin.view(&[0, 0], None);
+            let vv = bin.view(&[0; 12], None);
+            bin.zero_views = Some((iv, vv));
+            (iv, vv)
         }
-        let iv = bin.view(&u32_bytes(&moving), None);
-        let vv = bin.view(&f32_bytes(&values), None);
-        let sparse = json::accessor::sparse::Sparse {
-            count: USize64::from(moving.len()),
-            indices: json::accessor::sparse::Indices {
-                buffer_view: iv,
-                byte_offset: USize64(0),
-                component_type: Valid(json::accessor::IndexComponentType(C::U32)),
-                extensions: None,
-                extras: Default::default(),
-            },
-            values: json::accessor::sparse::Values {
-                buffer_view: vv,
-                byte_offset: USize64(0),
-                extensions: None,
-                extras: Default::default(),
-            },
+    };
+    let a = bin.accessor(
+        None,
+        n,
+        C::F32,
+        T::Vec3,
+        Some(([0.0; 3], [0.0; 3])),
+        Some(sparse(1, iv, C::U16, vv)),
+    );
+    bin.zeros.insert(n, a);
+    a
+}
+
+/// A sparse accessor's `sparse` part: `count` entries, indices of `component` in `iv`, values in `vv`.
+fn sparse(
+    count: usize,
+    iv: json::Index<json::buffer::View>,
+    component: json::accessor::ComponentType,
+    vv: json::Index<json::buffer::View>,
+) -> json::accessor::sparse::Sparse {
+    json::accessor::sparse::Sparse {
+        count: USize64::from(count),
+        indices: json::accessor::sparse::Indices {
+            buffer_view: iv,
+            byte_offset: USize64(0),
+            component_type: Valid(json::accessor::IndexComponentType(component)),
             extensions: None,
             extras: Default::default(),
+        },
+        values: json::accessor::sparse::Values {
+            buffer_view: vv,
+            byte_offset: USize64(0),
+            extensions: None,
+            extras: Default::default(),
+        },
+        extensions: None,
+        extras: Default::default(),
+    }
+}
+
+/// The POSITION morph target of `delta` on `n` vertices: the shared zero
+/// accessor for a zero target ([`zero_accessor`]), a sparse accessor (u16 or u32 indices and the moved vertices'
+/// values) when that is smaller than dense, else dense. min/max cover every
+/// value the accessor yields, the implicit zeros too.
+fn morph_target(bin: &mut Bin, delta: &TargetDelta, n: usize) -> json::mesh::MorphTarget {
+    use json::accessor::{ComponentType as C, Type as T};
+    let k = delta.indices().len();
+    let (mut lo, mut hi) = bounds(delta.values());
+    if k < n {
+        for c in 0..3 {
+            lo[c] = lo[c].min(0.0);
+            hi[c] = hi[c].max(0.0);
+        }
+    }
+    let short = n <= usize::from(u16::MAX);
+    let index_bytes = if short { 2 } else { 4 };
+    let accessor = if k == 0 {
+        zero_accessor(bin, n)
+    } else if k * (index_bytes + 12) + 4 < n * 12 {
+        let iv = if short {
+            let idx: Vec<u16> = delta.indices().iter().map(|&i| i as u16).collect();
+            bin.view(&le_u16_bytes(&idx), None)
+        } else {
+            bin.view(&u32_bytes(delta.indices()), None)
         };
-        bin.accessor(None, n, C::F32, T::Vec3, Some((lo, hi)), Some(sparse))
+        let vv = bin.view(&f32_bytes(delta.values()), None);
+        let component = if short { C::U16 } else { C::U32 };
+        bin.accessor(
+            None,
+            n,
+            C::F32,
+            T::Vec3,
+            Some((lo, hi)),
+            Some(sparse(k, iv, component, vv)),
+        )
     } else {
-        let (lo, hi) = bounds(deltas);
-        let v = bin.view(&f32_bytes(deltas), Some(json::buffer::Target::ArrayBuffer));
+        // Dense, scattered straight into the BIN chunk.
+        bin.pad();
+        let offset = bin.bytes.len();
+        bin.bytes.resize(offset + 12 * n, 0);
+        for (&i, v) in delta.indices().iter().zip(delta.values()) {
+            let at = offset + 12 * i as usize;
+            for (c, x) in v.iter().enumerate() {
+                bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());
+            }
+        }
+        let v = bin.push_view(offset, 12 * n, Some(json::buffer::Target::ArrayBuffer));
         bin.accessor(Some(v), n, C::F32, T::Vec3, Some((lo, hi)), None)
     };
     json::mesh::MorphTarget {

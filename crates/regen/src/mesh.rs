@@ -45,13 +45,133 @@ use template::TemplateDb;
 /// A 2×4 matrix taking a homogeneous output-mesh vertex `(x, y, z, 1)` to image pixels.
 pub type ImageFromModel = [[f64; 4]; 2];
 
+/// Below this (metres) a morph delta component counts as zero. A face is
+/// about 0.2 m across, so this is 5·10⁻⁷ of its size — far below anything
+/// visible, and above the f32 rounding of a blend difference (~1e-8) — so a
+/// vertex whose delta is below it in every component is stored as not moving.
+pub const ZERO_DELTA: f32 = 1e-7;
+
+/// One morph target's POSITION deltas, sparse: the vertices it moves (strictly
+/// increasing indices) and their deltas; every other vertex has delta zero.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TargetDelta {
+    indices: Vec<u32>,
+    values: Vec<[f32; 3]>,
+}
+
+impl TargetDelta {
+    /// The sparse form of a dense delta list: the vertices with a component
+    /// above [`ZERO_DELTA`] in magnitude.
+    #[must_use]
+    pub fn from_dense(deltas: &[[f32; 3]]) -> Self {
+        let mut t = Self::default();
+        for (i, d) in deltas.iter().enumerate() {
+            t.push(i as u32, *d);
+        }
+        t
+    }
+    /// Appends vertex `i`'s delta when it moves (callers push in increasing `i`).
+    fn push(&mut self, i: u32, d: [f32; 3]) {
+        if moves(d) {
+            debug_assert!(self.indices.last().is_none_or(|&l| l < i));
+            self.indices.push(i);
+            self.values.push(d);
+        }
+    }
+    /// The moved vertices, strictly increasing.
+    #[must_use]
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+    /// The delta of each moved vertex (same order as [`TargetDelta::indices`]).
+    #[must_use]
+    pub fn values(&self) -> &[[f32; 3]] {
+        &self.values
+    }
+    /// True when the target moves no vertex.
+    #[must_use]
+    pub fn is_zero(&self) -> bool {
+        self.indices.is_empty()
+    }
+    /// The delta of vertex `i` (zero when it does not move).
+    #[must_use]
+    pub fn get(&self, i: u32) -> [f32; 3] {
+        self.indices
+            .binary_search(&i)
+            .map_or([0.0; 3], |k| self.values[k])
+    }
+    /// The dense form: one delta per vertex of `vertices`.
+    ///
+    /// # Panics
+    /// When an index is ≥ `vertices`.
+    #[must_use]
+    pub fn to_dense(&self, vertices: usize) -> Vec<[f32; 3]> {
+        let mut out = vec![[0.0; 3]; vertices];
+        for (&i, v) in self.indices.iter().zip(&self.values) {
+            out[i as usize] = *v;
+        }
+        out
+    }
+    /// `out[i] += w · delta_i` for the moved vertices.
+    fn add_to(&self, w: f32, out: &mut [[f32; 3]]) {
+        for (&i, v) in self.indices.iter().zip(&self.values) {
+            let o = &mut out[i as usize];
+            for k in 0..3 {
+                o[k] += w * v[k];
+            }
+        }
+    }
+    /// Appends the seam copies of a laid-out mesh: copy `j` (vertex `n + j`)
+    /// of original `duplicates[j]` repeats its delta.
+    pub(crate) fn extend_with_copies(&mut self, n: usize, duplicates: &[u32]) {
+        for (j, &o) in duplicates.iter().enumerate() {
+            let d = self.get(o);
+            self.push((n + j) as u32, d);
+        }
+    }
+    /// The deltas rotated by `r`.
+    pub(crate) fn rotate(&mut self, r: &Matrix3<f32>) {
+        for v in &mut self.values {
+            *v = (r * Vector3::from(*v)).into();
+        }
+    }
+}
+
+fn moves(d: [f32; 3]) -> bool {
+    d.iter().any(|c| c.abs() > ZERO_DELTA)
+}
+
+/// `positions − Σ_t w_t · delta_t`: the rest positions at which `targets` at
+/// `weights` show `positions`.
+pub(crate) fn rest_of(
+    positions: &[[f32; 3]],
+    weights: &[f32],
+    targets: &[TargetDelta],
+) -> Vec<[f32; 3]> {
+    let mut rest = positions.to_vec();
+    for (t, &w) in targets.iter().zip(weights) {
+        if w != 0.0 {
+            t.add_to(-w, &mut rest);
+        }
+    }
+    rest
+}
+
 /// The fitted identity's expressions as morph targets of the output mesh.
 ///
-/// Target `e` is the POSITION delta `R_head · (B_e − M)` of the identity blend
-/// `B_e = Σ_i α_i V_{i,e}` from the base mesh `M`, so with the default weights
-/// β (which sum to 1) `M + Σ_e β_e · delta_e = Σ_e β_e B_e = M`, the base mesh
-/// itself, and the weight vector "1 on expression e" shows the fitted identity
-/// wearing expression e.
+/// Target `e` is the POSITION delta `R_head · (B_e − B_0)` of the identity
+/// blend `B_e = Σ_i α_i V_{i,e}` from the identity's blend of the template's
+/// first expression `B_0` (the default template's `neutral`), so a target
+/// moves only the vertices its expression moves (the default template's
+/// expressions are local: stored sparse). The default weights are the fitted
+/// β, and the rest positions the writers store are
+/// `M − Σ_e β_e · delta_e` (see [`MorphTargets::rest_positions`]), which is
+/// `(Σ_e β_e) · R_head · B_0`, the fitted identity's neutral face when β sums
+/// to 1 (a fit's does). So with the default weights a viewer shows
+/// `rest + Σ_e β_e · delta_e = M`, the fitted mesh, exactly (to f32
+/// rounding), and (for β summing to 1) the weight vector "1 on expression
+/// e" shows the fitted identity wearing expression e. The first expression's
+/// own target is zero (writers leave it out).
 ///
 /// Other target sets (the 52 ARKit units of the default template, built by
 /// `kfm`) come through [`MorphTargets::try_new`] and
@@ -61,17 +181,20 @@ pub type ImageFromModel = [[f64; 4]; 2];
 pub struct MorphTargets {
     names: Vec<String>,
     weights: Vec<f32>,
-    deltas: Vec<Vec<[f32; 3]>>,
+    deltas: Vec<TargetDelta>,
     rest: Option<Vec<[f32; 3]>>,
+    vertices: usize,
 }
 
 impl MorphTargets {
     /// Targets from parts: one name, default weight and per-vertex POSITION
     /// delta list (posed like the mesh, metres) per target, and the rest
-    /// positions the deltas apply to (`None`: the mesh's own positions). The
-    /// writers store the rest positions as the mesh and the deltas as
-    /// targets, so with the default weights a viewer shows
-    /// `rest + Σ_t w_t · delta_t`, which should be the mesh's positions.
+    /// positions the deltas apply to (`None`: the rest at which the default
+    /// weights show the mesh's own positions, [`MorphTargets::rest_positions`]).
+    /// The writers store the rest positions as the mesh and the deltas as
+    /// targets (sparse: components within [`ZERO_DELTA`] of zero are
+    /// stored as zero), so with the default weights a viewer shows
+    /// `rest + Σ_t w_t · delta_t`.
     ///
     /// # Errors
     /// [`RegenError::InvalidFit`] when the lists differ in length, or a delta
@@ -111,14 +234,40 @@ impl MorphTargets {
         Ok(Self {
             names,
             weights,
-            deltas,
+            deltas: deltas.iter().map(|d| TargetDelta::from_dense(d)).collect(),
             rest,
+            vertices,
         })
     }
-    /// The rest positions the deltas apply to, when not the mesh's own positions.
+    /// The same targets on other rest positions.
+    ///
+    /// # Errors
+    /// [`RegenError::InvalidFit`] when `rest` does not have one position per
+    /// vertex or is not finite.
+    pub fn try_with_rest(mut self, rest: Vec<[f32; 3]>) -> Result<Self, RegenError> {
+        if rest.len() != self.vertices || !rest.iter().flatten().all(|c| c.is_finite()) {
+            return Err(RegenError::InvalidFit(format!(
+                "morph targets: the rest positions are not {} finite points",
+                self.vertices
+            )));
+        }
+        self.rest = Some(rest);
+        Ok(self)
+    }
+    /// The rest positions the deltas apply to, when given explicitly.
     #[must_use]
     pub fn rest(&self) -> Option<&[[f32; 3]]> {
         self.rest.as_deref()
+    }
+    /// The rest positions written for a mesh at `positions`: the explicit
+    /// ones, or else `positions − Σ_t w_t · delta_t`, at which the default
+    /// weights show `positions`.
+    #[must_use]
+    pub fn rest_positions(&self, positions: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        match &self.rest {
+            Some(r) => r.clone(),
+            None => rest_of(positions, &self.weights, &self.deltas),
+        }
     }
     /// Target names (the template's expression names).
     #[must_use]
@@ -130,10 +279,18 @@ impl MorphTargets {
     pub fn weights(&self) -> &[f32] {
         &self.weights
     }
-    /// Per target, one POSITION delta per vertex (posed, metres).
+    /// Per target, its POSITION deltas (posed, metres), sparse.
     #[must_use]
-    pub fn deltas(&self) -> &[Vec<[f32; 3]>] {
+    pub fn deltas(&self) -> &[TargetDelta] {
         &self.deltas
+    }
+    /// Per target, one POSITION delta per vertex (dense copies of [`MorphTargets::deltas`]).
+    #[must_use]
+    pub fn dense_deltas(&self) -> Vec<Vec<[f32; 3]>> {
+        self.deltas
+            .iter()
+            .map(|d| d.to_dense(self.vertices))
+            .collect()
     }
     /// Number of targets.
     #[must_use]
@@ -156,7 +313,7 @@ pub struct PartMesh {
     positions: Vec<[f32; 3]>,
     normals: Vec<[f32; 3]>,
     triangles: Vec<[u32; 3]>,
-    deltas: Option<Vec<Vec<[f32; 3]>>>,
+    deltas: Option<Vec<TargetDelta>>,
 }
 
 impl PartMesh {
@@ -186,10 +343,12 @@ impl PartMesh {
         &self.triangles
     }
     /// Per morph target of the face (the template's expressions, in
-    /// [`MorphTargets`] order), this part's POSITION deltas; `None` when the
-    /// face's targets are another set (the part then stays as regenerated).
+    /// [`MorphTargets`] order), this part's POSITION deltas (sparse; zero for
+    /// a part the expression does not move); `None` when the face's targets
+    /// are another set (the part then stays as regenerated). Writers store
+    /// the part's rest positions `positions − Σ_e β_e · delta_e` like the face's.
     #[must_use]
-    pub fn deltas(&self) -> Option<&[Vec<[f32; 3]>]> {
+    pub fn deltas(&self) -> Option<&[TargetDelta]> {
         self.deltas.as_deref()
     }
 }
@@ -342,11 +501,10 @@ impl FaceMesh {
     /// [`RegenError::InvalidFit`] when the targets do not have one delta per vertex.
     pub fn with_morph_targets(mut self, targets: MorphTargets) -> Result<Self, RegenError> {
         let n = self.positions.len();
-        if targets.deltas.iter().any(|d| d.len() != n)
-            || targets.rest.as_ref().is_some_and(|r| r.len() != n)
-        {
+        if targets.vertices != n {
             return Err(RegenError::InvalidFit(format!(
-                "morph targets: not one delta per vertex ({n})"
+                "morph targets: {} vertices for a mesh of {n}",
+                targets.vertices
             )));
         }
         self.morph_targets = Some(targets);
@@ -459,42 +617,46 @@ pub fn regenerate_with(
 
     let mut base = vec![[0.0f32; 3]; v];
     let mut morph_targets = None;
-    let mut face_blends: Option<Vec<Vec<[f32; 3]>>> = None;
-    if options.morph_targets {
+    let mut face_deltas: Option<Vec<TargetDelta>> = None;
+    if options.morph_targets && model.expression_count() > 0 {
         // Identity blends B_e = M(α, δ_e) for every expression (through the
-        // model, which may factor them for dense α), then M = Σ_e β_e B_e.
+        // model, which may factor them for dense α); the targets are the
+        // sparse B_e − B_0, and M = Σ_e β_e B_e = (Σ_e β_e) B_0 + Σ_e β_e (B_e − B_0).
         let mut all = vec![[0.0f32; 3]; model.expression_count() * v];
         model
             .try_identity_blends(alpha, &mut all)
             .map_err(blend_error)?;
-        let blends: Vec<Vec<[f32; 3]>> = all.chunks_exact(v.max(1)).map(<[_]>::to_vec).collect();
-        face_blends = Some(blends.clone());
-        for (e, &b) in beta.iter().enumerate().filter(|&(_, &b)| b != 0.0) {
-            let w = b as f32;
-            for (y, x) in base
-                .as_flattened_mut()
-                .iter_mut()
-                .zip(blends[e].as_flattened())
-            {
-                *y += w * x;
+        let (b0, rest) = all.split_at(v);
+        let mut deltas = Vec::with_capacity(model.expression_count());
+        deltas.push(TargetDelta::default());
+        for b in rest.chunks_exact(v.max(1)) {
+            let mut t = TargetDelta::default();
+            for (i, (x, y)) in b.iter().zip(b0).enumerate() {
+                t.push(i as u32, [x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
+            }
+            deltas.push(t);
+        }
+        let sb = beta.iter().sum::<f64>() as f32;
+        for (y, x) in base.iter_mut().zip(b0) {
+            *y = x.map(|c| sb * c);
+        }
+        for (t, &b) in deltas.iter().zip(beta) {
+            if b != 0.0 {
+                t.add_to(b as f32, &mut base);
             }
         }
+        face_deltas = Some(deltas.clone());
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
         let r32: Matrix3<f32> = r.cast();
-        let deltas = blends
-            .into_iter()
-            .map(|mut b| {
-                for (d, m) in b.iter_mut().zip(&base) {
-                    *d = (r32 * (Vector3::from(*d) - Vector3::from(*m))).into();
-                }
-                b
-            })
-            .collect();
+        for t in &mut deltas {
+            t.rotate(&r32);
+        }
         morph_targets = Some(MorphTargets {
             names: model.expression_names().to_vec(),
             weights: beta.iter().map(|&b| b as f32).collect(),
             deltas,
             rest: None,
+            vertices: v,
         });
     } else {
         model
@@ -504,7 +666,7 @@ pub fn regenerate_with(
     let parts = model
         .parts()
         .iter()
-        .map(|part| regenerate_part(part, alpha, beta, &base, face_blends.as_deref(), &r))
+        .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
         .collect::<Result<_, _>>()?;
     for p in &mut base {
         *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
@@ -534,7 +696,7 @@ pub fn regenerate_with(
 
 impl PartMesh {
     /// A part at head-frame positions `p`, posed by nothing, with `deltas`.
-    fn new(part: &model::FacePart, p: Vec<[f32; 3]>, deltas: Option<Vec<Vec<[f32; 3]>>>) -> Self {
+    fn new(part: &model::FacePart, p: Vec<[f32; 3]>, deltas: Option<Vec<TargetDelta>>) -> Self {
         Self {
             name: part.name().to_owned(),
             material: part.material(),
@@ -546,15 +708,18 @@ impl PartMesh {
     }
 }
 
-/// A part of a fit: `R_head · P(α, β)` and, with the face's identity blends
-/// `face_blends`, its deltas `R_head · (B_e − P)` per expression; welded
-/// vertices take the face's head-frame position `face` (and its blends).
+/// A part of a fit: `R_head · P(α, β)` and, with the face's head-frame
+/// targets `face_deltas`, its targets `R_head · (B_e − B_0)` per expression.
+/// A part is additive ([`model::FacePart`]: `B_e = Σ_i α_i A_i + (Σ_i α_i) D_e`),
+/// so `B_e − B_0 = (Σ_i α_i)(D_e − D_0)`, zero wherever the expression does
+/// not move the part (the eyeballs never move). Welded vertices take the
+/// face's head-frame position `face` and its deltas.
 fn regenerate_part(
     part: &model::FacePart,
     alpha: &[f64],
     beta: &[f64],
     face: &[[f32; 3]],
-    face_blends: Option<&[Vec<[f32; 3]>]>,
+    face_deltas: Option<&[TargetDelta]>,
     r: &Matrix3<f64>,
 ) -> Result<PartMesh, RegenError> {
     let blend_error =
@@ -563,19 +728,33 @@ fn regenerate_part(
     for &(k, v) in part.welded() {
         p[k as usize] = face[v as usize];
     }
-    let deltas = match face_blends {
-        Some(fb) => {
-            let mut blends = part.try_identity_blends(alpha).map_err(blend_error)?;
+    let deltas = match face_deltas {
+        Some(fd) => {
+            let (m, sa) = (part.vertex_count(), alpha.iter().sum::<f64>() as f32);
             let r32: Matrix3<f32> = r.cast();
-            for (e, b) in blends.iter_mut().enumerate() {
-                for &(k, v) in part.welded() {
-                    b[k as usize] = fb[e][v as usize];
-                }
-                for (d, m) in b.iter_mut().zip(&p) {
-                    *d = (r32 * (Vector3::from(*d) - Vector3::from(*m))).into();
-                }
-            }
-            Some(blends)
+            let mut welded: Vec<(u32, u32)> = part.welded().to_vec();
+            welded.sort_unstable();
+            let d0 = &part.expressions()[..m.min(part.expressions().len())];
+            let targets = part
+                .expressions()
+                .chunks_exact(m.max(1))
+                .zip(fd)
+                .map(|(de, face_t)| {
+                    let mut t = TargetDelta::default();
+                    let mut w = welded.iter().peekable();
+                    for (k, (x, y)) in de.iter().zip(d0).enumerate() {
+                        let k = k as u32;
+                        let d = match w.next_if(|&&(pk, _)| pk == k) {
+                            Some(&(_, fv)) => face_t.get(fv),
+                            None => [0, 1, 2].map(|c| sa * (x[c] - y[c])),
+                        };
+                        t.push(k, d);
+                    }
+                    t.rotate(&r32);
+                    t
+                })
+                .collect();
+            Some(targets)
         }
         None => None,
     };

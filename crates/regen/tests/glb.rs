@@ -121,6 +121,24 @@ fn importer_vertices(doc: &gltf::Gltf) -> Vec<u32> {
     out
 }
 
+/// POSITION plus the morph targets at the mesh's default weights: what a
+/// viewer shows (the rest positions when there are no targets).
+fn shown(doc: &gltf::Gltf, mesh: &gltf::Mesh<'_>, prim: &gltf::Primitive<'_>) -> Vec<[f32; 3]> {
+    let blob = doc.blob.as_deref().expect("has a BIN chunk");
+    let mut out = positions(doc, prim);
+    let weights = mesh.weights().unwrap_or(&[]);
+    let targets: Vec<_> = prim.reader(|_| Some(blob)).read_morph_targets().collect();
+    assert_eq!(targets.len(), weights.len());
+    for ((pos, _, _), w) in targets.into_iter().zip(weights) {
+        for (o, d) in out.iter_mut().zip(pos.expect("POSITION deltas")) {
+            for c in 0..3 {
+                o[c] += w * d[c];
+            }
+        }
+    }
+    out
+}
+
 fn extras(doc: &gltf::Gltf) -> serde_json::Value {
     let gmesh = doc.meshes().next().unwrap();
     serde_json::from_str(gmesh.extras().as_ref().unwrap().get()).unwrap()
@@ -232,7 +250,7 @@ fn morph_targets_round_trip_and_validate() {
     let targets = mesh.morph_targets().unwrap();
     // Every target the typical fit moves is written, with its name and weight.
     let moving: Vec<usize> = (0..targets.len())
-        .filter(|&e| targets.deltas()[e].iter().flatten().any(|c| c.abs() > 1e-7))
+        .filter(|&e| !targets.deltas()[e].is_zero())
         .collect();
     let names: Vec<&String> = moving.iter().map(|&e| &targets.names()[e]).collect();
     assert_eq!(extras(&doc)["targetNames"], serde_json::json!(names));
@@ -247,11 +265,19 @@ fn morph_targets_round_trip_and_validate() {
     let p = gmesh.primitives().next().unwrap();
     let read: Vec<_> = p.reader(|_| Some(blob)).read_morph_targets().collect();
     assert_eq!(read.len(), moving.len());
+    let dense = targets.dense_deltas();
     for (k, (pos, _, _)) in read.into_iter().enumerate() {
         let got: Vec<[f32; 3]> = pos.unwrap().collect();
-        // Written in the head frame, the node's rotation poses them.
-        assert_close(&scene(&doc, &got), &targets.deltas()[moving[k]], 1e-7);
+        // Written in the head frame, the node's rotation poses them: every
+        // vertex's decoded delta (sparse or dense) is the target's.
+        assert_close(&scene(&doc, &got), &dense[moving[k]], 1e-7);
     }
+    // The default weights show the regenerated mesh.
+    assert_close(
+        &scene(&doc, &shown(&doc, &gmesh, &p)),
+        mesh.positions(),
+        1e-6,
+    );
     sparse += p
         .morph_targets()
         .filter(|t| t.positions().unwrap().sparse().is_some())
@@ -318,7 +344,8 @@ fn textured_glb_is_one_primitive_with_the_baked_texture_and_validates() {
         let dups = baked.layout.duplicates();
         assert!(!dups.is_empty(), "the test head has a seam at the back");
         assert_eq!(written.len(), n + dups.len());
-        let posed = scene(&doc, &written);
+        let gmesh = doc.meshes().next().unwrap();
+        let posed = scene(&doc, &shown(&doc, &gmesh, &prims[0]));
         assert_close(&posed[..n], mesh.positions(), 1e-6);
         for (k, &orig) in dups.iter().enumerate() {
             assert_eq!(written[n + k], written[orig as usize]);
@@ -377,8 +404,9 @@ fn a_photo_needs_a_camera() {
     ));
 }
 
-/// At β = one expression, that expression's target moves nothing: it is not
-/// written, and `extras.droppedTargets` says so.
+/// The targets are relative to the template's first expression: its own
+/// target moves nothing, so it is not written, and `extras.droppedTargets`
+/// says so; at β = one expression the default weights are that one-hot vector.
 #[test]
 fn an_all_zero_morph_target_is_left_out_and_named() {
     let db = common::template();
@@ -395,16 +423,91 @@ fn an_all_zero_morph_target_is_left_out_and_named() {
     let doc = read_back(&bytes);
     let names = db.expression_names();
     let ex = extras(&doc);
-    assert_eq!(ex["droppedTargets"], serde_json::json!([names[1]]));
+    assert_eq!(ex["droppedTargets"], serde_json::json!([names[0]]));
     let written: Vec<String> = serde_json::from_value(ex["targetNames"].clone()).unwrap();
-    assert!(!written.contains(&names[1]));
-    let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
+    assert_eq!(written, names[1..]);
+    let gmesh = doc.meshes().next().unwrap();
+    let prim = gmesh.primitives().next().unwrap();
     assert_eq!(prim.morph_targets().count(), written.len());
-    let weights = doc.meshes().next().unwrap().weights().unwrap().to_vec();
-    assert_eq!(weights.len(), written.len());
-    assert!(weights.iter().all(|&w| w == 0.0));
+    let weights = gmesh.weights().unwrap().to_vec();
+    assert_eq!(weights, [1.0, 0.0, 0.0]);
+    // The rest is the identity's first expression, the default weights show the fit.
+    assert_close(
+        &scene(&doc, &positions(&doc, &prim)),
+        db.vertices(0, 0),
+        1e-6,
+    );
+    assert_close(
+        &scene(&doc, &shown(&doc, &gmesh, &prim)),
+        mesh.positions(),
+        1e-6,
+    );
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("zero.glb");
+    kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
+    validate(&path);
+}
+
+/// Hand-made targets: one moving three vertices (stored sparse), one moving
+/// every vertex (dense), one below [`regen::ZERO_DELTA`] everywhere (left
+/// out). Every vertex decodes to its dense delta (wrong sparse indices or
+/// values would move the wrong vertices), the default weights show the mesh,
+/// and the validator passes.
+#[test]
+fn sparse_and_dense_targets_decode_to_the_dense_deltas() {
+    let db = common::template();
+    let mesh = regen::FaceMesh::from_template(&db, 1, 2);
+    let n = mesh.positions().len();
+    let mut few = vec![[0.0f32; 3]; n];
+    for (k, &v) in [2usize, n / 2, n - 1].iter().enumerate() {
+        few[v] = [0.001 * (k as f32 + 1.0), -0.002, 0.003 * k as f32];
+    }
+    // A vertex within the threshold is stored as not moving.
+    few[1] = [regen::ZERO_DELTA / 2.0, 0.0, 0.0];
+    let all: Vec<[f32; 3]> = (0..n)
+        .map(|v| [0.0, 0.0001 * (v % 7) as f32 + 1e-4, 0.0])
+        .collect();
+    let none = vec![[regen::ZERO_DELTA / 4.0; 3]; n];
+    let targets = regen::MorphTargets::try_new(
+        vec!["few".into(), "all".into(), "none".into()],
+        vec![0.5, 0.25, 1.0],
+        vec![few.clone(), all.clone(), none],
+        None,
+        n,
+    )
+    .unwrap();
+    assert_eq!(
+        targets.deltas()[0].indices(),
+        [2, n as u32 / 2, n as u32 - 1]
+    );
+    let mesh = mesh.with_morph_targets(targets).unwrap();
+    let bytes = glb_bytes(&mesh, None).unwrap();
+    let doc = read_back(&bytes);
+    let ex = extras(&doc);
+    assert_eq!(ex["targetNames"], serde_json::json!(["few", "all"]));
+    assert_eq!(ex["droppedTargets"], serde_json::json!(["none"]));
+    let gmesh = doc.meshes().next().unwrap();
+    let prim = gmesh.primitives().next().unwrap();
+    let accessors: Vec<_> = prim
+        .morph_targets()
+        .map(|t| t.positions().unwrap())
+        .collect();
+    assert!(accessors[0].sparse().is_some() && accessors[0].view().is_none());
+    assert!(accessors[1].sparse().is_none() && accessors[1].view().is_some());
+    let blob = doc.blob.as_deref().unwrap();
+    let read: Vec<Vec<[f32; 3]>> = prim
+        .reader(|_| Some(blob))
+        .read_morph_targets()
+        .map(|(p, _, _)| p.unwrap().collect())
+        .collect();
+    few[1] = [0.0; 3];
+    let want = |d: &[[f32; 3]]| d.iter().map(|p| p.map(f64::from)).collect::<Vec<_>>();
+    assert_close(&want(&read[0]), &few, 0.0);
+    assert_close(&want(&read[1]), &all, 0.0);
+    // No pose: the rest is the mesh minus the weighted deltas.
+    assert_close(&want(&shown(&doc, &gmesh, &prim)), mesh.positions(), 1e-6);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sparse.glb");
     kfm_io::write_bytes_atomically(&path, kfm_io::Durability::Sync, &bytes).unwrap();
     validate(&path);
 }
@@ -461,7 +564,7 @@ fn an_animated_glb_has_one_keyframe_per_frame_on_the_kept_targets_and_validates(
     let mesh = regenerate(&db, &fit).unwrap();
     let targets = mesh.morph_targets().unwrap();
     let kept: Vec<usize> = (0..targets.len())
-        .filter(|&e| targets.deltas()[e].iter().flatten().any(|c| c.abs() > 1e-7))
+        .filter(|&e| !targets.deltas()[e].is_zero())
         .collect();
     let n = 5;
     let animation = Animation {
@@ -576,11 +679,9 @@ fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
     let down: Vec<f64> = (0..3).map(|k| r[(k, 1)] * -0.01).collect();
     let want_shift = |e: usize| if e == 1 { 1.0 } else { 0.0 };
     for (e, de) in deltas.iter().enumerate() {
-        let d = de[0];
-        let expect: Vec<f64> = down
-            .iter()
-            .map(|c| c * (want_shift(e) - fit.expression_weights[1]))
-            .collect();
+        let d = de.get(0);
+        // B_e − B_0 = (Σα)(D_e − D_0): only expression 1 moves the eye.
+        let expect: Vec<f64> = down.iter().map(|c| c * want_shift(e)).collect();
         for k in 0..3 {
             assert!(
                 (f64::from(d[k]) - expect[k]).abs() < 1e-6,

@@ -123,14 +123,18 @@ proptest! {
             prop_assert_eq!(*w, *b as f32);
         }
         let r = fit.camera.rotation_rows();
+        let rest = targets.rest_positions(mesh.positions());
+        let dense = targets.dense_deltas();
+        // Expression 0 is the reference: its target is zero.
+        prop_assert!(targets.deltas()[0].is_zero());
         for v in (0..db.vertex_count()).step_by(5) {
-            // With the default weights β the base is reproduced ...
+            // With the default weights β the rest shows the mesh ...
             let base = mesh.positions()[v];
             for c in 0..3 {
-                let moved: f32 = base[c] + targets.deltas().iter().zip(targets.weights()).map(|(d, w)| w * d[v][c]).sum::<f32>();
+                let moved: f32 = rest[v][c] + dense.iter().zip(targets.weights()).map(|(d, w)| w * d[v][c]).sum::<f32>();
                 prop_assert!((moved - base[c]).abs() < 1e-6);
             }
-            // ... and weight 1 on expression e gives R · Σ_i α_i V_{i,e}.
+            // ... and weight 1 on expression e gives R · Σ_i α_i V_{i,e} (Σβ = 1).
             for e in 0..db.expression_count() {
                 let mut x = [0.0f64; 3];
                 for (i, a) in alpha.iter().enumerate() {
@@ -140,7 +144,7 @@ proptest! {
                 }
                 for c in 0..3 {
                     let want: f64 = (0..3).map(|k| r[c][k] * x[k]).sum();
-                    let got = f64::from(base[c] + targets.deltas()[e][v][c]);
+                    let got = f64::from(rest[v][c] + dense[e][v][c]);
                     prop_assert!((got - want).abs() < 1e-6);
                 }
             }

@@ -13,7 +13,7 @@
 //! spherically). Players such as three.js and Blender read the animation as
 //! shape-key and object keyframes.
 
-use super::{Bin, GlbOptions, build_root, finish, prepare};
+use super::{Bin, Chunks, GlbOptions, build_root, finish, prepare};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
 use json::validation::Checked::Valid;
@@ -95,8 +95,7 @@ impl Animation {
 /// quaternion, a weight count other than the mesh's morph target count);
 /// otherwise as [`super::glb_bytes`].
 pub fn animated_glb_bytes(mesh: &FaceMesh, animation: &Animation) -> Result<Vec<u8>, RegenError> {
-    let glb = build(mesh, animation)?;
-    glb.to_vec().map_err(|e| RegenError::Gltf(e.to_string()))
+    Ok(build(mesh, animation)?.into_vec())
 }
 
 /// Writes [`animated_glb_bytes`] to `path` atomically ([`kfm_io::write_atomically`]).
@@ -110,12 +109,10 @@ pub fn write_animated_glb(
     durability: Durability,
 ) -> Result<(), RegenError> {
     let glb = build(mesh, animation)?;
-    Ok(write_atomically(path, durability, |w| {
-        glb.to_writer(w).map_err(std::io::Error::other)
-    })?)
+    Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
 
-fn build(mesh: &FaceMesh, animation: &Animation) -> Result<gltf::binary::Glb<'static>, RegenError> {
+fn build(mesh: &FaceMesh, animation: &Animation) -> Result<Chunks, RegenError> {
     let targets = mesh.morph_targets();
     animation.validate(targets.map_or(0, crate::MorphTargets::len))?;
     let prep = prepare(mesh, None, &GlbOptions::default())?;
