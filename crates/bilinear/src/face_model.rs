@@ -124,6 +124,23 @@ impl FaceModel for ReducedFaceModel {
             .identity_blends(&self.db, identity_weights, out)
             .map_err(blend_error)
     }
+    fn try_expression_offsets(
+        &self,
+        identity_weights: &[f64],
+        neutral: &mut [[f32; 3]],
+    ) -> Result<Vec<model::ExpressionOffsets>, FitError> {
+        let ne = self.expression_count();
+        self.check_weights(identity_weights, &vec![0.0; ne])?;
+        if neutral.len() != self.vertex_count() {
+            return Err(FitError::BufferLength {
+                len: neutral.len(),
+                vertices: self.vertex_count(),
+            });
+        }
+        self.model
+            .expression_offsets(&self.db, identity_weights, neutral)
+            .map_err(blend_error)
+    }
 }
 
 #[cfg(test)]
@@ -176,6 +193,33 @@ mod tests {
                 "{}",
                 max_diff(&fast, &slow)
             );
+            // The sparse offsets B_e − B_0 (the reduced model's supports A_e,
+            // the template's through the provided method) agree as dense lists.
+            let dense = |offsets: &[model::ExpressionOffsets]| -> Vec<[f32; 3]> {
+                let mut out = vec![[0f32; 3]; ne * v];
+                for (e, (vs, ds)) in offsets.iter().enumerate() {
+                    assert!(vs.windows(2).all(|w| w[0] < w[1]));
+                    for (&i, d) in vs.iter().zip(ds) {
+                        out[e * v + i as usize] = *d;
+                    }
+                }
+                out
+            };
+            let (mut n_fast, mut n_slow) = (vec![[0f32; 3]; v], vec![[0f32; 3]; v]);
+            let fast_o = reduced.try_expression_offsets(alpha, &mut n_fast).unwrap();
+            let slow_o = db.try_expression_offsets(alpha, &mut n_slow).unwrap();
+            assert_eq!((fast_o.len(), slow_o.len()), (ne, ne));
+            assert!(fast_o[0].0.is_empty() && slow_o[0].0.is_empty());
+            assert!(max_diff(&n_fast, &n_slow) <= 1e-5 * scale);
+            assert!(max_diff(&dense(&fast_o), &dense(&slow_o)) <= 1e-5 * scale);
+            // … and B_0 + offsets are the identity blends.
+            let mut again = dense(&fast_o);
+            for chunk in again.chunks_exact_mut(v) {
+                for (p, b) in chunk.iter_mut().zip(&n_fast) {
+                    *p = [0, 1, 2].map(|c| p[c] + b[c]);
+                }
+            }
+            assert!(max_diff(&again, &slow) <= 1e-5 * scale);
             let (mut fast, mut slow) = (vec![[0f32; 3]; v], vec![[0f32; 3]; v]);
             reduced.try_blend_mesh(alpha, &beta, &mut fast).unwrap();
             db.try_blend_mesh(alpha, &beta, &mut slow).unwrap();

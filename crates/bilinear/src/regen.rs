@@ -415,6 +415,51 @@ impl BilinearModel {
         Ok(())
     }
 
+    /// The neutral identity blend `B_0` into `neutral` (`V` points) and the
+    /// offsets `B_e − B_0` of each expression on its support `A_e` (see
+    /// [`model::FaceModel::try_expression_offsets`]), through the identity
+    /// modes like [`BilinearModel::identity_blends`] but without the dense
+    /// blends.
+    ///
+    /// # Errors
+    /// As [`BilinearModel::identity_blends`]; [`BilinearError::InvalidWeights`]
+    /// when `neutral` does not hold `V` points.
+    pub fn expression_offsets(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        neutral: &mut [[f32; 3]],
+    ) -> Result<Vec<model::ExpressionOffsets>, BilinearError> {
+        self.check_blend(db, alpha, None)?;
+        if neutral.len() != self.vertex_count {
+            return Err(BilinearError::InvalidWeights {
+                kind: "identity",
+                problem: format!(
+                    "an output of {} points for {} vertices",
+                    neutral.len(),
+                    self.vertex_count
+                ),
+            });
+        }
+        let Some(mb) = self.mesh.as_ref() else {
+            return Err(BilinearError::NoMeshBasis);
+        };
+        let parts = self.identity_parts(db, alpha);
+        neutral.as_flattened_mut().copy_from_slice(&parts.b0);
+        Ok(parts
+            .deltas
+            .iter()
+            .enumerate()
+            .map(|(e, d)| {
+                if e == 0 {
+                    return (Vec::new(), Vec::new());
+                }
+                let offsets = d.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+                (mb.active[e].clone(), offsets)
+            })
+            .collect())
+    }
+
     /// Adds `M(α, β) = Σ_e β_e B_e` to `out` (`V` points), through the identity
     /// modes like [`BilinearModel::identity_blends`].
     ///

@@ -2,6 +2,11 @@
 
 use crate::{FacePart, FitError, LANDMARK_COUNT};
 
+/// One expression's offsets from the first expression on the vertices it may
+/// move: `(vertices, offsets)`, vertices strictly increasing
+/// ([`FaceModel::try_expression_offsets`]).
+pub type ExpressionOffsets = (Vec<u32>, Vec<[f32; 3]>);
+
 /// A face model: meshes of one topology parametrised by identity weights α
 /// and expression weights β, with the vertex of each of the 68 iBUG landmarks.
 ///
@@ -98,6 +103,54 @@ pub trait FaceModel: Send + Sync {
             self.check_weights(identity_weights, &one_hot)?;
         }
         Ok(())
+    }
+
+    /// The identity blend of the first expression, `B_0 = M(α, δ_0)`, into
+    /// `neutral` (`vertex_count()` points), and per expression e the offsets
+    /// `B_e − B_0` on the vertices e may move, as `(vertices, offsets)`:
+    /// vertices strictly increasing, every other vertex's offset zero (entry
+    /// 0 is empty). What regeneration writes as sparse morph targets.
+    ///
+    /// The provided implementation takes [`FaceModel::try_identity_blends`]
+    /// and keeps the vertices whose blend differs from `B_0`; a model that
+    /// knows each expression's support (a reduced identity basis) overrides
+    /// it at a cost proportional to the supports, with the same result up to
+    /// f32 rounding.
+    ///
+    /// # Errors
+    /// [`FitError::WeightCount`]; [`FitError::BufferLength`] when
+    /// `neutral.len() != vertex_count()`.
+    fn try_expression_offsets(
+        &self,
+        identity_weights: &[f64],
+        neutral: &mut [[f32; 3]],
+    ) -> Result<Vec<ExpressionOffsets>, FitError> {
+        let (ne, v) = (self.expression_count(), self.vertex_count());
+        if neutral.len() != v {
+            return Err(FitError::BufferLength {
+                len: neutral.len(),
+                vertices: v,
+            });
+        }
+        let mut all = vec![[0.0f32; 3]; ne * v];
+        self.try_identity_blends(identity_weights, &mut all)?;
+        if ne == 0 || v == 0 {
+            return Ok(vec![(Vec::new(), Vec::new()); ne]);
+        }
+        let (b0, rest) = all.split_at(v);
+        neutral.copy_from_slice(b0);
+        let mut out = vec![(Vec::new(), Vec::new())];
+        for b in rest.chunks_exact(v) {
+            let (mut vertices, mut offsets) = (Vec::new(), Vec::new());
+            for (i, (x, y)) in b.iter().zip(b0).enumerate() {
+                if x != y {
+                    vertices.push(i as u32);
+                    offsets.push([x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
+                }
+            }
+            out.push((vertices, offsets));
+        }
+        Ok(out)
     }
 
     /// [`FaceModel::try_landmarks`] for weights known to fit.

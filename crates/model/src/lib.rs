@@ -34,7 +34,7 @@ pub use camera::{
     yaw_pitch_roll,
 };
 pub use error::FitError;
-pub use face_model::FaceModel;
+pub use face_model::{ExpressionOffsets, FaceModel};
 pub use fit::{FIT_FORMAT_VERSION, Fit, Timings};
 pub use part::{FacePart, PartMaterial};
 

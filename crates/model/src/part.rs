@@ -95,6 +95,8 @@ pub struct FacePart {
     identities: Vec<[f32; 3]>,
     expressions: Vec<[f32; 3]>,
     welded: Vec<(u32, u32)>,
+    /// Per expression e, the vertices where `D_e ≠ D_0` (increasing).
+    support: Vec<Vec<u32>>,
 }
 
 impl FacePart {
@@ -136,6 +138,15 @@ impl FacePart {
         if !finite {
             return Err(format!("part {name}: a position is not finite"));
         }
+        let d0 = expressions.get(..m).unwrap_or_default();
+        let support = expressions
+            .chunks_exact(m)
+            .map(|de| {
+                (0..m as u32)
+                    .filter(|&k| de[k as usize] != d0[k as usize])
+                    .collect()
+            })
+            .collect();
         Ok(Self {
             name,
             material,
@@ -144,6 +155,7 @@ impl FacePart {
             identities,
             expressions,
             welded,
+            support,
         })
     }
 
@@ -187,6 +199,15 @@ impl FacePart {
     #[must_use]
     pub fn expressions(&self) -> &[[f32; 3]] {
         &self.expressions
+    }
+    /// The vertices expression `e` moves relative to expression 0 (where
+    /// `D_e ≠ D_0`, increasing; computed once when the part is made): the
+    /// support of the morph target `B_e − B_0 = (Σ_i α_i)(D_e − D_0)`.
+    /// Empty for `e = 0`, for an expression that leaves the part alone,
+    /// and for `e` out of range.
+    #[must_use]
+    pub fn expression_support(&self, e: usize) -> &[u32] {
+        self.support.get(e).map_or(&[], Vec::as_slice)
     }
     /// (part vertex, face vertex) pairs: part vertices that repeat a face vertex.
     #[must_use]
@@ -250,10 +271,9 @@ impl FacePart {
             if w == 0.0 {
                 continue;
             }
-            for (o, p) in out.iter_mut().zip(mesh) {
-                for k in 0..3 {
-                    o[k] += w * p[k];
-                }
+            // Flat, so it vectorises.
+            for (o, p) in out.as_flattened_mut().iter_mut().zip(mesh.as_flattened()) {
+                *o += w * p;
             }
         }
     }

@@ -21,16 +21,20 @@
 //!   so scene coordinates are those of the report's `image_from_model` (the
 //!   posed mesh, centred on the head). With [`GlbOptions::bake_pose`] the
 //!   vertices are posed and the node has no transform.
-//! - Morph targets: POSITION deltas (the fitted identity's expressions, or
-//!   another [`crate::MorphTargets`] set such as ARKit's 52 units), names in
-//!   the mesh's `extras.targetNames` (the convention Blender and three.js
-//!   read), default weights in `mesh.weights`. A target whose delta is zero
-//!   everywhere (e.g. the fitted expression itself when β is one-hot, a unit
-//!   that does not move the head) is not written: its name is listed in
+//! - Morph targets: POSITION deltas (the fitted identity's expressions as
+//!   offsets from its first expression, see [`crate::MorphTargets`], or
+//!   another set such as ARKit's 52 units), names in the mesh's
+//!   `extras.targetNames` (the convention Blender and three.js read), default
+//!   weights in `mesh.weights`. POSITION holds the rest positions
+//!   ([`crate::MorphTargets::rest_positions`]: `positions − Σ_t w_t · delta_t`
+//!   unless the targets bring their own), so the default weights show the
+//!   mesh's positions. A target whose delta is zero everywhere (below
+//!   [`crate::ZERO_DELTA`]: the first expression's own, a unit that does not
+//!   move the head) is not written: its name is listed in
 //!   `extras.droppedTargets` instead of `targetNames`. A target that leaves
-//!   most vertices in place is stored as a sparse accessor. Targets carry no
-//!   normal deltas. With rest positions of their own
-//!   ([`crate::MorphTargets::rest`]), POSITION holds those and NORMAL their normals.
+//!   most vertices in place is stored as a sparse accessor (u16 indices when
+//!   the vertices fit). Targets carry no normal deltas: NORMAL is the mesh's
+//!   normals, or with rest positions of their own the rest's.
 //!
 //! The mesh's `extras.landmarkVertices` lists the 68 landmark vertex indices
 //! (into this primitive's POSITION).
@@ -41,8 +45,11 @@
 //! one primitive per part, with its own POSITION/NORMAL, indices and a flat
 //! material per [`model::PartMaterial`] (skin parts take the photo's skin
 //! colour), and — when the face's targets are the template's expressions —
-//! the same written targets as the face (all-zero ones stored dense, as
-//! glTF needs every primitive of a mesh to have them) and the same weights.
+//! the same written targets as the face and the same weights (glTF needs
+//! every primitive of a mesh to have them): a part a target does not move
+//! gets the one shared all-zero accessor of its vertex count, sparse with a
+//! single explicit zero (readers such as the `gltf` crate reject an accessor
+//! with neither buffer view nor sparse data, though the spec allows it).
 
 mod animation;
 
@@ -309,8 +316,11 @@ struct Prepared<'a> {
     normals: Cow<'a, [[f32; 3]]>,
     uvs: Option<Cow<'a, [[f32; 2]]>>,
     triangles: Cow<'a, [[u32; 3]]>,
-    /// `(name, default weight, deltas)` of the targets written.
-    targets: Vec<(&'a str, f32, TargetDelta)>,
+    /// `(name, default weight, deltas)` of the targets written (posed like
+    /// the mesh: [`Prepared::unpose`] is applied as they are written).
+    targets: Vec<(&'a str, f32, Cow<'a, TargetDelta>)>,
+    /// `R_headᵀ`, undoing the pose of the targets, when the pose goes on the node.
+    unpose: Option<Matrix3<f32>>,
     /// Names of the all-zero targets left out.
     dropped: Vec<String>,
     /// The baked texture, PNG.
@@ -331,8 +341,9 @@ struct PreparedPart<'a> {
     positions: Vec<[f32; 3]>,
     normals: Cow<'a, [[f32; 3]]>,
     triangles: &'a [[u32; 3]],
-    /// Deltas of the face's written targets, in their order (all parts or none).
-    targets: Vec<TargetDelta>,
+    /// Deltas of the face's written targets, in their order (all parts or
+    /// none), posed like the face's.
+    targets: Vec<&'a TargetDelta>,
 }
 
 /// Applies `rt` to every point (no copy when there is no rotation to undo).
@@ -383,7 +394,7 @@ fn prepare<'a>(
         }
         None => unposed(mesh.normals(), rt),
     };
-    let mut deltas: Vec<(&str, f32, TargetDelta)> = Vec::new();
+    let mut deltas: Vec<(&str, f32, Cow<'a, TargetDelta>)> = Vec::new();
     let mut dropped = Vec::new();
     let mut kept = Vec::new();
     if let Some(t) = targets {
@@ -397,11 +408,7 @@ fn prepare<'a>(
             if d.is_zero() {
                 dropped.push(name.clone());
             } else {
-                let mut d = d.clone();
-                if let Some(rt) = rt {
-                    d.rotate(rt);
-                }
-                deltas.push((name.as_str(), w, d));
+                deltas.push((name.as_str(), w, Cow::Borrowed(d)));
                 kept.push(k);
             }
         }
@@ -429,17 +436,7 @@ fn prepare<'a>(
                 positions,
                 normals: unposed(p.normals(), rt),
                 triangles: p.triangles(),
-                targets: all.map_or_else(Vec::new, |d| {
-                    kept.iter()
-                        .map(|&k| {
-                            let mut d = d[k].clone();
-                            if let Some(rt) = rt {
-                                d.rotate(rt);
-                            }
-                            d
-                        })
-                        .collect()
-                }),
+                targets: all.map_or_else(Vec::new, |d| kept.iter().map(|&k| &d[k]).collect()),
             }
         })
         .collect();
@@ -458,7 +455,7 @@ fn prepare<'a>(
             positions = b.layout.extend(&positions);
             normals = Cow::Owned(b.layout.extend(&normals));
             for (_, _, d) in &mut deltas {
-                d.extend_with_copies(n, b.layout.duplicates());
+                d.to_mut().extend_with_copies(n, b.layout.duplicates());
             }
             (
                 Some(Cow::Owned(b.layout.uvs().to_vec())),
@@ -478,6 +475,7 @@ fn prepare<'a>(
         uvs,
         triangles,
         targets: deltas,
+        unpose: rt.copied(),
         dropped,
         texture,
         rotation,
@@ -553,7 +551,7 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
     let targets: Vec<json::mesh::MorphTarget> = prep
         .targets
         .iter()
-        .map(|(_, _, d)| morph_target(&mut bin, d, n))
+        .map(|(_, _, d)| morph_target(&mut bin, d, n, prep.unpose.as_ref()))
         .collect();
 
     let material = match &prep.texture {
@@ -686,7 +684,7 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Me
         let targets: Vec<json::mesh::MorphTarget> = part
             .targets
             .iter()
-            .map(|d| morph_target(bin, d, n))
+            .map(|d| morph_target(bin, d, n, prep.unpose.as_ref()))
             .collect();
         let kind = part.material;
         let material = *materials.entry(kind.name()).or_insert_with(|| {
@@ -877,10 +875,16 @@ fn sparse(
 /// accessor for a zero target ([`zero_accessor`]), a sparse accessor (u16 or u32 indices and the moved vertices'
 /// values) when that is smaller than dense, else dense. min/max cover every
 /// value the accessor yields, the implicit zeros too.
-fn morph_target(bin: &mut Bin, delta: &TargetDelta, n: usize) -> json::mesh::MorphTarget {
+fn morph_target(
+    bin: &mut Bin,
+    delta: &TargetDelta,
+    n: usize,
+    unpose: Option<&Matrix3<f32>>,
+) -> json::mesh::MorphTarget {
     use json::accessor::{ComponentType as C, Type as T};
     let k = delta.indices().len();
-    let (mut lo, mut hi) = bounds(delta.values());
+    let values = unposed(delta.values(), unpose);
+    let (mut lo, mut hi) = bounds(&values);
     if k < n {
         for c in 0..3 {
             lo[c] = lo[c].min(0.0);
@@ -898,7 +902,7 @@ fn morph_target(bin: &mut Bin, delta: &TargetDelta, n: usize) -> json::mesh::Mor
         } else {
             bin.view(&u32_bytes(delta.indices()), None)
         };
-        let vv = bin.view(&f32_bytes(delta.values()), None);
+        let vv = bin.view(&f32_bytes(&values), None);
         let component = if short { C::U16 } else { C::U32 };
         bin.accessor(
             None,
@@ -913,7 +917,7 @@ fn morph_target(bin: &mut Bin, delta: &TargetDelta, n: usize) -> json::mesh::Mor
         bin.pad();
         let offset = bin.bytes.len();
         bin.bytes.resize(offset + 12 * n, 0);
-        for (&i, v) in delta.indices().iter().zip(delta.values()) {
+        for (&i, v) in delta.indices().iter().zip(values.iter()) {
             let at = offset + 12 * i as usize;
             for (c, x) in v.iter().enumerate() {
                 bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());

@@ -18,9 +18,10 @@
 //!
 //! The blends go through the [`FaceModel`] trait (any model, any real
 //! weights; zero weights cost nothing), never through a fitting method. The
-//! morph targets come from [`FaceModel::try_identity_blends`], which a model
-//! with a reduced identity basis implements at a cost independent of how many
-//! identity weights are non-zero (e.g. `bilinear::ReducedFaceModel`, what the
+//! morph targets are the sparse offsets `B_e − B_0` of
+//! [`FaceModel::try_expression_offsets`], which a model with a reduced
+//! identity basis implements on each expression's precomputed support at a
+//! cost independent of how many identity weights are non-zero (e.g. `bilinear::ReducedFaceModel`, what the
 //! `psks-prior` fitter hands out as its face model): regen itself depends on
 //! `model` only.
 //!
@@ -69,6 +70,36 @@ impl TargetDelta {
             t.push(i as u32, *d);
         }
         t
+    }
+    /// The sparse list `(vertices, deltas)` of a [`FaceModel`]'s expression
+    /// offsets, without the vertices that do not move (below [`ZERO_DELTA`]).
+    fn try_from_sparse(
+        vertices: Vec<u32>,
+        deltas: Vec<[f32; 3]>,
+        vertex_count: usize,
+    ) -> Result<Self, RegenError> {
+        let increasing = vertices.windows(2).all(|w| w[0] < w[1]);
+        if vertices.len() != deltas.len()
+            || !increasing
+            || vertices.last().is_some_and(|&l| l as usize >= vertex_count)
+        {
+            return Err(RegenError::InvalidFit(
+                "the model's expression offsets are not increasing vertices with one offset each"
+                    .to_owned(),
+            ));
+        }
+        let (mut indices, mut values) = (vertices, deltas);
+        let mut kept = 0;
+        for k in 0..indices.len() {
+            if moves(values[k]) {
+                indices[kept] = indices[k];
+                values[kept] = values[k];
+                kept += 1;
+            }
+        }
+        indices.truncate(kept);
+        values.truncate(kept);
+        Ok(Self { indices, values })
     }
     /// Appends vertex `i`'s delta when it moves (callers push in increasing `i`).
     fn push(&mut self, i: u32, d: [f32; 3]) {
@@ -619,23 +650,25 @@ pub fn regenerate_with(
     let mut morph_targets = None;
     let mut face_deltas: Option<Vec<TargetDelta>> = None;
     if options.morph_targets && model.expression_count() > 0 {
-        // Identity blends B_e = M(α, δ_e) for every expression (through the
-        // model, which may factor them for dense α); the targets are the
-        // sparse B_e − B_0, and M = Σ_e β_e B_e = (Σ_e β_e) B_0 + Σ_e β_e (B_e − B_0).
-        let mut all = vec![[0.0f32; 3]; model.expression_count() * v];
-        model
-            .try_identity_blends(alpha, &mut all)
+        // The identity's blend of the first expression B_0 and the sparse
+        // offsets B_e − B_0 (through the model, which may know each
+        // expression's support); M = Σ_e β_e B_e = (Σ_e β_e) B_0 + Σ_e β_e (B_e − B_0).
+        let mut b0 = vec![[0.0f32; 3]; v];
+        let offsets = model
+            .try_expression_offsets(alpha, &mut b0)
             .map_err(blend_error)?;
-        let (b0, rest) = all.split_at(v);
-        let mut deltas = Vec::with_capacity(model.expression_count());
-        deltas.push(TargetDelta::default());
-        for b in rest.chunks_exact(v.max(1)) {
-            let mut t = TargetDelta::default();
-            for (i, (x, y)) in b.iter().zip(b0).enumerate() {
-                t.push(i as u32, [x[0] - y[0], x[1] - y[1], x[2] - y[2]]);
-            }
-            deltas.push(t);
+        let deltas = offsets
+            .into_iter()
+            .map(|(vs, ds)| TargetDelta::try_from_sparse(vs, ds, v))
+            .collect::<Result<Vec<_>, _>>()?;
+        if deltas.len() != model.expression_count() {
+            return Err(RegenError::InvalidFit(format!(
+                "the model gave {} expression offsets for {} expressions",
+                deltas.len(),
+                model.expression_count()
+            )));
         }
+        let b0 = &b0[..];
         let sb = beta.iter().sum::<f64>() as f32;
         for (y, x) in base.iter_mut().zip(b0) {
             *y = x.map(|c| sb * c);
@@ -645,7 +678,18 @@ pub fn regenerate_with(
                 t.add_to(b as f32, &mut base);
             }
         }
-        face_deltas = Some(deltas.clone());
+        face_deltas = Some(deltas);
+    } else {
+        model
+            .try_blend_mesh(alpha, beta, &mut base)
+            .map_err(blend_error)?;
+    }
+    let parts = model
+        .parts()
+        .iter()
+        .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
+        .collect::<Result<_, _>>()?;
+    if let Some(mut deltas) = face_deltas {
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
         let r32: Matrix3<f32> = r.cast();
         for t in &mut deltas {
@@ -658,16 +702,7 @@ pub fn regenerate_with(
             rest: None,
             vertices: v,
         });
-    } else {
-        model
-            .try_blend_mesh(alpha, beta, &mut base)
-            .map_err(blend_error)?;
     }
-    let parts = model
-        .parts()
-        .iter()
-        .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
-        .collect::<Result<_, _>>()?;
     for p in &mut base {
         *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
     }
@@ -728,36 +763,40 @@ fn regenerate_part(
     for &(k, v) in part.welded() {
         p[k as usize] = face[v as usize];
     }
-    let deltas = match face_deltas {
-        Some(fd) => {
-            let (m, sa) = (part.vertex_count(), alpha.iter().sum::<f64>() as f32);
-            let r32: Matrix3<f32> = r.cast();
-            let mut welded: Vec<(u32, u32)> = part.welded().to_vec();
-            welded.sort_unstable();
-            let d0 = &part.expressions()[..m.min(part.expressions().len())];
-            let targets = part
-                .expressions()
-                .chunks_exact(m.max(1))
-                .zip(fd)
-                .map(|(de, face_t)| {
-                    let mut t = TargetDelta::default();
-                    let mut w = welded.iter().peekable();
-                    for (k, (x, y)) in de.iter().zip(d0).enumerate() {
-                        let k = k as u32;
-                        let d = match w.next_if(|&&(pk, _)| pk == k) {
-                            Some(&(_, fv)) => face_t.get(fv),
-                            None => [0, 1, 2].map(|c| sa * (x[c] - y[c])),
-                        };
-                        t.push(k, d);
-                    }
-                    t.rotate(&r32);
-                    t
-                })
-                .collect();
-            Some(targets)
-        }
-        None => None,
-    };
+    let deltas = face_deltas.map(|fd| {
+        let (m, sa) = (part.vertex_count(), alpha.iter().sum::<f64>() as f32);
+        let r32: Matrix3<f32> = r.cast();
+        let d0 = part.expressions().get(..m).unwrap_or_default();
+        let welded = part.welded();
+        let mut entries: Vec<(u32, [f32; 3])> = Vec::new();
+        part.expressions()
+            .chunks_exact(m.max(1))
+            .zip(fd)
+            .enumerate()
+            .map(|(e, (de, face_t))| {
+                // The moved vertices (precomputed per part), the welded ones
+                // replaced by the face's delta, in increasing order.
+                entries.clear();
+                entries.extend(
+                    part.expression_support(e)
+                        .iter()
+                        .filter(|&&k| !welded.iter().any(|&(pk, _)| pk == k))
+                        .map(|&k| {
+                            let (x, y) = (de[k as usize], d0[k as usize]);
+                            (k, [0, 1, 2].map(|c| sa * (x[c] - y[c])))
+                        }),
+                );
+                entries.extend(welded.iter().map(|&(k, fv)| (k, face_t.get(fv))));
+                entries.sort_unstable_by_key(|&(k, _)| k);
+                let mut t = TargetDelta::default();
+                for &(k, d) in &entries {
+                    t.push(k, d);
+                }
+                t.rotate(&r32);
+                t
+            })
+            .collect()
+    });
     for q in &mut p {
         *q = (r * Vector3::from(*q).cast::<f64>()).cast::<f32>().into();
     }

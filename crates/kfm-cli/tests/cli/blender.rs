@@ -102,7 +102,7 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
     let (dir, _) = textured_fit(&["--bake-pose"]);
     let baked = read_glb(&dir.join("face.glb"));
     assert_eq!(baked.node_matrix()[0], [1.0, 0.0, 0.0, 0.0]);
-    assert_eq!(baked.raw_positions(), baked.positions());
+    assert_eq!(baked.shown_positions(), baked.positions());
     for (a, b) in baked.positions().iter().zip(&scene) {
         for c in 0..3 {
             assert!((f64::from(a[c]) - b[c]).abs() < 1e-6);
@@ -111,7 +111,8 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
 }
 
 /// Blender 3.x's importer, run headless: its vertex count, where the 68
-/// landmark vertices land, the shape keys and the object's rotation.
+/// landmark vertices of the mesh it shows (shape keys at the glb's default
+/// weights) land, the shape keys and the object's rotation.
 #[test]
 fn blender_imports_the_textured_glb_as_written() {
     if Command::new("blender").arg("--version").output().is_err() {
@@ -140,8 +141,11 @@ obj = bpy.data.objects['face']
 me = obj.data
 mw = obj.matrix_world
 lv = {lv}
+# The evaluated mesh: the Basis (glTF POSITION) plus the shape keys at the
+# values the importer set from the glb's default weights, what Blender shows.
+shown = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
 # Blender is +z up: glTF (x, y, z) is Blender (x, -z, y).
-world = [tuple(mw @ me.vertices[i].co) for i in lv]
+world = [tuple(mw @ shown.vertices[i].co) for i in lv]
 out = {{
     "vertices": len(me.vertices),
     "landmarks": [[p[0], p[2], -p[1]] for p in world],

@@ -318,14 +318,33 @@ pub fn read_glb(path: &Path) -> Glb {
 }
 
 impl Glb {
-    /// POSITION of the first primitive of the first mesh, through the first
-    /// node's transform (scene coordinates: the posed mesh).
+    /// What a viewer shows of the first primitive of the first mesh: its
+    /// POSITION plus its morph targets at the mesh's default weights, through
+    /// the first node's transform (scene coordinates: the posed mesh).
     pub fn positions(&self) -> Vec<[f32; 3]> {
         let m = self.node_matrix();
-        self.raw_positions()
+        self.shown_positions()
             .into_iter()
             .map(|p| std::array::from_fn(|r| (0..3).map(|c| m[c][r] * p[c]).sum::<f32>() + m[3][r]))
             .collect()
+    }
+
+    /// POSITION of the first primitive of the first mesh plus its morph
+    /// targets at the mesh's default weights (`mesh.weights`), before the node's transform.
+    pub fn shown_positions(&self) -> Vec<[f32; 3]> {
+        let mesh = self.doc.meshes().next().expect("a mesh");
+        let weights = mesh.weights().unwrap_or(&[]).to_vec();
+        let targets = self.morph_targets();
+        assert_eq!(targets.len(), weights.len(), "one default weight per target");
+        let mut out = self.raw_positions();
+        for (d, w) in targets.iter().zip(&weights) {
+            for (p, q) in out.iter_mut().zip(d) {
+                for c in 0..3 {
+                    p[c] += w * q[c];
+                }
+            }
+        }
+        out
     }
 
     /// POSITION of the first primitive of the first mesh, as stored.
