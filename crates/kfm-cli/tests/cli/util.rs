@@ -335,7 +335,11 @@ impl Glb {
         let mesh = self.doc.meshes().next().expect("a mesh");
         let weights = mesh.weights().unwrap_or(&[]).to_vec();
         let targets = self.morph_targets();
-        assert_eq!(targets.len(), weights.len(), "one default weight per target");
+        assert_eq!(
+            targets.len(),
+            weights.len(),
+            "one default weight per target"
+        );
         let mut out = self.raw_positions();
         for (d, w) in targets.iter().zip(&weights) {
             for (p, q) in out.iter_mut().zip(d) {
