@@ -364,16 +364,32 @@ impl TuckerModel {
 
     /// The core at the rows `corr` (`3·68` values per entry).
     fn gather(&self, corr: &[usize; K]) -> Vec<f64> {
-        let t3 = 3 * K;
         let entries = self.identity_rank() * self.expression_rank();
-        let mut out = vec![0.0; entries * t3];
+        let mut out = vec![0.0; entries * 3 * K];
         for (j, &r) in corr.iter().enumerate() {
-            let block = &self.core_rows[r * entries * 3..(r + 1) * entries * 3];
-            for q in 0..entries {
-                out[q * t3 + 3 * j..q * t3 + 3 * j + 3].copy_from_slice(&block[3 * q..3 * q + 3]);
-            }
+            self.gather_row(&mut out, j, r);
         }
         out
+    }
+
+    /// [`Self::gather`]'s `sub` moved from the rows `before` to `corr`: only
+    /// the landmarks whose row changed (the jaw points) are copied.
+    fn regather(&self, sub: &mut [f64], before: &[usize; K], corr: &[usize; K]) {
+        for (j, (&r, &b)) in corr.iter().zip(before).enumerate() {
+            if r != b {
+                self.gather_row(sub, j, r);
+            }
+        }
+    }
+
+    /// Row `r` of the core as landmark `j` of a gathered core.
+    fn gather_row(&self, out: &mut [f64], j: usize, r: usize) {
+        let t3 = 3 * K;
+        let entries = self.identity_rank() * self.expression_rank();
+        let block = &self.core_rows[r * entries * 3..(r + 1) * entries * 3];
+        for (q, b) in block.chunks_exact(3).enumerate() {
+            out[q * t3 + 3 * j..q * t3 + 3 * j + 3].copy_from_slice(b);
+        }
     }
 
     /// `X(w_id, w_exp)` at the rows `which` into `x` (all rows; the others
@@ -386,13 +402,24 @@ impl TuckerModel {
             .collect();
         for &r in which {
             let block = &self.core_rows[r * entries * 3..(r + 1) * entries * 3];
-            let mut p = [0.0; 3];
-            for (q, &o) in omega.iter().enumerate() {
-                p[0] += o * block[3 * q];
-                p[1] += o * block[3 * q + 1];
-                p[2] += o * block[3 * q + 2];
+            // Two entries per step, two accumulators per coordinate: shorter
+            // dependency chains.
+            let mut p = [0.0; 6];
+            let (pairs, rest) = (omega.chunks_exact(2), block.chunks_exact(6));
+            let (o_tail, b_tail) = (pairs.remainder(), rest.remainder());
+            for (o, b) in pairs.zip(rest) {
+                for c in 0..3 {
+                    p[c] += o[0] * b[c];
+                    p[3 + c] += o[1] * b[3 + c];
+                }
             }
-            x[3 * r..3 * r + 3].copy_from_slice(&p);
+            let mut q = [p[0] + p[3], p[1] + p[4], p[2] + p[5]];
+            if let (Some(&o), [b0, b1, b2]) = (o_tail.first(), b_tail) {
+                q[0] += o * b0;
+                q[1] += o * b1;
+                q[2] += o * b2;
+            }
+            x[3 * r..3 * r + 3].copy_from_slice(&q);
         }
     }
 
@@ -505,8 +532,9 @@ impl TuckerModel {
             *corr != before
         };
         for it in 0..options.iterations {
+            let before = corr;
             if jaw && it < PICKS && pick(&camera, &w_id, &w_exp, &mut corr) {
-                sub = self.gather(&corr);
+                self.regather(&mut sub, &before, &corr);
                 cols_id = self.identity_columns(&sub, t3, &w_exp);
                 x = Self::combine(&cols_id, &w_id, t3);
             }
@@ -570,8 +598,9 @@ impl TuckerModel {
                 }
             }
         }
+        let before = corr;
         if jaw && pick(&camera, &w_id, &w_exp, &mut corr) {
-            sub = self.gather(&corr);
+            self.regather(&mut sub, &before, &corr);
             x = Self::combine(&self.identity_columns(&sub, t3, &w_exp), &w_id, t3);
         }
         bilinear::camera::refine_pose(

@@ -527,15 +527,32 @@ impl BilinearModel {
         }
     }
 
-    /// The model at the rows of `v`, `X(a, β)` (`3S`).
+    /// The model at the rows of `v`, `X(a, β)` (`3S`), evaluated directly as
+    /// `Σ_e β_e V̄_e + (Σ_e β_e) Σ_k a_k H_{k,0} + Σ_m g_m Σ_{e≥1} β_e Q_{m,e}`
+    /// (`g = Cᵀa`): no `E × 3S` intermediate, zero weights skipped.
     pub(crate) fn evaluate_rows(&self, v: &RowView<'_>, a: &[f64], beta: &[f64], x: &mut [f64]) {
         let s3 = v.s3;
-        let mut z = vec![0.0; self.expressions * s3];
-        self.expression_columns(v, a, &mut z);
         x.fill(0.0);
+        let sb: f64 = beta.iter().sum();
         for (e, &b) in beta.iter().enumerate() {
             if b != 0.0 {
-                axpy(x, b, &z[e * s3..(e + 1) * s3]);
+                axpy(x, b, &v.mean[e * s3..(e + 1) * s3]);
+            }
+        }
+        for (k, &ak) in a.iter().enumerate() {
+            if ak != 0.0 {
+                axpy(x, sb * ak, &v.h0[k * s3..(k + 1) * s3]);
+            }
+        }
+        for m in 0..self.rho {
+            let gm: f64 = (0..self.rank)
+                .map(|k| self.c[k * self.rho + m] * a[k])
+                .sum();
+            for (e, &b) in beta.iter().enumerate().skip(1) {
+                if b != 0.0 {
+                    let off = (m * self.expressions + e) * s3;
+                    axpy(x, gm * b, &v.q[off..off + s3]);
+                }
             }
         }
     }

@@ -46,6 +46,10 @@ use nalgebra::{DMatrix, DVector, Rotation3};
 
 const K: usize = LANDMARK_COUNT;
 
+/// The fit stops when a step lowers the energy by less than this fraction,
+/// or would by its quadratic model when it is rejected.
+const STOP: f64 = 1e-4;
+
 /// Options of [`BilinearModel::fit`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -330,14 +334,14 @@ pub(crate) fn project_landmarks(
     Ok((fitted, nme))
 }
 
-/// Solves `M x = b` for a symmetric positive definite M: right-looking
-/// Cholesky `M = UᵀU` on row-major rows (every update is a contiguous axpy, so
-/// it vectorises); `None` when M is not (numerically) positive definite or the
-/// solution is not finite.
-pub(crate) fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
+/// Solves `M x = b` for a symmetric positive definite M (`n × n` in `u`,
+/// overwritten by its factor): right-looking Cholesky `M = UᵀU` on row-major
+/// rows (every update is a contiguous axpy, so it vectorises); `None` when M
+/// is not (numerically) positive definite or the solution is not finite.
+pub(crate) fn solve_spd(u: &mut [f64], b: &[f64]) -> Option<Vec<f64>> {
     let n = b.len();
+    debug_assert_eq!(u.len(), n * n);
     // M is symmetric: its column-major storage read row-major is M.
-    let mut u = m.as_slice().to_vec();
     for j in 0..n {
         let (head, tail) = u.split_at_mut((j + 1) * n);
         let rj = &mut head[j * n..];
@@ -371,6 +375,15 @@ pub(crate) fn solve_spd(m: DMatrix<f64>, b: &[f64]) -> Option<Vec<f64>> {
         x[i] = (x[i] - dot(&ri[i + 1..], &x[i + 1..])) / ri[i];
     }
     x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// `out[c·r + k] = y[k·s3 + c]`: the `r × s3` block `y` transposed.
+fn transpose_into(y: &[f64], r: usize, s3: usize, out: &mut [f64]) {
+    for k in 0..r {
+        for (c, &val) in y[k * s3..(k + 1) * s3].iter().enumerate() {
+            out[c * r + k] = val;
+        }
+    }
 }
 
 /// A dot product with four accumulators (so that it vectorises).
@@ -601,9 +614,6 @@ impl BilinearModel {
         };
         let focal_prior =
             |c: &Camera| free.map_or(0.0, |(l0, _)| lambda_f * (log_f(c) - l0).powi(2));
-        let mut y = vec![0.0; r * s3];
-        let mut base = vec![0.0; s3];
-        let mut z = vec![0.0; ne * s3];
         let mut history = Vec::with_capacity(options.iterations + 1);
         s.camera_step(points, options.camera_steps);
         s.pick_jaw(jaw, margin, observed);
@@ -624,11 +634,25 @@ impl BilinearModel {
         };
         let mut mu = 1e-4;
         let mut sub = self.subset(&s.corr);
-        // Z_e at the current a and rows, kept from the accepted trial.
+        // Scratch, allocated once: Y_k and Z_e at the 68 current rows (Z kept
+        // from the accepted trial), Yᵀ by coordinate, the transposed
+        // Jacobian, the residual, the damped normal matrix.
+        let mut y = vec![0.0; r * s3];
+        let mut base = vec![0.0; s3];
+        let mut z = vec![0.0; ne * s3];
+        let mut zt = vec![0.0; ne * s3];
         let mut z_valid = false;
         let mut yt = vec![0.0; s3 * r];
+        // Without identity-dependent expression deltas (ρ = 0), Y_k = (Σβ) H_{k,0}:
+        // its transpose depends on the rows only.
+        let mut yt_valid = false;
+        let mut x68 = vec![0.0; s3];
+        let mut xt = vec![0.0; s3];
         let mut jt = DMatrix::<f64>::zeros(np, 2 * K);
         let mut res = DVector::<f64>::zeros(2 * K);
+        let mut m = vec![0.0; np * np];
+        // The last accepted step lowered the energy by less than `STOP`.
+        let mut converged = false;
         for it in 0..options.iterations {
             if jaw && it > 0 {
                 let before = s.corr;
@@ -636,23 +660,34 @@ impl BilinearModel {
                 if s.corr != before {
                     sub = self.subset(&s.corr);
                     z_valid = false;
+                    yt_valid = false;
+                } else if converged {
+                    // Converged at these correspondences.
+                    break;
                 }
             }
             let v = sub.view();
             // Jacobian (transposed: one column per residual) of the 136
             // residuals in (pose, a, β_{1..}), at the 68 rows.
-            self.identity_columns(&v, &s.beta, &mut y, &mut base);
-            for k in 0..r {
-                for (c, &val) in y[k * s3..(k + 1) * s3].iter().enumerate() {
-                    yt[c * r + k] = val;
+            let sb = if self.rho == 0 {
+                if !yt_valid {
+                    transpose_into(v.h0, r, s3, &mut yt);
+                    yt_valid = true;
                 }
-            }
+                s.beta.iter().sum::<f64>()
+            } else {
+                self.identity_columns(&v, &s.beta, &mut y, &mut base);
+                transpose_into(&y, r, s3, &mut yt);
+                1.0
+            };
             if !z_valid {
                 self.expression_columns(&v, &s.a, &mut z);
             }
-            let mut x68 = vec![0.0; s3];
+            x68.fill(0.0);
             for (e, &b) in s.beta.iter().enumerate() {
-                crate::basis::axpy(&mut x68, b, &z[e * s3..(e + 1) * s3]);
+                if b != 0.0 {
+                    crate::basis::axpy(&mut x68, b, &z[e * s3..(e + 1) * s3]);
+                }
             }
             for j in 0..K {
                 let o = 3 * j;
@@ -660,6 +695,12 @@ impl BilinearModel {
                 let jac = s.camera.jacobian(x0);
                 let p = s.camera.project(x0);
                 let pose = crate::camera::pose_rows(&s.camera, x0);
+                let (y0, y1, y2) = (
+                    &yt[o * r..(o + 1) * r],
+                    &yt[(o + 1) * r..(o + 2) * r],
+                    &yt[(o + 2) * r..(o + 3) * r],
+                );
+                let z0 = &z[o..o + 3];
                 for i in 0..2 {
                     let (ri, jr) = (2 * j + i, jac[i]);
                     res[ri] = points[j][i] - p[i];
@@ -669,15 +710,10 @@ impl BilinearModel {
                         // ∂pixel/∂log f = pixel − c.
                         col[6] = p[i] - c[i];
                     }
-                    let (y0, y1, y2) = (
-                        &yt[o * r..(o + 1) * r],
-                        &yt[(o + 1) * r..(o + 2) * r],
-                        &yt[(o + 2) * r..(o + 3) * r],
-                    );
+                    let js = [sb * jr[0], sb * jr[1], sb * jr[2]];
                     for (k, out) in col[pc..pc + r].iter_mut().enumerate() {
-                        *out = jr[0] * y0[k] + jr[1] * y1[k] + jr[2] * y2[k];
+                        *out = js[0] * y0[k] + js[1] * y1[k] + js[2] * y2[k];
                     }
-                    let z0 = &z[o..o + 3];
                     for e in 1..ne {
                         let ze = &z[e * s3 + o..e * s3 + o + 3];
                         col[pc - 1 + r + e] = jr[0] * (ze[0] - z0[0])
@@ -704,17 +740,23 @@ impl BilinearModel {
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
             let mut accepted = false;
-            let mut converged = false;
-            let mut zt = vec![0.0; ne * s3];
             for _ in 0..3 {
-                let mut m = normal.clone();
+                m.copy_from_slice(normal.as_slice());
                 for k in 0..np {
-                    m[(k, k)] += mu * diag[k];
+                    m[k * np + k] += mu * diag[k];
                 }
-                let Some(delta) = solve_spd(m, grad.as_slice()) else {
+                let Some(delta) = solve_spd(&mut m, grad.as_slice()) else {
                     mu *= 10.0;
                     continue;
                 };
+                // E(θ + δ) ≈ E − 2δᵀg + δᵀNδ and (N + μD)δ = g: the decrease is
+                // δᵀg + μ δᵀDδ (larger damping only shrinks it).
+                let predicted = delta
+                    .iter()
+                    .zip(grad.iter())
+                    .zip(&diag)
+                    .map(|((d, g), w)| d * g + mu * w * d * d)
+                    .sum::<f64>();
                 let Some(mut camera) = crate::camera::apply_delta(&s.camera, &delta) else {
                     mu *= 10.0;
                     continue;
@@ -738,11 +780,13 @@ impl BilinearModel {
                 }
                 beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
                 self.expression_columns(&v, &a, &mut zt);
-                let mut x = vec![0.0; s3];
+                xt.fill(0.0);
                 for (e, &b) in beta.iter().enumerate() {
-                    crate::basis::axpy(&mut x, b, &zt[e * s3..(e + 1) * s3]);
+                    if b != 0.0 {
+                        crate::basis::axpy(&mut xt, b, &zt[e * s3..(e + 1) * s3]);
+                    }
                 }
-                let cost = x
+                let cost = xt
                     .chunks_exact(3)
                     .zip(points)
                     .map(|(q, b)| {
@@ -753,7 +797,7 @@ impl BilinearModel {
                     + prior(&a, &beta)
                     + focal_prior(&camera);
                 if cost.is_finite() && cost <= cost0 {
-                    converged = cost > cost0 * (1.0 - 1e-6);
+                    converged = cost > cost0 * (1.0 - STOP);
                     (s.a, s.beta, s.camera) = (a, beta, camera);
                     std::mem::swap(&mut z, &mut zt);
                     z_valid = true;
@@ -761,16 +805,24 @@ impl BilinearModel {
                     accepted = true;
                     break;
                 }
+                if predicted < STOP * cost0 {
+                    // Rejected, and no damping could gain more than this.
+                    break;
+                }
                 mu *= 10.0;
+            }
+            if !accepted {
+                // Nothing moved: the rows and the residual are the last ones.
+                history.push(s.rms(points));
+                break;
             }
             // The rows at the accepted shape, for the residual (and the next pick).
             s.refresh();
             history.push(s.rms(points));
-            if !accepted || (converged && !jaw) {
+            if converged && !jaw {
                 break;
             }
         }
-        s.refresh();
         s.pick_jaw(jaw, margin, observed);
         s.camera_step(points, 1);
 

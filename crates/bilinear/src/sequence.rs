@@ -382,7 +382,7 @@ impl BilinearModel {
                 for k in 0..q {
                     m[(k, k)] += mu * diag[k];
                 }
-                let Some(delta) = solve_spd(m, grad.as_slice()) else {
+                let Some(delta) = solve_spd(m.as_mut_slice(), grad.as_slice()) else {
                     mu *= 10.0;
                     continue;
                 };
