@@ -1,8 +1,9 @@
 //! CPU time per fit of a method on the faces of `cargo bench --bench fit`'s
 //! `default_fit/default` (default template, identities 140–149, yaw ±60°,
-//! pitch and roll ±30°, 1.5 % IOD noise): the thread's CPU time, which a
-//! loaded machine disturbs far less than criterion's wall-clock medians. Run
-//! the old and the new binary in turn.
+//! pitch and roll ±30°, 1.5 % IOD noise): the calling thread's CPU time,
+//! which a loaded machine disturbs far less than criterion's wall-clock
+//! medians. Work on rayon's workers (PSKS's initial search, in part) is not
+//! counted. Run the old and the new binary in turn.
 //!
 //! `cargo run --release -p kfm-fit --example cpu_time -- [METHOD] [FITS]`
 //! (`FOCAL=weak|auto|select` sets `psks-prior`'s camera).
