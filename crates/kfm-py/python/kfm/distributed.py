@@ -12,7 +12,9 @@ anny wheel (``KFM_CACHE_DIR`` / ``KFM_ANNY_WHEEL``); the inputs and
 with any Dask file job. The files are cut into chunks of ``chunk_size``;
 a worker process builds its :class:`kfm.Fitter` once and fits its chunks
 one face at a time on its own thread (run workers with one thread each and
-as many processes as cores: ``dask worker --nthreads 1 --nworkers N``).
+as many processes as cores: ``dask worker --nthreads 1 --nworkers N``); kfm's
+internal thread pool in a worker gets the worker's thread count
+(``RAYON_NUM_THREADS``, unless already set).
 
 Outputs are ``out_dir/<stem>.glb`` and ``out_dir/<stem>.json`` per face
 (``<stem>_<n>`` for the faces of a file of several), each pair written as
@@ -39,8 +41,27 @@ EXTENSIONS = (".json", ".pts", ".csv", ".txt")
 _FITTERS: dict[tuple[str, Optional[str]], kfm.Fitter] = {}
 
 
+def _worker_threads() -> int:
+    """The Dask worker's thread count (1 outside a worker)."""
+    try:
+        from distributed import get_worker
+
+        return max(1, int(getattr(get_worker(), "nthreads", 1)))
+    except (ImportError, ValueError):
+        return 1
+
+
 def _fitter(template: str, method: Optional[str]) -> kfm.Fitter:
-    """One Fitter per (template, method) per worker process, built on first use."""
+    """One Fitter per (template, method) per worker process, built on first use.
+
+    Before the first one, ``RAYON_NUM_THREADS`` is set to the worker's thread
+    count unless it is set already: kfm's own parallel loops (the initial
+    search, the mesh blends) would otherwise start a thread per core in every
+    worker process and spin against the other workers (measured on 2 cores,
+    ``crates/kfm-py/bench/engines.py``: 2000 faces on 2 single-threaded
+    workers in 23.7–27.0 s instead of 31.0 s)."""
+    if not _FITTERS:
+        os.environ.setdefault("RAYON_NUM_THREADS", str(_worker_threads()))
     key = (template, method)
     f = _FITTERS.get(key)
     if f is None:
