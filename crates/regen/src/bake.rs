@@ -951,29 +951,16 @@ mod tests {
             *l = [200.0 - 110.0 + 220.0 * (k - 17) as f64 / 9.0, 150.0];
         }
         // Eyes, nose and mouth where a face has them.
-        for (k, x) in (36..42).zip([145.0, 152.0, 168.0, 175.0, 168.0, 152.0]) {
-            lm[k] = [
-                x,
-                if (37..39).contains(&k) {
-                    175.0
-                } else if k > 39 {
-                    185.0
-                } else {
-                    180.0
-                },
-            ];
-        }
-        for (k, x) in (42..48).zip([225.0, 232.0, 248.0, 255.0, 248.0, 232.0]) {
-            lm[k] = [
-                x,
-                if (43..45).contains(&k) {
-                    175.0
-                } else if k > 45 {
-                    185.0
-                } else {
-                    180.0
-                },
-            ];
+        // Each eye's six points: corner, upper lid (two), corner, lower lid (two).
+        for (first, left) in [(36, 145.0), (42, 225.0)] {
+            for (j, dx) in [0.0, 7.0, 23.0, 30.0, 23.0, 7.0].into_iter().enumerate() {
+                let y = match j {
+                    1 | 2 => 175.0,
+                    4 | 5 => 185.0,
+                    _ => 180.0,
+                };
+                lm[first + j] = [left + dx, y];
+            }
         }
         for (k, y) in (27..31).zip([180.0, 195.0, 210.0, 225.0]) {
             lm[k] = [200.0, y];

@@ -647,7 +647,6 @@ pub fn regenerate_with(
     let blend_error = |e: model::FitError| RegenError::InvalidFit(e.to_string());
 
     let mut base = vec![[0.0f32; 3]; v];
-    let mut morph_targets = None;
     let mut face_deltas: Option<Vec<TargetDelta>> = None;
     if options.morph_targets && model.expression_count() > 0 {
         // The identity's blend of the first expression B_0 and the sparse
@@ -689,20 +688,20 @@ pub fn regenerate_with(
         .iter()
         .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
         .collect::<Result<_, _>>()?;
-    if let Some(mut deltas) = face_deltas {
+    let morph_targets = face_deltas.map(|mut deltas| {
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
         let r32: Matrix3<f32> = r.cast();
         for t in &mut deltas {
             t.rotate(&r32);
         }
-        morph_targets = Some(MorphTargets {
+        MorphTargets {
             names: model.expression_names().to_vec(),
             weights: beta.iter().map(|&b| b as f32).collect(),
             deltas,
             rest: None,
             vertices: v,
-        });
-    }
+        }
+    });
     for p in &mut base {
         *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
     }
