@@ -557,6 +557,38 @@ impl BilinearModel {
         }
     }
 
+    /// `X(a, β)` at the 68 landmark rows only (the first rows of every block).
+    pub(crate) fn landmark_rows(&self, a: &[f64], beta: &[f64]) -> [[f64; 3]; LANDMARK_COUNT] {
+        const L3: usize = 3 * LANDMARK_COUNT;
+        let s3 = 3 * self.row_count();
+        fn block(src: &[f64], s3: usize, b: usize) -> &[f64] {
+            &src[b * s3..b * s3 + L3]
+        }
+        let mut x = [0.0; L3];
+        let sb: f64 = beta.iter().sum();
+        for (e, &b) in beta.iter().enumerate() {
+            if b != 0.0 {
+                axpy(&mut x, b, block(&self.mean, s3, e));
+            }
+        }
+        for (k, &ak) in a.iter().enumerate() {
+            if ak != 0.0 {
+                axpy(&mut x, sb * ak, block(&self.h0, s3, k));
+            }
+        }
+        for m in 0..self.rho {
+            let gm: f64 = (0..self.rank)
+                .map(|k| self.c[k * self.rho + m] * a[k])
+                .sum();
+            for (e, &b) in beta.iter().enumerate().skip(1) {
+                if b != 0.0 {
+                    axpy(&mut x, gm * b, block(&self.q, s3, m * self.expressions + e));
+                }
+            }
+        }
+        std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
+    }
+
     /// The 68 landmarks `X(a, β)` of identity coefficients `a` and expression
     /// weights `β` in the template head frame.
     ///
@@ -570,11 +602,7 @@ impl BilinearModel {
     ) -> Result<[[f64; 3]; LANDMARK_COUNT], BilinearError> {
         check_weights("identity coefficient", a, self.rank)?;
         check_weights("expression", beta, self.expressions)?;
-        let mut x = vec![0.0; 3 * self.row_count()];
-        self.evaluate_rows(&self.full_view(), a, beta, &mut x);
-        Ok(std::array::from_fn(|j| {
-            [x[3 * j], x[3 * j + 1], x[3 * j + 2]]
-        }))
+        Ok(self.landmark_rows(a, beta))
     }
 }
 

@@ -3,11 +3,13 @@
 //! regeneration with dense identity weights costs about `r + 9` neutral-mesh
 //! blends instead of one per non-zero identity weight and expression.
 //!
-//! Everything but the mesh blends is the template's: names, triangles, UVs,
-//! landmark vertices and the f64 landmarks ([`model::FaceModel::try_landmarks`]
-//! is the template's exact blend). `try_blend_mesh` and `try_identity_blends`
-//! equal the template's direct blends up to f32 rounding and the mesh basis's
-//! dropped delta energy ([`BilinearModel::mesh_delta_rank`], ≤ tolerance²).
+//! Everything but the blends is the template's: names, triangles, UVs and
+//! landmark vertices. `try_blend_mesh` and `try_identity_blends` equal the
+//! template's direct blends up to f32 rounding and the mesh basis's dropped
+//! delta energy ([`BilinearModel::mesh_delta_rank`], ≤ tolerance²); the f64
+//! landmarks ([`model::FaceModel::try_landmarks`]) go through the model's 68
+//! landmark rows for weights in its span (f64 rounding and the dropped `ΔH`
+//! energy) and are the template's own blend otherwise.
 
 use crate::{BilinearError, BilinearModel};
 use model::{FaceModel, FitError, LANDMARK_COUNT};
@@ -88,7 +90,10 @@ impl FaceModel for ReducedFaceModel {
         identity_weights: &[f64],
         expression_weights: &[f64],
     ) -> Result<[[f64; 3]; LANDMARK_COUNT], FitError> {
-        self.db.try_landmarks(identity_weights, expression_weights)
+        self.check_weights(identity_weights, expression_weights)?;
+        Ok(self
+            .model
+            .landmarks_of(&self.db, identity_weights, expression_weights))
     }
     fn try_blend_mesh(
         &self,
@@ -228,9 +233,18 @@ mod tests {
                 "{}",
                 max_diff(&fast, &slow)
             );
-            assert_eq!(
+            let (fast, slow) = (
                 reduced.try_landmarks(alpha, &beta).unwrap(),
-                db.try_landmarks(alpha, &beta).unwrap()
+                db.try_landmarks(alpha, &beta).unwrap(),
+            );
+            let worst = fast
+                .iter()
+                .flatten()
+                .zip(slow.iter().flatten())
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                worst <= 1e-6 * f64::from(scale),
+                "landmarks differ by {worst}"
             );
         }
         let mut short = vec![[0f32; 3]; v - 1];

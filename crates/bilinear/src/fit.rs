@@ -18,7 +18,7 @@
 //! initial weights β⁰ ([`FitOptions::expression_prior_initial`], e.g. the
 //! template expression PSKS's initial search found) or on the neutral face;
 //! with [`FitOptions::expression_nonnegative`] the `β_{e≥1}` are kept ≥ 0
-//! (projected steps).
+//! (bounded steps, below).
 //!
 //! # One iteration
 //! 1. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
@@ -28,8 +28,12 @@
 //!    the current shape, `Y_k = Σ_e β_e H_{k,e}` and `Z_e = V̄_e + Σ_k a_k H_{k,e}`
 //!    at the 68 current rows only;
 //! 3. the damped normal equations `(JᵀJ + Λ + μ·diag) δ = Jᵀr − Λ(θ − θ⁰)`
-//!    (one Cholesky factorisation), the step accepted when the energy falls
-//!    (μ shrinks) and retried with a larger μ otherwise.
+//!    (one Cholesky factorisation) with the bounds `β_e + δ_e ≥ 0`: weights
+//!    on their bound that the gradient pushes below it leave the system,
+//!    and weights the step would take below 0 are fixed on it and the rest
+//!    re-solved with the same factor (`bounded_step`); the step is accepted
+//!    when the energy falls (μ follows Nielsen's gain-ratio rule) and retried
+//!    with a ten times larger μ otherwise.
 //!
 //! The loop starts from one Gauss–Newton pose update of the initial state
 //! (after the in-plane rotation, scale and translation are fitted in closed
@@ -48,7 +52,7 @@ const K: usize = LANDMARK_COUNT;
 
 /// The fit stops when a step lowers the energy by less than this fraction,
 /// or would by its quadratic model when it is rejected.
-const STOP: f64 = 1e-4;
+const STOP: f64 = 1e-3;
 
 /// Options of [`BilinearModel::fit`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -335,11 +339,18 @@ pub(crate) fn project_landmarks(
 }
 
 /// Solves `M x = b` for a symmetric positive definite M (`n × n` in `u`,
-/// overwritten by its factor): right-looking Cholesky `M = UᵀU` on row-major
-/// rows (every update is a contiguous axpy, so it vectorises); `None` when M
-/// is not (numerically) positive definite or the solution is not finite.
+/// overwritten by its factor, see [`cholesky`]); `None` when M is not
+/// (numerically) positive definite or the solution is not finite.
 pub(crate) fn solve_spd(u: &mut [f64], b: &[f64]) -> Option<Vec<f64>> {
-    let n = b.len();
+    cholesky(u, b.len())?;
+    let x = solve_factored(u, b);
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Factors a symmetric positive definite `n × n` M in place, `M = UᵀU`:
+/// right-looking Cholesky on row-major rows (every update is a contiguous
+/// axpy, so it vectorises); `None` when M is not (numerically) positive definite.
+fn cholesky(u: &mut [f64], n: usize) -> Option<()> {
     debug_assert_eq!(u.len(), n * n);
     // M is symmetric: its column-major storage read row-major is M.
     for j in 0..n {
@@ -360,7 +371,13 @@ pub(crate) fn solve_spd(u: &mut [f64], b: &[f64]) -> Option<Vec<f64>> {
             }
         }
     }
-    // Uᵀ y = b (column sweeps), then U x = y (row dots).
+    Some(())
+}
+
+/// `x = M⁻¹ b` from the factor `U` of [`cholesky`]: `Uᵀ y = b` (column
+/// sweeps), then `U x = y` (row dots).
+fn solve_factored(u: &[f64], b: &[f64]) -> Vec<f64> {
+    let n = b.len();
     let mut x = b.to_vec();
     for j in 0..n {
         let rj = &u[j * n..(j + 1) * n];
@@ -374,7 +391,86 @@ pub(crate) fn solve_spd(u: &mut [f64], b: &[f64]) -> Option<Vec<f64>> {
         let ri = &u[i * n..(i + 1) * n];
         x[i] = (x[i] - dot(&ri[i + 1..], &x[i + 1..])) / ri[i];
     }
-    x.iter().all(|v| v.is_finite()).then_some(x)
+    x
+}
+
+/// The damped step `(N + μD) δ = g` with bounds: a parameter k with
+/// `lower(k) = Some(v)` (its value) may not step below 0, `δ_k ≥ −v`.
+///
+/// Parameters at their bound whose gradient points below it stay there
+/// (they leave the system before it is factored). When the solve takes
+/// others below their bound, they are fixed on it, `δ_F = −v_F`, and the
+/// rest re-solved with the same factor `A = (N + μD)_{kept}`: with
+/// `δ⁰ = A⁻¹g` and `X = A⁻¹E_Fᵀ` (the columns of `A⁻¹` at F),
+/// `δ = δ⁰ − X S⁻¹(δ⁰_F + v_F)`, `S = X_F`, the minimiser of the damped
+/// quadratic model with `δ_F` fixed; repeated until no parameter is below
+/// its bound. `m`: scratch of at least `n²`.
+fn bounded_step(
+    normal: &DMatrix<f64>,
+    diag: &[f64],
+    grad: &DVector<f64>,
+    mu: f64,
+    m: &mut [f64],
+    lower: impl Fn(usize) -> Option<f64>,
+) -> Option<Vec<f64>> {
+    let n = grad.len();
+    let kept: Vec<usize> = (0..n)
+        .filter(|&k| !lower(k).is_some_and(|v| v <= 0.0 && grad[k] <= 0.0))
+        .collect();
+    let nk = kept.len();
+    for (a, &ka) in kept.iter().enumerate() {
+        for (b, &kb) in kept.iter().enumerate() {
+            m[a * nk + b] = normal[(kb, ka)];
+        }
+        m[a * nk + a] += mu * diag[ka];
+    }
+    let u = &mut m[..nk * nk];
+    cholesky(u, nk)?;
+    let g: Vec<f64> = kept.iter().map(|&k| grad[k]).collect();
+    let d0 = solve_factored(u, &g);
+    let bound: Vec<Option<f64>> = kept.iter().map(|&k| lower(k)).collect();
+    // Positions in `kept` fixed on their bound, and A⁻¹'s columns there.
+    let mut fixed: Vec<usize> = Vec::new();
+    let mut columns: Vec<Vec<f64>> = Vec::new();
+    let mut d = d0.clone();
+    // Each round fixes at least one more parameter, so this ends.
+    loop {
+        let hits: Vec<usize> = (0..nk)
+            .filter(|&a| !fixed.contains(&a) && bound[a].is_some_and(|v| v + d[a] < 0.0))
+            .collect();
+        if hits.is_empty() {
+            break;
+        }
+        for a in hits {
+            let mut e = vec![0.0; nk];
+            e[a] = 1.0;
+            columns.push(solve_factored(u, &e));
+            fixed.push(a);
+        }
+        // S λ = δ⁰_F + v_F, S = X_F (symmetric positive definite).
+        let nf = fixed.len();
+        let mut sm: Vec<f64> = (0..nf * nf)
+            .map(|q| columns[q / nf][fixed[q % nf]])
+            .collect();
+        let rhs: Vec<f64> = fixed
+            .iter()
+            .map(|&a| d0[a] + bound[a].unwrap_or(0.0))
+            .collect();
+        cholesky(&mut sm, nf)?;
+        let lambda = solve_factored(&sm, &rhs);
+        d.copy_from_slice(&d0);
+        for (x, l) in columns.iter().zip(&lambda) {
+            for (dk, xk) in d.iter_mut().zip(x) {
+                *dk -= l * xk;
+            }
+        }
+    }
+    // The parameters left out stay on their bound.
+    let mut delta: Vec<f64> = (0..n).map(|k| lower(k).map_or(0.0, |v| -v)).collect();
+    for (&k, dk) in kept.iter().zip(&d) {
+        delta[k] = *dk;
+    }
+    delta.iter().all(|v| v.is_finite()).then_some(delta)
 }
 
 /// `out[c·r + k] = y[k·s3 + c]`: the `r × s3` block `y` transposed.
@@ -632,7 +728,7 @@ impl BilinearModel {
                         .map(|(x, c)| (x - c).powi(2))
                         .sum::<f64>()
         };
-        let mut mu = 1e-4;
+        let mut mu = 1e-3;
         let mut sub = self.subset(&s.corr);
         // Scratch, allocated once: Y_k and Z_e at the 68 current rows (Z kept
         // from the accepted trial), Yᵀ by coordinate, the transposed
@@ -739,23 +835,23 @@ impl BilinearModel {
             }
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
+            // The expression weights a step may not take below 0.
+            let bounded = |k: usize| options.expression_nonnegative && k >= pc + r;
+            let beta_of = |k: usize| s.beta[k + 1 - pc - r];
             let mut accepted = false;
             for _ in 0..3 {
-                m.copy_from_slice(normal.as_slice());
-                for k in 0..np {
-                    m[k * np + k] += mu * diag[k];
-                }
-                let Some(delta) = solve_spd(&mut m, grad.as_slice()) else {
+                let lower = |k: usize| bounded(k).then(|| beta_of(k));
+                let Some(delta) = bounded_step(&normal, &diag, &grad, mu, &mut m, lower) else {
                     mu *= 10.0;
                     continue;
                 };
-                // E(θ + δ) ≈ E − 2δᵀg + δᵀNδ and (N + μD)δ = g: the decrease is
-                // δᵀg + μ δᵀDδ (larger damping only shrinks it).
+                // The quadratic model's decrease, E(θ) − E(θ + δ) ≈ 2δᵀg − δᵀNδ.
+                let nd = &normal * DVector::from_column_slice(&delta);
                 let predicted = delta
                     .iter()
                     .zip(grad.iter())
-                    .zip(&diag)
-                    .map(|((d, g), w)| d * g + mu * w * d * d)
+                    .zip(nd.iter())
+                    .map(|((d, g), n)| d * (2.0 * g - n))
                     .sum::<f64>();
                 let Some(mut camera) = crate::camera::apply_delta(&s.camera, &delta) else {
                     mu *= 10.0;
@@ -801,7 +897,10 @@ impl BilinearModel {
                     (s.a, s.beta, s.camera) = (a, beta, camera);
                     std::mem::swap(&mut z, &mut zt);
                     z_valid = true;
-                    mu = (mu / 3.0).max(1e-7);
+                    // Nielsen's rule: the better the quadratic model predicted
+                    // the decrease, the less damping next time.
+                    let gain = (cost0 - cost) / predicted.max(1e-300);
+                    mu = (mu * (1.0 / 3.0f64).max(1.0 - (2.0 * gain - 1.0).powi(3))).max(1e-7);
                     accepted = true;
                     break;
                 }
@@ -842,5 +941,75 @@ impl BilinearModel {
             nme,
             rms_history: history,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// `N = AᵀA + I` of a `rows × n` matrix with entries from `values`.
+    fn normal_of(values: &[f64], n: usize) -> DMatrix<f64> {
+        let a = DMatrix::from_column_slice(values.len() / n, n, values);
+        a.transpose() * &a + DMatrix::identity(n, n)
+    }
+
+    fn damped(normal: &DMatrix<f64>, mu: f64) -> DMatrix<f64> {
+        let mut m = normal.clone();
+        for k in 0..m.nrows() {
+            m[(k, k)] += mu * normal[(k, k)];
+        }
+        m
+    }
+
+    #[test]
+    fn without_bounds_the_step_is_the_damped_solve() {
+        let n = 7;
+        let values: Vec<f64> = (0..3 * n * n)
+            .map(|i| ((i * 37 % 23) as f64 - 11.0) / 7.0)
+            .collect();
+        let normal = normal_of(&values, n);
+        let grad = DVector::from_fn(n, |k, _| (k as f64 - 3.0) * 0.5);
+        let diag: Vec<f64> = (0..n).map(|k| normal[(k, k)]).collect();
+        let mut m = vec![0.0; n * n];
+        let step = bounded_step(&normal, &diag, &grad, 0.1, &mut m, |_| None).unwrap();
+        let direct = damped(&normal, 0.1).cholesky().unwrap().solve(&grad);
+        for (a, b) in step.iter().zip(direct.iter()) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+
+    proptest! {
+        /// The step keeps every bounded parameter at or above its bound, and
+        /// the free parameters solve the damped equations given the fixed
+        /// ones: `((N + μD) δ − g)_k = 0` for every k not on its bound.
+        #[test]
+        fn bounded_steps_respect_bounds_and_solve_the_rest(
+            values in proptest::collection::vec(-1.0f64..1.0, 3 * 9 * 9),
+            grad in proptest::collection::vec(-2.0f64..2.0, 9),
+            at in proptest::collection::vec(0.0f64..0.3, 5),
+            mu in 1e-4f64..1.0,
+        ) {
+            let n = 9;
+            let normal = normal_of(&values, n);
+            let grad = DVector::from_column_slice(&grad);
+            let diag: Vec<f64> = (0..n).map(|k| normal[(k, k)]).collect();
+            // The last five parameters are bounded, at values `at` (some on the bound).
+            let value = |k: usize| (k >= 4).then(|| if at[k - 4] < 0.1 { 0.0 } else { at[k - 4] });
+            let mut m = vec![0.0; n * n];
+            let step = bounded_step(&normal, &diag, &grad, mu, &mut m, value).unwrap();
+            let residual = damped(&normal, mu) * DVector::from_column_slice(&step) - &grad;
+            for k in 0..n {
+                match value(k) {
+                    Some(v) if (v + step[k]).abs() <= 1e-12 => {}
+                    Some(v) => {
+                        prop_assert!(v + step[k] > 0.0, "k {k} below its bound: {}", v + step[k]);
+                        prop_assert!(residual[k].abs() < 1e-9, "k {k}: residual {}", residual[k]);
+                    }
+                    None => prop_assert!(residual[k].abs() < 1e-9, "k {k}: residual {}", residual[k]),
+                }
+            }
+        }
     }
 }

@@ -298,15 +298,11 @@ impl BilinearModel {
         self.mesh.as_ref().map(|m| (m.rho, m.residual))
     }
 
-    /// The neutral identity blend `B_0` and the expression deltas
-    /// `D_e = B_e − B_0` on `A_e` of identity weights α (checked by the caller).
-    fn identity_parts(&self, db: &TemplateDb, alpha: &[f64]) -> IdentityParts {
-        let Some(mb) = self.mesh.as_ref() else {
-            unreachable!("checked by the callers")
-        };
-        let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);
+    /// The coefficients `a = U_rᵀ α` of identity weights α, their sum, and
+    /// whether α is in the model's span (`α = (Σα/n)·1 + U_r a` to 1e-9).
+    fn span(&self, alpha: &[f64]) -> Span {
+        let n = self.identities;
         let sa: f64 = alpha.iter().sum();
-        // α in the model's span?
         let a: Vec<f64> = (0..self.rank)
             .map(|k| (0..n).map(|i| self.u[(i, k)] * alpha[i]).sum())
             .collect();
@@ -315,6 +311,35 @@ impl BilinearModel {
             let back = sa / n as f64 + (0..self.rank).map(|k| self.u[(i, k)] * a[k]).sum::<f64>();
             (back - alpha[i]).abs() <= 1e-9 * amax.max(1e-300)
         });
+        Span { a, sa, in_span }
+    }
+
+    /// The 68 landmarks `Σ_i Σ_e α_i β_e L_{i,e}` in f64 (weights checked by
+    /// the caller): through the model's landmark rows for its own α (sum 1,
+    /// in the span: the model is exact there, to rounding and the dropped
+    /// `ΔH` energy, see [`crate::basis`]), otherwise blended from `db`.
+    pub(crate) fn landmarks_of(
+        &self,
+        db: &TemplateDb,
+        alpha: &[f64],
+        beta: &[f64],
+    ) -> [[f64; 3]; LANDMARK_COUNT] {
+        let Span { a, sa, in_span } = self.span(alpha);
+        if in_span && (sa - 1.0).abs() <= 1e-12 {
+            self.landmark_rows(&a, beta)
+        } else {
+            direct_landmarks(db, alpha, beta)
+        }
+    }
+
+    /// The neutral identity blend `B_0` and the expression deltas
+    /// `D_e = B_e − B_0` on `A_e` of identity weights α (checked by the caller).
+    fn identity_parts(&self, db: &TemplateDb, alpha: &[f64]) -> IdentityParts {
+        let Some(mb) = self.mesh.as_ref() else {
+            unreachable!("checked by the callers")
+        };
+        let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);
+        let Span { a, sa, in_span } = self.span(alpha);
         let used: Vec<(usize, f32)> = alpha
             .iter()
             .enumerate()
@@ -546,9 +571,7 @@ impl BilinearModel {
             .collect();
         // Landmarks in f64: the model is exact for its own α (sum 1, in the span).
         let landmarks = if in_span && (sa - 1.0).abs() <= 1e-12 {
-            let mut x = vec![0.0; 3 * self.row_count()];
-            self.evaluate_rows(&self.full_view(), &a, beta, &mut x);
-            std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
+            self.landmark_rows(&a, beta)
         } else {
             direct_landmarks(db, alpha, beta)
         };
@@ -559,6 +582,16 @@ impl BilinearModel {
             through_basis,
         })
     }
+}
+
+/// Identity weights α in the model's coordinates.
+struct Span {
+    /// `a = U_rᵀ α`.
+    a: Vec<f64>,
+    /// `Σ α`.
+    sa: f64,
+    /// `α = (Σα/n)·1 + U_r a`.
+    in_span: bool,
 }
 
 /// `B_0` and the `D_e` of some α, with its coefficients.
