@@ -529,19 +529,22 @@ impl BilinearModel {
 
     /// The model at the rows of `v`, `X(a, β)` (`3S`), evaluated directly as
     /// `Σ_e β_e V̄_e + (Σ_e β_e) Σ_k a_k H_{k,0} + Σ_m g_m Σ_{e≥1} β_e Q_{m,e}`
-    /// (`g = Cᵀa`): no `E × 3S` intermediate, zero weights skipped.
+    /// (`g = Cᵀa`): no `E × 3S` intermediate, zero weights skipped. A shorter
+    /// `x` takes the first `x.len() / 3` rows only.
     pub(crate) fn evaluate_rows(&self, v: &RowView<'_>, a: &[f64], beta: &[f64], x: &mut [f64]) {
-        let s3 = v.s3;
+        let (s3, len) = (v.s3, x.len());
+        debug_assert!(len <= s3);
+        let block = |b: usize| b * s3..b * s3 + len;
         x.fill(0.0);
         let sb: f64 = beta.iter().sum();
         for (e, &b) in beta.iter().enumerate() {
             if b != 0.0 {
-                axpy(x, b, &v.mean[e * s3..(e + 1) * s3]);
+                axpy(x, b, &v.mean[block(e)]);
             }
         }
         for (k, &ak) in a.iter().enumerate() {
             if ak != 0.0 {
-                axpy(x, sb * ak, &v.h0[k * s3..(k + 1) * s3]);
+                axpy(x, sb * ak, &v.h0[block(k)]);
             }
         }
         for m in 0..self.rho {
@@ -550,42 +553,16 @@ impl BilinearModel {
                 .sum();
             for (e, &b) in beta.iter().enumerate().skip(1) {
                 if b != 0.0 {
-                    let off = (m * self.expressions + e) * s3;
-                    axpy(x, gm * b, &v.q[off..off + s3]);
+                    axpy(x, gm * b, &v.q[block(m * self.expressions + e)]);
                 }
             }
         }
     }
 
-    /// `X(a, β)` at the 68 landmark rows only (the first rows of every block).
+    /// `X(a, β)` at the 68 landmark rows only (the first rows of the model).
     pub(crate) fn landmark_rows(&self, a: &[f64], beta: &[f64]) -> [[f64; 3]; LANDMARK_COUNT] {
-        const L3: usize = 3 * LANDMARK_COUNT;
-        let s3 = 3 * self.row_count();
-        fn block(src: &[f64], s3: usize, b: usize) -> &[f64] {
-            &src[b * s3..b * s3 + L3]
-        }
-        let mut x = [0.0; L3];
-        let sb: f64 = beta.iter().sum();
-        for (e, &b) in beta.iter().enumerate() {
-            if b != 0.0 {
-                axpy(&mut x, b, block(&self.mean, s3, e));
-            }
-        }
-        for (k, &ak) in a.iter().enumerate() {
-            if ak != 0.0 {
-                axpy(&mut x, sb * ak, block(&self.h0, s3, k));
-            }
-        }
-        for m in 0..self.rho {
-            let gm: f64 = (0..self.rank)
-                .map(|k| self.c[k * self.rho + m] * a[k])
-                .sum();
-            for (e, &b) in beta.iter().enumerate().skip(1) {
-                if b != 0.0 {
-                    axpy(&mut x, gm * b, block(&self.q, s3, m * self.expressions + e));
-                }
-            }
-        }
+        let mut x = [0.0; 3 * LANDMARK_COUNT];
+        self.evaluate_rows(&self.full_view(), a, beta, &mut x);
         std::array::from_fn(|j| [x[3 * j], x[3 * j + 1], x[3 * j + 2]])
     }
 
