@@ -151,7 +151,7 @@ pub const NAME: &str = "default";
 /// head selection, the identity sampler, the expression table, the frame).
 /// Bumped whenever the output changes, so prepared caches keyed on it are
 /// rebuilt.
-pub const MODEL_VERSION: u32 = 2;
+pub const MODEL_VERSION: u32 = 3;
 /// Decimetres (MakeHuman units) to metres.
 const METRES_PER_UNIT: f64 = 0.1;
 

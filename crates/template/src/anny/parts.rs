@@ -22,9 +22,20 @@
 //!   [`MOUTH_RADII`] times its half-extents, open toward the lips. Its upper
 //!   half follows the upper teeth, its lower half the lower teeth (blended
 //!   by height), so it opens with the jaw.
-//! - **neck cap**: a fan closing the head's lowest boundary loop (the cut
-//!   under the jaw), its rim welded to the head's vertices, its centre the
-//!   rim's mean.
+//! - **neck cap**: closes the head's lowest boundary loop (the cut under
+//!   the jaw, which climbs 6–8 cm from the throat to the nape in steps
+//!   along hm08's edges) with a planar cut: a *collar* of quads from the
+//!   rim (welded to the head's vertices) straight along the plane's normal
+//!   `n` down to a *ring* in the plane, and a fan over the ring from its
+//!   mean. `n` and the plane's centre `c` are fitted to the base identity's
+//!   rim (least squares); identity `i`'s ring is `v − ((v − c)·n − d_i) n`
+//!   of its rim vertices `v`, `d_i` [`NECK_COLLAR`] beyond its lowest one,
+//!   and an expression's ring offsets are the rim's `δ − (δ·n − s_e) n`,
+//!   `s_e ≥ 0` what the expression moves any identity's rim past
+//!   `d_i − NECK_COLLAR`.
+//!   The ring is so a fixed affine function of the rim, the plane's normal
+//!   is common to every identity and expression, and every blend's ring is
+//!   planar.
 //!
 //! `c_i` is the identity's centre (the bounding-box centre of its neutral
 //! head), so the parts sit in the database's frame with the head.
@@ -32,7 +43,7 @@
 use super::assets::Obj;
 use super::sources::{HeadTarget, add};
 use model::{FacePart, PartMaterial};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
 
 /// hm08 helper groups kept as geometry (or fitted to), in this order.
@@ -59,6 +70,9 @@ const SEGMENTS: usize = 32;
 pub const MOUTH_RADII: [f64; 3] = [1.05, 1.5, 1.15];
 /// The mouth cup spans polar angles up to this from the back (−z), degrees.
 const MOUTH_OPEN_DEG: f64 = 100.0;
+/// How far the neck cap's plane lies beyond the rim's lowest vertex (metres),
+/// so that no collar quad is degenerate.
+pub const NECK_COLLAR: f64 = 0.002;
 
 /// Marks a `base.obj` vertex that is in no helper group.
 const NOT_IN_HELPERS: u32 = u32::MAX;
@@ -411,7 +425,67 @@ pub fn boundary_loops(triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
     loops
 }
 
-/// The neck cap (module docs): a fan over the lowest boundary loop.
+/// The neck cap's cut plane (module docs): through `centre`, the base
+/// identity's rim mean, perpendicular to `normal`, the direction of least
+/// spread of that rim (least squares), pointing out of the head.
+#[derive(Debug, Clone, Copy)]
+struct Cut {
+    centre: Vector3<f64>,
+    normal: Vector3<f64>,
+}
+
+impl Cut {
+    /// The plane fitted to `rim` (at least 3 points), `normal` turned away
+    /// from `head`'s mean.
+    fn fit(rim: &[[f64; 3]], head: &[[f64; 3]]) -> Self {
+        let centre = mean(rim);
+        let scatter = rim.iter().fold(Matrix3::zeros(), |m, p| {
+            let d = Vector3::from(*p) - centre;
+            m + d * d.transpose()
+        });
+        let eig = scatter.symmetric_eigen();
+        let mut normal: Vector3<f64> = eig.eigenvectors.column(eig.eigenvalues.imin()).into();
+        if normal.dot(&(centre - mean(head))) < 0.0 {
+            normal = -normal;
+        }
+        Self { centre, normal }
+    }
+
+    /// Signed distance of `p` beyond the plane through the centre, `(p − c)·n`.
+    fn height(&self, p: [f64; 3]) -> f64 {
+        (Vector3::from(p) - self.centre).dot(&self.normal)
+    }
+
+    /// `v` moved along `n` to height `d`: `v − ((v − c)·n − d) n`.
+    fn to_height(&self, v: [f64; 3], d: f64) -> [f64; 3] {
+        (Vector3::from(v) - self.normal * (self.height(v) - d)).into()
+    }
+
+    /// An offset `δ` with its normal part replaced by `s`: `δ − (δ·n − s) n`.
+    fn shift(&self, delta: [f64; 3], s: f64) -> [f64; 3] {
+        let d = Vector3::from(delta);
+        (d - self.normal * (d.dot(&self.normal) - s)).into()
+    }
+}
+
+/// The neck cap's triangles for a rim of `n` vertices numbered `0..n` (in
+/// the head's boundary direction), its ring `n..2n` and the ring's centre
+/// `2n`. The head's triangles run along each rim edge `k → k+1`, so the
+/// collar's run `k+1 → k`, its ring edges `k → k+1` and the fan's `k+1 → k`:
+/// one orientation with the head, facing out of it.
+fn neck_triangles(n: u32) -> Vec<[u32; 3]> {
+    let mut t = Vec::with_capacity(3 * n as usize);
+    for k in 0..n {
+        let k1 = (k + 1) % n;
+        t.push([k1, k, n + k]);
+        t.push([k1, n + k, n + k1]);
+    }
+    t.extend((0..n).map(|k| [n + (k + 1) % n, n + k, 2 * n]));
+    t
+}
+
+/// The neck cap (module docs): a collar from the head's lowest boundary
+/// loop down to a plane, and a fan over its planar ring.
 fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
     let Some(base) = input.head_identities.first() else {
         return Ok(None);
@@ -426,22 +500,66 @@ fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
     let Some(rim) = lowest else {
         return Ok(None);
     };
-    let n = rim.len() as u32;
-    // The loop runs along the head's triangles; the cap's triangles run the
-    // other way along each rim edge, so they face out of the head.
-    let triangles = (0..n).map(|k| [(k + 1) % n, k, n]).collect();
-    let with_centre = |m: &[[f64; 3]]| {
-        let mut v = pick(m, &rim);
-        v.push(mean(&v).into());
+    let cut = Cut::fit(&pick(base, &rim), base);
+    let heights: Vec<Vec<f64>> = input
+        .head_identities
+        .iter()
+        .map(|m| rim.iter().map(|&v| cut.height(m[v as usize])).collect())
+        .collect();
+    // Each identity's plane lies NECK_COLLAR beyond its lowest rim vertex.
+    let offsets: Vec<f64> = heights
+        .iter()
+        .map(|h| h.iter().copied().fold(f64::NEG_INFINITY, f64::max) + NECK_COLLAR)
+        .collect();
+    let with_ring = |rim_points: Vec<[f64; 3]>, ring: Vec<[f64; 3]>| {
+        let mut v = rim_points;
+        let centre: [f64; 3] = mean(&ring).into();
+        v.extend(ring);
+        v.push(centre);
         v
     };
+    let identities = input
+        .head_identities
+        .iter()
+        .zip(&offsets)
+        .flat_map(|(m, &d)| {
+            let r = pick(m, &rim);
+            let ring = r.iter().map(|&p| cut.to_height(p, d)).collect();
+            with_ring(r, ring)
+        })
+        .map(f32s)
+        .collect();
+    // An expression shifts the plane by what its worst identity's rim moves
+    // past the plane less NECK_COLLAR (nothing for most), so that every convex blend's ring stays
+    // beyond its rim; the plane's normal is common, so every blend's ring is
+    // planar.
+    let expressions = input
+        .head_expressions
+        .iter()
+        .flat_map(|e| {
+            let r = pick(e, &rim);
+            let past = heights
+                .iter()
+                .zip(&offsets)
+                .flat_map(|(h, &d)| {
+                    h.iter().zip(&r).map(move |(&h, q)| {
+                        h + Vector3::from(*q).dot(&cut.normal) + NECK_COLLAR - d
+                    })
+                })
+                .fold(0.0, f64::max);
+            let ring = r.iter().map(|&q| cut.shift(q, past)).collect();
+            with_ring(r, ring)
+        })
+        .map(f32s)
+        .collect();
+    let n = rim.len();
     FacePart::try_new(
         "neck cap".to_owned(),
         PartMaterial::Skin,
-        rim.len() + 1,
-        triangles,
-        flat(input.head_identities, with_centre),
-        flat(input.head_expressions, with_centre),
+        2 * n + 1,
+        neck_triangles(n as u32),
+        identities,
+        expressions,
         rim.iter()
             .enumerate()
             .map(|(k, &v)| (k as u32, v))
@@ -469,6 +587,117 @@ pub fn blend(base: &[[f64; 3]], targets: &[(&HeadTarget, f64)]) -> Vec<[f64; 3]>
         add(&mut m, t, w);
     }
     m
+}
+
+/// Checks a neck cap blended to `cap` (its positions) on the head blended to
+/// `head` (triangles `triangles`): head and cap form one closed oriented
+/// surface enclosing a positive volume, the rim is the head's boundary, the
+/// ring is planar and at least half [`NECK_COLLAR`] beyond the rim, and every
+/// cap triangle faces out (the collar's away from the axis through the
+/// ring's centre, the fan's along the plane's outward normal). Returns the
+/// longest collar edge (metres).
+///
+/// # Errors
+/// What is wrong.
+#[cfg(test)]
+pub(crate) fn check_neck_cap(
+    part: &FacePart,
+    cap: &[Vector3<f64>],
+    head: &[Vector3<f64>],
+    triangles: &[[u32; 3]],
+) -> Result<f64, String> {
+    let nv = head.len() as u32;
+    let n = part.welded().len();
+    if part.vertex_count() != 2 * n + 1 || cap.len() != 2 * n + 1 {
+        return Err(format!("{} vertices for a rim of {n}", cap.len()));
+    }
+    let map = |k: u32| {
+        part.welded()
+            .iter()
+            .find(|&&(p, _)| p == k)
+            .map_or(nv + k, |&(_, v)| v)
+    };
+    let all: Vec<[u32; 3]> = triangles
+        .iter()
+        .copied()
+        .chain(part.triangles().iter().map(|t| t.map(map)))
+        .collect();
+    let mut edges = std::collections::HashMap::new();
+    for t in &all {
+        for e in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            *edges.entry(e).or_insert(0) += 1;
+        }
+    }
+    if let Some(((a, b), _)) = edges
+        .iter()
+        .find(|&(&(a, b), &c)| c != 1 || edges.get(&(b, a)) != Some(&1))
+    {
+        return Err(format!("head + cap: edge {a} → {b} is not closed once"));
+    }
+    for &(k, v) in part.welded() {
+        if (cap[k as usize] - head[v as usize]).norm() > 1e-5 {
+            return Err(format!("rim {k} is not on head vertex {v}"));
+        }
+    }
+    let ring = &cap[n..2 * n];
+    let centre = cap[2 * n];
+    let mean = ring.iter().sum::<Vector3<f64>>() / n as f64;
+    if (centre - mean).norm() > 1e-5 {
+        return Err("the fan's centre is not the ring's mean".into());
+    }
+    let scatter = ring.iter().fold(Matrix3::zeros(), |m, p| {
+        m + (p - mean) * (p - mean).transpose()
+    });
+    let eig = scatter.symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    let spread = (eig.eigenvalues[k] / n as f64).max(0.0).sqrt();
+    if spread > 1e-5 {
+        return Err(format!("the ring is {spread} m (rms) off its plane"));
+    }
+    let mut normal: Vector3<f64> = eig.eigenvectors.column(k).into();
+    let head_mean = head.iter().sum::<Vector3<f64>>() / head.len() as f64;
+    if normal.dot(&(centre - head_mean)) < 0.0 {
+        normal = -normal;
+    }
+    let mut longest = 0.0f64;
+    for k in 0..n {
+        let below = (ring[k] - cap[k]).dot(&normal);
+        if below < 0.5 * NECK_COLLAR {
+            return Err(format!("ring {k} only {below} m beyond the rim"));
+        }
+        longest = longest.max((ring[k] - cap[k]).norm());
+    }
+    for (j, t) in part.triangles().iter().enumerate() {
+        let [a, b, c] = t.map(|i| cap[i as usize]);
+        let face = (b - a).cross(&(c - a));
+        if face.norm() < 1e-9 {
+            return Err(format!("cap triangle {j} {t:?} is degenerate"));
+        }
+        let out = if j < 2 * n {
+            let m = (a + b + c) / 3.0 - centre;
+            m - normal * m.dot(&normal)
+        } else {
+            normal
+        };
+        if face.dot(&out) <= 0.0 {
+            return Err(format!("cap triangle {j} {t:?} faces inward"));
+        }
+    }
+    let q = |i: u32| {
+        if i < nv {
+            head[i as usize]
+        } else {
+            cap[(i - nv) as usize]
+        }
+    };
+    let volume: f64 = all
+        .iter()
+        .map(|t| q(t[0]).dot(&q(t[1]).cross(&q(t[2]))) / 6.0)
+        .sum();
+    if volume <= 0.0 {
+        return Err(format!("head + cap enclose {volume} m³"));
+    }
+    Ok(longest)
 }
 
 #[cfg(test)]
@@ -517,5 +746,99 @@ mod tests {
         loops.sort_by_key(Vec::len);
         assert_eq!(loops.iter().map(Vec::len).collect::<Vec<_>>(), vec![4, 12]);
         assert!(loops[0].contains(&idx(1, 1)) && loops[0].contains(&idx(2, 2)));
+    }
+
+    /// A small open "head": a sphere with its pole at +y, open below 120°
+    /// from it, the open rim jagged (a tilt and a zigzag along y), in a few
+    /// identities (scaled, stretched) and expressions (the rim's front drops).
+    fn small_head() -> (Vec<Vec<[f64; 3]>>, Vec<Vec<[f64; 3]>>, Vec<[u32; 3]>) {
+        let angles: Vec<f64> = (0..=8).map(|k| 2.1 * f64::from(k) / 8.0).collect();
+        let (dirs, triangles) = rings(&angles, 1.0, false);
+        let last = dirs.len() - SEGMENTS;
+        // (x, y, z) → (x, z, −y) is a rotation: pole at +y, winding kept.
+        let base: Vec<Vector3<f64>> = dirs
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let mut p = Vector3::new(d.x, d.z, -d.y) * 0.1;
+                if k >= last {
+                    let s = (k - last) as f64;
+                    p.y += 0.03 * p.z + if s as usize % 2 == 0 { 0.008 } else { -0.004 };
+                }
+                p
+            })
+            .collect();
+        let identities = [(1.0, 1.0), (1.2, 0.9), (0.85, 1.15)]
+            .iter()
+            .map(|&(s, h)| {
+                base.iter()
+                    .map(|p| [p.x * s, p.y * s * h, p.z * s])
+                    .collect()
+            })
+            .collect();
+        let expressions = (0..3)
+            .map(|e| {
+                base.iter()
+                    .enumerate()
+                    .map(|(k, p)| {
+                        let drop = if k >= last && p.z > 0.0 {
+                            0.004 * f64::from(e)
+                        } else {
+                            0.0
+                        };
+                        [0.001 * f64::from(e) * p.x, -drop, 0.0]
+                    })
+                    .collect()
+            })
+            .collect();
+        (identities, expressions, triangles)
+    }
+
+    #[test]
+    fn the_neck_cap_is_a_closed_outward_collar_with_a_planar_ring() {
+        let (ids, exs, triangles) = small_head();
+        let input = PartInputs {
+            helper_identities: &[],
+            helper_expressions: &[],
+            head_identities: &ids,
+            head_expressions: &exs,
+            head_triangles: &triangles,
+        };
+        let cap = neck_cap(&input).unwrap().expect("an open head has a cap");
+        assert_eq!(cap.welded().len(), SEGMENTS);
+        // Convex blends (seeded): the rim is the head's boundary, the ring
+        // planar and beyond it, every triangle facing out.
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut simplex = |k: usize| {
+            let w: Vec<f64> = (0..k).map(|_| rng.uniform() + 1e-3).collect();
+            let s: f64 = w.iter().sum();
+            w.into_iter().map(|x| x / s).collect::<Vec<_>>()
+        };
+        for trial in 0..20 {
+            let (alpha, beta) = if trial < 9 {
+                let one = |k: usize| (0..3).map(|j| f64::from(u8::from(j == k))).collect();
+                (one(trial / 3), one(trial % 3))
+            } else {
+                (simplex(3), simplex(3))
+            };
+            let head: Vec<Vector3<f64>> = (0..ids[0].len())
+                .map(|v| {
+                    (0..3).fold(Vector3::zeros(), |acc, i| {
+                        acc + Vector3::from(ids[i][v]) * alpha[i]
+                    }) + (0..3).fold(Vector3::zeros(), |acc, e| {
+                        acc + Vector3::from(exs[e][v]) * beta[e]
+                    })
+                })
+                .collect();
+            let p: Vec<Vector3<f64>> = cap
+                .try_blend(&alpha, &beta)
+                .unwrap()
+                .iter()
+                .map(|q| Vector3::from(*q).cast())
+                .collect();
+            if let Err(e) = check_neck_cap(&cap, &p, &head, &triangles) {
+                panic!("blend {alpha:?} {beta:?}: {e}");
+            }
+        }
     }
 }

@@ -56,8 +56,8 @@ fn sources() -> Option<Sources> {
 /// sha256 over positions, triangles, landmark vertices and uvs of the default
 /// database as `build` made it before the sources were factored out (model
 /// version 1, landmarks v1). Change it only together with `MODEL_VERSION`.
-/// Model version 2 added the extra parts beside the head: the head itself
-/// (what this hashes) is unchanged.
+/// Model version 2 added the extra parts beside the head, version 3 made the
+/// neck cap a planar cut: the head itself (what this hashes) is unchanged.
 const DATABASE_SHA256: &str = "95300e039e00bf5eea9bd2820c5bed58c63d05f91b116c27ea5a557e3de2ed51";
 
 fn database_hash(db: &TemplateDb) -> String {
@@ -77,7 +77,7 @@ fn the_default_database_is_bit_for_bit_what_it_was() {
     let Some(s) = sources() else { return };
     assert_eq!(
         super::super::MODEL_VERSION,
-        2,
+        3,
         "update DATABASE_SHA256 with the model version"
     );
     let db = s.database(&NoProgress).unwrap();
@@ -174,9 +174,33 @@ fn the_default_parts_follow_the_head() {
         .iter()
         .position(|n| n == "mouth stretch")
         .unwrap();
+    // The neck cap closes the head with a planar cut in every identity's
+    // every expression (parts::check_neck_cap).
+    let cap = part("neck cap");
+    let mut longest = 0.0f64;
+    for i in 0..ni {
+        for e in 0..ne {
+            let p: Vec<nalgebra::Vector3<f64>> = cap
+                .try_blend(&one(i, ni), &one(e, ne))
+                .unwrap()
+                .iter()
+                .map(|q| nalgebra::Vector3::from(*q).cast())
+                .collect();
+            let head: Vec<nalgebra::Vector3<f64>> = db
+                .vertices(i, e)
+                .iter()
+                .map(|q| nalgebra::Vector3::from(*q).cast())
+                .collect();
+            match parts::check_neck_cap(cap, &p, &head, db.triangles()) {
+                Ok(l) => longest = longest.max(l),
+                Err(m) => panic!("identity {i} expression {e}: {m}"),
+            }
+        }
+    }
+    eprintln!("neck cap: longest collar edge {:.1} mm", 1000.0 * longest);
+    assert!(longest < 0.04, "collar {longest} m long");
     for i in [0, 7, 149] {
         // The cap's rim is the head's boundary, exactly, in every mesh.
-        let cap = part("neck cap");
         for e in [0, stretch] {
             let p = cap.try_blend(&one(i, ni), &one(e, ne)).unwrap();
             for &(k, v) in cap.welded() {
