@@ -455,7 +455,9 @@ impl FaceMesh {
                 for &(k, v) in part.welded() {
                     p[k as usize] = positions[v as usize];
                 }
-                Ok(PartMesh::new(part, p, None))
+                let mut mesh = PartMesh::new(part, p, None);
+                mesh.weld_normals(part, &normals);
+                Ok(mesh)
             })
             .collect::<Result<_, RegenError>>()?;
         Ok(Self {
@@ -683,7 +685,7 @@ pub fn regenerate_with(
             .try_blend_mesh(alpha, beta, &mut base)
             .map_err(blend_error)?;
     }
-    let parts = model
+    let mut parts: Vec<PartMesh> = model
         .parts()
         .iter()
         .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
@@ -706,6 +708,9 @@ pub fn regenerate_with(
         *p = (r * Vector3::from(*p).cast::<f64>()).cast::<f32>().into();
     }
     let normals = vertex_normals(&base, model.triangles());
+    for (mesh, part) in parts.iter_mut().zip(model.parts()) {
+        mesh.weld_normals(part, &normals);
+    }
 
     // The landmarks in f64 from the model's f64 landmark blend.
     let landmarks = model
@@ -738,6 +743,18 @@ impl PartMesh {
             positions: p,
             triangles: part.triangles().to_vec(),
             deltas,
+        }
+    }
+
+    /// Gives the welded vertices the face's `normals` (of the same pose), so
+    /// the part's shading continues the face's where they meet (the neck
+    /// cap's rim shows no crease).
+    fn weld_normals(&mut self, part: &model::FacePart, normals: &[[f32; 3]]) {
+        for &(k, v) in part.welded() {
+            if let (Some(n), Some(&f)) = (self.normals.get_mut(k as usize), normals.get(v as usize))
+            {
+                *n = f;
+            }
         }
     }
 }

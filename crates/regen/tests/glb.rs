@@ -657,7 +657,8 @@ fn template_with_parts() -> template::TemplateDb {
 /// Extra parts are a mesh of their own under the face node: the face's
 /// primitive, vertex count, landmark vertices and morph targets are those
 /// of the same fit without parts; the parts carry the face's targets and
-/// follow the expression; the glb validates; welded vertices sit on the face.
+/// follow the expression; the glb validates; welded vertices sit on the face
+/// with its normals.
 #[test]
 fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
     let plain = common::template();
@@ -670,6 +671,11 @@ fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
     let cap = &mesh.parts()[1];
     assert_eq!(cap.positions()[0], mesh.positions()[0]);
     assert_eq!(cap.positions()[1], mesh.positions()[1]);
+    // and share the face's normals there (no shading crease), the rest
+    // keeping their own (the cap's third vertex: its triangle's).
+    assert_eq!(cap.normals()[0], mesh.normals()[0]);
+    assert_eq!(cap.normals()[1], mesh.normals()[1]);
+    assert_ne!(cap.normals()[0], cap.normals()[2]);
     // The eye: Σ α_i A_i + Σ β_e D_e (Σα = Σβ = 1), posed.
     let eye = &mesh.parts()[0];
     let deltas = eye.deltas().unwrap();

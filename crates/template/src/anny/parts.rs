@@ -469,10 +469,12 @@ impl Cut {
 }
 
 /// The neck cap's triangles for a rim of `n` vertices numbered `0..n` (in
-/// the head's boundary direction), its ring `n..2n` and the ring's centre
-/// `2n`. The head's triangles run along each rim edge `k → k+1`, so the
-/// collar's run `k+1 → k`, its ring edges `k → k+1` and the fan's `k+1 → k`:
-/// one orientation with the head, facing out of it.
+/// the head's boundary direction), its ring `n..2n`, the ring again `2n..3n`
+/// for the fan (so the cut's edge is sharp: the collar's and the fan's
+/// normals are not averaged) and the ring's centre `3n`. The head's
+/// triangles run along each rim edge `k → k+1`, so the collar's run
+/// `k+1 → k`, its ring edges `k → k+1` and the fan's `k+1 → k`: one
+/// orientation with the head, facing out of it.
 fn neck_triangles(n: u32) -> Vec<[u32; 3]> {
     let mut t = Vec::with_capacity(3 * n as usize);
     for k in 0..n {
@@ -480,7 +482,7 @@ fn neck_triangles(n: u32) -> Vec<[u32; 3]> {
         t.push([k1, k, n + k]);
         t.push([k1, n + k, n + k1]);
     }
-    t.extend((0..n).map(|k| [n + (k + 1) % n, n + k, 2 * n]));
+    t.extend((0..n).map(|k| [2 * n + (k + 1) % n, 2 * n + k, 3 * n]));
     t
 }
 
@@ -514,6 +516,7 @@ fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
     let with_ring = |rim_points: Vec<[f64; 3]>, ring: Vec<[f64; 3]>| {
         let mut v = rim_points;
         let centre: [f64; 3] = mean(&ring).into();
+        v.extend(&ring);
         v.extend(ring);
         v.push(centre);
         v
@@ -556,7 +559,7 @@ fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
     FacePart::try_new(
         "neck cap".to_owned(),
         PartMaterial::Skin,
-        2 * n + 1,
+        3 * n + 1,
         neck_triangles(n as u32),
         identities,
         expressions,
@@ -592,7 +595,8 @@ pub fn blend(base: &[[f64; 3]], targets: &[(&HeadTarget, f64)]) -> Vec<[f64; 3]>
 /// Checks a neck cap blended to `cap` (its positions) on the head blended to
 /// `head` (triangles `triangles`): head and cap form one closed oriented
 /// surface enclosing a positive volume, the rim is the head's boundary, the
-/// ring is planar and at least half [`NECK_COLLAR`] beyond the rim, and every
+/// ring is planar and at least half [`NECK_COLLAR`] beyond the rim (the
+/// fan's copy of it in the same place), and every
 /// cap triangle faces out (the collar's away from the axis through the
 /// ring's centre, the fan's along the plane's outward normal). Returns the
 /// longest collar edge (metres).
@@ -608,10 +612,24 @@ pub(crate) fn check_neck_cap(
 ) -> Result<f64, String> {
     let nv = head.len() as u32;
     let n = part.welded().len();
-    if part.vertex_count() != 2 * n + 1 || cap.len() != 2 * n + 1 {
+    if part.vertex_count() != 3 * n + 1 || cap.len() != 3 * n + 1 {
         return Err(format!("{} vertices for a rim of {n}", cap.len()));
     }
+    for k in n..2 * n {
+        if (cap[k] - cap[k + n]).norm() > 1e-6 {
+            return Err(format!(
+                "the fan's ring vertex {} is not the collar's {k}",
+                k + n
+            ));
+        }
+    }
+    // The fan's ring copies stand for the collar's ring.
     let map = |k: u32| {
+        let k = if k as usize >= 2 * n && (k as usize) < 3 * n {
+            k - n as u32
+        } else {
+            k
+        };
         part.welded()
             .iter()
             .find(|&&(p, _)| p == k)
@@ -640,7 +658,7 @@ pub(crate) fn check_neck_cap(
         }
     }
     let ring = &cap[n..2 * n];
-    let centre = cap[2 * n];
+    let centre = cap[3 * n];
     let mean = ring.iter().sum::<Vector3<f64>>() / n as f64;
     if (centre - mean).norm() > 1e-5 {
         return Err("the fan's centre is not the ring's mean".into());
