@@ -51,7 +51,12 @@
 //! obliquely than its mirror also gives way to it ([`MIRROR_FACING`]): on a
 //! turned face the far cheek, which the photo shows edge-on or not at all
 //! (an occluder, background between the nose and the outline), takes the
-//! near cheek.
+//! near cheek (or, where the near side was not taken either, the fill: a
+//! glove or a camera in front of the far brow, hair over the near one, do
+//! not reach the texture). One seen only a little more obliquely gives way when its
+//! colour disagrees with the mirror's ([`MIRROR_DISAGREE`]): an occluder in
+//! front of the far brow that passed the skin test, dark as a brow (a
+//! glove) or grey as skin (a camera), does not reach the texture.
 
 use crate::mask::FeatheredPolygon;
 use crate::mesh::{ImageFromModel, project};
@@ -213,7 +218,8 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
     let skin = SkinModel::new(input.photo, input.landmarks);
     let features = Features::new(input.landmarks);
 
-    // Photo colour, confidence, facing and skin weight per texel.
+    // Photo colour, confidence, facing (the largest posed normal z there,
+    // taken or not, at least 0) and skin weight per texel.
     let mut colour = vec![[0.0f64; 3]; tw * th];
     let mut weight = vec![0.0f64; tw * th];
     let mut facing_of = vec![0.0f64; tw * th];
@@ -243,6 +249,7 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
                 let mut c = visible * inside;
                 let k = y * tw + x;
                 shown[k] |= visible > 0.5;
+                facing_of[k] = facing_of[k].max(facing);
                 if c > weight[k] {
                     let rgb = sample(input.photo, p[0], p[1]);
                     let test = 1.0 - features.weight(p[0], p[1], skin.brighter(rgb));
@@ -250,7 +257,6 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
                     if c > weight[k] {
                         weight[k] = c;
                         colour[k] = rgb;
-                        facing_of[k] = facing;
                         skin_weight[k] = c * test;
                     }
                 }
@@ -274,19 +280,36 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
         *w *= ramp;
         skin_weight[k] *= ramp;
     }
+    // How much each texel is turned away compared with its mirror
+    // (MIRROR_FACING): it gives way to the mirror as far as that was taken,
+    // to the fill for the rest.
+    let turned: Vec<f64> = (0..tw * th)
+        .map(|k| {
+            let m = (k / tw) * tw + (tw - 1 - k % tw);
+            ramp(facing_of[m] - facing_of[k], MIRROR_FACING)
+        })
+        .collect();
     // The fill is made of skin only: the colours of eyes, brows and lips
-    // (which the skin test passes as features) would darken the skull.
+    // (which the skin test passes as features) would darken the skull, and
+    // a turned texel's would bring what it gives way to back.
+    for (s, t) in skin_weight.iter_mut().zip(&turned) {
+        *s *= 1.0 - t;
+    }
     let fill = pull_push(&colour, &skin_weight, tw, th);
     let mut out = RgbImage::new(BAKE_WIDTH, BAKE_HEIGHT);
     for y in 0..th {
         for x in 0..tw {
             let k = y * tw + x;
             let m = y * tw + (tw - 1 - x);
-            // A texel seen more obliquely than its mirror gives way to it.
-            let lead = facing_of[m] - facing_of[k] - MIRROR_FACING[0];
-            let turned =
-                1.0 - smooth((lead / (MIRROR_FACING[1] - MIRROR_FACING[0])).clamp(0.0, 1.0));
-            let own = weight[k] * (1.0 - weight[m] * (1.0 - turned));
+            // A texel seen more obliquely than its mirror gives way to it
+            // (to the fill where the mirror was not taken), and already
+            // when a little more obliquely if their colours disagree (an
+            // occluder that passed the skin test, dark as a brow or grey
+            // as skin, in front of the far side).
+            let lead = facing_of[m] - facing_of[k];
+            let disagree = skin.disagreement(colour[k], colour[m]);
+            let give = weight[m] * ramp(lead, MIRROR_DISAGREE) * disagree;
+            let own = weight[k] * (1.0 - give.max(turned[k]));
             let (w, wm) = (own, weight[m] * (1.0 - own));
             let rest = 1.0 - w - wm;
             let c: [f64; 3] =
@@ -306,11 +329,18 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
 /// texture).
 pub const EDGE_RAMP: f64 = 24.0;
 
-/// A texel gives way to its mirror when the mirror faces the camera more:
-/// from when the mirror's posed normal z is larger by the first value, fully
+/// A texel gives way to its mirror (where that was not taken, to the fill)
+/// when the mirror faces the camera more: from when the mirror's posed normal z is larger by the first value, fully
 /// from the second (small differences keep the texel's own colour: a face is
 /// not so symmetric that its mirror image could stand in for it).
 pub const MIRROR_FACING: [f64; 2] = [0.05, 0.25];
+
+/// A texel whose colour disagrees with its mirror's (their distance in the
+/// skin's spreads beyond [`SkinModel::NEAR`], fully at [`SkinModel::FAR`])
+/// gives way to it sooner: from when the mirror's posed normal z is larger
+/// by the first value, fully from the second. A frontal face (facings
+/// symmetric) keeps its own texels, asymmetric as they may be.
+pub const MIRROR_DISAGREE: [f64; 2] = [0.05, 0.10];
 
 /// Per texel of a `w × h` grid, its distance in texels to the nearest
 /// `unseen` texel (two-pass chamfer, steps 1 and √2; beyond the border
@@ -493,6 +523,11 @@ fn confidence(
     [smooth(face), mask.weight(Vector2::new(p[0], p[1]))]
 }
 
+/// 0 up to `a`, smoothly up to 1 at `b`.
+fn ramp(t: f64, [a, b]: [f64; 2]) -> f64 {
+    smooth(((t - a) / (b - a)).clamp(0.0, 1.0))
+}
+
 /// Smoothstep on [0, 1].
 fn smooth(t: f64) -> f64 {
     t * t * (3.0 - 2.0 * t)
@@ -609,12 +644,25 @@ impl SkinModel {
     /// How much an sRGB colour (0–255 per channel) looks like this skin, in [0, 1].
     #[must_use]
     pub fn likelihood(&self, rgb: [f64; 3]) -> f64 {
-        let x = ycbcr(rgb);
+        1.0 - self.far(ycbcr(rgb), self.centre)
+    }
+
+    /// 0 while Y′CbCr colours `x` and `y` are within [`SkinModel::NEAR`] of
+    /// each other in the skin's spreads, rising smoothly to 1 at [`SkinModel::FAR`].
+    fn far(&self, x: [f64; 3], y: [f64; 3]) -> f64 {
         let d = (0..3)
-            .map(|k| ((x[k] - self.centre[k]) / self.sigma[k]).powi(2))
+            .map(|k| ((x[k] - y[k]) / self.sigma[k]).powi(2))
             .sum::<f64>()
             .sqrt();
-        1.0 - smooth(((d - Self::NEAR) / (Self::FAR - Self::NEAR)).clamp(0.0, 1.0))
+        smooth(((d - Self::NEAR) / (Self::FAR - Self::NEAR)).clamp(0.0, 1.0))
+    }
+
+    /// How much two sRGB colours disagree, in [0, 1]: 0 up to a distance
+    /// [`SkinModel::NEAR`] in the skin's spreads, rising smoothly to 1 at
+    /// [`SkinModel::FAR`].
+    #[must_use]
+    pub fn disagreement(&self, a: [f64; 3], b: [f64; 3]) -> f64 {
+        self.far(ycbcr(a), ycbcr(b))
     }
 
     /// Whether an sRGB colour is brighter (Y′) than the skin's centre.
@@ -1085,6 +1133,82 @@ mod tests {
             }
         }
         assert!(checked > 500);
+    }
+
+    /// The sphere of [`a_turned_face_takes_its_far_side_from_the_mirror`]
+    /// turned 40°, its far brow hidden by a dark occluder (a glove) inside
+    /// the brow's feature region, so the skin test passes it: the far
+    /// side's texels that face the camera only a little less than their
+    /// mirror (by 0.1 … 0.25, where [`MIRROR_FACING`] alone keeps most of
+    /// their own colour) take the near side's skin.
+    #[test]
+    fn a_dark_occluder_on_the_far_brow_gives_way_to_the_mirror() {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let yaw = 40f64.to_radians();
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let posed: Vec<[f32; 3]> = p
+            .iter()
+            .map(|q| {
+                let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+                [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
+            })
+            .collect();
+        let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
+        let skin = [200u8, 150, 125];
+        let glove = [50u8, 45, 40];
+        // The glove covers photo x ≥ 320 in the brow band y ∈ [140, 190]
+        // (the far texels below show x ≈ 342 … 354, their mirrors ≈ 292 … 308).
+        let photo = RgbImage::from_fn(400, 400, |x, y| {
+            Rgb(if x >= 320 && (140..190).contains(&y) {
+                glove
+            } else {
+                skin
+            })
+        });
+        // The outline of the turned face; its far brow and eye over the glove.
+        let mut lm = face_landmarks();
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
+        }
+        for (j, l) in lm[22..27].iter_mut().enumerate() {
+            *l = [320.0 + 17.0 * j as f64, 150.0];
+        }
+        for l in &mut lm[42..48] {
+            l[0] += 110.0;
+        }
+        let input = BakeInput {
+            positions: &posed,
+            normals: &posed,
+            layout: &layout,
+            image_from_model: &m,
+            landmarks: &lm,
+            photo: &photo,
+        };
+        let tex = bake(&input);
+        // The brow band's texels (photo y ≈ 160 … 180) at u ∈ [0.522, 0.533]:
+        // a facing lead 2 cos(lat) sin 40° sin φ of 0.18 … 0.24, where
+        // MIRROR_FACING alone would keep a quarter to a tenth of the glove.
+        let mut checked = 0;
+        for y in (BAKE_HEIGHT * 40 / 100)..(BAKE_HEIGHT * 45 / 100) {
+            for x in (BAKE_WIDTH * 522 / 1000)..(BAKE_WIDTH * 533 / 1000) {
+                let px = tex.get_pixel(x, y).0;
+                for (a, b) in px.iter().zip(skin) {
+                    assert!(
+                        a.abs_diff(b) <= 10,
+                        "texel ({x}, {y}) {px:?} is not the near side's {skin:?}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 200, "{checked}");
+        // The photo does show the glove there: it is a feature, taken as such
+        // but for the mirror (its own texels are dark where no mirror is).
+        let model = SkinModel::new(&photo, &lm);
+        assert!(model.disagreement(glove.map(f64::from), skin.map(f64::from)) > 0.99);
+        assert!(model.disagreement(skin.map(f64::from), skin.map(f64::from)) < 1e-9);
     }
 
     /// A face whose forehead is lit brighter towards the hairline, with dark
