@@ -26,7 +26,7 @@
 //!   the jaw, which climbs 6–8 cm from the throat to the nape in steps
 //!   along hm08's edges) with a planar cut: a *collar* of quads from the
 //!   rim (welded to the head's vertices) straight along the plane's normal
-//!   `n` down to a *ring* in the plane, and a fan over the ring from its
+//!   `n` down to a *ring* in the plane, and a fan over (a copy of) the ring from its
 //!   mean. `n` and the plane's centre `c` are fitted to the base identity's
 //!   rim (least squares); identity `i`'s ring is `v − ((v − c)·n − d_i) n`
 //!   of its rim vertices `v`, `d_i` [`NECK_COLLAR`] beyond its lowest one,
