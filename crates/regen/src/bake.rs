@@ -1072,6 +1072,28 @@ mod tests {
         assert_eq!(model.rgb().map(i32::from).map(|c| c / 4), [52, 40, 32]);
     }
 
+    /// The unit sphere of 48 × 96 turned `yaw` about +y (head frame → posed),
+    /// its layout, and landmarks whose outline reaches wide (as a
+    /// detector's jaw does on a turned face).
+    fn turned_sphere(yaw: f64) -> (Vec<[f32; 3]>, UvLayout, [[f64; 2]; LANDMARK_COUNT]) {
+        let (p, t) = sphere(48, 96);
+        let layout = UvLayout::cylindrical(&p, &t);
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let posed = p
+            .iter()
+            .map(|q| {
+                let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+                [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
+            })
+            .collect();
+        let mut lm = face_landmarks();
+        for (k, l) in lm.iter_mut().enumerate().take(17) {
+            let a = PI * (k as f64 / 16.0);
+            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
+        }
+        (posed, layout, lm)
+    }
+
     /// A sphere turned 40° to the side, its photo a skin-coloured face whose
     /// far half (head-frame x > 0) shows an occluder that passes the skin
     /// test (a lighter grey, as a camera held to the face): the far side's
@@ -1079,15 +1101,10 @@ mod tests {
     /// near side's colour.
     #[test]
     fn a_turned_face_takes_its_far_side_from_the_mirror() {
-        let (p, t) = sphere(48, 96);
-        let layout = UvLayout::cylindrical(&p, &t);
         let yaw = 40f64.to_radians();
         let (c, s) = (yaw.cos(), yaw.sin());
-        let turn = |q: &[f32; 3]| {
-            let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
-            [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
-        };
-        let posed: Vec<[f32; 3]> = p.iter().map(turn).collect();
+        // The outline reaches over the occluder.
+        let (posed, layout, lm) = turned_sphere(yaw);
         let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
         let (near, far) = ([200.0, 150.0, 125.0], [214.0, 164.0, 139.0]);
         let photo = RgbImage::from_fn(400, 400, |x, y| {
@@ -1103,12 +1120,6 @@ mod tests {
             let x_head = px * c - zz.sqrt() * s;
             Rgb(if x_head > 0.0 { far } else { near }.map(|v: f64| v as u8))
         });
-        // The outline reaches over the occluder (as a detector's jaw does).
-        let mut lm = face_landmarks();
-        for (k, l) in lm.iter_mut().enumerate().take(17) {
-            let a = PI * (k as f64 / 16.0);
-            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
-        }
         let tex = bake(&BakeInput {
             positions: &posed,
             normals: &posed,
@@ -1143,17 +1154,8 @@ mod tests {
     /// their own colour) take the near side's skin.
     #[test]
     fn a_dark_occluder_on_the_far_brow_gives_way_to_the_mirror() {
-        let (p, t) = sphere(48, 96);
-        let layout = UvLayout::cylindrical(&p, &t);
-        let yaw = 40f64.to_radians();
-        let (c, s) = (yaw.cos(), yaw.sin());
-        let posed: Vec<[f32; 3]> = p
-            .iter()
-            .map(|q| {
-                let (x, y, z) = (f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
-                [(x * c + z * s) as f32, y as f32, (-x * s + z * c) as f32]
-            })
-            .collect();
+        // The far brow and eye over the glove.
+        let (posed, layout, mut lm) = turned_sphere(40f64.to_radians());
         let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
         let skin = [200u8, 150, 125];
         let glove = [50u8, 45, 40];
@@ -1166,12 +1168,6 @@ mod tests {
                 skin
             })
         });
-        // The outline of the turned face; its far brow and eye over the glove.
-        let mut lm = face_landmarks();
-        for (k, l) in lm.iter_mut().enumerate().take(17) {
-            let a = PI * (k as f64 / 16.0);
-            *l = [200.0 - 195.0 * a.cos(), 200.0 + 150.0 * a.sin()];
-        }
         for (j, l) in lm[22..27].iter_mut().enumerate() {
             *l = [320.0 + 17.0 * j as f64, 150.0];
         }
