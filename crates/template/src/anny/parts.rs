@@ -457,7 +457,7 @@ impl Cut {
     }
 
     /// `v` moved along `n` to height `d`: `v − ((v − c)·n − d) n`.
-    fn to_height(&self, v: [f64; 3], d: f64) -> [f64; 3] {
+    fn onto(&self, v: [f64; 3], d: f64) -> [f64; 3] {
         (Vector3::from(v) - self.normal * (self.height(v) - d)).into()
     }
 
@@ -527,7 +527,7 @@ fn neck_cap(input: &PartInputs<'_>) -> Result<Option<FacePart>, String> {
         .zip(&offsets)
         .flat_map(|(m, &d)| {
             let r = pick(m, &rim);
-            let ring = r.iter().map(|&p| cut.to_height(p, d)).collect();
+            let ring = r.iter().map(|&p| cut.onto(p, d)).collect();
             with_ring(r, ring)
         })
         .map(f32s)
@@ -766,10 +766,13 @@ mod tests {
         assert!(loops[0].contains(&idx(1, 1)) && loops[0].contains(&idx(2, 2)));
     }
 
+    /// Vertex positions of several meshes.
+    type Meshes = Vec<Vec<[f64; 3]>>;
+
     /// A small open "head": a sphere with its pole at +y, open below 120°
     /// from it, the open rim jagged (a tilt and a zigzag along y), in a few
     /// identities (scaled, stretched) and expressions (the rim's front drops).
-    fn small_head() -> (Vec<Vec<[f64; 3]>>, Vec<Vec<[f64; 3]>>, Vec<[u32; 3]>) {
+    fn small_head() -> (Meshes, Meshes, Vec<[u32; 3]>) {
         let angles: Vec<f64> = (0..=8).map(|k| 2.1 * f64::from(k) / 8.0).collect();
         let (dirs, triangles) = rings(&angles, 1.0, false);
         let last = dirs.len() - SEGMENTS;
