@@ -1151,7 +1151,10 @@ mod tests {
     /// the brow's feature region, so the skin test passes it: the far
     /// side's texels that face the camera only a little less than their
     /// mirror (by 0.1 … 0.25, where [`MIRROR_FACING`] alone keeps most of
-    /// their own colour) take the near side's skin.
+    /// their own colour) take the near side's skin; and where the near
+    /// side is hidden too (by something the skin test refuses), those that
+    /// face much less than their mirror take the fill (made of skin), not
+    /// the glove.
     #[test]
     fn a_dark_occluder_on_the_far_brow_gives_way_to_the_mirror() {
         // The far brow and eye over the glove.
@@ -1159,49 +1162,66 @@ mod tests {
         let m: ImageFromModel = [[200.0, 0.0, 0.0, 200.0], [0.0, -200.0, 0.0, 200.0]];
         let skin = [200u8, 150, 125];
         let glove = [50u8, 45, 40];
-        // The glove covers photo x ≥ 320 in the brow band y ∈ [140, 190]
-        // (the far texels below show x ≈ 342 … 354, their mirrors ≈ 292 … 308).
-        let photo = RgbImage::from_fn(400, 400, |x, y| {
-            Rgb(if x >= 320 && (140..190).contains(&y) {
-                glove
-            } else {
-                skin
-            })
-        });
         for (j, l) in lm[22..27].iter_mut().enumerate() {
             *l = [320.0 + 17.0 * j as f64, 150.0];
         }
         for l in &mut lm[42..48] {
             l[0] += 110.0;
         }
-        let input = BakeInput {
-            positions: &posed,
-            normals: &posed,
-            layout: &layout,
-            image_from_model: &m,
-            landmarks: &lm,
-            photo: &photo,
+        // The glove covers photo x ≥ 320 in the brow band y ∈ [140, 190]
+        // (the far texels below show x ≈ 342 … 363, their mirrors
+        // ≈ 279 … 308); with `hidden`, a blue occluder the near side's
+        // x ∈ [270, 318).
+        let baked = |hidden: bool| {
+            let photo = RgbImage::from_fn(400, 400, |x, y| {
+                let band = (140..190).contains(&y);
+                Rgb(if band && x >= 320 {
+                    glove
+                } else if band && hidden && (270..318).contains(&x) {
+                    [40, 60, 200]
+                } else {
+                    skin
+                })
+            });
+            let tex = bake(&BakeInput {
+                positions: &posed,
+                normals: &posed,
+                layout: &layout,
+                image_from_model: &m,
+                landmarks: &lm,
+                photo: &photo,
+            });
+            (tex, photo)
         };
-        let tex = bake(&input);
-        // The brow band's texels (photo y ≈ 160 … 180) at u ∈ [0.522, 0.533]:
-        // a facing lead 2 cos(lat) sin 40° sin φ of 0.18 … 0.24, where
-        // MIRROR_FACING alone would keep a quarter to a tenth of the glove.
-        let mut checked = 0;
-        for y in (BAKE_HEIGHT * 40 / 100)..(BAKE_HEIGHT * 45 / 100) {
-            for x in (BAKE_WIDTH * 522 / 1000)..(BAKE_WIDTH * 533 / 1000) {
-                let px = tex.get_pixel(x, y).0;
-                for (a, b) in px.iter().zip(skin) {
-                    assert!(
-                        a.abs_diff(b) <= 10,
-                        "texel ({x}, {y}) {px:?} is not the near side's {skin:?}"
-                    );
+        // The brow band's texels (photo y ≈ 160 … 180) at u ∈ [lo, hi] ‰ are
+        // at least `share` of the way from the glove to the skin.
+        let skin_at = |tex: &RgbImage, lo: u32, hi: u32, share: f64| {
+            let mut checked = 0;
+            for y in (BAKE_HEIGHT * 40 / 100)..(BAKE_HEIGHT * 45 / 100) {
+                for x in (BAKE_WIDTH * lo / 1000)..(BAKE_WIDTH * hi / 1000) {
+                    let px = tex.get_pixel(x, y).0;
+                    for ((a, s), g) in px.iter().zip(skin).zip(glove) {
+                        let got = (f64::from(*a) - f64::from(g)) / f64::from(s - g);
+                        assert!(
+                            got >= share,
+                            "texel ({x}, {y}) {px:?} is {got:.2} of the way from the glove to the skin"
+                        );
+                    }
+                    checked += 1;
                 }
-                checked += 1;
             }
-        }
-        assert!(checked > 200, "{checked}");
-        // The photo does show the glove there: it is a feature, taken as such
-        // but for the mirror (its own texels are dark where no mirror is).
+            assert!(checked > 200, "{checked}");
+        };
+        // u ∈ [0.522, 0.533]: a facing lead 2 cos(lat) sin 40° sin φ of
+        // 0.18 … 0.24, where MIRROR_FACING alone would keep a quarter to a
+        // tenth of the glove: the mirror's skin to within 10 levels.
+        let (tex, photo) = baked(false);
+        skin_at(&tex, 522, 533, 0.93);
+        // u ∈ [0.533, 0.545]: a lead of 0.24 … 0.3, the mirror not taken:
+        // the fill, mostly skin (the glove's texels in the brow's feathered
+        // margin count a little as skin), where the texel's own glove stood.
+        skin_at(&baked(true).0, 533, 545, 0.5);
+        // The glove is a feature to the skin test, and far from skin.
         let model = SkinModel::new(&photo, &lm);
         assert!(model.disagreement(glove.map(f64::from), skin.map(f64::from)) > 0.99);
         assert!(model.disagreement(skin.map(f64::from), skin.map(f64::from)) < 1e-9);
