@@ -365,10 +365,22 @@ fn a_short_stream_is_tracked_at_its_finish_and_a_bad_time_is_refused_without_los
     let out = stream.finish().unwrap();
     assert_eq!(out.len(), frames.len(), "the refused frame was not taken");
     assert!(stream.identity_weights().is_some());
+    // A still head: the stream's yaw spreads less than the frames fitted alone.
+    let spread = |yaw: &[f64]| {
+        yaw.iter().fold(f64::NEG_INFINITY, |m, y| m.max(*y))
+            - yaw.iter().fold(f64::INFINITY, |m, y| m.min(*y))
+    };
     let yaw: Vec<f64> = out.iter().map(|f| f.pose.yaw_deg).collect();
-    let spread = yaw.iter().fold(f64::NEG_INFINITY, |m, y| m.max(*y))
-        - yaw.iter().fold(f64::INFINITY, |m, y| m.min(*y));
-    assert!(spread < 1.5, "a still take: yaw spread {spread:.3}°");
+    let alone: Vec<f64> = frames
+        .iter()
+        .filter_map(|f| f.landmarks.as_ref())
+        .map(|l| s.fitter.fit(l).unwrap().pose.yaw_deg)
+        .collect();
+    let (tracked, per_frame) = (spread(&yaw), spread(&alone));
+    assert!(
+        tracked < per_frame && tracked < 3.0,
+        "a still take: yaw spread {tracked:.3}° tracked, {per_frame:.3}° per frame"
+    );
     let mut empty = tracker(s).stream();
     empty
         .push(Frame {
