@@ -98,3 +98,48 @@ def test_fit_chunk_in_process_equals_fit_file(faces, tmp_path, fitter):
     direct = fitter.fit_file(faces / "face03.json")[0]
     assert (r["yaw"], r["pitch"], r["roll"]) == direct.pose
     assert np.isfinite(r["nme"])
+
+
+#: Page faults per 1 MiB buffer made and freed 50 times, in a fresh Python
+#: started with MALLOC_TRIM_THRESHOLD_ as Dask's nanny starts its workers;
+#: before and after the worker's first Fitter.
+FAULTS = """
+import json, platform, resource, sys
+import kfm.distributed as kd
+
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(50):
+        x = b"x" * (1 << 20)
+        del x
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 50
+
+frozen = faults()
+kd._fitter("default", None)
+print(json.dumps({"glibc": platform.libc_ver()[0] == "glibc", "frozen": frozen, "after": faults(),
+                  "again": kd._unfreeze_mmap_threshold()}))
+"""
+
+
+@pytest.mark.parametrize("trim", ["65536", None])
+def test_worker_malloc_keeps_freed_buffers(trim):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    if trim is not None:
+        env["MALLOC_TRIM_THRESHOLD_"] = trim
+    out = subprocess.run([sys.executable, "-c", FAULTS], env=env, capture_output=True, text=True, check=True)
+    r = json.loads(out.stdout)
+    if not r["glibc"]:
+        pytest.skip("not glibc")
+    if trim is None:
+        # glibc's dynamic threshold: the buffer is reused, nothing to change.
+        assert r["frozen"] < 20 and r["after"] < 20 and not r["again"]
+    else:
+        # Frozen at 128 KiB every buffer is a fresh mapping (256 pages of 4 KiB);
+        # with the threshold back the freed buffer is reused.
+        assert r["frozen"] > 200
+        assert r["after"] < 20
+        assert r["again"]

@@ -26,8 +26,10 @@ not share a stem. A file that cannot be fitted is a record with an
 
 from __future__ import annotations
 
+import ctypes
 import os
 import pathlib
+import platform
 from collections.abc import Iterable, Sequence
 from typing import Any, Optional, Union
 
@@ -39,6 +41,41 @@ StrPath = Union[str, "os.PathLike[str]"]
 EXTENSIONS = (".json", ".pts", ".csv", ".txt")
 
 _FITTERS: dict[tuple[str, Optional[str]], kfm.Fitter] = {}
+
+#: glibc's ``mallopt`` parameter: the size from which ``malloc`` maps memory.
+_M_MMAP_THRESHOLD = -3
+#: glibc's own upper bound of its dynamic mmap threshold on 64-bit (32 MiB).
+_MMAP_THRESHOLD = 32 << 20
+#: The glibc variables that freeze the mmap threshold at 128 KiB when set.
+_FREEZING_VARIABLES = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "MALLOC_MMAP_MAX_")
+
+
+def _unfreeze_mmap_threshold() -> bool:
+    """Gives ``malloc`` back the mmap threshold glibc would have chosen
+    (32 MiB, its dynamic maximum) in a worker started with
+    ``MALLOC_TRIM_THRESHOLD_`` set; returns whether it did.
+
+    Dask's nanny starts every worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``); setting any of
+    :data:`_FREEZING_VARIABLES` also turns off glibc's dynamic mmap
+    threshold, so every buffer over 128 KiB a fit makes (the mesh, the glb)
+    is then a fresh ``mmap``, page-faulted in zeroed and unmapped again:
+    ~800 page faults and +4.7 ms CPU a face (16.9 instead of 12.2 ms, mostly
+    in the kernel), memory traffic both workers share. The trim threshold
+    itself is kept (memory at the top of the heap still goes back to the
+    system). Nothing is changed without glibc, without one of those
+    variables, or when ``MALLOC_MMAP_THRESHOLD_`` is set."""
+    if "MALLOC_MMAP_THRESHOLD_" in os.environ or not any(v in os.environ for v in _FREEZING_VARIABLES):
+        return False
+    if platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    return mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD) == 1
 
 
 def _worker_threads() -> int:
@@ -59,9 +96,11 @@ def _fitter(template: str, method: Optional[str]) -> kfm.Fitter:
     search, the mesh blends) would otherwise start a thread per core in every
     worker process and spin against the other workers (measured on 2 cores,
     ``crates/kfm-py/bench/engines.py``: 2000 faces on 2 single-threaded
-    workers in 23.7–27.0 s instead of 31.0 s)."""
+    workers in 23.7–27.0 s instead of 31.0 s). The worker's ``malloc`` gets
+    its mmap threshold back (:func:`_unfreeze_mmap_threshold`)."""
     if not _FITTERS:
         os.environ.setdefault("RAYON_NUM_THREADS", str(_worker_threads()))
+        _unfreeze_mmap_threshold()
     key = (template, method)
     f = _FITTERS.get(key)
     if f is None:
