@@ -1,22 +1,33 @@
 """Dask or Ray for kfm.distributed: startup, per-task overhead, and 1 vs 2
 local single-threaded workers fitting the same faces.
 
-    python crates/kfm-py/bench/engines.py [--faces 2000] [--chunk 50] [--engines dask,ray]
+    python crates/kfm-py/bench/engines.py [--faces 2000] [--chunk 50] [--engines dask,ray] [--out DIR] [--dask-defaults]
 
 Each engine starts a local cluster of W worker processes of one thread each
 (W = 1 and 2) and runs, timed: the start; 1000 no-op tasks (per-task
 overhead); then ``kfm.distributed.fit_chunk`` over ``--faces`` landmark files
 (perturbed copies of examples/astronaut.json) in chunks of ``--chunk``, each
 worker fitting one face at a time and writing a glb and a report per face.
-Every worker builds its Fitter (template load) before timing. Dask's two
-clusters run interleaved ``--repeats`` times (best kept) and report the
-workers' CPU time, which shows how many cores the run really had on a
-shared machine; Ray (one instance per process) runs each size once.
+Every worker builds its Fitter (template load) before timing. Dask's
+clusters get ``kfm.distributed.CLUSTER_CONFIG`` (``--dask-defaults``: not);
+its two sizes run interleaved ``--repeats`` times (1, 2, 1, 2, …; best
+kept), each on its own cluster, started for the run and closed after it (an
+idle cluster's scheduler, nannies and workers would take CPU from the
+other), and report the workers' CPU time, which shows how many cores the run
+really had on a shared machine; Ray (one instance per process) runs each
+size once.
+
+Every fitting run writes into a new empty folder under ``--out`` (default: a
+temporary folder on the same file system as the inputs, removed at the end),
+after ``sync`` has written the previous runs' files to disk: each run pays
+for its own writes, not for overwriting or flushing another run's.
 """
 
 import argparse
 import json
+import os
 import pathlib
+import shutil
 import sys
 import tempfile
 import time
@@ -53,23 +64,30 @@ def cpu_seconds() -> float:
     return time.process_time()
 
 
-def dask_clusters(workers_list, files, out):
-    """One started local cluster (and client) per worker count, warmed up."""
+def dask_cluster(workers, defaults=False):
+    """A started local cluster and client of ``workers`` single-threaded
+    worker processes (with :data:`kfm.distributed.CLUSTER_CONFIG` unless
+    ``defaults``), warmed up; its start time (s) and per-task overhead (s)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    made = {}
-    for w in workers_list:
-        t = time.perf_counter()
-        cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-        start = time.perf_counter() - t
-        # Warm-up: every worker builds its Fitter (template load).
-        client.run(warm)
-        t = time.perf_counter()
-        client.gather(client.map(noop, range(1000), pure=False))
-        overhead = (time.perf_counter() - t) / 1000
-        made[w] = (cluster, client, start, overhead)
-    return made
+    t = time.perf_counter()
+    with dask.config.set({} if defaults else kd.CLUSTER_CONFIG):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    start = time.perf_counter() - t
+    # Warm-up: every worker builds its Fitter (template load).
+    client.run(warm)
+    t = time.perf_counter()
+    client.gather(client.map(noop, range(1000), pure=False))
+    overhead = (time.perf_counter() - t) / 1000
+    return cluster, client, start, overhead
+
+
+def fresh_folder(root: pathlib.Path) -> str:
+    """A new empty output folder under ``root``, the earlier runs' files on disk."""
+    os.sync()
+    return tempfile.mkdtemp(dir=root, prefix="run-")
 
 
 def dask_fit(client, files, out, chunk):
@@ -111,50 +129,70 @@ def main() -> int:
     ap.add_argument("--chunk", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--engines", default="dask,ray")
+    ap.add_argument("--dask-defaults", action="store_true",
+                    help="Dask's own settings instead of kfm.distributed.CLUSTER_CONFIG")
+    ap.add_argument("--out", default=None,
+                    help="folder to put the runs' output folders in (default: the temporary folder of the inputs)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
         files = make_faces(tmp / "faces", a.faces)
-        out = tmp / "out"
-        out.mkdir()
-        for engine in a.engines.split(","):
-            if engine == "dask":
-                # Both clusters up at once, runs interleaved (1, 2, 1, 2, …), so
-                # that both see the same load of a shared machine.
-                made = dask_clusters((1, 2), files, str(out))
-                walls = {1: [], 2: []}
-                try:
-                    for _ in range(a.repeats):
-                        for w in (1, 2):
-                            wall, n, cpu = dask_fit(made[w][1], files, str(out), a.chunk)
-                            assert n == a.faces, n
-                            walls[w].append(wall)
-                            print(f"dask: {w} worker(s): {a.faces} faces {wall:.2f} s "
-                                  f"({1e3 * wall / n:.2f} ms/face), workers' CPU {cpu:.2f} s "
-                                  f"({1e3 * cpu / n:.2f} ms/face, {cpu / wall:.2f} cores busy)", flush=True)
-                finally:
-                    for cluster, client, _, _ in made.values():
-                        client.close()
-                        cluster.close()
-                for w in (1, 2):
-                    _, _, start, overhead = made[w]
-                    print(f"dask: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms", flush=True)
-                best = {w: min(v) for w, v in walls.items()}
-                pairs = sorted(one / two for one, two in zip(walls[1], walls[2]))
-                print(f"dask: speed-up with 2 workers {best[1] / best[2]:.2f}x (best of {a.repeats}: "
-                      f"{best[1]:.2f} s vs {best[2]:.2f} s); interleaved pairs: "
-                      f"{', '.join(f'{p:.2f}x' for p in pairs)}, median {pairs[len(pairs) // 2]:.2f}x", flush=True)
-            else:
-                times = {}
-                for w in (1, 2):
-                    start, overhead, fit, n = run_ray(w, files, str(out), a.chunk)
-                    assert n == a.faces, n
-                    times[w] = fit
-                    print(f"ray: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms, "
-                          f"{a.faces} faces {fit:.2f} s ({1e3 * fit / a.faces:.2f} ms/face)", flush=True)
-                print(f"ray: speed-up with 2 workers {times[1] / times[2]:.2f}x", flush=True)
+        out = pathlib.Path(tempfile.mkdtemp(dir=a.out, prefix="kfm-engines-")) if a.out else tmp / "out"
+        out.mkdir(exist_ok=True)
+        print(f"outputs under {out} ({a.faces} faces, chunks of {a.chunk})", flush=True)
+        try:
+            for engine in a.engines.split(","):
+                if engine == "dask":
+                    dask_runs(files, out, a)
+                else:
+                    ray_runs(files, out, a)
+        finally:
+            if a.out:
+                shutil.rmtree(out)
     return 0
 
+
+def dask_runs(files, out, a):
+    """The interleaved 1- and 2-worker Dask runs, one cluster at a time."""
+    walls = {1: [], 2: []}
+    starts = {1: [], 2: []}
+    overheads = {1: [], 2: []}
+    for _ in range(a.repeats):
+        for w in (1, 2):
+            cluster, client, start, overhead = dask_cluster(w, a.dask_defaults)
+            try:
+                wall, n, cpu = dask_fit(client, files, fresh_folder(out), a.chunk)
+            finally:
+                client.close()
+                cluster.close()
+            assert n == a.faces, n
+            walls[w].append(wall)
+            starts[w].append(start)
+            overheads[w].append(overhead)
+            print(f"dask: {w} worker(s): {a.faces} faces {wall:.2f} s "
+                  f"({1e3 * wall / n:.2f} ms/face), workers' CPU {cpu:.2f} s "
+                  f"({1e3 * cpu / n:.2f} ms/face, {cpu / wall:.2f} cores busy), "
+                  f"load {os.getloadavg()[0]:.2f}", flush=True)
+    for w in (1, 2):
+        print(f"dask: {w} worker(s): start {min(starts[w]):.2f} s, "
+              f"per no-op task {1e3 * min(overheads[w]):.3f} ms", flush=True)
+    best = {w: min(v) for w, v in walls.items()}
+    pairs = sorted(one / two for one, two in zip(walls[1], walls[2]))
+    print(f"dask: speed-up with 2 workers {best[1] / best[2]:.2f}x (best of {a.repeats}: "
+          f"{best[1]:.2f} s vs {best[2]:.2f} s); interleaved pairs: "
+          f"{', '.join(f'{p:.2f}x' for p in pairs)}, median {pairs[len(pairs) // 2]:.2f}x", flush=True)
+
+
+def ray_runs(files, out, a):
+    """One Ray run per size, each into a new empty folder."""
+    times = {}
+    for w in (1, 2):
+        start, overhead, fit, n = run_ray(w, files, fresh_folder(out), a.chunk)
+        assert n == a.faces, n
+        times[w] = fit
+        print(f"ray: {w} worker(s): start {start:.2f} s, per no-op task {1e3 * overhead:.3f} ms, "
+              f"{a.faces} faces {fit:.2f} s ({1e3 * fit / a.faces:.2f} ms/face)", flush=True)
+    print(f"ray: speed-up with 2 workers {times[1] / times[2]:.2f}x", flush=True)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,7 +14,13 @@ a worker process builds its :class:`kfm.Fitter` once and fits its chunks
 one face at a time on its own thread (run workers with one thread each and
 as many processes as cores: ``dask worker --nthreads 1 --nworkers N``); kfm's
 internal thread pool in a worker gets the worker's thread count
-(``RAYON_NUM_THREADS``, unless already set).
+(``RAYON_NUM_THREADS``, unless already set). :data:`CLUSTER_CONFIG` turns
+off what a Dask worker does on the side that costs a busy machine CPU (the
+statistical profiler, fast ticks and monitors):
+
+>>> import dask
+>>> with dask.config.set(kfm.distributed.CLUSTER_CONFIG):
+...     cluster = LocalCluster(n_workers=2, threads_per_worker=1)
 
 Outputs are ``out_dir/<stem>.glb`` and ``out_dir/<stem>.json`` per face
 (``<stem>_<n>`` for the faces of a file of several), each pair written as
@@ -41,6 +47,26 @@ StrPath = Union[str, "os.PathLike[str]"]
 EXTENSIONS = (".json", ".pts", ".csv", ".txt")
 
 _FITTERS: dict[tuple[str, Optional[str]], kfm.Fitter] = {}
+
+#: Dask settings for a cluster of kfm workers: a worker samples its task
+#: thread's stack every 10 ms for the dashboard's profile, and every Dask
+#: server (scheduler, nanny, worker) ticks its event loop every 20 ms and
+#: polls memory every 100 ms and the system every 500 ms. Idle, that is
+#: ~5% of a core per worker and as much again for its nanny and the
+#: scheduler (measured on 2 cores, ``crates/kfm-py/bench/engines.py``),
+#: taken from the workers when every core fits; these settings bring it to
+#: ~1%. Use with ``dask.config.set`` around ``LocalCluster``, or as
+#: environment variables of ``dask worker``/``dask scheduler``
+#: (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` and so on). What is
+#: lost: the dashboard's profile page, event-loop-blocked warnings under a
+#: second, and the nanny notices a worker over its memory limit within 1 s
+#: instead of 0.1 s (a kfm worker's memory is flat: a template and one face).
+CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 
 #: glibc's ``mallopt`` parameter: the size from which ``malloc`` maps memory.
 _M_MMAP_THRESHOLD = -3
