@@ -160,6 +160,7 @@ impl PyFitter {
         py.detach(|| {
             let faces = kfm::dlm::read_faces(&path, input.options()).map_err(input_error)?;
             let several = faces.len() > 1;
+            let (format, normalised) = (faces.format, faces.normalised);
             faces
                 .faces
                 .into_iter()
@@ -180,6 +181,8 @@ impl PyFitter {
                         path: path.clone(),
                         info: face.info,
                         several,
+                        format,
+                        normalised,
                     };
                     Ok(PyFitResult::new(fitter, fit).with_source(source))
                 })

@@ -41,6 +41,22 @@ pub(crate) struct Source {
     pub(crate) info: kfm::dlm::FaceInfo,
     /// Whether the file holds several faces.
     pub(crate) several: bool,
+    /// The format the file was read as.
+    pub(crate) format: kfm::dlm::Format,
+    /// Whether its coordinates were normalised and scaled to pixels.
+    pub(crate) normalised: bool,
+}
+
+impl Source {
+    /// The report's `source`, as `kfm fit` writes it for this face.
+    fn face_source(&self) -> kfm::FaceSource<'_> {
+        kfm::FaceSource {
+            format: self.format,
+            normalised: self.normalised,
+            document: None,
+            face: &self.info,
+        }
+    }
 }
 
 /// One fitted face.
@@ -369,7 +385,9 @@ impl PyFitResult {
     }
 
     /// Writes the mesh as binary glTF, atomically; with `report`, the fit
-    /// report too, both or neither (one transaction, as `kfm fit` writes them).
+    /// report too, both or neither (one transaction, as `kfm fit` writes them:
+    /// for a face of `Fitter.fit_file` and no other `input`, the same report,
+    /// `source` included).
     #[pyo3(signature = (path, report = None, *, input = None, sync = true))]
     fn write_glb(
         &self,
@@ -391,12 +409,14 @@ impl PyFitResult {
                     .map_err(write_error)
             }
             Some(report) => {
+                // The face's place in its file, when the report names that file.
+                let source = self.source.as_ref().filter(|_| input.is_none());
                 let input = input
                     .or_else(|| self.source.as_ref().map(|s| s.path.clone()))
                     .unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
                 let outputs = kfm::FitOutputs {
                     input: &input,
-                    source: None,
+                    source: source.map(Source::face_source),
                     mesh: Some(&path),
                     format: MeshFormat::Glb,
                     report: Some(Path::new(&report)),

@@ -66,6 +66,8 @@ def test_fit_files_on_two_workers(client, faces, tmp_path, fitter):
         assert report["expression_weights"] == direct.expression_weights.tolist()
         assert report["input"] == r["input"]
         assert report["mesh_blake3"] == mesh_blake3(r["mesh"])
+        # Where the face was, as `kfm fit` records it.
+        assert report["source"] == {"format": "json", "normalised": False, "index": r["face"], "points_in_file": 68}
         assert r["yaw"] == direct.yaw
     validate_glb(out / "pair_1.glb")
 
@@ -143,3 +145,14 @@ def test_worker_malloc_keeps_freed_buffers(trim):
         assert r["frozen"] > 200
         assert r["after"] < 20
         assert r["again"]
+
+
+def test_cluster_config_names_dask_settings():
+    import dask
+
+    # A misspelt key would be set and silently ignored.
+    for key, value in kd.CLUSTER_CONFIG.items():
+        default = dask.config.get(key)
+        assert type(default) is type(value) or isinstance(value, str), (key, default, value)
+    with dask.config.set(kd.CLUSTER_CONFIG):
+        assert dask.config.get("distributed.worker.profile.enabled") is False

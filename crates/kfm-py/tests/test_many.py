@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import kfm
-from conftest import mesh_blake3, perturbed, validate_glb
+from conftest import ASTRONAUT, mesh_blake3, perturbed, validate_glb
 from test_fit import same_fit
 
 
@@ -119,8 +119,20 @@ def test_write_glb_with_report(fitter, astronaut, tmp_path):
     assert rep["mesh_blake3"] == mesh_blake3(mesh)
     assert rep["input"] == "astronaut.json"
     assert rep["identity_weights"] == r.identity_weights.tolist()
+    assert "source" not in rep  # not read from a file
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.glb", "a.json"]
     validate_glb(mesh)
+
+
+def test_write_glb_of_a_file_face_records_its_source(fitter, tmp_path):
+    (r,) = fitter.fit_file(ASTRONAUT)
+    r.write_glb(tmp_path / "a.glb", tmp_path / "a.json", sync=False)
+    rep = json.loads((tmp_path / "a.json").read_text())
+    assert rep["input"] == str(ASTRONAUT)
+    assert rep["source"] == {"format": "json", "normalised": False, "index": 0, "points_in_file": 68}
+    # Another input named: the face's place in ASTRONAUT would not describe it.
+    r.write_glb(tmp_path / "b.glb", tmp_path / "b.json", input="elsewhere.json", sync=False)
+    assert "source" not in json.loads((tmp_path / "b.json").read_text())
 
 
 def test_write_glb_failure_writes_nothing(fitter, astronaut, tmp_path):

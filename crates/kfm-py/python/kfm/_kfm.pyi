@@ -217,7 +217,9 @@ class FitResult:
     ) -> None:
         """Writes the mesh as binary glTF, atomically (never a partial file).
         With ``report``, also ``kfm fit``'s JSON report, both or neither;
-        ``input`` is the landmark file recorded in it. ``sync=False`` skips
+        ``input`` is the landmark file recorded in it (default: the file
+        :meth:`Fitter.fit_file` read, and then its ``source`` too: the same
+        report as ``kfm fit`` writes but for ``timings_ms``). ``sync=False`` skips
         the fsync (batches). Raises ``OSError`` when a file cannot be written.
         """
 
