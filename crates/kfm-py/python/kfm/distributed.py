@@ -54,8 +54,8 @@ _FITTERS: dict[tuple[str, Optional[str]], kfm.Fitter] = {}
 #: polls memory every 100 ms and the system every 500 ms. Idle, that is
 #: ~5% of a core per worker and as much again for its nanny and the
 #: scheduler (measured on 2 cores, ``crates/kfm-py/bench/engines.py``),
-#: taken from the workers when every core fits; these settings bring it to
-#: ~1%. Use with ``dask.config.set`` around ``LocalCluster``, or as
+#: taken from the workers when they use every core; these settings bring it
+#: to ~1%. Use with ``dask.config.set`` around ``LocalCluster``, or as
 #: environment variables of ``dask worker``/``dask scheduler``
 #: (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` and so on). What is
 #: lost: the dashboard's profile page, event-loop-blocked warnings under a
@@ -86,8 +86,9 @@ def _unfreeze_mmap_threshold() -> bool:
     :data:`_FREEZING_VARIABLES` also turns off glibc's dynamic mmap
     threshold, so every buffer over 128 KiB a fit makes (the mesh, the glb)
     is then a fresh ``mmap``, page-faulted in zeroed and unmapped again:
-    ~800 page faults and +4.7 ms CPU a face (16.9 instead of 12.2 ms, mostly
-    in the kernel), memory traffic both workers share. The trim threshold
+    ~800 page faults and +4.7 ms CPU a face (16.5–17.2 instead of
+    11.7–12.0 ms, one process fitting 300 faces, most of the difference in
+    the kernel), memory traffic both workers share. The trim threshold
     itself is kept (memory at the top of the heap still goes back to the
     system). Nothing is changed without glibc, without one of those
     variables, or when ``MALLOC_MMAP_THRESHOLD_`` is set."""
