@@ -14,7 +14,13 @@ a worker process builds its :class:`kfm.Fitter` once and fits its chunks
 one face at a time on its own thread (run workers with one thread each and
 as many processes as cores: ``dask worker --nthreads 1 --nworkers N``); kfm's
 internal thread pool in a worker gets the worker's thread count
-(``RAYON_NUM_THREADS``, unless already set).
+(``RAYON_NUM_THREADS``, unless already set). :data:`CLUSTER_CONFIG` turns
+off what a Dask worker does on the side that costs a busy machine CPU (the
+statistical profiler, fast ticks and monitors):
+
+>>> import dask
+>>> with dask.config.set(kfm.distributed.CLUSTER_CONFIG):
+...     cluster = LocalCluster(n_workers=2, threads_per_worker=1)
 
 Outputs are ``out_dir/<stem>.glb`` and ``out_dir/<stem>.json`` per face
 (``<stem>_<n>`` for the faces of a file of several), each pair written as
@@ -26,8 +32,10 @@ not share a stem. A file that cannot be fitted is a record with an
 
 from __future__ import annotations
 
+import ctypes
 import os
 import pathlib
+import platform
 from collections.abc import Iterable, Sequence
 from typing import Any, Optional, Union
 
@@ -39,6 +47,62 @@ StrPath = Union[str, "os.PathLike[str]"]
 EXTENSIONS = (".json", ".pts", ".csv", ".txt")
 
 _FITTERS: dict[tuple[str, Optional[str]], kfm.Fitter] = {}
+
+#: Dask settings for a cluster of kfm workers: a worker samples its task
+#: thread's stack every 10 ms for the dashboard's profile, and every Dask
+#: server (scheduler, nanny, worker) ticks its event loop every 20 ms and
+#: polls memory every 100 ms and the system every 500 ms. Idle, that is
+#: ~5% of a core per worker and as much again for its nanny and the
+#: scheduler (measured on 2 cores, ``crates/kfm-py/bench/engines.py``),
+#: taken from the workers when they use every core; these settings bring it
+#: to ~1%. Use with ``dask.config.set`` around ``LocalCluster``, or as
+#: environment variables of ``dask worker``/``dask scheduler``
+#: (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` and so on). What is
+#: lost: the dashboard's profile page, event-loop-blocked warnings under a
+#: second, and the nanny notices a worker over its memory limit within 1 s
+#: instead of 0.1 s (a kfm worker's memory is flat: a template and one face).
+CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+#: glibc's ``mallopt`` parameter: the size from which ``malloc`` maps memory.
+_M_MMAP_THRESHOLD = -3
+#: glibc's own upper bound of its dynamic mmap threshold on 64-bit (32 MiB).
+_MMAP_THRESHOLD = 32 << 20
+#: The glibc variables that freeze the mmap threshold at 128 KiB when set.
+_FREEZING_VARIABLES = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_", "MALLOC_MMAP_MAX_")
+
+
+def _unfreeze_mmap_threshold() -> bool:
+    """Gives ``malloc`` back the mmap threshold glibc would have chosen
+    (32 MiB, its dynamic maximum) in a worker started with
+    ``MALLOC_TRIM_THRESHOLD_`` set; returns whether it did.
+
+    Dask's nanny starts every worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``); setting any of
+    :data:`_FREEZING_VARIABLES` also turns off glibc's dynamic mmap
+    threshold, so every buffer over 128 KiB a fit makes (the mesh, the glb)
+    is then a fresh ``mmap``, page-faulted in zeroed and unmapped again:
+    ~800 page faults and +4.7 ms CPU a face (16.5–17.2 instead of
+    11.7–12.0 ms, one process fitting 300 faces, most of the difference in
+    the kernel), memory traffic both workers share. The trim threshold
+    itself is kept (memory at the top of the heap still goes back to the
+    system). Nothing is changed without glibc, without one of those
+    variables, or when ``MALLOC_MMAP_THRESHOLD_`` is set."""
+    if "MALLOC_MMAP_THRESHOLD_" in os.environ or not any(v in os.environ for v in _FREEZING_VARIABLES):
+        return False
+    if platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    return mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD) == 1
 
 
 def _worker_threads() -> int:
@@ -59,9 +123,11 @@ def _fitter(template: str, method: Optional[str]) -> kfm.Fitter:
     search, the mesh blends) would otherwise start a thread per core in every
     worker process and spin against the other workers (measured on 2 cores,
     ``crates/kfm-py/bench/engines.py``: 2000 faces on 2 single-threaded
-    workers in 23.7–27.0 s instead of 31.0 s)."""
+    workers in 23.7–27.0 s instead of 31.0 s). The worker's ``malloc`` gets
+    its mmap threshold back (:func:`_unfreeze_mmap_threshold`)."""
     if not _FITTERS:
         os.environ.setdefault("RAYON_NUM_THREADS", str(_worker_threads()))
+        _unfreeze_mmap_threshold()
     key = (template, method)
     f = _FITTERS.get(key)
     if f is None:
