@@ -86,8 +86,9 @@ def test_input_forms_give_the_same_fit(fitter, astronaut):
     same_fit(base, fitter.fit(np.asfortranarray(astronaut)))
     with_z = np.c_[astronaut, np.linspace(-5, 5, 68)]
     same_fit(base, fitter.fit(with_z))
-    f32 = fitter.fit(astronaut.astype(np.float32))
-    assert f32.pose == pytest.approx(base.pose, abs=1e-3)
+    # float32 points are read as the numbers they hold.
+    rounded = astronaut.astype(np.float32)
+    same_fit(fitter.fit(rounded), fitter.fit(rounded.astype(np.float64)))
     # Deterministic.
     same_fit(base, fitter.fit(astronaut.copy()))
 

@@ -33,7 +33,9 @@ def test_fit_many_face_alignment_list(fitter, astronaut):
     """face_alignment's get_landmarks returns a list with one (68, 2) array per face."""
     preds = [astronaut, astronaut + [40.0, 3.0]]
     a, b = fitter.fit_many(preds, image_size=(415, 415))
-    same_fit(a, fitter.fit(preds[0]))
+    # The image size sets a perspective camera's principal point, so the
+    # single fit gets it too.
+    same_fit(a, fitter.fit(preds[0], image_size=(415, 415)))
     assert b.translation[0] == pytest.approx(a.translation[0] + 40.0, abs=1.0)
 
 
