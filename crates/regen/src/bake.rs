@@ -867,6 +867,24 @@ fn pull_push(colour: &[[f64; 3]], weight: &[f64], w: usize, h: usize) -> Vec<[f6
 mod tests {
     use super::*;
 
+    /// [`bake`] of a mesh on the unit sphere (its normals are its positions).
+    fn bake_unit_sphere(
+        points: &[[f32; 3]],
+        layout: &UvLayout,
+        image_from_model: &ImageFromModel,
+        landmarks: &[[f64; 2]; LANDMARK_COUNT],
+        photo: &RgbImage,
+    ) -> RgbImage {
+        bake(&BakeInput {
+            positions: points,
+            normals: points,
+            layout,
+            image_from_model,
+            landmarks,
+            photo,
+        })
+    }
+
     /// A unit UV sphere of `rings × segments` quads (poles as fans), +y up.
     fn sphere(rings: usize, segments: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         let mut p = vec![[0.0, 1.0, 0.0]];
@@ -1046,14 +1064,7 @@ mod tests {
         blob(&mut photo, 125.0, 235.0, 14.0, Rgb([40, 60, 200])); // occluder on a cheek
         blob(&mut photo, 160.0, 180.0, 6.0, Rgb([8, 8, 8])); // an eye (a feature)
         let lm = face_landmarks();
-        let tex = bake(&BakeInput {
-            positions: &p,
-            normals: &p,
-            layout: &layout,
-            image_from_model: &m,
-            landmarks: &lm,
-            photo: &photo,
-        });
+        let tex = bake_unit_sphere(&p, &layout, &m, &lm, &photo);
         // Blue over red is 0.29 in the fringe, 0.62 in the skin, 1 in the eye:
         // a texel below 0.45 is more than half fringe.
         for px in tex.pixels() {
@@ -1120,14 +1131,7 @@ mod tests {
             let x_head = px * c - zz.sqrt() * s;
             Rgb(if x_head > 0.0 { far } else { near }.map(|v: f64| v as u8))
         });
-        let tex = bake(&BakeInput {
-            positions: &posed,
-            normals: &posed,
-            layout: &layout,
-            image_from_model: &m,
-            landmarks: &lm,
-            photo: &photo,
-        });
+        let tex = bake_unit_sphere(&posed, &layout, &m, &lm, &photo);
         // Far-side texels u ∈ [0.545, 0.6] (the mirror faces the camera by
         // more than MIRROR_FACING[1] more; beyond 0.6 they are not seen).
         let mut checked = 0;
@@ -1183,14 +1187,7 @@ mod tests {
                     skin
                 })
             });
-            let tex = bake(&BakeInput {
-                positions: &posed,
-                normals: &posed,
-                layout: &layout,
-                image_from_model: &m,
-                landmarks: &lm,
-                photo: &photo,
-            });
+            let tex = bake_unit_sphere(&posed, &layout, &m, &lm, &photo);
             (tex, photo)
         };
         // The brow band's texels (photo y ≈ 160 … 180) at u ∈ [lo, hi] ‰ are
@@ -1252,14 +1249,7 @@ mod tests {
                 Rgb([195.0 + lift, 150.0 + lift, 125.0 + lift].map(|v| v.min(255.0) as u8))
             }
         });
-        let tex = bake(&BakeInput {
-            positions: &p,
-            normals: &p,
-            layout: &layout,
-            image_from_model: &m,
-            landmarks: &lm,
-            photo: &photo,
-        });
+        let tex = bake_unit_sphere(&p, &layout, &m, &lm, &photo);
         // Up the middle column, from the nose to the top of the head.
         let x = BAKE_WIDTH / 2;
         let mut worst = 0;
