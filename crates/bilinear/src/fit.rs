@@ -835,12 +835,12 @@ impl BilinearModel {
             }
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
-            // The expression weights a step may not take below 0.
-            let bounded = |k: usize| options.expression_nonnegative && k >= pc + r;
-            let beta_of = |k: usize| s.beta[k + 1 - pc - r];
+            // The expression weights a step may not take below 0, with their values.
+            let lower = |k: usize| {
+                (options.expression_nonnegative && k >= pc + r).then(|| s.beta[k + 1 - pc - r])
+            };
             let mut accepted = false;
             for _ in 0..3 {
-                let lower = |k: usize| bounded(k).then(|| beta_of(k));
                 let Some(delta) = bounded_step(&normal, &diag, &grad, mu, &mut m, lower) else {
                     mu *= 10.0;
                     continue;
