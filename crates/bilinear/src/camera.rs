@@ -51,6 +51,15 @@ pub enum CameraModel {
         /// Starting distance, in 3D inter-ocular distances of the mean face.
         distance_iod: f64,
     },
+    /// Weak perspective extended by the inverse depth κ ≥ 0 as a seventh
+    /// pose parameter ([`InverseDepth`]): the fit starts orthographic (κ = 0)
+    /// and moves into perspective only as far as the landmarks ask, with the
+    /// bound κ ≥ 0 keeping weak perspective reachable. One fit chooses
+    /// between the two cameras.
+    InverseDepth {
+        /// Principal point, pixels.
+        principal_point: [f64; 2],
+    },
 }
 
 /// The projection part of a [`Camera`].
@@ -295,6 +304,151 @@ pub fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], ste
     }
 }
 
+/// A camera in inverse-depth parameters about a principal point c:
+///
+/// ```text
+/// Y = R_head·X,   w = 1 − κ·Y_z,
+/// pixel = c + (s·Y_x + t_x − c_x,  −s·Y_y + t_y − c_y) / w
+/// ```
+///
+/// κ = 0 is the scaled orthographic camera `(s, t)` exactly; κ > 0 is the
+/// perspective camera at depth `d = 1/κ` (metres) with `f = s·d`,
+/// `T = ((t_x − c_x)/s, (c_y − t_y)/s, −d)`. The pose parameters are
+/// `(ω, s, t_x, t_y, κ)`; κ's bound 0 is weak perspective.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InverseDepth {
+    /// `s`: pixels per metre at the head origin.
+    pub scale: f64,
+    /// `t`: the head origin's pixel at κ = 0.
+    pub translation: [f64; 2],
+    /// `κ = 1/d`, per metre.
+    pub kappa: f64,
+    /// `c`, pixels.
+    pub principal_point: [f64; 2],
+}
+
+impl InverseDepth {
+    /// The parameters of `camera` about `c` (a perspective camera keeps its
+    /// own principal point).
+    #[must_use]
+    pub fn of(camera: &Camera, c: [f64; 2]) -> Self {
+        match camera.projection {
+            Projection::ScaledOrthographic { scale, translation } => Self {
+                scale,
+                translation,
+                kappa: 0.0,
+                principal_point: c,
+            },
+            Projection::Perspective {
+                focal_px,
+                principal_point: c,
+                translation: t,
+            } => {
+                let d = -t[2];
+                let s = focal_px / d;
+                Self {
+                    scale: s,
+                    translation: [c[0] + s * t[0], c[1] - s * t[1]],
+                    kappa: 1.0 / d,
+                    principal_point: c,
+                }
+            }
+        }
+    }
+
+    /// The camera of these parameters under `rotation`: scaled orthographic
+    /// at κ = 0, perspective above; `None` for a scale or κ out of range.
+    #[must_use]
+    pub fn camera(&self, rotation: Rotation3<f64>) -> Option<Camera> {
+        let Self {
+            scale: s,
+            translation: t,
+            kappa,
+            principal_point: c,
+        } = *self;
+        let finite = s.is_finite() && kappa.is_finite() && t.iter().all(|v| v.is_finite());
+        if !(finite && s > 0.0 && kappa >= 0.0) {
+            return None;
+        }
+        let projection = if kappa == 0.0 {
+            Projection::ScaledOrthographic {
+                scale: s,
+                translation: t,
+            }
+        } else {
+            let d = 1.0 / kappa;
+            Projection::Perspective {
+                focal_px: s * d,
+                principal_point: c,
+                translation: [(t[0] - c[0]) / s, (c[1] - t[1]) / s, -d],
+            }
+        };
+        Some(Camera {
+            rotation,
+            projection,
+        })
+    }
+
+    /// The derivatives of the pixel of head-frame point `x` with respect to
+    /// `(ω, s, t_x, t_y, κ)` (the left perturbation of [`pose_rows`]).
+    #[must_use]
+    pub fn pose_rows(&self, rotation: &Rotation3<f64>, x: [f64; 3]) -> [[f64; 7]; 2] {
+        let y = rotation * Vector3::from(x);
+        let (s, t, kappa, c) = (
+            self.scale,
+            self.translation,
+            self.kappa,
+            self.principal_point,
+        );
+        let w = 1.0 - kappa * y.z;
+        let (u, v) = (s * y.x + t[0] - c[0], -s * y.y + t[1] - c[1]);
+        let iw = 1.0 / w;
+        // ∂pixel/∂Y.
+        let dy = [
+            [s * iw, 0.0, kappa * u * iw * iw],
+            [0.0, -s * iw, kappa * v * iw * iw],
+        ];
+        let wcols = [
+            Vector3::new(0.0, -y.z, y.y),
+            Vector3::new(y.z, 0.0, -y.x),
+            Vector3::new(-y.y, y.x, 0.0),
+        ];
+        let rest = [
+            [y.x * iw, iw, 0.0, u * y.z * iw * iw],
+            [-y.y * iw, 0.0, iw, v * y.z * iw * iw],
+        ];
+        std::array::from_fn(|i| {
+            let mut row = [0.0; 7];
+            for k in 0..3 {
+                row[k] = dy[i][0] * wcols[k].x + dy[i][1] * wcols[k].y + dy[i][2] * wcols[k].z;
+            }
+            row[3..].copy_from_slice(&rest[i]);
+            row
+        })
+    }
+
+    /// The camera moved by an increment of [`InverseDepth::pose_rows`]'s
+    /// parameters, κ clamped at its bound 0; `None` when it leaves the valid
+    /// range or is not finite.
+    #[must_use]
+    pub fn apply_delta(&self, rotation: &Rotation3<f64>, delta: &[f64]) -> Option<Camera> {
+        if !delta[..7].iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let rotation = Rotation3::new(Vector3::new(delta[0], delta[1], delta[2])) * rotation;
+        Self {
+            scale: self.scale + delta[3],
+            translation: [
+                self.translation[0] + delta[4],
+                self.translation[1] + delta[5],
+            ],
+            kappa: (self.kappa + delta[6]).max(0.0),
+            principal_point: self.principal_point,
+        }
+        .camera(rotation)
+    }
+}
+
 /// The perspective camera with focal length `f` and principal point `c` that
 /// matches an orthographic one at the head origin (`f/d = s`).
 pub(crate) fn perspective_from(ortho: &Camera, f: f64, c: [f64; 2]) -> Camera {
@@ -310,5 +464,97 @@ pub(crate) fn perspective_from(ortho: &Camera, f: f64, c: [f64; 2]) -> Camera {
             principal_point: c,
             translation: [(t[0] - c[0]) / s, (c[1] - t[1]) / s, -d],
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn rotation(w: [f64; 3]) -> Rotation3<f64> {
+        Rotation3::new(Vector3::from(w))
+    }
+
+    #[test]
+    fn inverse_depth_zero_is_the_orthographic_camera() {
+        let ortho = Camera {
+            rotation: rotation([0.2, -0.5, 0.1]),
+            projection: Projection::ScaledOrthographic {
+                scale: 3000.0,
+                translation: [320.0, 240.0],
+            },
+        };
+        let p = InverseDepth::of(&ortho, [300.0, 200.0]);
+        assert_eq!(p.kappa, 0.0);
+        assert_eq!(p.camera(ortho.rotation), Some(ortho));
+    }
+
+    proptest! {
+        /// A perspective camera survives the trip through its inverse-depth
+        /// parameters, and projects every point as they say it does.
+        #[test]
+        fn inverse_depth_round_trips_a_perspective_camera(
+            w in proptest::array::uniform3(-1.0f64..1.0),
+            t in proptest::array::uniform2(-0.1f64..0.1),
+            depth in 0.3f64..3.0,
+            focal in 500.0f64..3000.0,
+            x in proptest::array::uniform3(-0.1f64..0.1),
+        ) {
+            let c = [640.0, 360.0];
+            let camera = Camera {
+                rotation: rotation(w),
+                projection: Projection::Perspective {
+                    focal_px: focal,
+                    principal_point: c,
+                    translation: [t[0], t[1], -depth],
+                },
+            };
+            let p = InverseDepth::of(&camera, [0.0, 0.0]);
+            let back = p.camera(camera.rotation).unwrap();
+            let (a, b) = (camera.project(x), back.project(x));
+            prop_assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9, "{a:?} vs {b:?}");
+            // pixel = c + (s·Y_x + t_x − c_x, −s·Y_y + t_y − c_y) / (1 − κ·Y_z).
+            let y = camera.rotation * Vector3::from(x);
+            let wd = 1.0 - p.kappa * y.z;
+            let formula = [
+                c[0] + (p.scale * y.x + p.translation[0] - c[0]) / wd,
+                c[1] + (-p.scale * y.y + p.translation[1] - c[1]) / wd,
+            ];
+            prop_assert!((a[0] - formula[0]).abs() < 1e-9 && (a[1] - formula[1]).abs() < 1e-9);
+        }
+
+        /// `pose_rows` are the derivatives of the pixel under `apply_delta`'s
+        /// increments (central differences), at κ > 0.
+        #[test]
+        fn inverse_depth_pose_rows_are_the_derivatives(
+            w in proptest::array::uniform3(-1.0f64..1.0),
+            x in proptest::array::uniform3(-0.1f64..0.1),
+            kappa in 0.3f64..3.0,
+        ) {
+            let p = InverseDepth {
+                scale: 2500.0,
+                translation: [600.0, 380.0],
+                kappa,
+                principal_point: [640.0, 360.0],
+            };
+            let r = rotation(w);
+            let rows = p.pose_rows(&r, x);
+            for k in 0..7 {
+                let h = if k < 3 { 1e-6 } else if k == 3 { 1e-3 } else if k < 6 { 1e-4 } else { 1e-6 };
+                let mut d = [0.0; 7];
+                d[k] = h;
+                let plus = p.apply_delta(&r, &d).unwrap().project(x);
+                d[k] = -h;
+                let minus = p.apply_delta(&r, &d).unwrap().project(x);
+                for i in 0..2 {
+                    let fd = (plus[i] - minus[i]) / (2.0 * h);
+                    prop_assert!(
+                        (fd - rows[i][k]).abs() <= 1e-4 * (1.0 + fd.abs()),
+                        "row {i} parameter {k}: {fd} vs {}", rows[i][k]
+                    );
+                }
+            }
+        }
     }
 }

@@ -42,7 +42,7 @@
 use crate::BilinearError;
 use crate::basis::{BilinearModel, check_weights};
 use crate::camera::{
-    Camera, CameraModel, Projection, perspective_from, refine_pose, similarity_init,
+    Camera, CameraModel, InverseDepth, Projection, perspective_from, refine_pose, similarity_init,
 };
 use crate::contour::JAW_POINTS;
 use dlm::LANDMARK_COUNT;
@@ -82,6 +82,12 @@ pub struct FitOptions {
     /// `w_f`: weight of the prior on log f around its start for
     /// [`CameraModel::PerspectiveJoint`] (`λ_f = w_f·σ²`, σ(log f) = 1/√w_f).
     pub focal_prior: f64,
+    /// `w_κ`: weight of the prior on the inverse depth κ (per metre) of
+    /// [`CameraModel::InverseDepth`], `λ_κ = w_κ·σ²` (σ(κ) = 1/√w_κ per
+    /// metre). 4 was chosen on hold-out seed 7 among 1/16, 1/4, 1, 4, 11 and
+    /// 44: weaker priors raise the pose error at |yaw| > 30° with the jaw on
+    /// the outline (3.26° at 4, 3.57° at 1), stronger ones everywhere else.
+    pub inverse_depth_prior: f64,
     /// The camera.
     pub camera: CameraModel,
 }
@@ -116,6 +122,7 @@ impl Default for FitOptions {
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
             focal_prior: 1.0,
+            inverse_depth_prior: 4.0,
             camera: CameraModel::Orthographic,
         }
     }
@@ -132,6 +139,7 @@ impl FitOptions {
             ("identity_prior", self.identity_prior),
             ("expression_prior", self.expression_prior),
             ("focal_prior", self.focal_prior),
+            ("inverse_depth_prior", self.inverse_depth_prior),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(format!("{name} = {v} must be finite and ≥ 0"));
@@ -151,7 +159,8 @@ impl FitOptions {
                     return bad(format!("principal point {principal_point:?} is not finite"));
                 }
             }
-            CameraModel::PerspectiveEstimated { principal_point } => {
+            CameraModel::PerspectiveEstimated { principal_point }
+            | CameraModel::InverseDepth { principal_point } => {
                 if !point_ok(principal_point) {
                     return bad(format!("principal point {principal_point:?} is not finite"));
                 }
@@ -600,6 +609,8 @@ impl BilinearModel {
         };
         match options.camera {
             CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw, false),
+            // Starts orthographic: κ = 0.
+            CameraModel::InverseDepth { .. } => self.run(&mut s, points, options, iod, jaw, false),
             CameraModel::Perspective {
                 focal_px,
                 principal_point,
@@ -700,7 +711,12 @@ impl BilinearModel {
             ) => Some((focal_px.ln(), principal_point)),
             _ => None,
         };
-        let pc = 6 + usize::from(free.is_some());
+        // Or the inverse depth κ ≥ 0 (`CameraModel::InverseDepth`).
+        let depth = match options.camera {
+            CameraModel::InverseDepth { principal_point } => Some(principal_point),
+            _ => None,
+        };
+        let pc = 6 + usize::from(free.is_some() || depth.is_some());
         let np = pc + r + (ne - 1);
         // σ(log f) = 1/√w_f: a weak prior towards the start.
         let lambda_f = options.focal_prior * sigma2;
@@ -708,8 +724,12 @@ impl BilinearModel {
             Projection::Perspective { focal_px, .. } => focal_px.ln(),
             Projection::ScaledOrthographic { .. } => 0.0,
         };
-        let focal_prior =
-            |c: &Camera| free.map_or(0.0, |(l0, _)| lambda_f * (log_f(c) - l0).powi(2));
+        // σ(κ) = 1/√w_κ per metre: a prior towards weak perspective.
+        let lambda_k = options.inverse_depth_prior * sigma2;
+        let focal_prior = |c: &Camera| {
+            free.map_or(0.0, |(l0, _)| lambda_f * (log_f(c) - l0).powi(2))
+                + depth.map_or(0.0, |pp| lambda_k * InverseDepth::of(c, pp).kappa.powi(2))
+        };
         let mut history = Vec::with_capacity(options.iterations + 1);
         s.camera_step(points, options.camera_steps);
         s.pick_jaw(jaw, margin, observed);
@@ -791,6 +811,8 @@ impl BilinearModel {
                 let jac = s.camera.jacobian(x0);
                 let p = s.camera.project(x0);
                 let pose = crate::camera::pose_rows(&s.camera, x0);
+                let pose7 =
+                    depth.map(|c| InverseDepth::of(&s.camera, c).pose_rows(&s.camera.rotation, x0));
                 let (y0, y1, y2) = (
                     &yt[o * r..(o + 1) * r],
                     &yt[(o + 1) * r..(o + 2) * r],
@@ -802,6 +824,9 @@ impl BilinearModel {
                     res[ri] = points[j][i] - p[i];
                     let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
                     col[..6].copy_from_slice(&pose[i]);
+                    if let Some(p7) = &pose7 {
+                        col[..7].copy_from_slice(&p7[i]);
+                    }
                     if let Some((_, c)) = free {
                         // ∂pixel/∂log f = pixel − c.
                         col[6] = p[i] - c[i];
@@ -829,6 +854,10 @@ impl BilinearModel {
                 normal[(pc - 1 + r + e, pc - 1 + r + e)] += lambda_b;
                 grad[pc - 1 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
             }
+            if let Some(pp) = depth {
+                normal[(6, 6)] += lambda_k;
+                grad[6] -= lambda_k * InverseDepth::of(&s.camera, pp).kappa;
+            }
             if let Some((l0, _)) = free {
                 normal[(6, 6)] += lambda_f;
                 grad[6] -= lambda_f * (log_f(&s.camera) - l0);
@@ -836,7 +865,11 @@ impl BilinearModel {
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
             // The expression weights a step may not take below 0, with their values.
+            let kappa = depth.map(|c| InverseDepth::of(&s.camera, c).kappa);
             let lower = |k: usize| {
+                if k == 6 {
+                    return kappa;
+                }
                 (options.expression_nonnegative && k >= pc + r).then(|| s.beta[k + 1 - pc - r])
             };
             let mut accepted = false;
@@ -853,7 +886,13 @@ impl BilinearModel {
                     .zip(nd.iter())
                     .map(|((d, g), n)| d * (2.0 * g - n))
                     .sum::<f64>();
-                let Some(mut camera) = crate::camera::apply_delta(&s.camera, &delta) else {
+                let moved = match depth {
+                    Some(c) => {
+                        InverseDepth::of(&s.camera, c).apply_delta(&s.camera.rotation, &delta)
+                    }
+                    None => crate::camera::apply_delta(&s.camera, &delta),
+                };
+                let Some(mut camera) = moved else {
                     mu *= 10.0;
                     continue;
                 };

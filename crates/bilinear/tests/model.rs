@@ -361,6 +361,66 @@ proptest! {
     }
 }
 
+/// `CameraModel::InverseDepth` on noise-free faces: the true pose under
+/// perspective (κ found from 0), and weak perspective kept (κ = 0) for a
+/// face that was projected orthographically.
+#[test]
+fn the_inverse_depth_camera_recovers_perspective_and_keeps_weak_perspective() {
+    let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
+    let model = full_rank(&db);
+    let c = [640.0, 360.0];
+    let options = FitOptions {
+        iterations: 30,
+        noise_iod: 1e-5,
+        jaw_outline: false,
+        expression_prior_initial: false,
+        inverse_depth_prior: 0.0,
+        camera: CameraModel::InverseDepth { principal_point: c },
+        ..FitOptions::default()
+    };
+    let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.45)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), -0.2);
+    let (i, e) = (3, 5);
+    let start_rot = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.14) * r;
+    let start = InitialState::template_face(&model, (i + 5) % 16, 0, start_rot);
+    let perspective = Camera {
+        rotation: r,
+        projection: Projection::Perspective {
+            focal_px: 1200.0,
+            principal_point: c,
+            translation: [0.02, -0.01, -0.4],
+        },
+    };
+    let points: [[f64; 2]; 68] =
+        std::array::from_fn(|j| perspective.project(db.landmarks(i, e)[j]));
+    let fit = model.fit(&points, &start, &options).unwrap();
+    let err = fit.camera.rotation.angle_to(&r).to_degrees();
+    assert!(err < 0.1, "pose error {err}° (rms {:?})", fit.rms_history);
+    let Projection::Perspective { translation, .. } = fit.camera.projection else {
+        panic!("a close face is fitted in perspective: {:?}", fit.camera);
+    };
+    // The depth trades against the identity's shape (a full-rank model and
+    // no prior here): 0.35 m measured for the true 0.4 m.
+    assert!(
+        (-translation[2] / 0.4 - 1.0).abs() < 0.2,
+        "depth {}",
+        -translation[2]
+    );
+
+    let ortho = ortho(35.0);
+    let points: [[f64; 2]; 68] = std::array::from_fn(|j| ortho.project(db.landmarks(i, e)[j]));
+    let start = InitialState::template_face(&model, (i + 5) % 16, 0, ortho.rotation);
+    let fit = model.fit(&points, &start, &options).unwrap();
+    let kappa = match fit.camera.projection {
+        Projection::ScaledOrthographic { .. } => 0.0,
+        Projection::Perspective { translation, .. } => -1.0 / translation[2],
+    };
+    // The face's own depth is ≈ 0.1 m: κ = 0.01/m would be a 100 m distance.
+    assert!(kappa < 0.01, "κ {kappa}/m for an orthographic face");
+    let err = fit.camera.rotation.angle_to(&ortho.rotation).to_degrees();
+    assert!(err < 0.1, "pose error {err}°");
+}
+
 #[test]
 fn an_estimated_focal_length_lands_near_the_true_one() {
     let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));

@@ -175,3 +175,26 @@ fn select_keeps_the_lower_residual_of_weak_and_perspective() {
         Some(FocalLength::Select)
     );
 }
+
+#[test]
+fn inverse_depth_is_one_fit_that_reports_its_principal_point_only_in_perspective() {
+    use fit::method::psks_prior::FocalLength;
+    assert_eq!(
+        "inverse-depth".parse::<FocalLength>(),
+        Ok(FocalLength::InverseDepth)
+    );
+    let mut method: Method = "psks-prior".parse().unwrap();
+    method.psks_prior_options_mut().unwrap().focal_length = FocalLength::InverseDepth;
+    let fitter = Fitter::new(db(), &FitOptions::from(method)).unwrap();
+    for face in faces(6) {
+        let fit = fitter.fit(&face).unwrap();
+        let details = PsksPriorDetails::of(&fit).unwrap();
+        assert_eq!(details.focal_length, FocalLength::InverseDepth);
+        assert_eq!(
+            details.principal_point_source.is_some(),
+            fit.camera.perspective.is_some(),
+            "{:?}",
+            fit.camera
+        );
+    }
+}

@@ -232,8 +232,10 @@ pub struct FitArgs {
     /// psks-prior's camera: `select` (fit weak perspective and perspective
     /// with an estimated focal length, keep the lower residual), `weak`, a
     /// perspective focal length in pixels, `auto` (perspective, focal length
-    /// estimated) or `auto-search` (a golden-section search, ~10× slower);
-    /// principal point: the image centre when the landmark file gives the
+    /// estimated), `inverse-depth` (one fit: weak perspective plus the
+    /// inverse depth as a parameter, perspective only as far as the landmarks
+    /// ask; about a third faster than `select`) or `auto-search` (a
+    /// golden-section search, ~10× slower); principal point: the image centre when the landmark file gives the
     /// image size, else the landmarks' centroid [default: select].
     #[arg(long, value_name = "select|weak|PX|auto")]
     pub focal_length: Option<String>,
@@ -498,7 +500,7 @@ pub struct HoldoutArgs {
     /// psks-prior's jaw mode (`outline` or `fixed`) for the psks-prior rows.
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
-    /// psks-prior's camera (`select`, `weak`, `PX`, `auto`) for the psks-prior rows [default: select].
+    /// psks-prior's camera (`select`, `weak`, `PX`, `auto`, `inverse-depth`) for the psks-prior rows [default: select].
     #[arg(long, value_name = "select|weak|PX|auto")]
     pub focal_length: Option<String>,
     #[command(flatten)]

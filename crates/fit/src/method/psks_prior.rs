@@ -81,6 +81,14 @@ pub enum FocalLength {
     /// error median from 3.1° (weak) and 3.2° (`Auto`) to 2.0° (fixed jaw).
     #[default]
     Select,
+    /// Weak perspective extended by the inverse depth κ ≥ 0 as a parameter
+    /// of the one joint fit (`bilinear::CameraModel::InverseDepth`): it
+    /// starts orthographic and moves into perspective as far as the
+    /// landmarks ask, so one fit does what [`FocalLength::Select`] does with
+    /// two. On the hold-out benchmark it is about a third faster than
+    /// `Select` with lower 3D error and NME, but its pose error at |yaw| >
+    /// 30° with the jaw on the outline is higher (see the README).
+    InverseDepth,
 }
 
 impl std::str::FromStr for FocalLength {
@@ -91,11 +99,12 @@ impl std::str::FromStr for FocalLength {
             "auto" => Ok(FocalLength::Auto),
             "auto-search" => Ok(FocalLength::AutoSearch),
             "select" => Ok(FocalLength::Select),
+            "inverse-depth" => Ok(FocalLength::InverseDepth),
             "none" | "weak" => Ok(FocalLength::WeakPerspective),
             v => match v.parse::<f64>() {
                 Ok(f) if f > 0.0 && f.is_finite() => Ok(FocalLength::Pixels(f)),
                 _ => Err(format!(
-                    "focal length {s:?}: give a positive number of pixels, \"auto\" or \"select\""
+                    "focal length {s:?}: give a positive number of pixels, \"auto\", \"select\" or \"inverse-depth\""
                 )),
             },
         }
@@ -275,6 +284,10 @@ impl PsksPrior {
                     Some(src),
                 )
             }
+            FocalLength::InverseDepth => {
+                let (principal_point, src) = centre();
+                (CameraModel::InverseDepth { principal_point }, Some(src))
+            }
             FocalLength::AutoSearch => {
                 let (principal_point, src) = centre();
                 (
@@ -411,8 +424,14 @@ impl FitMethod for PsksPrior {
             let perspective_is_better = rms(&fit) < rms(&weak);
             if !perspective_is_better {
                 fit = weak;
-                principal_point_source = None;
             }
+        }
+        if matches!(
+            fit.camera.projection,
+            bilinear::Projection::ScaledOrthographic { .. }
+        ) {
+            // Weak perspective (`InverseDepth` at κ = 0 too) has no principal point.
+            principal_point_source = None;
         }
         let t2 = Instant::now();
         let (kendall_error, nme) = model::metrics::landmark_errors(&points, &fit.fitted_landmarks)?;
