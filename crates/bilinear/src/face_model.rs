@@ -11,6 +11,7 @@
 //! landmark rows for weights in its span (f64 rounding and the dropped `ΔH`
 //! energy) and are the template's own blend otherwise.
 
+use crate::regen::PartBasis;
 use crate::{BilinearError, BilinearModel};
 use model::{FaceModel, FitError, LANDMARK_COUNT};
 use std::sync::Arc;
@@ -21,6 +22,8 @@ use template::TemplateDb;
 pub struct ReducedFaceModel {
     db: Arc<TemplateDb>,
     model: Arc<BilinearModel>,
+    /// The template's parts through the identity modes, one per part.
+    parts: Vec<PartBasis>,
 }
 
 impl ReducedFaceModel {
@@ -34,7 +37,12 @@ impl ReducedFaceModel {
             return Err(BilinearError::NoMeshBasis);
         }
         model.check_template(&db)?;
-        Ok(Self { db, model })
+        let parts = db
+            .parts()
+            .iter()
+            .map(|p| PartBasis::build(p, &model.u))
+            .collect();
+        Ok(Self { db, model, parts })
     }
 
     /// The template.
@@ -84,6 +92,22 @@ impl FaceModel for ReducedFaceModel {
     }
     fn parts(&self) -> &[model::FacePart] {
         self.db.parts()
+    }
+    fn try_part_blend(
+        &self,
+        part: usize,
+        identity_weights: &[f64],
+        expression_weights: &[f64],
+    ) -> Result<Vec<[f32; 3]>, FitError> {
+        let (Some(p), Some(basis)) = (self.db.parts().get(part), self.parts.get(part)) else {
+            return Err(FitError::NoSuchPart {
+                part,
+                parts: self.parts.len(),
+            });
+        };
+        p.check_weights(identity_weights, expression_weights)?;
+        self.model
+            .part_blend(p, basis, identity_weights, expression_weights)
     }
     fn try_landmarks(
         &self,
@@ -166,7 +190,26 @@ mod tests {
     /// it (arbitrary dense weights), against the template's own blends.
     #[test]
     fn dense_blends_equal_the_direct_blend() {
-        let db = Arc::new(generate(&SyntheticSpec::new(30, 6, 3).with_vertices(700)));
+        // A part of 7 vertices with its own identity and expression meshes.
+        let m = 7;
+        let wave = |k: usize, scale: f32| {
+            [0, 1, 2].map(|c| scale * ((k * 31 + c * 17) % 13) as f32 / 13.0)
+        };
+        let part = model::FacePart::try_new(
+            "p".into(),
+            model::PartMaterial::Teeth,
+            m,
+            vec![[0, 1, 2], [2, 3, 4]],
+            (0..30 * m).map(|k| wave(k, 0.05)).collect(),
+            (0..6 * m).map(|k| wave(k + 5, 0.01)).collect(),
+            vec![],
+        )
+        .unwrap();
+        let db = Arc::new(
+            generate(&SyntheticSpec::new(30, 6, 3).with_vertices(700))
+                .with_parts(vec![part])
+                .unwrap(),
+        );
         let model = Arc::new(BilinearModel::from_template(
             &db,
             &BasisOptions {
@@ -247,6 +290,33 @@ mod tests {
                 "landmarks differ by {worst}"
             );
         }
+        // The parts: through the part basis in the span, directly outside it.
+        // Weights that do not sum to 1 check the Σα and Σβ factors.
+        let part = &db.parts()[0];
+        let scaled: Vec<f64> = in_span.iter().map(|x| 1.7 * x).collect();
+        let beta_scaled = beta.map(|b| 0.6 * b);
+        for (alpha, beta) in [
+            (&in_span, &beta),
+            (&outside, &beta),
+            (&scaled, &beta_scaled),
+        ] {
+            let fast = reduced.try_part_blend(0, alpha, beta).unwrap();
+            let slow = part.try_blend(alpha, beta).unwrap();
+            let pscale = slow.as_flattened().iter().fold(0f32, |m, x| m.max(x.abs()));
+            assert!(
+                max_diff(&fast, &slow) <= 1e-5 * pscale,
+                "{}",
+                max_diff(&fast, &slow)
+            );
+        }
+        assert!(matches!(
+            reduced.try_part_blend(1, &in_span, &beta),
+            Err(FitError::NoSuchPart { part: 1, parts: 1 })
+        ));
+        assert!(matches!(
+            reduced.try_part_blend(0, &in_span, &beta[1..]),
+            Err(FitError::WeightCount { .. })
+        ));
         let mut short = vec![[0f32; 3]; v - 1];
         assert!(matches!(
             reduced.try_blend_mesh(&in_span, &beta, &mut short),

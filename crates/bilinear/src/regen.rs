@@ -251,6 +251,46 @@ impl MeshBasis {
     }
 }
 
+/// A face part's identity meshes through the model's identity modes: the
+/// mean `Ā = (1/n) Σ_i A_i` and `G_k = Σ_i U_ik A_i` (`Σ_i U_ik = 0`, so
+/// `G_k = Σ_i U_ik (A_i − Ā)`), so that for α in the span
+/// `Σ_i α_i A_i = (Σα) Ā + Σ_k a_k G_k`: `r + 1` part blends instead of one
+/// per non-zero identity weight (all n for a fit of this crate).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PartBasis {
+    /// `Ā`, `3m`.
+    mean: Vec<f32>,
+    /// `G_k`, `r × 3m`.
+    g: Vec<f32>,
+}
+
+impl PartBasis {
+    /// The basis of `part` (n identities, the model's `U_r`).
+    pub(crate) fn build(part: &model::FacePart, u: &DMatrix<f64>) -> Self {
+        let (n, r) = (u.nrows(), u.ncols());
+        let m3 = 3 * part.vertex_count();
+        let ids = part.identities().as_flattened();
+        let mut mean = vec![0.0f64; m3];
+        let mut g = vec![0.0f64; r * m3];
+        for (i, a) in ids.chunks_exact(m3).enumerate().take(n) {
+            for (y, &x) in mean.iter_mut().zip(a) {
+                *y += f64::from(x) / n as f64;
+            }
+            for k in 0..r {
+                let w = u[(i, k)];
+                for (y, &x) in g[k * m3..(k + 1) * m3].iter_mut().zip(a) {
+                    *y += w * f64::from(x);
+                }
+            }
+        }
+        let f32s = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect();
+        Self {
+            mean: f32s(mean),
+            g: f32s(g),
+        }
+    }
+}
+
 /// The mesh of identity weights α and expression weights β: see the module docs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshBlend {
@@ -330,6 +370,40 @@ impl BilinearModel {
         } else {
             direct_landmarks(db, alpha, beta)
         }
+    }
+
+    /// Part `part`'s `P(α, β) = (Σβ) Σ_i α_i A_i + (Σα) Σ_e β_e D_e` (see
+    /// [`model::FacePart`]; weight counts checked by the caller), its identity blend
+    /// through `basis` when α is in the model's span (and uses at least as
+    /// many identities as the basis has modes), else the part's own blend.
+    pub(crate) fn part_blend(
+        &self,
+        part: &model::FacePart,
+        basis: &PartBasis,
+        alpha: &[f64],
+        beta: &[f64],
+    ) -> Result<Vec<[f32; 3]>, model::FitError> {
+        let Span { a, sa, in_span } = self.span(alpha);
+        let used = alpha.iter().filter(|&&x| x != 0.0).count();
+        if !(in_span && self.rank <= used) || part.identity_count() != self.identities {
+            return part.try_blend(alpha, beta);
+        }
+        let m = part.vertex_count();
+        let m3 = 3 * m;
+        let sb: f64 = beta.iter().sum();
+        let mut out = vec![[0f32; 3]; m];
+        let flat = out.as_flattened_mut();
+        axpy32(flat, (sb * sa) as f32, &basis.mean);
+        for (k, &ak) in a.iter().enumerate() {
+            axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
+        }
+        let d = part.expressions().as_flattened();
+        for (e, &b) in beta.iter().enumerate() {
+            if b != 0.0 {
+                axpy32(flat, (sa * b) as f32, &d[e * m3..(e + 1) * m3]);
+            }
+        }
+        Ok(out)
     }
 
     /// The neutral identity blend `B_0` and the expression deltas

@@ -688,7 +688,11 @@ pub fn regenerate_with(
     let mut parts: Vec<PartMesh> = model
         .parts()
         .iter()
-        .map(|part| regenerate_part(part, alpha, beta, &base, face_deltas.as_deref(), &r))
+        .enumerate()
+        .map(|(k, part)| {
+            let blend = model.try_part_blend(k, alpha, beta);
+            regenerate_part(part, blend, alpha, &base, face_deltas.as_deref(), &r)
+        })
         .collect::<Result<_, _>>()?;
     let morph_targets = face_deltas.map(|mut deltas| {
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
@@ -763,19 +767,20 @@ impl PartMesh {
 /// targets `face_deltas`, its targets `R_head · (B_e − B_0)` per expression.
 /// A part is additive ([`model::FacePart`]: `B_e = Σ_i α_i A_i + (Σ_i α_i) D_e`),
 /// so `B_e − B_0 = (Σ_i α_i)(D_e − D_0)`, zero wherever the expression does
-/// not move the part (the eyeballs never move). Welded vertices take the
+/// not move the part (the eyeballs never move). `blend` is the model's
+/// `P(α, β)` ([`FaceModel::try_part_blend`]); welded vertices take the
 /// face's head-frame position `face` and its deltas.
 fn regenerate_part(
     part: &model::FacePart,
+    blend: Result<Vec<[f32; 3]>, model::FitError>,
     alpha: &[f64],
-    beta: &[f64],
     face: &[[f32; 3]],
     face_deltas: Option<&[TargetDelta]>,
     r: &Matrix3<f64>,
 ) -> Result<PartMesh, RegenError> {
     let blend_error =
         |e: model::FitError| RegenError::InvalidFit(format!("part {}: {e}", part.name()));
-    let mut p = part.try_blend(alpha, beta).map_err(blend_error)?;
+    let mut p = blend.map_err(blend_error)?;
     for &(k, v) in part.welded() {
         p[k as usize] = face[v as usize];
     }
