@@ -93,21 +93,18 @@ impl FaceModel for ReducedFaceModel {
     fn parts(&self) -> &[model::FacePart] {
         self.db.parts()
     }
-    fn try_part_blend(
+    fn try_part_blends(
         &self,
-        part: usize,
         identity_weights: &[f64],
         expression_weights: &[f64],
-    ) -> Result<Vec<[f32; 3]>, FitError> {
-        let (Some(p), Some(basis)) = (self.db.parts().get(part), self.parts.get(part)) else {
-            return Err(FitError::NoSuchPart {
-                part,
-                parts: self.parts.len(),
-            });
-        };
-        p.check_weights(identity_weights, expression_weights)?;
-        self.model
-            .part_blend(p, basis, identity_weights, expression_weights)
+    ) -> Result<Vec<Vec<[f32; 3]>>, FitError> {
+        self.check_weights(identity_weights, expression_weights)?;
+        Ok(self.model.part_blends(
+            self.db.parts(),
+            &self.parts,
+            identity_weights,
+            expression_weights,
+        ))
     }
     fn try_landmarks(
         &self,
@@ -300,21 +297,18 @@ mod tests {
             (&outside, &beta),
             (&scaled, &beta_scaled),
         ] {
-            let fast = reduced.try_part_blend(0, alpha, beta).unwrap();
+            let fast = reduced.try_part_blends(alpha, beta).unwrap();
             let slow = part.try_blend(alpha, beta).unwrap();
+            assert_eq!(fast.len(), 1);
             let pscale = slow.as_flattened().iter().fold(0f32, |m, x| m.max(x.abs()));
             assert!(
-                max_diff(&fast, &slow) <= 1e-5 * pscale,
+                max_diff(&fast[0], &slow) <= 1e-5 * pscale,
                 "{}",
-                max_diff(&fast, &slow)
+                max_diff(&fast[0], &slow)
             );
         }
         assert!(matches!(
-            reduced.try_part_blend(1, &in_span, &beta),
-            Err(FitError::NoSuchPart { part: 1, parts: 1 })
-        ));
-        assert!(matches!(
-            reduced.try_part_blend(0, &in_span, &beta[1..]),
+            reduced.try_part_blends(&in_span, &beta[1..]),
             Err(FitError::WeightCount { .. })
         ));
         let mut short = vec![[0f32; 3]; v - 1];

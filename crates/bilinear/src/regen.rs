@@ -265,28 +265,24 @@ pub(crate) struct PartBasis {
 }
 
 impl PartBasis {
-    /// The basis of `part` (n identities, the model's `U_r`).
+    /// The basis of `part` (n identities, the model's `U_r`): `Gᵀ = Aᵀ U`
+    /// as one matrix product (`Aᵀ`: `3m × n`, column i = identity i).
     pub(crate) fn build(part: &model::FacePart, u: &DMatrix<f64>) -> Self {
-        let (n, r) = (u.nrows(), u.ncols());
+        let n = u.nrows();
         let m3 = 3 * part.vertex_count();
         let ids = part.identities().as_flattened();
-        let mut mean = vec![0.0f64; m3];
-        let mut g = vec![0.0f64; r * m3];
-        for (i, a) in ids.chunks_exact(m3).enumerate().take(n) {
-            for (y, &x) in mean.iter_mut().zip(a) {
-                *y += f64::from(x) / n as f64;
-            }
-            for k in 0..r {
-                let w = u[(i, k)];
-                for (y, &x) in g[k * m3..(k + 1) * m3].iter_mut().zip(a) {
-                    *y += w * f64::from(x);
-                }
+        let at = DMatrix::from_fn(m3, n, |c, i| f64::from(ids[i * m3 + c]));
+        let gt = &at * u;
+        let mean = at.column_mean();
+        let mut g = vec![0f32; u.ncols() * m3];
+        for (k, col) in gt.column_iter().enumerate() {
+            for (y, x) in g[k * m3..(k + 1) * m3].iter_mut().zip(col.iter()) {
+                *y = *x as f32;
             }
         }
-        let f32s = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect();
         Self {
-            mean: f32s(mean),
-            g: f32s(g),
+            mean: mean.iter().map(|&x| x as f32).collect(),
+            g,
         }
     }
 }
@@ -372,38 +368,51 @@ impl BilinearModel {
         }
     }
 
-    /// Part `part`'s `P(α, β) = (Σβ) Σ_i α_i A_i + (Σα) Σ_e β_e D_e` (see
-    /// [`model::FacePart`]; weight counts checked by the caller), its identity blend
-    /// through `basis` when α is in the model's span (and uses at least as
-    /// many identities as the basis has modes), else the part's own blend.
-    pub(crate) fn part_blend(
+    /// Every part's `P(α, β) = (Σβ) Σ_i α_i A_i + (Σα) Σ_e β_e D_e` (see
+    /// [`model::FacePart`]; `bases` built for `parts`, weight counts checked
+    /// by the caller): the identity blends through the bases when α is in
+    /// the model's span and uses at least as many identities as the basis
+    /// has modes, else each part's own blend.
+    pub(crate) fn part_blends(
         &self,
-        part: &model::FacePart,
-        basis: &PartBasis,
+        parts: &[model::FacePart],
+        bases: &[PartBasis],
         alpha: &[f64],
         beta: &[f64],
-    ) -> Result<Vec<[f32; 3]>, model::FitError> {
+    ) -> Vec<Vec<[f32; 3]>> {
         let Span { a, sa, in_span } = self.span(alpha);
         let used = alpha.iter().filter(|&&x| x != 0.0).count();
-        if !(in_span && self.rank <= used) || part.identity_count() != self.identities {
-            return part.try_blend(alpha, beta);
-        }
-        let m = part.vertex_count();
-        let m3 = 3 * m;
+        let through_basis = in_span && self.rank <= used;
         let sb: f64 = beta.iter().sum();
-        let mut out = vec![[0f32; 3]; m];
-        let flat = out.as_flattened_mut();
-        axpy32(flat, (sb * sa) as f32, &basis.mean);
-        for (k, &ak) in a.iter().enumerate() {
-            axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
-        }
-        let d = part.expressions().as_flattened();
-        for (e, &b) in beta.iter().enumerate() {
-            if b != 0.0 {
-                axpy32(flat, (sa * b) as f32, &d[e * m3..(e + 1) * m3]);
-            }
-        }
-        Ok(out)
+        parts
+            .iter()
+            .zip(bases)
+            .map(|(part, basis)| {
+                let m3 = 3 * part.vertex_count();
+                let mut out = vec![[0f32; 3]; part.vertex_count()];
+                let flat = out.as_flattened_mut();
+                if through_basis {
+                    axpy32(flat, (sb * sa) as f32, &basis.mean);
+                    for (k, &ak) in a.iter().enumerate() {
+                        axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
+                    }
+                } else {
+                    let ids = part.identities().as_flattened();
+                    for (i, &w) in alpha.iter().enumerate() {
+                        if w != 0.0 {
+                            axpy32(flat, (sb * w) as f32, &ids[i * m3..(i + 1) * m3]);
+                        }
+                    }
+                }
+                let d = part.expressions().as_flattened();
+                for (e, &b) in beta.iter().enumerate() {
+                    if b != 0.0 {
+                        axpy32(flat, (sa * b) as f32, &d[e * m3..(e + 1) * m3]);
+                    }
+                }
+                out
+            })
+            .collect()
     }
 
     /// The neutral identity blend `B_0` and the expression deltas

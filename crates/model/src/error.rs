@@ -33,14 +33,6 @@ pub enum FitError {
         /// Expressions of the model.
         expressions: usize,
     },
-    /// A part index handed to [`crate::FaceModel::try_part_blend`] is not one of the model's parts.
-    #[error("part {part} of a model with {parts} parts")]
-    NoSuchPart {
-        /// The index asked for.
-        part: usize,
-        /// Parts of the model.
-        parts: usize,
-    },
     /// A mesh buffer handed to [`crate::FaceModel::try_blend_mesh`] has the wrong length.
     #[error("a mesh buffer of {len} vertices for a model of {vertices} vertices")]
     BufferLength {

@@ -43,31 +43,26 @@ pub trait FaceModel: Send + Sync {
         &[]
     }
 
-    /// Part `part` of [`FaceModel::parts`] at `(α, β)`, `P(α, β)` (f32, one
-    /// position per part vertex, head frame; see [`FacePart`]).
+    /// Every part of [`FaceModel::parts`] at `(α, β)`, `P(α, β)` (f32, one
+    /// position list per part, one position per part vertex, head frame;
+    /// see [`FacePart`]).
     ///
-    /// The provided implementation is the part's own blend,
+    /// The provided implementation is each part's own blend,
     /// [`FacePart::try_blend`] (cost: non-zero α + non-zero β part meshes); a
     /// model with a reduced identity basis overrides it for dense α, with the
     /// same result up to f32 rounding.
     ///
     /// # Errors
-    /// [`FitError::NoSuchPart`]; [`FitError::WeightCount`] when the weights
-    /// do not match the part's counts.
-    fn try_part_blend(
+    /// [`FitError::WeightCount`] when the weights do not match the parts' counts.
+    fn try_part_blends(
         &self,
-        part: usize,
         identity_weights: &[f64],
         expression_weights: &[f64],
-    ) -> Result<Vec<[f32; 3]>, FitError> {
-        let parts = self.parts();
-        parts
-            .get(part)
-            .ok_or(FitError::NoSuchPart {
-                part,
-                parts: parts.len(),
-            })?
-            .try_blend(identity_weights, expression_weights)
+    ) -> Result<Vec<Vec<[f32; 3]>>, FitError> {
+        self.parts()
+            .iter()
+            .map(|p| p.try_blend(identity_weights, expression_weights))
+            .collect()
     }
 
     /// The 68 landmark vertices of `M(α, β)` in f64 (head frame).

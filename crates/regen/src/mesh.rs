@@ -685,14 +685,21 @@ pub fn regenerate_with(
             .try_blend_mesh(alpha, beta, &mut base)
             .map_err(blend_error)?;
     }
+    let blends = model
+        .try_part_blends(alpha, beta)
+        .map_err(|e| RegenError::InvalidFit(format!("parts: {e}")))?;
+    if blends.len() != model.parts().len() {
+        return Err(RegenError::InvalidFit(format!(
+            "the model gave {} part blends for {} parts",
+            blends.len(),
+            model.parts().len()
+        )));
+    }
     let mut parts: Vec<PartMesh> = model
         .parts()
         .iter()
-        .enumerate()
-        .map(|(k, part)| {
-            let blend = model.try_part_blend(k, alpha, beta);
-            regenerate_part(part, blend, alpha, &base, face_deltas.as_deref(), &r)
-        })
+        .zip(blends)
+        .map(|(part, p)| regenerate_part(part, p, alpha, &base, face_deltas.as_deref(), &r))
         .collect::<Result<_, _>>()?;
     let morph_targets = face_deltas.map(|mut deltas| {
         // Deltas are small (centimetres): rotating them in f32 loses nothing visible.
@@ -767,20 +774,25 @@ impl PartMesh {
 /// targets `face_deltas`, its targets `R_head · (B_e − B_0)` per expression.
 /// A part is additive ([`model::FacePart`]: `B_e = Σ_i α_i A_i + (Σ_i α_i) D_e`),
 /// so `B_e − B_0 = (Σ_i α_i)(D_e − D_0)`, zero wherever the expression does
-/// not move the part (the eyeballs never move). `blend` is the model's
-/// `P(α, β)` ([`FaceModel::try_part_blend`]); welded vertices take the
+/// not move the part (the eyeballs never move). `p` is the model's
+/// `P(α, β)` ([`FaceModel::try_part_blends`]); welded vertices take the
 /// face's head-frame position `face` and its deltas.
 fn regenerate_part(
     part: &model::FacePart,
-    blend: Result<Vec<[f32; 3]>, model::FitError>,
+    mut p: Vec<[f32; 3]>,
     alpha: &[f64],
     face: &[[f32; 3]],
     face_deltas: Option<&[TargetDelta]>,
     r: &Matrix3<f64>,
 ) -> Result<PartMesh, RegenError> {
-    let blend_error =
-        |e: model::FitError| RegenError::InvalidFit(format!("part {}: {e}", part.name()));
-    let mut p = blend.map_err(blend_error)?;
+    if p.len() != part.vertex_count() {
+        return Err(RegenError::InvalidFit(format!(
+            "part {}: a blend of {} positions for {} vertices",
+            part.name(),
+            p.len(),
+            part.vertex_count()
+        )));
+    }
     for &(k, v) in part.welded() {
         p[k as usize] = face[v as usize];
     }
