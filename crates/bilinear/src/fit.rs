@@ -243,6 +243,34 @@ pub struct BilinearFit {
     pub rms_history: Vec<f64>,
 }
 
+impl BilinearFit {
+    /// For a weak-perspective fit, `−½ ∂E/∂κ` at κ = 0 of its landmark energy
+    /// in the inverse-depth camera about the principal point c
+    /// ([`InverseDepth`]: `∂p/∂κ = (p − c)·Y_z` there), `Σ_j (b_j − p_j)·(p_j − c)·Y_{z,j}`:
+    /// positive when moving into perspective lowers the energy, ≤ 0 when the
+    /// fit is stationary for κ on its bound (the other parameters are at
+    /// their optimum, so this partial derivative is the reduced one). 0 for
+    /// a perspective fit.
+    #[must_use]
+    pub fn inverse_depth_descent(&self, points: &[[f64; 2]; K], c: [f64; 2]) -> f64 {
+        if !matches!(
+            self.camera.projection,
+            Projection::ScaledOrthographic { .. }
+        ) {
+            return 0.0;
+        }
+        self.landmarks_3d
+            .iter()
+            .zip(&self.fitted_landmarks)
+            .zip(points)
+            .map(|((x, p), b)| {
+                let yz = (self.camera.rotation * nalgebra::Vector3::from(*x)).z;
+                ((b[0] - p[0]) * (p[0] - c[0]) + (b[1] - p[1]) * (p[1] - c[1])) * yz
+            })
+            .sum()
+    }
+}
+
 /// Scratch state of one fit.
 struct State<'m> {
     model: &'m BilinearModel,

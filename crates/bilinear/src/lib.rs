@@ -71,7 +71,7 @@ pub mod sequence;
 pub mod store;
 
 pub use basis::{BasisOptions, BilinearModel};
-pub use camera::{Camera, CameraModel, Projection};
+pub use camera::{Camera, CameraModel, InverseDepth, Projection};
 pub use error::BilinearError;
 pub use face_model::ReducedFaceModel;
 pub use fit::{BilinearFit, FitOptions, InitialState, JawPick};

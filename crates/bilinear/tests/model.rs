@@ -3,7 +3,8 @@
 #![allow(clippy::unwrap_used)]
 
 use bilinear::{
-    BasisOptions, BilinearModel, Camera, CameraModel, FitOptions, InitialState, Projection,
+    BasisOptions, BilinearModel, Camera, CameraModel, FitOptions, InitialState, InverseDepth,
+    Projection,
 };
 use nalgebra::{Rotation3, Vector3};
 use proptest::prelude::*;
@@ -419,6 +420,68 @@ fn the_inverse_depth_camera_recovers_perspective_and_keeps_weak_perspective() {
     assert!(kappa < 0.01, "κ {kappa}/m for an orthographic face");
     let err = fit.camera.rotation.angle_to(&ortho.rotation).to_degrees();
     assert!(err < 0.1, "pose error {err}°");
+}
+
+/// `BilinearFit::inverse_depth_descent`: a weak fit of a close face wants
+/// perspective (> 0), a weak fit of an orthographic face is stationary at
+/// κ = 0 (≈ 0 next to the close face's), and it matches the energy's
+/// derivative along κ (central differences through `InverseDepth`).
+#[test]
+fn the_inverse_depth_descent_says_when_perspective_helps() {
+    let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
+    let model = full_rank(&db);
+    let c = [640.0, 360.0];
+    let options = FitOptions {
+        iterations: 30,
+        noise_iod: 1e-5,
+        jaw_outline: false,
+        expression_prior_initial: false,
+        ..FitOptions::default()
+    };
+    let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.45);
+    let (i, e) = (3, 5);
+    let close = Camera {
+        rotation: r,
+        projection: Projection::Perspective {
+            focal_px: 1200.0,
+            principal_point: c,
+            translation: [0.02, -0.01, -0.35],
+        },
+    };
+    let start = InitialState::template_face(&model, i, e, r);
+    let points: [[f64; 2]; 68] = std::array::from_fn(|j| close.project(db.landmarks(i, e)[j]));
+    let weak = model.fit(&points, &start, &options).unwrap();
+    let g = weak.inverse_depth_descent(&points, c);
+    assert!(g > 0.0, "descent {g} for a face 0.35 m away");
+    // −½ dE/dκ at κ = 0 by central differences (one-sided: κ ≥ 0).
+    let energy = |kappa: f64| -> f64 {
+        let p = InverseDepth {
+            kappa,
+            ..InverseDepth::of(&weak.camera, c)
+        };
+        let camera = p.camera(weak.camera.rotation).unwrap();
+        weak.landmarks_3d
+            .iter()
+            .zip(&points)
+            .map(|(x, b)| {
+                let q = camera.project(*x);
+                (q[0] - b[0]).powi(2) + (q[1] - b[1]).powi(2)
+            })
+            .sum()
+    };
+    let h = 1e-4;
+    let fd = -(energy(2.0 * h) - energy(0.0)) / (4.0 * h);
+    assert!((fd / g - 1.0).abs() < 1e-2, "descent {g} against {fd}");
+
+    let far = ortho(25.0);
+    let start = InitialState::template_face(&model, i, e, far.rotation);
+    let points: [[f64; 2]; 68] = std::array::from_fn(|j| far.project(db.landmarks(i, e)[j]));
+    let weak = model.fit(&points, &start, &options).unwrap();
+    let g0 = weak.inverse_depth_descent(&points, c);
+    assert!(
+        g0.abs() < 1e-6 * g,
+        "descent {g0} for an orthographic face ({g} close)"
+    );
 }
 
 #[test]

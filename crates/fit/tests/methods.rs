@@ -141,7 +141,7 @@ fn options_round_trip_through_json_and_bad_ones_are_errors() {
 
 #[test]
 fn select_keeps_the_lower_residual_of_weak_and_perspective() {
-    use fit::method::psks_prior::FocalLength;
+    use fit::method::psks_prior::{CameraChoice, FocalLength};
     let fitter = |focal: FocalLength| {
         let mut method: Method = "psks-prior".parse().unwrap();
         method.psks_prior_options_mut().unwrap().focal_length = focal;
@@ -159,15 +159,31 @@ fn select_keeps_the_lower_residual_of_weak_and_perspective() {
             .last()
             .unwrap()
     };
+    // Faces 0–3 are stationary at the weak fit, 4 and 5 try perspective.
+    let mut choices = Vec::new();
     for face in faces(6) {
         let s = select.fit(&face).unwrap();
         let (w, a) = (weak.fit(&face).unwrap(), auto.fit(&face).unwrap());
-        let best = if rms(&a) < rms(&w) { &a } else { &w };
+        let choice = PsksPriorDetails::of(&s).unwrap().camera_choice;
+        // Without a perspective descent at the weak fit, the weak fit stands.
+        let best = match choice {
+            Some(CameraChoice::WeakStationary) => &w,
+            Some(_) if rms(&a) < rms(&w) => &a,
+            Some(_) => &w,
+            None => panic!("select records its choice"),
+        };
         assert_eq!(rms(&s), rms(best));
         assert_eq!(s.fitted_landmarks, best.fitted_landmarks);
         assert_eq!(s.camera, best.camera);
         assert_eq!(s.camera.perspective.is_some(), std::ptr::eq(best, &a));
+        assert_eq!(
+            choice == Some(CameraChoice::PerspectiveLowerResidual),
+            std::ptr::eq(best, &a)
+        );
+        choices.push(choice);
     }
+    assert!(choices.contains(&Some(CameraChoice::WeakStationary)));
+    assert!(choices.contains(&Some(CameraChoice::WeakLowerResidual)));
     // The default camera is this selection.
     let mut default: Method = "psks-prior".parse().unwrap();
     assert_eq!(
