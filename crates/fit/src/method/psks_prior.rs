@@ -438,15 +438,16 @@ impl FitMethod for PsksPrior {
                     },
                 )
                 .map_err(bilinear_error)?;
-            let c = match options.camera {
-                CameraModel::PerspectiveJoint {
-                    principal_point, ..
-                } => principal_point,
-                _ => [0.0; 2],
+            let CameraModel::PerspectiveJoint {
+                principal_point: c, ..
+            } = options.camera
+            else {
+                unreachable!("camera_model gives select a joint perspective camera")
             };
-            if !(weak.inverse_depth_descent(&points, c) > 0.0) {
-                // Stationary on the bound κ = 0: no perspective lowers the
-                // energy near the weak fit.
+            let descent = weak.inverse_depth_descent(&points, c);
+            // Stationary on the bound κ = 0 (or not finite): no perspective
+            // lowers the energy near the weak fit.
+            if descent <= 0.0 || !descent.is_finite() {
                 choice = Some(CameraChoice::WeakStationary);
                 weak
             } else {
