@@ -13,7 +13,9 @@
 //! ```
 //!
 //! (f the focal length in pixels, c the principal point). The orthographic
-//! camera is the perspective one with `f/d = s` held fixed as `d → ∞`.
+//! camera is the perspective one with `f/d = s` held fixed as `d → ∞`;
+//! [`InverseDepth`] parametrises both by `(s, t, κ = 1/d)`, κ = 0 the
+//! orthographic one, so that one fit can choose between them.
 //!
 //! # Pose update
 //! Both are fitted by Gauss–Newton on `(ω, s, t)` or `(ω, T)` with the left

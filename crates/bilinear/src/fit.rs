@@ -22,8 +22,9 @@
 //!
 //! # One iteration
 //! 1. jaw outline: re-pick the jaw correspondences at the pose ([`crate::contour`]);
-//! 2. the 136 × (6 + r + E − 1) Jacobian of the residuals in the pose
-//!    (`ω`, then `s, t` or `T`, see [`crate::camera`]), `a` and `β_{1..}`: the
+//! 2. the 136 × (6 or 7 + r + E − 1) Jacobian of the residuals in the pose
+//!    (`ω`, then `s, t` or `T`, then `log f` or κ when free, see
+//!    [`crate::camera`]), `a` and `β_{1..}`: the
 //!    shape columns are `J_j Y_k` and `J_j (Z_e − Z_0)` with `J_j = ∂π/∂X` at
 //!    the current shape, `Y_k = Σ_e β_e H_{k,e}` and `Z_e = V̄_e + Σ_k a_k H_{k,e}`
 //!    at the 68 current rows only;

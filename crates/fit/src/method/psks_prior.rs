@@ -9,9 +9,10 @@
 //!    expression weights (non-negative, prior centred on expression e), with
 //!    the jaw points 0–16 re-picked on the face's outline at each pose
 //!    ([`Jaw::Outline`], the default) and the camera of [`FocalLength`]: by
-//!    default weak perspective and a perspective camera with the focal
-//!    length estimated jointly are both fitted, and the one with the lower
-//!    residual kept ([`FocalLength::Select`]).
+//!    default weak perspective, then, when perspective would lower the
+//!    energy there, a perspective camera with the focal length estimated
+//!    jointly, and the one with the lower residual kept
+//!    ([`FocalLength::Select`]).
 //!
 //! The bilinear model is built once per template (≈ 0.2 s on the default
 //! template) and stored next to the prepared template cache
