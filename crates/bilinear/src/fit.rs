@@ -637,9 +637,10 @@ impl BilinearModel {
             })?,
         };
         match options.camera {
-            CameraModel::Orthographic => self.run(&mut s, points, options, iod, jaw, false),
-            // Starts orthographic: κ = 0.
-            CameraModel::InverseDepth { .. } => self.run(&mut s, points, options, iod, jaw, false),
+            // The inverse-depth camera starts orthographic, at κ = 0.
+            CameraModel::Orthographic | CameraModel::InverseDepth { .. } => {
+                self.run(&mut s, points, options, iod, jaw, false)
+            }
             CameraModel::Perspective {
                 focal_px,
                 principal_point,
@@ -812,6 +813,8 @@ impl BilinearModel {
                 }
             }
             let v = sub.view();
+            // The camera in inverse-depth parameters, when κ is free.
+            let id = depth.map(|c| InverseDepth::of(&s.camera, c));
             // Jacobian (transposed: one column per residual) of the 136
             // residuals in (pose, a, β_{1..}), at the 68 rows.
             let sb = if self.rho == 0 {
@@ -839,9 +842,11 @@ impl BilinearModel {
                 let x0 = [x68[o], x68[o + 1], x68[o + 2]];
                 let jac = s.camera.jacobian(x0);
                 let p = s.camera.project(x0);
-                let pose = crate::camera::pose_rows(&s.camera, x0);
-                let pose7 =
-                    depth.map(|c| InverseDepth::of(&s.camera, c).pose_rows(&s.camera.rotation, x0));
+                let pose: [[f64; 7]; 2] = match &id {
+                    Some(id) => id.pose_rows(&s.camera.rotation, x0),
+                    None => crate::camera::pose_rows(&s.camera, x0)
+                        .map(|row| std::array::from_fn(|k| row.get(k).copied().unwrap_or(0.0))),
+                };
                 let (y0, y1, y2) = (
                     &yt[o * r..(o + 1) * r],
                     &yt[(o + 1) * r..(o + 2) * r],
@@ -852,10 +857,8 @@ impl BilinearModel {
                     let (ri, jr) = (2 * j + i, jac[i]);
                     res[ri] = points[j][i] - p[i];
                     let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
-                    col[..6].copy_from_slice(&pose[i]);
-                    if let Some(p7) = &pose7 {
-                        col[..7].copy_from_slice(&p7[i]);
-                    }
+                    // pc is 6, or 7 with log f or κ free.
+                    col[..pc].copy_from_slice(&pose[i][..pc]);
                     if let Some((_, c)) = free {
                         // ∂pixel/∂log f = pixel − c.
                         col[6] = p[i] - c[i];
@@ -883,9 +886,9 @@ impl BilinearModel {
                 normal[(pc - 1 + r + e, pc - 1 + r + e)] += lambda_b;
                 grad[pc - 1 + r + e] -= lambda_b * (s.beta[e] - centre[e]);
             }
-            if let Some(pp) = depth {
+            if let Some(id) = &id {
                 normal[(6, 6)] += lambda_k;
-                grad[6] -= lambda_k * InverseDepth::of(&s.camera, pp).kappa;
+                grad[6] -= lambda_k * id.kappa;
             }
             if let Some((l0, _)) = free {
                 normal[(6, 6)] += lambda_f;
@@ -894,7 +897,7 @@ impl BilinearModel {
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
             // The expression weights a step may not take below 0, with their values.
-            let kappa = depth.map(|c| InverseDepth::of(&s.camera, c).kappa);
+            let kappa = id.map(|id| id.kappa);
             let lower = |k: usize| {
                 if k == 6 {
                     return kappa;
@@ -915,10 +918,8 @@ impl BilinearModel {
                     .zip(nd.iter())
                     .map(|((d, g), n)| d * (2.0 * g - n))
                     .sum::<f64>();
-                let moved = match depth {
-                    Some(c) => {
-                        InverseDepth::of(&s.camera, c).apply_delta(&s.camera.rotation, &delta)
-                    }
+                let moved = match &id {
+                    Some(id) => id.apply_delta(&s.camera.rotation, &delta),
                     None => crate::camera::apply_delta(&s.camera, &delta),
                 };
                 let Some(mut camera) = moved else {
