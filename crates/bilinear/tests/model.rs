@@ -264,17 +264,10 @@ fn perspective_with_a_known_focal_length_recovers_the_true_pose() {
     let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
     let model = full_rank(&db);
     let (f, c) = (1400.0, [640.0, 360.0]);
-    let options = FitOptions {
-        iterations: 30,
-        noise_iod: 1e-5,
-        jaw_outline: false,
-        expression_prior_initial: false,
-        camera: CameraModel::Perspective {
-            focal_px: f,
-            principal_point: c,
-        },
-        ..FitOptions::default()
-    };
+    let options = noise_free(CameraModel::Perspective {
+        focal_px: f,
+        principal_point: c,
+    });
     for (k, (yaw, pitch, roll, dist)) in [
         (25.0, -10.0, 5.0, 0.45),
         (-40.0, 15.0, -12.0, 0.6),
@@ -362,6 +355,32 @@ proptest! {
     }
 }
 
+/// Fit options for noise-free synthetic faces: many iterations, a
+/// negligible prior, the jaw on its fixed vertices.
+fn noise_free(camera: CameraModel) -> FitOptions {
+    FitOptions {
+        iterations: 30,
+        noise_iod: 1e-5,
+        jaw_outline: false,
+        expression_prior_initial: false,
+        camera,
+        ..FitOptions::default()
+    }
+}
+
+/// A perspective camera (f = 1200 px, principal point (640, 360)) with the
+/// head `depth` metres away.
+fn close_camera(rotation: Rotation3<f64>, depth: f64) -> Camera {
+    Camera {
+        rotation,
+        projection: Projection::Perspective {
+            focal_px: 1200.0,
+            principal_point: [640.0, 360.0],
+            translation: [0.02, -0.01, -depth],
+        },
+    }
+}
+
 /// `CameraModel::InverseDepth` on noise-free faces: the true pose under
 /// perspective (κ found from 0), and weak perspective kept (κ = 0) for a
 /// face that was projected orthographically.
@@ -371,27 +390,15 @@ fn the_inverse_depth_camera_recovers_perspective_and_keeps_weak_perspective() {
     let model = full_rank(&db);
     let c = [640.0, 360.0];
     let options = FitOptions {
-        iterations: 30,
-        noise_iod: 1e-5,
-        jaw_outline: false,
-        expression_prior_initial: false,
         inverse_depth_prior: 0.0,
-        camera: CameraModel::InverseDepth { principal_point: c },
-        ..FitOptions::default()
+        ..noise_free(CameraModel::InverseDepth { principal_point: c })
     };
     let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.45)
         * Rotation3::from_axis_angle(&Vector3::x_axis(), -0.2);
     let (i, e) = (3, 5);
     let start_rot = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.14) * r;
     let start = InitialState::template_face(&model, (i + 5) % 16, 0, start_rot);
-    let perspective = Camera {
-        rotation: r,
-        projection: Projection::Perspective {
-            focal_px: 1200.0,
-            principal_point: c,
-            translation: [0.02, -0.01, -0.4],
-        },
-    };
+    let perspective = close_camera(r, 0.4);
     let points: [[f64; 2]; 68] =
         std::array::from_fn(|j| perspective.project(db.landmarks(i, e)[j]));
     let fit = model.fit(&points, &start, &options).unwrap();
@@ -431,23 +438,10 @@ fn the_inverse_depth_descent_says_when_perspective_helps() {
     let db = generate(&SyntheticSpec::new(16, 20, 9).with_vertices(800));
     let model = full_rank(&db);
     let c = [640.0, 360.0];
-    let options = FitOptions {
-        iterations: 30,
-        noise_iod: 1e-5,
-        jaw_outline: false,
-        expression_prior_initial: false,
-        ..FitOptions::default()
-    };
+    let options = noise_free(CameraModel::Orthographic);
     let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.45);
     let (i, e) = (3, 5);
-    let close = Camera {
-        rotation: r,
-        projection: Projection::Perspective {
-            focal_px: 1200.0,
-            principal_point: c,
-            translation: [0.02, -0.01, -0.35],
-        },
-    };
+    let close = close_camera(r, 0.35);
     let start = InitialState::template_face(&model, i, e, r);
     let points: [[f64; 2]; 68] = std::array::from_fn(|j| close.project(db.landmarks(i, e)[j]));
     let weak = model.fit(&points, &start, &options).unwrap();
