@@ -215,11 +215,7 @@ impl FacePart {
         &self.welded
     }
 
-    /// Checks that α and β have the part's identity and expression counts.
-    ///
-    /// # Errors
-    /// [`FitError::WeightCount`] when they do not.
-    pub fn check_weights(&self, alpha: &[f64], beta: &[f64]) -> Result<(), FitError> {
+    fn check(&self, alpha: &[f64], beta: &[f64]) -> Result<(), FitError> {
         let (ni, ne) = (self.identity_count(), self.expression_count());
         if alpha.len() != ni || beta.len() != ne {
             return Err(FitError::WeightCount {
@@ -237,7 +233,7 @@ impl FacePart {
     /// # Errors
     /// [`FitError::WeightCount`] when the weights do not match the part's counts.
     pub fn try_blend(&self, alpha: &[f64], beta: &[f64]) -> Result<Vec<[f32; 3]>, FitError> {
-        self.check_weights(alpha, beta)?;
+        self.check(alpha, beta)?;
         let (sa, sb) = (alpha.iter().sum::<f64>(), beta.iter().sum::<f64>());
         let mut out = vec![[0.0f32; 3]; self.vertex_count];
         self.add(&self.identities, alpha, sb, &mut out);
@@ -252,7 +248,7 @@ impl FacePart {
     /// [`FitError::WeightCount`] when α does not match the part's identities.
     pub fn try_identity_blends(&self, alpha: &[f64]) -> Result<Vec<Vec<[f32; 3]>>, FitError> {
         let ne = self.expression_count();
-        self.check_weights(alpha, &vec![0.0; ne])?;
+        self.check(alpha, &vec![0.0; ne])?;
         let sa = alpha.iter().sum::<f64>();
         let mut base = vec![[0.0f32; 3]; self.vertex_count];
         self.add(&self.identities, alpha, 1.0, &mut base);
