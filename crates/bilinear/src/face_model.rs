@@ -99,12 +99,12 @@ impl FaceModel for ReducedFaceModel {
         expression_weights: &[f64],
     ) -> Result<Vec<Vec<[f32; 3]>>, FitError> {
         self.check_weights(identity_weights, expression_weights)?;
-        Ok(self.model.part_blends(
+        self.model.part_blends(
             self.db.parts(),
             &self.parts,
             identity_weights,
             expression_weights,
-        ))
+        )
     }
     fn try_landmarks(
         &self,

@@ -334,8 +334,10 @@ impl BilinearModel {
         self.mesh.as_ref().map(|m| (m.rho, m.residual))
     }
 
-    /// The coefficients `a = U_rᵀ α` of identity weights α, their sum, and
-    /// whether α is in the model's span (`α = (Σα/n)·1 + U_r a` to 1e-9).
+    /// The coefficients `a = U_rᵀ α` of identity weights α, their sum,
+    /// whether α is in the model's span (`α = (Σα/n)·1 + U_r a` to 1e-9), and
+    /// whether a blend should go through the modes (in the span, and at
+    /// least as many non-zero weights as modes, so the modes cost no more).
     fn span(&self, alpha: &[f64]) -> Span {
         let n = self.identities;
         let sa: f64 = alpha.iter().sum();
@@ -347,7 +349,13 @@ impl BilinearModel {
             let back = sa / n as f64 + (0..self.rank).map(|k| self.u[(i, k)] * a[k]).sum::<f64>();
             (back - alpha[i]).abs() <= 1e-9 * amax.max(1e-300)
         });
-        Span { a, sa, in_span }
+        let used = alpha.iter().filter(|&&x| x != 0.0).count();
+        Span {
+            a,
+            sa,
+            in_span,
+            through_basis: in_span && self.rank <= used,
+        }
     }
 
     /// The 68 landmarks `Σ_i Σ_e α_i β_e L_{i,e}` in f64 (weights checked by
@@ -360,7 +368,7 @@ impl BilinearModel {
         alpha: &[f64],
         beta: &[f64],
     ) -> [[f64; 3]; LANDMARK_COUNT] {
-        let Span { a, sa, in_span } = self.span(alpha);
+        let Span { a, sa, in_span, .. } = self.span(alpha);
         if in_span && (sa - 1.0).abs() <= 1e-12 {
             self.landmark_rows(&a, beta)
         } else {
@@ -369,40 +377,34 @@ impl BilinearModel {
     }
 
     /// Every part's `P(α, β) = (Σβ) Σ_i α_i A_i + (Σα) Σ_e β_e D_e` (see
-    /// [`model::FacePart`]; `bases` built for `parts`, weight counts checked
-    /// by the caller): the identity blends through the bases when α is in
-    /// the model's span and uses at least as many identities as the basis
-    /// has modes, else each part's own blend.
+    /// [`model::FacePart`]; `bases` built for `parts`): the identity blends
+    /// through the bases when [`Span::through_basis`], else each part's own
+    /// blend ([`model::FacePart::try_blend`]).
+    ///
+    /// # Errors
+    /// [`model::FitError::WeightCount`] when the weights do not match the parts.
     pub(crate) fn part_blends(
         &self,
         parts: &[model::FacePart],
         bases: &[PartBasis],
         alpha: &[f64],
         beta: &[f64],
-    ) -> Vec<Vec<[f32; 3]>> {
-        let Span { a, sa, in_span } = self.span(alpha);
-        let used = alpha.iter().filter(|&&x| x != 0.0).count();
-        let through_basis = in_span && self.rank <= used;
-        let sb: f64 = beta.iter().sum();
-        parts
+    ) -> Result<Vec<Vec<[f32; 3]>>, model::FitError> {
+        let span = self.span(alpha);
+        if !span.through_basis {
+            return parts.iter().map(|p| p.try_blend(alpha, beta)).collect();
+        }
+        let (sa, sb) = (span.sa, beta.iter().sum::<f64>());
+        Ok(parts
             .iter()
             .zip(bases)
             .map(|(part, basis)| {
                 let m3 = 3 * part.vertex_count();
                 let mut out = vec![[0f32; 3]; part.vertex_count()];
                 let flat = out.as_flattened_mut();
-                if through_basis {
-                    axpy32(flat, (sb * sa) as f32, &basis.mean);
-                    for (k, &ak) in a.iter().enumerate() {
-                        axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
-                    }
-                } else {
-                    let ids = part.identities().as_flattened();
-                    for (i, &w) in alpha.iter().enumerate() {
-                        if w != 0.0 {
-                            axpy32(flat, (sb * w) as f32, &ids[i * m3..(i + 1) * m3]);
-                        }
-                    }
+                axpy32(flat, (sb * sa) as f32, &basis.mean);
+                for (k, &ak) in span.a.iter().enumerate() {
+                    axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
                 }
                 let d = part.expressions().as_flattened();
                 for (e, &b) in beta.iter().enumerate() {
@@ -412,7 +414,7 @@ impl BilinearModel {
                 }
                 out
             })
-            .collect()
+            .collect())
     }
 
     /// The neutral identity blend `B_0` and the expression deltas
@@ -422,14 +424,12 @@ impl BilinearModel {
             unreachable!("checked by the callers")
         };
         let (n, ne, nv) = (self.identities, self.expressions, self.vertex_count);
-        let Span { a, sa, in_span } = self.span(alpha);
-        let used: Vec<(usize, f32)> = alpha
-            .iter()
-            .enumerate()
-            .filter(|&(_, &x)| x != 0.0)
-            .map(|(i, &x)| (i, x as f32))
-            .collect();
-        let through_basis = in_span && self.rank <= used.len();
+        let Span {
+            a,
+            sa,
+            in_span,
+            through_basis,
+        } = self.span(alpha);
         // B_0.
         let mut b0 = vec![0f32; 3 * nv];
         if through_basis {
@@ -438,8 +438,10 @@ impl BilinearModel {
                 axpy32(&mut b0, ak as f32, &mb.g[k * 3 * nv..(k + 1) * 3 * nv]);
             }
         } else {
-            for &(i, w) in &used {
-                axpy32(&mut b0, w, db.vertices(i, 0).as_flattened());
+            for (i, &w) in alpha.iter().enumerate() {
+                if w != 0.0 {
+                    axpy32(&mut b0, w as f32, db.vertices(i, 0).as_flattened());
+                }
             }
         }
         // D_e = B_e − B_0 on A_e.
@@ -675,6 +677,8 @@ struct Span {
     sa: f64,
     /// `α = (Σα/n)·1 + U_r a`.
     in_span: bool,
+    /// In the span, with at least `r` non-zero weights: blend through the modes.
+    through_basis: bool,
 }
 
 /// `B_0` and the `D_e` of some α, with its coefficients.
