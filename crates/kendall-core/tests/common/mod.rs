@@ -8,9 +8,17 @@ use proptest::prelude::*;
 pub const COORD: f64 = 10.0;
 
 /// A configuration of `k` points with coordinates in ±[`COORD`].
+///
+/// Configurations of (nearly) no size are left out: they have no pre-shape,
+/// and a failing case must not shrink towards one (its panic would hide the
+/// real failure).
 pub fn config<const M: usize>(k: usize) -> impl Strategy<Value = Vec<Point<M>>> {
     prop::collection::vec(prop::array::uniform::<_, M>(-COORD..COORD), k)
-        .prop_map(|v| v.into_iter().map(Point::<M>::from).collect())
+        .prop_map(|v| v.into_iter().map(Point::<M>::from).collect::<Vec<_>>())
+        .prop_filter("a configuration of no size", |x: &Vec<Point<M>>| {
+            let c = x.iter().sum::<Point<M>>() / x.len() as f64;
+            x.iter().map(|p| (p - c).norm_squared()).sum::<f64>() > 1e-6 * COORD * COORD
+        })
 }
 
 /// `n` configurations sharing one random point count in `3..=max_k`.
