@@ -5,7 +5,7 @@
 //! Newton steps (about twice as fast as the SVD); otherwise, and for nearly
 //! rank-deficient H, the SVD with Kabsch's reflection fix.
 
-use nalgebra::{Matrix3, linalg::SVD};
+use nalgebra::{Matrix3, Rotation3, Vector3, linalg::SVD};
 
 use crate::Point;
 
@@ -25,7 +25,38 @@ pub(crate) fn rotation_of<const M: usize>(a: &[Point<M>], b: &[Point<M>]) -> Mat
         }
     }
     let h = Matrix3::from_fn(|i, j| h[i][j]);
-    polar_rotation(&h).unwrap_or_else(|| svd_rotation(&h))
+    polar_rotation(&h).unwrap_or_else(|| polished(svd_rotation(&h), &h))
+}
+
+/// One Newton step towards the optimum from a rotation R near it: the SVD
+/// leaves errors of ~ε·σ₁/σ₂ in R when H is rank-deficient (e.g. three points,
+/// or any planar configuration), which the distance of a configuration to
+/// itself shows as ~10⁻¹² instead of 0.
+///
+/// At the optimum S = Rᵀ H is symmetric. With R ← R·exp([ω]×), S changes by
+/// −[ω]× S to first order, and the antisymmetric part W = (S − Sᵀ)/2 vanishes
+/// when [ω]× S + S [ω]× = 2W. For symmetric S that is
+/// ((tr S) I − S) ω = 2 axial(W), whose matrix has eigenvalues σᵢ + σⱼ (the
+/// smallest one signed when the reflection was removed): nonsingular unless
+/// the points are collinear, where the rotation about the line is arbitrary
+/// and R is returned as it is.
+fn polished(r: Matrix3<f64>, h: &Matrix3<f64>) -> Matrix3<f64> {
+    let s = r.transpose() * h;
+    let sym = (s + s.transpose()) * 0.5;
+    let w = s - s.transpose(); // 2W
+    let rhs = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+    let lhs = Matrix3::identity() * sym.trace() - sym;
+    // σ₂ + σ₃ relative to σ₁: below 10⁻⁸ the configuration is collinear to
+    // within the step's own accuracy.
+    let Some(chol) = lhs.cholesky() else {
+        return r;
+    };
+    let d = chol.l_dirty().diagonal();
+    if d.min() <= 1e-4 * d.max() {
+        return r;
+    }
+    let omega = chol.solve(&rhs);
+    r * Rotation3::new(omega).into_inner()
 }
 
 /// R = U diag(1, 1, ±1) Vᵀ from the SVD H = U Σ Vᵀ: the general case, also for
@@ -145,6 +176,20 @@ mod tests {
                 None => prop_assert!(!well_conditioned),
             }
             prop_assert!((by_svd.determinant() - 1.0).abs() < 1e-12);
+        }
+
+        #[test]
+        fn a_planar_configuration_is_rotated_onto_itself_to_rounding(
+            pts in prop::collection::vec(prop::array::uniform2(-10.0..10.0f64), 3..12),
+            axis in prop::array::uniform3(-1.0..1.0f64),
+        ) {
+            // Points in a tilted plane: H = Aᵀ A has rank 2, the SVD path runs,
+            // and the rotation of a configuration onto itself is the identity.
+            let tilt = Rotation3::new(Vector3::from(axis));
+            let a: Vec<Point<3>> = pts.iter().map(|p| tilt * Vector3::new(p[0], p[1], 0.0)).collect();
+            let r = rotation_of(&a, &a);
+            let err = (r - Matrix3::identity()).amax();
+            prop_assert!(err < 1e-13, "R − I = {err:e}");
         }
     }
 }
