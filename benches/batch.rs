@@ -6,6 +6,9 @@
 //! durability). One iteration is the whole batch; criterion's throughput line
 //! gives faces per second, the time per face is the iteration time / 200.
 //!
+//! `regen_glb` is the in-memory part of writing one face: regeneration and
+//! the glb encoder, without files.
+//!
 //! * `default`: the default CC0 template (150 × 20, 4069 vertices), when it can
 //!   be built here (a wheel in `KFM_ANNY_WHEEL` or the cache; skipped otherwise);
 //! * `synthetic_150x20`: the paper's scale, 11 530 vertices per mesh.
@@ -79,6 +82,19 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
                 };
                 kfm::write_fit(&*face_model, &fit, &outputs).expect("write");
             });
+        });
+    });
+    g.finish();
+
+    // What writing one face costs in memory, without the files: regenerate
+    // (base, parts, 20 morph targets) and encode the glb.
+    let landmarks = kfm::dlm::read_landmarks(&inputs[0]).expect("landmarks");
+    let fit = fitter.fit(&landmarks).expect("fit");
+    let mut g = c.benchmark_group("regen_glb");
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            let mesh = kfm::regen::regenerate(&*face_model, &fit).expect("regenerate");
+            kfm::regen::glb_bytes(&mesh, None).expect("glb").len()
         });
     });
     g.finish();

@@ -448,16 +448,20 @@ impl BilinearModel {
         let wa: Vec<f32> = (0..mb.rho)
             .map(|m| (0..n).map(|i| mb.w[m * n + i] * alpha[i]).sum::<f64>() as f32)
             .collect();
-        let deltas: Vec<Vec<f32>> = (0..ne)
+        let sa32 = sa as f32;
+        let deltas: Vec<Vec<[f32; 3]>> = (0..ne)
             .map(|e| {
                 if e == 0 {
                     return Vec::new();
                 }
                 let len = mb.dbar[e].len();
-                let mut d = vec![0f32; len];
-                axpy32(&mut d, sa as f32, &mb.dbar[e]);
+                // (Σα) Δ̄_e written once (no zero fill), then the modes.
+                let mut d: Vec<[f32; 3]> = mb.dbar[e]
+                    .chunks_exact(3)
+                    .map(|c| [sa32 * c[0], sa32 * c[1], sa32 * c[2]])
+                    .collect();
                 for (m, &w) in wa.iter().enumerate() {
-                    axpy32(&mut d, w, &mb.dq[e][m * len..(m + 1) * len]);
+                    axpy32(d.as_flattened_mut(), w, &mb.dq[e][m * len..(m + 1) * len]);
                 }
                 d
             })
@@ -519,7 +523,7 @@ impl BilinearModel {
             let flat = chunk.as_flattened_mut();
             flat.copy_from_slice(&parts.b0);
             if e > 0 {
-                scatter_axpy(flat, 1.0, &mb.active[e], &parts.deltas[e]);
+                scatter_axpy(flat, 1.0, &mb.active[e], parts.deltas[e].as_flattened());
             }
         }
         Ok(())
@@ -558,14 +562,13 @@ impl BilinearModel {
         neutral.as_flattened_mut().copy_from_slice(&parts.b0);
         Ok(parts
             .deltas
-            .iter()
+            .into_iter()
             .enumerate()
             .map(|(e, d)| {
                 if e == 0 {
                     return (Vec::new(), Vec::new());
                 }
-                let offsets = d.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-                (mb.active[e].clone(), offsets)
+                (mb.active[e].clone(), d)
             })
             .collect())
     }
@@ -604,7 +607,7 @@ impl BilinearModel {
         for e in 1..self.expressions {
             let b = beta[e] as f32;
             if b != 0.0 {
-                scatter_axpy(flat, b, &mb.active[e], &parts.deltas[e]);
+                scatter_axpy(flat, b, &mb.active[e], parts.deltas[e].as_flattened());
             }
         }
         Ok(())
@@ -642,14 +645,14 @@ impl BilinearModel {
         for e in 1..ne {
             let b = beta[e] as f32;
             if b != 0.0 {
-                scatter_axpy(&mut base, b, &mb.active[e], &deltas[e]);
+                scatter_axpy(&mut base, b, &mb.active[e], deltas[e].as_flattened());
             }
         }
         let targets: Vec<Vec<[f32; 3]>> = (0..ne)
             .map(|e| {
                 let mut t: Vec<f32> = b0.iter().zip(&base).map(|(b, m)| b - m).collect();
                 if e > 0 {
-                    scatter_axpy(&mut t, 1.0, &mb.active[e], &deltas[e]);
+                    scatter_axpy(&mut t, 1.0, &mb.active[e], deltas[e].as_flattened());
                 }
                 to_points(t)
             })
@@ -684,7 +687,8 @@ struct Span {
 /// `B_0` and the `D_e` of some α, with its coefficients.
 struct IdentityParts {
     b0: Vec<f32>,
-    deltas: Vec<Vec<f32>>,
+    /// `D_e` on `A_e`, one offset per vertex of `A_e` (empty for e = 0).
+    deltas: Vec<Vec<[f32; 3]>>,
     a: Vec<f64>,
     sa: f64,
     in_span: bool,

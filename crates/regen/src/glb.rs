@@ -166,6 +166,56 @@ impl Bin {
         }
     }
 
+    /// Pads to 4 bytes and returns the length: where the next view starts.
+    fn aligned_len(&mut self) -> usize {
+        self.pad();
+        self.bytes.len()
+    }
+
+    /// The index accessor of `triangles` on `vertices` vertices: u16 when
+    /// every index fits below u16's maximum (which glTF reserves), else u32.
+    fn indices(&mut self, triangles: &[[u32; 3]], vertices: usize) -> json::Index<json::Accessor> {
+        use json::accessor::{ComponentType as C, Type as T};
+        let indices = triangles.as_flattened();
+        let target = Some(json::buffer::Target::ElementArrayBuffer);
+        // Indices below `vertices`: at most 65 534 when vertices ≤ 65 535.
+        let (v, component) = if vertices <= usize::from(u16::MAX) {
+            (self.u16_view(indices, target), C::U16)
+        } else {
+            (self.view(&u32_bytes(indices), target), C::U32)
+        };
+        self.accessor(Some(v), indices.len(), component, T::Scalar, None, None)
+    }
+
+    /// Appends `Rᵀ·v` of each point as little-endian f32 (v without `rt`)
+    /// and returns their per-component bounds: one pass, no staging copy.
+    fn put_vec3(&mut self, data: &[[f32; 3]], rt: Option<&Matrix3<f32>>) -> ([f32; 3], [f32; 3]) {
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        append_encoded(&mut self.bytes, data, |p| {
+            let v = unpose_one(p, rt);
+            let mut out = [0u8; 12];
+            for (c, o) in out.chunks_exact_mut(4).enumerate() {
+                // Finite data (checked upstream): plain comparisons, see [`bounds`].
+                lo[c] = if v[c] < lo[c] { v[c] } else { lo[c] };
+                hi[c] = if v[c] > hi[c] { v[c] } else { hi[c] };
+                o.copy_from_slice(&v[c].to_le_bytes());
+            }
+            out
+        });
+        (lo, hi)
+    }
+
+    /// A view of `values` as little-endian u16 (each < 2¹⁶, checked by the caller).
+    fn u16_view(
+        &mut self,
+        values: &[u32],
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::buffer::View> {
+        let offset = self.aligned_len();
+        append_encoded(&mut self.bytes, values, |&i| (i as u16).to_le_bytes());
+        self.push_view(offset, 2 * values.len(), target)
+    }
+
     fn view(
         &mut self,
         data: &[u8],
@@ -254,11 +304,6 @@ where
 
 fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
     le_bytes(data)
-}
-
-/// u16 values as little-endian bytes.
-fn le_u16_bytes(data: &[u16]) -> Vec<u8> {
-    data.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 /// Per-component min and max. The data are finite (checked upstream), so plain
@@ -588,9 +633,7 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
         }
     };
 
-    let indices = prep.triangles.as_flattened();
-    let v = bin.view(&u32_bytes(indices), Some(Target::ElementArrayBuffer));
-    let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
+    let idx = bin.indices(&prep.triangles, n);
     let material = bin.root.push(material);
     let mut attributes = BTreeMap::new();
     attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
@@ -678,9 +721,7 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Me
         );
         let v = bin.view(&f32_bytes(&part.normals), Some(Target::ArrayBuffer));
         let normals = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
-        let indices = part.triangles.as_flattened();
-        let v = bin.view(&u32_bytes(indices), Some(Target::ElementArrayBuffer));
-        let idx = bin.accessor(Some(v), indices.len(), C::U32, T::Scalar, None, None);
+        let idx = bin.indices(part.triangles, n);
         let targets: Vec<json::mesh::MorphTarget> = part
             .targets
             .iter()
@@ -737,8 +778,9 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Me
 }
 
 /// Room kept free in front of the BIN chunk's bytes for the GLB header and
-/// the JSON chunk, so [`Chunks::into_vec`] moves the bytes within one buffer.
-const JSON_RESERVE: usize = 16 * 1024;
+/// the JSON chunk, so [`Chunks::into_vec`] moves the bytes within one buffer
+/// (a fit with 19 targets on the face and 11 parts has 33 KB of JSON).
+const JSON_RESERVE: usize = 64 * 1024;
 
 /// A finished glb: the JSON chunk and the BIN chunk (both padded to 4 bytes).
 struct Chunks {
@@ -883,54 +925,97 @@ fn morph_target(
 ) -> json::mesh::MorphTarget {
     use json::accessor::{ComponentType as C, Type as T};
     let k = delta.indices().len();
-    let values = unposed(delta.values(), unpose);
-    let (mut lo, mut hi) = bounds(&values);
-    if k < n {
-        for c in 0..3 {
-            lo[c] = lo[c].min(0.0);
-            hi[c] = hi[c].max(0.0);
-        }
-    }
     let short = n <= usize::from(u16::MAX);
     let index_bytes = if short { 2 } else { 4 };
     let accessor = if k == 0 {
         zero_accessor(bin, n)
     } else if k * (index_bytes + 12) + 4 < n * 12 {
         let iv = if short {
-            let idx: Vec<u16> = delta.indices().iter().map(|&i| i as u16).collect();
-            bin.view(&le_u16_bytes(&idx), None)
+            bin.u16_view(delta.indices(), None)
         } else {
             bin.view(&u32_bytes(delta.indices()), None)
         };
-        let vv = bin.view(&f32_bytes(&values), None);
+        let offset = bin.aligned_len();
+        let (lo, hi) = bin.put_vec3(delta.values(), unpose);
+        let vv = bin.push_view(offset, 12 * k, None);
         let component = if short { C::U16 } else { C::U32 };
         bin.accessor(
             None,
             n,
             C::F32,
             T::Vec3,
-            Some((lo, hi)),
+            Some(with_zero(lo, hi, k < n)),
             Some(sparse(k, iv, component, vv)),
         )
     } else {
-        // Dense, scattered straight into the BIN chunk.
-        bin.pad();
-        let offset = bin.bytes.len();
+        // Dense: the moved vertices' values scattered into zeros.
+        let offset = bin.aligned_len();
         bin.bytes.resize(offset + 12 * n, 0);
-        for (&i, v) in delta.indices().iter().zip(values.iter()) {
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        for (&i, v) in delta.indices().iter().zip(delta.values()) {
+            let v = unpose_one(v, unpose);
             let at = offset + 12 * i as usize;
             for (c, x) in v.iter().enumerate() {
                 bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());
+                lo[c] = if *x < lo[c] { *x } else { lo[c] };
+                hi[c] = if *x > hi[c] { *x } else { hi[c] };
             }
         }
         let v = bin.push_view(offset, 12 * n, Some(json::buffer::Target::ArrayBuffer));
-        bin.accessor(Some(v), n, C::F32, T::Vec3, Some((lo, hi)), None)
+        bin.accessor(
+            Some(v),
+            n,
+            C::F32,
+            T::Vec3,
+            Some(with_zero(lo, hi, k < n)),
+            None,
+        )
     };
     json::mesh::MorphTarget {
         positions: Some(accessor),
         normals: None,
         tangents: None,
     }
+}
+
+/// Appends `encode(item)` of every item: staged through a small buffer on
+/// the stack, so the bytes are written once (no zero fill first) and the
+/// vector grows by whole slices.
+fn append_encoded<T, const N: usize>(
+    bytes: &mut Vec<u8>,
+    items: &[T],
+    mut encode: impl FnMut(&T) -> [u8; N],
+) {
+    const STAGE: usize = 1536;
+    const { assert!(N > 0 && N <= STAGE) };
+    let mut stage = [0u8; STAGE];
+    bytes.reserve(N * items.len());
+    for chunk in items.chunks(STAGE / N) {
+        for (out, item) in stage.chunks_exact_mut(N).zip(chunk) {
+            out.copy_from_slice(&encode(item));
+        }
+        bytes.extend_from_slice(&stage[..N * chunk.len()]);
+    }
+}
+
+/// `Rᵀ·v` (or v without a rotation to undo).
+#[inline]
+fn unpose_one(v: &[f32; 3], rt: Option<&Matrix3<f32>>) -> [f32; 3] {
+    match rt {
+        Some(rt) => (rt * Vector3::from(*v)).into(),
+        None => *v,
+    }
+}
+
+/// Bounds widened to hold 0 when some vertices keep the implicit zero delta.
+fn with_zero(mut lo: [f32; 3], mut hi: [f32; 3], implicit_zeros: bool) -> ([f32; 3], [f32; 3]) {
+    if implicit_zeros {
+        for c in 0..3 {
+            lo[c] = lo[c].min(0.0);
+            hi[c] = hi[c].max(0.0);
+        }
+    }
+    (lo, hi)
 }
 
 /// The photo's camera as a glTF perspective camera node, when the fit has a
@@ -973,4 +1058,53 @@ fn perspective_camera(root: &mut json::Root, mesh: &FaceMesh) -> Option<json::In
         translation: Some([-x0 as f32, -y0 as f32, d as f32]),
         ..Default::default()
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use json::accessor::ComponentType as C;
+
+    /// The index accessor's component type and the indices read back.
+    fn written(vertices: usize, triangles: &[[u32; 3]]) -> (C, Vec<u32>) {
+        let mut bin = Bin::new(0);
+        let a = bin.indices(triangles, vertices);
+        let acc = &bin.root.accessors[a.value()];
+        let Valid(json::accessor::GenericComponentType(component)) = acc.component_type else {
+            panic!("an invalid component type");
+        };
+        let view = &bin.root.buffer_views[acc.buffer_view.expect("a view").value()];
+        let (offset, len) = (
+            view.byte_offset.map_or(0, |o| o.0 as usize),
+            view.byte_length.0 as usize,
+        );
+        let bytes = &bin.bytes[offset..offset + len];
+        let values = match component {
+            C::U16 => bytes
+                .chunks_exact(2)
+                .map(|b| u32::from(u16::from_le_bytes([b[0], b[1]])))
+                .collect(),
+            C::U32 => bytes
+                .chunks_exact(4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+            other => panic!("unexpected index type {other:?}"),
+        };
+        (component, values)
+    }
+
+    #[test]
+    fn indices_are_u16_up_to_65535_vertices_and_u32_beyond() {
+        // The largest u16 index glTF allows is 65 534 (65 535 is reserved).
+        let small = [[0, 1, 65_534], [65_533, 2, 3]];
+        assert_eq!(
+            written(65_535, &small),
+            (C::U16, small.as_flattened().to_vec())
+        );
+        let large = [[0, 65_535, 70_000], [1, 2, 3]];
+        assert_eq!(
+            written(70_001, &large),
+            (C::U32, large.as_flattened().to_vec())
+        );
+    }
 }

@@ -89,13 +89,19 @@ impl TargetDelta {
             ));
         }
         let (mut indices, mut values) = (vertices, deltas);
-        let mut kept = 0;
-        for k in 0..indices.len() {
-            if moves(values[k]) {
-                indices[kept] = indices[k];
-                values[kept] = values[k];
-                kept += 1;
-            }
+        // Usually every offset moves: nothing to remove.
+        let Some(first) = values.iter().position(|&d| !moves(d)) else {
+            return Ok(Self { indices, values });
+        };
+        // Branch-free compaction from there: every entry is copied to `kept`,
+        // which advances only past the moving ones (kept ≤ k, so nothing
+        // unread is overwritten).
+        let mut kept = first;
+        for k in first..indices.len() {
+            let (i, d) = (indices[k], values[k]);
+            indices[kept] = i;
+            values[kept] = d;
+            kept += usize::from(moves(d));
         }
         indices.truncate(kept);
         values.truncate(kept);
@@ -800,30 +806,36 @@ fn regenerate_part(
         let (m, sa) = (part.vertex_count(), alpha.iter().sum::<f64>() as f32);
         let r32: Matrix3<f32> = r.cast();
         let d0 = part.expressions().get(..m).unwrap_or_default();
-        let welded = part.welded();
-        let mut entries: Vec<(u32, [f32; 3])> = Vec::new();
+        // The welded vertices by part vertex, to merge with each support.
+        let mut welded = part.welded().to_vec();
+        welded.sort_unstable_by_key(|&(k, _)| k);
+        let mut is_welded = vec![false; m];
+        for &(k, _) in &welded {
+            is_welded[k as usize] = true;
+        }
         part.expressions()
             .chunks_exact(m.max(1))
             .zip(fd)
             .enumerate()
             .map(|(e, (de, face_t))| {
-                // The moved vertices (precomputed per part), the welded ones
-                // replaced by the face's delta, in increasing order.
-                entries.clear();
-                entries.extend(
-                    part.expression_support(e)
-                        .iter()
-                        .filter(|&&k| !welded.iter().any(|&(pk, _)| pk == k))
-                        .map(|&k| {
-                            let (x, y) = (de[k as usize], d0[k as usize]);
-                            (k, [0, 1, 2].map(|c| sa * (x[c] - y[c])))
-                        }),
-                );
-                entries.extend(welded.iter().map(|&(k, fv)| (k, face_t.get(fv))));
-                entries.sort_unstable_by_key(|&(k, _)| k);
+                // The moved vertices (precomputed per part, increasing), the
+                // welded ones replaced by the face's delta: two increasing
+                // lists merged.
                 let mut t = TargetDelta::default();
-                for &(k, d) in &entries {
-                    t.push(k, d);
+                let mut rest = welded.as_slice();
+                for &k in part.expression_support(e) {
+                    if is_welded[k as usize] {
+                        continue;
+                    }
+                    while let Some((&(wk, fv), tail)) = rest.split_first().filter(|w| w.0.0 < k) {
+                        t.push(wk, face_t.get(fv));
+                        rest = tail;
+                    }
+                    let (x, y) = (de[k as usize], d0[k as usize]);
+                    t.push(k, [0, 1, 2].map(|c| sa * (x[c] - y[c])));
+                }
+                for &(wk, fv) in rest {
+                    t.push(wk, face_t.get(fv));
                 }
                 t.rotate(&r32);
                 t
