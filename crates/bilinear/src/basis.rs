@@ -440,12 +440,13 @@ impl BilinearModel {
     /// The model restricted to `rows` (in that order).
     pub(crate) fn subset(&self, rows: &[usize]) -> RowData {
         let (s3, t3) = (3 * self.row_count(), 3 * rows.len());
+        // Block b's rows in order: `out[b·t3 + 3j ..][..3]` is row `rows[j]`
+        // of block b, written once (no zero fill first).
         let gather = |src: &[f64], blocks: usize| {
-            let mut out = vec![0.0; blocks * t3];
+            let mut out = Vec::with_capacity(blocks * t3);
             for b in 0..blocks {
-                for (j, &r) in rows.iter().enumerate() {
-                    out[b * t3 + 3 * j..b * t3 + 3 * j + 3]
-                        .copy_from_slice(&src[b * s3 + 3 * r..b * s3 + 3 * r + 3]);
+                for &r in rows {
+                    out.extend_from_slice(&src[b * s3 + 3 * r..b * s3 + 3 * r + 3]);
                 }
             }
             out

@@ -188,7 +188,7 @@ impl Bin {
     }
 
     /// Appends `Rᵀ·v` of each point as little-endian f32 (v without `rt`)
-    /// and returns their per-component bounds: one pass, no staging copy.
+    /// and returns their per-component bounds, in one pass over the points.
     fn put_vec3(&mut self, data: &[[f32; 3]], rt: Option<&Matrix3<f32>>) -> ([f32; 3], [f32; 3]) {
         let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
         append_encoded(&mut self.bytes, data, |p| {
