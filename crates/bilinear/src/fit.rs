@@ -896,10 +896,11 @@ impl BilinearModel {
             }
             let cost0 = res.norm_squared() + prior(&s.a, &s.beta) + focal_prior(&s.camera);
             let diag: Vec<f64> = (0..np).map(|k| normal[(k, k)].max(1e-300)).collect();
-            // The expression weights a step may not take below 0, with their values.
+            // The parameters a step may not take below 0, with their values:
+            // κ when free, the expression weights when non-negative.
             let kappa = id.map(|id| id.kappa);
             let lower = |k: usize| {
-                if k == 6 {
+                if k == 6 && kappa.is_some() {
                     return kappa;
                 }
                 (options.expression_nonnegative && k >= pc + r).then(|| s.beta[k + 1 - pc - r])

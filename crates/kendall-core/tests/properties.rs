@@ -149,11 +149,8 @@ fn check_log_exp<const M: usize>(x: &[Point<M>], y: &[Point<M>]) -> R {
     let half = exp(&a, &v.scaled(0.5));
     prop_assert!(max_diff(half.points(), geodesic(&a, &b, 0.5).points()) < 1e-10);
     // log(a, a) = 0.
-    prop_assert!(
-        log(&a, &a).norm() < 1e-12,
-        "log(a, a) = {}",
-        log(&a, &a).norm()
-    );
+    let self_log = log(&a, &a).norm();
+    prop_assert!(self_log < 1e-12, "log(a, a) = {self_log}");
     Ok(())
 }
 

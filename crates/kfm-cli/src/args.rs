@@ -235,9 +235,10 @@ pub struct FitArgs {
     /// estimated), `inverse-depth` (one fit: weak perspective plus the
     /// inverse depth as a parameter, perspective only as far as the landmarks
     /// ask; about a third faster than `select`) or `auto-search` (a
-    /// golden-section search, ~10× slower); principal point: the image centre when the landmark file gives the
-    /// image size, else the landmarks' centroid [default: select].
-    #[arg(long, value_name = "select|weak|PX|auto")]
+    /// golden-section search, ~10× slower); principal point: the image
+    /// centre when the landmark file gives the image size, else the
+    /// landmarks' centroid [default: select].
+    #[arg(long, value_name = "CAMERA")]
     pub focal_length: Option<String>,
     /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
     /// (the explicit 125-rotation tensor).
@@ -501,7 +502,7 @@ pub struct HoldoutArgs {
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
     /// psks-prior's camera (`select`, `weak`, `PX`, `auto`, `inverse-depth`) for the psks-prior rows [default: select].
-    #[arg(long, value_name = "select|weak|PX|auto")]
+    #[arg(long, value_name = "CAMERA")]
     pub focal_length: Option<String>,
     #[command(flatten)]
     pub template: TemplateArg,

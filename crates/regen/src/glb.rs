@@ -190,15 +190,13 @@ impl Bin {
     /// Appends `Rᵀ·v` of each point as little-endian f32 (v without `rt`)
     /// and returns their per-component bounds, in one pass over the points.
     fn put_vec3(&mut self, data: &[[f32; 3]], rt: Option<&Matrix3<f32>>) -> ([f32; 3], [f32; 3]) {
-        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        let (mut lo, mut hi) = EMPTY_BOUNDS;
         append_encoded(&mut self.bytes, data, |p| {
             let v = unpose_one(p, rt);
+            widen(&mut lo, &mut hi, &v);
             let mut out = [0u8; 12];
-            for (c, o) in out.chunks_exact_mut(4).enumerate() {
-                // Finite data (checked upstream): plain comparisons, see [`bounds`].
-                lo[c] = if v[c] < lo[c] { v[c] } else { lo[c] };
-                hi[c] = if v[c] > hi[c] { v[c] } else { hi[c] };
-                o.copy_from_slice(&v[c].to_le_bytes());
+            for (o, x) in out.chunks_exact_mut(4).zip(v) {
+                o.copy_from_slice(&x.to_le_bytes());
             }
             out
         });
@@ -310,15 +308,24 @@ fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
 /// comparisons do; they compile to min/max instructions, where `f32::min`'s NaN
 /// handling costs several times more on this hot path.
 fn bounds(data: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
+    let (mut lo, mut hi) = EMPTY_BOUNDS;
     for p in data {
-        for k in 0..3 {
-            lo[k] = if p[k] < lo[k] { p[k] } else { lo[k] };
-            hi[k] = if p[k] > hi[k] { p[k] } else { hi[k] };
-        }
+        widen(&mut lo, &mut hi, p);
     }
     (lo, hi)
+}
+
+/// The bounds of no point: every point widens them ([`widen`]).
+const EMPTY_BOUNDS: ([f32; 3], [f32; 3]) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+
+/// Widens per-component bounds to hold the finite point `p` (plain
+/// comparisons, see [`bounds`]).
+#[inline]
+fn widen(lo: &mut [f32; 3], hi: &mut [f32; 3], p: &[f32; 3]) {
+    for k in 0..3 {
+        lo[k] = if p[k] < lo[k] { p[k] } else { lo[k] };
+        hi[k] = if p[k] > hi[k] { p[k] } else { hi[k] };
+    }
 }
 
 /// sRGB 8-bit → linear (glTF colour factors are linear).
@@ -951,14 +958,13 @@ fn morph_target(
         // Dense: the moved vertices' values scattered into zeros.
         let offset = bin.aligned_len();
         bin.bytes.resize(offset + 12 * n, 0);
-        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        let (mut lo, mut hi) = EMPTY_BOUNDS;
         for (&i, v) in delta.indices().iter().zip(delta.values()) {
             let v = unpose_one(v, unpose);
+            widen(&mut lo, &mut hi, &v);
             let at = offset + 12 * i as usize;
             for (c, x) in v.iter().enumerate() {
                 bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());
-                lo[c] = if *x < lo[c] { *x } else { lo[c] };
-                hi[c] = if *x > hi[c] { *x } else { hi[c] };
             }
         }
         let v = bin.push_view(offset, 12 * n, Some(json::buffer::Target::ArrayBuffer));
