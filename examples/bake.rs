@@ -32,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         normals: mesh.normals(),
         layout: &layout,
         image_from_model: mesh.image_from_model().unwrap(),
+        perspective: mesh.perspective(),
         landmarks: &lm,
         photo: photo.image(),
     });

@@ -134,6 +134,26 @@ pub struct Perspective {
     pub depth: f64,
 }
 
+impl Perspective {
+    /// Projects a posed point `P = R_head · X` (metres, glTF camera axes,
+    /// about the head origin) when the head origin is seen at pixel
+    /// `translation = (t_x, t_y)`: with `k = depth/f`, the origin sits at
+    /// `C = ((t_x − c_x)·k, −(t_y − c_y)·k, −depth)` in the camera frame and
+    /// `pixel = (c_x + f·(C_x + P_x)/z, c_y − f·(C_y + P_y)/z)`, `z = depth − P_z`.
+    #[must_use]
+    pub fn project_posed(&self, translation: [f64; 2], p: [f64; 3]) -> [f64; 2] {
+        let [tx, ty] = translation;
+        let [cx, cy] = self.principal_point;
+        let k = self.depth / self.focal_px;
+        let (x0, y0) = ((tx - cx) * k, -(ty - cy) * k);
+        let z = self.depth - p[2];
+        [
+            cx + self.focal_px * (x0 + p[0]) / z,
+            cy - self.focal_px * (y0 + p[1]) / z,
+        ]
+    }
+}
+
 /// The camera of a fit: head rotation, scaled orthographic projection and,
 /// optionally, a perspective part (module docs).
 ///
@@ -249,16 +269,7 @@ impl Camera {
         let [tx, ty] = self.translation;
         match self.perspective {
             None => [self.scale * p[0] + tx, -self.scale * p[1] + ty],
-            Some(q) => {
-                let [cx, cy] = q.principal_point;
-                let k = q.depth / q.focal_px;
-                let (x0, y0) = ((tx - cx) * k, -(ty - cy) * k);
-                let z = q.depth - p[2];
-                [
-                    cx + q.focal_px * (x0 + p[0]) / z,
-                    cy - q.focal_px * (y0 + p[1]) / z,
-                ]
-            }
+            Some(q) => q.project_posed(self.translation, p),
         }
     }
 }

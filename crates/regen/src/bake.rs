@@ -59,7 +59,7 @@
 //! glove) or grey as skin (a camera), does not reach the texture.
 
 use crate::mask::FeatheredPolygon;
-use crate::mesh::{ImageFromModel, project};
+use crate::mesh::{ImageFromModel, project_with};
 use crate::raster::{DepthBuffer, rasterize};
 use crate::{FaceMesh, Photo, RegenError};
 use dlm::LANDMARK_COUNT;
@@ -179,8 +179,10 @@ pub struct BakeInput<'a> {
     pub normals: &'a [[f32; 3]],
     /// The layout of the same mesh.
     pub layout: &'a UvLayout,
-    /// The camera: posed vertex → photo pixel.
+    /// The camera: posed vertex → photo pixel (its orthographic part) …
     pub image_from_model: &'a ImageFromModel,
+    /// … and its perspective part, when the fit has one ([`crate::project_with`]).
+    pub perspective: Option<&'a model::Perspective>,
     /// The fitted landmarks in the photo, pixels (they outline the face mask).
     pub landmarks: &'a [[f64; 2]; LANDMARK_COUNT],
     /// The photo.
@@ -197,7 +199,7 @@ pub fn bake(input: &BakeInput<'_>) -> RgbImage {
         .iter()
         .map(|p| {
             let q = p.map(f64::from);
-            let [x, y] = project(input.image_from_model, q);
+            let [x, y] = project_with(input.image_from_model, input.perspective, q);
             [x, y, q[2]]
         })
         .collect();
@@ -436,6 +438,7 @@ pub fn bake_mesh(mesh: &FaceMesh, photo: &Photo) -> Result<BakedTexture, RegenEr
         normals: mesh.normals(),
         layout: &layout,
         image_from_model: m,
+        perspective: mesh.perspective(),
         landmarks: &landmarks,
         photo: photo.image(),
     });
@@ -880,6 +883,7 @@ mod tests {
             normals: points,
             layout,
             image_from_model,
+            perspective: None,
             landmarks,
             photo,
         })
@@ -990,6 +994,7 @@ mod tests {
             normals: &normals,
             layout: &layout,
             image_from_model: &m,
+            perspective: None,
             landmarks: &lm,
             photo: &photo,
         });

@@ -36,7 +36,8 @@ pub use glb::{
 pub use kfm_io::Durability;
 pub use mesh::{
     FaceMesh, ImageFromModel, MAX_BLEND_GAIN, MorphTargets, PartMesh, RegenOptions, TargetDelta,
-    ZERO_DELTA, image_from_model, project, regenerate, regenerate_with, vertex_normals,
+    ZERO_DELTA, image_from_model, project, project_with, regenerate, regenerate_with,
+    vertex_normals,
 };
 pub use obj::{obj_files, obj_side_files, write_obj, write_obj_with};
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};

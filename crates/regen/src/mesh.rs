@@ -559,20 +559,24 @@ impl FaceMesh {
     pub fn parts(&self) -> &[PartMesh] {
         &self.parts
     }
-    /// The landmarks projected into the image (the fitted landmarks), pixels.
+    /// The landmarks projected into the image (the fitted landmarks), pixels,
+    /// through the fit's whole camera ([`project_with`]: perspective when the
+    /// fit has a perspective part).
     #[must_use]
     pub fn projected_landmarks(&self) -> Option<[[f64; 2]; LANDMARK_COUNT]> {
         let m = self.image_from_model?;
-        Some(self.landmarks.map(|p| project(&m, p)))
+        let q = self.perspective.as_ref();
+        Some(self.landmarks.map(|p| project_with(&m, q, p)))
     }
     /// Every vertex in the image: `[x, y]` in pixels and the depth `z` (glTF
     /// camera axes: larger is nearer), for texturing and z-buffering.
     #[must_use]
     pub fn projected_vertices(&self) -> Option<Vec<[f64; 3]>> {
         let m = self.image_from_model?;
+        let q = self.perspective.as_ref();
         let pixels = self.positions.iter().map(|p| {
             let p = p.map(f64::from);
-            let [x, y] = project(&m, p);
+            let [x, y] = project_with(&m, q, p);
             [x, y, p[2]]
         });
         Some(pixels.collect())
@@ -612,6 +616,22 @@ pub fn image_from_model(fit: &Fit) -> ImageFromModel {
 pub fn project(m: &ImageFromModel, p: [f64; 3]) -> [f64; 2] {
     let row = |r: &[f64; 4]| r[0] * p[0] + r[1] * p[1] + r[2] * p[2] + r[3];
     [row(&m[0]), row(&m[1])]
+}
+
+/// A posed point in the image through a fit's whole camera: the 2×4
+/// orthographic part `m` ([`project`]) or, when the fit has one, the
+/// perspective part about the head origin that `m` places at `(m₀₃, m₁₃)`
+/// ([`model::Perspective::project_posed`]). Both agree at the head origin.
+#[must_use]
+pub fn project_with(
+    m: &ImageFromModel,
+    perspective: Option<&model::Perspective>,
+    p: [f64; 3],
+) -> [f64; 2] {
+    match perspective {
+        None => project(m, p),
+        Some(q) => q.project_posed([m[0][3], m[1][3]], p),
+    }
 }
 
 /// The largest Σ|α_i| · Σ|β_e| a fit may have: a bound on how far the blend

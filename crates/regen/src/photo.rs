@@ -19,7 +19,7 @@
 //! material on one primitive.
 
 use crate::raster::DepthBuffer;
-use crate::{FaceMesh, RegenError, project};
+use crate::{FaceMesh, RegenError};
 use image::{ImageFormat, RgbImage};
 use std::path::Path;
 
@@ -253,7 +253,7 @@ pub fn project_photo(mesh: &FaceMesh, photo: &Photo) -> Result<PhotoProjection, 
             n[2] > MIN_FACING * len && t.iter().all(|&i| seen[i as usize])
         })
         .collect();
-    let skin = cheek_colour(mesh, &m, photo).unwrap_or(DEFAULT_SKIN);
+    let skin = cheek_colour(mesh, photo).unwrap_or(DEFAULT_SKIN);
     Ok(PhotoProjection {
         uvs,
         textured,
@@ -276,8 +276,8 @@ fn extent(positions: &[[f32; 3]]) -> f64 {
 
 /// Median colour of 3×3 patches halfway between the jaw line (landmarks 1–4,
 /// 12–15) and the lower nose (31, 35): the cheeks.
-fn cheek_colour(mesh: &FaceMesh, m: &crate::ImageFromModel, photo: &Photo) -> Option<[u8; 3]> {
-    let l = mesh.landmarks().map(|p| project(m, p));
+fn cheek_colour(mesh: &FaceMesh, photo: &Photo) -> Option<[u8; 3]> {
+    let l = mesh.projected_landmarks()?;
     let mut samples: Vec<[u8; 3]> = Vec::new();
     let img = photo.image();
     for (jaw, nose) in [

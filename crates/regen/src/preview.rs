@@ -16,7 +16,7 @@
 
 use crate::font::glyph;
 use crate::raster::{DepthBuffer, rasterize};
-use crate::{FaceMesh, Photo, RegenError, project};
+use crate::{FaceMesh, Photo, RegenError};
 use image::{ImageFormat, Rgb, RgbImage};
 use kfm_io::{Durability, write_bytes_atomically};
 use nalgebra::Vector3;
@@ -68,7 +68,10 @@ pub fn preview(input: &PreviewInput<'_>) -> Result<RgbImage, RegenError> {
     let m = *mesh
         .image_from_model()
         .ok_or(RegenError::NoCamera("the preview"))?;
-    let fitted: Vec<[f64; 2]> = mesh.landmarks().iter().map(|&p| project(&m, p)).collect();
+    let fitted: Vec<[f64; 2]> = mesh
+        .projected_landmarks()
+        .ok_or(RegenError::NoCamera("the preview"))?
+        .to_vec();
     let pixels = mesh
         .projected_vertices()
         .ok_or(RegenError::NoCamera("the preview"))?;

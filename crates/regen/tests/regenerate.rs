@@ -175,6 +175,53 @@ fn normals_are_unit_and_point_outwards() {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// With a perspective part, the mesh projects its landmarks (and
+    /// vertices) as the fit's camera does: the preview, the photo texture and
+    /// the bake see the face where the fit put it. (The orthographic part
+    /// alone misses by ~10 % of the face's size at arm's length.)
+    #[test]
+    fn a_perspective_fit_projects_its_landmarks_through_its_perspective(
+        alpha in weights(common::IDENTITIES),
+        beta in weights(common::EXPRESSIONS),
+        pose in pose(),
+        depth in 0.3..3.0f64,
+        focal_px in 300.0..3000.0f64,
+        tx in 0.0..1000.0f64,
+        ty in 0.0..1000.0f64,
+    ) {
+        let db = common::template();
+        let mut fit = common::fit(&db, alpha.clone(), beta.clone(), pose, focal_px / depth, [tx, ty]);
+        fit.camera.perspective = Some(model::Perspective {
+            focal_px,
+            principal_point: [500.0, 400.0],
+            depth,
+        });
+        let mesh = regenerate(&db, &fit).unwrap();
+        let head = model::FaceModel::try_landmarks(&db, &alpha, &beta).unwrap();
+        let pixels = mesh.projected_landmarks().unwrap();
+        let vertices = mesh.projected_vertices().unwrap();
+        let mut moved = 0.0f64;
+        for l in 0..68 {
+            let want = fit.project(head[l]);
+            let got = pixels[l];
+            prop_assert!((got[0] - want[0]).abs() < 1e-6 && (got[1] - want[1]).abs() < 1e-6,
+                "landmark {}: {:?} vs {:?}", l, got, want);
+            let v = vertices[mesh.landmark_vertices()[l] as usize];
+            let tol = 2e-6 * focal_px / depth;
+            prop_assert!((v[0] - want[0]).abs() < tol && (v[1] - want[1]).abs() < tol,
+                "landmark vertex {}: {:?} vs {:?}", l, v, want);
+            let ortho = project(&image_from_model(&fit), mesh.landmarks()[l]);
+            moved = moved.max((ortho[0] - want[0]).hypot(ortho[1] - want[1]));
+        }
+        // The perspective is not the orthographic part: a face ~0.1 m deep
+        // moves by more than a pixel somewhere.
+        prop_assert!(moved > 1e-3 * focal_px / depth, "{}", moved);
+    }
+}
+
 #[test]
 fn image_from_model_is_a_scaled_orthographic_projection() {
     let db = common::template();

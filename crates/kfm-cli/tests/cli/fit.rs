@@ -54,7 +54,8 @@ pub(crate) fn assert_mesh_matches_report(glb: &Path, report: &Value) {
 
 /// `positions` (a mesh's vertices, as written or as an importer made them)
 /// at the report's 68 landmark vertices, projected through its
-/// `image_from_model`, land on its `fitted_landmarks` within 0.5 px.
+/// `image_from_model` (and its camera's perspective part, when it has one),
+/// land on its `fitted_landmarks` within 0.5 px.
 #[track_caller]
 pub(crate) fn assert_positions_match_report(positions: &[[f64; 3]], report: &Value, what: &str) {
     let m: Vec<Vec<f64>> = report["image_from_model"]
@@ -82,11 +83,26 @@ pub(crate) fn assert_positions_match_report(positions: &[[f64; 3]], report: &Val
         }
     }
     assert_eq!((fitted.len(), vertices.len()), (68, 68));
+    // A perspective camera: the head origin, seen at `image_from_model`'s
+    // translation t, lies at C = ((t − c)·depth/f with y up, −depth) in the
+    // camera frame, and a posed point P at c + f·(C + P)/(depth − P_z), y down.
+    let perspective = &report["camera"]["perspective"];
+    let project = |p: [f64; 3]| -> Vec<f64> {
+        if perspective.is_null() {
+            return (0..2)
+                .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
+                .collect();
+        }
+        let f = perspective["focal_px"].as_f64().expect("focal_px");
+        let depth = perspective["depth"].as_f64().expect("depth");
+        let c = f64s(&perspective["principal_point"]);
+        let k = depth / f;
+        let (x0, y0) = ((m[0][3] - c[0]) * k, -(m[1][3] - c[1]) * k);
+        let z = depth - p[2];
+        vec![c[0] + f * (x0 + p[0]) / z, c[1] - f * (y0 + p[1]) / z]
+    };
     for (j, (&v, f)) in vertices.iter().zip(&fitted).enumerate() {
-        let p = positions[v];
-        let px: Vec<f64> = (0..2)
-            .map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + m[r][3])
-            .collect();
+        let px = project(positions[v]);
         let err = (px[0] - f[0]).hypot(px[1] - f[1]);
         assert!(
             err < 0.5,
