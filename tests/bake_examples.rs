@@ -64,7 +64,10 @@ fn the_camera_examples_far_cheek_is_skin_not_the_camera() {
     // bright background between it and the nose in the photo; baked from
     // there (the bake before the mirror of the turned side, with the skin
     // test alone) it differed from the near cheek by 17.5 levels on average
-    // in `kfm fit`'s glb. Taken from the mirror: 6.8.
+    // in `kfm fit`'s glb. Taken from the mirror: 6.8 (a weak-perspective
+    // fit). The default fit of 2026-12-17 is perspective: 10.6 while the
+    // bake projected through the camera's orthographic part alone, 8.9
+    // through its perspective (8.1–9.1 for the other cameras and priors).
     assert!(fit.pose.yaw_deg > 20.0, "yaw {}", fit.pose.yaw_deg);
     let far_cheek = [0.54, 0.64, 0.45, 0.8];
     let d = mirror_difference(&tex, far_cheek);

@@ -67,12 +67,25 @@ pub struct FitOptions {
     /// inter-ocular distance of the input (detector noise plus model misfit).
     pub noise_iod: f64,
     /// `w_a`: weight of the identity prior (1 = the template's own covariance).
+    /// 3 by default: the landmarks' real misfit (detector noise plus what the
+    /// model cannot follow) is larger than `noise_iod` says. On hold-out
+    /// seeds 7 and 11 (`kfm eval holdout`), weights 0.5, 1, 2, 3, 4, 8, 16
+    /// and 32 were tried, and 2, 3, 4 and 6 with the other defaults: 3 had
+    /// the lowest 3D landmark error or within 0.03 points (seed 7, fixed
+    /// jaw: 2.23 % at 1, 2.09 % at 3), with the NME unchanged; from 4 up the
+    /// NME rises.
     pub identity_prior: f64,
-    /// `w_β`: weight of the expression prior.
+    /// `w_β`: weight of the expression prior (1, 3, 6 and 12 tried with the
+    /// defaults: 3 was best or within 0.02 points).
     pub expression_prior: f64,
     /// Keep the expression weights `β_{e≥1}` non-negative.
     pub expression_nonnegative: bool,
-    /// Centre the expression prior on the initial β instead of the neutral face.
+    /// Centre the expression prior on the initial β instead of the neutral
+    /// face. Off by default: a face's expression is rarely one of the
+    /// template's, and centring on the one PSKS found held the fit near it
+    /// (hold-out seeds 7 and 11, identity prior 3: 3D error 2.09 → 1.98 % and
+    /// 2.04 → 2.01 %, fixed jaw; lower pose errors). The tracker centres each
+    /// frame on the previous one.
     pub expression_prior_initial: bool,
     /// Re-pick the jaw correspondences on the outline at each pose (needs a
     /// model built with [`crate::BasisOptions::jaw_outline`]); off for landmark
@@ -116,10 +129,10 @@ impl Default for FitOptions {
             iterations: 4,
             camera_steps: 3,
             noise_iod: 0.01,
-            identity_prior: 1.0,
+            identity_prior: 3.0,
             expression_prior: 3.0,
             expression_nonnegative: true,
-            expression_prior_initial: true,
+            expression_prior_initial: false,
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
             focal_prior: 1.0,

@@ -184,12 +184,6 @@ fn select_keeps_the_lower_residual_of_weak_and_perspective() {
     }
     assert!(choices.contains(&Some(CameraChoice::WeakStationary)));
     assert!(choices.contains(&Some(CameraChoice::WeakLowerResidual)));
-    // The default camera is this selection.
-    let mut default: Method = "psks-prior".parse().unwrap();
-    assert_eq!(
-        default.psks_prior_options_mut().map(|o| o.focal_length),
-        Some(FocalLength::Select)
-    );
 }
 
 #[test]
@@ -199,8 +193,12 @@ fn inverse_depth_is_one_fit_that_reports_its_principal_point_only_in_perspective
         "inverse-depth".parse::<FocalLength>(),
         Ok(FocalLength::InverseDepth)
     );
+    // The default camera is this one fit.
     let mut method: Method = "psks-prior".parse().unwrap();
-    method.psks_prior_options_mut().unwrap().focal_length = FocalLength::InverseDepth;
+    assert_eq!(
+        method.psks_prior_options_mut().map(|o| o.focal_length),
+        Some(FocalLength::InverseDepth)
+    );
     let fitter = Fitter::new(db(), &FitOptions::from(method)).unwrap();
     for face in faces(6) {
         let fit = fitter.fit(&face).unwrap();

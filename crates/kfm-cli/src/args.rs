@@ -229,15 +229,15 @@ pub struct FitArgs {
     /// skin points, as in synthetic data) [default: outline].
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
-    /// psks-prior's camera: `select` (fit weak perspective and perspective
-    /// with an estimated focal length, keep the lower residual), `weak`, a
-    /// perspective focal length in pixels, `auto` (perspective, focal length
-    /// estimated), `inverse-depth` (one fit: weak perspective plus the
-    /// inverse depth as a parameter, perspective only as far as the landmarks
-    /// ask; about a third faster than `select`) or `auto-search` (a
-    /// golden-section search, ~10× slower); principal point: the image
+    /// psks-prior's camera: `inverse-depth` (one fit: weak perspective plus
+    /// the inverse depth as a parameter, perspective only as far as the
+    /// landmarks ask), `select` (fit weak perspective and perspective with an
+    /// estimated focal length, keep the lower residual; up to twice the time,
+    /// lower pose error at large yaw), `weak`, a perspective focal length in
+    /// pixels, `auto` (perspective, focal length estimated) or `auto-search`
+    /// (a golden-section search, ~10× slower); principal point: the image
     /// centre when the landmark file gives the image size, else the
-    /// landmarks' centroid [default: select].
+    /// landmarks' centroid [default: inverse-depth].
     #[arg(long, value_name = "CAMERA")]
     pub focal_length: Option<String>,
     /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
@@ -501,7 +501,7 @@ pub struct HoldoutArgs {
     /// psks-prior's jaw mode (`outline` or `fixed`) for the psks-prior rows.
     #[arg(long, value_name = "MODE")]
     pub jaw: Option<String>,
-    /// psks-prior's camera (`select`, `weak`, `PX`, `auto`, `inverse-depth`) for the psks-prior rows [default: select].
+    /// psks-prior's camera (`inverse-depth`, `select`, `weak`, `PX`, `auto`) for the psks-prior rows [default: inverse-depth].
     #[arg(long, value_name = "CAMERA")]
     pub focal_length: Option<String>,
     #[command(flatten)]

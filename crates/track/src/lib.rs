@@ -73,13 +73,18 @@ pub use tracker::{Frame, FrameStatus, Take, TrackedFrame, Tracker};
 /// The method a [`Tracker`]'s fitter runs: `psks-prior` with a weak
 /// perspective camera, the setting the tracking benchmark was measured with
 /// (its frames are fitted in the camera model of the take's first fit, and the
-/// single-image default `--focal-length select` may pick perspective for one
-/// frame and not the next).
+/// single-image default `--focal-length inverse-depth` may move into
+/// perspective for one frame and not the next), and the expression prior
+/// centred on the initial expression (PSKS's template face): on the tracking
+/// benchmark's seed 7 that gives tracking a median pose error of 1.44°
+/// against 1.53° centred on the neutral face (the single-image default,
+/// better on the hold-out benchmark), and 3D error 0.0117 against 0.0122 IOD.
 #[must_use]
 pub fn fit_method() -> fit::Method {
     let mut method = fit::Method::default();
     if let Some(o) = method.psks_prior_options_mut() {
         o.focal_length = fit::method::psks_prior::FocalLength::WeakPerspective;
+        o.fit.expression_prior_initial = true;
     }
     method
 }

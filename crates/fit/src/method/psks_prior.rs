@@ -9,10 +9,9 @@
 //!    expression weights (non-negative, prior centred on expression e), with
 //!    the jaw points 0–16 re-picked on the face's outline at each pose
 //!    ([`Jaw::Outline`], the default) and the camera of [`FocalLength`]: by
-//!    default weak perspective, then, when perspective would lower the
-//!    energy there, a perspective camera with the focal length estimated
-//!    jointly, and the one with the lower residual kept
-//!    ([`FocalLength::Select`]).
+//!    default weak perspective extended by the inverse depth κ ≥ 0, so that
+//!    the one fit moves into perspective as far as the landmarks ask
+//!    ([`FocalLength::InverseDepth`]).
 //!
 //! The bilinear model is built once per template (≈ 0.2 s on the default
 //! template) and stored next to the prepared template cache
@@ -84,17 +83,21 @@ pub enum FocalLength {
     /// `cargo bench --bench fit`'s faces. Up to twice the fit's time.
     /// Chosen on hold-out seed 7 over a margin (keep perspective only below
     /// 0.8–0.95 × the weak residual, or above up to 1.1 ×): no margin was best.
-    /// The default: on the hold-out benchmark (seed 2019) it lowers the pose
-    /// error median from 3.1° (weak) and 3.2° (`Auto`) to 2.0° (fixed jaw).
-    #[default]
+    /// On the hold-out benchmark (seed 2019) it lowers the pose error median
+    /// from 3.1° (weak) and 3.2° (`Auto`) to 2.0° (fixed jaw), and it has
+    /// the lowest pose error at |yaw| > 30° with the jaw on the outline (see
+    /// the README), at up to twice [`FocalLength::InverseDepth`]'s time.
     Select,
     /// Weak perspective extended by the inverse depth κ ≥ 0 as a parameter
     /// of the one joint fit (`bilinear::CameraModel::InverseDepth`): it
     /// starts orthographic and moves into perspective as far as the
     /// landmarks ask, so one fit does what [`FocalLength::Select`] does with
-    /// two. On the hold-out benchmark it is about a third faster than
-    /// `Select` with lower 3D error and NME, but its pose error at |yaw| >
-    /// 30° with the jaw on the outline is higher (see the README).
+    /// two. The default: on the hold-out benchmark (seeds 7, 11, 23, 2019)
+    /// it is about a third faster than `Select`, with lower 3D error, NME
+    /// and pose error everywhere except at |yaw| > 30° with the jaw on the
+    /// outline, where its pose error is 0.1–0.6° higher and within issue
+    /// 9's 3.5° (see the README).
+    #[default]
     InverseDepth,
 }
 

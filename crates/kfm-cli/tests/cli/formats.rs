@@ -282,7 +282,13 @@ fn pixels_says_that_tiny_coordinates_are_pixels() {
 #[test]
 fn ibug_pts_is_read_one_based() {
     let dir = Dir::new();
-    let points = face_points(5);
+    // On a 1/64 px grid, so that `x + 1 − 1` is `x` exactly: the fit may
+    // turn a rounding difference in its input into a visible one (a jaw pick
+    // or a bound taken or not).
+    let points: Vec<[f64; 2]> = face_points(5)
+        .iter()
+        .map(|p| p.map(|v| (v * 64.0).round() / 64.0))
+        .collect();
     let mut pts = String::from("version: 1\nn_points: 68\n{\n");
     for [x, y] in &points {
         pts.push_str(&format!("{} {}\n", x + 1.0, y + 1.0));
