@@ -238,10 +238,29 @@ impl PyFitResult {
         matrix(py, &self.fit.camera.model_to_camera())
     }
 
-    /// The 2×4 map from a `vertices` row `(x, y, z, 1)` to image pixels.
+    /// The 2×4 map from a `vertices` row `(x, y, z, 1)` to image pixels: the
+    /// whole camera of a weak-perspective fit, the orthographic part at the
+    /// head origin of a perspective one (see `perspective`).
     #[getter]
     fn image_from_model<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         matrix(py, &kfm::regen::image_from_model(&self.fit))
+    }
+
+    /// The perspective part of the camera, `{"focal_px", "principal_point",
+    /// "depth"}`, or `None` for weak perspective.
+    #[getter]
+    fn perspective<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(p) = self.fit.camera.perspective else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("focal_px", p.focal_px)?;
+        d.set_item(
+            "principal_point",
+            (p.principal_point[0], p.principal_point[1]),
+        )?;
+        d.set_item("depth", p.depth)?;
+        Ok(Some(d))
     }
 
     /// Pixels per metre (the weak-perspective scale).

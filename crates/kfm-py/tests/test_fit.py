@@ -62,18 +62,35 @@ def test_mesh_and_cameras_agree(fitter, astronaut):
     lv = r.landmark_vertices
     assert lv.shape == (68,) and int(lv.max()) < len(v)
     posed = v[lv].astype(np.float64)
-    # Posed vertices through image_from_model.
-    m = r.image_from_model
-    pixels = np.c_[posed, np.ones(68)] @ m.T
-    np.testing.assert_allclose(pixels, r.fitted_landmarks, atol=1e-2)
-    # Head-frame vertices through model_to_camera, then the orthographic
-    # projection s · (x, −y).
+    # The default camera moves into perspective for this photo.
+    p = r.perspective
+    assert p is not None and p["focal_px"] > 0 and p["depth"] > 0
+    # Head-frame vertices through model_to_camera, then the pinhole
+    # c + f · (x, −y) / −z.
     t = r.model_to_camera
     assert t.shape == (4, 4)
     np.testing.assert_array_equal(t[:3, :3], r.rotation)
     np.testing.assert_array_equal(t[3], [0, 0, 0, 1])
     head = posed @ r.rotation  # Rᵀ applied to each row
     cam = np.c_[head, np.ones(68)] @ t.T
+    c = np.array(p["principal_point"])
+    pixels = c + p["focal_px"] * np.c_[cam[:, 0], -cam[:, 1]] / -cam[:, 2:3]
+    np.testing.assert_allclose(pixels, r.fitted_landmarks, atol=1e-2)
+    # image_from_model is the orthographic part: exact at the head origin.
+    m = r.image_from_model
+    np.testing.assert_allclose(m[:, 3], r.translation)
+
+
+def test_a_weak_perspective_fit_projects_through_image_from_model(astronaut):
+    """Without a perspective part, the 2×4 and the 4×4 with s · (x, −y) put
+    the landmark vertices on the fitted landmarks."""
+    r = kfm.Fitter(method="psks").fit(astronaut, image_size=(415, 415))
+    assert r.perspective is None
+    posed = r.vertices[r.landmark_vertices].astype(np.float64)
+    pixels = np.c_[posed, np.ones(68)] @ r.image_from_model.T
+    np.testing.assert_allclose(pixels, r.fitted_landmarks, atol=1e-2)
+    head = posed @ r.rotation
+    cam = np.c_[head, np.ones(68)] @ r.model_to_camera.T
     pixels = r.scale * np.c_[cam[:, 0], -cam[:, 1]]
     np.testing.assert_allclose(pixels, r.fitted_landmarks, atol=1e-2)
 

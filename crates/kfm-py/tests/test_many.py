@@ -42,8 +42,9 @@ def test_fit_many_face_alignment_list(fitter, astronaut):
 def test_fit_many_image_sizes(fitter, mediapipe_mesh):
     many = fitter.fit_many([mediapipe_mesh, mediapipe_mesh], image_size=[(415, 415), (830, 830)])
     # Twice the image, twice the scale (psks-prior's iterations stop at a
-    # tolerance: equal to 1e-3, not bit for bit).
-    assert many[1].scale == pytest.approx(2 * many[0].scale, rel=1e-3)
+    # tolerance: equal to a few 1e-3, not bit for bit; 1.1e-3 measured with
+    # the inverse-depth camera).
+    assert many[1].scale == pytest.approx(2 * many[0].scale, rel=3e-3)
     with pytest.raises(ValueError, match="2 sizes for 1 faces"):
         fitter.fit_many([mediapipe_mesh], image_size=[(415, 415), (1, 1)])
 

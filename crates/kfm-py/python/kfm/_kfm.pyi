@@ -156,7 +156,14 @@ class FitResult:
         lands on ``s * (C_x, -C_y)``."""
     @property
     def image_from_model(self) -> npt.NDArray[np.float64]:
-        """(2, 4): pixel = M @ (x, y, z, 1) for a row of ``vertices``."""
+        """(2, 4): pixel = M @ (x, y, z, 1) for a row of ``vertices`` with a
+        weak-perspective camera; with a perspective one (``perspective`` is
+        not None) the orthographic part at the head origin only: project
+        through ``model_to_camera`` instead."""
+    @property
+    def perspective(self) -> Optional[dict[str, Any]]:
+        """``{"focal_px": f, "principal_point": (cx, cy), "depth": d}`` of a
+        perspective camera, or None for weak perspective."""
     @property
     def scale(self) -> float:
         """Pixels per metre."""
