@@ -5,8 +5,9 @@
 //!    closest template face `(i, e)` and its view;
 //! 2. from there, `bilinear::BilinearModel::fit`: a joint Levenberg–Marquardt
 //!    over the camera, `r` identity coefficients of a reduced identity basis
-//!    (prior `a ~ N(0, I/n)`, the template's own covariance) and the
-//!    expression weights (non-negative, prior centred on expression e), with
+//!    (prior `a ~ N(0, I/(3n))`: the template's own covariance, weighted 3)
+//!    and the expression weights (non-negative, prior centred on the
+//!    neutral face; on expression e with `expression_prior_initial`), with
 //!    the jaw points 0–16 re-picked on the face's outline at each pose
 //!    ([`Jaw::Outline`], the default) and the camera of [`FocalLength`]: by
 //!    default weak perspective extended by the inverse depth κ ≥ 0, so that
