@@ -165,7 +165,8 @@ fn the_identity_of_a_take_is_the_single_image_fit_of_its_best_frame() {
         "take identity vs best frame: {d:.4} IOD (the best frame's error {:.4})",
         to_truth(&b)
     );
-    // ... and is no further from the truth than that frame's fit (0.0102).
+    // ... and is no further from the truth than that frame's fit (0.0102
+    // against 0.0231).
     assert!(
         to_truth(&a) <= to_truth(&b) + 0.002,
         "take {:.4} vs best frame {:.4}",
