@@ -184,12 +184,21 @@ mod tests {
             axis in prop::array::uniform3(-1.0..1.0f64),
         ) {
             // Points in a tilted plane: H = Aᵀ A has rank 2, the SVD path runs,
-            // and the rotation of a configuration onto itself is the identity.
+            // and the rotation of a configuration onto itself is the identity,
+            // to rounding amplified by H's in-plane condition σ₁/σ₂ (nearly
+            // collinear points leave the rotation about their line barely
+            // determined). Without the polish step, three points with
+            // σ₁/σ₂ ≈ 176 came out at 7.8·10⁻¹³, over this bound's 2.6·10⁻¹³.
             let tilt = Rotation3::new(Vector3::from(axis));
             let a: Vec<Point<3>> = pts.iter().map(|p| tilt * Vector3::new(p[0], p[1], 0.0)).collect();
+            let h: Matrix3<f64> = a.iter().map(|p| p * p.transpose()).sum();
+            let mut sv = h.singular_values();
+            sv.as_mut_slice().sort_by(|x, y| y.total_cmp(x));
+            let condition = sv[0] / sv[1].max(f64::MIN_POSITIVE);
             let r = rotation_of(&a, &a);
             let err = (r - Matrix3::identity()).amax();
-            prop_assert!(err < 1e-13, "R − I = {err:e}");
+            let bound = 1e-13 + 4.0 * f64::EPSILON * condition;
+            prop_assert!(err < bound, "R − I = {err:e}, σ₁/σ₂ = {condition:e}");
         }
     }
 }
