@@ -133,7 +133,7 @@ def summarise(faces, fits, method):
             failed += 1
             continue
         if method == "kfm":
-            rot, fitted, ms = np.array(r["rotation"]), r["fitted_landmarks"], r["timings_ms"]["total"]
+            rot, fitted, ms = np.array(r["camera"]["rotation"]), r["fitted_landmarks"], r["timings_ms"]["total"]
         else:
             rot, fitted, ms = r["rotation"], r["fitted"], 1000 * r["seconds"]
         nmes.append(nme(f["points"], fitted))
@@ -235,7 +235,7 @@ def main():
         for label, fitter in fitters.items():
             e = fitter.fit(f["points"], f["width"], f["height"])
             row[label] = {"nme": nme(f["points"], e["fitted"]),
-                          "angle_to_kfm_deg": angle_deg(np.array(r["rotation"]), e["rotation"])}
+                          "angle_to_kfm_deg": angle_deg(np.array(r["camera"]["rotation"]), e["rotation"])}
         out["real"][f["name"]] = row
 
     # Ground truth.
@@ -272,7 +272,7 @@ def main():
         e = eos_model.EosFitter(full_model, mapper, landmarks).fit(p, IMAGE, IMAGE)
         e0 = eos_model.EosFitter(full_model, mapper, landmarks, lambda_identity=0.01, lambda_expressions=0.01,
                                  num_iterations=50).fit(p, IMAGE, IMAGE)
-        checks.append({"pose_deg": [yaw, pitch, roll], "kfm_error_deg": angle_deg(R, np.array(k["rotation"])),
+        checks.append({"pose_deg": [yaw, pitch, roll], "kfm_error_deg": angle_deg(R, np.array(k["camera"]["rotation"])),
                        "eos_error_deg": angle_deg(R, e["rotation"]),
                        "eos_lambda0.01_50it_error_deg": angle_deg(R, e0["rotation"]),
                        "eos_yaw_pitch_roll": e["yaw_pitch_roll"]})
