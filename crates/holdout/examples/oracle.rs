@@ -19,34 +19,28 @@
 //! on fixed vertices. About 2 s per face (the template span has 168 weights).
 use holdout::{Generator, HoldoutConfig};
 use model::FaceModel;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 use std::sync::Arc;
 use template::{LoadOptions, NoProgress, TemplateSpec};
 
 type Landmarks = [[f64; 3]; 68];
 
-/// `truth` moved onto `model` by the best similarity transform (Umeyama).
+/// `truth` moved onto `model` by the best similarity transform: the
+/// rotation of [`holdout::metrics::kabsch`], then the least-squares scale.
 fn align(truth: &Landmarks, model: &Landmarks) -> Landmarks {
-    let centroid = |p: &Landmarks| p.iter().map(|q| Vector3::from(*q)).sum::<Vector3<f64>>() / 68.0;
-    let (ct, cm) = (centroid(truth), centroid(model));
-    let mut h = Matrix3::zeros();
-    let mut spread = 0.0;
-    for (t, m) in truth.iter().zip(model) {
-        let (t, m) = (Vector3::from(*t) - ct, Vector3::from(*m) - cm);
-        h += m * t.transpose();
-        spread += t.norm_squared();
-    }
-    let svd = h.svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+    let Ok(e) = holdout::metrics::kabsch(truth, model) else {
         return *truth;
     };
-    let mut d = Vector3::new(1.0, 1.0, 1.0);
-    if (u * v_t).determinant() < 0.0 {
-        d.z = -1.0;
-    }
-    let r = u * Matrix3::from_diagonal(&d) * v_t;
-    let s = svd.singular_values.component_mul(&d).sum() / spread;
-    truth.map(|t| (s * (r * (Vector3::from(t) - ct)) + cm).into())
+    let centroid = |p: &Landmarks| p.iter().map(|q| Vector3::from(*q)).sum::<Vector3<f64>>() / 68.0;
+    let (ct, cm) = (centroid(truth), centroid(model));
+    let turned: Vec<Vector3<f64>> = truth.iter().map(|t| e * (Vector3::from(*t) - ct)).collect();
+    let s = turned
+        .iter()
+        .zip(model)
+        .map(|(t, m)| t.dot(&(Vector3::from(*m) - cm)))
+        .sum::<f64>()
+        / turned.iter().map(Vector3::norm_squared).sum::<f64>();
+    std::array::from_fn(|j| (s * turned[j] + cm).into())
 }
 
 /// The landmarks of `f` at the parameters that best match `truth` up to a
