@@ -10,7 +10,10 @@
 //!    Newton's method on the sphere ([`crate::view`]): v₁, close to the pose of
 //!    every template because they share one head frame.
 //! 2. Every template's u, w (2 × 68 × 3 multiply-adds, f32 over an f32 copy of the
-//!    landmark sets, rayon over chunks) are scored at v₁ with its precomputed C.
+//!    landmark sets, rayon over chunks; or, for a template whose expressions
+//!    are identity-independent offsets, from the n + E − 1 sets of
+//!    [`crate::prepared::Bulk::Additive`]) are scored at v₁ with its
+//!    precomputed C.
 //! 3. The `refine_top` best are refined from v₁ in f64; the best refined view v₂
 //!    re-scores all templates (u, w are view-independent, so this is cheap) and
 //!    any new member of the top set is refined too.
@@ -20,7 +23,7 @@
 
 use crate::energy::{K, Moments, Source, linear_moments, score};
 use crate::pose::Vec3;
-use crate::prepared::Prepared;
+use crate::prepared::{Bulk, Prepared};
 use rayon::prelude::*;
 
 /// Newton iterations per refined view.
@@ -91,23 +94,40 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         .zip(&source.b)
         .map(|(&a, &b)| (a as f32, b as f32))
         .unzip();
-    let moments: Vec<Moments> = p
-        .rel32
-        .par_iter()
-        .with_min_len(CHUNK)
-        .enumerate()
-        .map(|(t, x)| {
-            let col = |c: usize| &x[c * K..(c + 1) * K];
-            let u = Vec3::from_fn(|c, _| f64::from(dot68_f32(&a32, col(c))));
-            let w = Vec3::from_fn(|c, _| f64::from(dot68_f32(&b32, col(c))));
-            Moments {
-                u,
-                w,
-                n: p.nose[t],
-                c: p.gram[t],
-            }
-        })
-        .collect();
+    let uw = |x: &[f32; 3 * K]| -> (Vec3, Vec3) {
+        let col = |c: usize| &x[c * K..(c + 1) * K];
+        (
+            Vec3::from_fn(|c, _| f64::from(dot68_f32(&a32, col(c)))),
+            Vec3::from_fn(|c, _| f64::from(dot68_f32(&b32, col(c)))),
+        )
+    };
+    let at = |t: usize, (u, w): (Vec3, Vec3)| Moments {
+        u,
+        w,
+        n: p.nose[t],
+        c: p.gram[t],
+    };
+    let moments: Vec<Moments> = match &p.bulk {
+        Bulk::Direct(rel32) => rel32
+            .par_iter()
+            .with_min_len(CHUNK)
+            .enumerate()
+            .map(|(t, x)| at(t, uw(x)))
+            .collect(),
+        Bulk::Additive { neutral, offsets } => {
+            // u_{i,e} = u(X'_{i,0}) + u(D_e), likewise w.
+            let offsets: Vec<(Vec3, Vec3)> = offsets.iter().map(uw).collect();
+            neutral
+                .iter()
+                .flat_map(|x| {
+                    let (u0, w0) = uw(x);
+                    offsets.iter().map(move |(u, w)| (u0 + u, w0 + w))
+                })
+                .enumerate()
+                .map(|(t, m)| at(t, m))
+                .collect()
+        }
+    };
     let top_at = |v: Vec3| -> Vec<usize> {
         let mut all: Vec<Candidate> = moments
             .iter()
@@ -157,4 +177,141 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         refined.sort_by(order);
     }
     refined[0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::search;
+    use crate::energy::{K, Source};
+    use crate::pose::{head_matrix, view_of_head};
+    use crate::prepared::{Bulk, Prepared};
+    use dlm::DlmVariant;
+    use template::TemplateDb;
+    use template::synthetic::{SyntheticSpec, generate};
+
+    /// `db` with every identity wearing identity 0's expression offsets:
+    /// `V_{i,e} = V_{i,0} + (V_{0,e} − V_{0,0})`.
+    fn additive(db: &TemplateDb) -> TemplateDb {
+        let (n, ne) = (db.identity_count(), db.expression_count());
+        let mut positions = Vec::new();
+        for i in 0..n {
+            for e in 0..ne {
+                let (vi, ve, v0) = (db.vertices(i, 0), db.vertices(0, e), db.vertices(0, 0));
+                positions.extend(
+                    vi.iter()
+                        .zip(ve)
+                        .zip(v0)
+                        .map(|((a, b), c)| [0, 1, 2].map(|k| a[k] + (b[k] - c[k]))),
+                );
+            }
+        }
+        TemplateDb::from_parts(
+            db.name().to_owned(),
+            db.source().to_owned(),
+            db.identity_names().to_vec(),
+            db.expression_names().to_vec(),
+            db.triangles().to_vec(),
+            db.uvs().map(<[_]>::to_vec),
+            db.vertex_count(),
+            positions,
+            *db.landmark_vertices(),
+        )
+        .expect("the same layout as a valid database")
+    }
+
+    fn views() -> Vec<crate::pose::Vec3> {
+        (-4..=4)
+            .flat_map(|y| {
+                (-2..=2).map(move |p| {
+                    let (y, p) = (
+                        f64::from(y) * 15f64.to_radians(),
+                        f64::from(p) * 15f64.to_radians(),
+                    );
+                    view_of_head(&head_matrix(y, p, 0.0))
+                })
+            })
+            .collect()
+    }
+
+    /// A template's landmarks seen at yaw 20°, pitch −10°, roll 5°, as pixels.
+    fn source(db: &TemplateDb, variant: DlmVariant, i: usize, e: usize) -> Source {
+        let r = head_matrix(20f64.to_radians(), (-10f64).to_radians(), 5f64.to_radians());
+        let x = db.landmarks(i, e);
+        let mut points = [[0.0; 2]; K];
+        for (p, q) in points.iter_mut().zip(x) {
+            let v = r * crate::pose::Vec3::from(*q);
+            *p = [400.0 + 900.0 * v[0], 300.0 - 900.0 * v[1]];
+        }
+        Source::try_new(&points, variant).expect("a face")
+    }
+
+    #[test]
+    fn identity_independent_expressions_are_scored_from_the_additive_sets() {
+        let base = generate(&SyntheticSpec::new(12, 6, 3).with_vertices(300));
+        let db = additive(&base);
+        for variant in [DlmVariant::Kendall, DlmVariant::Paper] {
+            let p = Prepared::try_new(&db, variant).expect("prepared");
+            let Bulk::Additive { neutral, offsets } = &p.bulk else {
+                panic!("{variant:?}: identity-independent offsets kept the direct sets");
+            };
+            assert_eq!((neutral.len(), offsets.len()), (12, 6));
+            let scale = p.rel.iter().flatten().fold(0.0f64, |m, c| m.max(c.abs()));
+            for (t, rel) in p.rel.iter().enumerate() {
+                let (i, e) = (t / 6, t % 6);
+                for (k, x) in rel.iter().enumerate() {
+                    let y = f64::from(neutral[i][k]) + f64::from(offsets[e][k]);
+                    assert!(
+                        (x - y).abs() <= 1e-6 * scale,
+                        "{variant:?} ({i}, {e})[{k}]: {x} vs {y}"
+                    );
+                }
+            }
+            // The search finds what it finds from every template's own sets.
+            let direct = Prepared {
+                bulk: Bulk::Direct(p.rel.iter().map(|x| x.map(|c| c as f32)).collect()),
+                ..p.clone()
+            };
+            for (i, e) in [(3, 2), (7, 5), (0, 0)] {
+                let s = source(&db, variant, i, e);
+                let (a, b) = (
+                    search(&p, &s, &views(), 4),
+                    search(&direct, &s, &views(), 4),
+                );
+                assert_eq!(a.template, b.template, "{variant:?} ({i}, {e})");
+                assert!(
+                    (a.score - b.score).abs() <= 1e-12,
+                    "{variant:?}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn identity_dependent_expressions_keep_every_templates_sets() {
+        let base = generate(&SyntheticSpec::new(12, 6, 3).with_vertices(300));
+        // One identity's expression moved by 1e-4 of the face: no longer additive.
+        let mut positions = additive(&base).positions().to_vec();
+        let at = (5 * 6 + 4) * base.vertex_count() + base.landmark_vertices()[48] as usize;
+        positions[at][0] += 1e-4 * 0.2;
+        let db = TemplateDb::from_parts(
+            base.name().to_owned(),
+            base.source().to_owned(),
+            base.identity_names().to_vec(),
+            base.expression_names().to_vec(),
+            base.triangles().to_vec(),
+            None,
+            base.vertex_count(),
+            positions,
+            *base.landmark_vertices(),
+        )
+        .expect("valid");
+        let p = Prepared::try_new(&db, DlmVariant::Kendall).expect("prepared");
+        let Bulk::Direct(rel32) = &p.bulk else {
+            panic!("a moved landmark was averaged away");
+        };
+        assert_eq!(rel32.len(), 72);
+        for (x, y) in rel32.iter().zip(&p.rel) {
+            assert_eq!(*x, y.map(|c| c as f32));
+        }
+    }
 }
