@@ -180,33 +180,35 @@ pub fn write_fit(
     } else {
         None
     };
-    let files: Vec<(PathBuf, Vec<u8>)> = match (outputs.mesh, &mesh) {
+    // Each file as the pieces it is written from (a glb's head and BIN bytes
+    // stay apart: no copy of the BIN chunk to join them).
+    let files: Vec<(PathBuf, Vec<Vec<u8>>)> = match (outputs.mesh, &mesh) {
         (Some(path), Some(mesh)) => match outputs.format {
             MeshFormat::Glb => {
                 let options = regen::GlbOptions {
                     bake_pose: outputs.bake_pose,
                 };
-                let bytes = match outputs.morph_targets {
-                    MorphTargetSet::Expressions => {
-                        regen::glb_bytes_with(mesh, outputs.photo, &options)?
-                    }
+                let glb = match outputs.morph_targets {
+                    MorphTargetSet::Expressions => regen::glb_with(mesh, outputs.photo, &options)?,
                     MorphTargetSet::Arkit(units) => {
                         let targets = units.morph_targets(template, fit, mesh)?;
                         let arkit = mesh.clone().with_morph_targets(targets)?;
-                        regen::glb_bytes_with(&arkit, outputs.photo, &options)?
+                        regen::glb_with(&arkit, outputs.photo, &options)?
                     }
                 };
-                vec![(path.to_path_buf(), bytes)]
+                vec![(path.to_path_buf(), Vec::from(glb.into_parts()))]
             }
-            MeshFormat::Obj => regen::obj_files(path, mesh, outputs.photo)?,
+            MeshFormat::Obj => regen::obj_files(path, mesh, outputs.photo)?
+                .into_iter()
+                .map(|(p, bytes)| (p, vec![bytes]))
+                .collect(),
         },
         _ => Vec::new(),
     };
     let mesh_blake3 = outputs.mesh.and_then(|mesh_path| {
-        files
-            .iter()
-            .find(|(p, _)| p == mesh_path)
-            .map(|(_, bytes)| kfm_io::content_hash(bytes))
+        files.iter().find(|(p, _)| p == mesh_path).map(|(_, parts)| {
+            kfm_io::content_hash_of_parts(&parts.iter().map(Vec::as_slice).collect::<Vec<_>>())
+        })
     });
     let report = FitReport {
         fit,
@@ -251,8 +253,9 @@ pub fn write_fit(
         tx.stage_bytes(path, bytes)
             .map_err(|e| OutputError::Regen(e.into()))
     };
-    for (path, bytes) in &files {
-        stage(&mut tx, path, bytes)?;
+    for (path, parts) in &files {
+        tx.stage(path, |w| parts.iter().try_for_each(|p| w.write_all(p)))
+            .map_err(|e| OutputError::Regen(e.into()))?;
     }
     let report = match outputs.report {
         Some(path) => {

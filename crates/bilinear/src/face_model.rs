@@ -14,6 +14,7 @@
 use crate::regen::PartBasis;
 use crate::{BilinearError, BilinearModel};
 use model::{FaceModel, FitError, LANDMARK_COUNT};
+use rayon::prelude::*;
 use std::sync::Arc;
 use template::TemplateDb;
 
@@ -39,7 +40,7 @@ impl ReducedFaceModel {
         model.check_template(&db)?;
         let parts = db
             .parts()
-            .iter()
+            .par_iter()
             .map(|p| PartBasis::build(p, &model.u))
             .collect();
         Ok(Self { db, model, parts })

@@ -403,9 +403,8 @@ impl BilinearModel {
                 let mut out = vec![[0f32; 3]; part.vertex_count()];
                 let flat = out.as_flattened_mut();
                 axpy32(flat, (sb * sa) as f32, &basis.mean);
-                for (k, &ak) in span.a.iter().enumerate() {
-                    axpy32(flat, (sb * ak) as f32, &basis.g[k * m3..(k + 1) * m3]);
-                }
+                let c: Vec<f32> = span.a.iter().map(|&ak| (sb * ak) as f32).collect();
+                add_combination32(flat, &c, &basis.g);
                 let d = part.expressions().as_flattened();
                 for (e, &b) in beta.iter().enumerate() {
                     if b != 0.0 {
@@ -434,9 +433,8 @@ impl BilinearModel {
         let mut b0 = vec![0f32; 3 * nv];
         if through_basis {
             axpy32(&mut b0, sa as f32, &mb.nbar);
-            for (k, &ak) in a.iter().enumerate() {
-                axpy32(&mut b0, ak as f32, &mb.g[k * 3 * nv..(k + 1) * 3 * nv]);
-            }
+            let c: Vec<f32> = a.iter().map(|&ak| ak as f32).collect();
+            add_combination32(&mut b0, &c, &mb.g);
         } else {
             for (i, &w) in alpha.iter().enumerate() {
                 if w != 0.0 {
@@ -725,6 +723,31 @@ fn axpy32(y: &mut [f32], a: f32, x: &[f32]) {
     }
 }
 
+/// `y += Σ_k c_k·x_k` for the rows `x_k` of `modes` (`c.len() × y.len()`,
+/// row-major): the same sums, rounded in the same order, as one [`axpy32`] per
+/// mode, but four modes per pass over `y`, so `y` is read and written a
+/// quarter as often.
+///
+/// # Panics
+/// When `modes` holds fewer than `c.len()` rows of `y.len()` values.
+fn add_combination32(y: &mut [f32], c: &[f32], modes: &[f32]) {
+    let len = y.len();
+    let mut quads = c.chunks_exact(4);
+    let mut k = 0;
+    for q in &mut quads {
+        let x = |j: usize| &modes[(k + j) * len..(k + j + 1) * len];
+        let (x0, x1, x2, x3) = (x(0), x(1), x(2), x(3));
+        for ((((y, a), b), d), e) in y.iter_mut().zip(x0).zip(x1).zip(x2).zip(x3) {
+            *y = (((*y + q[0] * a) + q[1] * b) + q[2] * d) + q[3] * e;
+        }
+        k += 4;
+    }
+    for &ck in quads.remainder() {
+        axpy32(y, ck, &modes[k * len..(k + 1) * len]);
+        k += 1;
+    }
+}
+
 /// `y[3v + c] += a·x[3k + c]` for the k-th vertex v of `verts`.
 #[inline]
 fn scatter_axpy(y: &mut [f32], a: f32, verts: &[u32], x: &[f32]) {
@@ -750,4 +773,31 @@ pub(crate) fn row_means(m: &DMatrix<f64>) -> Vec<f64> {
     let n = m.ncols().max(1) as f64;
     s.iter_mut().for_each(|x| *x /= n);
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{add_combination32, axpy32};
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn a_combination_is_one_axpy_per_mode_to_the_bit(
+            modes in 0usize..10,
+            len in 0usize..40,
+            seed in prop::collection::vec(-1.0f32..1.0, 10 * 40 + 10 + 40),
+        ) {
+            let (c, rest) = seed.split_at(10);
+            let (y0, x) = rest.split_at(40);
+            let (c, x, y0) = (&c[..modes], &x[..modes * len], &y0[..len]);
+            let mut want = y0.to_vec();
+            for (k, &ck) in c.iter().enumerate() {
+                axpy32(&mut want, ck, &x[k * len..(k + 1) * len]);
+            }
+            let mut got = y0.to_vec();
+            add_combination32(&mut got, c, x);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&got), bits(&want));
+        }
+    }
 }

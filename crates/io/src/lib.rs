@@ -43,7 +43,7 @@ pub use atomic::{
     write_bytes_atomically,
 };
 pub use commit::Transaction;
-pub use digest::content_hash;
+pub use digest::{content_hash, content_hash_of_parts};
 pub use error::IoError;
 pub use guard::{OutputGuard, file_key};
 pub use live::{live_temp_count, remove_live_temps};

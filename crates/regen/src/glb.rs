@@ -96,7 +96,20 @@ pub fn glb_bytes_with(
     photo: Option<&Photo>,
     options: &GlbOptions,
 ) -> Result<Vec<u8>, RegenError> {
-    Ok(build(&prepare(mesh, photo, options)?, mesh)?.into_vec())
+    Ok(glb_with(mesh, photo, options)?.into_vec())
+}
+
+/// [`glb_bytes_with`] as its two pieces ([`Glb`]), for a caller that writes
+/// or hashes them in turn instead of joining them in one buffer.
+///
+/// # Errors
+/// As [`glb_bytes_with`].
+pub fn glb_with(
+    mesh: &FaceMesh,
+    photo: Option<&Photo>,
+    options: &GlbOptions,
+) -> Result<Glb, RegenError> {
+    build(&prepare(mesh, photo, options)?, mesh)
 }
 
 /// Writes [`glb_bytes`] to `path` atomically and durably ([`kfm_io::write_atomically`]).
@@ -536,7 +549,7 @@ fn prepare<'a>(
     })
 }
 
-fn build(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Chunks, RegenError> {
+fn build(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Glb, RegenError> {
     finish(build_root(prep, mesh)?.0)
 }
 
@@ -785,51 +798,88 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Me
 }
 
 /// Room kept free in front of the BIN chunk's bytes for the GLB header and
-/// the JSON chunk, so [`Chunks::into_vec`] moves the bytes within one buffer
+/// the JSON chunk, so [`Glb::into_vec`] moves the bytes within one buffer
 /// (a fit with 19 targets on the face and 11 parts has 33 KB of JSON).
 const JSON_RESERVE: usize = 64 * 1024;
 
-/// A finished glb: the JSON chunk and the BIN chunk (both padded to 4 bytes).
-struct Chunks {
-    json: Vec<u8>,
+/// A finished glb in two pieces: [`Glb::head`] (the 12-byte header, the
+/// JSON chunk and the BIN chunk's 8-byte header) and [`Glb::bin`] (the BIN
+/// chunk's bytes, padded to 4), so that writing or hashing it needs no copy
+/// of the BIN bytes; the file is `head ‖ bin`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Glb {
+    head: Vec<u8>,
     bin: Vec<u8>,
 }
 
-impl Chunks {
-    /// The 12-byte header and the JSON chunk's 8-byte header and data.
-    fn head(&self) -> Vec<u8> {
-        let total = 12 + 8 + self.json.len() + 8 + self.bin.len();
-        let mut head = Vec::with_capacity(28 + self.json.len());
+impl Glb {
+    /// The glb of a padded JSON chunk and a padded BIN chunk.
+    fn new(json: &[u8], bin: Vec<u8>) -> Self {
+        let total = 12 + 8 + json.len() + 8 + bin.len();
+        let mut head = Vec::with_capacity(28 + json.len());
         head.extend_from_slice(b"glTF");
-        for word in [2, total as u32, self.json.len() as u32, 0x4E4F_534A] {
+        for word in [2, total as u32, json.len() as u32, 0x4E4F_534A] {
             head.extend_from_slice(&u32::to_le_bytes(word));
         }
-        head.extend_from_slice(&self.json);
+        head.extend_from_slice(json);
         // The BIN chunk's header.
-        for word in [self.bin.len() as u32, 0x004E_4942] {
+        for word in [bin.len() as u32, 0x004E_4942] {
             head.extend_from_slice(&u32::to_le_bytes(word));
         }
-        head
+        Self { head, bin }
     }
 
-    /// The glb: the BIN bytes stay in their buffer (which has room for the
-    /// head, see [`JSON_RESERVE`]) and the head goes in front of them.
-    fn into_vec(self) -> Vec<u8> {
-        let head = self.head();
+    /// The file's first bytes: the header, the JSON chunk and the BIN chunk's header.
+    #[must_use]
+    pub fn head(&self) -> &[u8] {
+        &self.head
+    }
+
+    /// The BIN chunk's bytes, which follow [`Glb::head`].
+    #[must_use]
+    pub fn bin(&self) -> &[u8] {
+        &self.bin
+    }
+
+    /// The file's length in bytes.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.head.len() + self.bin.len()
+    }
+
+    /// Always false: a glb has at least its header.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The glb in one buffer: the BIN bytes stay in theirs (which has room
+    /// for the head, see [`JSON_RESERVE`]) and the head goes in front of them.
+    #[must_use]
+    pub fn into_vec(self) -> Vec<u8> {
         let mut out = self.bin;
-        out.splice(0..0, head);
+        out.splice(0..0, self.head);
         out
     }
 
-    /// Writes the glb to `w` (header, JSON, BIN: no copy of the BIN chunk).
-    fn write_to(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        w.write_all(&self.head())?;
+    /// The two pieces, `[head, bin]`.
+    #[must_use]
+    pub fn into_parts(self) -> [Vec<u8>; 2] {
+        [self.head, self.bin]
+    }
+
+    /// Writes the glb to `w`: the head, then the BIN bytes.
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn write_to(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        w.write_all(&self.head)?;
         w.write_all(&self.bin)
     }
 }
 
 /// Pads the BIN chunk, adds the buffer and serialises the JSON.
-fn finish(mut bin: Bin) -> Result<Chunks, RegenError> {
+fn finish(mut bin: Bin) -> Result<Glb, RegenError> {
     bin.pad();
     // The header's total length is a u32: the BIN chunk must leave room for the JSON.
     if bin.bytes.len() > u32::MAX as usize / 2 {
@@ -856,10 +906,7 @@ fn finish(mut bin: Bin) -> Result<Chunks, RegenError> {
     while json.len() % 4 != 0 {
         json.push(b' ');
     }
-    Ok(Chunks {
-        json,
-        bin: bin.bytes,
-    })
+    Ok(Glb::new(&json, bin.bytes))
 }
 
 /// The all-zero VEC3 accessor of `n` vertices, shared by every zero target of

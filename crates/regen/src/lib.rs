@@ -29,8 +29,8 @@ pub mod render;
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
 pub use glb::{
-    Animation, GlbOptions, animated_glb_bytes, glb_bytes, glb_bytes_with, write_animated_glb,
-    write_glb, write_glb_with, write_mesh_glb,
+    Animation, Glb, GlbOptions, animated_glb_bytes, glb_bytes, glb_bytes_with, glb_with,
+    write_animated_glb, write_glb, write_glb_with, write_mesh_glb,
 };
 /// How durable a write is (every writer goes through [`kfm_io`]).
 pub use kfm_io::Durability;

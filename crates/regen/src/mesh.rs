@@ -89,10 +89,11 @@ impl TargetDelta {
             ));
         }
         let (mut indices, mut values) = (vertices, deltas);
-        // Usually every offset moves: nothing to remove.
-        let Some(first) = values.iter().position(|&d| !moves(d)) else {
+        // Usually every offset moves: nothing to remove (checked branch-free).
+        if values.iter().fold(true, |all, &d| all & moves(d)) {
             return Ok(Self { indices, values });
-        };
+        }
+        let first = values.iter().position(|&d| !moves(d)).unwrap_or(values.len());
         // Branch-free compaction from there: every entry is copied to `kept`,
         // which advances only past the moving ones (kept ≤ k, so nothing
         // unread is overwritten).
@@ -174,8 +175,10 @@ impl TargetDelta {
     }
 }
 
+/// Whether a component of `d` exceeds [`ZERO_DELTA`] in magnitude (a NaN
+/// component never does), without branches.
 fn moves(d: [f32; 3]) -> bool {
-    d.iter().any(|c| c.abs() > ZERO_DELTA)
+    d[0].abs().max(d[1].abs()).max(d[2].abs()) > ZERO_DELTA
 }
 
 /// `positions − Σ_t w_t · delta_t`: the rest positions at which `targets` at

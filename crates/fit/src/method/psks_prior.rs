@@ -238,9 +238,6 @@ impl PsksPrior {
     /// [`FitError::InvalidOptions`] for out-of-range options;
     /// [`FitError::DegenerateTemplate`] when the template cannot carry the model.
     pub fn try_new(db: Arc<TemplateDb>, options: &PsksPriorOptions) -> Result<Self, FitError> {
-        let mut psks_options = options.psks.clone();
-        psks_options.refine.enabled = false;
-        let psks = psks::Fitter::try_new(Arc::clone(&db), &psks_options)?;
         if let FocalLength::Pixels(f) = options.focal_length {
             if !(f > 0.0 && f.is_finite()) {
                 return Err(FitError::InvalidOptions(format!(
@@ -248,16 +245,25 @@ impl PsksPrior {
                 )));
             }
         }
+        let mut psks_options = options.psks.clone();
+        psks_options.refine.enabled = false;
         let basis = BasisOptions {
             mesh: true,
             jaw_outline: true,
             ..options.basis.clone()
         };
-        let model = Arc::new(cached_model(&db, &basis, &options.cache)?);
-        let face_model = Arc::new(
-            ReducedFaceModel::try_new(Arc::clone(&db), Arc::clone(&model))
-                .map_err(bilinear_error)?,
+        // The initialiser's tables and the model (read or built, then its
+        // part bases) are independent: prepared side by side.
+        let (psks, models) = rayon::join(
+            || psks::Fitter::try_new(Arc::clone(&db), &psks_options),
+            || -> Result<_, FitError> {
+                let model = Arc::new(cached_model(&db, &basis, &options.cache)?);
+                let face_model = ReducedFaceModel::try_new(Arc::clone(&db), Arc::clone(&model))
+                    .map_err(bilinear_error)?;
+                Ok((model, Arc::new(face_model)))
+            },
         );
+        let (psks, (model, face_model)) = (psks?, models?);
         Ok(Self {
             psks,
             model,

@@ -13,7 +13,7 @@
 //! spherically). Players such as three.js and Blender read the animation as
 //! shape-key and object keyframes.
 
-use super::{Bin, Chunks, GlbOptions, build_root, finish, prepare};
+use super::{Bin, Glb, GlbOptions, build_root, finish, prepare};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
 use json::validation::Checked::Valid;
@@ -112,7 +112,7 @@ pub fn write_animated_glb(
     Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
 
-fn build(mesh: &FaceMesh, animation: &Animation) -> Result<Chunks, RegenError> {
+fn build(mesh: &FaceMesh, animation: &Animation) -> Result<Glb, RegenError> {
     let targets = mesh.morph_targets();
     animation.validate(targets.map_or(0, crate::MorphTargets::len))?;
     let prep = prepare(mesh, None, &GlbOptions::default())?;
