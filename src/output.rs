@@ -206,9 +206,12 @@ pub fn write_fit(
         _ => Vec::new(),
     };
     let mesh_blake3 = outputs.mesh.and_then(|mesh_path| {
-        files.iter().find(|(p, _)| p == mesh_path).map(|(_, parts)| {
-            kfm_io::content_hash_of_parts(&parts.iter().map(Vec::as_slice).collect::<Vec<_>>())
-        })
+        files
+            .iter()
+            .find(|(p, _)| p == mesh_path)
+            .map(|(_, parts)| {
+                kfm_io::content_hash_of_parts(&parts.iter().map(Vec::as_slice).collect::<Vec<_>>())
+            })
     });
     let report = FitReport {
         fit,

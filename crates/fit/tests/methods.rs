@@ -212,3 +212,35 @@ fn inverse_depth_is_one_fit_that_reports_its_principal_point_only_in_perspective
         );
     }
 }
+
+#[test]
+fn the_default_fit_refines_eight_initial_views_and_lands_where_sixteen_do() {
+    use fit::method::psks_prior::{INITIAL_REFINE_TOP, PsksPriorOptions};
+    assert_eq!(INITIAL_REFINE_TOP, 8);
+    let mut method: Method = "psks-prior".parse().unwrap();
+    assert_eq!(
+        method.psks_options().map(|o| o.refine_top),
+        Some(INITIAL_REFINE_TOP)
+    );
+    // PSKS alone keeps its own 16.
+    let psks: Method = "psks".parse().unwrap();
+    assert_eq!(psks.psks_options().map(|o| o.refine_top), Some(16));
+    assert_eq!(
+        PsksPriorOptions::default().psks.refine_top,
+        INITIAL_REFINE_TOP
+    );
+
+    let eight = Fitter::new(db(), &FitOptions::from(method.clone())).unwrap();
+    method.psks_options_mut().unwrap().refine_top = 16;
+    let sixteen = Fitter::new(db(), &FitOptions::from(method)).unwrap();
+    for face in faces(6) {
+        let (a, b) = (eight.fit(&face).unwrap(), sixteen.fit(&face).unwrap());
+        // The angle of AᵀB, from its trace (clamped: equal poses round past 1).
+        let trace = (a.camera.rotation.inverse() * b.camera.rotation)
+            .matrix()
+            .trace();
+        let angle = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(angle < 0.25, "poses {angle}° apart");
+        assert!((a.nme - b.nme).abs() < 1e-3, "NME {} vs {}", a.nme, b.nme);
+    }
+}

@@ -101,48 +101,70 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
             Vec3::from_fn(|c, _| f64::from(dot68_f32(&b32, col(c)))),
         )
     };
-    let at = |t: usize, (u, w): (Vec3, Vec3)| Moments {
+    // Only u and w are per template (n and C are prepared): kept small, in
+    // f32 for the direct sets, so no large buffer is touched for the first
+    // time on every fit.
+    enum Linear {
+        Direct(Vec<[f32; 6]>),
+        Additive {
+            neutral: Vec<(Vec3, Vec3)>,
+            offsets: Vec<(Vec3, Vec3)>,
+        },
+    }
+    let linear = match &p.bulk {
+        Bulk::Direct(rel32) => Linear::Direct(
+            rel32
+                .par_iter()
+                .with_min_len(CHUNK)
+                .map(|x| {
+                    let col = |c: usize| &x[c * K..(c + 1) * K];
+                    [
+                        dot68_f32(&a32, col(0)),
+                        dot68_f32(&a32, col(1)),
+                        dot68_f32(&a32, col(2)),
+                        dot68_f32(&b32, col(0)),
+                        dot68_f32(&b32, col(1)),
+                        dot68_f32(&b32, col(2)),
+                    ]
+                })
+                .collect(),
+        ),
+        // u_{i,e} = u(X'_{i,0}) + u(D_e), likewise w.
+        Bulk::Additive { neutral, offsets } => Linear::Additive {
+            neutral: neutral.iter().map(uw).collect(),
+            offsets: offsets.iter().map(uw).collect(),
+        },
+    };
+    let at = |t: usize, u: Vec3, w: Vec3| Moments {
         u,
         w,
         n: p.nose[t],
         c: p.gram[t],
     };
-    let moments: Vec<Moments> = match &p.bulk {
-        Bulk::Direct(rel32) => rel32
-            .par_iter()
-            .with_min_len(CHUNK)
-            .enumerate()
-            .map(|(t, x)| at(t, uw(x)))
-            .collect(),
-        Bulk::Additive { neutral, offsets } => {
-            // u_{i,e} = u(X'_{i,0}) + u(D_e), likewise w.
-            let offsets: Vec<(Vec3, Vec3)> = offsets.iter().map(uw).collect();
-            neutral
-                .iter()
-                .flat_map(|x| {
-                    let (u0, w0) = uw(x);
-                    offsets.iter().map(move |(u, w)| (u0 + u, w0 + w))
-                })
-                .enumerate()
-                .map(|(t, m)| at(t, m))
-                .collect()
-        }
-    };
     let top_at = |v: Vec3| -> Vec<usize> {
-        let mut all: Vec<Candidate> = moments
-            .iter()
-            .enumerate()
-            .map(|(t, m)| Candidate {
-                template: t,
-                view: v,
-                score: score(variant, m, v),
-            })
-            .collect();
+        // (score, template), ordered as `order` orders candidates.
+        let mut all: Vec<(f64, usize)> = Vec::with_capacity(p.nose.len());
+        match &linear {
+            Linear::Direct(d) => all.extend(d.iter().enumerate().map(|(t, x)| {
+                let x = x.map(f64::from);
+                let (u, w) = (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+                (score(variant, &at(t, u, w), v), t)
+            })),
+            Linear::Additive { neutral, offsets } => {
+                for (i, (u0, w0)) in neutral.iter().enumerate() {
+                    let t0 = i * offsets.len();
+                    all.extend(offsets.iter().enumerate().map(|(e, (u, w))| {
+                        (score(variant, &at(t0 + e, u0 + u, w0 + w), v), t0 + e)
+                    }));
+                }
+            }
+        }
+        let by = |a: &(f64, usize), b: &(f64, usize)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
         let k = top.min(all.len());
-        all.select_nth_unstable_by(k - 1, order);
+        all.select_nth_unstable_by(k - 1, by);
         all.truncate(k);
-        all.sort_by(order);
-        all.into_iter().map(|c| c.template).collect()
+        all.sort_by(by);
+        all.into_iter().map(|(_, t)| t).collect()
     };
     // 3. Exact (f64) moments and Newton refinement of the best few.
     let refine_set = |set: &[usize], v0: Vec3| -> Vec<Candidate> {

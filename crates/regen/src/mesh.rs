@@ -93,7 +93,10 @@ impl TargetDelta {
         if values.iter().fold(true, |all, &d| all & moves(d)) {
             return Ok(Self { indices, values });
         }
-        let first = values.iter().position(|&d| !moves(d)).unwrap_or(values.len());
+        let first = values
+            .iter()
+            .position(|&d| !moves(d))
+            .unwrap_or(values.len());
         // Branch-free compaction from there: every entry is copied to `kept`,
         // which advances only past the moving ones (kept ≤ k, so nothing
         // unread is overwritten).

@@ -139,11 +139,15 @@ pub enum ModelCache {
 }
 
 /// Options of [`PsksPrior`].
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct PsksPriorOptions {
     /// PSKS's options for the initial search (`search`, `dlm`, `view_grid`,
     /// `refine_top`; the path search and refinement are not run).
+    ///
+    /// By default PSKS's defaults but [`INITIAL_REFINE_TOP`] views refined,
+    /// not 16 (a `psks` object given in JSON without `refine_top` takes
+    /// PSKS's 16).
     pub psks: psks::PsksOptions,
     /// The reduced basis.
     pub basis: BasisOptions,
@@ -156,6 +160,30 @@ pub struct PsksPriorOptions {
     pub focal_length: FocalLength,
     /// Where the built model is kept.
     pub cache: ModelCache,
+}
+
+/// How many of the factored search's best templates the default fit refines
+/// the view of (PSKS alone refines 16). The LM fit starts from the best one
+/// and moves the pose anyway: on hold-out seeds 7 and 11 (300 faces, both
+/// jaw variants) 8 changed no median by more than 0.04° or 0.01 points, and
+/// 4 raised the |yaw| > 30° outline pose by up to 0.07°; seeds 23 and 2019
+/// confirmed 8. It halves the initial search's refinement.
+pub const INITIAL_REFINE_TOP: usize = 8;
+
+impl Default for PsksPriorOptions {
+    fn default() -> Self {
+        Self {
+            psks: psks::PsksOptions {
+                refine_top: INITIAL_REFINE_TOP,
+                ..psks::PsksOptions::default()
+            },
+            basis: BasisOptions::default(),
+            fit: bilinear::FitOptions::default(),
+            jaw: Jaw::default(),
+            focal_length: FocalLength::default(),
+            cache: ModelCache::default(),
+        }
+    }
 }
 
 /// How [`FocalLength::Select`] chose its camera.
