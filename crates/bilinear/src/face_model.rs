@@ -14,7 +14,6 @@
 use crate::regen::PartBasis;
 use crate::{BilinearError, BilinearModel};
 use model::{FaceModel, FitError, LANDMARK_COUNT};
-use rayon::prelude::*;
 use std::sync::Arc;
 use template::TemplateDb;
 
@@ -40,7 +39,7 @@ impl ReducedFaceModel {
         model.check_template(&db)?;
         let parts = db
             .parts()
-            .par_iter()
+            .iter()
             .map(|p| PartBasis::build(p, &model.u))
             .collect();
         Ok(Self { db, model, parts })

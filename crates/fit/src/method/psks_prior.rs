@@ -280,18 +280,18 @@ impl PsksPrior {
             jaw_outline: true,
             ..options.basis.clone()
         };
-        // The initialiser's tables and the model (read or built, then its
-        // part bases) are independent: prepared side by side.
-        let (psks, models) = rayon::join(
-            || psks::Fitter::try_new(Arc::clone(&db), &psks_options),
-            || -> Result<_, FitError> {
-                let model = Arc::new(cached_model(&db, &basis, &options.cache)?);
-                let face_model = ReducedFaceModel::try_new(Arc::clone(&db), Arc::clone(&model))
-                    .map_err(bilinear_error)?;
-                Ok((model, Arc::new(face_model)))
-            },
+        // Built on the calling thread. Built side by side on rayon's threads
+        // (`rayon::join`, tried), a process started as Dask starts its workers
+        // (`MALLOC_TRIM_THRESHOLD_` set) faulted its freed 1 MiB buffers in
+        // again after the first Fitter (225 faults each instead of < 20,
+        // `test_worker_malloc_keeps_freed_buffers`): where the long-lived data
+        // lands decides what glibc trims.
+        let psks = psks::Fitter::try_new(Arc::clone(&db), &psks_options)?;
+        let model = Arc::new(cached_model(&db, &basis, &options.cache)?);
+        let face_model = Arc::new(
+            ReducedFaceModel::try_new(Arc::clone(&db), Arc::clone(&model))
+                .map_err(bilinear_error)?,
         );
-        let (psks, (model, face_model)) = (psks?, models?);
         Ok(Self {
             psks,
             model,
