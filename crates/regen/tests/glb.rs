@@ -4,7 +4,7 @@
 mod common;
 
 use regen::{
-    GlbOptions, Photo, RegenOptions, glb_bytes, glb_bytes_with, project, regenerate,
+    GlbOptions, Photo, RegenOptions, glb_bytes, glb_bytes_with, glb_with, project, regenerate,
     regenerate_with, write_glb, write_mesh_glb,
 };
 use std::path::{Path, PathBuf};
@@ -730,4 +730,31 @@ fn extra_parts_are_a_mesh_of_their_own_and_leave_the_face_alone() {
             vec![Some("parts".to_owned())]
         );
     }
+}
+
+#[test]
+fn a_glb_in_pieces_is_the_glb_in_one_buffer() {
+    let db = common::template();
+    let fit = common::typical_fit(&db);
+    let mesh = regenerate(&db, &fit).unwrap();
+    let options = GlbOptions::default();
+    let whole = glb_bytes_with(&mesh, None, &options).unwrap();
+    let glb = glb_with(&mesh, None, &options).unwrap();
+    assert_eq!(glb.len(), whole.len());
+    // The head ends with the BIN chunk's header: its length and "BIN\0".
+    let head = glb.head();
+    assert_eq!(&head[..4], b"glTF");
+    assert_eq!(&head[head.len() - 4..], b"BIN\0");
+    let bin_len = u32::from_le_bytes(head[head.len() - 8..head.len() - 4].try_into().unwrap());
+    assert_eq!(bin_len as usize, glb.bin().len());
+    assert_eq!([head, glb.bin()].concat(), whole);
+    let mut written = Vec::new();
+    glb.write_to(&mut written).unwrap();
+    assert_eq!(written, whole);
+    assert_eq!(
+        kfm_io::content_hash_of_parts(&[glb.head(), glb.bin()]),
+        kfm_io::content_hash(&whole)
+    );
+    assert_eq!(glb.clone().into_parts().concat(), whole);
+    assert_eq!(glb.into_vec(), whole);
 }
