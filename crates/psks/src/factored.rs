@@ -94,12 +94,21 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         .zip(&source.b)
         .map(|(&a, &b)| (a as f32, b as f32))
         .unzip();
-    let uw = |x: &[f32; 3 * K]| -> (Vec3, Vec3) {
+    // u and w of one landmark set, `[u_x, u_y, u_z, w_x, w_y, w_z]`.
+    let uw32 = |x: &[f32; 3 * K]| -> [f32; 6] {
         let col = |c: usize| &x[c * K..(c + 1) * K];
-        (
-            Vec3::from_fn(|c, _| f64::from(dot68_f32(&a32, col(c)))),
-            Vec3::from_fn(|c, _| f64::from(dot68_f32(&b32, col(c)))),
-        )
+        [
+            dot68_f32(&a32, col(0)),
+            dot68_f32(&a32, col(1)),
+            dot68_f32(&a32, col(2)),
+            dot68_f32(&b32, col(0)),
+            dot68_f32(&b32, col(1)),
+            dot68_f32(&b32, col(2)),
+        ]
+    };
+    let vectors = |x: &[f32; 6]| -> (Vec3, Vec3) {
+        let x = x.map(f64::from);
+        (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]))
     };
     // Only u and w are per template (n and C are prepared): kept small, in
     // f32 for the direct sets, so no large buffer is touched for the first
@@ -112,27 +121,13 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         },
     }
     let linear = match &p.bulk {
-        Bulk::Direct(rel32) => Linear::Direct(
-            rel32
-                .par_iter()
-                .with_min_len(CHUNK)
-                .map(|x| {
-                    let col = |c: usize| &x[c * K..(c + 1) * K];
-                    [
-                        dot68_f32(&a32, col(0)),
-                        dot68_f32(&a32, col(1)),
-                        dot68_f32(&a32, col(2)),
-                        dot68_f32(&b32, col(0)),
-                        dot68_f32(&b32, col(1)),
-                        dot68_f32(&b32, col(2)),
-                    ]
-                })
-                .collect(),
-        ),
+        Bulk::Direct(rel32) => {
+            Linear::Direct(rel32.par_iter().with_min_len(CHUNK).map(uw32).collect())
+        }
         // u_{i,e} = u(X'_{i,0}) + u(D_e), likewise w.
         Bulk::Additive { neutral, offsets } => Linear::Additive {
-            neutral: neutral.iter().map(uw).collect(),
-            offsets: offsets.iter().map(uw).collect(),
+            neutral: neutral.iter().map(|x| vectors(&uw32(x))).collect(),
+            offsets: offsets.iter().map(|x| vectors(&uw32(x))).collect(),
         },
     };
     let at = |t: usize, u: Vec3, w: Vec3| Moments {
@@ -146,8 +141,7 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         let mut all: Vec<(f64, usize)> = Vec::with_capacity(p.nose.len());
         match &linear {
             Linear::Direct(d) => all.extend(d.iter().enumerate().map(|(t, x)| {
-                let x = x.map(f64::from);
-                let (u, w) = (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+                let (u, w) = vectors(x);
                 (score(variant, &at(t, u, w), v), t)
             })),
             Linear::Additive { neutral, offsets } => {
