@@ -442,11 +442,20 @@ impl BilinearModel {
         let (s3, t3) = (3 * self.row_count(), 3 * rows.len());
         // Block b's rows in order: `out[b·t3 + 3j ..][..3]` is row `rows[j]`
         // of block b, written once (no zero fill first).
+        // Runs of consecutive rows (the 68 landmark rows, apart from re-picked
+        // jaw points, are rows 0..68) are copied as one slice.
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        for &r in rows {
+            match runs.last_mut() {
+                Some((start, len)) if *start + *len == r => *len += 1,
+                _ => runs.push((r, 1)),
+            }
+        }
         let gather = |src: &[f64], blocks: usize| {
             let mut out = Vec::with_capacity(blocks * t3);
-            for b in 0..blocks {
-                for &r in rows {
-                    out.extend_from_slice(&src[b * s3 + 3 * r..b * s3 + 3 * r + 3]);
+            for block in src.chunks_exact(s3).take(blocks) {
+                for &(start, len) in &runs {
+                    out.extend_from_slice(&block[3 * start..3 * (start + len)]);
                 }
             }
             out
@@ -457,6 +466,34 @@ impl BilinearModel {
             h0: gather(&self.h0, self.rank),
             q: gather(&self.q, self.rho * self.expressions),
         }
+    }
+
+    /// Moves `data`, [`BilinearModel::subset`] at rows `old`, to rows `rows`
+    /// (as many), re-gathering only the positions whose row changed: a jaw
+    /// re-pick moves a few of the 68 rows, not all of them.
+    pub(crate) fn update_subset(&self, data: &mut RowData, old: &[usize], rows: &[usize]) {
+        debug_assert_eq!(old.len(), rows.len());
+        let (s3, t3) = (3 * self.row_count(), data.s3);
+        let moved: Vec<(usize, usize)> = old
+            .iter()
+            .zip(rows)
+            .enumerate()
+            .filter(|(_, (o, r))| o != r)
+            .map(|(j, (_, &r))| (j, r))
+            .collect();
+        if moved.is_empty() {
+            return;
+        }
+        let scatter = |dst: &mut [f64], src: &[f64]| {
+            for (d, s) in dst.chunks_exact_mut(t3).zip(src.chunks_exact(s3)) {
+                for &(j, r) in &moved {
+                    d[3 * j..3 * j + 3].copy_from_slice(&s[3 * r..3 * r + 3]);
+                }
+            }
+        };
+        scatter(&mut data.mean, &self.mean);
+        scatter(&mut data.h0, &self.h0);
+        scatter(&mut data.q, &self.q);
     }
 
     /// `Y_k(β) = Σ_e β_e H_{k,e}` at the rows of `v` into `y` (`r × 3S`) and the base
@@ -700,4 +737,49 @@ fn low_rank(m: &DMatrix<f64>, threshold: f64) -> (usize, Vec<f64>, Vec<f64>) {
         }
     }
     (rho, c, qv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{BasisOptions, BilinearModel, RowData};
+    use proptest::prelude::*;
+    use template::synthetic::{SyntheticSpec, generate};
+
+    fn parts(d: &RowData) -> (usize, &[f64], &[f64], &[f64]) {
+        (d.s3, &d.mean, &d.h0, &d.q)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// A subset holds its rows of every block, and moving one to new rows
+        /// in place gathers what a fresh subset of those rows gathers, for
+        /// rows moved, kept and swapped.
+        #[test]
+        fn a_subset_and_an_updated_subset_hold_their_rows(
+            picks in proptest::collection::vec((0usize..68, 0usize..1000), 0..12),
+        ) {
+            let db = generate(&SyntheticSpec::new(10, 6, 5).with_vertices(500));
+            let m = BilinearModel::from_template(&db, &BasisOptions::default());
+            prop_assert!(m.rho > 0 && m.row_count() > 68, "a model with coupling and strips");
+            let old: Vec<usize> = (0..68).collect();
+            let mut rows = old.clone();
+            for (j, r) in picks {
+                rows[j] = r % m.row_count();
+            }
+            let mut data = m.subset(&old);
+            m.update_subset(&mut data, &old, &rows);
+            let fresh = m.subset(&rows);
+            prop_assert_eq!(parts(&data), parts(&fresh));
+            // And a subset is its rows, block by block.
+            let s3 = 3 * m.row_count();
+            for (sub, full) in [(&fresh.mean, &m.mean), (&fresh.h0, &m.h0), (&fresh.q, &m.q)] {
+                prop_assert_eq!(sub.len() / fresh.s3, full.len() / s3);
+                for (b, block) in sub.chunks_exact(fresh.s3).enumerate() {
+                    for (j, &r) in rows.iter().enumerate() {
+                        prop_assert_eq!(&block[3 * j..3 * j + 3], &full[b * s3 + 3 * r..b * s3 + 3 * r + 3]);
+                    }
+                }
+            }
+        }
+    }
 }

@@ -817,7 +817,7 @@ impl BilinearModel {
                 let before = s.corr;
                 s.pick_jaw(jaw, margin, observed);
                 if s.corr != before {
-                    sub = self.subset(&s.corr);
+                    self.update_subset(&mut sub, &before, &s.corr);
                     z_valid = false;
                     yt_valid = false;
                 } else if converged {

@@ -573,9 +573,7 @@ impl BilinearModel {
                     self.evaluate_rows(&self.full_view(), &a, &betas[f], &mut x);
                     let before = corrs[f];
                     self.pick(jaw, &cams[f], &x, margins[f], observed(f), &mut corrs[f]);
-                    if corrs[f] != before {
-                        subs[f] = self.subset(&corrs[f]);
-                    }
+                    self.update_subset(&mut subs[f], &before, &corrs[f]);
                 }
             }
             let cost0 = energy(&a, &cams, &betas, &subs);

@@ -247,6 +247,85 @@ pub(crate) fn score(variant: DlmVariant, m: &Moments, v: Vec3) -> f64 {
     }
 }
 
+/// The Kendall [`score`] of many templates at one view v, in the plane ⊥ v.
+///
+/// With `e₁, e₂` an orthonormal basis of that plane, `e₁ × e₂ = v`, and
+/// `ũ = (u·e₁, u·e₂)`, `w̃` likewise: `|u|² − (u·v)² = |ũ|²` and
+/// `(u × w)·v = ũ₁w̃₂ − ũ₂w̃₁`, so the numerator of `cos²ρ(v)` is the squared
+/// norm of the *plane pair*
+///
+/// ```text
+/// (p, q) = (ũ₁ + w̃₂, ũ₂ − w̃₁) = (u·e₁ + w·e₂, u·e₂ − w·e₁),
+/// ```
+///
+/// linear in (u, w); and `D(v) = tr C − vᵀCv` is C's six entries dotted with
+/// weights of v. A template then costs a dozen flops at a view fixed for all
+/// of them (the factored search's bulk scoring), against the general form's
+/// three dot products, a cross product and a quadratic form.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct KendallView {
+    e1: Vec3,
+    e2: Vec3,
+    /// `D(v) = Σ_k weights_k · [c₀₀, c₁₁, c₂₂, c₀₁, c₀₂, c₁₂]_k`.
+    weights: [f64; 6],
+}
+
+impl KendallView {
+    /// The plane of the unit view `v`.
+    pub(crate) fn new(v: Vec3) -> Self {
+        // e₁ ⊥ v from the axis v is least aligned with; e₂ = v × e₁ (so e₁ × e₂ = v).
+        let axis = if v[0].abs() <= v[1].abs() && v[0].abs() <= v[2].abs() {
+            Vec3::x()
+        } else if v[1].abs() <= v[2].abs() {
+            Vec3::y()
+        } else {
+            Vec3::z()
+        };
+        let e1 = (axis - v * v.dot(&axis)).normalize();
+        let e2 = v.cross(&e1);
+        Self {
+            e1,
+            e2,
+            weights: [
+                1.0 - v[0] * v[0],
+                1.0 - v[1] * v[1],
+                1.0 - v[2] * v[2],
+                -2.0 * v[0] * v[1],
+                -2.0 * v[0] * v[2],
+                -2.0 * v[1] * v[2],
+            ],
+        }
+    }
+
+    /// The plane pair `(p, q)` of the moments `u, w`.
+    #[inline]
+    pub(crate) fn plane(&self, u: Vec3, w: Vec3) -> [f64; 2] {
+        [
+            u.dot(&self.e1) + w.dot(&self.e2),
+            u.dot(&self.e2) - w.dot(&self.e1),
+        ]
+    }
+
+    /// [`score`] (Kendall) of a template with plane pair `pq` and Gram matrix `c`.
+    #[inline]
+    pub(crate) fn score(&self, pq: [f64; 2], c: &Mat3) -> f64 {
+        let entries = [
+            c[(0, 0)],
+            c[(1, 1)],
+            c[(2, 2)],
+            c[(0, 1)],
+            c[(0, 2)],
+            c[(1, 2)],
+        ];
+        let tr = entries[0] + entries[1] + entries[2];
+        let d: f64 = entries.iter().zip(&self.weights).map(|(c, w)| c * w).sum();
+        if !(d > 1e-24 * tr.max(1e-300)) {
+            return 0.0;
+        }
+        ((pq[0] * pq[0] + pq[1] * pq[1]) / d).clamp(0.0, 1.0)
+    }
+}
+
 /// The energy (a distance in radians) of a score.
 #[inline]
 pub(crate) fn energy_of_score(variant: DlmVariant, s: f64) -> f64 {
@@ -398,6 +477,24 @@ pub(crate) mod tests {
                 let theirs = dlm::Dlm2::new(&pts(&src), variant).distance(&dlm::Dlm2::new(&pts(&proj), variant));
                 prop_assert!((closed - theirs).abs() < 1e-12, "{variant}: {closed} vs {theirs}");
             }
+        }
+
+        /// The plane-pair form of the Kendall score is the general one, at
+        /// every view (including the axes, where the plane's basis switches).
+        #[test]
+        fn kendall_view_scores_as_the_general_form(
+            seed in 0u64..1000, y in -3.2f64..3.2, p in -1.6f64..1.6, r2 in -3.0f64..3.0, axis in 0usize..4,
+        ) {
+            let src = project(&random_face(seed + 5), &camera_from_head(&head_rotation(0.2, -0.1, r2)));
+            let s = Source::try_new(&src, DlmVariant::Kendall).unwrap();
+            let m = moments(&s, &relative_shape(DlmVariant::Kendall, &random_face(seed)));
+            let v = match axis {
+                0 => Vec3::new(p.cos() * y.sin(), p.sin(), p.cos() * y.cos()),
+                k => -Vec3::ith(k - 1, 1.0),
+            };
+            let kv = KendallView::new(v);
+            let (fast, general) = (kv.score(kv.plane(m.u, m.w), &m.c), score(DlmVariant::Kendall, &m, v));
+            prop_assert!((fast - general).abs() <= 1e-13, "{fast} vs {general} at {v:?}");
         }
 
         /// Blended moments equal the moments of the blended shape.

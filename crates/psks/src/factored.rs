@@ -10,26 +10,29 @@
 //!    Newton's method on the sphere ([`crate::view`]): v₁, close to the pose of
 //!    every template because they share one head frame.
 //! 2. Every template's u, w (2 × 68 × 3 multiply-adds, f32 over an f32 copy of the
-//!    landmark sets, rayon over chunks; or, for a template whose expressions
-//!    are identity-independent offsets, from the n + E − 1 sets of
+//!    landmark sets; or, for a template whose expressions are
+//!    identity-independent offsets, from the n + E − 1 sets of
 //!    [`crate::prepared::Bulk::Additive`]) are scored at v₁ with its
-//!    precomputed C.
+//!    precomputed C (Kendall: through [`KendallView`]'s plane pairs, a dozen
+//!    flops each), keeping the best as they come.
 //! 3. The `refine_top` best are refined from v₁ in f64; the best refined view v₂
 //!    re-scores all templates (u, w are view-independent, so this is cheap) and
 //!    any new member of the top set is refined too.
 //!
+//! One search runs on the calling thread: its parts are too small to pay for
+//! waking rayon's workers (measured: a single fit was 10–17 % faster and spent
+//! no system time without them), and a batch is parallel over its faces.
+//!
 //! Every selection orders by (score descending, template index ascending), so
 //! the result is deterministic.
 
-use crate::energy::{K, Moments, Source, linear_moments, score};
+use crate::energy::{K, KendallView, Moments, Source, linear_moments, score};
 use crate::pose::Vec3;
 use crate::prepared::{Bulk, Prepared};
-use rayon::prelude::*;
+use dlm::DlmVariant;
 
 /// Newton iterations per refined view.
 const REFINE_ITERATIONS: usize = 30;
-/// Templates per rayon task.
-const CHUNK: usize = 128;
 
 /// A template with its best view and score.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +61,104 @@ fn dot68_f32(a: &[f32], b: &[f32]) -> f32 {
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// `[u_x, u_y, u_z, w_x, w_y, w_z]` as the vectors u, w.
+fn vectors(x: &[f32; 6]) -> (Vec3, Vec3) {
+    let x = x.map(f64::from);
+    (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]))
+}
+
+/// Every template's u, w for one source. Only these are per template (n and
+/// C are prepared): kept small, in f32 for the direct sets, so no large
+/// buffer is touched for the first time on every fit.
+enum Linear {
+    /// Per template `t`.
+    Direct(Vec<[f32; 6]>),
+    /// `u_{i,e} = u(X'_{i,0}) + u(D_e)`, likewise w.
+    Additive {
+        neutral: Vec<(Vec3, Vec3)>,
+        offsets: Vec<(Vec3, Vec3)>,
+    },
+}
+
+impl Linear {
+    /// `f(t, u_t, w_t)` for every template, in template order.
+    fn each(&self, mut f: impl FnMut(usize, Vec3, Vec3)) {
+        match self {
+            Self::Direct(d) => {
+                for (t, x) in d.iter().enumerate() {
+                    let (u, w) = vectors(x);
+                    f(t, u, w);
+                }
+            }
+            Self::Additive { neutral, offsets } => {
+                for (i, (u0, w0)) in neutral.iter().enumerate() {
+                    for (e, (u, w)) in offsets.iter().enumerate() {
+                        f(i * offsets.len() + e, u0 + u, w0 + w);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `f(t, (p, q)_t)` for every template, in template order: the plane pair
+    /// of [`KendallView`], which is linear in (u, w), so additive sets add
+    /// their identity's and expression's pairs.
+    fn each_plane(&self, kv: &KendallView, mut f: impl FnMut(usize, [f64; 2])) {
+        match self {
+            Self::Direct(_) => self.each(|t, u, w| f(t, kv.plane(u, w))),
+            Self::Additive { neutral, offsets } => {
+                let planes: Vec<[f64; 2]> = offsets.iter().map(|(u, w)| kv.plane(*u, *w)).collect();
+                for (i, (u0, w0)) in neutral.iter().enumerate() {
+                    let a = kv.plane(*u0, *w0);
+                    for (e, b) in planes.iter().enumerate() {
+                        f(i * planes.len() + e, [a[0] + b[0], a[1] + b[1]]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The `k` best (score, template) pairs offered, in `order`'s order (score descending, template ascending), kept as they
+/// arrive: most offers are turned away by one comparison with the worst kept.
+struct Best {
+    k: usize,
+    kept: Vec<(f64, usize)>,
+}
+
+impl Best {
+    fn new(k: usize) -> Self {
+        Self {
+            k,
+            kept: Vec::with_capacity(k + 1),
+        }
+    }
+
+    fn by(a: &(f64, usize), b: &(f64, usize)) -> std::cmp::Ordering {
+        b.0.total_cmp(&a.0).then(a.1.cmp(&b.1))
+    }
+
+    #[inline]
+    fn offer(&mut self, score: f64, template: usize) {
+        let x = (score, template);
+        if self.kept.len() == self.k {
+            match self.kept.last() {
+                Some(worst) if Self::by(&x, worst).is_lt() => {
+                    self.kept.pop();
+                }
+                _ => return,
+            }
+        }
+        let at = self.kept.partition_point(|y| Self::by(y, &x).is_lt());
+        self.kept.insert(at, x);
+    }
+
+    /// The kept templates, best first.
+    fn templates(self) -> Vec<usize> {
+        self.kept.into_iter().map(|(_, t)| t).collect()
+    }
 }
 
 /// The best template and view for a source DLM.
@@ -106,63 +207,36 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
             dot68_f32(&b32, col(2)),
         ]
     };
-    let vectors = |x: &[f32; 6]| -> (Vec3, Vec3) {
-        let x = x.map(f64::from);
-        (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]))
-    };
-    // Only u and w are per template (n and C are prepared): kept small, in
-    // f32 for the direct sets, so no large buffer is touched for the first
-    // time on every fit.
-    enum Linear {
-        Direct(Vec<[f32; 6]>),
-        Additive {
-            neutral: Vec<(Vec3, Vec3)>,
-            offsets: Vec<(Vec3, Vec3)>,
-        },
-    }
     let linear = match &p.bulk {
-        Bulk::Direct(rel32) => {
-            Linear::Direct(rel32.par_iter().with_min_len(CHUNK).map(uw32).collect())
-        }
+        Bulk::Direct(rel32) => Linear::Direct(rel32.iter().map(uw32).collect()),
         // u_{i,e} = u(X'_{i,0}) + u(D_e), likewise w.
         Bulk::Additive { neutral, offsets } => Linear::Additive {
             neutral: neutral.iter().map(|x| vectors(&uw32(x))).collect(),
             offsets: offsets.iter().map(|x| vectors(&uw32(x))).collect(),
         },
     };
-    let at = |t: usize, u: Vec3, w: Vec3| Moments {
-        u,
-        w,
-        n: p.nose[t],
-        c: p.gram[t],
-    };
     let top_at = |v: Vec3| -> Vec<usize> {
-        // (score, template), ordered as `order` orders candidates.
-        let mut all: Vec<(f64, usize)> = Vec::with_capacity(p.nose.len());
-        match &linear {
-            Linear::Direct(d) => all.extend(d.iter().enumerate().map(|(t, x)| {
-                let (u, w) = vectors(x);
-                (score(variant, &at(t, u, w), v), t)
-            })),
-            Linear::Additive { neutral, offsets } => {
-                for (i, (u0, w0)) in neutral.iter().enumerate() {
-                    let t0 = i * offsets.len();
-                    all.extend(offsets.iter().enumerate().map(|(e, (u, w))| {
-                        (score(variant, &at(t0 + e, u0 + u, w0 + w), v), t0 + e)
-                    }));
-                }
+        let mut best = Best::new(top.min(p.nose.len()));
+        match variant {
+            DlmVariant::Kendall => {
+                let kv = KendallView::new(v);
+                linear.each_plane(&kv, |t, pq| best.offer(kv.score(pq, &p.gram[t]), t));
             }
+            DlmVariant::Paper => linear.each(|t, u, w| {
+                let m = Moments {
+                    u,
+                    w,
+                    n: p.nose[t],
+                    c: p.gram[t],
+                };
+                best.offer(score(variant, &m, v), t);
+            }),
         }
-        let by = |a: &(f64, usize), b: &(f64, usize)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
-        let k = top.min(all.len());
-        all.select_nth_unstable_by(k - 1, by);
-        all.truncate(k);
-        all.sort_by(by);
-        all.into_iter().map(|(_, t)| t).collect()
+        best.templates()
     };
     // 3. Exact (f64) moments and Newton refinement of the best few.
     let refine_set = |set: &[usize], v0: Vec3| -> Vec<Candidate> {
-        set.par_iter()
+        set.iter()
             .map(|&t| {
                 let (u, w, n) = linear_moments(source, &p.rel[t]);
                 let m = Moments {
@@ -197,7 +271,7 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
 
 #[cfg(test)]
 mod tests {
-    use super::search;
+    use super::{Best, search};
     use crate::energy::{K, Source};
     use crate::pose::{head_matrix, view_of_head};
     use crate::prepared::{Bulk, Prepared};
@@ -259,6 +333,25 @@ mod tests {
             *p = [400.0 + 900.0 * v[0], 300.0 - 900.0 * v[1]];
         }
         Source::try_new(&points, variant).expect("a face")
+    }
+
+    proptest::proptest! {
+        /// The running top-k keeps what sorting everything and truncating keeps,
+        /// ties (to the template order) included.
+        #[test]
+        fn the_running_best_is_the_sorted_prefix(
+            scores in proptest::collection::vec(0u8..6, 0..60), k in 1usize..10,
+        ) {
+            let mut best = Best::new(k);
+            for (t, &s) in scores.iter().enumerate() {
+                best.offer(f64::from(s), t);
+            }
+            let mut all: Vec<(f64, usize)> =
+                scores.iter().enumerate().map(|(t, &s)| (f64::from(s), t)).collect();
+            all.sort_by(Best::by);
+            all.truncate(k);
+            proptest::prop_assert_eq!(best.templates(), all.into_iter().map(|(_, t)| t).collect::<Vec<_>>());
+        }
     }
 
     #[test]
