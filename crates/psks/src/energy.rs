@@ -306,9 +306,14 @@ impl KendallView {
         ]
     }
 
-    /// [`score`] (Kendall) of a template with plane pair `pq` and Gram matrix `c`.
+    /// [`score`] (Kendall) of a template with plane pair `pq` and Gram matrix
+    /// `c`, unless it cannot exceed `floor`: `None` when
+    /// `p² + q² ≤ floor · D(v)` with a margin (10⁻¹² relative) far above the
+    /// rounding of either side, so every score above `floor` is returned, and a
+    /// search keeping the best above its worst skips the division for most
+    /// templates.
     #[inline]
-    pub(crate) fn score(&self, pq: [f64; 2], c: &Mat3) -> f64 {
+    pub(crate) fn score_above(&self, pq: [f64; 2], c: &Mat3, floor: f64) -> Option<f64> {
         let entries = [
             c[(0, 0)],
             c[(1, 1)],
@@ -320,9 +325,13 @@ impl KendallView {
         let tr = entries[0] + entries[1] + entries[2];
         let d: f64 = entries.iter().zip(&self.weights).map(|(c, w)| c * w).sum();
         if !(d > 1e-24 * tr.max(1e-300)) {
-            return 0.0;
+            return Some(0.0);
         }
-        ((pq[0] * pq[0] + pq[1] * pq[1]) / d).clamp(0.0, 1.0)
+        let num = pq[0] * pq[0] + pq[1] * pq[1];
+        if num <= floor * d * (1.0 - 1e-12) {
+            return None;
+        }
+        Some((num / d).clamp(0.0, 1.0))
     }
 }
 
@@ -493,8 +502,18 @@ pub(crate) mod tests {
                 k => -Vec3::ith(k - 1, 1.0),
             };
             let kv = KendallView::new(v);
-            let (fast, general) = (kv.score(kv.plane(m.u, m.w), &m.c), score(DlmVariant::Kendall, &m, v));
+            let pq = kv.plane(m.u, m.w);
+            let fast = kv.score_above(pq, &m.c, f64::NEG_INFINITY).unwrap();
+            let general = score(DlmVariant::Kendall, &m, v);
             prop_assert!((fast - general).abs() <= 1e-13, "{fast} vs {general} at {v:?}");
+            // A floor turns away only scores that cannot exceed it.
+            for floor in [fast - 1e-9, fast - 1e-15, fast, fast + 1e-15, fast + 1e-9] {
+                match kv.score_above(pq, &m.c, floor) {
+                    Some(s) => prop_assert_eq!(s, fast),
+                    None => prop_assert!(fast <= floor, "{fast} turned away below {floor}"),
+                }
+            }
+            prop_assert_eq!(kv.score_above(pq, &m.c, fast - 1e-9), Some(fast));
         }
 
         /// Blended moments equal the moments of the blended shape.

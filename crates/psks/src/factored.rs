@@ -155,6 +155,16 @@ impl Best {
         self.kept.insert(at, x);
     }
 
+    /// The score an offer must exceed to be kept (−∞ until `k` are kept):
+    /// offers arrive in ascending template order, so a tie is not kept.
+    #[inline]
+    fn floor(&self) -> f64 {
+        match self.kept.last() {
+            Some(worst) if self.kept.len() == self.k => worst.0,
+            _ => f64::NEG_INFINITY,
+        }
+    }
+
     /// The kept templates, best first.
     fn templates(self) -> Vec<usize> {
         self.kept.into_iter().map(|(_, t)| t).collect()
@@ -220,7 +230,11 @@ pub(crate) fn search(p: &Prepared, source: &Source, views: &[Vec3], top: usize) 
         match variant {
             DlmVariant::Kendall => {
                 let kv = KendallView::new(v);
-                linear.each_plane(&kv, |t, pq| best.offer(kv.score(pq, &p.gram[t]), t));
+                linear.each_plane(&kv, |t, pq| {
+                    if let Some(s) = kv.score_above(pq, &p.gram[t], best.floor()) {
+                        best.offer(s, t);
+                    }
+                });
             }
             DlmVariant::Paper => linear.each(|t, u, w| {
                 let m = Moments {
@@ -337,14 +351,20 @@ mod tests {
 
     proptest::proptest! {
         /// The running top-k keeps what sorting everything and truncating keeps,
-        /// ties (to the template order) included.
+        /// ties (to the template order) included, and its floor turns away
+        /// only what it would not keep.
         #[test]
         fn the_running_best_is_the_sorted_prefix(
             scores in proptest::collection::vec(0u8..6, 0..60), k in 1usize..10,
         ) {
             let mut best = Best::new(k);
             for (t, &s) in scores.iter().enumerate() {
+                // What the floor turns away, an offer would not keep.
+                let (floor, before) = (best.floor(), best.kept.clone());
                 best.offer(f64::from(s), t);
+                if f64::from(s) <= floor {
+                    proptest::prop_assert_eq!(&best.kept, &before);
+                }
             }
             let mut all: Vec<(f64, usize)> =
                 scores.iter().enumerate().map(|(t, &s)| (f64::from(s), t)).collect();
