@@ -810,6 +810,7 @@ impl BilinearModel {
         let mut jt = DMatrix::<f64>::zeros(np, 2 * K);
         let mut res = DVector::<f64>::zeros(2 * K);
         let mut m = vec![0.0; np * np];
+        let mut normal = DMatrix::<f64>::zeros(np, np);
         // The last accepted step lowered the energy by less than `STOP`.
         let mut converged = false;
         for it in 0..options.iterations {
@@ -888,8 +889,17 @@ impl BilinearModel {
                     }
                 }
             }
-            // A general product (blocked, vectorised) beats tr_mul's dot products.
-            let mut normal = &jt * jt.transpose();
+            // A general product (blocked, vectorised) beats tr_mul's dot products;
+            // J is Jᵀ's storage read with swapped strides (no transposed copy).
+            let j =
+                nalgebra::DMatrixView::<f64, nalgebra::Dyn, nalgebra::Dyn>::from_slice_with_strides(
+                    jt.as_slice(),
+                    2 * K,
+                    np,
+                    np,
+                    1,
+                );
+            normal.gemm(1.0, &jt, &j, 0.0);
             let mut grad = &jt * &res;
             for k in 0..r {
                 normal[(pc + k, pc + k)] += lambda_a;
