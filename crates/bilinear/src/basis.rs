@@ -508,11 +508,13 @@ impl BilinearModel {
         let s3 = v.s3;
         let sb: f64 = beta.iter().sum();
         base.fill(0.0);
-        for (e, &b) in beta.iter().enumerate() {
-            if b != 0.0 {
-                axpy(base, b, &v.mean[e * s3..(e + 1) * s3]);
-            }
-        }
+        axpy_terms(
+            base,
+            beta.iter()
+                .zip(v.mean.chunks_exact(s3))
+                .filter(|(b, _)| **b != 0.0)
+                .map(|(&b, m)| (b, m)),
+        );
         for (yk, hk) in y.chunks_exact_mut(s3).zip(v.h0.chunks_exact(s3)) {
             for (y, h) in yk.iter_mut().zip(hk) {
                 *y = sb * h;
@@ -521,14 +523,16 @@ impl BilinearModel {
         if self.rho > 0 {
             // Qβ_m = Σ_e β_e Q_{m,e}, then Y += C Qβ.
             let mut qb = vec![0.0; self.rho * s3];
-            for m in 0..self.rho {
-                let qm = &mut qb[m * s3..(m + 1) * s3];
-                for (e, &b) in beta.iter().enumerate().skip(1) {
-                    if b != 0.0 {
-                        let off = (m * self.expressions + e) * s3;
-                        axpy(qm, b, &v.q[off..off + s3]);
-                    }
-                }
+            let len = self.expressions * s3;
+            for (qm, q) in qb.chunks_exact_mut(s3).zip(v.q.chunks_exact(len)) {
+                axpy_terms(
+                    qm,
+                    beta.iter()
+                        .zip(q.chunks_exact(s3))
+                        .skip(1)
+                        .filter(|(b, _)| **b != 0.0)
+                        .map(|(&b, q)| (b, q)),
+                );
             }
             // Yᵀ (3S × r, column-major = y) += Qβᵀ (3S × ρ) · Cᵀ (ρ × r): one GEMM.
             let qbv = nalgebra::DMatrixView::from_slice(&qb, s3, self.rho);
@@ -542,9 +546,10 @@ impl BilinearModel {
     pub(crate) fn expression_columns(&self, v: &RowView<'_>, a: &[f64], z: &mut [f64]) {
         let s3 = v.s3;
         let mut id = vec![0.0; s3];
-        for (k, &ak) in a.iter().enumerate() {
-            axpy(&mut id, ak, &v.h0[k * s3..(k + 1) * s3]);
-        }
+        axpy_terms(
+            &mut id,
+            a.iter().zip(v.h0.chunks_exact(s3)).map(|(&ak, h)| (ak, h)),
+        );
         let g: Vec<f64> = (0..self.rho)
             .map(|m| {
                 (0..self.rank)
@@ -560,9 +565,10 @@ impl BilinearModel {
         }
         // Σ_m g_m Q_m over all expressions at once (Q_{m,0} = 0): long axpys.
         let len = self.expressions * s3;
-        for (m, &gm) in g.iter().enumerate() {
-            axpy(z, gm, &v.q[m * len..(m + 1) * len]);
-        }
+        axpy_terms(
+            z,
+            g.iter().zip(v.q.chunks_exact(len)).map(|(&gm, q)| (gm, q)),
+        );
     }
 
     /// The model at the rows of `v`, `X(a, β)` (`3S`), evaluated directly as
@@ -575,26 +581,27 @@ impl BilinearModel {
         let block = |b: usize| b * s3..b * s3 + len;
         x.fill(0.0);
         let sb: f64 = beta.iter().sum();
-        for (e, &b) in beta.iter().enumerate() {
-            if b != 0.0 {
-                axpy(x, b, &v.mean[block(e)]);
-            }
-        }
-        for (k, &ak) in a.iter().enumerate() {
-            if ak != 0.0 {
-                axpy(x, sb * ak, &v.h0[block(k)]);
-            }
-        }
-        for m in 0..self.rho {
+        let means = beta
+            .iter()
+            .enumerate()
+            .filter(|&(_, &b)| b != 0.0)
+            .map(|(e, &b)| (b, &v.mean[block(e)]));
+        let modes = a
+            .iter()
+            .enumerate()
+            .filter(|&(_, &ak)| ak != 0.0)
+            .map(|(k, &ak)| (sb * ak, &v.h0[block(k)]));
+        let coupled = (0..self.rho).flat_map(|m| {
             let gm: f64 = (0..self.rank)
                 .map(|k| self.c[k * self.rho + m] * a[k])
                 .sum();
-            for (e, &b) in beta.iter().enumerate().skip(1) {
-                if b != 0.0 {
-                    axpy(x, gm * b, &v.q[block(m * self.expressions + e)]);
-                }
-            }
-        }
+            beta.iter()
+                .enumerate()
+                .skip(1)
+                .filter(|&(_, &b)| b != 0.0)
+                .map(move |(e, &b)| (gm * b, &v.q[block(m * self.expressions + e)]))
+        });
+        axpy_terms(x, means.chain(modes).chain(coupled));
     }
 
     /// `X(a, β)` at the 68 landmark rows only (the first rows of the model).
@@ -679,6 +686,28 @@ pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
     }
 }
 
+/// `y += Σ_k c_k x_k` over `terms` in order: the same sums in the same order as
+/// one [`axpy`] per term, so the same to the bit, but four terms per pass over
+/// `y`, which is read and written a quarter as often.
+pub(crate) fn axpy_terms<'a>(y: &mut [f64], terms: impl IntoIterator<Item = (f64, &'a [f64])>) {
+    let mut quad: [(f64, &[f64]); 4] = [(0.0, &[]); 4];
+    let mut n = 0;
+    for t in terms {
+        quad[n] = t;
+        n += 1;
+        if n == 4 {
+            let [(c0, x0), (c1, x1), (c2, x2), (c3, x3)] = quad;
+            for ((((y, a), b), d), e) in y.iter_mut().zip(x0).zip(x1).zip(x2).zip(x3) {
+                *y = (((*y + c0 * a) + c1 * b) + c2 * d) + c3 * e;
+            }
+            n = 0;
+        }
+    }
+    for &(c, x) in &quad[..n] {
+        axpy(y, c, x);
+    }
+}
+
 /// Mean over identities of mesh (·, e), f64.
 #[must_use]
 pub fn mean_mesh(db: &TemplateDb, e: usize) -> Vec<[f64; 3]> {
@@ -741,12 +770,34 @@ fn low_rank(m: &DMatrix<f64>, threshold: f64) -> (usize, Vec<f64>, Vec<f64>) {
 
 #[cfg(test)]
 mod tests {
-    use super::{BasisOptions, BilinearModel, RowData};
+    use super::{BasisOptions, BilinearModel, RowData, axpy, axpy_terms};
     use proptest::prelude::*;
     use template::synthetic::{SyntheticSpec, generate};
 
     fn parts(d: &RowData) -> (usize, &[f64], &[f64], &[f64]) {
         (d.s3, &d.mean, &d.h0, &d.q)
+    }
+
+    proptest! {
+        /// Four terms per pass are one axpy per term, to the bit.
+        #[test]
+        fn a_sum_of_terms_is_one_axpy_per_term_to_the_bit(
+            c in proptest::collection::vec(-3.0f64..3.0, 0..10),
+            y0 in proptest::collection::vec(-1.0f64..1.0, 1..40),
+            seed in 0u64..1000,
+        ) {
+            let len = y0.len();
+            let xs: Vec<Vec<f64>> = (0..c.len())
+                .map(|k| (0..len).map(|i| (((seed + 31 * k as u64 + 7 * i as u64) % 97) as f64 - 48.0) / 17.0).collect())
+                .collect();
+            let mut want = y0.clone();
+            for (ck, x) in c.iter().zip(&xs) {
+                axpy(&mut want, *ck, x);
+            }
+            let mut got = y0;
+            axpy_terms(&mut got, c.iter().zip(&xs).map(|(&ck, x)| (ck, &x[..])));
+            prop_assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        }
     }
 
     proptest! {

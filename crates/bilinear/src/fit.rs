@@ -846,11 +846,14 @@ impl BilinearModel {
                 self.expression_columns(&v, &s.a, &mut z);
             }
             x68.fill(0.0);
-            for (e, &b) in s.beta.iter().enumerate() {
-                if b != 0.0 {
-                    crate::basis::axpy(&mut x68, b, &z[e * s3..(e + 1) * s3]);
-                }
-            }
+            crate::basis::axpy_terms(
+                &mut x68,
+                s.beta
+                    .iter()
+                    .zip(z.chunks_exact(s3))
+                    .filter(|(b, _)| **b != 0.0)
+                    .map(|(&b, z)| (b, z)),
+            );
             for j in 0..K {
                 let o = 3 * j;
                 let x0 = [x68[o], x68[o + 1], x68[o + 2]];
@@ -970,11 +973,13 @@ impl BilinearModel {
                 beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
                 self.expression_columns(&v, &a, &mut zt);
                 xt.fill(0.0);
-                for (e, &b) in beta.iter().enumerate() {
-                    if b != 0.0 {
-                        crate::basis::axpy(&mut xt, b, &zt[e * s3..(e + 1) * s3]);
-                    }
-                }
+                crate::basis::axpy_terms(
+                    &mut xt,
+                    beta.iter()
+                        .zip(zt.chunks_exact(s3))
+                        .filter(|(b, _)| **b != 0.0)
+                        .map(|(&b, z)| (b, z)),
+                );
                 let cost = xt
                     .chunks_exact(3)
                     .zip(points)
