@@ -121,8 +121,9 @@ impl Linear {
     }
 }
 
-/// The `k` best (score, template) pairs offered, in `order`'s order (score descending, template ascending), kept as they
-/// arrive: most offers are turned away by one comparison with the worst kept.
+/// The `k` best (score, template) pairs offered, in `order`'s order (score
+/// descending, template ascending), kept as they arrive: most offers are
+/// turned away by one comparison with the worst kept.
 struct Best {
     k: usize,
     kept: Vec<(f64, usize)>,
