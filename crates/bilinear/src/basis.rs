@@ -53,13 +53,23 @@ pub struct BasisOptions {
     pub identity_rank: usize,
     /// Build the jaw outline candidate strips ([`crate::contour`]).
     pub jaw_outline: bool,
-    /// Candidates per jaw point besides the fixed vertex.
+    /// Candidates per jaw point besides the fixed vertex. 18 by default (12
+    /// before 2026-12-17; see [`Self::strip_reach`]).
     pub strip_candidates: usize,
     /// Half height of a strip's band, as a fraction of the 3D outer inter-ocular distance.
     pub strip_band_iod: f64,
     /// How far inwards a strip reaches, as a fraction of the jaw point's
     /// distance from the midline `|x_jaw|` on the mean neutral face (measured
-    /// in the section plane, see [`crate::contour`]).
+    /// in the section plane, see [`crate::contour`]). 0.9 by default (0.6
+    /// before 2026-12-17): at |yaw| > 30° the cheek's silhouette lies further
+    /// in than 0.6 reached. Chosen with 18 candidates on hold-out seeds 7 and
+    /// 11 (reach 0.6, 0.8, 0.9, 1.0; 12, 18, 24 candidates; band 0.03–0.08)
+    /// with [`crate::FitOptions::outline_weight`] 0.5 (means of the two
+    /// seeds' medians): the 3D error with the jaw on the outline 2.10 →
+    /// 2.07 % and the larger pose error at |yaw| > 30° (outline) 2.49° →
+    /// 2.41° against the old strips, the fixed-jaw cells within 0.01 points;
+    /// with weight 1, 2.24 → 2.17 % and 3.02° → 2.64°. Confirmed on seeds 23
+    /// and 2019 (see the README).
     pub strip_reach: f64,
     /// Build the mesh part for regeneration ([`BilinearModel::blend_mesh`]).
     pub mesh: bool,
@@ -73,9 +83,9 @@ impl Default for BasisOptions {
         Self {
             identity_rank: 40,
             jaw_outline: true,
-            strip_candidates: 12,
+            strip_candidates: 18,
             strip_band_iod: 0.05,
-            strip_reach: 0.6,
+            strip_reach: 0.9,
             mesh: true,
             tolerance: 1e-6,
         }

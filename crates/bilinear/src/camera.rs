@@ -276,14 +276,45 @@ pub fn apply_delta(camera: &Camera, delta: &[f64]) -> Option<Camera> {
 /// Gauss–Newton steps of the pose (see the module docs) for the model points
 /// `x` against `points`; the projection kind is kept.
 pub fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], steps: usize) {
+    refine_pose_by(camera, x, points, |_| 1.0, steps);
+}
+
+/// [`refine_pose`] minimising `Σ_j w_j² |b_j − π(x_j)|²` for the residual
+/// weights `w_j = weights[j]` (one per point; a weight of 1 everywhere is
+/// [`refine_pose`] to the bit).
+///
+/// # Panics
+/// When `weights` is shorter than `x` or `points`.
+pub fn refine_pose_weighted(
+    camera: &mut Camera,
+    x: &[[f64; 3]],
+    points: &[[f64; 2]],
+    weights: &[f64],
+    steps: usize,
+) {
+    assert!(
+        weights.len() >= x.len().min(points.len()),
+        "one weight per point"
+    );
+    refine_pose_by(camera, x, points, |j| weights[j], steps);
+}
+
+fn refine_pose_by(
+    camera: &mut Camera,
+    x: &[[f64; 3]],
+    points: &[[f64; 2]],
+    weight: impl Fn(usize) -> f64,
+    steps: usize,
+) {
     for _ in 0..steps {
         let mut jtj = Matrix6::<f64>::zeros();
         let mut jtr = Vector6::<f64>::zeros();
-        for (p, b) in x.iter().zip(points) {
+        for (j, (p, b)) in x.iter().zip(points).enumerate() {
             let pix = camera.project(*p);
-            let res = [b[0] - pix[0], b[1] - pix[1]];
+            let w = weight(j);
+            let res = [w * (b[0] - pix[0]), w * (b[1] - pix[1])];
             for (i, row) in pose_rows(camera, *p).iter().enumerate() {
-                let row = Vector6::from_row_slice(row);
+                let row = w * Vector6::from_row_slice(row);
                 jtj += row * row.transpose();
                 jtr += row * res[i];
             }
@@ -557,6 +588,57 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// A ring of 12 points with some depth (a face-like spread, metres).
+    fn ring() -> Vec<[f64; 3]> {
+        (0..12)
+            .map(|k| {
+                let t = f64::from(k) * 0.52;
+                [0.06 * t.cos(), 0.07 * t.sin(), 0.02 * (2.0 * t).cos()]
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// Unit weights are `refine_pose` to the bit; a point of weight 0
+        /// does not move the pose wherever it is observed.
+        #[test]
+        fn weighted_pose_steps_follow_their_weights(
+            w in proptest::array::uniform3(-0.6f64..0.6),
+            noise in proptest::collection::vec(-3.0f64..3.0, 24),
+            far in proptest::array::uniform2(-200.0f64..200.0),
+        ) {
+            let truth = Camera {
+                rotation: rotation(w),
+                projection: Projection::ScaledOrthographic {
+                    scale: 3000.0,
+                    translation: [320.0, 240.0],
+                },
+            };
+            let x = ring();
+            let mut points: Vec<[f64; 2]> = x.iter().map(|p| truth.project(*p)).collect();
+            for (p, n) in points.iter_mut().zip(noise.chunks_exact(2)) {
+                p[0] += n[0];
+                p[1] += n[1];
+            }
+            let start = Camera {
+                rotation: rotation([w[0] + 0.05, w[1] - 0.04, w[2]]),
+                ..truth
+            };
+            let (mut plain, mut unit) = (start, start);
+            refine_pose(&mut plain, &x, &points, 4);
+            refine_pose_weighted(&mut unit, &x, &points, &[1.0; 12], 4);
+            prop_assert_eq!(plain, unit);
+
+            let mut weights = [1.0; 12];
+            weights[5] = 0.0;
+            let (mut here, mut there) = (start, start);
+            refine_pose_weighted(&mut here, &x, &points, &weights, 4);
+            points[5] = [points[5][0] + far[0], points[5][1] + far[1]];
+            refine_pose_weighted(&mut there, &x, &points, &weights, 4);
+            prop_assert_eq!(here, there);
         }
     }
 }

@@ -27,6 +27,11 @@
 //!   projecting nearest to the observed landmark, which follows an outline
 //!   input and keeps fixed-vertex input on its vertex. On the side turned
 //!   towards the camera and at yaw 0, the fixed jaw vertex is kept.
+//! * **Weight**: a jaw point whose correspondence left its fixed vertex
+//!   enters the fit's energy with weight `w_o²` ([`crate::FitOptions::outline_weight`],
+//!   0.6: noise σ/w_o), `E = Σ_j w_j² |b_j − π(X_{c(j)})|² + priors`: where on
+//!   the silhouette a detector puts the point, and how well a strip's discrete
+//!   candidates follow it, is less certain than a skin point.
 
 use crate::BasisOptions;
 use dlm::LANDMARK_COUNT;

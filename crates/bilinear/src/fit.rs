@@ -43,7 +43,8 @@
 use crate::BilinearError;
 use crate::basis::{BilinearModel, check_weights};
 use crate::camera::{
-    Camera, CameraModel, InverseDepth, Projection, perspective_from, refine_pose, similarity_init,
+    Camera, CameraModel, InverseDepth, Projection, perspective_from, refine_pose_weighted,
+    similarity_init,
 };
 use crate::contour::JAW_POINTS;
 use dlm::LANDMARK_COUNT;
@@ -93,6 +94,24 @@ pub struct FitOptions {
     pub jaw_outline: bool,
     /// How a jaw point's correspondence is picked on the side turned away.
     pub jaw_pick: JawPick,
+    /// `w_o ∈ [0, 1]`: weight of the residual of a jaw point whose
+    /// correspondence left its fixed vertex for a strip candidate (on the
+    /// outline), i.e. the noise σ/w_o: where on the cheek's silhouette a
+    /// detector puts the point is less certain than a skin point, and the
+    /// strip's discrete candidates only approximate the silhouette. Points on
+    /// their fixed vertex keep weight 1, so fixed-vertex input is fitted as
+    /// before. 0.6 by default: on hold-out seeds 7 and 11 (the default
+    /// strips; means of the two seeds' medians) the 3D error with the jaw on
+    /// the outline is 2.17 % at 1, 2.13 % at 0.8, and flat from 0.6 down to
+    /// 0 (2.05–2.08 %; the larger pose error at |yaw| > 30°, outline, 2.64°
+    /// at 1 and 2.3–2.5° there), the fixed-jaw cells within 0.01 points. On
+    /// a real detector's outline (`examples/camera.json`, yaw 34°) lower
+    /// weights turn the fitted yaw from 33.2° (1) to 32.4° (0.6) and 31.3°
+    /// (0.3), and the baked far cheek moves off the photo's (its difference
+    /// from the near cheek, `tests/bake_examples.rs`, 9.0 levels at 1, 9.5 at
+    /// 0.6, 11.1 at 0.4 and 0.3): so the largest weight on the plateau.
+    /// Confirmed on seeds 23 and 2019 (see the README).
+    pub outline_weight: f64,
     /// `w_f`: weight of the prior on log f around its start for
     /// [`CameraModel::PerspectiveJoint`] (`λ_f = w_f·σ²`, σ(log f) = 1/√w_f).
     pub focal_prior: f64,
@@ -135,6 +154,7 @@ impl Default for FitOptions {
             expression_prior_initial: false,
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
+            outline_weight: 0.6,
             focal_prior: 1.0,
             inverse_depth_prior: 4.0,
             camera: CameraModel::Orthographic,
@@ -158,6 +178,12 @@ impl FitOptions {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(format!("{name} = {v} must be finite and ≥ 0"));
             }
+        }
+        if !(0.0..=1.0).contains(&self.outline_weight) {
+            return bad(format!(
+                "outline_weight = {} must lie in [0, 1]",
+                self.outline_weight
+            ));
         }
         let point_ok = |c: [f64; 2]| c.iter().all(|v| v.is_finite());
         match self.camera {
@@ -303,9 +329,13 @@ impl State<'_> {
     fn current(&self) -> Vec<[f64; 3]> {
         self.corr.iter().map(|&r| self.point(r)).collect()
     }
-    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize) {
+    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize, outline_weight: f64) {
         let x = self.current();
-        refine_pose(&mut self.camera, &x, points, steps);
+        let w = self.weights(outline_weight);
+        refine_pose_weighted(&mut self.camera, &x, points, &w, steps);
+    }
+    fn weights(&self, outline_weight: f64) -> [f64; K] {
+        residual_weights(&self.corr, outline_weight)
     }
     fn refresh(&mut self) {
         self.model
@@ -340,6 +370,19 @@ impl State<'_> {
             &mut self.corr,
         );
     }
+}
+
+/// The residual weight of each landmark at the correspondences `corr`:
+/// [`FitOptions::outline_weight`] for a jaw point off its fixed vertex (row
+/// `j`, the landmark's own), else 1.
+pub(crate) fn residual_weights(corr: &[usize; K], outline_weight: f64) -> [f64; K] {
+    std::array::from_fn(|j| {
+        if j < JAW_POINTS && corr[j] != j {
+            outline_weight
+        } else {
+            1.0
+        }
+    })
 }
 
 /// The outer inter-ocular distance of finite landmarks.
@@ -774,7 +817,7 @@ impl BilinearModel {
                 + depth.map_or(0.0, |pp| lambda_k * InverseDepth::of(c, pp).kappa.powi(2))
         };
         let mut history = Vec::with_capacity(options.iterations + 1);
-        s.camera_step(points, options.camera_steps);
+        s.camera_step(points, options.camera_steps, options.outline_weight);
         s.pick_jaw(jaw, margin, observed);
         history.push(s.rms(points));
         let centre: Vec<f64> = if options.expression_prior_initial {
@@ -827,6 +870,7 @@ impl BilinearModel {
                 }
             }
             let v = sub.view();
+            let w = s.weights(options.outline_weight);
             // The camera in inverse-depth parameters, when κ is free.
             let id = depth.map(|c| InverseDepth::of(&s.camera, c));
             // Jacobian (transposed: one column per residual) of the 136
@@ -872,7 +916,7 @@ impl BilinearModel {
                 let z0 = &z[o..o + 3];
                 for i in 0..2 {
                     let (ri, jr) = (2 * j + i, jac[i]);
-                    res[ri] = points[j][i] - p[i];
+                    res[ri] = w[j] * (points[j][i] - p[i]);
                     let col = &mut jt.as_mut_slice()[ri * np..(ri + 1) * np];
                     // pc is 6, or 7 with log f or κ free.
                     col[..pc].copy_from_slice(&pose[i][..pc]);
@@ -889,6 +933,9 @@ impl BilinearModel {
                         col[pc - 1 + r + e] = jr[0] * (ze[0] - z0[0])
                             + jr[1] * (ze[1] - z0[1])
                             + jr[2] * (ze[2] - z0[2]);
+                    }
+                    if w[j] != 1.0 {
+                        col.iter_mut().for_each(|c| *c *= w[j]);
                     }
                 }
             }
@@ -983,9 +1030,10 @@ impl BilinearModel {
                 let cost = xt
                     .chunks_exact(3)
                     .zip(points)
-                    .map(|(q, b)| {
+                    .zip(&w)
+                    .map(|((q, b), w)| {
                         let p = camera.project([q[0], q[1], q[2]]);
-                        (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+                        w * w * ((p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2))
                     })
                     .sum::<f64>()
                     + prior(&a, &beta)
@@ -1021,7 +1069,7 @@ impl BilinearModel {
             }
         }
         s.pick_jaw(jaw, margin, observed);
-        s.camera_step(points, 1);
+        s.camera_step(points, 1, options.outline_weight);
 
         let landmarks_3d = s.current();
         let (fitted, nme) = project_landmarks(&s.camera, &landmarks_3d, points, iod)?;

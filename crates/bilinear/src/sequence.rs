@@ -25,9 +25,11 @@
 
 use crate::BilinearError;
 use crate::basis::{BilinearModel, axpy, check_weights};
-use crate::camera::{Camera, Projection, apply_delta, pose_rows, refine_pose};
+use crate::camera::{Camera, Projection, apply_delta, pose_rows, refine_pose_weighted};
 use crate::contour::{JAW_POINTS, select};
-use crate::fit::{FitOptions, JawPick, check_points, project_landmarks, solve_spd};
+use crate::fit::{
+    FitOptions, JawPick, check_points, project_landmarks, residual_weights, solve_spd,
+};
 use dlm::LANDMARK_COUNT;
 use nalgebra::DMatrix;
 
@@ -230,12 +232,20 @@ fn prior_beta(beta: &[f64], centre: &[f64]) -> f64 {
         .sum()
 }
 
-fn residual_sq(camera: &Camera, x: &[f64], corr: &[usize; K], points: &[[f64; 2]; K]) -> f64 {
+/// `Σ_j w_j² |b_j − π(x_{corr_j})|²`.
+fn residual_sq(
+    camera: &Camera,
+    x: &[f64],
+    corr: &[usize; K],
+    points: &[[f64; 2]; K],
+    w: &[f64; K],
+) -> f64 {
     corr.iter()
         .zip(points)
-        .map(|(&r, b)| {
+        .zip(w)
+        .map(|((&r, b), w)| {
             let p = camera.project([x[3 * r], x[3 * r + 1], x[3 * r + 2]]);
-            (p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2)
+            w * w * ((p[0] - b[0]).powi(2) + (p[1] - b[1]).powi(2))
         })
         .sum()
 }
@@ -334,10 +344,11 @@ impl BilinearModel {
         identity.evaluate(&beta, &mut x);
         let mut corr: [usize; K] = std::array::from_fn(|j| j);
         self.pick(jaw, &camera, &x, margin, observed, &mut corr);
-        refine_pose(
+        refine_pose_weighted(
             &mut camera,
             &current(&x, &corr),
             points,
+            &residual_weights(&corr, options.outline_weight),
             options.camera_steps,
         );
         let q = 6 + ne - 1;
@@ -347,6 +358,7 @@ impl BilinearModel {
         let mut mu = 1e-4;
         for _ in 0..options.iterations {
             self.pick(jaw, &camera, &x, margin, observed, &mut corr);
+            let w = residual_weights(&corr, options.outline_weight);
             for (j, &r) in corr.iter().enumerate() {
                 let x0 = [x[3 * r], x[3 * r + 1], x[3 * r + 2]];
                 let jac = camera.jacobian(x0);
@@ -355,7 +367,7 @@ impl BilinearModel {
                 let z0 = identity.at(0, r);
                 for i in 0..2 {
                     let ri = 2 * j + i;
-                    res[ri] = points[j][i] - p[i];
+                    res[ri] = w[j] * (points[j][i] - p[i]);
                     let col = &mut jt.as_mut_slice()[ri * q..(ri + 1) * q];
                     col[..6].copy_from_slice(&pose[i]);
                     let jr = jac[i];
@@ -364,6 +376,9 @@ impl BilinearModel {
                         col[5 + e] = jr[0] * (ze[0] - z0[0])
                             + jr[1] * (ze[1] - z0[1])
                             + jr[2] * (ze[2] - z0[2]);
+                    }
+                    if w[j] != 1.0 {
+                        col.iter_mut().for_each(|c| *c *= w[j]);
                     }
                 }
             }
@@ -394,7 +409,7 @@ impl BilinearModel {
                 step_beta(&mut b, &delta[6..], options.expression_nonnegative);
                 identity.evaluate(&b, &mut xt);
                 let cost =
-                    residual_sq(&cam, &xt, &corr, points) + lambda_b * prior_beta(&b, &centre);
+                    residual_sq(&cam, &xt, &corr, points, &w) + lambda_b * prior_beta(&b, &centre);
                 if cost.is_finite() && cost <= cost0 {
                     converged = cost > cost0 * (1.0 - 1e-6);
                     (camera, beta) = (cam, b);
@@ -410,7 +425,13 @@ impl BilinearModel {
             }
         }
         self.pick(jaw, &camera, &x, margin, observed, &mut corr);
-        refine_pose(&mut camera, &current(&x, &corr), points, 1);
+        refine_pose_weighted(
+            &mut camera,
+            &current(&x, &corr),
+            points,
+            &residual_weights(&corr, options.outline_weight),
+            1,
+        );
         self.frame_result(camera, beta, &x, &corr, points, iod)
     }
 
@@ -532,33 +553,44 @@ impl BilinearModel {
         for f in 0..nf {
             self.evaluate_rows(&self.full_view(), &a, &betas[f], &mut x);
             self.pick(jaw, &cams[f], &x, margins[f], observed(f), &mut corrs[f]);
-            refine_pose(
+            refine_pose_weighted(
                 &mut cams[f],
                 &current(&x, &corrs[f]),
                 &frames[f],
+                &residual_weights(&corrs[f], options.outline_weight),
                 options.camera_steps,
             );
         }
+        let weights_of = |corrs: &[[usize; K]]| -> Vec<[f64; K]> {
+            corrs
+                .iter()
+                .map(|c| residual_weights(c, options.outline_weight))
+                .collect()
+        };
         // The energy at the current correspondences.
-        let energy =
-            |a: &[f64], cams: &[Camera], betas: &[Vec<f64>], subs: &[crate::basis::RowData]| {
-                let mut e = lambda_a * a.iter().map(|v| v * v).sum::<f64>();
-                let mut z = vec![0.0; ne * 3 * K];
-                let mut x68 = vec![0.0; 3 * K];
-                let ident: [usize; K] = std::array::from_fn(|j| j);
-                for f in 0..nf {
-                    self.expression_columns(&subs[f].view(), a, &mut z);
-                    x68.fill(0.0);
-                    for (k, &b) in betas[f].iter().enumerate() {
-                        axpy(&mut x68, b, &z[k * 3 * K..(k + 1) * 3 * K]);
-                    }
-                    e += residual_sq(&cams[f], &x68, &ident, &frames[f]) * inv_s2[f]
-                        + lambda_b * prior_beta(&betas[f], &centres[f]);
+        let energy = |a: &[f64],
+                      cams: &[Camera],
+                      betas: &[Vec<f64>],
+                      subs: &[crate::basis::RowData],
+                      ws: &[[f64; K]]| {
+            let mut e = lambda_a * a.iter().map(|v| v * v).sum::<f64>();
+            let mut z = vec![0.0; ne * 3 * K];
+            let mut x68 = vec![0.0; 3 * K];
+            let ident: [usize; K] = std::array::from_fn(|j| j);
+            for f in 0..nf {
+                self.expression_columns(&subs[f].view(), a, &mut z);
+                x68.fill(0.0);
+                for (k, &b) in betas[f].iter().enumerate() {
+                    axpy(&mut x68, b, &z[k * 3 * K..(k + 1) * 3 * K]);
                 }
-                e
-            };
+                e += residual_sq(&cams[f], &x68, &ident, &frames[f], &ws[f]) * inv_s2[f]
+                    + lambda_b * prior_beta(&betas[f], &centres[f]);
+            }
+            e
+        };
         let mut subs: Vec<_> = corrs.iter().map(|c| self.subset(c)).collect();
-        let mut history = vec![energy(&a, &cams, &betas, &subs)];
+        let mut ws = weights_of(&corrs);
+        let mut history = vec![energy(&a, &cams, &betas, &subs, &ws)];
         let s3 = 3 * K;
         let mut y = vec![0.0; r * s3];
         let mut base = vec![0.0; s3];
@@ -576,15 +608,17 @@ impl BilinearModel {
                     self.update_subset(&mut subs[f], &before, &corrs[f]);
                 }
             }
-            let cost0 = energy(&a, &cams, &betas, &subs);
+            ws = weights_of(&corrs);
+            let cost0 = energy(&a, &cams, &betas, &subs, &ws);
             let mut normal = DMatrix::<f64>::zeros(np, np);
             let mut grad = vec![0.0; np];
             for f in 0..nf {
                 let v = subs[f].view();
                 self.identity_columns(&v, &betas[f], &mut y, &mut base);
                 self.expression_columns(&v, &a, &mut z);
-                let w = inv_s2[f].sqrt();
+                let sw = inv_s2[f].sqrt();
                 for j in 0..K {
+                    let w = sw * ws[f][j];
                     let o = 3 * j;
                     let mut x0 = [0.0; 3];
                     for (e, &b) in betas[f].iter().enumerate() {
@@ -676,7 +710,7 @@ impl BilinearModel {
                     mu *= 10.0;
                     continue;
                 }
-                let cost = energy(&na, &ncams, &nbetas, &subs);
+                let cost = energy(&na, &ncams, &nbetas, &subs, &ws);
                 if cost.is_finite() && cost <= cost0 {
                     converged = cost > cost0 * (1.0 - 1e-6);
                     (a, cams, betas) = (na, ncams, nbetas);

@@ -326,6 +326,16 @@ fn bad_input_is_a_typed_error() {
         model.fit(&points, &start, &bad),
         Err(bilinear::BilinearError::InvalidFitOptions(_))
     ));
+    for outline_weight in [-0.1, 1.5, f64::NAN] {
+        let bad = FitOptions {
+            outline_weight,
+            ..FitOptions::default()
+        };
+        assert!(matches!(
+            model.fit(&points, &start, &bad),
+            Err(bilinear::BilinearError::InvalidFitOptions(m)) if m.contains("outline_weight")
+        ));
+    }
     assert!(matches!(
         BilinearModel::try_from_template(
             &db,
@@ -551,4 +561,100 @@ fn a_stored_model_reads_back_equal_and_only_for_its_template() {
         BilinearModel::read_from(&db, &mut junk.as_slice()),
         Err(bilinear::BilinearError::InvalidModelFile(_))
     ));
+}
+
+/// `FitOptions::outline_weight`: a jaw point fitted off its fixed vertex (on
+/// the outline) weighs `w_o²` in the energy. Lowering the weight is a trade
+/// along the fit's Pareto front: the outline points' residual grows and the
+/// rest of the energy (the other points' residual; the priors are negligible
+/// here) does not, as long as the fits pick the same strip candidates (a
+/// neighbouring candidate can win instead at another weight: those yaws are
+/// skipped, and at least three must agree). Without strip picks (yaw 0) the
+/// weight changes nothing.
+#[test]
+fn an_outline_point_weighs_less_than_a_skin_point() {
+    let db = generate(&SyntheticSpec::new(8, 4, 2).with_vertices(4000));
+    // Two identity modes: the model cannot follow every point exactly.
+    let model = BilinearModel::from_template(
+        &db,
+        &BasisOptions {
+            identity_rank: 3,
+            ..BasisOptions::default()
+        },
+    );
+    let (i, e) = (5, 2);
+    let options = |outline_weight: f64| FitOptions {
+        iterations: 30,
+        noise_iod: 1e-4,
+        outline_weight,
+        ..FitOptions::default()
+    };
+    let fixed: Vec<u32> = db.landmark_vertices()[..17].to_vec();
+    let mesh = db.vertices(i, e);
+    let mut compared = 0;
+    for yaw in [
+        0.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, -30.0, -35.0, -40.0, -45.0, -50.0, -55.0,
+    ] {
+        let cam = ortho(yaw);
+        // The outline a detector reports: the true face's own silhouette
+        // vertices (picked on the mean face), then projected.
+        let a0 = vec![0.0; model.identity_rank()];
+        let outline = model
+            .jaw_correspondences(&a0, &one_hot(db.expression_count(), 0), &cam, 0.5)
+            .unwrap();
+        let points: [[f64; 2]; 68] = std::array::from_fn(|j| {
+            let v = if j < 17 {
+                outline[j]
+            } else {
+                db.landmark_vertices()[j]
+            };
+            let p = mesh[v as usize];
+            cam.project([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])])
+        });
+        let start = InitialState::template_face(&model, 0, 0, cam.rotation);
+        let fits: Vec<_> = [1.0, 0.5, 0.1]
+            .iter()
+            .map(|&w| model.fit(&points, &start, &options(w)).unwrap())
+            .collect();
+        let split = |f: &bilinear::BilinearFit| {
+            let (mut skin, mut out) = (0.0, 0.0);
+            for (j, (p, q)) in f.fitted_landmarks.iter().zip(&points).enumerate() {
+                let d = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                if j < 17 && f.jaw_vertices[j] != fixed[j] {
+                    out += d;
+                } else {
+                    skin += d;
+                }
+            }
+            (skin, out)
+        };
+        if yaw == 0.0 {
+            assert!(fits.iter().all(|f| f.jaw_vertices == fixed));
+            assert_eq!(fits[0].fitted_landmarks, fits[1].fitted_landmarks);
+            assert_eq!(fits[0].identity_coefficients, fits[2].identity_coefficients);
+            continue;
+        }
+        let moved = fits[0]
+            .jaw_vertices
+            .iter()
+            .zip(&fixed)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(moved >= 3, "only {moved} jaw points on the outline");
+        if fits[1..]
+            .iter()
+            .any(|f| f.jaw_vertices != fits[0].jaw_vertices)
+        {
+            continue;
+        }
+        compared += 1;
+        let s: Vec<(f64, f64)> = fits.iter().map(split).collect();
+        for k in 1..s.len() {
+            assert!(
+                s[k].0 <= s[k - 1].0 * (1.0 + 1e-6) && s[k].1 > s[k - 1].1,
+                "yaw {yaw}, weights 1, 0.5, 0.1: (skin, outline) squared residuals {s:?}"
+            );
+        }
+    }
+    assert!(compared >= 3, "only {compared} yaws picked alike");
 }

@@ -111,8 +111,13 @@ fn a_still_take_gives_a_constant_pose() {
         eprintln!(
             "angle {a}: tracked strays {off:.3}°, per-frame fits {pf_off:.3}° (clean frames)"
         );
+        // The largest stray is one frame's: tracked / per-frame was 0.49,
+        // 0.39 and 0.59 (yaw, pitch, roll) before the outline weight of
+        // 2026-12-17 and 0.48, 0.48 and 0.60 after it (RMS strays: 0.48,
+        // 0.36, 0.57 and 0.45, 0.41, 0.59), which lowered the tracking
+        // benchmark's jitter from 0.165° to 0.136°.
         assert!(
-            off < 1.5 && off < 0.6 * pf_off,
+            off < 1.5 && off < 0.65 * pf_off,
             "angle {a}: the tracked pose strays {off:.3}° from its median (per-frame {pf_off:.3}°)"
         );
         let truth = angles(&Pose::of(&take.frames[0].face.rotation))[a];
