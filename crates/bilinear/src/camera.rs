@@ -284,7 +284,8 @@ pub fn refine_pose(camera: &mut Camera, x: &[[f64; 3]], points: &[[f64; 2]], ste
 /// [`refine_pose`] to the bit).
 ///
 /// # Panics
-/// When `weights` is shorter than `x` or `points`.
+/// When `weights` has fewer entries than there are point pairs (the shorter
+/// of `x` and `points`).
 pub fn refine_pose_weighted(
     camera: &mut Camera,
     x: &[[f64; 3]],

@@ -16,10 +16,15 @@ fn small() -> TemplateDb {
 }
 
 fn full_rank(db: &TemplateDb) -> BilinearModel {
+    with_rank(db, db.identity_count())
+}
+
+/// The model of `db` with `identity_rank` identity modes, other options default.
+fn with_rank(db: &TemplateDb, identity_rank: usize) -> BilinearModel {
     BilinearModel::from_template(
         db,
         &BasisOptions {
-            identity_rank: db.identity_count(),
+            identity_rank,
             ..BasisOptions::default()
         },
     )
@@ -112,13 +117,7 @@ fn full_rank_basis_reproduces_every_template_face() {
 fn dense_regeneration_equals_the_direct_blend() {
     // The synthetic template's expression deltas depend on the identity (ρ > 0).
     let db = generate(&SyntheticSpec::new(30, 20, 5).with_vertices(1500));
-    let model = BilinearModel::from_template(
-        &db,
-        &BasisOptions {
-            identity_rank: 10,
-            ..BasisOptions::default()
-        },
-    );
+    let model = with_rank(&db, 10);
     let (rho, resid) = model.mesh_delta_rank().unwrap();
     assert!(rho > 0 && resid < 1e-10, "ρ = {rho}, residual {resid}");
     let mut s = 0x1234_5678u64;
@@ -574,14 +573,9 @@ fn a_stored_model_reads_back_equal_and_only_for_its_template() {
 #[test]
 fn an_outline_point_weighs_less_than_a_skin_point() {
     let db = generate(&SyntheticSpec::new(8, 4, 2).with_vertices(4000));
-    // Two identity modes: the model cannot follow every point exactly.
-    let model = BilinearModel::from_template(
-        &db,
-        &BasisOptions {
-            identity_rank: 3,
-            ..BasisOptions::default()
-        },
-    );
+    // Three identity modes of eight identities: the model cannot follow
+    // every point exactly.
+    let model = with_rank(&db, 3);
     let (i, e) = (5, 2);
     let options = |outline_weight: f64| FitOptions {
         iterations: 30,
