@@ -29,7 +29,9 @@
 //! (default template, 15 identities held out of the model; 200 faces at
 //! |yaw| ≤ 60°, |pitch|, |roll| ≤ 30°, 1.5 % IOD noise; `EXPR_HOLD=6` also
 //! holds 6 expressions out) and `… -- synthetic 200` (150 × 20, 20 held-out
-//! identities) tuned the defaults; medians, this crate's default vs PSKS:
+//! identities) tuned the first defaults (this table; the choices made since
+//! on the hold-out benchmark, `kfm eval holdout`, are documented on each
+//! option and in the README); medians, this crate's default vs PSKS:
 //!
 //! | faces (default template) | NME | 3D error / IOD | pose ≤30° / >30° |
 //! |---|---|---|---|
@@ -53,6 +55,11 @@
 //!   0.0167 against 0.0184 for `w_β = 1` towards neutral (rank 60, 6
 //!   iterations). Non-negative expression weights: 3D 0.0159 vs 0.0162.
 //! * Four Levenberg–Marquardt iterations: six or ten measured the same (±1 %).
+//! * Since then, on the hold-out benchmark: the identity prior `w_a = 3` and
+//!   the expression prior on the neutral face ([`FitOptions::identity_prior`],
+//!   [`FitOptions::expression_prior_initial`]), the inverse-depth camera, and
+//!   a jaw point on the outline weighed 0.6 with strips reaching 0.9 of the
+//!   way in ([`FitOptions::outline_weight`], [`BasisOptions::strip_reach`]).
 #![deny(missing_docs)]
 // `!(x > t)` is deliberate throughout: it rejects NaN along with small values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
