@@ -517,14 +517,7 @@ impl BilinearModel {
     ) {
         let s3 = v.s3;
         let sb: f64 = beta.iter().sum();
-        base.fill(0.0);
-        axpy_terms(
-            base,
-            beta.iter()
-                .zip(v.mean.chunks_exact(s3))
-                .filter(|(b, _)| **b != 0.0)
-                .map(|(&b, m)| (b, m)),
-        );
+        combine(base, beta, v.mean);
         for (yk, hk) in y.chunks_exact_mut(s3).zip(v.h0.chunks_exact(s3)) {
             for (y, h) in yk.iter_mut().zip(hk) {
                 *y = sb * h;
@@ -716,6 +709,21 @@ pub(crate) fn axpy_terms<'a>(y: &mut [f64], terms: impl IntoIterator<Item = (f64
     for &(c, x) in &quad[..n] {
         axpy(y, c, x);
     }
+}
+
+/// `y = Σ_e c_e x_e` over the `y.len()`-long blocks `x_e` of `blocks`, the
+/// zero weights skipped ([`axpy_terms`] in block order).
+pub(crate) fn combine(y: &mut [f64], weights: &[f64], blocks: &[f64]) {
+    y.fill(0.0);
+    let len = y.len();
+    axpy_terms(
+        y,
+        weights
+            .iter()
+            .zip(blocks.chunks_exact(len))
+            .filter(|(c, _)| **c != 0.0)
+            .map(|(&c, x)| (c, x)),
+    );
 }
 
 /// Mean over identities of mesh (·, e), f64.

@@ -889,15 +889,7 @@ impl BilinearModel {
             if !z_valid {
                 self.expression_columns(&v, &s.a, &mut z);
             }
-            x68.fill(0.0);
-            crate::basis::axpy_terms(
-                &mut x68,
-                s.beta
-                    .iter()
-                    .zip(z.chunks_exact(s3))
-                    .filter(|(b, _)| **b != 0.0)
-                    .map(|(&b, z)| (b, z)),
-            );
+            crate::basis::combine(&mut x68, &s.beta, &z);
             for j in 0..K {
                 let o = 3 * j;
                 let x0 = [x68[o], x68[o + 1], x68[o + 2]];
@@ -1019,14 +1011,7 @@ impl BilinearModel {
                 }
                 beta[0] = 1.0 - beta[1..].iter().sum::<f64>();
                 self.expression_columns(&v, &a, &mut zt);
-                xt.fill(0.0);
-                crate::basis::axpy_terms(
-                    &mut xt,
-                    beta.iter()
-                        .zip(zt.chunks_exact(s3))
-                        .filter(|(b, _)| **b != 0.0)
-                        .map(|(&b, z)| (b, z)),
-                );
+                crate::basis::combine(&mut xt, &beta, &zt);
                 let cost = xt
                     .chunks_exact(3)
                     .zip(points)
