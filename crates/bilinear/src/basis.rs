@@ -579,9 +579,23 @@ impl BilinearModel {
     /// (`g = Cᵀa`): no `E × 3S` intermediate, zero weights skipped. A shorter
     /// `x` takes the first `x.len() / 3` rows only.
     pub(crate) fn evaluate_rows(&self, v: &RowView<'_>, a: &[f64], beta: &[f64], x: &mut [f64]) {
-        let (s3, len) = (v.s3, x.len());
-        debug_assert!(len <= s3);
-        let block = |b: usize| b * s3..b * s3 + len;
+        self.evaluate_row_range(v, a, beta, 0..x.len() / 3, x);
+    }
+
+    /// [`Self::evaluate_rows`] at the rows `rows` of `v` only, into `x`
+    /// (`3·rows.len()`): each entry the same sum in the same order, so the
+    /// same to the bit as the whole evaluation's.
+    pub(crate) fn evaluate_row_range(
+        &self,
+        v: &RowView<'_>,
+        a: &[f64],
+        beta: &[f64],
+        rows: std::ops::Range<usize>,
+        x: &mut [f64],
+    ) {
+        let (s3, start, len) = (v.s3, 3 * rows.start, x.len());
+        debug_assert!(len == 3 * rows.len() && start + len <= s3);
+        let block = |b: usize| b * s3 + start..b * s3 + start + len;
         x.fill(0.0);
         let sb: f64 = beta.iter().sum();
         let means = beta
@@ -815,6 +829,33 @@ mod tests {
             let mut got = y0;
             axpy_terms(&mut got, c.iter().zip(&xs).map(|(&ck, x)| (ck, &x[..])));
             prop_assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// The model at a range of rows is those rows of the whole
+        /// evaluation, to the bit.
+        #[test]
+        fn a_row_range_is_those_rows_of_the_whole_evaluation_to_the_bit(
+            a in proptest::collection::vec(-2.0f64..2.0, 9),
+            beta in proptest::collection::vec(-0.5f64..1.0, 6),
+            start in 0usize..10_000,
+            len in 0usize..200,
+        ) {
+            let db = generate(&SyntheticSpec::new(10, 6, 5).with_vertices(500));
+            let m = BilinearModel::from_template(&db, &BasisOptions::default());
+            prop_assert!(m.rho > 0 && m.row_count() > 68, "a model with coupling and strips");
+            let a = &a[..m.rank];
+            let n = m.row_count();
+            let start = start % n;
+            let end = (start + len).min(n);
+            let mut whole = vec![0.0; 3 * n];
+            m.evaluate_rows(&m.full_view(), a, &beta, &mut whole);
+            let mut part = vec![f64::NAN; 3 * (end - start)];
+            m.evaluate_row_range(&m.full_view(), a, &beta, start..end, &mut part);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&part), bits(&whole[3 * start..3 * end]));
         }
     }
 

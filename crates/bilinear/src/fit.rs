@@ -337,9 +337,45 @@ impl State<'_> {
     fn weights(&self, outline_weight: f64) -> [f64; K] {
         residual_weights(&self.corr, outline_weight)
     }
-    fn refresh(&mut self) {
+    /// The model at every row.
+    fn refresh_all(&mut self) {
         self.model
             .evaluate_rows(&self.model.full_view(), &self.a, &self.beta, &mut self.x);
+    }
+    /// The model at the rows the fit reads at the current camera: the 68
+    /// landmark rows, the strips on the side turned away (the next pick's
+    /// candidates, [`crate::contour::select`]'s test) and the strips holding
+    /// a correspondence. The other strips keep older values, which nothing
+    /// reads before their side turns away and this runs at that camera.
+    fn refresh(&mut self) {
+        let (model, view) = (self.model, self.model.full_view());
+        model.evaluate_rows(&view, &self.a, &self.beta, &mut self.x[..3 * K]);
+        let view_x = self.camera.view_direction().x;
+        // Strips' candidate rows are consecutive (and consecutive strips
+        // adjoin): one evaluation per run of strips read.
+        let mut run: Option<std::ops::Range<usize>> = None;
+        let flush = |run: &mut Option<std::ops::Range<usize>>, x: &mut [f64]| {
+            if let Some(rows) = run.take() {
+                let out = &mut x[3 * rows.start..3 * rows.end];
+                model.evaluate_row_range(&view, &self.a, &self.beta, rows, out);
+            }
+        };
+        for (j, strip) in model.strips[..JAW_POINTS].iter().enumerate() {
+            let (Some(&first), Some(&last)) = (strip.get(1), strip.last()) else {
+                continue;
+            };
+            let side = self.x[3 * strip[0]].signum();
+            if side * view_x < 0.0 || self.corr[j] != j {
+                match &mut run {
+                    Some(rows) if rows.end == first => rows.end = last + 1,
+                    _ => {
+                        flush(&mut run, &mut self.x);
+                        run = Some(first..last + 1);
+                    }
+                }
+            }
+        }
+        flush(&mut run, &mut self.x);
     }
     fn rms(&self, points: &[[f64; 2]; K]) -> f64 {
         let s: f64 = self
@@ -673,7 +709,8 @@ impl BilinearModel {
             corr: std::array::from_fn(|j| j),
             x: vec![0.0; 3 * self.row_count()],
         };
-        s.refresh();
+        // The camera is not known yet: every row.
+        s.refresh_all();
         let jaw = options.jaw_outline && self.has_jaw_outline();
         s.camera = match initial.scale_translation {
             Some((scale, translation)) => {
@@ -1092,6 +1129,79 @@ mod tests {
             m[(k, k)] += mu * normal[(k, k)];
         }
         m
+    }
+
+    /// After the refresh that follows an accepted step, every row the fit
+    /// reads — the landmark rows, the strips the next pick scans (the side
+    /// turned away) and the strips holding a correspondence — is the whole
+    /// evaluation's, to the bit, at yaws either way, frontal and with a
+    /// correspondence left over from a pick (at one of the two yaws, on the
+    /// side now turned towards the camera).
+    #[test]
+    fn the_refresh_holds_every_row_the_fit_reads() {
+        use template::synthetic::{SyntheticSpec, generate};
+        let db = generate(&SyntheticSpec::new(10, 6, 5).with_vertices(500));
+        let model = BilinearModel::from_template(&db, &crate::BasisOptions::default());
+        assert!(model.has_jaw_outline());
+        let a: Vec<f64> = (0..model.rank).map(|k| 0.3 - 0.1 * k as f64).collect();
+        let beta = vec![0.5, 0.1, 0.2, 0.0, 0.15, 0.05];
+        let strip_of = |j: usize| &model.strips[j][1..];
+        let picks = [
+            (-0.6, None),
+            (0.6, None),
+            (0.0, None),
+            (0.6, Some(2usize)),
+            (-0.6, Some(2)),
+        ];
+        for (yaw, picked) in picks {
+            let camera = Camera {
+                rotation: Rotation3::from_euler_angles(0.0, yaw, 0.0),
+                projection: Projection::ScaledOrthographic {
+                    scale: 900.0,
+                    translation: [320.0, 240.0],
+                },
+            };
+            let mut corr: [usize; K] = std::array::from_fn(|j| j);
+            if let Some(j) = picked {
+                corr[j] = strip_of(j)[3];
+            }
+            let n = 3 * model.row_count();
+            let mut whole = State {
+                model: &model,
+                a: a.clone(),
+                beta: beta.clone(),
+                camera,
+                corr,
+                x: vec![0.0; n],
+            };
+            whole.refresh_all();
+            let mut s = State {
+                x: vec![f64::NAN; n],
+                a: a.clone(),
+                beta: beta.clone(),
+                ..whole
+            };
+            s.refresh();
+            let mut read: Vec<usize> = (0..K).collect();
+            let view_x = camera.view_direction().x;
+            for j in 0..JAW_POINTS {
+                let Some(&fixed) = model.strips[j].first() else {
+                    continue;
+                };
+                if whole.x[3 * fixed].signum() * view_x < 0.0 || corr[j] != j {
+                    read.extend_from_slice(strip_of(j));
+                }
+            }
+            assert!(read.len() > K || yaw == 0.0, "yaw {yaw}: no strip read");
+            for r in read {
+                let (got, want) = (s.point(r), whole.point(r));
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    want.map(f64::to_bits),
+                    "yaw {yaw}, row {r}"
+                );
+            }
+        }
     }
 
     #[test]
