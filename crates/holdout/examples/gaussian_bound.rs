@@ -25,6 +25,11 @@
 //! the 204 landmark coordinates):
 //! - **template**: the default template's 150 × 21 faces, everything a
 //!   method fitted with this template knows;
+//! - **new identities with the template's expressions**: `training faces`
+//!   neutral faces of seed `seed + 1` (the template's identity sampler on
+//!   the benchmark's streams), each with the expression deltas
+//!   `T(i, e) − T(i, 0)` of template identity `i = k mod 150` added: how much
+//!   more identities than the template's 150 would give;
 //! - **benchmark**: `training faces` hold-out faces of seed `seed + 1` (other
 //!   identities, expressions drawn from the benchmark's own distribution of
 //!   face-unit mixes): a prior no method may have, as the hold-out keeps the
@@ -172,15 +177,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|f| f.head_landmarks)
         .collect();
+    // New identities, the template's expressions: each neutral training face
+    // plus the expression deltas `T(i, e) − T(i, 0)` of template identity
+    // `k mod 150`.
+    let neutral = Generator::load(
+        &anny,
+        HoldoutConfig {
+            seed: config.seed + 1,
+            units: [0, 0],
+            ..config.clone()
+        },
+        &NoProgress,
+    )?;
+    let mut mixed_faces = Vec::new();
+    for (k, face) in neutral.faces(training)?.iter().enumerate() {
+        let i = k % db.identity_count();
+        let rest = db.landmarks(i, 0);
+        for e in 0..db.expression_count() {
+            let moved = db.landmarks(i, e);
+            mixed_faces.push(std::array::from_fn(|v| {
+                std::array::from_fn(|c| face.head_landmarks[v][c] + moved[v][c] - rest[v][c])
+            }));
+        }
+    }
     let priors = [
-        ("template", Prior::of(&template_faces)),
-        ("benchmark", Prior::of(&benchmark_faces)),
+        ("the template's faces", Prior::of(&template_faces)),
+        (
+            "new identities with the template's expressions",
+            Prior::of(&mixed_faces),
+        ),
+        ("the benchmark's faces", Prior::of(&benchmark_faces)),
     ];
     let g = Generator::load(&anny, config.clone(), &NoProgress)?;
     let faces = g.faces(n)?;
     let fitter = fit::Fitter::new(Arc::clone(&db), &fit::Method::default().into())?;
     // errors[prior][camera], camera 0 true, 1 fitted
-    let mut errors: [[Vec<f64>; 2]; 2] = Default::default();
+    let mut errors: [[Vec<f64>; 2]; 3] = Default::default();
     let mut own = Vec::new();
     for face in &faces {
         let input = face.landmarks(Jaw::Fixed);
@@ -210,7 +242,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| estimate | true camera | fitted camera |\n|---|---|---|");
     for ((name, _), [t, f]) in priors.iter().zip(errors) {
         println!(
-            "| Gaussian prior of the {name} faces | {:.2} % | {:.2} % |",
+            "| Gaussian prior of {name} | {:.2} % | {:.2} % |",
             median(t),
             median(f)
         );
