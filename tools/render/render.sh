@@ -5,9 +5,12 @@
 # Needs `npm ci --prefix tools/render` (three.js) and chromium on PATH.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
+. "$here/needs.sh"
+needs
 out=$1; shift
 work=$(mktemp -d "$here/.work.XXXXXX")
-trap 'kill "$server" 2>/dev/null || true; rm -rf "$work"' EXIT
+server=
+trap '[ -n "$server" ] && kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 query="yaws=${YAWS:-0,45,90}&pitch=${PITCH:-0}&cell=${CELL:-320}"
 n=0
 for glb in "$@"; do
@@ -24,6 +27,7 @@ sleep 1
 cell=${CELL:-320}
 chromium --headless --no-sandbox --disable-gpu-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader \
   --hide-scrollbars --window-size=$((cell * 3)),$((cell * n)) --virtual-time-budget=60000 \
-  --screenshot="$work/shot.png" "http://127.0.0.1:$port/render.html?$query" >/dev/null 2>&1
-cp "$work/shot.png" "$out"
+  --screenshot="$work/shot.png" "http://127.0.0.1:$port/render.html?$query" >/dev/null 2>&1 ||
+  { echo "$0: chromium failed (exit $?)" >&2; exit 1; }
+shot "$work" "$out"
 echo "$out"
