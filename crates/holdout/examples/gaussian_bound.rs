@@ -1,6 +1,6 @@
 //! What a Gaussian shape prior can recover of the hold-out faces' 3D
 //! landmarks from their noisy 2D landmarks: the linear minimum-mean-square
-//! estimate under two priors and two cameras, against `psks-prior`'s fit.
+//! estimate under three priors and two cameras, against `psks-prior`'s fit.
 //!
 //! `cargo run --release -p kfm-holdout --example gaussian_bound -- [faces] [training faces] [seed]`
 //! (defaults 300, 2000 and 2019; jaw on fixed vertices, the benchmark's
