@@ -120,6 +120,14 @@ pub fn build_strips(
         .collect()
 }
 
+/// Whether a jaw point's side of the face is turned away from the camera:
+/// the head-frame x of its fixed vertex, `x_j`, and the x component `view_x`
+/// of the direction to the camera have opposite signs (`σ·v_x < 0`, the
+/// module docs' selection). Only these points leave their fixed vertex.
+pub(crate) fn turned_away(x_j: f64, view_x: f64) -> bool {
+    x_j.signum() * view_x < 0.0
+}
+
 /// The jaw correspondences (model rows) at a pose: see the module docs.
 ///
 /// `x` holds the model at all rows (`3S`), `project` maps a head-frame point to
@@ -144,10 +152,10 @@ pub fn select(
             continue;
         };
         let p = at(fixed);
-        let side = p[0].signum();
-        if !(side * view_x < 0.0) {
+        if !turned_away(p[0], view_x) {
             continue;
         }
+        let side = p[0].signum();
         // The image direction of the outward head axis at this point.
         let step = 0.01;
         let p0 = project(p);

@@ -344,7 +344,7 @@ impl State<'_> {
     }
     /// The model at the rows the fit reads at the current camera: the 68
     /// landmark rows, the strips on the side turned away (the next pick's
-    /// candidates, [`crate::contour::select`]'s test) and the strips holding
+    /// candidates, [`crate::contour::turned_away`]) and the strips holding
     /// a correspondence. The other strips keep older values, which nothing
     /// reads before their side turns away and this runs at that camera.
     fn refresh(&mut self) {
@@ -364,8 +364,7 @@ impl State<'_> {
             let (Some(&first), Some(&last)) = (strip.get(1), strip.last()) else {
                 continue;
             };
-            let side = self.x[3 * strip[0]].signum();
-            if side * view_x < 0.0 || self.corr[j] != j {
+            if crate::contour::turned_away(self.x[3 * strip[0]], view_x) || self.corr[j] != j {
                 match &mut run {
                     Some(rows) if rows.end == first => rows.end = last + 1,
                     _ => {
