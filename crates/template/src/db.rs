@@ -226,6 +226,89 @@ impl TemplateDb {
         Ok(self)
     }
 
+    /// The database in the canonical head frame ([`crate::frame`]): each
+    /// identity's neutral mesh moved by the rigid motion that aligns its
+    /// inner landmarks with the others' (generalized Procrustes), each
+    /// expression keeping its offsets from neutral, the extra parts' identity
+    /// meshes moved with their identity. Returns the motions applied.
+    ///
+    /// # Errors
+    /// [`TemplateError::Inconsistent`] when a moved position is not finite.
+    pub fn into_canonical_frame(
+        self,
+    ) -> Result<(Self, Vec<crate::frame::RigidMotion>), TemplateError> {
+        use nalgebra::Vector3;
+        let (ni, ne, nv) = (
+            self.identity_count(),
+            self.expression_count(),
+            self.vertex_count,
+        );
+        let shapes: Vec<Vec<Vector3<f64>>> = (0..ni)
+            .map(|i| {
+                self.landmarks(i, 0)[crate::frame::ALIGNMENT_LANDMARKS]
+                    .iter()
+                    .map(|p| Vector3::from(*p))
+                    .collect()
+            })
+            .collect();
+        let motions = crate::frame::generalized_procrustes(&shapes);
+        let v3 = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+        #[allow(clippy::cast_possible_truncation)]
+        let f32s = |p: Vector3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+        let old = self.positions();
+        let mut positions = Vec::with_capacity(old.len());
+        for (i, m) in motions.iter().enumerate() {
+            let base = i * ne * nv;
+            let neutral = &old[base..base + nv];
+            let moved: Vec<Vector3<f64>> = neutral.iter().map(|p| m.apply(v3(*p))).collect();
+            for e in 0..ne {
+                let mesh = &old[base + e * nv..base + (e + 1) * nv];
+                positions.extend(
+                    mesh.iter()
+                        .zip(neutral)
+                        .zip(&moved)
+                        .map(|((p, n), q)| f32s(q + (v3(*p) - v3(*n)))),
+                );
+            }
+        }
+        let parts = self
+            .parts
+            .iter()
+            .map(|part| {
+                let m = part.vertex_count();
+                let identities: Vec<[f32; 3]> = part
+                    .identities()
+                    .chunks_exact(m)
+                    .zip(&motions)
+                    .flat_map(|(a, motion)| a.iter().map(|p| f32s(motion.apply(v3(*p)))))
+                    .collect();
+                model::FacePart::try_new(
+                    part.name().to_owned(),
+                    part.material(),
+                    m,
+                    part.triangles().to_vec(),
+                    identities,
+                    part.expressions().to_vec(),
+                    part.welded().to_vec(),
+                )
+                .map_err(|e| TemplateError::Inconsistent(format!("part {}: {e}", part.name())))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let db = Self::from_parts(
+            self.name,
+            self.source,
+            self.identity_names,
+            self.expression_names,
+            self.triangles,
+            self.uvs,
+            nv,
+            positions,
+            self.landmark_vertices,
+        )?
+        .with_parts(parts)?;
+        Ok((db, motions))
+    }
+
     /// Vertex positions of mesh (identity, expression).
     ///
     /// # Panics

@@ -17,6 +17,7 @@ mod db;
 mod error;
 pub mod facewarehouse;
 mod folder;
+pub mod frame;
 pub mod landmark_file;
 mod load;
 pub mod obj;

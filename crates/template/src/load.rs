@@ -347,7 +347,10 @@ fn landmark_file(
 impl Source {
     fn resolve(spec: &TemplateSpec, opts: &LoadOptions) -> Result<Self, TemplateError> {
         let crate_version = env!("CARGO_PKG_VERSION");
-        let base = format!("kfm-template {crate_version} format {FORMAT_VERSION}");
+        let base = format!(
+            "kfm-template {crate_version} format {FORMAT_VERSION} frame {}",
+            crate::frame::FRAME_VERSION
+        );
         match spec {
             TemplateSpec::Default => {
                 let mut c = Checksum::new(0);
@@ -440,29 +443,32 @@ impl Source {
             .join(format!("{kind}-{:016x}.kfmt", c.finish()))
     }
 
+    /// Builds the database, in the canonical head frame ([`crate::frame`]).
     fn build(
         &self,
         opts: &LoadOptions,
         progress: &dyn Progress,
     ) -> Result<TemplateDb, TemplateError> {
-        match &self.kind {
+        let db = match &self.kind {
             Kind::Default => {
                 let options = anny::AnnyOptions {
                     cache_dir: opts.cache_dir.clone(),
                     wheel: opts.anny_wheel.clone(),
                 };
-                Ok(anny::build(&options, progress)?)
+                anny::build(&options, progress)?
             }
             Kind::Synthetic(s) => {
                 progress.stage("generating the synthetic database", 0);
-                try_generate(s)
+                try_generate(s)?
             }
             Kind::Files {
                 name,
                 source,
                 grid,
                 landmarks,
-            } => assemble(name.clone(), source.clone(), grid, landmarks, progress),
-        }
+            } => assemble(name.clone(), source.clone(), grid, landmarks, progress)?,
+        };
+        progress.stage("aligning the identities (canonical head frame)", 0);
+        Ok(db.into_canonical_frame()?.0)
     }
 }

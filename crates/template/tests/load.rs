@@ -289,7 +289,11 @@ fn concurrent_prepares_from_two_processes() {
     let db = prepare(&TemplateSpec::Cache(path.clone()), &o, &NoProgress).unwrap();
     assert_eq!(
         db.positions(),
-        template::synthetic::generate(&SyntheticSpec::new(4, 8, 2).with_vertices(3000)).positions()
+        template::synthetic::generate(&SyntheticSpec::new(4, 8, 2).with_vertices(3000))
+            .into_canonical_frame()
+            .unwrap()
+            .0
+            .positions()
     );
     assert_eq!(
         std::fs::read_dir(path.parent().unwrap()).unwrap().count(),
