@@ -58,6 +58,9 @@
 #![deny(missing_docs)]
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+mod confusion;
+pub use confusion::Confusion;
+
 use kendall_core::{FrechetOptions, KendallError, Point, PreShape3};
 use model::{FaceModel, Fit, FitError};
 use rayon::prelude::*;

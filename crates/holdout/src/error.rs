@@ -46,6 +46,15 @@ pub enum HoldoutError {
     /// A chart could not be drawn or encoded (no font registered, a bad font).
     #[error("cannot draw a chart: {0}")]
     Plot(String),
+    /// A file of a cross-model set is missing, unreadable or not in the
+    /// set's layout.
+    #[error("{}: {problem}", path.display())]
+    CrossModelFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// A metric was asked for a calibration from no faces.
     #[error("the frame-offset calibration needs at least one frontal face")]
     EmptyCalibration,

@@ -29,6 +29,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod config;
+pub mod crossmodel;
 pub mod distortion;
 mod error;
 pub mod generator;

@@ -128,9 +128,9 @@ pub struct ClassifyArgs {
     /// One line of JSON per face (label, distance to every label, pose).
     #[arg(long)]
     pub json: bool,
-    /// Fitting method.
-    #[arg(long, value_name = "METHOD", default_value = "psks")]
-    pub method: String,
+    /// Fitting method [default: `kfm fit`'s, psks-prior].
+    #[arg(long, value_name = "METHOD")]
+    pub method: Option<String>,
     /// The coordinates are pixels even if they all lie within [0, 1].
     #[arg(long)]
     pub pixels: bool,
@@ -399,6 +399,37 @@ pub enum EvalCommand {
     /// its iterations, and pose, 3D and 2D errors against the number displaced
     /// and the displacement size, as PNG and SVG figures.
     Distortion(DistortionArgs),
+    /// Faces of another face model than the template's, with exact 3D truth
+    /// (a folder in the layout of the Surrey Face Model set: calib.json,
+    /// test_fixed.json, test_silhouette.json, expr_labelled.json): the
+    /// reported pose, the fitted face's own rotation (Kabsch), 3D error and
+    /// NME per jaw variant and yaw band, the calibration spread, and
+    /// expression classification with the built-in references and with
+    /// references from the set's own labelled faces.
+    Crossmodel(CrossmodelArgs),
+}
+
+/// `kfm eval crossmodel`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    kfm eval crossmodel --data ../shared/crossmodel-sfm\n  \
+    kfm eval crossmodel --data DIR --method psks --json")]
+pub struct CrossmodelArgs {
+    /// The set's folder.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Fitting method [default: the default method of `kfm fit`].
+    #[arg(long, value_name = "METHOD")]
+    pub method: Option<String>,
+    /// Labelled faces per label (the first in file order) that make the
+    /// set's own reference group; the others are classified with it.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub reference_faces: usize,
+    #[command(flatten)]
+    pub template: TemplateArg,
+    /// Print JSON (every face's scores included) instead of markdown tables.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `kfm eval distortion`.

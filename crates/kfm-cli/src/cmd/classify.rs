@@ -96,10 +96,12 @@ fn reference_group(
 
 pub fn run(args: &ClassifyArgs) -> CliResult<std::process::ExitCode> {
     let items = read(&args.landmarks, args.pixels)?;
-    let method: kfm::Method = args
-        .method
-        .parse()
-        .map_err(|e| CliError::input(anyhow!("--method {}: {e}", args.method)))?;
+    let method: kfm::Method = match &args.method {
+        Some(m) => m
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--method {m}: {e}")))?,
+        None => kfm::Method::default(),
+    };
     let db = Arc::new(super::template::load_quietly(&args.template, true)?);
     let fitter = kfm::Fitter::new(Arc::clone(&db), &kfm::FitOptions::from(method))
         .map_err(CliError::failure)?;

@@ -14,6 +14,7 @@ pub fn run(command: EvalCommand) -> CliResult<()> {
         EvalCommand::Holdout(args) => holdout(&args),
         EvalCommand::Compare(args) => super::compare::run(&args),
         EvalCommand::Distortion(args) => super::distortion::run(&args),
+        EvalCommand::Crossmodel(args) => super::crossmodel::run(&args),
         EvalCommand::Synthetic {
             faces,
             noise,

@@ -2,6 +2,7 @@
 
 mod classify;
 mod compare;
+mod crossmodel;
 mod distance;
 mod distortion;
 pub(crate) mod edit;

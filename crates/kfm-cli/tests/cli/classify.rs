@@ -27,6 +27,8 @@ fn builtin_group_gives_one_json_line_per_face_with_every_label() {
         for l in ["neutral", "happy", "negative", "exaggerated"] {
             assert!(d.contains_key(l), "{line}");
         }
+        // One default method, `kfm fit`'s (docs/classify.md measures it).
+        assert_eq!(line["method"], "psks-prior", "{line}");
         let label = line["label"].as_str().unwrap();
         let best = d
             .iter()
@@ -39,9 +41,15 @@ fn builtin_group_gives_one_json_line_per_face_with_every_label() {
 #[test]
 fn a_reference_face_is_at_distance_zero_of_its_own_label() {
     let dir = Dir::new();
+    // Two different expressions: face 5 with its mouth open (the lower
+    // lip and the inner lower lip 12 px down).
+    let mut open = face_points(5);
+    for j in [56, 57, 58, 65, 66, 67] {
+        open[j][1] += 12.0;
+    }
     dir.write("refs/one/a.json", json_points(&face_points(1)));
-    dir.write("refs/two/b.json", json_points(&face_points(5)));
-    dir.write("x.json", json_points(&face_points(5)));
+    dir.write("refs/two/b.json", json_points(&open));
+    dir.write("x.json", json_points(&open));
     let v = lines(
         &dir.kfm(&[
             "classify",

@@ -7,6 +7,7 @@ mod baselines;
 mod batch;
 mod blender;
 mod classify;
+mod crossmodel;
 mod distance;
 mod distortion;
 mod edit;
