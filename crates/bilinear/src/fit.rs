@@ -52,18 +52,25 @@ use nalgebra::{DMatrix, DVector, Rotation3};
 
 const K: usize = LANDMARK_COUNT;
 
-/// The fit stops when a step lowers the energy by less than this fraction,
-/// or would by its quadratic model when it is rejected.
-const STOP: f64 = 1e-3;
-
 /// Options of [`BilinearModel::fit`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct FitOptions {
-    /// Levenberg–Marquardt iterations (each: outline pick, one damped joint step).
+    /// Levenberg–Marquardt iterations (each: outline pick, one damped joint
+    /// step). 8 by default, with [`Self::stop`] 1e-5: a fit stopped at 4 and
+    /// 1e-3 ended short of its minimum along the flat valley of pose and
+    /// inverse depth, so moving every landmark by half a pixel turned 24 of
+    /// the cross-model set's 300 fixed-jaw faces by more than 0.3° (up to
+    /// 2.3°); 8 and 1e-5 leave 1 (0.43°), and 2 of the anny hold-out's 300
+    /// (seed 7; 3 before), with every median within 0.04° and 0.01 points
+    /// on both sources (docs/crossmodel.md), for about a quarter more time.
     pub iterations: usize,
     /// Gauss–Newton steps of the pose alone before the joint iterations.
     pub camera_steps: usize,
+    /// The fit stops when a step lowers the energy by less than this
+    /// fraction, or would by its quadratic model when it is rejected (see
+    /// [`Self::iterations`]).
+    pub stop: f64,
     /// The landmark noise σ the priors assume, as a fraction of the
     /// inter-ocular distance of the input (detector noise plus model misfit).
     pub noise_iod: f64,
@@ -112,6 +119,19 @@ pub struct FitOptions {
     /// 0.6, 11.1 at 0.4 and 0.3): so the largest weight on the plateau.
     /// Confirmed on seeds 23 and 2019 (see the README).
     pub outline_weight: f64,
+    /// `c`: the jaw points 0–16 enter the energy through Cauchy's robust
+    /// loss `c²σ² log(1 + r²/(c²σ²))` instead of `r²` (fitted by
+    /// iteratively reweighted steps), so a jaw point more than `c·σ` off
+    /// the model weighs less. Where detectors and face models put the jaw
+    /// differs most between models (the outline's points are spaced along
+    /// it by convention, not anatomy), and on another model's faces the
+    /// plain least squares let the jaw turn the face. 6 by default, chosen
+    /// on the anny hold-out (seeds 7 and 11; 4, 6 and 8 tried: 6 had the
+    /// lowest pose and 3D medians, also against none) and confirmed on the
+    /// cross-model set (`kfm eval crossmodel`: pose at |yaw| > 30° 8.7° →
+    /// 5.2° with the fixed jaw, 6.4° → 4.8° on the silhouette); see
+    /// docs/crossmodel.md. `None`: plain least squares.
+    pub jaw_robust_scale: Option<f64>,
     /// `w_f`: weight of the prior on log f around its start for
     /// [`CameraModel::PerspectiveJoint`] (`λ_f = w_f·σ²`, σ(log f) = 1/√w_f).
     pub focal_prior: f64,
@@ -145,8 +165,9 @@ pub enum JawPick {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            iterations: 4,
+            iterations: 8,
             camera_steps: 3,
+            stop: 1e-5,
             noise_iod: 0.01,
             identity_prior: 3.0,
             expression_prior: 3.0,
@@ -155,6 +176,7 @@ impl Default for FitOptions {
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
             outline_weight: 0.6,
+            jaw_robust_scale: Some(6.0),
             focal_prior: 1.0,
             inverse_depth_prior: 4.0,
             camera: CameraModel::Orthographic,
@@ -178,6 +200,16 @@ impl FitOptions {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(format!("{name} = {v} must be finite and ≥ 0"));
             }
+        }
+        if let Some(c) = self.jaw_robust_scale {
+            if !(c > 0.0 && c.is_finite()) {
+                return bad(format!(
+                    "jaw_robust_scale = {c} must be positive and finite"
+                ));
+            }
+        }
+        if !(self.stop > 0.0 && self.stop < 1.0) {
+            return bad(format!("stop = {} must lie in (0, 1)", self.stop));
         }
         if !(0.0..=1.0).contains(&self.outline_weight) {
             return bad(format!(
@@ -281,6 +313,9 @@ pub struct BilinearFit {
     /// Root-mean-square landmark residual, pixels, after the initial camera and
     /// after each iteration.
     pub rms_history: Vec<f64>,
+    /// The energy `E(a, β, π)` of the module docs at the result (pixels²):
+    /// what two fits of the same landmarks from different starts compare.
+    pub energy: f64,
 }
 
 impl BilinearFit {
@@ -329,13 +364,46 @@ impl State<'_> {
     fn current(&self) -> Vec<[f64; 3]> {
         self.corr.iter().map(|&r| self.point(r)).collect()
     }
-    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize, outline_weight: f64) {
+    fn camera_step(&mut self, points: &[[f64; 2]; K], steps: usize, w: &[f64; K]) {
         let x = self.current();
-        let w = self.weights(outline_weight);
-        refine_pose_weighted(&mut self.camera, &x, points, &w, steps);
+        refine_pose_weighted(&mut self.camera, &x, points, w, steps);
     }
     fn weights(&self, outline_weight: f64) -> [f64; K] {
         residual_weights(&self.corr, outline_weight)
+    }
+    /// [`State::weights`] times the jaw points' robust (Cauchy) factors at
+    /// the current residuals ([`FitOptions::jaw_robust_scale`]): the
+    /// weights of one iteratively reweighted step.
+    fn robust_weights(
+        &self,
+        points: &[[f64; 2]; K],
+        options: &FitOptions,
+        sigma2: f64,
+    ) -> [f64; K] {
+        reweighted(&self.corr, options, sigma2, |j| self.residual2(points, j))
+    }
+    fn residual2(&self, points: &[[f64; 2]; K], j: usize) -> f64 {
+        let p = self.camera.project(self.point(self.corr[j]));
+        (p[0] - points[j][0]).powi(2) + (p[1] - points[j][1]).powi(2)
+    }
+    /// The landmark term of the energy: `Σ w_j² ρ(r_j)` with `ρ(r) = r²`,
+    /// for the jaw points with [`FitOptions::jaw_robust_scale`] Cauchy's
+    /// `ρ(r) = c²σ² log(1 + r²/(c²σ²))`.
+    fn landmark_energy(&self, points: &[[f64; 2]; K], options: &FitOptions, sigma2: f64) -> f64 {
+        let w = self.weights(options.outline_weight);
+        (0..K)
+            .map(|j| {
+                let r2 = self.residual2(points, j);
+                let rho = match options.jaw_robust_scale {
+                    Some(c) if j < JAW_POINTS => {
+                        let c2 = c * c * sigma2;
+                        c2 * (r2 / c2).ln_1p()
+                    }
+                    _ => r2,
+                };
+                w[j] * w[j] * rho
+            })
+            .sum()
     }
     /// The model at every row.
     fn refresh_all(&mut self) {
@@ -404,6 +472,36 @@ impl State<'_> {
             observed,
             &mut self.corr,
         );
+    }
+}
+
+/// The weights of one iteratively reweighted step: [`residual_weights`]
+/// times, for the jaw points with [`FitOptions::jaw_robust_scale`] `c`, the
+/// Cauchy factor at their squared residual `r2(j)` (pixels²) and scale
+/// `c²σ²` (`sigma2` = σ²).
+pub(crate) fn reweighted(
+    corr: &[usize; K],
+    options: &FitOptions,
+    sigma2: f64,
+    r2: impl Fn(usize) -> f64,
+) -> [f64; K] {
+    let mut w = residual_weights(corr, options.outline_weight);
+    if let Some(c) = options.jaw_robust_scale {
+        let c2 = c * c * sigma2;
+        for (j, w) in w.iter_mut().enumerate().take(JAW_POINTS) {
+            *w *= cauchy_factor(r2(j), c2);
+        }
+    }
+    w
+}
+
+/// `1/√(1 + r²/c²)`: the square root of Cauchy's IRLS weight, so that a
+/// residual multiplied by it has the square `r²/(1 + r²/c²)`.
+fn cauchy_factor(r2: f64, c2: f64) -> f64 {
+    if c2 > 0.0 {
+        1.0 / (1.0 + r2 / c2).sqrt()
+    } else {
+        1.0
     }
 }
 
@@ -853,7 +951,8 @@ impl BilinearModel {
                 + depth.map_or(0.0, |pp| lambda_k * InverseDepth::of(c, pp).kappa.powi(2))
         };
         let mut history = Vec::with_capacity(options.iterations + 1);
-        s.camera_step(points, options.camera_steps, options.outline_weight);
+        let w = s.weights(options.outline_weight);
+        s.camera_step(points, options.camera_steps, &w);
         s.pick_jaw(jaw, margin, observed);
         history.push(s.rms(points));
         let centre: Vec<f64> = if options.expression_prior_initial {
@@ -890,7 +989,7 @@ impl BilinearModel {
         let mut res = DVector::<f64>::zeros(2 * K);
         let mut m = vec![0.0; np * np];
         let mut normal = DMatrix::<f64>::zeros(np, np);
-        // The last accepted step lowered the energy by less than `STOP`.
+        // The last accepted step lowered the energy by less than `options.stop`.
         let mut converged = false;
         for it in 0..options.iterations {
             if jaw && it > 0 {
@@ -906,7 +1005,7 @@ impl BilinearModel {
                 }
             }
             let v = sub.view();
-            let w = s.weights(options.outline_weight);
+            let w = s.robust_weights(points, options, sigma2);
             // The camera in inverse-depth parameters, when κ is free.
             let id = depth.map(|c| InverseDepth::of(&s.camera, c));
             // Jacobian (transposed: one column per residual) of the 136
@@ -1060,7 +1159,7 @@ impl BilinearModel {
                     + prior(&a, &beta)
                     + focal_prior(&camera);
                 if cost.is_finite() && cost <= cost0 {
-                    converged = cost > cost0 * (1.0 - STOP);
+                    converged = cost > cost0 * (1.0 - options.stop);
                     (s.a, s.beta, s.camera) = (a, beta, camera);
                     std::mem::swap(&mut z, &mut zt);
                     z_valid = true;
@@ -1071,7 +1170,7 @@ impl BilinearModel {
                     accepted = true;
                     break;
                 }
-                if predicted < STOP * cost0 {
+                if predicted < options.stop * cost0 {
                     // Rejected, and no damping could gain more than this.
                     break;
                 }
@@ -1090,13 +1189,17 @@ impl BilinearModel {
             }
         }
         s.pick_jaw(jaw, margin, observed);
-        s.camera_step(points, 1, options.outline_weight);
+        let w = s.robust_weights(points, options, sigma2);
+        s.camera_step(points, 1, &w);
 
         let landmarks_3d = s.current();
         let (fitted, nme) = project_landmarks(&s.camera, &landmarks_3d, points, iod)?;
         if let Some(last) = history.last_mut() {
             *last = s.rms(points);
         }
+        let energy = s.landmark_energy(points, options, sigma2)
+            + prior(&s.a, &s.beta)
+            + focal_prior(&s.camera);
         Ok(BilinearFit {
             identity_weights: self.identity_weights(&s.a),
             identity_coefficients: s.a.clone(),
@@ -1107,6 +1210,7 @@ impl BilinearModel {
             jaw_vertices: (0..JAW_POINTS).map(|j| self.rows[s.corr[j]]).collect(),
             nme,
             rms_history: history,
+            energy,
         })
     }
 }

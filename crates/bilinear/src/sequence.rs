@@ -28,7 +28,7 @@ use crate::basis::{BilinearModel, axpy, check_weights};
 use crate::camera::{Camera, Projection, apply_delta, pose_rows, refine_pose_weighted};
 use crate::contour::{JAW_POINTS, select};
 use crate::fit::{
-    FitOptions, JawPick, check_points, project_landmarks, residual_weights, solve_spd,
+    FitOptions, JawPick, check_points, project_landmarks, residual_weights, reweighted, solve_spd,
 };
 use dlm::LANDMARK_COUNT;
 use nalgebra::DMatrix;
@@ -356,9 +356,14 @@ impl BilinearModel {
         let mut res = nalgebra::DVector::<f64>::zeros(2 * K);
         let mut xt = vec![0.0; identity.s3];
         let mut mu = 1e-4;
+        let r2 = |camera: &Camera, x: &[f64], corr: &[usize; K], j: usize| {
+            let r = corr[j];
+            let p = camera.project([x[3 * r], x[3 * r + 1], x[3 * r + 2]]);
+            (p[0] - points[j][0]).powi(2) + (p[1] - points[j][1]).powi(2)
+        };
         for _ in 0..options.iterations {
             self.pick(jaw, &camera, &x, margin, observed, &mut corr);
-            let w = residual_weights(&corr, options.outline_weight);
+            let w = reweighted(&corr, options, sigma2, |j| r2(&camera, &x, &corr, j));
             for (j, &r) in corr.iter().enumerate() {
                 let x0 = [x[3 * r], x[3 * r + 1], x[3 * r + 2]];
                 let jac = camera.jacobian(x0);
@@ -425,13 +430,8 @@ impl BilinearModel {
             }
         }
         self.pick(jaw, &camera, &x, margin, observed, &mut corr);
-        refine_pose_weighted(
-            &mut camera,
-            &current(&x, &corr),
-            points,
-            &residual_weights(&corr, options.outline_weight),
-            1,
-        );
+        let w = reweighted(&corr, options, sigma2, |j| r2(&camera, &x, &corr, j));
+        refine_pose_weighted(&mut camera, &current(&x, &corr), points, &w, 1);
         self.frame_result(camera, beta, &x, &corr, points, iod)
     }
 

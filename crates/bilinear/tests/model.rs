@@ -293,7 +293,7 @@ fn perspective_with_a_known_focal_length_recovers_the_true_pose() {
         let start_rot = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.14) * r;
         let start = InitialState::template_face(&model, (i + 5) % 16, 0, start_rot);
         let fit = model.fit(&points, &start, &options).unwrap();
-        let err = fit.camera.rotation.angle_to(&r).to_degrees();
+        let err = model::rotation_angle_between(&fit.camera.rotation, &r).to_degrees();
         assert!(
             err < 0.1,
             "case {k}: pose error {err}° (rms {:?})",
@@ -370,6 +370,9 @@ fn noise_free(camera: CameraModel) -> FitOptions {
     FitOptions {
         iterations: 30,
         noise_iod: 1e-5,
+        // Least squares: the robust jaw's scale is a multiple of the noise,
+        // which these exact landmarks do not have.
+        jaw_robust_scale: None,
         jaw_outline: false,
         expression_prior_initial: false,
         camera,
@@ -411,7 +414,7 @@ fn the_inverse_depth_camera_recovers_perspective_and_keeps_weak_perspective() {
     let points: [[f64; 2]; 68] =
         std::array::from_fn(|j| perspective.project(db.landmarks(i, e)[j]));
     let fit = model.fit(&points, &start, &options).unwrap();
-    let err = fit.camera.rotation.angle_to(&r).to_degrees();
+    let err = model::rotation_angle_between(&fit.camera.rotation, &r).to_degrees();
     assert!(err < 0.1, "pose error {err}° (rms {:?})", fit.rms_history);
     let Projection::Perspective { translation, .. } = fit.camera.projection else {
         panic!("a close face is fitted in perspective: {:?}", fit.camera);
@@ -434,7 +437,7 @@ fn the_inverse_depth_camera_recovers_perspective_and_keeps_weak_perspective() {
     };
     // The face's own depth is ≈ 0.1 m: κ = 0.01/m would be a 100 m distance.
     assert!(kappa < 0.01, "κ {kappa}/m for an orthographic face");
-    let err = fit.camera.rotation.angle_to(&ortho.rotation).to_degrees();
+    let err = model::rotation_angle_between(&fit.camera.rotation, &ortho.rotation).to_degrees();
     assert!(err < 0.1, "pose error {err}°");
 }
 
@@ -519,7 +522,7 @@ fn an_estimated_focal_length_lands_near_the_true_one() {
         (focal_px / f - 1.0).abs() < 0.1,
         "focal {focal_px} px for {f}"
     );
-    assert!(fit.camera.rotation.angle_to(&r).to_degrees() < 0.5);
+    assert!(model::rotation_angle_between(&fit.camera.rotation, &r).to_degrees() < 0.5);
 }
 
 #[test]
@@ -581,6 +584,9 @@ fn an_outline_point_weighs_less_than_a_skin_point() {
         iterations: 30,
         noise_iod: 1e-4,
         outline_weight,
+        // The outline weight alone: the robust jaw would scale the jaw
+        // residuals by the tiny noise too.
+        jaw_robust_scale: None,
         ..FitOptions::default()
     };
     let fixed: Vec<u32> = db.landmark_vertices()[..17].to_vec();

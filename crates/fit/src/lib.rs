@@ -37,6 +37,10 @@ use std::sync::Arc;
 use template::TemplateDb;
 
 /// A fitting method and its options.
+// A method is built once per fitter and then only read: the size of its
+// largest options is of no account, and boxing it would cost every user a
+// `Box::new` in a pattern.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "method", content = "options", rename_all = "kebab-case")]
 pub enum Method {

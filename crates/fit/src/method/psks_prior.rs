@@ -160,6 +160,22 @@ pub struct PsksPriorOptions {
     pub focal_length: FocalLength,
     /// Where the built model is kept.
     pub cache: ModelCache,
+    /// The face the fit starts from.
+    pub start: StartFace,
+}
+
+/// The face [`PsksPrior`]'s joint fit starts from (always at the view PSKS's
+/// initial search found).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartFace {
+    /// The template face (identity, expression) the initial search found.
+    #[default]
+    Initial,
+    /// The template's mean identity, neutral.
+    Mean,
+    /// Both, keeping the fit of lower energy.
+    Both,
 }
 
 /// How many of the factored search's best templates the default fit refines
@@ -182,6 +198,7 @@ impl Default for PsksPriorOptions {
             jaw: Jaw::default(),
             focal_length: FocalLength::default(),
             cache: ModelCache::default(),
+            start: StartFace::default(),
         }
     }
 }
@@ -224,6 +241,14 @@ pub struct PsksPriorDetails {
     /// RMS landmark residual (pixels) after the initial camera and after each
     /// Levenberg–Marquardt iteration.
     pub residual_history: Vec<f64>,
+    /// The start(s) the fit was run from ([`StartFace`]).
+    #[serde(default)]
+    pub start: StartFace,
+    /// With more than one start: the energy of the best fit not kept over
+    /// the kept one's (≥ 1; near 1 when two minima are about as good, so a
+    /// small change of the input may switch between them).
+    #[serde(default)]
+    pub runner_up_energy_ratio: Option<f64>,
 }
 
 impl PsksPriorDetails {
@@ -259,6 +284,59 @@ fn bilinear_error(e: bilinear::BilinearError) -> FitError {
 }
 
 impl PsksPrior {
+    /// One joint fit from `start` with the camera of `options` (for
+    /// [`FocalLength::Select`]: weak perspective, and perspective too when
+    /// the weak fit's energy falls into it, keeping the lower residual).
+    fn fit_from(
+        &self,
+        points: &[[f64; 2]; model::LANDMARK_COUNT],
+        start: &InitialState,
+        options: &bilinear::FitOptions,
+    ) -> Result<(bilinear::BilinearFit, Option<CameraChoice>), FitError> {
+        if self.options.focal_length != FocalLength::Select {
+            let fit = self
+                .model
+                .fit(points, start, options)
+                .map_err(bilinear_error)?;
+            return Ok((fit, None));
+        }
+        let weak = self
+            .model
+            .fit(
+                points,
+                start,
+                &bilinear::FitOptions {
+                    camera: CameraModel::Orthographic,
+                    ..options.clone()
+                },
+            )
+            .map_err(bilinear_error)?;
+        let CameraModel::PerspectiveJoint {
+            principal_point: c, ..
+        } = options.camera
+        else {
+            unreachable!("camera_model gives select a joint perspective camera")
+        };
+        let descent = weak.inverse_depth_descent(points, c);
+        // Stationary on the bound κ = 0 (or not finite): no perspective
+        // lowers the energy near the weak fit.
+        if descent <= 0.0 || !descent.is_finite() {
+            return Ok((weak, Some(CameraChoice::WeakStationary)));
+        }
+        let perspective = self
+            .model
+            .fit(points, start, options)
+            .map_err(bilinear_error)?;
+        let rms =
+            |f: &bilinear::BilinearFit| f.rms_history.last().copied().unwrap_or(f64::INFINITY);
+        // A non-finite residual keeps weak perspective.
+        Ok(if rms(&perspective) < rms(&weak) {
+            (perspective, Some(CameraChoice::PerspectiveLowerResidual))
+        } else {
+            (weak, Some(CameraChoice::WeakLowerResidual))
+        })
+    }
+
     /// Prepares the method over `db`: PSKS's initial search and the bilinear
     /// model (read from, or built and written to, the [`ModelCache`]).
     ///
@@ -457,60 +535,42 @@ impl FitMethod for PsksPrior {
             camera,
             ..self.options.fit.clone()
         };
-        let start = InitialState::template_face(
-            &self.model,
-            initial.identity,
-            initial.expression,
-            initial.rotation,
-        );
-        let mut principal_point_source = principal_point_source;
-        let mut choice = None;
-        let fit = if self.options.focal_length == FocalLength::Select {
-            let weak = self
-                .model
-                .fit(
-                    &points,
-                    &start,
-                    &bilinear::FitOptions {
-                        camera: CameraModel::Orthographic,
-                        ..options.clone()
-                    },
-                )
-                .map_err(bilinear_error)?;
-            let CameraModel::PerspectiveJoint {
-                principal_point: c, ..
-            } = options.camera
-            else {
-                unreachable!("camera_model gives select a joint perspective camera")
-            };
-            let descent = weak.inverse_depth_descent(&points, c);
-            // Stationary on the bound κ = 0 (or not finite): no perspective
-            // lowers the energy near the weak fit.
-            if descent <= 0.0 || !descent.is_finite() {
-                choice = Some(CameraChoice::WeakStationary);
-                weak
-            } else {
-                let perspective = self
-                    .model
-                    .fit(&points, &start, &options)
-                    .map_err(bilinear_error)?;
-                let rms = |f: &bilinear::BilinearFit| {
-                    f.rms_history.last().copied().unwrap_or(f64::INFINITY)
-                };
-                // A non-finite residual keeps weak perspective.
-                if rms(&perspective) < rms(&weak) {
-                    choice = Some(CameraChoice::PerspectiveLowerResidual);
-                    perspective
-                } else {
-                    choice = Some(CameraChoice::WeakLowerResidual);
-                    weak
-                }
-            }
-        } else {
-            self.model
-                .fit(&points, &start, &options)
-                .map_err(bilinear_error)?
+        let mean_start = || {
+            let mut s = InitialState::template_face(&self.model, 0, 0, initial.rotation);
+            let n = self.model.identity_count();
+            s.identity_weights = vec![1.0 / n as f64; n];
+            s
         };
+        let initial_start = || {
+            InitialState::template_face(
+                &self.model,
+                initial.identity,
+                initial.expression,
+                initial.rotation,
+            )
+        };
+        let starts = match self.options.start {
+            StartFace::Initial => vec![initial_start()],
+            StartFace::Mean => vec![mean_start()],
+            StartFace::Both => vec![initial_start(), mean_start()],
+        };
+        let mut fits = starts
+            .iter()
+            .map(|start| self.fit_from(&points, start, &options))
+            .collect::<Result<Vec<_>, _>>()?;
+        // The lowest energy wins; a tie keeps the earlier start, so the
+        // choice is deterministic.
+        let best = (0..fits.len())
+            .min_by(|&a, &b| fits[a].0.energy.total_cmp(&fits[b].0.energy))
+            .unwrap_or(0);
+        let runner_up_energy_ratio = fits
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != best)
+            .map(|(_, f)| f.0.energy / fits[best].0.energy)
+            .min_by(f64::total_cmp);
+        let (fit, choice) = fits.swap_remove(best);
+        let mut principal_point_source = principal_point_source;
         if matches!(
             fit.camera.projection,
             bilinear::Projection::ScaledOrthographic { .. }
@@ -524,6 +584,8 @@ impl FitMethod for PsksPrior {
         let db = self.psks.template();
         let details = PsksPriorDetails {
             initial_template: [initial.identity, initial.expression],
+            start: self.options.start,
+            runner_up_energy_ratio,
             jaw: self.options.jaw,
             jaw_vertices: fit.jaw_vertices,
             focal_length: self.options.focal_length,
