@@ -658,3 +658,47 @@ fn an_outline_point_weighs_less_than_a_skin_point() {
     }
     assert!(compared >= 3, "only {compared} yaws picked alike");
 }
+
+/// The inner landmarks 17–67 of `x`, centred.
+fn inner_centred(x: &[[f64; 3]; 68]) -> Vec<Vector3<f64>> {
+    let p: Vec<Vector3<f64>> = x[template::frame::ALIGNMENT_LANDMARKS]
+        .iter()
+        .map(|q| Vector3::from(*q))
+        .collect();
+    let c = p.iter().sum::<Vector3<f64>>() / p.len() as f64;
+    p.into_iter().map(|q| q - c).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// In the canonical head frame no identity of the reduced basis turns
+    /// the face: the rotation from the mean neutral face's inner landmarks
+    /// onto those of any identity coefficients (within ±4σ of the
+    /// template's spread, neutral) is the identity; the raw synthetic
+    /// template's identities do turn it.
+    #[test]
+    fn no_identity_of_a_canonical_template_turns_the_face(
+        coefficients in proptest::collection::vec(-4.0f64..4.0, 11),
+    ) {
+        let raw = small();
+        let (db, _) = raw.clone().into_canonical_frame().unwrap();
+        let neutral = one_hot(db.expression_count(), 0);
+        let turn = |model: &BilinearModel| {
+            let r = model.identity_rank();
+            // a has covariance I/n over the template: σ = 1/√n.
+            let sd = 1.0 / (model.identity_count() as f64).sqrt();
+            let a: Vec<f64> = coefficients[..r].iter().map(|c| c * sd).collect();
+            let mean = model.landmarks(&vec![0.0; r], &neutral).unwrap();
+            let x = model.landmarks(&a, &neutral).unwrap();
+            template::frame::kabsch(&inner_centred(&mean), &inner_centred(&x))
+                .angle()
+                .to_degrees()
+        };
+        let aligned = turn(&full_rank(&db));
+        // The meshes are stored in f32: rounding turns them by ~1e-6°.
+        prop_assert!(aligned < 1e-4, "a canonical identity turns the face by {aligned}°");
+        prop_assume!(coefficients.iter().map(|c| c * c).sum::<f64>() > 4.0);
+        let unaligned = turn(&full_rank(&raw));
+        prop_assert!(unaligned > 1e-3, "the raw template's identities turn it by {unaligned}°");
+    }
+}

@@ -36,11 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cache_dir: template::LoadOptions::from_env().cache_dir,
             wheel: None,
         };
-        let g = holdout::Generator::load(
-            &anny,
-            config,
-            &template::NoProgress,
-        )?;
+        let g = holdout::Generator::load(&anny, config, &template::NoProgress)?;
         generated.push((g.faces(300)?, g.calibration_faces(40)?));
     }
     println!(

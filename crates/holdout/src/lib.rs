@@ -13,6 +13,9 @@
 //!   faces), 3D landmark error after similarity alignment, 2D NME; and
 //!   [`Table`] summarises them per method, jaw variant and yaw range as
 //!   markdown or JSON;
+//! - [`crossmodel`] reads faces of another face model from files (the
+//!   shared Surrey Face Model set's layout) and scores the rotation a method
+//!   *reports*, beside where its fitted face points;
 //! - [`distortion`] is the paper's Fig. 7 (landmarks displaced by up to 5 mm
 //!   on the face) and [`plot`] draws its figures as PNG and SVG.
 //!
