@@ -81,10 +81,24 @@ pub struct FitOptions {
     /// and 32 were tried, and 2, 3, 4 and 6 with the other defaults: 3 had
     /// the lowest 3D landmark error or within 0.03 points (seed 7, fixed
     /// jaw: 2.23 % at 1, 2.09 % at 3), with the NME unchanged; from 4 up the
-    /// NME rises.
+    /// NME rises. 2.5 since the cross-model set (with [`Self::expression_prior`]
+    /// 8; see there).
     pub identity_prior: f64,
-    /// `w_β`: weight of the expression prior (1, 3, 6 and 12 tried with the
-    /// defaults: 3 was best or within 0.02 points).
+    /// `w_β`: weight of the expression prior. 8 by default, with
+    /// [`Self::identity_prior`] 2.5, chosen on the cross-model set (`kfm
+    /// eval crossmodel`, Surrey Face Model faces; identity 1.5–3 ×
+    /// expression 3–12 tried): another model's faces are fitted with
+    /// expressions where their identity differs from the template's (its
+    /// neutral faces got a median 1.8 expression weight), and those
+    /// expressions turn the face. Against 3 and 3 the reported pose there
+    /// fell 5.60 / 5.31 / 5.01 / 4.71° → 5.12 / 4.89 / 4.57 / 4.48° (fixed,
+    /// silhouette × |yaw| ≤ / > 30°) and the calibration spread 3.55 →
+    /// 3.41°. Confirmed on the anny hold-out's seeds 2019, 7, 11 and 23:
+    /// every cell within 0.14° of pose and 0.1 points of 3D error of the
+    /// defaults before the cross-model work (2 and 8 did better on the
+    /// cross-model set, 4.92 / 4.57 / 4.37 / 4.40°, but cost seed 2019
+    /// 0.23° at |yaw| ≤ 30°, fixed jaw); docs/crossmodel.md. Earlier, on the
+    /// hold-out alone: 1, 3, 6 and 12 tried, 3 best or within 0.02 points.
     pub expression_prior: f64,
     /// Keep the expression weights `β_{e≥1}` non-negative.
     pub expression_nonnegative: bool,
@@ -169,8 +183,8 @@ impl Default for FitOptions {
             camera_steps: 3,
             stop: 1e-5,
             noise_iod: 0.01,
-            identity_prior: 3.0,
-            expression_prior: 3.0,
+            identity_prior: 2.5,
+            expression_prior: 8.0,
             expression_nonnegative: true,
             expression_prior_initial: false,
             jaw_outline: true,

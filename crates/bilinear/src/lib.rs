@@ -60,6 +60,12 @@
 //!   [`FitOptions::expression_prior_initial`]), the inverse-depth camera, and
 //!   a jaw point on the outline weighed 0.6 with strips reaching 0.9 of the
 //!   way in ([`FitOptions::outline_weight`], [`BasisOptions::strip_reach`]).
+//! * Since then, on the cross-model set (`kfm eval crossmodel`) and confirmed
+//!   on the hold-out: the jaw through a robust loss
+//!   ([`FitOptions::jaw_robust_scale`]), fits run to convergence (eight
+//!   iterations, [`FitOptions::stop`]), `w_a = 2.5` and `w_β = 8`
+//!   ([`FitOptions::expression_prior`]); the template itself in the
+//!   canonical head frame (`template::frame`).
 #![deny(missing_docs)]
 // `!(x > t)` is deliberate throughout: it rejects NaN along with small values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

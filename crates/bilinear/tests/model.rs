@@ -690,9 +690,8 @@ proptest! {
             let a: Vec<f64> = coefficients[..r].iter().map(|c| c * sd).collect();
             let mean = model.landmarks(&vec![0.0; r], &neutral).unwrap();
             let x = model.landmarks(&a, &neutral).unwrap();
-            template::frame::kabsch(&inner_centred(&mean), &inner_centred(&x))
-                .angle()
-                .to_degrees()
+            let k = template::frame::kabsch(&inner_centred(&mean), &inner_centred(&x));
+            model::rotation_angle_between(&k, &Rotation3::identity()).to_degrees()
         };
         let aligned = turn(&full_rank(&db));
         // The meshes are stored in f32: rounding turns them by ~1e-6°.

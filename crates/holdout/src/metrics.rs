@@ -102,7 +102,8 @@ pub fn pose_error_deg(
     offset: &FrameOffset,
 ) -> Result<f64, HoldoutError> {
     let eh = head_frame_rotation(fitted, truth, true_rotation)?;
-    Ok((eh * offset.rotation().inverse()).angle().to_degrees())
+    // Exact near 0, where `Rotation3::angle` can be NaN.
+    Ok(model::rotation_angle_between(&eh, &offset.rotation()).to_degrees())
 }
 
 /// Mean 3D landmark distance after the best similarity transform, over the

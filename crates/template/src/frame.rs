@@ -135,7 +135,8 @@ pub fn generalized_procrustes(shapes: &[Vec<Vector3<f64>>]) -> Vec<RigidMotion> 
             let change = next
                 .iter()
                 .zip(&rotations)
-                .map(|(a, b)| (a * b.inverse()).angle())
+                // `angle()` is NaN a rounding from the identity: this is exact.
+                .map(|(a, b)| model::rotation_angle_between(a, b))
                 .fold(0.0, f64::max);
             rotations = next;
             let m = mean_of(&rotations);
@@ -237,7 +238,8 @@ mod tests {
                 .collect();
             let bc: Vector3<f64> = blend.iter().sum::<Vector3<f64>>() / 30.0;
             let centred: Vec<Vector3<f64>> = blend.iter().map(|p| p - bc).collect();
-            prop_assert!(kabsch(&centred, &mean).angle() < 1e-8);
+            let k = kabsch(&centred, &mean);
+            prop_assert!(model::rotation_angle_between(&k, &Rotation3::identity()) < 1e-8);
         }
     }
 }

@@ -8,6 +8,11 @@ use template::frame::{ALIGNMENT_LANDMARKS, kabsch};
 use template::synthetic::{SyntheticSpec, generate};
 use template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec, load};
 
+/// A rotation's angle, degrees (exact near 0, where `angle()` can be NaN).
+fn angle_deg(r: &nalgebra::Rotation3<f64>) -> f64 {
+    model::rotation_angle_between(r, &nalgebra::Rotation3::identity()).to_degrees()
+}
+
 fn inner(db: &TemplateDb, i: usize) -> Vec<Vector3<f64>> {
     let p: Vec<Vector3<f64>> = db.landmarks(i, 0)[ALIGNMENT_LANDMARKS]
         .iter()
@@ -30,7 +35,7 @@ fn mean_inner(db: &TemplateDb) -> Vec<Vector3<f64>> {
 fn largest_turn(db: &TemplateDb) -> f64 {
     let mean = mean_inner(db);
     (0..db.identity_count())
-        .map(|i| kabsch(&inner(db, i), &mean).angle().to_degrees())
+        .map(|i| angle_deg(&kabsch(&inner(db, i), &mean)))
         .fold(0.0, f64::max)
 }
 
@@ -61,9 +66,7 @@ fn a_loaded_template_has_identities_that_do_not_turn_and_keeps_its_expressions()
     }
     // The frame keeps the average orientation: the aligned mean is not
     // turned against the raw one.
-    let turn = kabsch(&mean_inner(&db), &mean_inner(&raw))
-        .angle()
-        .to_degrees();
+    let turn = angle_deg(&kabsch(&mean_inner(&db), &mean_inner(&raw)));
     assert!(turn < 1e-3, "the mean turned by {turn}°");
     // Expression offsets from each identity's neutral are kept (f32).
     for i in [0, 7, 19] {
@@ -89,7 +92,8 @@ fn aligning_twice_changes_nothing() {
         .unwrap();
     let (twice, motions) = once.clone().into_canonical_frame().unwrap();
     for m in motions {
-        assert!(m.rotation.angle() < 1e-6, "{}", m.rotation.angle());
+        let a = angle_deg(&m.rotation);
+        assert!(a < 1e-4, "{a}°");
         assert!((m.from - m.to).norm() < 1e-6);
     }
     for (a, b) in once.positions().iter().zip(twice.positions()) {

@@ -5,11 +5,12 @@
 //!    closest template face `(i, e)` and its view;
 //! 2. from there, `bilinear::BilinearModel::fit`: a joint Levenberg–Marquardt
 //!    over the camera, `r` identity coefficients of a reduced identity basis
-//!    (prior `a ~ N(0, I/(3n))`: the template's own covariance, weighted 3)
+//!    (prior `a ~ N(0, I/(2.5n))`: the template's own covariance, weighted 2.5)
 //!    and the expression weights (non-negative, prior centred on the
-//!    neutral face; on expression e with `expression_prior_initial`), with
-//!    the jaw points 0–16 re-picked on the face's outline at each pose
-//!    ([`Jaw::Outline`], the default) and the camera of [`FocalLength`]: by
+//!    neutral face, weighted 8; on expression e with
+//!    `expression_prior_initial`), with the jaw points 0–16 re-picked on the
+//!    face's outline at each pose ([`Jaw::Outline`], the default) and
+//!    weighed through a robust loss, and the camera of [`FocalLength`]: by
 //!    default weak perspective extended by the inverse depth κ ≥ 0, so that
 //!    the one fit moves into perspective as far as the landmarks ask
 //!    ([`FocalLength::InverseDepth`]).
