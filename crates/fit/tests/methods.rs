@@ -244,3 +244,62 @@ fn the_default_fit_refines_eight_initial_views_and_lands_where_sixteen_do() {
         assert!((a.nme - b.nme).abs() < 1e-3, "NME {} vs {}", a.nme, b.nme);
     }
 }
+
+/// With both starts the fit keeps the lower energy, says how close the
+/// other came, and is deterministic; a single start records no ratio.
+#[test]
+fn both_starts_keep_the_lower_energy_and_report_the_runner_up() {
+    use fit::method::psks_prior::{PsksPriorOptions, StartFace};
+    let fitter = |start: StartFace| {
+        Fitter::new(
+            db(),
+            &FitOptions::from(Method::PsksPrior(PsksPriorOptions {
+                start,
+                ..PsksPriorOptions::default()
+            })),
+        )
+        .unwrap()
+    };
+    let (initial, mean, both) = (
+        fitter(StartFace::Initial),
+        fitter(StartFace::Mean),
+        fitter(StartFace::Both),
+    );
+    // The landmark term at the result: the starts' fits differ in it when
+    // they end in different minima.
+    let landmark_term = |f: &model::Fit| {
+        PsksPriorDetails::of(f)
+            .unwrap()
+            .residual_history
+            .last()
+            .copied()
+            .unwrap()
+    };
+    for face in faces(6) {
+        let b = both.fit(&face).unwrap();
+        let d = PsksPriorDetails::of(&b).unwrap();
+        assert_eq!(d.start, StartFace::Both);
+        let ratio = d
+            .runner_up_energy_ratio
+            .expect("a runner-up with two starts");
+        assert!(ratio >= 1.0 && ratio.is_finite(), "ratio {ratio}");
+        let (i, m) = (initial.fit(&face).unwrap(), mean.fit(&face).unwrap());
+        assert_eq!(
+            PsksPriorDetails::of(&i).unwrap().runner_up_energy_ratio,
+            None
+        );
+        // The kept fit is one of the two single-start fits, to the bit.
+        let kept = [&i, &m]
+            .into_iter()
+            .find(|f| f.camera.rotation == b.camera.rotation)
+            .expect("the kept fit is one of the starts' fits");
+        assert_eq!(kept.expression_weights, b.expression_weights);
+        assert_eq!(landmark_term(kept), landmark_term(&b));
+        let energy = |f: &model::Fit| PsksPriorDetails::of(f).unwrap().energy;
+        assert!(energy(&b) > 0.0);
+        assert_eq!(energy(&b), energy(&i).min(energy(&m)));
+        let other = energy(&i).max(energy(&m));
+        assert!((ratio - other / energy(&b)).abs() < 1e-12, "{ratio}");
+        assert_eq!(untimed(both.fit(&face).unwrap()), untimed(b));
+    }
+}

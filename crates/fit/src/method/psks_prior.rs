@@ -242,6 +242,10 @@ pub struct PsksPriorDetails {
     /// RMS landmark residual (pixels) after the initial camera and after each
     /// Levenberg–Marquardt iteration.
     pub residual_history: Vec<f64>,
+    /// The fit's energy at the result (`bilinear::BilinearFit::energy`,
+    /// pixels²): what the starts of [`StartFace::Both`] are compared by.
+    #[serde(default)]
+    pub energy: f64,
     /// The start(s) the fit was run from ([`StartFace`]).
     #[serde(default)]
     pub start: StartFace,
@@ -585,6 +589,7 @@ impl FitMethod for PsksPrior {
         let db = self.psks.template();
         let details = PsksPriorDetails {
             initial_template: [initial.identity, initial.expression],
+            energy: fit.energy,
             start: self.options.start,
             runner_up_energy_ratio,
             jaw: self.options.jaw,
