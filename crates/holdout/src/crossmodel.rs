@@ -30,11 +30,11 @@
 //! - **2D NME**: the mean distance of the fitted landmarks to the noise-free
 //!   ones over their outer inter-ocular distance.
 
+use crate::metrics::kabsch_points as kabsch;
 pub use crate::table::YAW_SPLIT_DEG;
 use crate::{HoldoutError, Summary};
 use dlm::scheme::{OUTER_EYE_LEFT, OUTER_EYE_RIGHT};
 use dlm::{ImageSize, LANDMARK_COUNT, Landmarks};
-use kendall_core::{Point, PreShape};
 use model::FaceModel;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
@@ -345,31 +345,10 @@ fn centred(p: &[[f64; 3]]) -> Vec<Vector3<f64>> {
     v.into_iter().map(|q| q - mean).collect()
 }
 
-/// The rotation `K` with `to − t̄ ≈ s·K·(from − f̄)` (Kabsch).
-///
-/// # Errors
-/// [`HoldoutError::NonFinite`], [`HoldoutError::Degenerate`].
-pub fn kabsch(from: &[[f64; 3]], to: &[[f64; 3]]) -> Result<Rotation3<f64>, HoldoutError> {
-    let shape = |p: &[[f64; 3]], what: &'static str| {
-        if !p.iter().flatten().all(|x| x.is_finite()) {
-            return Err(HoldoutError::NonFinite { what });
-        }
-        let pts: Vec<Point<3>> = p.iter().map(|q| Point::<3>::from(*q)).collect();
-        PreShape::try_new(&pts).map_err(|_| HoldoutError::Degenerate { what })
-    };
-    let (a, b) = (
-        shape(to, "true 3D landmarks")?,
-        shape(from, "fitted 3D landmarks")?,
-    );
-    // a ≈ b·R for rows-as-points, i.e. a_j ≈ Rᵀ·b_j
-    let r = kendall_core::optimal_rotation(&a, &b);
-    Ok(Rotation3::from_matrix_unchecked(r.transpose()))
-}
-
 /// RMS distance after the best similarity of `fitted` onto `truth`.
 ///
 /// # Errors
-/// As [`kabsch`].
+/// As [`crate::metrics::kabsch_points`].
 pub fn similarity_rms(fitted: &[[f64; 3]], truth: &[[f64; 3]]) -> Result<f64, HoldoutError> {
     let k = kabsch(fitted, truth)?;
     let (f, t) = (centred(fitted), centred(truth));
@@ -472,17 +451,7 @@ pub fn calibrate(
         .zip(fits)
         .map(|(face, fit)| (face.rotation.inverse() * fit.rotation).into_inner())
         .sum();
-    let svd = sum.svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-        return Err(HoldoutError::Degenerate {
-            what: "calibration rotations",
-        });
-    };
-    let mut d = Matrix3::identity();
-    if (u * vt).determinant() < 0.0 {
-        d[(2, 2)] = -1.0;
-    }
-    let offset = Rotation3::from_matrix_unchecked(u * d * vt);
+    let offset = crate::metrics::chordal_mean(&sum)?;
     let angles = faces
         .iter()
         .zip(fits)

@@ -44,19 +44,10 @@ pub struct Estimate {
     pub millis: Option<f64>,
 }
 
-fn finite3(p: &[[f64; 3]], what: &'static str) -> Result<(), HoldoutError> {
-    if p.iter().flatten().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(HoldoutError::NonFinite { what })
+fn preshape(p: &[[f64; 3]], what: &'static str) -> Result<PreShape<3>, HoldoutError> {
+    if !p.iter().flatten().all(|x| x.is_finite()) {
+        return Err(HoldoutError::NonFinite { what });
     }
-}
-
-fn preshape(
-    p: &[[f64; 3]; LANDMARK_COUNT],
-    what: &'static str,
-) -> Result<PreShape<3>, HoldoutError> {
-    finite3(p, what)?;
     let pts: Vec<Point<3>> = p.iter().map(|q| Point::<3>::from(*q)).collect();
     PreShape::try_new(&pts).map_err(|_| HoldoutError::Degenerate { what })
 }
@@ -69,6 +60,14 @@ pub fn kabsch(
     from: &[[f64; 3]; LANDMARK_COUNT],
     to: &[[f64; 3]; LANDMARK_COUNT],
 ) -> Result<Rotation3<f64>, HoldoutError> {
+    kabsch_points(from, to)
+}
+
+/// [`kabsch`] for any number of points (the same in both sets).
+///
+/// # Errors
+/// [`HoldoutError::NonFinite`], [`HoldoutError::Degenerate`].
+pub fn kabsch_points(from: &[[f64; 3]], to: &[[f64; 3]]) -> Result<Rotation3<f64>, HoldoutError> {
     let (a, b) = (
         preshape(to, "true 3D landmarks")?,
         preshape(from, "fitted 3D landmarks")?,
@@ -76,6 +75,26 @@ pub fn kabsch(
     // a ≈ b·R for rows-as-points, i.e. a_j ≈ Rᵀ·b_j
     let r = kendall_core::optimal_rotation(&a, &b);
     Ok(Rotation3::from_matrix_unchecked(r.transpose()))
+}
+
+/// The chordal mean of rotations from their sum: the rotation nearest
+/// (Frobenius) to it, its polar factor with the sign of the smallest
+/// singular value flipped when that would be a reflection.
+///
+/// # Errors
+/// [`HoldoutError::Degenerate`] when the SVD fails.
+pub fn chordal_mean(sum: &Matrix3<f64>) -> Result<Rotation3<f64>, HoldoutError> {
+    let svd = sum.svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return Err(HoldoutError::Degenerate {
+            what: "calibration rotations",
+        });
+    };
+    let mut d = Matrix3::identity();
+    if (u * vt).determinant() < 0.0 {
+        d[(2, 2)] = -1.0; // nalgebra sorts singular values: the last is the smallest
+    }
+    Ok(Rotation3::from_matrix_unchecked(u * d * vt))
 }
 
 /// `E` in the true head frame: `Rᵀ·E·R`.
@@ -227,20 +246,7 @@ impl FrameOffset {
         if n == 0 {
             return Err(HoldoutError::EmptyCalibration);
         }
-        let svd = sum.svd(true, true);
-        let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-            return Err(HoldoutError::Degenerate {
-                what: "calibration rotations",
-            });
-        };
-        let mut d = Matrix3::identity();
-        if (u * vt).determinant() < 0.0 {
-            d[(2, 2)] = -1.0; // nalgebra sorts singular values: the last is the smallest
-        }
-        Ok(Self::from_rotation(
-            &Rotation3::from_matrix_unchecked(u * d * vt),
-            n,
-        ))
+        Ok(Self::from_rotation(&chordal_mean(&sum)?, n))
     }
 }
 
