@@ -69,7 +69,7 @@ pub struct BasisOptions {
     /// 2.07 % and the larger pose error at |yaw| > 30° (outline) 2.49° →
     /// 2.41° against the old strips, the fixed-jaw cells within 0.01 points;
     /// with weight 1, 2.24 → 2.17 % and 3.02° → 2.64°. Confirmed on seeds 23
-    /// and 2019 (see the README).
+    /// and 2019 (see docs/measurements.md).
     pub strip_reach: f64,
     /// Build the mesh part for regeneration ([`BilinearModel::blend_mesh`]).
     pub mesh: bool,

@@ -131,7 +131,7 @@ pub struct FitOptions {
     /// (0.3), and the baked far cheek moves off the photo's (its difference
     /// from the near cheek, `tests/bake_examples.rs`, 9.0 levels at 1, 9.5 at
     /// 0.6, 11.1 at 0.4 and 0.3): so the largest weight on the plateau.
-    /// Confirmed on seeds 23 and 2019 (see the README).
+    /// Confirmed on seeds 23 and 2019 (see docs/measurements.md).
     pub outline_weight: f64,
     /// `c`: the jaw points 0–16 enter the energy through Cauchy's robust
     /// loss `c²σ² log(1 + r²/(c²σ²))` instead of `r²` (fitted by

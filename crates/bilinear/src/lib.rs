@@ -31,7 +31,7 @@
 //! holds 6 expressions out) and `… -- synthetic 200` (150 × 20, 20 held-out
 //! identities) tuned the first defaults (this table; the choices made since
 //! on the hold-out benchmark, `kfm eval holdout`, are documented on each
-//! option and in the README); medians, this crate's default vs PSKS:
+//! option and in docs/measurements.md); medians, this crate's default vs PSKS:
 //!
 //! | faces (default template) | NME | 3D error / IOD | pose ≤30° / >30° |
 //! |---|---|---|---|

@@ -18,7 +18,7 @@ pub enum DlmVariant {
     /// removed by Procrustes alignment; distance the Kendall distance.
     ///
     /// The default: measured on the ground-truth benchmark (`kfm eval synthetic`),
-    /// it has about 40 % less pose error than [`DlmVariant::Paper`] (see the README).
+    /// it has about 40 % less pose error than [`DlmVariant::Paper`] (see docs/measurements.md).
     #[default]
     Kendall,
 }

@@ -21,7 +21,7 @@
 //!
 //! # Choices, by measurement
 //! `cargo run --release -p kfm-track --example track_benchmark -- --seeds 7` (the
-//! tuning seed; the README's table is seeds 2019 and 2020), medians over its
+//! tuning seed; docs/measurements.md's table is seeds 2019 and 2020), medians over its
 //! four 10 s takes (yaw sweep, nod, roll, mixed) unless said:
 //!
 //! * smoother: Kalman + RTS (time scales 0.03–0.3 s) against One Euro
@@ -33,7 +33,7 @@
 //! * the per-frame expression prior centred on the neutral face, not on the
 //!   previous frame (a temporal prior that lags): pose 2.45° against 3.15°,
 //!   3D 0.0133 against 0.0154 (measured early, on two 4 s takes of seed
-//!   2019, the README's seed: that one choice saw it);
+//!   2019, the seed of docs/measurements.md: that one choice saw it);
 //! * one Gauss–Newton iteration per warm-started frame: 1–4 iterations gave
 //!   the same pose (1.67–1.69°), 3D error and jitter;
 //! * 8 identity candidates and 6 joint frames, chosen for speed (the

@@ -88,7 +88,7 @@ pub enum FocalLength {
     /// On the hold-out benchmark (seed 2019) it lowers the pose error median
     /// from 3.1° (weak) and 3.2° (`Auto`) to 2.0° (fixed jaw), and it has
     /// the lowest pose error at |yaw| > 30° with the jaw on the outline (see
-    /// the README), at up to twice [`FocalLength::InverseDepth`]'s time.
+    /// docs/measurements.md), at up to twice [`FocalLength::InverseDepth`]'s time.
     Select,
     /// Weak perspective extended by the inverse depth κ ≥ 0 as a parameter
     /// of the one joint fit (`bilinear::CameraModel::InverseDepth`): it
@@ -98,7 +98,7 @@ pub enum FocalLength {
     /// it is about a third faster than `Select`, with lower 3D error, NME
     /// and pose error everywhere except at |yaw| > 30° with the jaw on the
     /// outline, where its pose error is 0.1–0.6° higher and within issue
-    /// 9's 3.5° (see the README).
+    /// 9's 3.5° (see docs/measurements.md).
     #[default]
     InverseDepth,
 }
