@@ -71,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .unwrap();
             let a = fitter.fit(l).unwrap().camera.rotation;
             let b = fitter.fit(&moved).unwrap().camera.rotation;
-            (a.inverse() * b).angle().to_degrees()
+            model::rotation_angle_between(&a, &b).to_degrees()
         };
         let hold_changes: Vec<f64> = generated[0]
             .0
@@ -79,25 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|f| change(f.landmarks(holdout::Jaw::Outline)))
             .collect();
         let hold_jumps = hold_changes.iter().filter(|c| **c > 0.3).count();
-        let changes: Vec<f64> = set
-            .fixed
-            .iter()
-            .map(|f| {
-                let shifted: Vec<[f64; 2]> = f
-                    .landmarks
-                    .to_arrays()
-                    .iter()
-                    .map(|p| [p[0] + 0.5, p[1] + 0.5])
-                    .collect();
-                let moved = dlm::Landmarks::try_from_points(&shifted)
-                    .unwrap()
-                    .try_with_image_size(f.landmarks.image_size())
-                    .unwrap();
-                let a = fitter.fit(&f.landmarks).unwrap().camera.rotation;
-                let b = fitter.fit(&moved).unwrap().camera.rotation;
-                (a.inverse() * b).angle().to_degrees()
-            })
-            .collect();
+        let changes: Vec<f64> = set.fixed.iter().map(|f| change(&f.landmarks)).collect();
         let jumps = changes.iter().filter(|c| **c > 0.3).count();
         let max_jump = changes.iter().copied().fold(0.0, f64::max);
         let mut hold = [0.0; 4];

@@ -270,12 +270,14 @@ pub struct CrossFit {
     pub model_rotation_deg: f64,
 }
 
-/// Fits `face` with `fitter`.
+/// Fits `face` with `fitter`; `mean` is the template's mean neutral face
+/// ([`mean_landmarks`]), against which the fitted face's own turn is measured.
 ///
 /// # Errors
 /// [`HoldoutError::Fit`] (naming the face's position `index`).
 pub fn fit_face(
     fitter: &fit::Fitter,
+    mean: &[[f64; 3]; LANDMARK_COUNT],
     index: usize,
     face: &CrossFace,
 ) -> Result<CrossFit, HoldoutError> {
@@ -289,8 +291,7 @@ pub fn fit_face(
         .template()
         .try_landmarks(&fit.identity_weights, &fit.expression_weights)
         .map_err(failed)?;
-    let model_rotation_deg =
-        angle_deg(&model_rotation(fitter.template().as_ref(), &head).map_err(failed)?);
+    let model_rotation_deg = angle_deg(&model_rotation(mean, &head));
     let r = gltf_to_opencv() * fit.camera.rotation.matrix();
     let rotation = Rotation3::from_matrix_unchecked(r);
     let landmarks_3d = head.map(|x| (r * Vector3::from(x)).into());
@@ -302,16 +303,14 @@ pub fn fit_face(
     })
 }
 
-/// The rotation taking `model`'s mean neutral landmarks (identity weights
-/// `1/n`, expression 0) onto `landmarks` in the model frame (Kabsch on
-/// [`template::frame::ALIGNMENT_LANDMARKS`]).
+/// The 68 landmarks of `model`'s mean neutral face (identity weights `1/n`,
+/// expression 0).
 ///
 /// # Errors
 /// As [`FaceModel::try_landmarks`].
-pub fn model_rotation(
+pub fn mean_landmarks(
     model: &dyn FaceModel,
-    landmarks: &[[f64; 3]; LANDMARK_COUNT],
-) -> Result<Rotation3<f64>, model::FitError> {
+) -> Result<[[f64; 3]; LANDMARK_COUNT], model::FitError> {
     let n = model.identity_count();
     #[allow(clippy::cast_precision_loss)]
     let alpha = vec![1.0 / n.max(1) as f64; n];
@@ -319,12 +318,24 @@ pub fn model_rotation(
     if let Some(b) = beta.first_mut() {
         *b = 1.0;
     }
-    let mean = model.try_landmarks(&alpha, &beta)?;
-    let pick = |p: &[[f64; 3]; LANDMARK_COUNT]| {
-        let v: Vec<[f64; 3]> = p[template::frame::ALIGNMENT_LANDMARKS].to_vec();
-        centred(&v)
+    model.try_landmarks(&alpha, &beta)
+}
+
+/// The rotation taking the `mean` neutral landmarks ([`mean_landmarks`])
+/// onto `landmarks` in the model frame (Kabsch on
+/// [`template::frame::ALIGNMENT_LANDMARKS`]).
+#[must_use]
+pub fn model_rotation(
+    mean: &[[f64; 3]; LANDMARK_COUNT],
+    landmarks: &[[f64; 3]; LANDMARK_COUNT],
+) -> Rotation3<f64> {
+    let pick = |p: &[[f64; 3]; LANDMARK_COUNT]| -> Vec<Vector3<f64>> {
+        p[template::frame::ALIGNMENT_LANDMARKS]
+            .iter()
+            .map(|q| Vector3::from(*q))
+            .collect()
     };
-    Ok(template::frame::kabsch(&pick(&mean), &pick(landmarks)))
+    template::frame::kabsch(&pick(mean), &pick(landmarks))
 }
 
 /// The angle of `r`, degrees ([`model::rotation_angle_between`] to the
@@ -338,30 +349,15 @@ fn subset<const D: usize>(p: &[[f64; D]; LANDMARK_COUNT], points: &[usize]) -> V
     points.iter().map(|&j| p[j]).collect()
 }
 
-fn centred(p: &[[f64; 3]]) -> Vec<Vector3<f64>> {
-    let v: Vec<Vector3<f64>> = p.iter().map(|q| Vector3::from(*q)).collect();
-    #[allow(clippy::cast_precision_loss)]
-    let mean = v.iter().sum::<Vector3<f64>>() / v.len().max(1) as f64;
-    v.into_iter().map(|q| q - mean).collect()
-}
-
-/// RMS distance after the best similarity of `fitted` onto `truth`.
+/// RMS distance after the best similarity of `fitted` onto `truth`
+/// ([`crate::metrics::similarity_residuals`]).
 ///
 /// # Errors
 /// As [`crate::metrics::kabsch_points`].
 pub fn similarity_rms(fitted: &[[f64; 3]], truth: &[[f64; 3]]) -> Result<f64, HoldoutError> {
-    let k = kabsch(fitted, truth)?;
-    let (f, t) = (centred(fitted), centred(truth));
-    let rf: Vec<Vector3<f64>> = f.iter().map(|q| k * q).collect();
-    let s = t.iter().zip(&rf).map(|(a, b)| a.dot(b)).sum::<f64>()
-        / rf.iter().map(Vector3::norm_squared).sum::<f64>();
+    let r = crate::metrics::similarity_residuals(fitted, truth)?;
     #[allow(clippy::cast_precision_loss)]
-    let ms = t
-        .iter()
-        .zip(&rf)
-        .map(|(a, b)| (a - s * b).norm_squared())
-        .sum::<f64>()
-        / t.len().max(1) as f64;
+    let ms = r.iter().map(Vector3::norm_squared).sum::<f64>() / r.len().max(1) as f64;
     Ok(ms.sqrt())
 }
 
@@ -518,12 +514,13 @@ pub fn evaluate(
     fitter: &fit::Fitter,
     fitted: &(dyn Fn() + Sync),
 ) -> Result<CrossReport, HoldoutError> {
+    let mean = mean_landmarks(fitter.template().as_ref()).map_err(HoldoutError::MeanFace)?;
     let fits = |faces: &[CrossFace]| -> Result<Vec<CrossFit>, HoldoutError> {
         faces
             .par_iter()
             .enumerate()
             .map(|(i, f)| {
-                let r = fit_face(fitter, i, f);
+                let r = fit_face(fitter, &mean, i, f);
                 fitted();
                 r
             })

@@ -43,6 +43,10 @@ pub enum HoldoutError {
         /// The cause.
         source: model::FitError,
     },
+    /// The face model could not blend its own mean neutral face (a model
+    /// whose identity or expression counts do not match its blends).
+    #[error("the face model's mean face: {0}")]
+    MeanFace(#[source] model::FitError),
     /// A chart could not be drawn or encoded (no font registered, a bad font).
     #[error("cannot draw a chart: {0}")]
     Plot(String),

@@ -134,17 +134,7 @@ pub fn landmark_error_3d(
     fitted: &[[f64; 3]; LANDMARK_COUNT],
     truth: &[[f64; 3]; LANDMARK_COUNT],
 ) -> Result<f64, HoldoutError> {
-    let e = kabsch(fitted, truth)?;
-    let centred = |p: &[[f64; 3]; LANDMARK_COUNT]| {
-        let v: Vec<Vector3<f64>> = p.iter().map(|q| Vector3::from(*q)).collect();
-        #[allow(clippy::cast_precision_loss)]
-        let mean = v.iter().sum::<Vector3<f64>>() / LANDMARK_COUNT as f64;
-        v.into_iter().map(|q| q - mean).collect::<Vec<_>>()
-    };
-    let (f, t) = (centred(fitted), centred(truth));
-    let rf: Vec<Vector3<f64>> = f.iter().map(|q| e * q).collect();
-    let s = t.iter().zip(&rf).map(|(a, b)| a.dot(b)).sum::<f64>()
-        / rf.iter().map(Vector3::norm_squared).sum::<f64>();
+    let residuals = similarity_residuals(fitted, truth)?;
     let iod = (Vector3::from(truth[OUTER_EYE_RIGHT]) - Vector3::from(truth[OUTER_EYE_LEFT])).norm();
     if iod.is_nan() || iod <= 0.0 {
         return Err(HoldoutError::Degenerate {
@@ -152,13 +142,32 @@ pub fn landmark_error_3d(
         });
     }
     #[allow(clippy::cast_precision_loss)]
-    let mean = t
-        .iter()
-        .zip(&rf)
-        .map(|(a, b)| (a - s * b).norm())
-        .sum::<f64>()
-        / LANDMARK_COUNT as f64;
+    let mean = residuals.iter().map(Vector3::norm).sum::<f64>() / LANDMARK_COUNT as f64;
     Ok(mean / iod)
+}
+
+/// The residuals `t_j − s·K·f_j` of the centred true points `t` and fitted
+/// points `f` after the best similarity (Kabsch rotation `K`, then the
+/// least-squares scale `s`; Umeyama), in the truth's units.
+///
+/// # Errors
+/// As [`kabsch_points`].
+pub fn similarity_residuals(
+    fitted: &[[f64; 3]],
+    truth: &[[f64; 3]],
+) -> Result<Vec<Vector3<f64>>, HoldoutError> {
+    let k = kabsch_points(fitted, truth)?;
+    let centred = |p: &[[f64; 3]]| {
+        let v: Vec<Vector3<f64>> = p.iter().map(|q| Vector3::from(*q)).collect();
+        #[allow(clippy::cast_precision_loss)]
+        let mean = v.iter().sum::<Vector3<f64>>() / v.len().max(1) as f64;
+        v.into_iter().map(|q| q - mean).collect::<Vec<_>>()
+    };
+    let (f, t) = (centred(fitted), centred(truth));
+    let rf: Vec<Vector3<f64>> = f.iter().map(|q| k * q).collect();
+    let s = t.iter().zip(&rf).map(|(a, b)| a.dot(b)).sum::<f64>()
+        / rf.iter().map(Vector3::norm_squared).sum::<f64>();
+    Ok(t.iter().zip(&rf).map(|(a, b)| a - s * b).collect())
 }
 
 /// Mean 2D landmark distance over the truth's outer inter-ocular distance.

@@ -78,8 +78,8 @@ impl RigidMotion {
     }
 }
 
-/// The rotation `R` minimising `Σ_j ‖R a_j − b_j‖²` over the centred point
-/// sets (Kabsch, [`kendall_core::optimal_rotation`]; the identity when
+/// The rotation `R` minimising `Σ_j ‖R a_j − b_j‖²` over the point sets,
+/// each centred first (Kabsch, [`kendall_core::optimal_rotation`]; the identity when
 /// either set is degenerate).
 #[must_use]
 pub fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Rotation3<f64> {

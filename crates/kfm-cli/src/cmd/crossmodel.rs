@@ -72,12 +72,13 @@ pub fn run(args: &CrossmodelArgs) -> CliResult<()> {
     );
     let geometry =
         crossmodel::evaluate(&set, &fitter, &|| bar.inc(1)).map_err(CliError::failure)?;
+    let mean = crossmodel::mean_landmarks(fitter.template().as_ref()).map_err(CliError::failure)?;
     let fits: Vec<CrossFit> = set
         .labelled
         .par_iter()
         .enumerate()
         .map(|(i, f)| {
-            let r = crossmodel::fit_face(&fitter, i, f);
+            let r = crossmodel::fit_face(&fitter, &mean, i, f);
             bar.inc(1);
             r
         })

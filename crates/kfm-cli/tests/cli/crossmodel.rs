@@ -117,21 +117,18 @@ fn write_set(dir: &Dir) {
 fn a_set_of_the_templates_own_faces_scores_near_zero_with_every_table() {
     let dir = Dir::new();
     write_set(&dir);
-    let v: Value = serde_json::from_str(
-        &dir.kfm(&[
-            "eval",
-            "crossmodel",
-            "--data",
-            "set",
-            "-t",
-            T,
-            "--reference-faces",
-            "2",
-            "--json",
-        ])
-        .ok(),
-    )
-    .expect("JSON");
+    let args = [
+        "eval",
+        "crossmodel",
+        "--data",
+        "set",
+        "-t",
+        T,
+        "--reference-faces",
+        "2",
+    ];
+    let v: Value =
+        serde_json::from_str(&dir.kfm(&[&args[..], &["--json"]].concat()).ok()).expect("JSON");
     let g = &v["geometry"];
     assert_eq!(g["calibration_faces"], 6, "{g}");
     let cells = g["cells"].as_array().expect("cells");
@@ -158,18 +155,7 @@ fn a_set_of_the_templates_own_faces_scores_near_zero_with_every_table() {
         .expect("accuracy");
     assert!(own > 0.7, "own references: {}", cls[1]);
 
-    let table = dir
-        .kfm(&[
-            "eval",
-            "crossmodel",
-            "--data",
-            "set",
-            "-t",
-            T,
-            "--reference-faces",
-            "2",
-        ])
-        .ok();
+    let table = dir.kfm(&args).ok();
     for word in [
         "calibration spread",
         "| fixed |",
