@@ -111,6 +111,36 @@ fn special_kind(t: &fs::FileType) -> Option<Special> {
     Some(Special::Refused("not a regular file"))
 }
 
+/// The builder of every temporary name: `.kfm-XXXXXX.tmp`.
+fn temp_builder() -> tempfile::Builder<'static, 'static> {
+    let mut builder = tempfile::Builder::new();
+    builder
+        .prefix(TEMP_PREFIX)
+        .suffix(TEMP_SUFFIX)
+        .rand_bytes(6);
+    builder
+}
+
+/// An error of the `tempfile` crate without the temporary path it appends
+/// ("… at path \"/d/.kfm-XXXXXX.tmp\""): messages name the user's file, not
+/// kfm's temporary one.
+fn without_temp_path(e: io::Error) -> io::Error {
+    let kind = e.kind();
+    if e.get_ref().is_none() {
+        return e;
+    }
+    let Some(inner) = e.into_inner() else {
+        return io::Error::from(kind);
+    };
+    match std::error::Error::source(&*inner).and_then(|s| s.downcast_ref::<io::Error>()) {
+        Some(source) => match source.raw_os_error() {
+            Some(code) => io::Error::from_raw_os_error(code),
+            None => io::Error::new(kind, source.to_string()),
+        },
+        None => io::Error::new(kind, inner),
+    }
+}
+
 /// A temporary file next to its target, removed on drop unless persisted.
 /// Locked (advisory, exclusive) while open, so [`crate::clean_stale_temps`]
 /// of another process never removes it.
@@ -123,21 +153,23 @@ pub(crate) struct Temp {
 impl Temp {
     /// Creates `.kfm-XXXXXX.tmp` in `dir` with `permissions` (else 0666 less umask).
     pub(crate) fn new_in(dir: &Path, permissions: Option<&Permissions>) -> io::Result<Self> {
-        let mut builder = tempfile::Builder::new();
-        builder
-            .prefix(TEMP_PREFIX)
-            .suffix(TEMP_SUFFIX)
-            .rand_bytes(6);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            // Temporary files are private (0600) by default; an output gets the
-            // usual 0666 less the umask, like a file written with `File::create`.
-            builder.permissions(Permissions::from_mode(0o666));
-        }
-        let file = builder.tempfile_in(dir)?;
+        let file = temp_builder()
+            .make_in(dir, |path| {
+                live::create_registered(path, |path| {
+                    let mut options = fs::OpenOptions::new();
+                    options.read(true).write(true).create_new(true);
+                    #[cfg(unix)]
+                    {
+                        use std::os::unix::fs::OpenOptionsExt;
+                        // An output gets the usual 0666 less the umask, like a
+                        // file written with `File::create` (not tempfile's 0600).
+                        options.mode(0o666);
+                    }
+                    options.open(path)
+                })
+            })
+            .map_err(without_temp_path)?;
         let path = file.path().to_path_buf();
-        live::register(&path);
         let temp = Self {
             file: Some(file),
             path,
@@ -307,7 +339,6 @@ pub fn write_bytes_atomically(
 /// removed with its contents on drop — or by [`crate::remove_live_temps`].
 #[derive(Debug)]
 pub struct PrivateDir {
-    dir: Option<tempfile::TempDir>,
     path: PathBuf,
     _lock: Option<File>,
 }
@@ -318,27 +349,31 @@ impl PrivateDir {
     /// # Errors
     /// [`IoError::Write`] naming `parent`.
     pub fn new_in(parent: &Path) -> Result<Self, IoError> {
-        let dir = tempfile::Builder::new()
-            .prefix(TEMP_PREFIX)
-            .suffix(TEMP_SUFFIX)
-            .rand_bytes(6)
-            .tempdir_in(parent)
+        let made = temp_builder().make_in(parent, |path| {
+            live::create_registered(path, |path| {
+                let mut builder = fs::DirBuilder::new();
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::DirBuilderExt;
+                    builder.mode(0o700);
+                }
+                builder.create(path)
+            })
+        });
+        // The directory is removed by this type's drop, not as a file.
+        let path = made
+            .and_then(|named| named.keep().map_err(|e| e.error))
+            .map(|((), path)| path)
             .map_err(|source| IoError::Write {
                 path: parent.to_path_buf(),
-                source,
+                source: without_temp_path(source),
             })?;
-        let path = dir.path().to_path_buf();
-        live::register(&path);
         let lock = File::open(&path).ok();
         #[cfg(unix)]
         if let Some(f) = &lock {
             let _ = rustix::fs::flock(f, rustix::fs::FlockOperation::NonBlockingLockExclusive);
         }
-        Ok(Self {
-            dir: Some(dir),
-            path,
-            _lock: lock,
-        })
+        Ok(Self { path, _lock: lock })
     }
 
     /// The directory.
@@ -350,7 +385,7 @@ impl PrivateDir {
 
 impl Drop for PrivateDir {
     fn drop(&mut self) {
-        drop(self.dir.take());
+        let _ = fs::remove_dir_all(&self.path);
         live::unregister(&self.path);
     }
 }

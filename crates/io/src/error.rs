@@ -87,6 +87,17 @@ pub enum IoError {
         /// What to do instead.
         hint: String,
     },
+    /// An output would be written into a directory whose files kfm alone
+    /// writes (its cache of prepared templates, wheels and locks).
+    #[error("{}: an output would be written into kfm's cache directory {}; {hint}", output.display(), dir.display())]
+    InProtectedDir {
+        /// The output as given.
+        output: PathBuf,
+        /// The protected directory.
+        dir: PathBuf,
+        /// What to do instead.
+        hint: String,
+    },
     /// A lock file could not be created or locked.
     #[error("cannot lock {}: {source}", path.display())]
     Lock {
@@ -111,7 +122,7 @@ impl IoError {
             | Self::TooLarge { path, .. }
             | Self::WrongSize { path, .. }
             | Self::Lock { path, .. } => path,
-            Self::OverwritesInput { output, .. } => output,
+            Self::OverwritesInput { output, .. } | Self::InProtectedDir { output, .. } => output,
             Self::SameOutput { second, .. } => second,
         }
     }
@@ -128,6 +139,7 @@ impl IoError {
                 | Self::TooLarge { .. }
                 | Self::WrongSize { .. }
                 | Self::OverwritesInput { .. }
+                | Self::InProtectedDir { .. }
                 | Self::SameOutput { .. }
         )
     }

@@ -52,6 +52,13 @@ fn complete_files_or_nothing_and_no_temp_left() {
     // Messages name the output, never the temporary file.
     assert!(!e.to_string().contains(".kfm-"), "{e}");
     assert_eq!(names(dir.path()), ["out.bin"]);
+    // Also when the temporary file cannot even be created.
+    let missing = dir.path().join("missing/out.bin");
+    let e = write_atomically(&missing, Durability::Sync, |w| w.write_all(b"x")).unwrap_err();
+    assert!(!e.to_string().contains(".kfm-"), "{e}");
+    assert!(e.to_string().contains("missing/out.bin"), "{e}");
+    let e = kfm_io::PrivateDir::new_in(&dir.path().join("missing")).unwrap_err();
+    assert!(!e.to_string().contains(".kfm-"), "{e}");
 }
 
 #[test]
@@ -335,6 +342,96 @@ fn the_guard_compares_canonical_parents_and_names() {
     }
     assert_eq!(file_key(&d.join("sub/../a")), file_key(&d.join("a")));
     assert_ne!(file_key(&d.join("a")), file_key(&d.join("b")));
+}
+
+#[cfg(unix)]
+#[test]
+fn the_guard_compares_devices_and_inodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("in.json"), b"{}").unwrap();
+    // A second name of the input that no path comparison can see through.
+    std::fs::hard_link(d.join("in.json"), d.join("link.json")).unwrap();
+    let mut g = OutputGuard::new("rename one");
+    g.input(&d.join("in.json"));
+    let e = g.output(&d.join("link.json")).unwrap_err();
+    assert!(matches!(e, IoError::OverwritesInput { .. }), "{e}");
+    // Two outputs that are one existing file.
+    std::fs::write(d.join("out.glb"), b"old").unwrap();
+    std::fs::hard_link(d.join("out.glb"), d.join("out2.glb")).unwrap();
+    g.output(&d.join("out.glb")).unwrap();
+    let e = g.output(&d.join("out2.glb")).unwrap_err();
+    assert!(matches!(e, IoError::SameOutput { .. }), "{e}");
+    // A symlink output is replaced, not written through: its target is safe.
+    std::os::unix::fs::symlink(d.join("in.json"), d.join("alias.glb")).unwrap();
+    let mut g = OutputGuard::new("x");
+    g.input(&d.join("out.glb"));
+    g.output(&d.join("alias.glb")).unwrap();
+}
+
+/// A bind mount shows one directory under two canonical paths; only the
+/// device and inode say that `mnt/p.json` is `real/p.json`. Needs the right
+/// to mount (root in a container); elsewhere it says so on the real stderr
+/// (the hard-link test above checks the same comparison).
+#[cfg(target_os = "linux")]
+#[test]
+fn the_guard_sees_through_a_bind_mount() {
+    let dir = tempfile::tempdir().unwrap();
+    let (real, mnt) = (dir.path().join("real"), dir.path().join("mnt"));
+    std::fs::create_dir(&real).unwrap();
+    std::fs::create_dir(&mnt).unwrap();
+    std::fs::write(real.join("p.json"), b"{}").unwrap();
+    let mounted = std::process::Command::new("mount")
+        .arg("--bind")
+        .arg(&real)
+        .arg(&mnt)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "kfm tests: SKIPPED: the guard through a bind mount: `mount --bind` is not allowed here"
+        );
+        return;
+    }
+    let mut g = OutputGuard::new("rename one");
+    g.input(&real.join("p.json"));
+    let refused = g.output(&mnt.join("p.json"));
+    let _ = std::process::Command::new("umount").arg(&mnt).status();
+    let e = refused.unwrap_err();
+    assert!(matches!(e, IoError::OverwritesInput { .. }), "{e}");
+}
+
+#[test]
+fn the_guard_keeps_outputs_out_of_protected_directories() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cache = d.join("cache");
+    std::fs::create_dir_all(cache.join("templates")).unwrap();
+    let mut g = OutputGuard::new("write elsewhere");
+    g.protect_dir(&cache.join("templates"))
+        .protect_dir(&cache.join("wheels"));
+    for refused in [
+        cache.join("templates/default-0123.kfmt"),
+        cache.join("templates/bilinear-0123.kfmb"),
+        d.join("cache/templates/../templates/new.glb"),
+        // Not there yet: protected by its lexical path.
+        cache.join("wheels/anny.whl"),
+    ] {
+        let e = g.output(&refused).unwrap_err();
+        assert!(matches!(e, IoError::InProtectedDir { .. }), "{e}");
+        assert!(e.is_bad_input());
+        assert!(e.to_string().contains("write elsewhere"), "{e}");
+    }
+    g.output(&cache.join("beside-templates.glb")).unwrap();
+    g.output(&d.join("templates.glb")).unwrap();
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(cache.join("templates"), d.join("t")).unwrap();
+        assert!(g.output(&d.join("t/x.glb")).is_err());
+    }
 }
 
 #[test]
