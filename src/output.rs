@@ -2,7 +2,7 @@
 
 use crate::model::{FaceModel, Fit};
 use crate::regen::{self, Durability, FaceMesh, MeshFormat, Photo, RegenError};
-use kfm_io::Transaction;
+use kfm_io::{OutputGuard, Transaction};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -106,11 +106,19 @@ pub struct FitOutputs<'a> {
     /// Write posed vertices instead of the head frame with the pose on the
     /// glb's node ([`regen::GlbOptions::bake_pose`]).
     pub bake_pose: bool,
+    /// What no output may replace besides `input` (which is always
+    /// protected): the template's files and kfm's cache
+    /// ([`crate::template::protect`]), other inputs. `None`: `input` only.
+    pub guard: Option<&'a OutputGuard>,
 }
 
 /// Why the outputs of a fit could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    /// An output would replace the input, a file of the template, a file in
+    /// kfm's cache, or another output. Nothing was written.
+    #[error(transparent)]
+    Refused(kfm_io::IoError),
     /// Regenerating, encoding or writing the mesh or preview failed.
     #[error(transparent)]
     Regen(#[from] RegenError),
@@ -153,7 +161,9 @@ pub struct WrittenFit {
 /// as one [`Transaction`]: everything is computed and staged in temporary
 /// files first, then renamed; when anything fails, every output path is left
 /// as it was (an earlier file of the same name survives). The report records
-/// the mesh file's BLAKE3 hash. Returns the mesh and the report.
+/// the mesh file's BLAKE3 hash. Returns the mesh and the report. Before
+/// anything is staged, every file is checked against [`FitOutputs::guard`]
+/// and `input`.
 ///
 /// # Errors
 /// See [`OutputError`]; every message names the file.
@@ -205,6 +215,7 @@ pub fn write_fit(
         },
         _ => Vec::new(),
     };
+    guard(outputs, files.iter().map(|(p, _)| p.as_path()))?;
     let mesh_blake3 = outputs.mesh.and_then(|mesh_path| {
         files
             .iter()
@@ -274,6 +285,28 @@ pub fn write_fit(
     }
     tx.commit().map_err(|e| OutputError::Regen(e.into()))?;
     Ok(WrittenFit { mesh, report })
+}
+
+/// Refuses, before anything is written, a file of `outputs` (the mesh's
+/// `files`, the report, the preview) that would replace `outputs.input`,
+/// anything `outputs.guard` holds, or another of them.
+fn guard<'p>(
+    outputs: &FitOutputs<'p>,
+    files: impl Iterator<Item = &'p Path>,
+) -> Result<(), OutputError> {
+    let mut guard = outputs
+        .guard
+        .cloned()
+        .unwrap_or_else(|| OutputGuard::new("give the outputs other names"));
+    let input = outputs.input;
+    if input != Path::new("-") && input != Path::new(crate::dlm::IN_MEMORY_ORIGIN) {
+        guard.input(input);
+    }
+    let preview = outputs.preview.map(|(p, _)| p);
+    for path in files.chain(outputs.report).chain(preview) {
+        guard.output(path).map_err(OutputError::Refused)?;
+    }
+    Ok(())
 }
 
 /// One line on a fit: errors, pose and the strongest expression.

@@ -168,6 +168,14 @@ impl OutputGuard {
         }
     }
 
+    /// This guard with another hint (for a guard of shared inputs, cloned by
+    /// each command that uses them).
+    #[must_use]
+    pub fn with_hint(mut self, hint: impl Into<String>) -> Self {
+        self.hint = hint.into();
+        self
+    }
+
     /// Protects a directory: no output may be written into it or any of its
     /// subdirectories (for the directories of kfm's cache, whose files kfm
     /// alone writes). A directory that does not exist yet is protected under

@@ -2,7 +2,8 @@
 //!
 //! Bad input (points, options, a template spec or file that names nothing
 //! usable) is `ValueError`; a file that cannot be read or written is
-//! `OSError`; anything else (a failed download, a damaged cache) is
+//! `OSError` (`FileNotFoundError`, `PermissionError` where Python would
+//! raise those); anything else (a failed download, a damaged cache) is
 //! `RuntimeError`.
 
 use kfm::template::TemplateError;
@@ -48,6 +49,13 @@ pub(crate) fn output_error(e: kfm::OutputError) -> PyErr {
     }
 }
 
+/// An output the guard refused (it would replace an input, a file of the
+/// template, a file in kfm's cache, or another output): `ValueError`, as
+/// `kfm fit` exits 2 for it.
+pub(crate) fn guard_error(e: kfm::io::IoError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
 /// An error writing a mesh: the file system's (`OSError`), or a mesh that
 /// cannot be encoded (`ValueError`).
 pub(crate) fn write_error(e: kfm::regen::RegenError) -> PyErr {
@@ -60,8 +68,20 @@ pub(crate) fn write_error(e: kfm::regen::RegenError) -> PyErr {
 /// A landmark file that cannot be read: `OSError` when the file system
 /// failed, `ValueError` for its contents (or a path that is not a file).
 pub(crate) fn input_error(e: kfm::dlm::InputError) -> PyErr {
-    match e {
-        kfm::dlm::InputError::Io { .. } => PyOSError::new_err(e.to_string()),
+    match &e {
+        kfm::dlm::InputError::Io { source, .. } => os_error(source.kind(), e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// `OSError`, as the subclass Python raises for the same cause
+/// (`FileNotFoundError`, `PermissionError`, `IsADirectoryError`).
+pub(crate) fn os_error(kind: std::io::ErrorKind, message: String) -> PyErr {
+    use pyo3::exceptions::{PyFileNotFoundError, PyIsADirectoryError, PyPermissionError};
+    match kind {
+        std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(message),
+        std::io::ErrorKind::PermissionDenied => PyPermissionError::new_err(message),
+        std::io::ErrorKind::IsADirectory => PyIsADirectoryError::new_err(message),
+        _ => PyOSError::new_err(message),
     }
 }

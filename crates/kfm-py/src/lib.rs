@@ -16,8 +16,9 @@ mod result;
 mod tracker;
 
 use errors::{fit_error, input_error, template_error};
+use kfm::io::OutputGuard;
 use kfm::template::{LoadOptions, NoProgress, TemplateDb, TemplateSpec};
-use points::{FaceInput, read_face};
+use points::{FaceInput, image_size_arg, read_face};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
@@ -66,6 +67,15 @@ pub(crate) fn load_template(
         .map_err(|e| template_error(template, e))
 }
 
+/// A guard (no hint yet) holding what no output of a user of this template
+/// may replace: the template's files and kfm's cache ([`kfm::template::protect`]).
+pub(crate) fn protected(template: &str, options: &LoadOptions) -> PyResult<Arc<OutputGuard>> {
+    let spec = TemplateSpec::parse(template).map_err(|e| template_error(template, e))?;
+    let mut guard = OutputGuard::new("");
+    kfm::template::protect(&spec, options, &mut guard).map_err(|e| template_error(template, e))?;
+    Ok(Arc::new(guard))
+}
+
 /// A fitting method built once for one template; fit any number of faces
 /// from any number of threads.
 #[pyclass(name = "Fitter", module = "kfm", frozen)]
@@ -73,6 +83,8 @@ pub(crate) fn load_template(
 struct PyFitter {
     inner: kfm::Fitter,
     spec: String,
+    /// The template's files and kfm's cache, which no output may replace.
+    protected: Arc<OutputGuard>,
 }
 
 #[pymethods]
@@ -95,6 +107,7 @@ impl PyFitter {
         };
         let options = load_options(cache_dir, anny_wheel, template_landmarks);
         let db = load_template(py, template, &options)?;
+        let protected = protected(template, &options)?;
         let options_fit = kfm::FitOptions::from(method);
         let inner = py
             .detach(|| kfm::Fitter::new(db, &options_fit))
@@ -102,6 +115,7 @@ impl PyFitter {
         Ok(Self {
             inner,
             spec: template.to_owned(),
+            protected,
         })
     }
 
@@ -135,14 +149,14 @@ impl PyFitter {
         &self,
         py: Python<'_>,
         points: &Bound<'_, PyAny>,
-        image_size: Option<(u32, u32)>,
+        image_size: Option<&Bound<'_, PyAny>>,
         coordinates: &str,
     ) -> PyResult<PyFitResult> {
         let input = FaceInput::new(image_size, coordinates)?;
         let landmarks = read_face(points, &input, None)?;
         let fitter = &self.inner;
         let fit = py.detach(|| fitter.fit(&landmarks)).map_err(fit_error)?;
-        Ok(PyFitResult::new(fitter, fit))
+        Ok(PyFitResult::new(fitter, &self.protected, fit))
     }
 
     /// Fits every face of a landmark file (any format `kfm fit` reads), in
@@ -152,7 +166,7 @@ impl PyFitter {
         &self,
         py: Python<'_>,
         path: PathBuf,
-        image_size: Option<(u32, u32)>,
+        image_size: Option<&Bound<'_, PyAny>>,
         coordinates: &str,
     ) -> PyResult<Vec<PyFitResult>> {
         let input = FaceInput::new(image_size, coordinates)?;
@@ -184,7 +198,7 @@ impl PyFitter {
                         format,
                         normalised,
                     };
-                    Ok(PyFitResult::new(fitter, fit).with_source(source))
+                    Ok(PyFitResult::new(fitter, &self.protected, fit).with_source(source))
                 })
                 .collect()
         })
@@ -199,7 +213,7 @@ impl PyFitter {
         image_size: Option<&Bound<'_, PyAny>>,
         coordinates: &str,
         errors: &str,
-        threads: Option<usize>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Vec<Option<PyFitResult>>> {
         let on_error = match errors {
             "raise" => OnError::Raise,
@@ -210,9 +224,7 @@ impl PyFitter {
                 )));
             }
         };
-        if threads == Some(0) {
-            return Err(PyValueError::new_err("threads must be at least 1"));
-        }
+        let threads = threads_arg(threads)?;
         let items: Vec<Bound<'_, PyAny>> = faces
             .try_iter()
             .map_err(|_| PyTypeError::new_err("faces must be an iterable of point arrays"))?
@@ -221,7 +233,7 @@ impl PyFitter {
         // Read every face with the GIL held (cheap), then fit without it.
         let mut landmarks = Vec::with_capacity(items.len());
         for (index, (item, size)) in items.iter().zip(sizes).enumerate() {
-            let input = FaceInput::new(size, coordinates)?;
+            let input = FaceInput::from_size(size, coordinates)?;
             match read_face(item, &input, Some(index)) {
                 Ok(l) => landmarks.push(Ok(l)),
                 Err(e) if on_error == OnError::Skip && e.is_instance_of::<PyValueError>(py) => {
@@ -231,26 +243,39 @@ impl PyFitter {
             }
         }
         let fitter = &self.inner;
-        let fits = py.detach(|| -> Result<Vec<_>, rayon::ThreadPoolBuildError> {
+        let pool = match threads {
+            None => None,
+            Some(n) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| PyValueError::new_err(format!("threads: {e}")))?,
+            ),
+        };
+        let workers = pool.as_ref().map_or_else(
+            rayon::current_num_threads,
+            rayon::ThreadPool::current_num_threads,
+        );
+        // In chunks, with Python's signal handlers run between them, so that
+        // Ctrl-C stops a long batch within a fraction of a second.
+        let chunk = (8 * workers).max(64);
+        let mut fits = Vec::with_capacity(landmarks.len());
+        for part in landmarks.chunks(chunk) {
             let run = || {
-                landmarks
-                    .par_iter()
+                part.par_iter()
                     .map(|l| l.as_ref().ok().map(|l| fitter.fit(l)))
                     .collect::<Vec<_>>()
             };
-            Ok(match threads {
+            fits.extend(py.detach(|| match &pool {
                 None => run(),
-                Some(n) => rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()?
-                    .install(run),
-            })
-        });
-        let fits = fits.map_err(|e| PyValueError::new_err(format!("threads: {e}")))?;
+                Some(pool) => pool.install(run),
+            }));
+            py.check_signals()?;
+        }
         let mut out = Vec::with_capacity(fits.len());
         for (index, fit) in fits.into_iter().enumerate() {
             out.push(match fit {
-                Some(Ok(fit)) => Some(PyFitResult::new(fitter, fit)),
+                Some(Ok(fit)) => Some(PyFitResult::new(fitter, &self.protected, fit)),
                 Some(Err(e)) if on_error == OnError::Raise => {
                     return Err(PyValueError::new_err(format!("face {index}: {e}")));
                 }
@@ -269,6 +294,26 @@ impl PyFitter {
     }
 }
 
+/// The `threads` argument: `None`, or a whole number ≥ 1. Anything else is
+/// a `ValueError` (not the `OverflowError` a negative or huge number gives).
+fn threads_arg(threads: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    let Some(threads) = threads.filter(|t| !t.is_none()) else {
+        return Ok(None);
+    };
+    let bad = || {
+        PyValueError::new_err(format!(
+            "threads must be a whole number of at least 1, not {}",
+            threads
+                .repr()
+                .map_or_else(|_| "that".to_owned(), |r| r.to_string())
+        ))
+    };
+    match threads.extract::<i64>() {
+        Ok(n) if n >= 1 => Ok(Some(usize::try_from(n).unwrap_or(usize::MAX))),
+        _ => Err(bad()),
+    }
+}
+
 /// `image_size` of `fit_many`: none, one `(width, height)` for every face,
 /// or a sequence of them (or `None`) parallel to the faces.
 fn image_sizes(
@@ -278,14 +323,21 @@ fn image_sizes(
     let Some(size) = image_size.filter(|s| !s.is_none()) else {
         return Ok(vec![None; faces]);
     };
-    if let Ok(one) = size.extract::<(u32, u32)>() {
-        return Ok(vec![Some(one); faces]);
+    if let Ok(one) = image_size_arg(Some(size)) {
+        return Ok(vec![one; faces]);
     }
-    let each: Vec<Option<(u32, u32)>> = size.extract().map_err(|_| {
-        PyValueError::new_err(
-            "image_size must be (width, height), or a sequence of them (or None) with one per face",
-        )
-    })?;
+    let each: Vec<Option<(u32, u32)>> = size
+        .try_iter()
+        .and_then(|items| {
+            items
+                .map(|item| image_size_arg(Some(&item?)))
+                .collect::<PyResult<_>>()
+        })
+        .map_err(|_| {
+            PyValueError::new_err(
+                "image_size must be (width, height) of positive integers, or a sequence of them (or None) with one per face",
+            )
+        })?;
     if each.len() != faces {
         return Err(PyValueError::new_err(format!(
             "image_size gives {} sizes for {faces} faces",

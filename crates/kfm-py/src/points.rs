@@ -20,8 +20,14 @@ impl FaceInput {
         &self.options
     }
 
-    /// `image_size` is `(width, height)`; `coordinates` `auto`, `pixels` or `normalised`.
-    pub(crate) fn new(image_size: Option<(u32, u32)>, coordinates: &str) -> PyResult<Self> {
+    /// `image_size` is `(width, height)` (or `None`); `coordinates` `auto`,
+    /// `pixels` or `normalised`.
+    pub(crate) fn new(image_size: Option<&Bound<'_, PyAny>>, coordinates: &str) -> PyResult<Self> {
+        Self::from_size(image_size_arg(image_size)?, coordinates)
+    }
+
+    /// [`FaceInput::new`] for a size already checked.
+    pub(crate) fn from_size(image_size: Option<(u32, u32)>, coordinates: &str) -> PyResult<Self> {
         let coordinates = match coordinates {
             "auto" => Coordinates::Auto,
             "pixels" => Coordinates::Pixels,
@@ -38,6 +44,27 @@ impl FaceInput {
                 .with_image_size(image_size)
                 .with_coordinates(coordinates),
         })
+    }
+}
+
+/// An `image_size` argument: `None`, or `(width, height)` of positive
+/// integers. Anything else is a `ValueError` (not the `OverflowError` or
+/// `TypeError` a negative or huge number would give as a `u32`).
+pub(crate) fn image_size_arg(size: Option<&Bound<'_, PyAny>>) -> PyResult<Option<(u32, u32)>> {
+    let Some(size) = size.filter(|s| !s.is_none()) else {
+        return Ok(None);
+    };
+    let bad = || {
+        PyValueError::new_err(format!(
+            "image_size must be (width, height), two positive integers, not {}",
+            size.repr()
+                .map_or_else(|_| "that".to_owned(), |r| r.to_string())
+        ))
+    };
+    let (w, h) = size.extract::<(i64, i64)>().map_err(|_| bad())?;
+    match (u32::try_from(w), u32::try_from(h)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok(Some((w, h))),
+        _ => Err(bad()),
     }
 }
 

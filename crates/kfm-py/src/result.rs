@@ -1,6 +1,7 @@
 //! `kfm.FitResult`: one fit, its numbers as numpy arrays, its mesh and writers.
 
-use crate::errors::{output_error, write_error};
+use crate::errors::{guard_error, output_error, write_error};
+use kfm::io::OutputGuard;
 use kfm::model::Fit;
 use kfm::regen::{Durability, FaceMesh, MeshFormat};
 use kfm::template::TemplateDb;
@@ -69,6 +70,8 @@ pub(crate) struct PyFitResult {
     fit: Fit,
     mesh: OnceLock<FaceMesh>,
     source: Option<Source>,
+    /// The fitter's template files and kfm's cache, which no output may replace.
+    protected: Arc<OutputGuard>,
 }
 
 impl std::fmt::Debug for PyFitResult {
@@ -81,14 +84,15 @@ impl std::fmt::Debug for PyFitResult {
 }
 
 impl PyFitResult {
-    /// A fit of `fitter`.
-    pub(crate) fn new(fitter: &kfm::Fitter, fit: Fit) -> Self {
+    /// A fit of `fitter`, whose outputs may not replace what `protected` holds.
+    pub(crate) fn new(fitter: &kfm::Fitter, protected: &Arc<OutputGuard>, fit: Fit) -> Self {
         Self {
             template: Arc::clone(fitter.template()),
             face_model: fitter.face_model(),
             fit,
             mesh: OnceLock::new(),
             source: None,
+            protected: Arc::clone(protected),
         }
     }
 
@@ -421,8 +425,17 @@ impl PyFitResult {
         } else {
             Durability::NoSync
         };
+        // What the outputs may not replace, as `kfm fit` refuses it: the
+        // template's files, kfm's cache, the landmark file read and `input`.
+        let mut guard = (*self.protected)
+            .clone()
+            .with_hint("give the mesh and the report other names");
+        guard
+            .inputs(self.source.as_ref().map(|s| s.path.as_path()))
+            .inputs(input.as_deref());
         match report {
             None => {
+                guard.output(&path).map_err(guard_error)?;
                 let mesh = self.mesh(py)?;
                 py.detach(|| kfm::regen::write_glb_with(&path, mesh, None, durability))
                     .map_err(write_error)
@@ -444,6 +457,7 @@ impl PyFitResult {
                     durability,
                     morph_targets: kfm::MorphTargetSet::default(),
                     bake_pose: false,
+                    guard: Some(&guard),
                 };
                 py.detach(|| kfm::write_fit(&*self.face_model, &self.fit, &outputs))
                     .map(drop)

@@ -106,7 +106,7 @@ impl PyTracker {
         frames: &Bound<'_, PyAny>,
         times: Option<Vec<f64>>,
         fps: f64,
-        image_size: Option<(u32, u32)>,
+        image_size: Option<&Bound<'_, PyAny>>,
         coordinates: &str,
     ) -> PyResult<PyTake> {
         if !(fps > 0.0 && fps.is_finite()) {
@@ -367,7 +367,7 @@ impl PyStream {
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         time: f64,
-        image_size: Option<(u32, u32)>,
+        image_size: Option<&Bound<'_, PyAny>>,
         coordinates: &str,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let input = FaceInput::new(image_size, coordinates)?;

@@ -61,6 +61,14 @@ impl LoadOptions {
         }
     }
 
+    /// The directories of the cache whose files kfm alone writes (prepared
+    /// templates and reduced bases, wheels, lock files): no output may be
+    /// written into them ([`kfm_io::OutputGuard::protect_dir`]).
+    #[must_use]
+    pub fn kept_dirs(&self) -> [PathBuf; 3] {
+        ["templates", "wheels", "locks"].map(|sub| self.cache_dir.join(sub))
+    }
+
     /// These options with another cache directory.
     #[must_use]
     pub fn with_cache_dir(self, cache_dir: impl Into<PathBuf>) -> Self {
@@ -220,6 +228,26 @@ pub fn input_files(spec: &TemplateSpec, opts: &LoadOptions) -> Result<Vec<PathBu
         files.extend(opts.anny_wheel.iter().cloned());
     }
     Ok(files)
+}
+
+/// Records in `guard` what no output of a command that uses `spec` may
+/// replace: the files the template is read from and its prepared cache
+/// ([`input_files`]) as inputs, and the directories of kfm's cache
+/// ([`LoadOptions::kept_dirs`]) as protected.
+///
+/// # Errors
+/// As [`input_files`].
+pub fn protect(
+    spec: &TemplateSpec,
+    opts: &LoadOptions,
+    guard: &mut kfm_io::OutputGuard,
+) -> Result<(), TemplateError> {
+    let files = input_files(spec, opts)?;
+    guard.inputs(files.iter().map(PathBuf::as_path));
+    for dir in opts.kept_dirs() {
+        guard.protect_dir(&dir);
+    }
+    Ok(())
 }
 
 /// Builds the database of `spec` afresh and (re)writes its prepared cache;

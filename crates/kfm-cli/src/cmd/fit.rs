@@ -71,7 +71,8 @@ struct Plan<'a> {
     inputs: Inputs,
     read: ReadOptions,
     photo: Option<Arc<Photo>>,
-    template_files: Vec<PathBuf>,
+    /// The template's files and kfm's cache, which no output may replace.
+    protected: kfm::io::OutputGuard,
     durability: Durability,
     /// ARKit's units, when `--morph-targets arkit` asks for them.
     arkit: Option<kfm::arkit::ArkitUnits>,
@@ -251,7 +252,7 @@ impl<'a> Plan<'a> {
             } else {
                 Coordinates::Auto
             });
-        let template_files = super::template::input_files(&args.template)?;
+        let protected = super::template::protected(&args.template)?;
         let durability = if files == 1 && !stdin && !matches!(mode, Mode::Dir { .. }) {
             Durability::Sync
         } else {
@@ -267,7 +268,7 @@ impl<'a> Plan<'a> {
             inputs,
             read,
             photo,
-            template_files,
+            protected,
             durability,
             arkit: super::arkit_units(&args.template, &args.morph_targets)?,
         })
@@ -341,11 +342,10 @@ impl<'a> Plan<'a> {
 
     /// Refuses `outputs` when one is an input (landmark file, photo, template) or another output.
     fn guard(&self, outputs: &[&Path], doc: Option<&DocInfo>) -> CliResult<()> {
-        let mut guard = kfm::io::OutputGuard::new(match self.mode {
+        let mut guard = self.protected.clone().with_hint(match self.mode {
             Mode::Dir { .. } => "use another --out-dir",
             _ => "give --out, --report, --jsonl and --preview other names",
         });
-        guard.inputs(self.template_files.iter().map(PathBuf::as_path));
         if let Inputs::Files(files) = &self.inputs {
             if files.len() == 1 {
                 guard.inputs(files.iter().map(PathBuf::as_path));
@@ -817,6 +817,7 @@ impl<'a> Plan<'a> {
             durability: self.durability,
             morph_targets: morph_target_set(self.arkit.as_ref()),
             bake_pose: self.args.bake_pose,
+            guard: Some(&self.protected),
         };
         match kfm::write_fit(&*fitter.face_model(), &fit, &outputs) {
             Ok(written) => Outcome::Done {

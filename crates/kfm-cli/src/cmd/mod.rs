@@ -40,19 +40,16 @@ pub(crate) fn to_json_line<T: serde::Serialize>(value: &T) -> CliResult<String> 
 }
 
 /// Refuses, before anything is written, an output that resolves to one of
-/// `inputs`, to a file of the template `template` reads, or to another output
-/// (canonical parents plus file names: `sub/../x`, directory symlinks).
+/// `inputs`, to a file of the template `template` reads, into kfm's cache, or
+/// to another output ([`kfm::io::OutputGuard`]).
 pub(crate) fn guard_outputs(
     inputs: &[&std::path::Path],
     template: &crate::args::TemplateArg,
     outputs: &[&std::path::Path],
     hint: &str,
 ) -> CliResult<()> {
-    let template_files = template::input_files(template)?;
-    let mut guard = kfm::io::OutputGuard::new(hint);
-    guard
-        .inputs(inputs.iter().copied())
-        .inputs(template_files.iter().map(std::path::PathBuf::as_path));
+    let mut guard = template::protected(template)?.with_hint(hint);
+    guard.inputs(inputs.iter().copied());
     guard
         .outputs(outputs.iter().copied())
         .map_err(crate::error::CliError::input)?;

@@ -29,10 +29,13 @@ pub(crate) fn load_quietly(arg: &TemplateArg, quiet: bool) -> CliResult<Template
     db
 }
 
-/// Every file the template of `arg` is read from (none may be an output).
-pub(crate) fn input_files(arg: &TemplateArg) -> CliResult<Vec<std::path::PathBuf>> {
+/// A guard (no hint yet) holding what no output may replace: every file the
+/// template of `arg` is read from, and the directories of kfm's cache.
+pub(crate) fn protected(arg: &TemplateArg) -> CliResult<kfm::io::OutputGuard> {
     let (spec, options) = spec_and_options(arg)?;
-    kfm::template::input_files(&spec, &options).map_err(|e| spec_error(arg, e))
+    let mut guard = kfm::io::OutputGuard::new("");
+    kfm::template::protect(&spec, &options, &mut guard).map_err(|e| spec_error(arg, e))?;
+    Ok(guard)
 }
 
 /// After a mesh regenerated from the template of `arg` came out non-finite:
