@@ -288,10 +288,10 @@ impl<'a> Plan<'a> {
             })?;
             kfm::io::clean_stale_temps(dir, kfm::io::STALE_AGE);
         }
+        super::clean_output_dirs(self.single_outputs());
         match &self.lines {
             Some(Lines::File(path)) => {
                 self.guard(&[path.as_path()], None)?;
-                super::clean_output_dirs([path.as_path()]);
                 let mut result = None;
                 let written = kfm::io::write_atomically(path, Durability::Sync, |w| {
                     let r = self.faces(
@@ -311,14 +311,16 @@ impl<'a> Plan<'a> {
                         Err(std::io::Error::other("the run failed; nothing written"))
                     }
                 });
-                let result = result.unwrap_or_else(|| {
-                    Err(CliError::failure(anyhow!(
+                match (result, written) {
+                    // The run's own error first: it is why nothing was written.
+                    (Some(Err(e)), _) => Err(e),
+                    (Some(Ok(_)), Err(e)) | (None, Err(e)) => Err(CliError::failure(e)),
+                    (Some(Ok(code)), Ok(())) => Ok(code),
+                    (None, Ok(())) => Err(CliError::failure(anyhow!(
                         "{}: not written",
                         path.display()
-                    )))
-                })?;
-                written.map_err(CliError::failure)?;
-                Ok(result)
+                    ))),
+                }
             }
             Some(Lines::Stdout) => {
                 let mut out = crate::out::Stdout::lock();
@@ -331,6 +333,29 @@ impl<'a> Plan<'a> {
             }
             None => self.faces(options, &mut |_| Ok(()), &mut || Ok(())),
         }
+    }
+
+    /// The outputs named as files (`--out`, `--report`, `--preview`,
+    /// `--jsonl`): a run killed while writing one leaves its temporary file
+    /// beside it, so their folders are cleaned of stale ones, as the
+    /// `--out-dir` and `--preview-dir` folders are.
+    fn single_outputs(&self) -> impl Iterator<Item = &Path> {
+        let out = match &self.mode {
+            Mode::Single { out, .. } => Some(out.as_path()),
+            _ => None,
+        };
+        let jsonl = match &self.lines {
+            Some(Lines::File(path)) => Some(path.as_path()),
+            _ => None,
+        };
+        [
+            out,
+            self.args.report.as_deref(),
+            self.args.preview.as_deref(),
+            jsonl,
+        ]
+        .into_iter()
+        .flatten()
     }
 
     fn mode_dir(&self) -> Option<&Path> {
@@ -1021,4 +1046,46 @@ fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
 
 fn fit_error(input: &Path, e: kfm::FitError) -> CliError {
     CliError::input(anyhow!("{}: {e}", input.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn plan_outputs(args: &[&str]) -> Vec<PathBuf> {
+        let cli = crate::args::Cli::try_parse_from(args).unwrap();
+        let crate::args::Command::Fit(args) = cli.command else {
+            unreachable!("a fit command")
+        };
+        let plan = Plan::new(&args).unwrap();
+        plan.single_outputs().map(Path::to_path_buf).collect()
+    }
+
+    #[test]
+    fn the_folders_of_single_outputs_are_cleaned() {
+        let face = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/astronaut.json");
+        let outputs = plan_outputs(&[
+            "kfm",
+            "fit",
+            "--landmarks",
+            face,
+            "--out",
+            "a/face.glb",
+            "--report",
+            "b/r.json",
+            "--preview",
+            "c/p.png",
+        ]);
+        assert_eq!(
+            outputs,
+            [
+                PathBuf::from("a/face.glb"),
+                PathBuf::from("b/r.json"),
+                PathBuf::from("c/p.png")
+            ]
+        );
+        let outputs = plan_outputs(&["kfm", "fit", "--landmarks", face, "--jsonl", "d/p.jsonl"]);
+        assert_eq!(outputs, [PathBuf::from("d/p.jsonl")]);
+    }
 }

@@ -179,6 +179,47 @@ fn obj_folder(dir: &Dir) -> PathBuf {
 }
 
 #[test]
+fn d3_the_cache_and_other_names_of_an_input_are_protected() {
+    let dir = Dir::new();
+    face(&dir, "in.json");
+    let prepared = dir.kfm(&["template", "prepare", "-t", TEMPLATE]).ok();
+    let prepared = prepared.trim();
+    let before = std::fs::read(prepared).unwrap();
+    // The prepared template, and anything else in the cache's folders.
+    for target in [
+        prepared,
+        ".cache/templates/new.json",
+        ".cache/wheels/x.json",
+    ] {
+        let run = dir.kfm(&[
+            "fit", "-t", TEMPLATE, "-l", "in.json", "-o", "o.glb", "--report", target,
+        ]);
+        run.bad_input(&["cache"]);
+        let run = dir.kfm(&["fit", "-t", TEMPLATE, "-l", "in.json", "--jsonl", target]);
+        run.bad_input(&["cache"]);
+    }
+    assert_eq!(std::fs::read(prepared).unwrap(), before);
+    assert!(!dir.join(".cache/templates/new.json").exists());
+    assert!(!dir.join("o.glb").exists());
+    // A hard link is the input under another name: device and inode tell.
+    let input = std::fs::read(dir.join("in.json")).unwrap();
+    std::fs::hard_link(dir.join("in.json"), dir.join("link.json")).unwrap();
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "in.json",
+        "-o",
+        "o.glb",
+        "--report",
+        "link.json",
+    ]);
+    run.bad_input(&["overwrite the input"]);
+    assert_eq!(std::fs::read(dir.join("in.json")).unwrap(), input);
+}
+
+#[test]
 fn d3_template_inputs_are_protected() {
     let dir = Dir::new();
     face(&dir, "in.json");
