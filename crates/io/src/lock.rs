@@ -43,12 +43,34 @@ impl LockFile {
             path: path.to_path_buf(),
             source,
         };
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(path)
-            .map_err(fail)?;
+        let mut options = std::fs::OpenOptions::new();
+        options.create(true).truncate(false).write(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            // Never through a symlink (one planted in a shared cache would
+            // make a root process create or lock a file elsewhere), and never
+            // blocking on a FIFO planted in its place.
+            let flags = rustix::fs::OFlags::NOFOLLOW | rustix::fs::OFlags::NONBLOCK;
+            options.custom_flags(i32::try_from(flags.bits()).unwrap_or(0));
+        }
+        let file = options.open(path).map_err(|e| {
+            let link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+            if link {
+                fail(std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "it is a symbolic link; a lock file must be a regular file",
+                ))
+            } else {
+                fail(e)
+            }
+        })?;
+        if !file.metadata().map_err(fail)?.is_file() {
+            return Err(fail(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file; a lock file must be one",
+            )));
+        }
         #[cfg(unix)]
         {
             use rustix::fs::{FlockOperation, flock};

@@ -457,6 +457,29 @@ fn stale_temps_are_removed_unless_young_locked_or_not_ours() {
     assert_eq!(std::fs::read(d.join("live.glb")).unwrap(), b"in progress");
 }
 
+/// A lock file replaced by a symlink (planted in a cache directory another
+/// user can write) is refused, and what it points to is neither created nor
+/// touched; a FIFO in its place is refused without blocking.
+#[cfg(unix)]
+#[test]
+fn a_lock_file_is_never_followed_through_a_symlink() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::os::unix::fs::symlink(d.join("elsewhere"), d.join("x.lock")).unwrap();
+    let e = LockFile::acquire(&d.join("x.lock")).unwrap_err();
+    assert!(matches!(e, IoError::Lock { .. }), "{e}");
+    assert!(e.to_string().contains("symbolic link"), "{e}");
+    assert!(!d.join("elsewhere").exists());
+    std::fs::write(d.join("precious"), b"keep").unwrap();
+    std::os::unix::fs::symlink(d.join("precious"), d.join("y.lock")).unwrap();
+    assert!(LockFile::try_acquire(&d.join("y.lock")).is_err());
+    assert_eq!(std::fs::read(d.join("precious")).unwrap(), b"keep");
+    let fifo = d.join("z.lock");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let e = LockFile::acquire(&fifo).unwrap_err();
+    assert!(matches!(e, IoError::Lock { .. }), "{e}");
+}
+
 #[test]
 fn a_lock_file_excludes_a_second_holder_until_dropped() {
     let dir = tempfile::tempdir().unwrap();
