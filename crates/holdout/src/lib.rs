@@ -47,5 +47,5 @@ pub use config::HoldoutConfig;
 pub use error::HoldoutError;
 pub use generator::{Camera, Face, Generator, Jaw, Pose, Projection, Recipe, Scene};
 pub use metrics::{Estimate, FrameOffset, Score};
-pub use table::{Row, Summary, Table};
+pub use table::{Row, Summary, Table, markdown_cell};
 pub use take::{Motion, TakeConfig};

@@ -140,6 +140,18 @@ impl Table {
     }
 }
 
+/// A markdown table cell: `|` escaped as `\|`, so that a label such as
+/// `|yaw| ≤ 30°` stays one cell (renderers show it unescaped) and the
+/// table's columns stay countable by tools that split on `|`.
+#[must_use]
+pub fn markdown_cell(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains('|') {
+        std::borrow::Cow::Owned(text.replace('|', "\\|"))
+    } else {
+        std::borrow::Cow::Borrowed(text)
+    }
+}
+
 impl fmt::Display for Table {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
@@ -154,9 +166,9 @@ impl fmt::Display for Table {
             writeln!(
                 f,
                 "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} % | {:.2} % | {:.2} % | {:.2} % | {ms} |",
-                r.method,
+                markdown_cell(&r.method),
                 r.jaw.name(),
-                r.yaw,
+                markdown_cell(&r.yaw),
                 r.faces,
                 r.pose_deg.median,
                 r.pose_deg.p90,
@@ -225,7 +237,14 @@ mod tests {
         assert_eq!(t.rows[2].faces, 10);
         let md = t.to_markdown();
         assert!(
-            md.contains("| m | outline | |yaw| > 30° | 5 | 2.00 |"),
+            md.contains("| m | outline | \\|yaw\\| > 30° | 5 | 2.00 |"),
+            "{md}"
+        );
+        // Every row has the header's columns: the `|` of `|yaw|` is escaped.
+        let columns = |line: &str| line.replace("\\|", "").matches('|').count();
+        let lines: Vec<&str> = md.lines().take_while(|l| l.starts_with('|')).collect();
+        assert!(
+            lines.iter().all(|l| columns(l) == columns(lines[0])),
             "{md}"
         );
         let back: Table = serde_json::from_str(&t.to_json().unwrap()).unwrap();

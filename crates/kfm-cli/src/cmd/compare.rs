@@ -434,7 +434,8 @@ fn group_table(
 ) {
     use std::fmt::Write as _;
     let _ = writeln!(s, "{title}\n");
-    let _ = writeln!(s, "| method | data | {} |", COLUMNS.join(" | "));
+    let header: Vec<_> = COLUMNS.iter().map(|c| holdout::markdown_cell(c)).collect();
+    let _ = writeln!(s, "| method | data | {} |", header.join(" | "));
     let _ = writeln!(s, "|---|---|{}", "---|".repeat(COLUMNS.len()));
     for m in &r.methods {
         for (set, groups) in &m.groups {
