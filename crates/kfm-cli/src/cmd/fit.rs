@@ -69,6 +69,8 @@ struct Plan<'a> {
     mode: Mode,
     lines: Option<Lines>,
     inputs: Inputs,
+    /// Per input file, what its outputs are named after ([`inputs::output_names`]).
+    output_names: Vec<Option<String>>,
     read: ReadOptions,
     photo: Option<Arc<Photo>>,
     /// The template's files and kfm's cache, which no output may replace.
@@ -132,6 +134,10 @@ impl<'a> Plan<'a> {
     fn new(args: &'a FitArgs) -> CliResult<Self> {
         let input_err = |m: String| Err(CliError::input(anyhow!(m)));
         let inputs = Inputs::collect(&args.landmarks)?;
+        let output_names = match &inputs {
+            Inputs::Files(files) => inputs::output_names(files),
+            Inputs::Stdin => Vec::new(),
+        };
         let files = match &inputs {
             Inputs::Files(f) => f.len(),
             Inputs::Stdin => 1,
@@ -266,6 +272,7 @@ impl<'a> Plan<'a> {
             mode,
             lines,
             inputs,
+            output_names,
             read,
             photo,
             protected,
@@ -358,6 +365,20 @@ impl<'a> Plan<'a> {
         .flatten()
     }
 
+    /// The files whose outputs are named after their whole file name, since
+    /// another file of the batch has the same stem.
+    fn renamed(&self) -> Vec<String> {
+        let Inputs::Files(files) = &self.inputs else {
+            return Vec::new();
+        };
+        files
+            .iter()
+            .zip(&self.output_names)
+            .filter(|(p, name)| name.as_deref() != p.file_stem().and_then(|s| s.to_str()))
+            .filter_map(|(_, name)| name.clone())
+            .collect()
+    }
+
     fn mode_dir(&self) -> Option<&Path> {
         match &self.mode {
             Mode::Dir { dir, .. } => Some(dir),
@@ -406,7 +427,12 @@ impl<'a> Plan<'a> {
             };
         let faces_per_chunk = threads * FACES_PER_THREAD;
         let mut docs: Box<dyn Iterator<Item = CliResult<Doc>>> = match &self.inputs {
-            Inputs::Files(files) => Box::new(files.iter().map(|p| Doc::file(p))),
+            Inputs::Files(files) => Box::new(
+                files
+                    .iter()
+                    .zip(&self.output_names)
+                    .map(|(p, name)| Doc::file(p, name.as_deref())),
+            ),
             Inputs::Stdin => {
                 let mut stdin = StdinDocs::new();
                 Box::new(std::iter::from_fn(move || stdin.next_doc().transpose()))
@@ -418,6 +444,7 @@ impl<'a> Plan<'a> {
         };
         let bar = Bar::faces(self.args.quiet, file_count as u64);
         let mut summary = Summary::default();
+        summary.renamed = self.renamed();
         let mut claimed: HashMap<PathBuf, String> = HashMap::new();
         let mut fitter: Option<(Arc<TemplateDb>, Fitter)> = None;
         let mut repaired = false;
@@ -621,7 +648,7 @@ impl<'a> Plan<'a> {
         let info = Arc::new(DocInfo {
             input: doc.input.clone(),
             origin: doc.origin.clone(),
-            stem: doc.stem.clone(),
+            stem: doc.name.clone(),
             document: doc.document,
             format: faces.format,
             normalised: faces.normalised,

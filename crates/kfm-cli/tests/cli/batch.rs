@@ -169,3 +169,81 @@ fn the_summary_gives_counts_pose_percentiles_and_dominant_expressions() {
         "{err}"
     );
 }
+
+/// `examples/` holds `astronaut.json` and `astronaut.pts`: both go through,
+/// named after their whole file names, with their photo found by stem, and
+/// the summary says so. Equal whole names still refuse to overwrite.
+#[test]
+fn files_that_share_a_stem_are_named_after_the_whole_name() {
+    let dir = Dir::new();
+    let examples = repo_root().join("examples");
+    for name in ["astronaut.json", "astronaut.pts", "astronaut.png"] {
+        dir.write(
+            &format!("lm/{name}"),
+            &std::fs::read(examples.join(name)).expect("example"),
+        );
+    }
+    dir.write(
+        "photos/astronaut.png",
+        &std::fs::read(examples.join("astronaut.png")).unwrap(),
+    );
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "lm",
+        "--out-dir",
+        "out",
+        "--images",
+        "photos",
+    ]);
+    run.ok();
+    let mut written: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    written.sort();
+    assert_eq!(
+        written,
+        [
+            "astronaut.json.glb",
+            "astronaut.json.json",
+            "astronaut.pts.glb",
+            "astronaut.pts.json"
+        ]
+    );
+    assert!(
+        run.stderr().contains("2 files share a stem") && run.stderr().contains("astronaut.pts"),
+        "{}",
+        run.stderr()
+    );
+    for name in ["astronaut.json", "astronaut.pts"] {
+        let glb = crate::util::read_glb(&dir.join(&format!("out/{name}.glb")));
+        assert_eq!(
+            glb.doc.images().count(),
+            1,
+            "{name}: textured from astronaut.png"
+        );
+    }
+    // a/x.json and b/x.json cannot be told apart by name: one fails, loudly.
+    let landmarks = std::fs::read(examples.join("astronaut.json")).unwrap();
+    dir.write("a/x.json", &landmarks);
+    dir.write("b/x.json", &landmarks);
+    let run = dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "a/x.json",
+        "b/x.json",
+        "--out-dir",
+        "o2",
+    ]);
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    assert!(
+        run.stderr().contains("would both write"),
+        "{}",
+        run.stderr()
+    );
+}

@@ -3,6 +3,7 @@
 
 use crate::error::{CliError, CliResult};
 use anyhow::{Context, anyhow};
+use std::collections::HashMap;
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 
@@ -89,17 +90,47 @@ pub struct Doc {
     /// What errors name: the file, `<stdin>`, or `<stdin>:LINE` for a
     /// document of a stream.
     pub origin: PathBuf,
-    /// What outputs are named after.
+    /// The file's stem: what `--images` photos are found by.
     pub stem: String,
+    /// What outputs are named after: the stem, or the whole file name when
+    /// another file of the batch has the same stem ([`output_names`]).
+    pub name: String,
     /// 0-based position in a stream of JSON documents on standard input.
     pub document: Option<usize>,
     /// The bytes, for standard input (files are read when parsed).
     pub bytes: Option<Vec<u8>>,
 }
 
+/// The name each file's outputs are named after: its stem, unless another
+/// file of the batch has the same stem (`astronaut.json` and
+/// `astronaut.pts`), in which case the whole file name (`astronaut.json`,
+/// giving `astronaut.json.glb`). Files whose whole names are equal too
+/// (`a/x.json`, `b/x.json`) keep their stem and collide, and the batch
+/// refuses to let one overwrite the other.
+pub fn output_names(files: &[PathBuf]) -> Vec<Option<String>> {
+    let stem = |p: &PathBuf| p.file_stem().and_then(|s| s.to_str()).map(str::to_owned);
+    let whole = |p: &PathBuf| p.file_name().and_then(|s| s.to_str()).map(str::to_owned);
+    let mut stems: HashMap<String, usize> = HashMap::new();
+    let mut names: HashMap<String, usize> = HashMap::new();
+    for p in files {
+        *stems.entry(stem(p).unwrap_or_default()).or_default() += 1;
+        *names.entry(whole(p).unwrap_or_default()).or_default() += 1;
+    }
+    files
+        .iter()
+        .map(|p| {
+            let (s, n) = (stem(p)?, whole(p)?);
+            let shared = stems.get(&s).copied().unwrap_or(0) > 1;
+            // Only where the whole name tells the files apart.
+            let unique = names.get(&n).copied().unwrap_or(0) == 1;
+            Some(if shared && unique { n } else { s })
+        })
+        .collect()
+}
+
 impl Doc {
-    /// A landmark file.
-    pub fn file(path: &Path) -> CliResult<Self> {
+    /// A landmark file whose outputs are named after `name` (its stem when `None`).
+    pub fn file(path: &Path, name: Option<&str>) -> CliResult<Self> {
         let stem = path
             .file_stem()
             .and_then(|s| s.to_str())
@@ -113,6 +144,7 @@ impl Doc {
         Ok(Self {
             input: path.to_path_buf(),
             origin: path.to_path_buf(),
+            name: name.map_or_else(|| stem.clone(), str::to_owned),
             stem,
             document: None,
             bytes: None,
@@ -191,6 +223,7 @@ impl StdinDocs {
             input: PathBuf::from("-"),
             origin,
             stem: "stdin".to_owned(),
+            name: "stdin".to_owned(),
             document: None,
             bytes: Some(bytes),
         }))
@@ -252,6 +285,7 @@ impl StdinDocs {
             input: PathBuf::from("-"),
             origin: self.origin(first_line),
             stem: format!("stdin_{document}"),
+            name: format!("stdin_{document}"),
             document: Some(document),
             bytes: Some(doc),
         }))
@@ -276,6 +310,7 @@ impl StdinDocs {
                         input: PathBuf::from("-"),
                         origin: PathBuf::from("<stdin>"),
                         stem: "stdin".to_owned(),
+                        name: "stdin".to_owned(),
                         document: None,
                         bytes: Some(Vec::new()),
                     }));

@@ -11,6 +11,9 @@ pub struct Summary {
     pub failed: usize,
     /// Faces the files list but give no landmarks for (OpenFace `success` 0).
     pub skipped: usize,
+    /// Files whose outputs are named after their whole file name (another
+    /// file of the batch has the same stem).
+    pub renamed: Vec<String>,
     yaw: Vec<f64>,
     pitch: Vec<f64>,
     roll: Vec<f64>,
@@ -49,6 +52,23 @@ impl Summary {
             ));
         }
         let mut lines = vec![head];
+        if !self.renamed.is_empty() {
+            const SHOWN: usize = 3;
+            let mut names: Vec<&str> = self
+                .renamed
+                .iter()
+                .take(SHOWN)
+                .map(String::as_str)
+                .collect();
+            if self.renamed.len() > SHOWN {
+                names.push("…");
+            }
+            lines.push(format!(
+                "kfm: {} files share a stem with another, so their outputs are named after the whole file name: {}",
+                self.renamed.len(),
+                names.join(", ")
+            ));
+        }
         if self.fitted == 0 {
             return lines;
         }
