@@ -22,7 +22,7 @@
 //!    every [`NOISE_EVERY`] frames on the last [`NOISE_WINDOW`].
 
 use crate::smooth::{self, KalmanFilter, OneEuroFilter, Smoother};
-use crate::tracker::{Stepper, check_time};
+use crate::tracker::{Stepper, check_time, median_iod, noise_floors, residual_limit};
 use crate::{Frame, FrameStatus, Take, TrackError, TrackedFrame, Tracker};
 use bilinear::{FixedIdentity, FrameFit};
 use model::Timings;
@@ -82,6 +82,8 @@ struct Live {
     dt0: f64,
     /// Frames in a row the gate rejected.
     rejected: usize,
+    /// The smallest noise level of each channel ([`noise_floors`]).
+    floors: Vec<f64>,
 }
 
 /// One smoothed channel.
@@ -108,14 +110,14 @@ const GATE_RUN: usize = 2;
 /// Whether the filters restart on the frame that ends a run of rejections.
 const RESTART_AFTER_RUN: bool = false;
 
-/// The noise level of a curve ([`smooth::noise_level`]) and the number of
-/// second differences it was measured on.
-fn noise(values: &[Option<f64>]) -> (f64, usize) {
+/// The noise level of a curve ([`smooth::noise_level`], at least `floor`)
+/// and the number of second differences it was measured on.
+fn noise(values: &[Option<f64>], floor: f64) -> (f64, usize) {
     let samples = values
         .windows(3)
         .filter(|w| w.iter().all(Option::is_some))
         .count();
-    (smooth::noise_level(values), samples)
+    (smooth::noise_level(values).max(floor), samples)
 }
 
 #[derive(Debug, Clone)]
@@ -329,11 +331,16 @@ impl Stream {
             .collect();
         let times: Vec<f64> = self.held.iter().map(|f| f.time).collect();
         let options = tracker.options();
+        let floors = noise_floors(
+            tracker.channels(),
+            median_iod(&self.held),
+            &reference_fit.camera,
+        );
         let channels = (0..tracker.channels())
             .map(|c| {
                 let column: Vec<Option<f64>> =
                     measured.iter().map(|m| m.as_ref().map(|v| v[c])).collect();
-                Channel::new(options.smoother, noise(&column), options.smoothing)
+                Channel::new(options.smoother, noise(&column, floors[c]), options.smoothing)
             })
             .collect();
         let identity_weights = identity.identity_weights().to_vec();
@@ -349,6 +356,7 @@ impl Stream {
             like: reference_fit,
             dt0: smooth::median_interval(&times),
             rejected: 0,
+            floors,
         });
         let held = std::mem::take(&mut self.held);
         let out = held
@@ -396,7 +404,9 @@ impl Stream {
         let mut status = match (&frame.landmarks, &fit) {
             (None, _) => FrameStatus::Missing,
             (Some(_), None) => FrameStatus::Failed,
-            (Some(_), Some(f)) if f.nme > options.outlier_nme * typical => FrameStatus::Outlier,
+            (Some(_), Some(f)) if f.nme > residual_limit(options, typical) => {
+                FrameStatus::Outlier
+            }
             _ => FrameStatus::Tracked,
         };
         let measured = fit.as_ref().map(|f| Tracker::measure(f, &live.reference));
@@ -435,9 +445,9 @@ impl Stream {
             live.like = f.clone();
         }
         if (k + 1) % NOISE_EVERY == 0 {
-            for channel in &mut live.channels {
+            for (channel, floor) in live.channels.iter_mut().zip(&live.floors) {
                 let recent: Vec<Option<f64>> = channel.recent.iter().copied().collect();
-                let measured = noise(&recent);
+                let measured = noise(&recent, *floor);
                 if measured.0 > 0.0 && !(channel.sigma > 0.0) {
                     *channel = Channel {
                         recent: std::mem::take(&mut channel.recent),

@@ -7,7 +7,7 @@ use bilinear::{BilinearModel, FixedIdentity, FrameFit, FrameStart};
 use fit::Fitter;
 use fit::method::psks_prior::{PsksPriorDetails, bilinear_camera, model_camera};
 use model::{FIT_FORMAT_VERSION, Fit, LANDMARK_COUNT, Pose, Timings};
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -159,6 +159,63 @@ pub(crate) fn check_time(k: usize, time: f64, previous: Option<f64>) -> Result<(
     Ok(())
 }
 
+/// The smallest measurement noise the smoother and the outlier gate assume,
+/// as a landmark displacement in inter-ocular distances: 0.1 % of the IOD, a
+/// tenth of a pixel on a face 100 px across the eyes, below the rounding
+/// noise of whole-pixel landmarks (0.29 px RMS) and any detector's. Without
+/// it a noise-free take measures a noise of 0 (or of the fits' rounding,
+/// 10⁻⁹) and every frame lies "infinitely many noise units" off the curve.
+pub(crate) const NOISE_FLOOR_IOD: f64 = 1e-3;
+
+/// The smallest typical residual (NME) the residual outlier test multiplies
+/// by [`TrackOptions::outlier_nme`]: on data the model fits exactly the
+/// median residual is ~0 and a frame at 10⁻⁸ would be an outlier; 0.5 % IOD
+/// is below any landmark detector's error.
+pub(crate) const NME_FLOOR: f64 = 0.005;
+
+/// The residual above which a fitted frame is an outlier, against the
+/// typical residual `typical` (floored at [`NME_FLOOR`]).
+pub(crate) fn residual_limit(options: &TrackOptions, typical: f64) -> f64 {
+    options.outlier_nme * typical.max(NME_FLOOR)
+}
+
+/// The noise floor of each smoothed channel ([`Tracker::measure`]'s order):
+/// the change of the channel that moves the landmarks by
+/// [`NOISE_FLOOR_IOD`] · IOD, for a face `iod_px` pixels across the eyes
+/// seen by `camera`. A rotation by δ and a relative change of scale δ move
+/// points one IOD from the centre by δ IOD; a translation moves them by its
+/// pixels (perspective: `f/d` pixels per unit across, a depth change by the
+/// relative scale); an expression weight δ moves them by δ of the
+/// expression's displacement (at most about an IOD).
+pub(crate) fn noise_floors(channels: usize, iod_px: f64, camera: &bilinear::Camera) -> Vec<f64> {
+    let f = NOISE_FLOOR_IOD;
+    let px = f * if iod_px > 0.0 && iod_px.is_finite() { iod_px } else { 1.0 };
+    let projection = match camera.projection {
+        bilinear::Projection::ScaledOrthographic { .. } => [f, px, px],
+        bilinear::Projection::Perspective {
+            focal_px,
+            translation,
+            ..
+        } => {
+            let depth = translation[2].abs();
+            [px * depth / focal_px, px * depth / focal_px, f * depth]
+        }
+    };
+    let mut out = vec![f; channels];
+    out[3..CAMERA_CHANNELS].copy_from_slice(&projection);
+    out
+}
+
+/// The median inter-ocular distance of the frames with landmarks, pixels.
+pub(crate) fn median_iod(frames: &[Frame]) -> f64 {
+    median(
+        frames
+            .iter()
+            .filter_map(|f| f.landmarks.as_ref().map(dlm::Landmarks::inter_ocular))
+            .collect(),
+    )
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     match v.len() {
@@ -169,8 +226,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// The camera parameters smoothed: `ω = log(R R_refᵀ)` and the projection's.
+///
+/// The logarithm is taken of the quaternion (angle `2 atan2(|v|, |w|)`), not
+/// of the matrix: `Rotation3::scaled_axis` takes `acos((tr R − 1)/2)`, which
+/// is NaN when rounding puts the trace of a rotation within a few ulps of the
+/// identity above 3 — every frame of a noise-free still take.
 fn pack(camera: &bilinear::Camera, reference: &Rotation3<f64>) -> [f64; CAMERA_CHANNELS] {
-    let w = (camera.rotation * reference.inverse()).scaled_axis();
+    let w = UnitQuaternion::from_rotation_matrix(&(camera.rotation * reference.inverse()))
+        .scaled_axis();
     let p = match camera.projection {
         bilinear::Projection::ScaledOrthographic { scale, translation } => {
             [scale.ln(), translation[0], translation[1]]
@@ -310,7 +373,7 @@ impl Tracker {
         let med = median(fits.iter().map(|(_, f)| f.nme).collect());
         let kept: Vec<&(usize, Fit)> = fits
             .iter()
-            .filter(|(_, f)| f.nme <= self.options.outlier_nme * med)
+            .filter(|(_, f)| f.nme <= residual_limit(&self.options, med))
             .collect();
         // Best: low residual, frontal preferred.
         let score = |f: &Fit| f.nme * (1.0 + (f.pose.yaw_deg / 45.0).powi(2));
@@ -435,7 +498,7 @@ impl Tracker {
             .map(|k| match (&frames[k].landmarks, ok[k]) {
                 (None, _) => FrameStatus::Missing,
                 (Some(_), None) => FrameStatus::Failed,
-                (Some(_), Some(f)) if f.nme > self.options.outlier_nme * med => {
+                (Some(_), Some(f)) if f.nme > residual_limit(&self.options, med) => {
                     FrameStatus::Outlier
                 }
                 _ => FrameStatus::Tracked,
@@ -463,8 +526,9 @@ impl Tracker {
         let column = |c: usize, m: &[Option<Vec<f64>>]| -> Vec<Option<f64>> {
             m.iter().map(|v| v.as_ref().map(|v| v[c])).collect()
         };
+        let floors = noise_floors(channels, median_iod(frames), &reference_fit.camera);
         let sigmas: Vec<f64> = (0..channels)
-            .map(|c| smooth::noise_level(&column(c, &measured)))
+            .map(|c| smooth::noise_level(&column(c, &measured)).max(floors[c]))
             .collect();
         let run = |m: &[Option<Vec<f64>>]| -> Vec<Vec<f64>> {
             (0..channels)
@@ -636,7 +700,7 @@ impl Stepper {
                     .fit_frame(identity, &points, &p.start(), &tracker.frame_options)
                     .ok()
             });
-        let limit = tracker.options.outlier_nme * self.typical();
+        let limit = residual_limit(&tracker.options, self.typical());
         // A lone bad frame is a bad detection (an outlier, bridged later);
         // the second in a row means the warm start lost the face: start
         // again from a single-image fit.
