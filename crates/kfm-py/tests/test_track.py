@@ -95,3 +95,26 @@ def test_bad_input_names_the_frame_and_bad_options_are_refused(tracker, astronau
     stream.push(frames[0], 0.0)
     with pytest.raises(ValueError, match="frame 1"):
         stream.push(frames[1], 0.0)
+
+
+def test_noise_free_takes_at_epoch_times_are_tracked_and_written(tracker, astronaut, tmp_path):
+    # A still head and a pan of 1 px per frame, no noise, at epoch-second
+    # times as capture tools write them: every frame tracked, the glb's
+    # keyframes relative to the first frame, the take's times as given.
+    times = 1766571000.0 + np.arange(30) / 30.0
+    for dx in (0.0, 1.0):
+        frames = [astronaut + np.array([dx * k, 0.0]) for k in range(30)]
+        t = tracker.track(frames, times=list(times), image_size=(415, 415))
+        assert list(t.status) == ["tracked"] * 30, list(t.status)
+        assert np.array_equal(t.times, times)
+        t.write_glb(tmp_path / "epoch.glb", sync=False)
+        validate_glb(tmp_path / "epoch.glb")
+
+
+def test_a_finished_stream_refuses_frames(tracker, astronaut):
+    stream = tracker.stream()
+    assert stream.push(astronaut, 0.0, image_size=(415, 415)) == []
+    assert len(stream.finish()) == 1
+    with pytest.raises(RuntimeError, match="finished"):
+        stream.push(astronaut, 1.0, image_size=(415, 415))
+    assert stream.finish() == []

@@ -9,11 +9,40 @@
 //! The mesh is `M = B_0 + Σ_e β_e (B_e − B_0)`, `B_e` the identity wearing
 //! expression e: at the keyframe weights this is the tracked face
 //! `Σ_e β_e B_e` exactly (β sums to 1).
+//!
+//! Keyframe times are seconds after the take's first frame
+//! ([`Take::time_origin`]): glTF stores them as `f32`, whose spacing at an
+//! epoch time (1.7·10⁹ s) is 128 s, so absolute times would collapse every
+//! frame of a take onto one keyframe. [`keyframe_times`] checks a take's
+//! times before it is tracked.
 
-use crate::Take;
+use crate::{Take, TrackError};
 use model::{FaceModel, Fit};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use regen::{Animation, FaceMesh, RegenError};
+
+/// The keyframe times of frames at `times` (seconds, increasing): seconds
+/// after the first, as the glb stores them (`f32`).
+///
+/// # Errors
+/// [`TrackError::InvalidOptions`] naming the frame whose time is not finite,
+/// or not after the previous frame's once rounded to `f32` (frames less than
+/// about 10⁻⁷ of the take's length apart).
+pub fn keyframe_times(times: &[f64]) -> Result<Vec<f32>, TrackError> {
+    let origin = times.first().copied().unwrap_or(0.0);
+    let out: Vec<f32> = times.iter().map(|t| (t - origin) as f32).collect();
+    for k in 0..out.len() {
+        if !out[k].is_finite() || (k > 0 && !(out[k] > out[k - 1])) {
+            return Err(TrackError::InvalidOptions(format!(
+                "frame {k}: time {} s is not finite and after the previous frame's ({} s) \
+                 in the animation's keyframes (f32 seconds after the first frame)",
+                times[k],
+                times[k.saturating_sub(1)]
+            )));
+        }
+    }
+    Ok(out)
+}
 
 /// The fit the animation's base mesh is regenerated from: the take's
 /// identity, the neutral expression, no pose (identity rotation, unit scale).
@@ -33,7 +62,9 @@ pub fn base_fit(take: &Take, model: &dyn FaceModel) -> Fit {
 /// `fit::Fitter::face_model`).
 ///
 /// # Errors
-/// [`RegenError`] from regenerating the mesh (weights that do not match `model`).
+/// [`RegenError`] from regenerating the mesh (weights that do not match
+/// `model`); [`RegenError::InvalidFit`] for frame times [`keyframe_times`]
+/// refuses.
 pub fn to_gltf(
     take: &Take,
     model: &dyn FaceModel,
@@ -56,7 +87,8 @@ pub fn to_gltf(
         }
     };
     let reference = take.frames.get(best).map_or_else(Vector3::zeros, origin);
-    let times = take.frames.iter().map(|f| f.time as f32).collect();
+    let times: Vec<f64> = take.frames.iter().map(|f| f.time).collect();
+    let times = keyframe_times(&times).map_err(|e| RegenError::InvalidFit(e.to_string()))?;
     let rotations = take
         .frames
         .iter()

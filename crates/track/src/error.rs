@@ -25,6 +25,10 @@ pub enum TrackError {
     /// The bilinear model refused the take's data (e.g. the joint identity fit).
     #[error(transparent)]
     Bilinear(#[from] bilinear::BilinearError),
+    /// A frame was pushed to a [`crate::Stream`] after its
+    /// [`finish`](crate::Stream::finish).
+    #[error("the stream is finished: it takes no more frames (start a new stream for a new take)")]
+    Finished,
     /// A result the method should have produced was missing.
     #[error("internal: {0}")]
     Internal(String),

@@ -59,6 +59,7 @@
 pub mod animation;
 mod error;
 pub mod eval;
+pub mod input;
 mod options;
 pub mod smooth;
 pub mod stream;

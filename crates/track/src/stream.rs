@@ -60,6 +60,8 @@ pub struct Stream {
     /// Frames pushed so far.
     pushed: usize,
     last_time: Option<f64>,
+    /// [`Stream::finish`] was called: no more frames are taken.
+    finished: bool,
 }
 
 /// The state after the warm-up.
@@ -208,6 +210,7 @@ impl Tracker {
             live: None,
             pushed: 0,
             last_time: None,
+            finished: false,
         }
     }
 }
@@ -253,11 +256,15 @@ impl Stream {
     /// the warm-up, all held frames at its end, then this frame.
     ///
     /// # Errors
+    /// [`TrackError::Finished`] after [`Stream::finish`];
     /// [`TrackError::InvalidOptions`] for a time that is not finite and after
     /// the previous frame's (the frame is not taken); at the end of the
     /// warm-up, the errors of [`Tracker::track`] when no held frame can be
     /// fitted (the stream then keeps waiting for frames it can fit).
     pub fn push(&mut self, frame: Frame) -> Result<Vec<TrackedFrame>, TrackError> {
+        if self.finished {
+            return Err(TrackError::Finished);
+        }
         check_time(self.pushed, frame.time, self.last_time)?;
         self.last_time = Some(frame.time);
         self.pushed += 1;
@@ -273,13 +280,15 @@ impl Stream {
     }
 
     /// Ends the stream: the frames still held by the warm-up (a take shorter
-    /// than it), tracked from what there is.
+    /// than it), tracked from what there is. Afterwards [`Stream::push`]
+    /// refuses frames and `finish` returns nothing.
     ///
     /// # Errors
     /// [`TrackError::NoFace`] when a held frame exists but none has
     /// landmarks; otherwise as [`Stream::push`].
     pub fn finish(&mut self) -> Result<Vec<TrackedFrame>, TrackError> {
-        if self.live.is_some() || self.held.is_empty() {
+        let finished = std::mem::replace(&mut self.finished, true);
+        if finished || self.live.is_some() || self.held.is_empty() {
             return Ok(Vec::new());
         }
         self.start()
@@ -340,7 +349,11 @@ impl Stream {
             .map(|c| {
                 let column: Vec<Option<f64>> =
                     measured.iter().map(|m| m.as_ref().map(|v| v[c])).collect();
-                Channel::new(options.smoother, noise(&column, floors[c]), options.smoothing)
+                Channel::new(
+                    options.smoother,
+                    noise(&column, floors[c]),
+                    options.smoothing,
+                )
             })
             .collect();
         let identity_weights = identity.identity_weights().to_vec();
@@ -404,9 +417,7 @@ impl Stream {
         let mut status = match (&frame.landmarks, &fit) {
             (None, _) => FrameStatus::Missing,
             (Some(_), None) => FrameStatus::Failed,
-            (Some(_), Some(f)) if f.nme > residual_limit(options, typical) => {
-                FrameStatus::Outlier
-            }
+            (Some(_), Some(f)) if f.nme > residual_limit(options, typical) => FrameStatus::Outlier,
             _ => FrameStatus::Tracked,
         };
         let measured = fit.as_ref().map(|f| Tracker::measure(f, &live.reference));

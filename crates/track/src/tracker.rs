@@ -119,6 +119,14 @@ impl Take {
         }
     }
 
+    /// The first frame's time, seconds: the time origin of the take's
+    /// animation (its keyframe times are `time − time_origin`, see
+    /// [`crate::animation`]); 0 for a take without frames.
+    #[must_use]
+    pub fn time_origin(&self) -> f64 {
+        self.frames.first().map_or(0.0, |f| f.time)
+    }
+
     /// Frames per status: tracked, missing, outlier, failed.
     #[must_use]
     pub fn counts(&self) -> [usize; 4] {
@@ -189,7 +197,11 @@ pub(crate) fn residual_limit(options: &TrackOptions, typical: f64) -> f64 {
 /// expression's displacement (at most about an IOD).
 pub(crate) fn noise_floors(channels: usize, iod_px: f64, camera: &bilinear::Camera) -> Vec<f64> {
     let f = NOISE_FLOOR_IOD;
-    let px = f * if iod_px > 0.0 && iod_px.is_finite() { iod_px } else { 1.0 };
+    let px = f * if iod_px > 0.0 && iod_px.is_finite() {
+        iod_px
+    } else {
+        1.0
+    };
     let projection = match camera.projection {
         bilinear::Projection::ScaledOrthographic { .. } => [f, px, px],
         bilinear::Projection::Perspective {

@@ -121,9 +121,19 @@ fn check(tracker: &Tracker, frames: &[Frame], what: &str) -> Result<(), TestCase
         );
         for f in &take.frames {
             prop_assert!(f.status == FrameStatus::Tracked);
-            prop_assert!(f.nme.is_some_and(f64::is_finite), "{}: {}: nme {:?}", what, how, f.nme);
             prop_assert!(
-                f.camera.rotation_rows().iter().flatten().all(|v| v.is_finite())
+                f.nme.is_some_and(f64::is_finite),
+                "{}: {}: nme {:?}",
+                what,
+                how,
+                f.nme
+            );
+            prop_assert!(
+                f.camera
+                    .rotation_rows()
+                    .iter()
+                    .flatten()
+                    .all(|v| v.is_finite())
                     && f.pose.yaw_deg.is_finite(),
                 "{}: {}: frame {} camera not finite",
                 what,
@@ -170,8 +180,12 @@ fn a_still_pan_and_rounded_take_of_a_real_face_is_tracked() {
     let Some(t) = tracker() else { return };
     let face = camera_face();
     for (dx, round) in [(0.0, false), (1.0, false), (1.0, true)] {
-        check(t, &take(&face, 30, dx, round), &format!("camera.json dx {dx} round {round}"))
-            .unwrap();
+        check(
+            t,
+            &take(&face, 30, dx, round),
+            &format!("camera.json dx {dx} round {round}"),
+        )
+        .unwrap();
         check(
             t,
             &take(&mirrored(&face), 30, dx, round),
@@ -185,7 +199,35 @@ fn a_still_pan_and_rounded_take_of_a_real_face_is_tracked() {
 fn still_takes_at_large_yaw_are_tracked() {
     let Some(t) = tracker() else { return };
     for yaw in [95.0, 110.0, 130.0, 150.0, -120.0] {
-        check(t, &take(&model_face(t, yaw, 0.0, 0.0), 30, 0.0, false), &format!("yaw {yaw}"))
-            .unwrap();
+        check(
+            t,
+            &take(&model_face(t, yaw, 0.0, 0.0), 30, 0.0, false),
+            &format!("yaw {yaw}"),
+        )
+        .unwrap();
     }
+}
+
+#[test]
+fn a_finished_stream_refuses_further_frames() {
+    let Some(t) = tracker() else { return };
+    let frames = take(&camera_face(), 3, 1.0, false);
+    let mut stream = t.stream();
+    for f in &frames[..2] {
+        assert!(
+            stream.push(f.clone()).unwrap().is_empty(),
+            "the warm-up holds"
+        );
+    }
+    assert_eq!(stream.finish().unwrap().len(), 2);
+    let e = stream.push(frames[2].clone());
+    assert!(
+        matches!(e, Err(track::TrackError::Finished)),
+        "a push after finish returned {:?}",
+        e.map(|v| v.len())
+    );
+    assert!(
+        stream.finish().unwrap().is_empty(),
+        "finishing again gives nothing"
+    );
 }

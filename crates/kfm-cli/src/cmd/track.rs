@@ -1,19 +1,22 @@
 //! `kfm track`: one face through the frames of a video (landmarks per
 //! frame) into an animated glb and a per-frame JSONL report.
 //!
-//! Inputs: a JSONL file (one landmark set per line in any JSON form kfm
-//! reads, with an optional `"t"` (seconds) or `"frame"` (index); a line with
-//! no landmarks, e.g. `{"t": 1.2, "landmarks": null}`, is a frame without a
-//! face), a directory of landmark files (one frame each, in name order), or an
+//! Inputs: a JSONL file (`kfm::track::input`: one landmark set per line in
+//! any JSON form kfm reads, with an optional `"t"` (seconds) or `"frame"`
+//! (index); a line with no landmarks, e.g. `{"t": 1.2, "landmarks": null}`,
+//! is a frame without a face; a key twice is an input error), a directory of landmark files (one frame each, in name order), or an
 //! OpenFace 2.0 CSV (its `timestamp`, else `frame`; rows with `success` 0 and
 //! missing frame numbers are frames without a face). Frames without a face
-//! are bridged, never fatal.
+//! are bridged, never fatal. The times are checked before anything is
+//! fitted; the glb's keyframes are seconds after the first frame (the
+//! report's `time_origin`), the report's `t` the input's times.
 
 use crate::args::TrackArgs;
 use crate::error::{CliError, CliResult};
 use crate::progress::Bar;
 use anyhow::anyhow;
 use kfm::dlm::{Coordinates, ReadOptions};
+use kfm::track::input::frame_time;
 use kfm::track::{Frame, Smoother, TrackOptions, Tracker};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -37,55 +40,15 @@ fn read_options(args: &TrackArgs) -> ReadOptions {
     }
 }
 
-/// Frame times from `(time, frame)` hints: a time is used as given, a frame
-/// index becomes `index / fps`, nothing the entry's position `/ fps`.
-fn time_of(t: Option<f64>, frame: Option<f64>, position: usize, fps: f64) -> f64 {
-    t.or_else(|| frame.map(|f| f / fps))
-        .unwrap_or(position as f64 / fps)
-}
-
 fn read_jsonl(path: &Path, args: &TrackArgs) -> CliResult<Input> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))?;
-    let options = read_options(args);
-    let mut frames = Vec::new();
-    let mut skipped = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() {
-            continue;
-        }
-        let value: Value = serde_json::from_str(line).map_err(|e| {
-            CliError::input(anyhow!("{} line {}: not JSON: {e}", path.display(), n + 1))
-        })?;
-        let number = |k: &str| value.get(k).and_then(Value::as_f64);
-        let time = time_of(number("t"), number("frame"), frames.len(), args.fps);
-        let empty = match &value {
-            Value::Null => true,
-            Value::Array(a) => a.is_empty(),
-            Value::Object(m) => kfm::dlm::json::LANDMARK_KEYS.iter().all(|k| {
-                m.get(*k)
-                    .is_none_or(|v| v.is_null() || v.as_array().is_some_and(Vec::is_empty))
-            }),
-            _ => false,
-        };
-        let landmarks = if empty {
-            None
-        } else {
-            match kfm::dlm::parse_faces(line.as_bytes(), path, &options) {
-                Ok(faces) => faces.faces.into_iter().next().map(|f| f.landmarks),
-                Err(e) => {
-                    skipped.push(format!("line {}: {e}", n + 1));
-                    None
-                }
-            }
-        };
-        frames.push(Frame { time, landmarks });
-    }
+    let take = kfm::track::input::parse_jsonl(&text, path, &read_options(args), args.fps)
+        .map_err(CliError::input)?;
     Ok(Input {
-        frames,
+        frames: take.frames,
         files: vec![path.to_path_buf()],
-        skipped,
+        skipped: take.skipped,
     })
 }
 
@@ -167,13 +130,13 @@ fn read_file(path: &Path, args: &TrackArgs) -> CliResult<Input> {
         if let (Some(prev), Some(f)) = (last_frame, frame) {
             for missing in prev + 1..f {
                 frames.push(Frame {
-                    time: time_of(None, Some((missing - 1) as f64), frames.len(), args.fps),
+                    time: frame_time(None, Some((missing - 1) as f64), frames.len(), args.fps),
                     landmarks: None,
                 });
             }
         }
         last_frame = frame.or(last_frame);
-        let time = time_of(t, frame.map(|f| f.saturating_sub(1) as f64), pos, args.fps);
+        let time = frame_time(t, frame.map(|f| f.saturating_sub(1) as f64), pos, args.fps);
         frames.push(Frame { time, landmarks });
     }
     Ok(Input {
@@ -213,6 +176,11 @@ fn read_input(args: &TrackArgs) -> CliResult<Input> {
     if input.frames.is_empty() {
         return Err(CliError::input(anyhow!("{}: no frames", path.display())));
     }
+    // The glb's keyframes are f32 seconds after the first frame: checked
+    // here, before the fitting, not when the glb is written.
+    let times: Vec<f64> = input.frames.iter().map(|f| f.time).collect();
+    kfm::track::animation::keyframe_times(&times)
+        .map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))?;
     input.files.dedup();
     Ok(input)
 }
@@ -261,6 +229,7 @@ fn report_lines(take: &kfm::Take) -> CliResult<Vec<u8>> {
         "kind": "take",
         "template": take.template,
         "frames": take.frames.len(),
+        "time_origin": take.time_origin(),
         "tracked": tracked,
         "missing": missing,
         "outliers": outlier,
@@ -339,8 +308,9 @@ pub fn run(args: &TrackArgs) -> CliResult<std::process::ExitCode> {
         Some(units) => units.animate(&take, &*model, true),
         None => kfm::track::animation::to_gltf(&take, &*model, true),
     }
-    .map_err(CliError::failure)?;
-    let glb = kfm::regen::animated_glb_bytes(&mesh, &animation).map_err(CliError::failure)?;
+    .map_err(|e| CliError::failure(anyhow!("{}: {e}", args.out.display())))?;
+    let glb = kfm::regen::animated_glb_bytes(&mesh, &animation)
+        .map_err(|e| CliError::failure(anyhow!("{}: {e}", args.out.display())))?;
     super::clean_output_dirs(outputs.iter().copied());
     let mut tx = kfm::io::Transaction::new(kfm::io::Durability::Sync);
     let stage = |tx: &mut kfm::io::Transaction, path: &Path, bytes: &[u8]| {

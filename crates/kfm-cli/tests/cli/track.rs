@@ -306,3 +306,117 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
         );
     }
 }
+
+/// `n` frames of `examples/camera.json` moved `dx` px per frame, no noise,
+/// at `t0 + k/30` seconds.
+fn camera_take(n: usize, dx: f64, t0: f64) -> String {
+    let text = std::fs::read_to_string(repo_root().join("examples/camera.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let points: Vec<[f64; 2]> = serde_json::from_value(doc["landmarks"].clone()).unwrap();
+    let mut out = String::new();
+    for k in 0..n {
+        let moved: Vec<[f64; 2]> = points
+            .iter()
+            .map(|p| [p[0] + dx * k as f64, p[1]])
+            .collect();
+        let line = serde_json::json!({ "t": t0 + k as f64 / 30.0, "landmarks": moved });
+        out.push_str(&line.to_string());
+        out.push('\n');
+    }
+    out
+}
+
+#[test]
+fn a_noise_free_pan_at_epoch_times_is_tracked_with_keyframes_from_the_first_frame() {
+    let dir = Dir::new();
+    for (name, t0) in [("pan", 0.0), ("epoch", 1_766_571_000.0)] {
+        dir.write(&format!("{name}.jsonl"), camera_take(30, 1.0, t0));
+        let (glb, report) = (format!("{name}.glb"), format!("{name}.out.jsonl"));
+        let run = dir.kfm(&[
+            "track",
+            "-l",
+            &format!("{name}.jsonl"),
+            "-o",
+            &glb,
+            "--report",
+            &report,
+            "-t",
+            T,
+        ]);
+        assert_eq!(run.code(), 0, "{name}: {}", run.stderr());
+        assert!(
+            run.stderr()
+                .contains("(30 tracked, 0 without a face, 0 outliers"),
+            "{name}: {}",
+            run.stderr()
+        );
+        validate_glb(&dir.join(&glb));
+        let doc = read_glb(&dir.join(&glb));
+        let anim = doc.doc.animations().next().expect("an animation");
+        let input = anim.channels().next().unwrap().sampler().input();
+        let (min, max) = (input.min().unwrap(), input.max().unwrap());
+        assert_eq!(
+            min[0].as_f64(),
+            Some(0.0),
+            "{name}: keyframes from the first frame"
+        );
+        assert!(
+            (max[0].as_f64().unwrap() - 29.0 / 30.0).abs() < 1e-6,
+            "{name}: last keyframe {max}"
+        );
+        let lines = lines(&std::fs::read_to_string(dir.join(&report)).unwrap());
+        assert_eq!(lines[0]["time_origin"].as_f64(), Some(t0), "{name}");
+        // The input's times (serde_json parses decimals to within an ulp).
+        for (k, l) in lines[1..].iter().enumerate() {
+            let (t, want) = (l["t"].as_f64().unwrap(), t0 + k as f64 / 30.0);
+            assert!(
+                (t - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+                "{name}: t {t} for {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn duplicate_keys_and_times_the_glb_cannot_hold_are_refused_before_fitting() {
+    let dir = Dir::new();
+    let mut text = take_lines(5, &[]);
+    text.push_str("{\"t\": 1, \"landmarks\": null, \"t\": 2}\n");
+    dir.write("dup.jsonl", &text);
+    dir.kfm(&[
+        "track",
+        "-l",
+        "dup.jsonl",
+        "-o",
+        "x.glb",
+        "--report",
+        "r.jsonl",
+        "-t",
+        T,
+    ])
+    .bad_input(&["dup.jsonl line 6", "duplicate key `t`"]);
+    // 10 µs apart at 1000 s: distinct seconds, one f32 keyframe time.
+    let lines: Vec<String> = take_lines(3, &[])
+        .lines()
+        .zip([0.0, 1000.0, 1000.00001])
+        .map(|(l, t)| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["t"] = t.into();
+            v.to_string() + "\n"
+        })
+        .collect();
+    dir.write("close.jsonl", lines.concat());
+    dir.kfm(&[
+        "track",
+        "-l",
+        "close.jsonl",
+        "-o",
+        "x.glb",
+        "--report",
+        "r.jsonl",
+        "-t",
+        T,
+    ])
+    .bad_input(&["close.jsonl", "frame 2", "keyframes"]);
+    assert!(!dir.join("x.glb").exists() && !dir.join("r.jsonl").exists());
+}
