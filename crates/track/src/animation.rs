@@ -25,19 +25,29 @@ use regen::{Animation, FaceMesh, RegenError};
 /// after the first, as the glb stores them (`f32`).
 ///
 /// # Errors
-/// [`TrackError::InvalidOptions`] naming the frame whose time is not finite,
-/// or not after the previous frame's once rounded to `f32` (frames less than
-/// about 10⁻⁷ of the take's length apart).
+/// [`TrackError::InvalidOptions`] naming the frame whose time after the
+/// first is not finite as `f32`, or not after the previous frame's once
+/// rounded to `f32` (frames less than about 10⁻⁷ of the take's length apart).
 pub fn keyframe_times(times: &[f64]) -> Result<Vec<f32>, TrackError> {
     let origin = times.first().copied().unwrap_or(0.0);
     let out: Vec<f32> = times.iter().map(|t| (t - origin) as f32).collect();
     for k in 0..out.len() {
-        if !out[k].is_finite() || (k > 0 && !(out[k] > out[k - 1])) {
+        if !out[k].is_finite() {
             return Err(TrackError::InvalidOptions(format!(
-                "frame {k}: time {} s is not finite and after the previous frame's ({} s) \
-                 in the animation's keyframes (f32 seconds after the first frame)",
+                "frame {k}: time {} s ({} s after the first frame) is beyond the glb's \
+                 keyframes (f32 seconds after the first frame)",
                 times[k],
-                times[k.saturating_sub(1)]
+                times[k] - origin
+            )));
+        }
+        if k > 0 && !(out[k] > out[k - 1]) {
+            return Err(TrackError::InvalidOptions(format!(
+                "frame {k} at {} s is {:e} s after frame {}: too close for the glb's keyframes \
+                 (f32 seconds after the first frame, {} s here)",
+                times[k],
+                times[k] - times[k - 1],
+                k - 1,
+                out[k]
             )));
         }
     }
@@ -123,4 +133,25 @@ pub fn to_gltf(
             weights,
         },
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keyframe_times;
+
+    #[test]
+    fn keyframes_are_seconds_after_the_first_frame() {
+        let epoch: Vec<f64> = (0..30)
+            .map(|k| 1_766_571_000.0 + f64::from(k) / 30.0)
+            .collect();
+        let t = keyframe_times(&epoch).unwrap();
+        assert_eq!(t[0], 0.0);
+        assert!((f64::from(t[29]) - 29.0 / 30.0).abs() < 1e-6);
+        assert!(t.windows(2).all(|w| w[1] > w[0]));
+        let e = keyframe_times(&[0.0, 1000.0, 1000.00001]).unwrap_err();
+        assert!(e.to_string().contains("frame 2 at 1000.00001 s"), "{e}");
+        let e = keyframe_times(&[0.0, 1e300]).unwrap_err();
+        assert!(e.to_string().contains("frame 1"), "{e}");
+        assert!(keyframe_times(&[]).unwrap().is_empty());
+    }
 }

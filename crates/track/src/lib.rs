@@ -14,10 +14,12 @@
 //!    start lost the face, from a single-image fit.
 //! 3. **Smoothing** ([`smooth`]): the rotation (as `log(R R_refᵀ)`), the
 //!    projection's scale and translation and the expression weights, per
-//!    channel, with the noise measured from the take itself; frames without
-//!    landmarks, failed fits and outliers (a residual above
-//!    [`TrackOptions::outlier_nme`] × the take's median, or a jump off the
-//!    curve beyond [`TrackOptions::outlier_gate`] noise units) are bridged.
+//!    channel, with the noise measured from the take itself (at least the
+//!    change that moves the landmarks by 0.1 % IOD, so that noise-free data
+//!    has a usable scale); frames without landmarks, failed fits and
+//!    outliers (a residual above [`TrackOptions::outlier_nme`] × the take's
+//!    median, the median at least 0.5 % IOD, or a jump off the curve beyond
+//!    [`TrackOptions::outlier_gate`] noise units) are bridged.
 //!
 //! # Choices, by measurement
 //! `cargo run --release -p kfm-track --example track_benchmark -- --seeds 7` (the

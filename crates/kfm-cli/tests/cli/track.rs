@@ -310,9 +310,11 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
 /// `n` frames of `examples/camera.json` moved `dx` px per frame, no noise,
 /// at `t0 + k/30` seconds.
 fn camera_take(n: usize, dx: f64, t0: f64) -> String {
-    let text = std::fs::read_to_string(repo_root().join("examples/camera.json")).unwrap();
-    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let points: Vec<[f64; 2]> = serde_json::from_value(doc["landmarks"].clone()).unwrap();
+    let path = repo_root().join("examples/camera.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let points: Vec<[f64; 2]> = serde_json::from_str::<serde_json::Value>(&text)
+        .and_then(|doc| serde_json::from_value(doc["landmarks"].clone()))
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut out = String::new();
     for k in 0..n {
         let moved: Vec<[f64; 2]> = points
