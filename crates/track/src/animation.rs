@@ -9,11 +9,50 @@
 //! The mesh is `M = B_0 + Σ_e β_e (B_e − B_0)`, `B_e` the identity wearing
 //! expression e: at the keyframe weights this is the tracked face
 //! `Σ_e β_e B_e` exactly (β sums to 1).
+//!
+//! Keyframe times are seconds after the take's first frame
+//! ([`Take::time_origin`]): glTF stores them as `f32`, whose spacing at an
+//! epoch time (1.7·10⁹ s) is 128 s, so absolute times would collapse every
+//! frame of a take onto one keyframe. [`keyframe_times`] checks a take's
+//! times before it is tracked.
 
-use crate::Take;
+use crate::{Take, TrackError};
 use model::{FaceModel, Fit};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use regen::{Animation, FaceMesh, RegenError};
+
+/// The keyframe times of frames at `times` (seconds, increasing): seconds
+/// after the first, as the glb stores them (`f32`).
+///
+/// # Errors
+/// [`TrackError::InvalidOptions`] naming the frame whose time after the
+/// first is not finite as `f32`, or not after the previous frame's once
+/// rounded to `f32` (frames less than about 10⁻⁷ of the take's length apart).
+pub fn keyframe_times(times: &[f64]) -> Result<Vec<f32>, TrackError> {
+    let origin = times.first().copied().unwrap_or(0.0);
+    let out: Vec<f32> = times.iter().map(|t| (t - origin) as f32).collect();
+    for k in 0..out.len() {
+        if !out[k].is_finite() {
+            return Err(TrackError::InvalidOptions(format!(
+                "frame {k}: time {} s ({} s after the first frame) is beyond the glb's \
+                 keyframes (f32 seconds after the first frame)",
+                times[k],
+                times[k] - origin
+            )));
+        }
+        if k > 0 && !(out[k] > out[k - 1]) {
+            return Err(TrackError::InvalidOptions(format!(
+                "frame {k} at {} s is {:e} s after frame {}: too close for the glb's keyframes \
+                 (f32 seconds after the first frame, {} s here)",
+                times[k],
+                times[k] - times[k - 1],
+                k - 1,
+                out[k]
+            )));
+        }
+    }
+    Ok(out)
+}
 
 /// The fit the animation's base mesh is regenerated from: the take's
 /// identity, the neutral expression, no pose (identity rotation, unit scale).
@@ -33,7 +72,9 @@ pub fn base_fit(take: &Take, model: &dyn FaceModel) -> Fit {
 /// `fit::Fitter::face_model`).
 ///
 /// # Errors
-/// [`RegenError`] from regenerating the mesh (weights that do not match `model`).
+/// [`RegenError`] from regenerating the mesh (weights that do not match
+/// `model`); [`RegenError::InvalidFit`] for frame times [`keyframe_times`]
+/// refuses.
 pub fn to_gltf(
     take: &Take,
     model: &dyn FaceModel,
@@ -56,7 +97,8 @@ pub fn to_gltf(
         }
     };
     let reference = take.frames.get(best).map_or_else(Vector3::zeros, origin);
-    let times = take.frames.iter().map(|f| f.time as f32).collect();
+    let times: Vec<f64> = take.frames.iter().map(|f| f.time).collect();
+    let times = keyframe_times(&times).map_err(|e| RegenError::InvalidFit(e.to_string()))?;
     let rotations = take
         .frames
         .iter()
@@ -91,4 +133,25 @@ pub fn to_gltf(
             weights,
         },
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keyframe_times;
+
+    #[test]
+    fn keyframes_are_seconds_after_the_first_frame() {
+        let epoch: Vec<f64> = (0..30)
+            .map(|k| 1_766_571_000.0 + f64::from(k) / 30.0)
+            .collect();
+        let t = keyframe_times(&epoch).unwrap();
+        assert_eq!(t[0], 0.0);
+        assert!((f64::from(t[29]) - 29.0 / 30.0).abs() < 1e-6);
+        assert!(t.windows(2).all(|w| w[1] > w[0]));
+        let e = keyframe_times(&[0.0, 1000.0, 1000.00001]).unwrap_err();
+        assert!(e.to_string().contains("frame 2 at 1000.00001 s"), "{e}");
+        let e = keyframe_times(&[0.0, 1e300]).unwrap_err();
+        assert!(e.to_string().contains("frame 1"), "{e}");
+        assert!(keyframe_times(&[]).unwrap().is_empty());
+    }
 }

@@ -22,7 +22,7 @@
 //!    every [`NOISE_EVERY`] frames on the last [`NOISE_WINDOW`].
 
 use crate::smooth::{self, KalmanFilter, OneEuroFilter, Smoother};
-use crate::tracker::{Stepper, check_time};
+use crate::tracker::{Stepper, check_time, median_iod, noise_floors, residual_limit};
 use crate::{Frame, FrameStatus, Take, TrackError, TrackedFrame, Tracker};
 use bilinear::{FixedIdentity, FrameFit};
 use model::Timings;
@@ -60,6 +60,8 @@ pub struct Stream {
     /// Frames pushed so far.
     pushed: usize,
     last_time: Option<f64>,
+    /// [`Stream::finish`] was called: no more frames are taken.
+    finished: bool,
 }
 
 /// The state after the warm-up.
@@ -82,6 +84,8 @@ struct Live {
     dt0: f64,
     /// Frames in a row the gate rejected.
     rejected: usize,
+    /// The smallest noise level of each channel ([`noise_floors`]).
+    floors: Vec<f64>,
 }
 
 /// One smoothed channel.
@@ -108,14 +112,14 @@ const GATE_RUN: usize = 2;
 /// Whether the filters restart on the frame that ends a run of rejections.
 const RESTART_AFTER_RUN: bool = false;
 
-/// The noise level of a curve ([`smooth::noise_level`]) and the number of
-/// second differences it was measured on.
-fn noise(values: &[Option<f64>]) -> (f64, usize) {
+/// The noise level of a curve ([`smooth::noise_level`], at least `floor`)
+/// and the number of second differences it was measured on.
+fn noise(values: &[Option<f64>], floor: f64) -> (f64, usize) {
     let samples = values
         .windows(3)
         .filter(|w| w.iter().all(Option::is_some))
         .count();
-    (smooth::noise_level(values), samples)
+    (smooth::noise_level(values).max(floor), samples)
 }
 
 #[derive(Debug, Clone)]
@@ -206,6 +210,7 @@ impl Tracker {
             live: None,
             pushed: 0,
             last_time: None,
+            finished: false,
         }
     }
 }
@@ -251,11 +256,15 @@ impl Stream {
     /// the warm-up, all held frames at its end, then this frame.
     ///
     /// # Errors
+    /// [`TrackError::Finished`] after [`Stream::finish`];
     /// [`TrackError::InvalidOptions`] for a time that is not finite and after
     /// the previous frame's (the frame is not taken); at the end of the
     /// warm-up, the errors of [`Tracker::track`] when no held frame can be
     /// fitted (the stream then keeps waiting for frames it can fit).
     pub fn push(&mut self, frame: Frame) -> Result<Vec<TrackedFrame>, TrackError> {
+        if self.finished {
+            return Err(TrackError::Finished);
+        }
         check_time(self.pushed, frame.time, self.last_time)?;
         self.last_time = Some(frame.time);
         self.pushed += 1;
@@ -271,13 +280,15 @@ impl Stream {
     }
 
     /// Ends the stream: the frames still held by the warm-up (a take shorter
-    /// than it), tracked from what there is.
+    /// than it), tracked from what there is. Afterwards [`Stream::push`]
+    /// refuses frames and `finish` returns nothing.
     ///
     /// # Errors
     /// [`TrackError::NoFace`] when a held frame exists but none has
     /// landmarks; otherwise as [`Stream::push`].
     pub fn finish(&mut self) -> Result<Vec<TrackedFrame>, TrackError> {
-        if self.live.is_some() || self.held.is_empty() {
+        let finished = std::mem::replace(&mut self.finished, true);
+        if finished || self.live.is_some() || self.held.is_empty() {
             return Ok(Vec::new());
         }
         self.start()
@@ -329,11 +340,20 @@ impl Stream {
             .collect();
         let times: Vec<f64> = self.held.iter().map(|f| f.time).collect();
         let options = tracker.options();
+        let floors = noise_floors(
+            tracker.channels(),
+            median_iod(&self.held),
+            &reference_fit.camera,
+        );
         let channels = (0..tracker.channels())
             .map(|c| {
                 let column: Vec<Option<f64>> =
                     measured.iter().map(|m| m.as_ref().map(|v| v[c])).collect();
-                Channel::new(options.smoother, noise(&column), options.smoothing)
+                Channel::new(
+                    options.smoother,
+                    noise(&column, floors[c]),
+                    options.smoothing,
+                )
             })
             .collect();
         let identity_weights = identity.identity_weights().to_vec();
@@ -349,6 +369,7 @@ impl Stream {
             like: reference_fit,
             dt0: smooth::median_interval(&times),
             rejected: 0,
+            floors,
         });
         let held = std::mem::take(&mut self.held);
         let out = held
@@ -396,7 +417,7 @@ impl Stream {
         let mut status = match (&frame.landmarks, &fit) {
             (None, _) => FrameStatus::Missing,
             (Some(_), None) => FrameStatus::Failed,
-            (Some(_), Some(f)) if f.nme > options.outlier_nme * typical => FrameStatus::Outlier,
+            (Some(_), Some(f)) if f.nme > residual_limit(options, typical) => FrameStatus::Outlier,
             _ => FrameStatus::Tracked,
         };
         let measured = fit.as_ref().map(|f| Tracker::measure(f, &live.reference));
@@ -435,9 +456,9 @@ impl Stream {
             live.like = f.clone();
         }
         if (k + 1) % NOISE_EVERY == 0 {
-            for channel in &mut live.channels {
+            for (channel, floor) in live.channels.iter_mut().zip(&live.floors) {
                 let recent: Vec<Option<f64>> = channel.recent.iter().copied().collect();
-                let measured = noise(&recent);
+                let measured = noise(&recent, *floor);
                 if measured.0 > 0.0 && !(channel.sigma > 0.0) {
                     *channel = Channel {
                         recent: std::mem::take(&mut channel.recent),
