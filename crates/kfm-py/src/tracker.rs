@@ -5,6 +5,7 @@
 use crate::errors::write_error;
 use crate::points::{FaceInput, read_face};
 use crate::result::{rows, vector};
+use kfm::io::OutputGuard;
 use kfm::template::{LoadOptions, TemplateDb};
 use kfm::track::{Frame, FrameStatus, Smoother, TrackError, TrackOptions, TrackedFrame};
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
@@ -56,6 +57,8 @@ fn frame_landmarks(
 pub(crate) struct PyTracker {
     inner: kfm::Tracker,
     options: LoadOptions,
+    /// The template's files and kfm's cache, which no output may replace.
+    protected: Arc<OutputGuard>,
 }
 
 #[pymethods]
@@ -93,7 +96,12 @@ impl PyTracker {
             ..TrackOptions::default()
         };
         let inner = kfm::Tracker::new(fitter, &track_options).map_err(track_error)?;
-        Ok(Self { inner, options })
+        let protected = crate::protected(template, &options)?;
+        Ok(Self {
+            inner,
+            options,
+            protected,
+        })
     }
 
     /// Tracks a whole take: `frames` is a sequence of faces (each as
@@ -135,12 +143,17 @@ impl PyTracker {
                 f.time = t;
             }
         }
+        // The glb's keyframes are f32 seconds after the first frame: times
+        // it cannot hold apart are refused here, before the fitting.
+        let times: Vec<f64> = list.iter().map(|f| f.time).collect();
+        kfm::track::animation::keyframe_times(&times).map_err(track_error)?;
         let tracker = &self.inner;
         let take = py.detach(|| tracker.track(&list)).map_err(track_error)?;
         Ok(PyTake {
             take,
             tracker: self.inner.clone(),
             options: self.options.clone(),
+            protected: Arc::clone(&self.protected),
         })
     }
 
@@ -175,6 +188,7 @@ pub(crate) struct PyTake {
     take: kfm::Take,
     tracker: kfm::Tracker,
     options: LoadOptions,
+    protected: Arc<OutputGuard>,
 }
 
 #[pymethods]
@@ -302,6 +316,11 @@ impl PyTake {
                 )));
             }
         };
+        (*self.protected)
+            .clone()
+            .with_hint("write the take elsewhere")
+            .output(&path)
+            .map_err(crate::errors::guard_error)?;
         let model = self.tracker.fitter().face_model();
         py.detach(|| {
             let (mesh, animation) = if arkit {

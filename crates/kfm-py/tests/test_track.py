@@ -1,6 +1,8 @@
 """kfm.Tracker, kfm.Take and kfm.Stream on a take made from the astronaut example."""
 
 import json
+import os
+import pathlib
 
 import numpy as np
 import pytest
@@ -118,3 +120,17 @@ def test_a_finished_stream_refuses_frames(tracker, astronaut):
     with pytest.raises(RuntimeError, match="finished"):
         stream.push(astronaut, 1.0, image_size=(415, 415))
     assert stream.finish() == []
+
+
+def test_times_the_glb_cannot_hold_and_outputs_onto_inputs_are_refused(tracker, astronaut, tmp_path):
+    frames = [astronaut] * 3
+    # 10 µs apart at 1000 s: one f32 keyframe time. Refused before fitting.
+    with pytest.raises(ValueError, match="keyframe"):
+        tracker.track(frames, times=[0.0, 1000.0, 1000.00001], image_size=(415, 415))
+    t = tracker.track(frames, image_size=(415, 415))
+    cache = pathlib.Path(os.environ.get("KFM_CACHE_DIR") or pathlib.Path.home() / ".cache" / "kfm")
+    (prepared,) = list((cache / "templates").glob("default-*.kfmt"))[:1]
+    size = prepared.stat().st_size
+    with pytest.raises(ValueError, match="cache"):
+        t.write_glb(prepared)
+    assert prepared.stat().st_size == size

@@ -40,6 +40,14 @@ pub fn keyframe_times(times: &[f64]) -> Result<Vec<f32>, TrackError> {
                 times[k] - origin
             )));
         }
+        if k > 0 && !(times[k] > times[k - 1]) {
+            return Err(TrackError::InvalidOptions(format!(
+                "frame {k}: time {} s is not after frame {}'s ({} s)",
+                times[k],
+                k - 1,
+                times[k - 1]
+            )));
+        }
         if k > 0 && !(out[k] > out[k - 1]) {
             return Err(TrackError::InvalidOptions(format!(
                 "frame {k} at {} s is {:e} s after frame {}: too close for the glb's keyframes \

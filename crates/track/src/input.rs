@@ -14,6 +14,10 @@ use crate::Frame;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+/// Largest JSONL take read, in bytes (1 GiB: about 300,000 frames of 68
+/// points, hours of video at 30 fps).
+pub const MAX_TAKE_BYTES: u64 = 1 << 30;
+
 /// What can make a JSONL take unreadable.
 #[derive(Debug, thiserror::Error)]
 pub enum JsonlError {
@@ -26,6 +30,18 @@ pub enum JsonlError {
         line: usize,
         /// The parser's message (with its column).
         message: String,
+    },
+    /// A line's `t` or `frame` is there but not a number.
+    #[error("{} line {line}: `{key}` must be a number (seconds for `t`, an index for `frame`), not {value}", path.display())]
+    BadTime {
+        /// The file.
+        path: PathBuf,
+        /// The line, from 1.
+        line: usize,
+        /// `t` or `frame`.
+        key: &'static str,
+        /// The value found, as JSON.
+        value: String,
     },
     /// An object of a line has a key twice.
     #[error("{} line {line}: {message}", path.display())]
@@ -62,7 +78,8 @@ pub fn frame_time(t: Option<f64>, frame: Option<f64>, position: usize, fps: f64)
 /// seconds apart (see the module docs). The times are not checked here.
 ///
 /// # Errors
-/// [`JsonlError::NotJson`] and [`JsonlError::DuplicateKey`] naming the line.
+/// [`JsonlError::NotJson`], [`JsonlError::DuplicateKey`] and
+/// [`JsonlError::BadTime`] naming the line.
 pub fn parse_jsonl(
     text: &str,
     origin: &Path,
@@ -86,8 +103,18 @@ pub fn parse_jsonl(
             line: n + 1,
             message: e.to_string(),
         })?;
-        let number = |k: &str| value.get(k).and_then(Value::as_f64);
-        let time = frame_time(number("t"), number("frame"), frames.len(), fps);
+        let number = |key: &'static str| -> Result<Option<f64>, JsonlError> {
+            match value.get(key) {
+                None | Some(Value::Null) => Ok(None),
+                Some(v) => v.as_f64().map(Some).ok_or_else(|| JsonlError::BadTime {
+                    path: origin.to_path_buf(),
+                    line: n + 1,
+                    key,
+                    value: v.to_string().chars().take(40).collect(),
+                }),
+            }
+        };
+        let time = frame_time(number("t")?, number("frame")?, frames.len(), fps);
         let empty = match &value {
             Value::Null => true,
             Value::Array(a) => a.is_empty(),
@@ -116,6 +143,33 @@ pub fn parse_jsonl(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_time_that_is_not_a_number_is_refused() {
+        let origin = Path::new("take.jsonl");
+        let options = dlm::ReadOptions::default();
+        for (bad, key) in [
+            ("{\"t\": \"abc\", \"landmarks\": null}", "t"),
+            ("{\"frame\": [1], \"landmarks\": null}", "frame"),
+        ] {
+            let text = format!("{{\"t\": 0, \"landmarks\": null}}\n{bad}\n");
+            let e = parse_jsonl(&text, origin, &options, 30.0).unwrap_err();
+            assert!(
+                matches!(e, JsonlError::BadTime { line: 2, key: k, .. } if k == key),
+                "{e}"
+            );
+            assert!(e.to_string().contains("take.jsonl line 2"), "{e}");
+        }
+        // `null` is no time: the frame's position gives it.
+        let take = parse_jsonl(
+            "{\"t\": null, \"landmarks\": null}\n",
+            origin,
+            &options,
+            10.0,
+        )
+        .unwrap();
+        assert_eq!(take.frames[0].time, 0.0);
+    }
 
     #[test]
     fn a_key_twice_is_refused_naming_the_file_and_line() {

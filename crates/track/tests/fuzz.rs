@@ -48,7 +48,9 @@ fn check(text: &str) -> Result<(), TestCaseError> {
             prop_assert!(take.skipped.len() <= lines);
         }
         Err(e) => {
-            let (JsonlError::NotJson { line, .. } | JsonlError::DuplicateKey { line, .. }) = &e;
+            let (JsonlError::NotJson { line, .. }
+            | JsonlError::DuplicateKey { line, .. }
+            | JsonlError::BadTime { line, .. }) = &e;
             let m = e.to_string();
             prop_assert!(
                 m.contains(&format!("fuzz-take.jsonl line {line}")),

@@ -41,8 +41,16 @@ fn read_options(args: &TrackArgs) -> ReadOptions {
 }
 
 fn read_jsonl(path: &Path, args: &TrackArgs) -> CliResult<Input> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))?;
+    let text =
+        kfm::io::read_to_string_bounded(path, kfm::track::input::MAX_TAKE_BYTES, "a JSONL take")
+            .map_err(|e| match &e {
+                kfm::io::IoError::Read { source, .. }
+                    if source.kind() != std::io::ErrorKind::NotFound =>
+                {
+                    CliError::failure(e)
+                }
+                _ => CliError::input(e),
+            })?;
     let take = kfm::track::input::parse_jsonl(&text, path, &read_options(args), args.fps)
         .map_err(CliError::input)?;
     Ok(Input {

@@ -421,4 +421,25 @@ fn duplicate_keys_and_times_the_glb_cannot_hold_are_refused_before_fitting() {
     ])
     .bad_input(&["close.jsonl", "frame 2", "keyframes"]);
     assert!(!dir.join("x.glb").exists() && !dir.join("r.jsonl").exists());
+    // A time that is not a number is refused, not replaced by the position.
+    let mut text = take_lines(2, &[]);
+    text.push_str("{\"t\": \"abc\", \"landmarks\": null}\n");
+    dir.write("word.jsonl", &text);
+    dir.kfm(&["track", "-l", "word.jsonl", "-o", "x.glb", "-t", T])
+        .bad_input(&["word.jsonl line 3", "`t` must be a number"]);
+    // A FIFO is refused at once (a plain read would block until a writer came).
+    #[cfg(unix)]
+    {
+        let fifo = dir.join("fifo.jsonl");
+        assert!(
+            std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .unwrap()
+                .success()
+        );
+        dir.kfm(&["track", "-l", "fifo.jsonl", "-o", "x.glb", "-t", T])
+            .bad_input(&["fifo.jsonl", "not a regular file"]);
+    }
+    assert!(!dir.join("x.glb").exists());
 }
