@@ -10,6 +10,9 @@
 //!   a landmark key, below): face_alignment's `get_landmarks` output (one
 //!   68×2 or 68×3 array per face) as `json.dump([p.tolist() for p in preds])`,
 //!   or MediaPipe's per-face landmark lists;
+//! - face_recognition's `face_landmarks()` output: an object of named parts
+//!   (`"chin"`, `"left_eyebrow"`, …, `"top_lip"`, `"bottom_lip"`), or a list
+//!   of them, one per face ([`crate::face_recognition`]);
 //! - an object holding any of the above under `"landmarks"` (or MediaPipe's
 //!   `"faceLandmarks"` — the JavaScript Tasks result —, `"face_landmarks"` —
 //!   the Python one — or `"landmark"` — protobuf's `MessageToDict` of a
@@ -50,6 +53,16 @@ pub(crate) fn parse(text: &str, origin: &Path) -> Result<RawDocument, InputError
     let value: Value = serde_json::from_str(text).map_err(|e| json_error(&e, origin))?;
     let (items, image) = match &value {
         Value::Array(items) => (items, None),
+        Value::Object(map) if crate::face_recognition::is_parts(map) => {
+            let points = crate::face_recognition::points(map, origin)?;
+            return Ok(RawDocument {
+                format: Format::Json,
+                faces: vec![raw_face(RawPoints::Planar(points), 0)],
+                skipped: Vec::new(),
+                image: None,
+                one_based: false,
+            });
+        }
         Value::Object(map) => {
             let image = match map.get("image") {
                 None | Some(Value::Null) => None,
@@ -133,7 +146,10 @@ fn landmark_array<'a>(
 fn is_face_list(items: &[Value]) -> bool {
     let point_list = |v: &Value| match v {
         Value::Array(points) => matches!(points.first(), Some(Value::Array(_) | Value::Object(_))),
-        Value::Object(map) => LANDMARK_KEYS.iter().any(|k| map.contains_key(*k)),
+        Value::Object(map) => {
+            LANDMARK_KEYS.iter().any(|k| map.contains_key(*k))
+                || crate::face_recognition::is_parts(map)
+        }
         _ => false,
     };
     let point = |v: &Value| match v {
@@ -149,6 +165,9 @@ fn is_face_list(items: &[Value]) -> bool {
 fn face(item: &Value, origin: &Path) -> Result<RawPoints, InputError> {
     match item {
         Value::Array(items) => points(items, origin),
+        Value::Object(map) if crate::face_recognition::is_parts(map) => Ok(RawPoints::Planar(
+            crate::face_recognition::points(map, origin)?,
+        )),
         Value::Object(map) => points(landmark_array(map, origin)?, origin),
         other => Err(unexpected(
             origin,

@@ -43,6 +43,7 @@ mod dlm;
 mod error;
 mod faces;
 mod input;
+pub mod face_recognition;
 pub mod json;
 mod landmarks;
 pub mod mediapipe;
