@@ -9,7 +9,8 @@ pub enum EditError {
     /// A fit report could not be read (missing, not a regular file, too large).
     #[error(transparent)]
     Read(kfm_io::IoError),
-    /// A fit report is not JSON, or not a version-2 kfm fit report.
+    /// A fit report is not JSON (or has a key twice), or not a version-2 kfm
+    /// fit report.
     #[error("{}: not a kfm fit report: {reason}", path.display())]
     Report {
         /// The report file.

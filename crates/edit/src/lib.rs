@@ -61,8 +61,8 @@ pub const MAX_REPORT_BYTES: u64 = 64 << 20;
 ///
 /// # Errors
 /// [`EditError::Read`] when the file cannot be read; [`EditError::Report`]
-/// naming the file when it is not JSON, is a failed fit's line, has another
-/// format version or lacks a fit's fields.
+/// naming the file when it is not UTF-8 JSON, has an object with a key twice,
+/// is a failed fit's line, has another format version or lacks a fit's fields.
 pub fn read_fit(path: &Path) -> Result<Fit, EditError> {
     let bytes =
         kfm_io::read_bounded(path, MAX_REPORT_BYTES, "a fit report").map_err(EditError::Read)?;
@@ -70,8 +70,13 @@ pub fn read_fit(path: &Path) -> Result<Fit, EditError> {
         path: path.to_path_buf(),
         reason,
     };
+    let text = std::str::from_utf8(&bytes).map_err(|e| bad(format!("not UTF-8 text ({e})")))?;
+    // serde_json keeps the last of a key given twice: refused, as for
+    // landmark files, rather than editing whichever fit came last.
+    kfm_io::json::check_unique_keys(text)
+        .map_err(|e| bad(format!("not one JSON document ({e})")))?;
     let value: serde_json::Value =
-        serde_json::from_slice(&bytes).map_err(|e| bad(format!("not one JSON document ({e})")))?;
+        serde_json::from_str(text).map_err(|e| bad(format!("not one JSON document ({e})")))?;
     let object = value
         .as_object()
         .ok_or_else(|| bad("not a JSON object".to_owned()))?;

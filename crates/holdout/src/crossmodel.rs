@@ -127,19 +127,12 @@ fn read_file(path: &Path) -> Result<RawFile, HoldoutError> {
         path: path.to_owned(),
         problem,
     };
-    let file = std::fs::File::open(path).map_err(|e| bad(e.to_string()))?;
-    let meta = file.metadata().map_err(|e| bad(e.to_string()))?;
-    if !meta.is_file() {
-        return Err(bad("not a regular file".into()));
-    }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(bad(format!(
-            "{} bytes: larger than the {MAX_FILE_BYTES} bytes read",
-            meta.len()
-        )));
-    }
-    let reader = std::io::BufReader::new(std::io::Read::take(file, MAX_FILE_BYTES));
-    serde_json::from_reader(reader).map_err(|e| bad(e.to_string()))
+    // Bounded, and the type checked before opening: a FIFO would block.
+    let bytes = kfm_io::read_bounded(path, MAX_FILE_BYTES, "a cross-model set file")
+        .map_err(|e| bad(e.into_io().to_string()))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| bad(format!("not UTF-8 text ({e})")))?;
+    kfm_io::json::check_unique_keys(text).map_err(|e| bad(e.to_string()))?;
+    serde_json::from_str(text).map_err(|e| bad(e.to_string()))
 }
 
 fn convert(raw: RawFace, image: ImageSize, path: &Path) -> Result<CrossFace, HoldoutError> {

@@ -10,6 +10,9 @@ use std::sync::Arc;
 
 /// The default font of the figures' labels.
 const DEFAULT_FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+/// Largest font file read, bytes: TrueType fonts are a few MB (Noto CJK, among
+/// the largest, is about 20 MB); `/dev/zero` or a FIFO must not be read at all.
+const MAX_FONT_BYTES: u64 = 64 << 20;
 
 /// A comma-separated list of numbers.
 fn list<T: std::str::FromStr>(flag: &str, s: &str) -> CliResult<Vec<T>>
@@ -31,10 +34,9 @@ where
 fn load_font() -> CliResult<()> {
     let path = std::env::var_os("KFM_PLOT_FONT")
         .map_or_else(|| PathBuf::from(DEFAULT_FONT), PathBuf::from);
-    let bytes = std::fs::read(&path).map_err(|e| {
+    let bytes = kfm::io::read_bounded(&path, MAX_FONT_BYTES, "a font").map_err(|e| {
         CliError::input(anyhow!(
-            "{}: cannot read the figures' font ({e}); set KFM_PLOT_FONT to a TrueType font",
-            path.display()
+            "{e}; set KFM_PLOT_FONT to a TrueType font (the figures' labels use it)"
         ))
     })?;
     holdout::plot::use_font(bytes).map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))

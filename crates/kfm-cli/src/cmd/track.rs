@@ -45,8 +45,10 @@ fn time_of(t: Option<f64>, frame: Option<f64>, position: usize, fps: f64) -> f64
 }
 
 fn read_jsonl(path: &Path, args: &TrackArgs) -> CliResult<Input> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::input(anyhow!("{}: {e}", path.display())))?;
+    // A frame's line is about 2 kB: an hour at 60 fps is some 430 MB.
+    const MAX_TAKE_BYTES: u64 = 1 << 30;
+    let text = kfm::io::read_to_string_bounded(path, MAX_TAKE_BYTES, "a JSONL take")
+        .map_err(CliError::input)?;
     let options = read_options(args);
     let mut frames = Vec::new();
     let mut skipped = Vec::new();

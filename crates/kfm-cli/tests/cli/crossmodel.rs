@@ -178,3 +178,30 @@ fn a_missing_or_malformed_set_names_the_file() {
     dir.kfm(&["eval", "crossmodel", "--data", "set", "-t", T])
         .bad_input(&["test_fixed.json"]);
 }
+
+#[test]
+fn a_set_file_with_a_key_twice_or_that_is_a_fifo_is_refused_naming_it() {
+    let dir = Dir::new();
+    write_set(&dir);
+    let calib = std::fs::read_to_string(dir.join("set/calib.json")).expect("calib.json");
+    // A second `meta` at the end: serde_json would silently keep it.
+    let dup = format!(
+        "{}, \"meta\": {{\"image\": {{\"width\": 1, \"height\": 1}}}}}}",
+        calib.trim_end().strip_suffix('}').expect("an object")
+    );
+    dir.write("set/calib.json", dup);
+    dir.kfm(&["eval", "crossmodel", "--data", "set", "-t", T])
+        .bad_input(&["calib.json", "duplicate key `meta`"]);
+    std::fs::remove_file(dir.join("set/calib.json")).expect("remove");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(dir.join("set/calib.json"))
+            .status()
+            .expect("mkfifo")
+            .success()
+    );
+    // Opening a FIFO for reading blocks until a writer comes: the type is
+    // checked first, so this returns at once.
+    dir.kfm(&["eval", "crossmodel", "--data", "set", "-t", T])
+        .bad_input(&["calib.json", "not a regular file"]);
+}
