@@ -141,7 +141,8 @@ pub struct ObjSyntaxError {
 /// resolved against the lines so far); everything else is ignored.
 ///
 /// # Errors
-/// [`ObjSyntaxError`] for a non-finite or missing coordinate, a bad or
+/// [`ObjSyntaxError`] for a missing coordinate, or one that is not finite
+/// in f32 (infinite, NaN or beyond ±3.4e38), a bad or
 /// out-of-range index, a face of fewer than 3 corners, or a face with texture
 /// coordinates on some corners only.
 pub fn parse_obj_file(text: &str) -> Result<ObjFile, ObjSyntaxError> {
@@ -156,11 +157,20 @@ pub fn parse_obj_file(text: &str) -> Result<ObjFile, ObjSyntaxError> {
         let numbers = |what: &str, out: &mut [f64]| -> Result<(), ObjSyntaxError> {
             let mut tokens = line.split_ascii_whitespace().skip(1);
             for c in out {
-                *c = tokens
+                let token = tokens
                     .next()
-                    .and_then(|t| t.parse().ok())
-                    .filter(|x: &f64| x.is_finite())
-                    .ok_or_else(|| err(format!("bad {what} `{line}`")))?;
+                    .ok_or_else(|| err(format!("bad {what} `{line}`: too few numbers")))?;
+                let x: f64 = token
+                    .parse()
+                    .map_err(|_| err(format!("bad {what} `{line}`: `{token}` is not a number")))?;
+                // Meshes are stored as f32: a larger value would become
+                // infinite there, far from this line.
+                if !(x as f32).is_finite() {
+                    return Err(err(format!(
+                        "bad {what} `{line}`: `{token}` is not a finite 32-bit float"
+                    )));
+                }
+                *c = x;
             }
             Ok(())
         };
@@ -233,4 +243,28 @@ pub fn parse_obj_file(text: &str) -> Result<ObjFile, ObjSyntaxError> {
         }
     }
     Ok(file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_beyond_f32_name_the_line_and_the_number() {
+        let faces = "f 1 2 3\n";
+        for bad in ["1e39", "-3.5e38", "inf", "NaN", "1e400"] {
+            let text = format!("v 0 0 0\nv 1 0 0\nv 0 {bad} 0\n{faces}");
+            let e = parse_obj(&text, Path::new("m.obj")).expect_err(bad);
+            let shown = e.to_string();
+            assert!(
+                shown.contains("m.obj:3:") && shown.contains(bad),
+                "{bad}: {shown}"
+            );
+            let uv = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 {bad}\n{faces}");
+            let e = parse_obj(&uv, Path::new("m.obj")).expect_err(bad);
+            assert!(e.to_string().contains("m.obj:4:"), "{bad}: {e}");
+        }
+        let max = format!("v 0 0 0\nv 1 0 0\nv 0 {} 0\n{faces}", f32::MAX);
+        assert!(parse_obj(&max, Path::new("m.obj")).is_ok());
+    }
 }
