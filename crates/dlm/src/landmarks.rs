@@ -138,6 +138,46 @@ impl Landmarks {
     pub fn inter_ocular(&self) -> f64 {
         (self.points[OUTER_EYE_RIGHT] - self.points[OUTER_EYE_LEFT]).norm()
     }
+
+    /// Whether the points look mirrored: the face's left and right swapped
+    /// (x → −x of a face), as a selfie camera's preview or a flipped image
+    /// shows it. No face seen from the front has this handedness, so a fit
+    /// of it is a face seen from behind.
+    ///
+    /// The test is the orientation of the triangle (right eye, left eye,
+    /// mouth), each the centre of its landmarks: in an image (y down) of an
+    /// upright face the turn from the right eye's centre to the left eye's and
+    /// on to the mouth's is clockwise on screen, whatever the in-plane
+    /// rotation (a face upside down is not mirrored). The points count as
+    /// mirrored when the mouth lies more than 30° on the wrong side of the
+    /// eye line, so that noise on a profile view (eyes almost on top of one
+    /// another) does not trip it.
+    #[must_use]
+    pub fn looks_mirrored(&self) -> bool {
+        let centre = |r: std::ops::Range<usize>| {
+            let n = r.len() as f64;
+            let (x, y) = self.points[r]
+                .iter()
+                .fold((0.0, 0.0), |(x, y), p| (x + p.x, y + p.y));
+            [x / n, y / n]
+        };
+        let right = centre(crate::scheme::Group::RightEye.range());
+        let left = centre(crate::scheme::Group::LeftEye.range());
+        let mouth = centre(
+            crate::scheme::Group::OuterLips.range().start
+                ..crate::scheme::Group::InnerLips.range().end,
+        );
+        let eyes = [left[0] - right[0], left[1] - right[1]];
+        let down = [
+            mouth[0] - 0.5 * (left[0] + right[0]),
+            mouth[1] - 0.5 * (left[1] + right[1]),
+        ];
+        let cross = eyes[0] * down[1] - eyes[1] * down[0];
+        let norms = eyes[0].hypot(eyes[1]) * down[0].hypot(down[1]);
+        // sin of the angle from the eye line to the mouth: +1 for an upright
+        // face, −1 for its mirror image; −0.5 is 30° past the eye line.
+        norms > 0.0 && cross < -0.5 * norms
+    }
 }
 
 /// k ≥ 3 points in the plane or in space, validated: the input of `kfm distance`.

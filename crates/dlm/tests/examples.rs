@@ -84,3 +84,36 @@ fn the_frontal_example_is_upright_and_close_to_its_mirror_image() {
         assert!(wrong > 3.0 * d, "{v}: {wrong} vs {d}");
     }
 }
+
+#[test]
+fn mirrored_points_are_told_from_rotated_ones() {
+    for face in ["astronaut", "camera"] {
+        let l = read_landmarks(&example(&format!("{face}.json"))).unwrap();
+        assert!(!l.looks_mirrored(), "{face} as detected");
+        let p = l.to_arrays();
+        let (cx, cy) = (p[30][0], p[30][1]);
+        for degrees in [0.0f64, 45.0, 90.0, 180.0, 270.0] {
+            let (s, c) = degrees.to_radians().sin_cos();
+            let turn = |q: &[f64; 2]| {
+                let (x, y) = (q[0] - cx, q[1] - cy);
+                [cx + c * x - s * y, cy + s * x + c * y]
+            };
+            let rotated: Vec<[f64; 2]> = p.iter().map(turn).collect();
+            let mirrored: Vec<[f64; 2]> = rotated.iter().map(|q| [-q[0], q[1]]).collect();
+            let rotated = dlm::Landmarks::try_from_points(&rotated).unwrap();
+            let mirrored = dlm::Landmarks::try_from_points(&mirrored).unwrap();
+            assert!(!rotated.looks_mirrored(), "{face} turned {degrees}°");
+            assert!(
+                mirrored.looks_mirrored(),
+                "{face} turned {degrees}°, mirrored"
+            );
+        }
+        // Flipped upside down (y → −y) is a mirror image too.
+        let flipped: Vec<[f64; 2]> = p.iter().map(|q| [q[0], -q[1]]).collect();
+        assert!(
+            dlm::Landmarks::try_from_points(&flipped)
+                .unwrap()
+                .looks_mirrored()
+        );
+    }
+}

@@ -252,7 +252,9 @@ impl Fitter {
     /// [`FitError::DegenerateLandmarks`] when the landmarks cannot be fitted;
     /// other variants as the method documents.
     pub fn fit(&self, landmarks: &dlm::Landmarks) -> Result<Fit, FitError> {
-        self.method.fit(landmarks)
+        self.method
+            .fit(landmarks)
+            .map(|fit| with_warnings(fit, landmarks))
     }
 
     /// [`Fitter::fit`] with the method's energy per iteration appended to
@@ -265,7 +267,9 @@ impl Fitter {
         landmarks: &dlm::Landmarks,
         energy: &mut Vec<f64>,
     ) -> Result<Fit, FitError> {
-        self.method.fit_traced(landmarks, energy)
+        self.method
+            .fit_traced(landmarks, energy)
+            .map(|fit| with_warnings(fit, landmarks))
     }
 
     /// The face model.
@@ -298,6 +302,61 @@ impl Fitter {
     }
 }
 
+/// The warning a fit of mirrored points carries ([`warnings`]).
+pub const MIRRORED_WARNING: &str = "the points look mirrored (left and right swapped, as a selfie \
+     camera shows them), so the face is fitted as seen from behind: flip x, or the image";
+
+/// The warnings of a fit: strings in `details.warnings` (absent: none).
+/// [`Fitter::fit`] adds [`MIRRORED_WARNING`] for landmarks that
+/// [look mirrored](dlm::Landmarks::looks_mirrored): a mirrored image is
+/// legitimate input, so it is fitted, but the face comes out turned away.
+#[must_use]
+pub fn warnings(fit: &Fit) -> Vec<&str> {
+    fit.details
+        .get("warnings")
+        .and_then(serde_json::Value::as_array)
+        .map(|w| w.iter().filter_map(serde_json::Value::as_str).collect())
+        .unwrap_or_default()
+}
+
+/// `fit` with the warnings about `landmarks` in `details.warnings` (a method
+/// without details gets an object holding only them).
+fn with_warnings(mut fit: Fit, landmarks: &dlm::Landmarks) -> Fit {
+    if !landmarks.looks_mirrored() {
+        return fit;
+    }
+    if fit.details.is_null() {
+        fit.details = serde_json::Value::Object(serde_json::Map::new());
+    }
+    if let Some(details) = fit.details.as_object_mut() {
+        let list = details
+            .entry("warnings")
+            .or_insert_with(|| serde_json::Value::Array(Vec::new()));
+        if let Some(list) = list.as_array_mut() {
+            list.push(MIRRORED_WARNING.into());
+        }
+    }
+    fit
+}
+
+/// Threads per CPU that a batch may ask for at most ([`max_threads`]).
+///
+/// Fitting is CPU-bound: past one thread per CPU, more threads only add
+/// switching and memory (a batch's chunk of faces grows with its threads),
+/// and 3 000 threads made 300 faces take 16 s instead of 0.6 s. Four per CPU
+/// leaves room for the threads that wait on reading photos and writing meshes.
+pub const THREADS_PER_CPU: usize = 4;
+
+/// The most threads a batch of fits runs on: [`THREADS_PER_CPU`] × the CPUs
+/// this process may use (`std::thread::available_parallelism`; 1 when unknown).
+/// The CLI clamps `--jobs` to it with a warning; the Python package's
+/// `threads=` should do the same.
+#[must_use]
+pub fn max_threads() -> usize {
+    let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    THREADS_PER_CPU.saturating_mul(cpus)
+}
+
 /// Fits `model` to `landmarks` once (builds a [`Fitter`] for this one call; to
 /// fit many faces, build the `Fitter` once).
 ///
@@ -321,6 +380,14 @@ mod tests {
         assert_send_sync_static::<Fitter>();
         assert_send_sync_static::<Arc<dyn FitMethod>>();
     };
+
+    #[test]
+    fn the_thread_cap_is_four_per_cpu() {
+        let max = max_threads();
+        assert!(max >= THREADS_PER_CPU);
+        let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+        assert_eq!(max, THREADS_PER_CPU * cpus);
+    }
 
     #[test]
     fn method_names_round_trip() {

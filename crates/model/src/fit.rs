@@ -59,8 +59,9 @@ pub struct Fit {
     /// Wall-clock times, milliseconds.
     pub timings_ms: Timings,
     /// Method-specific details (PSKS: `psks::PsksDetails` — the path list,
-    /// the energy history and whether the refinement was kept); `null` when
-    /// the method has none.
+    /// the energy history and whether the refinement was kept), plus
+    /// `warnings`, a list of strings, when the fit has any (`fit::warnings`:
+    /// mirrored points); `null` when there are neither.
     #[serde(default)]
     pub details: serde_json::Value,
 }

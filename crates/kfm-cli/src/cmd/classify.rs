@@ -112,7 +112,7 @@ pub fn run(args: &ClassifyArgs) -> CliResult<std::process::ExitCode> {
     };
     let classifier = classify::Classifier::new(fitter, references);
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.unwrap_or(0))
+        .num_threads(args.jobs.map_or(0, super::capped_jobs))
         .build()
         .map_err(CliError::failure)?;
     let results: Vec<_> = pool.install(|| {

@@ -37,7 +37,7 @@ pub fn run(args: &FitArgs) -> CliResult<ExitCode> {
     match args.jobs {
         Some(0) => Err(CliError::input(anyhow!("--jobs 0: give at least 1"))),
         Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
+            .num_threads(super::capped_jobs(n))
             .build()
             .map_err(|e| CliError::failure(anyhow!("--jobs {n}: cannot start the threads: {e}")))?
             .install(|| plan.run(&options)),
@@ -862,6 +862,14 @@ impl<'a> Plan<'a> {
         match (item, outcome) {
             (Item::Face(task), Some(Outcome::Done { fit, line: report })) => {
                 summary.add(&fit);
+                // Printed even with --quiet, as every warning is.
+                for w in kfm::fit::warnings(&fit) {
+                    bar.println(&format!(
+                        "kfm: warning: {}: face {}: {w}",
+                        task.doc.origin.display(),
+                        task.info.index
+                    ));
+                }
                 if let Some(report) = report {
                     line(&report)?;
                 }

@@ -29,6 +29,21 @@ pub fn run(cli: Cli) -> CliResult<ExitCode> {
     }
 }
 
+/// `--jobs N` clamped to `kfm::fit::max_threads()` (four threads per CPU),
+/// with a warning when over it: more threads than that only slow a batch
+/// down, and a script written for a larger machine should still run.
+pub(crate) fn capped_jobs(n: usize) -> usize {
+    let max = kfm::fit::max_threads();
+    if n <= max {
+        return n;
+    }
+    crate::out::eprint_line(&format!(
+        "kfm: warning: --jobs {n}: running on at most {max} threads ({} per CPU; more only slow the work down)",
+        kfm::fit::THREADS_PER_CPU
+    ));
+    max
+}
+
 /// Serialises `value` as pretty JSON plus a newline.
 pub(crate) fn to_json_line<T: serde::Serialize>(value: &T) -> CliResult<String> {
     serde_json::to_string_pretty(value)
