@@ -134,7 +134,8 @@ pub struct ClassifyArgs {
     /// The coordinates are pixels even if they all lie within [0, 1].
     #[arg(long)]
     pub pixels: bool,
-    /// Faces classified in parallel [default: the number of CPUs].
+    /// Faces classified in parallel [default: the number of CPUs; more than 4
+    /// per CPU are clamped to that, with a warning].
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
     #[command(flatten)]
@@ -213,7 +214,8 @@ pub struct FitArgs {
     /// Write a preview PNG per face into DIR (<stem>.png).
     #[arg(long, value_name = "DIR", conflicts_with = "preview")]
     pub preview_dir: Option<PathBuf>,
-    /// Faces fitted in parallel [default: the number of CPUs].
+    /// Faces fitted in parallel [default: the number of CPUs; more than 4 per
+    /// CPU are clamped to that, with a warning].
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
     /// No progress bar, no summary, no per-face line (errors are still printed).
@@ -323,10 +325,15 @@ pub enum TemplateCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Build the prepared cache of a template database now (otherwise done on first use).
+    /// Build the prepared cache of a template database now (otherwise done on
+    /// first use); a cache that is current and verifies is reused (says so on
+    /// stderr). Prints the cache file.
     Prepare {
         #[command(flatten)]
         template: TemplateArg,
+        /// Rebuild the cache even when the one there is current and valid.
+        #[arg(long)]
+        force: bool,
     },
     /// Remove kfm's prepared templates (`*.kfmt`, `*.kfmb`), downloaded anny
     /// wheels and unused lock files from the cache directory ($KFM_CACHE_DIR);

@@ -28,6 +28,8 @@ pub mod synthetic;
 
 pub use db::TemplateDb;
 pub use error::TemplateError;
-pub use load::{LoadOptions, cache_path, input_files, load, prepare, repair};
+pub use load::{
+    LoadOptions, Prepared, cache_path, input_files, load, prepare, prepare_or_reuse, repair,
+};
 pub use progress::{NoProgress, Progress};
 pub use spec::TemplateSpec;

@@ -247,6 +247,52 @@ pub fn prepare(
     Ok(db)
 }
 
+/// What [`prepare_or_reuse`] did with the prepared cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Prepared {
+    /// The cache was valid, current and fully verified, and was kept (an
+    /// explicit [`TemplateSpec::Cache`] file: it verified).
+    Reused,
+    /// The database was built and its cache (re)written.
+    Built,
+}
+
+/// Makes sure `spec`'s prepared cache exists and is valid: a cache that is
+/// current and passes full verification (positions checksum included) is
+/// reused; otherwise the database is built and the cache written, as by
+/// [`prepare`]. Processes that prepare the same spec at once take turns on
+/// the cache's lock, and each re-checks the cache once it holds the lock, so
+/// the first builds and the others reuse what it wrote. For a
+/// [`TemplateSpec::Cache`] file, fully verifies it.
+///
+/// # Errors
+/// As [`prepare`].
+pub fn prepare_or_reuse(
+    spec: &TemplateSpec,
+    opts: &LoadOptions,
+    progress: &dyn Progress,
+) -> Result<(TemplateDb, Prepared), TemplateError> {
+    if let TemplateSpec::Cache(path) = spec {
+        progress.stage("verifying the prepared cache", 0);
+        return verify_cache_copied(path).map(|db| (db, Prepared::Reused));
+    }
+    let source = Source::resolve(spec, opts)?;
+    let path = source.cache_path(opts);
+    clean_cache_dir(opts);
+    let lock = lock_for(&path, opts, progress);
+    progress.stage("verifying the prepared cache", 0);
+    if let Some(db) = current(&path, &source, progress, true) {
+        match verify_cache(&path) {
+            Ok(()) => return Ok((db, Prepared::Reused)),
+            Err(e) => progress.stage(&format!("{e}; rebuilding it"), 0),
+        }
+    }
+    let db = source.build(opts, progress)?;
+    write_and_verify(&db, &path, &source.key, progress)?;
+    drop(lock);
+    Ok((db, Prepared::Built))
+}
+
 /// Where `spec`'s prepared cache lives under `opts.cache_dir` (whether or not
 /// it exists yet); `None` for a [`TemplateSpec::Cache`] file.
 ///

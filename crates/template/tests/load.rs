@@ -241,6 +241,33 @@ fn concurrent_prepares_leave_a_valid_cache() {
 }
 
 #[test]
+fn prepare_or_reuse_builds_once_and_then_reuses_even_when_concurrent() {
+    use template::{Prepared, prepare_or_reuse};
+    let dir = tempfile::tempdir().unwrap();
+    let o = opts(dir.path());
+    let spec = TemplateSpec::Synthetic(SyntheticSpec::new(3, 6, 2).with_vertices(2000));
+    let outcomes: Vec<Prepared> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..3)
+            .map(|_| s.spawn(|| prepare_or_reuse(&spec, &o, &NoProgress).unwrap().1))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let built = outcomes.iter().filter(|p| **p == Prepared::Built).count();
+    assert_eq!(built, 1, "{outcomes:?}");
+    let (_, again) = prepare_or_reuse(&spec, &o, &NoProgress).unwrap();
+    assert_eq!(again, Prepared::Reused);
+    // A damaged cache is rebuilt, not reused.
+    let path = cache_path(&spec, &o).unwrap().unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    // Inside the positions, which only full verification hashes.
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x55;
+    std::fs::write(&path, &bytes).unwrap();
+    let (_, after) = prepare_or_reuse(&spec, &o, &NoProgress).unwrap();
+    assert_eq!(after, Prepared::Built);
+}
+
+#[test]
 fn the_default_model_error_is_wrapped() {
     let dir = tempfile::tempdir().unwrap();
     let wheel = dir.path().join("not-a-wheel.whl");

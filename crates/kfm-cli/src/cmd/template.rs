@@ -136,13 +136,26 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
                 ))
             }
         }
-        TemplateCommand::Prepare { template } => {
+        TemplateCommand::Prepare { template, force } => {
             let (spec, options) = spec_and_options(&template)?;
             let bar = Bar::template(false);
-            let prepared =
-                kfm::template::prepare(&spec, &options, &bar).map_err(|e| spec_error(&template, e));
+            let prepared = if force {
+                kfm::template::prepare(&spec, &options, &bar)
+                    .map(|_| kfm::template::Prepared::Built)
+            } else {
+                kfm::template::prepare_or_reuse(&spec, &options, &bar).map(|(_, done)| done)
+            }
+            .map_err(|e| spec_error(&template, e));
             bar.finish();
-            prepared?;
+            let explicit = matches!(spec, kfm::template::TemplateSpec::Cache(_));
+            crate::out::eprint_line(match prepared? {
+                // A cache file given as the template is only ever verified.
+                _ if explicit => "kfm: the prepared cache verifies",
+                kfm::template::Prepared::Built => "kfm: built the prepared cache",
+                kfm::template::Prepared::Reused => {
+                    "kfm: reused the prepared cache: it is current and verifies (--force rebuilds it)"
+                }
+            });
             let path = kfm::template::cache_path(&spec, &options)
                 .map_err(template_error)?
                 .unwrap_or_else(|| std::path::PathBuf::from(&template.template));
