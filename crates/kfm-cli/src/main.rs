@@ -26,8 +26,10 @@ fn handle_signals() {
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
             kfm::io::remove_live_temps();
+            // A line of its own after the terminal's `^C`.
+            out::eprint_line("");
             out::eprint_line(&format!(
-                "\nkfm: {}; temporary files removed",
+                "kfm: {}; temporary files removed",
                 if signal == SIGINT {
                     "interrupted"
                 } else {

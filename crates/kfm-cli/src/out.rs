@@ -65,8 +65,44 @@ pub fn stdout_error(e: std::io::Error) -> CliError {
 }
 
 /// Writes one line to standard error, ignoring errors (a closed stderr).
+/// Control characters in it are escaped ([`Escaped`]): messages quote file
+/// names, and a name holding ESC or BEL must not drive the terminal.
 pub fn eprint_line(line: &str) {
     let mut err = std::io::stderr().lock();
-    let _ = err.write_all(line.as_bytes());
+    let _ = write!(err, "{}", Escaped(line));
     let _ = err.write_all(b"\n");
+}
+
+/// Text with its control characters (C0, DEL and C1: ESC, BEL, CR, a newline
+/// too) shown as Rust escapes, `\u{1b}`, `\u{7}`, `\r`, `\n`, the way
+/// `char::escape_debug` shows them; everything else, non-ASCII letters
+/// included, as it is. Every message kfm writes to standard error goes
+/// through it ([`eprint_line`], the progress bar's messages). Standard output
+/// is data (paths a script reads, JSON that escapes on its own) and is left
+/// as it is.
+pub struct Escaped<'a>(pub &'a str);
+
+impl std::fmt::Display for Escaped<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use std::fmt::Write as _;
+        for c in self.0.chars() {
+            if c.is_control() {
+                write!(f, "{}", c.escape_debug())?;
+            } else {
+                f.write_char(c)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Escaped;
+
+    #[test]
+    fn control_characters_are_escaped_and_nothing_else() {
+        let shown = Escaped("a\u{1b}[31mred\u{7}\r\n\u{9b}é ü\\.json").to_string();
+        assert_eq!(shown, r"a\u{1b}[31mred\u{7}\r\n\u{9b}é ü\.json");
+    }
 }

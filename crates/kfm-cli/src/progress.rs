@@ -114,7 +114,7 @@ impl Bar {
         }
         self.bar.set_length(total);
         self.bar.set_position(0);
-        self.bar.set_message(name.to_owned());
+        self.bar.set_message(crate::out::Escaped(name).to_string());
         if let Some(plain) = &self.plain {
             let mut stage = plain
                 .lock()
