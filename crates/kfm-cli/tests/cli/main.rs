@@ -14,6 +14,7 @@ mod edit;
 mod eval;
 mod fit;
 mod formats;
+mod inputs;
 mod pipes;
 mod reliability;
 mod template;

@@ -145,7 +145,7 @@ fn d2_obj_side_files_are_guarded() {
 
 /// Exports `synthetic:2x2:3` as an OBJ folder `T/<identity>/<expression>.obj`
 /// with `T/landmarks.json` (the export report); returns T.
-fn obj_folder(dir: &Dir) -> PathBuf {
+pub(crate) fn obj_folder(dir: &Dir) -> PathBuf {
     let root = dir.join("T");
     for (i, id) in ["a", "b"].iter().enumerate() {
         std::fs::create_dir_all(root.join(id)).unwrap();
