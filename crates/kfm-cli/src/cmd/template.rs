@@ -148,18 +148,22 @@ pub fn run(command: TemplateCommand) -> CliResult<()> {
             .map_err(|e| spec_error(&template, e));
             bar.finish();
             let explicit = matches!(spec, kfm::template::TemplateSpec::Cache(_));
-            crate::out::eprint_line(match prepared? {
+            let said = match prepared? {
                 // A cache file given as the template is only ever verified.
                 _ if explicit => "kfm: the prepared cache verifies",
                 kfm::template::Prepared::Built => "kfm: built the prepared cache",
                 kfm::template::Prepared::Reused => {
                     "kfm: reused the prepared cache: it is current and verifies (--force rebuilds it)"
                 }
-            });
+            };
             let path = kfm::template::cache_path(&spec, &options)
                 .map_err(template_error)?
                 .unwrap_or_else(|| std::path::PathBuf::from(&template.template));
-            crate::out::print(&format!("{}\n", path.display()))
+            // The path first: a closed standard output ends kfm quietly, before
+            // any message.
+            crate::out::print(&format!("{}\n", path.display()))?;
+            crate::out::eprint_line(said);
+            Ok(())
         }
         TemplateCommand::Clean { dry_run } => clean(dry_run),
         TemplateCommand::Export {
