@@ -25,7 +25,10 @@ use std::path::Path;
 /// The parts of a face, with the iBUG index of each of their points, in
 /// face_recognition's order.
 const PARTS: [(&str, &[usize]); 9] = [
-    ("chin", &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16]),
+    (
+        "chin",
+        &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16],
+    ),
     ("left_eyebrow", &[17, 18, 19, 20, 21]),
     ("right_eyebrow", &[22, 23, 24, 25, 26]),
     ("nose_bridge", &[27, 28, 29, 30]),
@@ -33,7 +36,10 @@ const PARTS: [(&str, &[usize]); 9] = [
     ("left_eye", &[36, 37, 38, 39, 40, 41]),
     ("right_eye", &[42, 43, 44, 45, 46, 47]),
     ("top_lip", &[48, 49, 50, 51, 52, 53, 54, 64, 63, 62, 61, 60]),
-    ("bottom_lip", &[54, 55, 56, 57, 58, 59, 48, 60, 67, 66, 65, 64]),
+    (
+        "bottom_lip",
+        &[54, 55, 56, 57, 58, 59, 48, 60, 67, 66, 65, 64],
+    ),
 ];
 
 /// How far (px) two copies of one lip point may differ.

@@ -41,9 +41,9 @@
 
 mod dlm;
 mod error;
+pub mod face_recognition;
 mod faces;
 mod input;
-pub mod face_recognition;
 pub mod json;
 mod landmarks;
 pub mod mediapipe;

@@ -224,7 +224,25 @@ impl PyFitter {
                 )));
             }
         };
-        let threads = threads_arg(threads)?;
+        let threads = match threads_arg(threads)? {
+            Some(n) if n > kfm::fit::max_threads() => {
+                let max = kfm::fit::max_threads();
+                // As `kfm fit --jobs`: clamped, with a warning (a script
+                // written for a bigger machine still runs).
+                PyErr::warn(
+                    py,
+                    &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
+                    &std::ffi::CString::new(format!(
+                        "threads={n}: running on at most {max} threads ({} per CPU; more only slow the work down)",
+                        kfm::fit::THREADS_PER_CPU
+                    ))
+                    .unwrap_or_default(),
+                    1,
+                )?;
+                Some(max)
+            }
+            other => other,
+        };
         let items: Vec<Bound<'_, PyAny>> = faces
             .try_iter()
             .map_err(|_| PyTypeError::new_err("faces must be an iterable of point arrays"))?

@@ -75,6 +75,12 @@ def test_bad_numbers_are_value_errors(fitter, astronaut):
             fitter.fit_many([astronaut], threads=threads)
 
 
+def test_too_many_threads_are_clamped_with_a_warning(fitter, astronaut):
+    with pytest.warns(RuntimeWarning, match="at most"):
+        (r,) = fitter.fit_many([astronaut], threads=10**6)
+    assert r is not None
+
+
 def test_a_missing_file_is_file_not_found(fitter, tmp_path):
     with pytest.raises(FileNotFoundError, match="nope.json"):
         fitter.fit_file(tmp_path / "nope.json")
