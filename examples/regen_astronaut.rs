@@ -43,6 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mesh: &mesh,
         input_landmarks: &input,
         photo: Some(&photo),
+        texture: None,
         caption: Some(&caption),
     };
     write_preview(&dir.join(format!("{name}-preview.png")), &preview)?;

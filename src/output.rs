@@ -190,6 +190,11 @@ pub fn write_fit(
     } else {
         None
     };
+    // The photo baked once: the glb (or OBJ) and the preview show the same texture.
+    let baked = match (outputs.photo, &mesh) {
+        (Some(photo), Some(mesh)) => Some(regen::bake::bake_mesh(mesh, photo)?),
+        _ => None,
+    };
     // Each file as the pieces it is written from (a glb's head and BIN bytes
     // stay apart: no copy of the BIN chunk to join them).
     let files: Vec<(PathBuf, Vec<Vec<u8>>)> = match (outputs.mesh, &mesh) {
@@ -199,16 +204,18 @@ pub fn write_fit(
                     bake_pose: outputs.bake_pose,
                 };
                 let glb = match outputs.morph_targets {
-                    MorphTargetSet::Expressions => regen::glb_with(mesh, outputs.photo, &options)?,
+                    MorphTargetSet::Expressions => {
+                        regen::glb_with_texture(mesh, baked.as_ref(), &options)?
+                    }
                     MorphTargetSet::Arkit(units) => {
                         let targets = units.morph_targets(template, fit, mesh)?;
                         let arkit = mesh.clone().with_morph_targets(targets)?;
-                        regen::glb_with(&arkit, outputs.photo, &options)?
+                        regen::glb_with_texture(&arkit, baked.as_ref(), &options)?
                     }
                 };
                 vec![(path.to_path_buf(), Vec::from(glb.into_parts()))]
             }
-            MeshFormat::Obj => regen::obj_files(path, mesh, outputs.photo)?
+            MeshFormat::Obj => regen::obj_files_with_texture(path, mesh, baked.as_ref())?
                 .into_iter()
                 .map(|(p, bytes)| (p, vec![bytes]))
                 .collect(),
@@ -249,6 +256,7 @@ pub fn write_fit(
                 mesh,
                 input_landmarks: landmarks,
                 photo: outputs.photo,
+                texture: baked.as_ref(),
                 caption: Some(&caption),
             };
             let mut png = Vec::new();

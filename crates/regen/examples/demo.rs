@@ -43,6 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             mesh: &mesh,
             input_landmarks: &input,
             photo,
+            texture: None,
             caption: Some(&caption),
         };
         write_preview(&dir.join(name), &input)?;

@@ -403,6 +403,27 @@ pub struct BakedTexture {
     pub skin: [u8; 3],
 }
 
+impl BakedTexture {
+    /// Checks that the texture's layout is of `mesh` (its vertex and triangle
+    /// counts), as [`bake_mesh`] of it (or of a mesh with the same vertices
+    /// and triangles) makes it: a writer given a texture baked beforehand
+    /// lays the mesh out with it.
+    ///
+    /// # Errors
+    /// [`RegenError::TextureMismatch`] naming the counts that differ.
+    pub fn check(&self, mesh: &FaceMesh) -> Result<(), RegenError> {
+        let original = self.layout.uvs().len() - self.layout.duplicates().len();
+        let (n, t) = (mesh.positions().len(), mesh.triangles().len());
+        if original != n || self.layout.triangles().len() != t {
+            return Err(RegenError::TextureMismatch(format!(
+                "laid out for {original} vertices and {} triangles, the mesh has {n} and {t}",
+                self.layout.triangles().len()
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// The head-frame vertices of a mesh: `R_headᵀ · p` for a posed mesh, the
 /// positions themselves for one without a pose.
 #[must_use]

@@ -66,6 +66,9 @@ pub enum RegenError {
         /// What went wrong.
         reason: String,
     },
+    /// A baked texture was given for another mesh than it was baked onto.
+    #[error("the baked texture is of another mesh ({0})")]
+    TextureMismatch(String),
     /// A glTF asset could not be assembled (e.g. a buffer over 4 GiB).
     #[error("cannot build the glTF asset: {0}")]
     Gltf(String),

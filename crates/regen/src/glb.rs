@@ -55,7 +55,7 @@ mod animation;
 
 pub use animation::{Animation, animated_glb_bytes, write_animated_glb};
 
-use crate::bake::bake_mesh;
+use crate::bake::{BakedTexture, bake_mesh};
 use crate::mesh::TargetDelta;
 use crate::photo::Photo;
 use crate::{FaceMesh, RegenError, vertex_normals};
@@ -109,7 +109,26 @@ pub fn glb_with(
     photo: Option<&Photo>,
     options: &GlbOptions,
 ) -> Result<Glb, RegenError> {
-    build(&prepare(mesh, photo, options)?, mesh)
+    let baked = photo.map(|p| bake_mesh(mesh, p)).transpose()?;
+    glb_with_texture(mesh, baked.as_ref(), options)
+}
+
+/// [`glb_with`] with the photo already baked onto `mesh` ([`bake_mesh`]),
+/// for a caller that shows the same texture elsewhere (the preview) and
+/// bakes it once.
+///
+/// # Errors
+/// As [`glb_bytes_with`]; [`RegenError::TextureMismatch`] when `texture`
+/// was baked onto another mesh ([`BakedTexture::check`]).
+pub fn glb_with_texture(
+    mesh: &FaceMesh,
+    texture: Option<&BakedTexture>,
+    options: &GlbOptions,
+) -> Result<Glb, RegenError> {
+    if let Some(t) = texture {
+        t.check(mesh)?;
+    }
+    build(&prepare(mesh, texture, options)?, mesh)
 }
 
 /// Writes [`glb_bytes`] to `path` atomically and durably ([`kfm_io::write_atomically`]).
@@ -130,7 +149,7 @@ pub fn write_glb_with(
     photo: Option<&Photo>,
     durability: Durability,
 ) -> Result<(), RegenError> {
-    let glb = build(&prepare(mesh, photo, &GlbOptions::default())?, mesh)?;
+    let glb = glb_with(mesh, photo, &GlbOptions::default())?;
     // Straight into the file: no copy of the whole asset in memory.
     Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
@@ -389,7 +408,7 @@ struct Prepared<'a> {
     /// Names of the all-zero targets left out.
     dropped: Vec<String>,
     /// The baked texture, PNG.
-    texture: Option<Vec<u8>>,
+    texture: Option<&'a [u8]>,
     /// The node's rotation `[x, y, z, w]`.
     rotation: Option<[f32; 4]>,
     /// The extra parts, unposed like the face.
@@ -436,10 +455,9 @@ fn unpose_in_place(data: &mut [[f32; 3]], rt: Option<&Matrix3<f32>>) {
 /// positions) as POSITION, so that the default weights show the mesh.
 fn prepare<'a>(
     mesh: &'a FaceMesh,
-    photo: Option<&Photo>,
+    baked: Option<&'a BakedTexture>,
     options: &GlbOptions,
 ) -> Result<Prepared<'a>, RegenError> {
-    let baked = photo.map(|p| bake_mesh(mesh, p)).transpose()?;
     let targets = mesh.morph_targets();
     let pose = mesh.pose().filter(|_| !options.bake_pose);
     let rt: Option<Matrix3<f32>> = pose.map(|r| r.matrix().transpose().cast());
@@ -511,9 +529,7 @@ fn prepare<'a>(
         let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
         q.map(|c| c / n)
     });
-    let skin = baked
-        .as_ref()
-        .map_or(crate::photo::DEFAULT_SKIN, |b| b.skin);
+    let skin = baked.map_or(crate::photo::DEFAULT_SKIN, |b| b.skin);
     let (uvs, triangles, texture) = match baked {
         Some(b) => {
             let n = positions.len();
@@ -523,9 +539,9 @@ fn prepare<'a>(
                 d.to_mut().extend_with_copies(n, b.layout.duplicates());
             }
             (
-                Some(Cow::Owned(b.layout.uvs().to_vec())),
-                Cow::Owned(b.layout.triangles().to_vec()),
-                Some(b.png),
+                Some(Cow::Borrowed(b.layout.uvs())),
+                Cow::Borrowed(b.layout.triangles()),
+                Some(b.png.as_slice()),
             )
         }
         None => (
@@ -591,7 +607,7 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
             .iter()
             .map(|t| target_bytes(&t.2, n))
             .sum::<usize>()
-        + prep.texture.as_ref().map_or(0, Vec::len)
+        + prep.texture.map_or(0, <[u8]>::len)
         + parts
         + 64
         + JSON_RESERVE;
@@ -619,7 +635,7 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
         .map(|(_, _, d)| morph_target(&mut bin, d, n, prep.unpose.as_ref()))
         .collect();
 
-    let material = match &prep.texture {
+    let material = match prep.texture {
         Some(png) => {
             let view = bin.view(png, None);
             let image = bin.root.push(json::Image {

@@ -5,7 +5,7 @@
 //! ```text
 //! model::Fit (α, β, camera) + model::FaceModel ──► regenerate ──► FaceMesh (posed, normals, morph targets)
 //!                                               ├─► write_glb / write_obj (+ photo)
-//!                                               └─► write_preview
+//!                                               └─► write_preview (the same texture and parts, two views)
 //! ```
 //!
 //! The math of regeneration and the camera are in [`mod@mesh`]; how a photo
@@ -30,7 +30,7 @@ pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
 pub use glb::{
     Animation, Glb, GlbOptions, animated_glb_bytes, glb_bytes, glb_bytes_with, glb_with,
-    write_animated_glb, write_glb, write_glb_with, write_mesh_glb,
+    glb_with_texture, write_animated_glb, write_glb, write_glb_with, write_mesh_glb,
 };
 /// How durable a write is (every writer goes through [`kfm_io`]).
 pub use kfm_io::Durability;
@@ -39,6 +39,6 @@ pub use mesh::{
     ZERO_DELTA, image_from_model, project, project_with, regenerate, regenerate_with,
     vertex_normals,
 };
-pub use obj::{obj_files, obj_side_files, write_obj, write_obj_with};
+pub use obj::{obj_files, obj_files_with_texture, obj_side_files, write_obj, write_obj_with};
 pub use photo::{Photo, PhotoFormat, PhotoProjection, project_photo};
 pub use preview::{PreviewInput, preview, write_preview};

@@ -62,18 +62,34 @@ pub fn obj_files(
     mesh: &FaceMesh,
     photo: Option<&Photo>,
 ) -> Result<Vec<(PathBuf, Vec<u8>)>, RegenError> {
+    let baked = photo.map(|p| bake_mesh(mesh, p)).transpose()?;
+    obj_files_with_texture(path, mesh, baked.as_ref())
+}
+
+/// [`obj_files`] with the photo already baked onto `mesh` ([`bake_mesh`]),
+/// for a caller that shows the same texture elsewhere (the preview) and
+/// bakes it once.
+///
+/// # Errors
+/// [`RegenError::TextureMismatch`] when `texture` was baked onto another
+/// mesh ([`crate::bake::BakedTexture::check`]).
+pub fn obj_files_with_texture(
+    path: &Path,
+    mesh: &FaceMesh,
+    texture: Option<&crate::bake::BakedTexture>,
+) -> Result<Vec<(PathBuf, Vec<u8>)>, RegenError> {
     let stem = stem_of(path);
     let mut files = Vec::new();
-    let mut texture = None;
+    let mut layout = None;
     let mut mtl_name = None;
-    if let Some(photo) = photo {
-        let baked = bake_mesh(mesh, photo)?;
+    if let Some(baked) = texture {
+        baked.check(mesh)?;
         let (texture_path, mtl_path) = side_paths(path);
         let texture_name = texture_path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        files.push((texture_path, baked.png));
+        files.push((texture_path, baked.png.clone()));
         let mut mtl = Vec::new();
         writeln!(
             mtl,
@@ -86,11 +102,11 @@ pub fn obj_files(
             source,
         })?;
         files.push((mtl_path, mtl));
-        texture = Some(baked.layout);
+        layout = Some(&baked.layout);
         mtl_name = Some(format!("{stem}.mtl"));
     }
     let mut body = Vec::new();
-    write_body(&mut body, mesh, texture.as_ref(), mtl_name.as_deref()).map_err(|source| {
+    write_body(&mut body, mesh, layout, mtl_name.as_deref()).map_err(|source| {
         RegenError::Write {
             path: path.to_path_buf(),
             source,

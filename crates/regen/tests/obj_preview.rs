@@ -144,7 +144,7 @@ fn count_near(img: &image::RgbImage, c: [f64; 2], r: f64, pred: impl Fn([u8; 3])
 }
 
 #[test]
-fn preview_shows_landmarks_and_a_shaded_mesh() {
+fn preview_shows_landmarks_over_the_mesh_and_a_turned_view() {
     let db = common::template();
     let mesh = regenerate(&db, &common::typical_fit(&db)).unwrap();
     let fitted = mesh.projected_landmarks().unwrap();
@@ -161,6 +161,7 @@ fn preview_shows_landmarks_and_a_shaded_mesh() {
             mesh: &mesh,
             input_landmarks: &input,
             photo,
+            texture: None,
             caption: Some("nme 0.01"),
         })
         .unwrap();
@@ -193,12 +194,20 @@ fn preview_shows_landmarks_and_a_shaded_mesh() {
             g > 68 * 10 && r > 68 * 8 && y > 68 * 5,
             "green {g}, red {r}, yellow {y}"
         );
-        // The right panel: the centre is shaded skin, lit more than ambient alone.
+        // The right panel, the head turned 45°: its centre is lit head, the
+        // photo's blue baked into the texture, or the plain skin without a
+        // photo, lit more than ambient alone.
         let centre = pic.get_pixel(PANEL + PANEL / 2, PANEL / 2).0;
-        assert!(
-            centre[0] > 100 && centre[0] > centre[2],
-            "centre {centre:?}"
-        );
+        match photo {
+            Some(_) => assert!(
+                centre[2] > 120 && centre[2] > centre[0] + 60,
+                "centre {centre:?}"
+            ),
+            None => assert!(
+                centre[0] > 100 && centre[0] > centre[2],
+                "centre {centre:?}"
+            ),
+        }
         // Its corners are background.
         let corner = pic.get_pixel(2 * PANEL - 3, PANEL - 3).0;
         assert!(corner[0] < 60, "corner {corner:?}");
@@ -218,6 +227,7 @@ fn preview_is_written_as_png_and_needs_a_camera() {
             mesh: &mesh,
             input_landmarks: &fitted,
             photo: None,
+            texture: None,
             caption: None,
         },
     )
@@ -229,8 +239,161 @@ fn preview_is_written_as_png_and_needs_a_camera() {
         mesh: &unposed,
         input_landmarks: &fitted,
         photo: None,
+        texture: None,
         caption: None,
     })
     .unwrap_err();
     assert!(matches!(e, RegenError::NoCamera(_)));
+}
+
+/// The test template with two flat parts: a pupil-coloured square in front
+/// of the face and a tongue-coloured one deep inside the head.
+fn template_with_parts() -> template::TemplateDb {
+    let db = common::template();
+    // Tilted to face a little downwards (normal (0, −0.6, 0.8)), so that the
+    // eyes' highlight, which a flat square facing the light would show all
+    // over, stays off it.
+    let square = |centre: [f32; 3], half: f32| -> Vec<[f32; 3]> {
+        let (e1, e2) = ([half, 0.0, 0.0], [0.0, 0.8 * half, 0.6 * half]);
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .map(|(a, b)| std::array::from_fn(|k| centre[k] + a * e1[k] + b * e2[k]))
+            .to_vec()
+    };
+    let part = |name: &str, material, centre, half| {
+        let one = square(centre, half);
+        model::FacePart::try_new(
+            name.to_owned(),
+            material,
+            4,
+            vec![[0, 1, 2], [0, 2, 3]],
+            one.iter()
+                .copied()
+                .cycle()
+                .take(4 * common::IDENTITIES)
+                .collect(),
+            vec![[0.0; 3]; 4 * common::EXPRESSIONS],
+            Vec::new(),
+        )
+        .unwrap()
+    };
+    db.with_parts(vec![
+        part(
+            "front",
+            model::PartMaterial::Pupil,
+            [0.035, 0.03, 0.13],
+            0.012,
+        ),
+        part("inside", model::PartMaterial::Tongue, [0.0, 0.0, 0.0], 0.05),
+    ])
+    .unwrap()
+}
+
+/// Pixels of the panel starting at column `x0` for which `f` holds: their count and mean x.
+fn where_(pic: &image::RgbImage, x0: u32, f: impl Fn([u8; 3]) -> bool) -> (usize, f64) {
+    let (mut n, mut sx) = (0usize, 0.0);
+    for y in 40..PANEL {
+        for x in x0 + 1..x0 + PANEL {
+            if f(pic.get_pixel(x, y).0) {
+                n += 1;
+                sx += f64::from(x - x0);
+            }
+        }
+    }
+    (n, if n > 0 { sx / n as f64 } else { f64::NAN })
+}
+
+#[test]
+fn preview_shows_the_parts_depth_tested_in_both_panels() {
+    let db = template_with_parts();
+    let mesh = regenerate(&db, &common::typical_fit(&db)).unwrap();
+    assert_eq!(mesh.parts().len(), 2);
+    let fitted = mesh.projected_landmarks().unwrap().to_vec();
+    let pic = preview(&PreviewInput {
+        mesh: &mesh,
+        input_landmarks: &fitted,
+        photo: None,
+        texture: None,
+        caption: None,
+    })
+    .unwrap();
+    let black = |p: [u8; 3]| p.iter().all(|&c| c < 40);
+    let tongue = |p: [u8; 3]| p[0] > 40 && f64::from(p[0]) > 1.7 * f64::from(p[1]);
+    let background = |p: [u8; 3]| p[0] < 60 && p[2] < 70 && p[2] >= p[0];
+    // The square in front of the face shows in both panels; the one inside
+    // the head in neither (the z-buffer covers face and parts together).
+    let (front_left, _) = where_(&pic, 0, black);
+    let (front_right, front_x) = where_(&pic, PANEL, black);
+    assert!(
+        front_left > 300 && front_right > 300,
+        "{front_left}, {front_right}"
+    );
+    assert_eq!(where_(&pic, PANEL, tongue).0, 0, "the inside part shows");
+    // The right panel is the head turned 45° (the face to the viewer's
+    // right): the square, 13 cm in front of the head's centre, lies right of
+    // the head's middle, well beyond where a frontal view puts it.
+    let (head, head_x) = where_(&pic, PANEL, |p| !background(p));
+    assert!(head > 40_000, "{head} head pixels");
+    assert!(
+        front_x > head_x + 0.08 * f64::from(PANEL),
+        "square at x {front_x}, head at {head_x}"
+    );
+    // The two panels show different views: the head's pixels differ.
+    let differ = (40..PANEL)
+        .flat_map(|y| (1..PANEL).map(move |x| (x, y)))
+        .filter(|&(x, y)| pic.get_pixel(x, y) != pic.get_pixel(PANEL + x, y))
+        .count();
+    assert!(differ > 40_000, "{differ}");
+}
+
+#[test]
+fn textured_preview_takes_the_photos_colours_and_the_given_texture() {
+    let db = common::template();
+    let mesh = regenerate(&db, &common::typical_fit(&db)).unwrap();
+    // A blue photo: the baked head is blue, the untextured one skin-coloured.
+    let photo = Photo::from_rgb(image::RgbImage::from_pixel(
+        640,
+        480,
+        image::Rgb([40, 90, 210]),
+    ))
+    .unwrap();
+    let bluish = |p: [u8; 3]| p[2] > p[0] + 40;
+    let skin = |p: [u8; 3]| p[0] > p[2] + 30;
+    let draw = |photo, texture| {
+        preview(&PreviewInput {
+            mesh: &mesh,
+            input_landmarks: &[],
+            photo,
+            texture,
+            caption: None,
+        })
+        .unwrap()
+    };
+    let textured = draw(Some(&photo), None);
+    let plain = draw(None, None);
+    for x0 in [0, PANEL] {
+        let centre = textured.get_pixel(x0 + PANEL / 2, PANEL / 2).0;
+        assert!(bluish(centre), "panel {x0}: {centre:?}");
+        let centre = plain.get_pixel(x0 + PANEL / 2, PANEL / 2).0;
+        assert!(skin(centre), "panel {x0}: {centre:?}");
+    }
+    // The right panel's head is blue throughout (its background is grey).
+    let (blue, _) = where_(&textured, PANEL, bluish);
+    assert!(blue > 40_000, "{blue}");
+    // A texture baked beforehand is what the preview shows (the glb's own).
+    let baked = regen::bake::bake_mesh(&mesh, &photo).unwrap();
+    assert_eq!(draw(Some(&photo), Some(&baked)), textured);
+    // One baked onto another mesh is refused.
+    let wrong = regen::bake::BakedTexture {
+        layout: regen::bake::UvLayout::cylindrical(&mesh.positions()[..3], &[[0, 1, 2]]),
+        ..baked.clone()
+    };
+    let e = preview(&PreviewInput {
+        mesh: &mesh,
+        input_landmarks: &[],
+        photo: Some(&photo),
+        texture: Some(&wrong),
+        caption: None,
+    })
+    .unwrap_err();
+    assert!(matches!(e, RegenError::TextureMismatch(_)), "{e}");
 }
