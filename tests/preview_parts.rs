@@ -1,6 +1,6 @@
 //! The preview of the example astronaut with the default template shows what
 //! the glb shows: eyeballs in the eye openings (not the inside of the head),
-//! the teeth of the grin, the baked photo; and a second view at 45° yaw.
+//! the mouth's parts in the grin, the baked photo; and a second view at 45° yaw.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap
 use kfm::regen::preview::{Crop, PANEL};
 use kfm::regen::{Photo, PreviewInput, preview, regenerate};
@@ -19,7 +19,7 @@ fn mean(points: &[[f64; 2]]) -> [f64; 2] {
 }
 
 #[test]
-fn the_astronauts_preview_shows_eyeballs_teeth_and_the_texture() {
+fn the_astronauts_preview_shows_eyeballs_the_mouth_and_the_texture() {
     let db = match template::load(
         &TemplateSpec::Default,
         &LoadOptions::from_env(),
@@ -79,13 +79,13 @@ fn the_astronauts_preview_shows_eyeballs_teeth_and_the_texture() {
                 photo.is_some()
             );
         }
-        // Between the lips of the grin: the teeth, lighter than the lips.
-        let teeth = at(mean(&[fitted[62], fitted[66]]));
-        let lip = at(mean(&[fitted[51], fitted[62]]));
+        // Between the inner lips of the grin: the mouth's parts (the
+        // tongue), far redder than the skin a hollow mouth shows there.
+        let mouth = at(mean(&[fitted[62], fitted[66]]));
         assert!(
-            teeth.iter().map(|&v| u32::from(v)).sum::<u32>()
-                > lip.iter().map(|&v| u32::from(v)).sum::<u32>() + 60,
-            "teeth {teeth:?}, lip {lip:?}"
+            f64::from(mouth[0]) > 1.7 * f64::from(mouth[1]),
+            "photo {}: mouth {mouth:?}",
+            photo.is_some()
         );
         // The right panel holds a head.
         let head = (40..PANEL)

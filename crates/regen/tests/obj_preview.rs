@@ -316,7 +316,8 @@ fn preview_shows_the_parts_depth_tested_in_both_panels() {
         caption: None,
     })
     .unwrap();
-    let black = |p: [u8; 3]| p.iter().all(|&c| c < 40);
+    // Near black and not the bluish grey of the right panel's background.
+    let black = |p: [u8; 3]| p.iter().all(|&c| c < 40) && p[0] >= p[2];
     let tongue = |p: [u8; 3]| p[0] > 40 && f64::from(p[0]) > 1.7 * f64::from(p[1]);
     let background = |p: [u8; 3]| p[0] < 60 && p[2] < 70 && p[2] >= p[0];
     // The square in front of the face shows in both panels; the one inside
