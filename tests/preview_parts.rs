@@ -96,10 +96,8 @@ fn the_astronauts_preview_shows_eyeballs_the_mouth_and_the_texture() {
         if photo.is_some() {
             // The cheeks take the photo's colour (the baked texture).
             let cheek = mean(&[fitted[3], fitted[31]]);
-            let (shown, real) = (at(cheek), {
-                let p = crop_photo(&photo_image(&root.join("examples/astronaut.png")), cheek);
-                p
-            });
+            let shown = at(cheek);
+            let real = crop_photo(&photo_image(&root.join("examples/astronaut.png")), cheek);
             let diff: i32 = shown
                 .iter()
                 .zip(real)
