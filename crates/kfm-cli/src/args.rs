@@ -192,8 +192,11 @@ pub struct FitArgs {
     /// Only face N (0-based, as listed in the file) of each file.
     #[arg(long, value_name = "N")]
     pub face: Option<usize>,
-    /// The photo the landmarks came from: texture the mesh with it (its size
-    /// also scales normalised coordinates).
+    /// The photo the landmarks came from: texture the mesh with it. Its size
+    /// also scales normalised coordinates and puts the perspective camera's
+    /// principal point at the image centre (without a size it is the
+    /// landmarks' centroid), which turns the fitted pose of an off-centre
+    /// face by a few degrees: see --principal-point.
     #[arg(long, value_name = "PHOTO", conflicts_with = "images")]
     pub image: Option<PathBuf>,
     /// A folder of photos matched to the landmark files by stem
@@ -242,6 +245,15 @@ pub struct FitArgs {
     /// landmarks' centroid [default: inverse-depth].
     #[arg(long, value_name = "CAMERA")]
     pub focal_length: Option<String>,
+    /// Where the perspective camera's principal point is: `auto` (the image
+    /// centre when the image size is known — a landmark file that gives it,
+    /// --image, --image-size — else the landmarks' centroid), `center`,
+    /// `landmarks` (for a crop whose centre is not the camera's), or `X,Y`
+    /// pixels. The report records it (`camera.perspective.principal_point`)
+    /// and where it came from (`details.principal_point_source`)
+    /// [default: auto].
+    #[arg(long, value_name = "WHERE")]
+    pub principal_point: Option<String>,
     /// PSKS initial search: `factored` (exact view from the closed form) or `paper`
     /// (the explicit 125-rotation tensor).
     #[arg(long, value_name = "KIND")]

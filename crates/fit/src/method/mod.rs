@@ -2,6 +2,7 @@
 //! [`FitMethod`], built by [`crate::Method::build`].
 
 pub mod bilinear_als;
+pub mod principal_point;
 pub mod psks;
 pub mod psks_prior;
 pub mod threedmm;

@@ -159,6 +159,8 @@ pub struct PsksPriorOptions {
     pub jaw: Jaw,
     /// The camera.
     pub focal_length: FocalLength,
+    /// Where a perspective camera's principal point is.
+    pub principal_point: super::principal_point::PrincipalPoint,
     /// Where the built model is kept.
     pub cache: ModelCache,
     /// The face the fit starts from.
@@ -198,6 +200,7 @@ impl Default for PsksPriorOptions {
             fit: bilinear::FitOptions::default(),
             jaw: Jaw::default(),
             focal_length: FocalLength::default(),
+            principal_point: super::principal_point::PrincipalPoint::default(),
             cache: ModelCache::default(),
             start: StartFace::default(),
         }
@@ -230,7 +233,8 @@ pub struct PsksPriorDetails {
     /// The camera model asked for.
     pub focal_length: FocalLength,
     /// Where the principal point of a perspective camera came from:
-    /// `image_centre` (the landmarks' image size) or `landmark_centroid`.
+    /// `image_centre` (the landmarks' image size), `landmark_centroid` or
+    /// `given` ([`super::principal_point::PrincipalPoint::resolve`]).
     pub principal_point_source: Option<String>,
     /// How [`FocalLength::Select`] chose the camera (`None` for the other
     /// camera models).
@@ -394,18 +398,12 @@ impl PsksPrior {
         landmarks: &dlm::Landmarks,
         points: &[[f64; 2]; 68],
     ) -> (CameraModel, Option<String>) {
-        let centre = || match landmarks.image_size() {
-            Some(s) => (
-                [f64::from(s.width) / 2.0, f64::from(s.height) / 2.0],
-                "image_centre".to_owned(),
-            ),
-            None => {
-                let n = points.len() as f64;
-                let c = points
-                    .iter()
-                    .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
-                (c, "landmark_centroid".to_owned())
-            }
+        let centre = || {
+            let (point, source) = self
+                .options
+                .principal_point
+                .resolve(landmarks.image_size(), points);
+            (point, source.to_owned())
         };
         match self.options.focal_length {
             FocalLength::WeakPerspective => (CameraModel::Orthographic, None),

@@ -1048,7 +1048,8 @@ fn fit_options(args: &FitArgs) -> CliResult<FitOptions> {
     Ok(FitOptions::from(method))
 }
 
-/// `--jaw` (psks-prior, 3dmm, bilinear) and `--focal-length` (psks-prior).
+/// `--jaw` (psks-prior, 3dmm, bilinear), `--focal-length` and
+/// `--principal-point` (psks-prior).
 fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
     if let Some(jaw) = &args.jaw {
         let Some(slot) = method.jaw_mut() else {
@@ -1071,6 +1072,17 @@ fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
         o.focal_length = f
             .parse()
             .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
+    }
+    if let Some(p) = &args.principal_point {
+        let Some(o) = method.psks_prior_options_mut() else {
+            return Err(CliError::input(anyhow!(
+                "--principal-point is an option of --method psks-prior, not of --method {}",
+                args.method
+            )));
+        };
+        o.principal_point = p
+            .parse()
+            .map_err(|e| CliError::input(anyhow!("--principal-point {p}: {e}")))?;
     }
     Ok(())
 }
