@@ -10,6 +10,14 @@
 //! (landmarks 36, 45) of mesh (0, 0) is not between 3 and 30 cm, i.e. the
 //! data are not in metres — scaled by the power of ten that brings it there
 //! (millimetres, centimetres, decimetres).
+//!
+//! Vertices that no triangle uses are dropped and the rest renumbered in
+//! order (triangles, texture coordinates, landmark indices and every mesh's
+//! positions follow), before the frame is normalised: a glTF importer such as
+//! Blender's drops such a vertex and renumbers those after it, so every
+//! landmark index above it would name another vertex of the imported mesh.
+//! A landmark on such a vertex is refused. The databases' vertex numbering is
+//! therefore the files' with the unused vertices left out.
 
 use crate::landmark_file::read_landmark_indices;
 use crate::obj::{ObjMesh, read_obj};
@@ -56,6 +64,12 @@ pub(crate) fn natural_cmp(a: &str, b: &str) -> Ordering {
     }
     ca.len().cmp(&cb.len()).then_with(|| a.cmp(b))
 }
+
+/// Version of the assembly of OBJ files into a database: part of the
+/// prepared caches' key of the OBJ and FaceWarehouse sources, bumped when the
+/// same files would be assembled into a different database (2: unused
+/// vertices are dropped).
+pub(crate) const ASSEMBLY_VERSION: u32 = 2;
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TemplateError + '_ {
     move |source| TemplateError::Io {
@@ -238,6 +252,15 @@ pub(crate) fn assemble(
     for mesh in rest {
         positions.extend_from_slice(&mesh);
     }
+    let (mut triangles, mut uvs, mut landmark_vertices) = (triangles, uvs, landmark_vertices);
+    let nv = drop_unreferenced(
+        nv,
+        &mut triangles,
+        &mut uvs,
+        &mut positions,
+        &mut landmark_vertices,
+        landmarks,
+    )?;
     let note = normalise(&mut positions, nv, &landmark_vertices);
     // from_parts knows no files: name the database's source in its message.
     let named = |e: TemplateError| match e {
@@ -256,6 +279,77 @@ pub(crate) fn assemble(
         landmark_vertices,
     )
     .map_err(named)
+}
+
+/// Drops the vertices of `nv`-vertex meshes that no triangle uses and
+/// renumbers the rest in order (see the module docs); returns the new vertex
+/// count. `positions` holds any number of meshes of `nv` vertices.
+///
+/// # Errors
+/// [`TemplateError::LandmarkFile`] (naming `landmark_file`) when a landmark
+/// is on a vertex no triangle uses.
+pub(crate) fn drop_unreferenced(
+    nv: usize,
+    triangles: &mut [[u32; 3]],
+    uvs: &mut Option<Vec<[f32; 2]>>,
+    positions: &mut Vec<[f32; 3]>,
+    landmarks: &mut [u32; dlm::LANDMARK_COUNT],
+    landmark_file: &Path,
+) -> Result<usize, TemplateError> {
+    let mut used = vec![false; nv];
+    for &v in triangles.iter().flatten() {
+        used[v as usize] = true;
+    }
+    if used.iter().all(|&u| u) {
+        return Ok(nv);
+    }
+    if let Some(k) = landmarks.iter().position(|&v| !used[v as usize]) {
+        return Err(TemplateError::LandmarkFile {
+            path: landmark_file.to_path_buf(),
+            reason: format!(
+                "landmark {k} is vertex {}, which no triangle of the meshes uses \
+                 (importers drop such vertices)",
+                landmarks[k]
+            ),
+        });
+    }
+    // Old index → new index; kept vertices keep their order.
+    let mut new_index = vec![u32::MAX; nv];
+    let mut kept = 0u32;
+    for (v, _) in used.iter().enumerate().filter(|(_, u)| **u) {
+        new_index[v] = kept;
+        kept += 1;
+    }
+    let kept = kept as usize;
+    for v in triangles.iter_mut().flatten() {
+        *v = new_index[*v as usize];
+    }
+    for v in landmarks.iter_mut() {
+        *v = new_index[*v as usize];
+    }
+    if let Some(uv) = uvs {
+        let mut out = 0;
+        for v in 0..nv {
+            if used[v] {
+                uv[out] = uv[v];
+                out += 1;
+            }
+        }
+        uv.truncate(kept);
+    }
+    // In place, mesh after mesh: a vertex only ever moves to a lower index.
+    let meshes = positions.len() / nv;
+    let mut out = 0;
+    for m in 0..meshes {
+        for v in 0..nv {
+            if used[v] {
+                positions[out] = positions[m * nv + v];
+                out += 1;
+            }
+        }
+    }
+    positions.truncate(meshes * kept);
+    Ok(kept)
 }
 
 /// Centres and scales to metres (see the module docs); returns a note for the

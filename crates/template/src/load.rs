@@ -425,7 +425,8 @@ impl Source {
                     landmarks.display()
                 );
                 let key = format!(
-                    "{base} {identity} files {} fingerprint {}",
+                    "{base} {identity} assembly {} files {} fingerprint {}",
+                    crate::folder::ASSEMBLY_VERSION,
                     inputs.len(),
                     fingerprint(&inputs)?
                 );

@@ -224,8 +224,12 @@ fn obj_folder_errors_name_the_path() {
     // Finite in the files, not finite once scaled to metres: the error names the folder.
     let root = dir.path().join("overflow");
     for id in ["a", "b"] {
-        let mut text = grid_obj(ROWS, COLS, 1.0, 1e-30);
-        text.push_str("v 3e38 0 0\n");
+        // On the last vertex (a corner, no landmark): a vertex no triangle
+        // uses would be dropped before scaling.
+        let text = grid_obj(ROWS, COLS, 1.0, 1e-30);
+        let last = text.rfind("\nv ").unwrap() + 1;
+        let end = last + text[last..].find('\n').unwrap();
+        let text = format!("{}v 3e38 0 0{}", &text[..last], &text[end..]);
         write(&root.join(id).join("neutral.obj"), &text);
     }
     write_landmarks_json(&root.join("landmarks.json"), &landmark_indices(ROWS, COLS));
@@ -357,4 +361,113 @@ fn blendshape_files() {
         message.contains("shape.bs") && message.contains(&format!("need {} bytes", bytes.len())),
         "{message}"
     );
+}
+
+/// `grid_obj`'s text with a vertex (and texture coordinate) no face uses
+/// inserted before vertex `stray` (0-based), the faces renumbered to match.
+fn with_stray_vertex(obj: &str, stray: usize) -> String {
+    let shift = |i: usize| if i >= stray { i + 1 } else { i };
+    let (mut v, mut vt, mut out) = (0, 0, String::new());
+    for line in obj.lines() {
+        if line.starts_with("v ") {
+            if v == stray {
+                out.push_str("v 0.3 0.4 -0.5\n");
+            }
+            v += 1;
+        } else if line.starts_with("vt ") {
+            if vt == stray {
+                out.push_str("vt 0.25 0.75\n");
+            }
+            vt += 1;
+        }
+        if let Some(face) = line.strip_prefix("f ") {
+            out.push('f');
+            for corner in face.split_whitespace() {
+                let ix: Vec<usize> = corner.split('/').map(|n| n.parse().unwrap()).collect();
+                let (a, t) = (shift(ix[0] - 1) + 1, shift(ix[1] - 1) + 1);
+                out.push_str(&format!(" {a}/{t}/{}", ix[2]));
+            }
+            out.push('\n');
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// Importers (Blender's glTF importer) drop a vertex no triangle uses and
+/// renumber the rest, which would move the landmark indices: the loader
+/// drops it itself, and the database is the one of the same files without it.
+#[test]
+fn vertices_no_triangle_uses_are_dropped() {
+    let dir = tempfile::tempdir().unwrap();
+    let (clean, stray) = (dir.path().join("clean"), dir.path().join("stray"));
+    let at = ROWS * COLS / 2 + 3;
+    let lm = landmark_indices(ROWS, COLS);
+    for (i, id) in ["a", "b"].iter().enumerate() {
+        for (e, ex) in ["neutral", "smile"].iter().enumerate() {
+            let obj = grid_obj(ROWS, COLS, 1.0 + 0.1 * i as f32 + 0.01 * e as f32, 1.0);
+            write(&clean.join(id).join(format!("{ex}.obj")), &obj);
+            write(
+                &stray.join(id).join(format!("{ex}.obj")),
+                &with_stray_vertex(&obj, at),
+            );
+        }
+    }
+    write_landmarks_json(&clean.join("landmarks.json"), &lm);
+    let shifted: Vec<u32> = lm
+        .iter()
+        .map(|&v| if v as usize >= at { v + 1 } else { v })
+        .collect();
+    write_landmarks_json(&stray.join("landmarks.json"), &shifted);
+    assert_eq!(
+        read_obj(&stray.join("a/neutral.obj"))
+            .unwrap()
+            .positions
+            .len(),
+        ROWS * COLS + 1
+    );
+    let o = opts(dir.path());
+    let want = load(
+        &TemplateSpec::parse(clean.to_str().unwrap()).unwrap(),
+        &o,
+        &NoProgress,
+    )
+    .unwrap();
+    let spec = TemplateSpec::parse(stray.to_str().unwrap()).unwrap();
+    // Built, then read back from its prepared cache.
+    for _ in 0..2 {
+        let got = load(&spec, &o, &NoProgress).unwrap();
+        assert_eq!(got.vertex_count(), ROWS * COLS);
+        assert_eq!(got.triangles(), want.triangles());
+        assert_eq!(got.uvs(), want.uvs());
+        assert_eq!(got.landmark_vertices(), want.landmark_vertices());
+        let mut used = vec![false; got.vertex_count()];
+        got.triangles()
+            .iter()
+            .flatten()
+            .for_each(|&v| used[v as usize] = true);
+        assert!(used.iter().all(|&u| u));
+        for i in 0..2 {
+            for e in 0..2 {
+                assert_eq!(got.vertices(i, e), want.vertices(i, e));
+                assert_eq!(got.landmarks(i, e), want.landmarks(i, e));
+            }
+        }
+    }
+    // A landmark on the unused vertex is refused, naming the landmark file.
+    let mut on_stray = shifted.clone();
+    on_stray[30] = at as u32;
+    write_landmarks_json(&stray.join("landmarks.json"), &on_stray);
+    match load(&spec, &o, &NoProgress).unwrap_err() {
+        TemplateError::LandmarkFile { path, reason } => {
+            assert_eq!(path, stray.join("landmarks.json").canonicalize().unwrap());
+            assert!(
+                reason.contains("landmark 30") && reason.contains("no triangle"),
+                "{reason}"
+            );
+        }
+        e => panic!("unexpected error: {e}"),
+    }
 }

@@ -94,6 +94,17 @@ fn builds_150_by_20_with_a_valid_head_mesh() {
         .flatten()
         .for_each(|&i| used[i as usize] = true);
     assert!(used.iter().all(|&u| u));
+    // So is every vertex of every part: an importer drops a vertex no
+    // triangle uses and renumbers the rest (Blender's glTF importer).
+    assert!(!db.parts().is_empty());
+    for part in db.parts() {
+        let mut used = vec![false; part.vertex_count()];
+        part.triangles()
+            .iter()
+            .flatten()
+            .for_each(|&i| used[i as usize] = true);
+        assert!(used.iter().all(|&u| u), "part {}", part.name());
+    }
     let uvs = db.uvs().expect("base.obj has texture coordinates");
     assert!(
         uvs.iter()

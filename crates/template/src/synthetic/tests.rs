@@ -270,6 +270,29 @@ proptest! {
     }
 }
 
+/// Whether every one of `n` vertices is a corner of some triangle.
+fn all_referenced(n: usize, triangles: &[[u32; 3]]) -> bool {
+    let mut used = vec![false; n];
+    for &v in triangles.iter().flatten() {
+        used[v as usize] = true;
+    }
+    used.iter().all(|&u| u)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+    // An importer drops a vertex no triangle uses and renumbers the rest
+    // (Blender's glTF importer): none may exist, at any grid size.
+    #[test]
+    fn every_vertex_is_used_by_a_triangle(vertices in 1usize..20_000) {
+        let db = generate(&SyntheticSpec::new(1, 1, 0).with_vertices(vertices));
+        prop_assert!(all_referenced(db.vertex_count(), db.triangles()));
+        for part in db.parts() {
+            prop_assert!(all_referenced(part.vertex_count(), part.triangles()), "{}", part.name());
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
     #[test]
