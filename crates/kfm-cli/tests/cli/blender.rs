@@ -1,11 +1,12 @@
 //! The glb as importers see it: one primitive, so an importer makes exactly
 //! the vertices written and `landmarkVertices` index them; the pose on the
 //! node; no all-zero morph target. Checked by Blender's own glTF importer when
-//! `blender` is on PATH (a loud SKIP otherwise), and always by a pure-Rust
-//! emulation of its vertex handling.
+//! `blender` is on PATH (a loud skip otherwise, and a failure under
+//! `KFM_REQUIRE_ALL_CHECKS` or CI: `.ci/run` installs Debian's Blender), and
+//! always by a pure-Rust emulation of its vertex handling.
 
 use crate::fit::{TEMPLATE, assert_positions_match_report};
-use crate::util::{Dir, read_glb, repo_root, validate_glb};
+use crate::util::{Dir, read_glb, repo_root, skipped, validate_glb};
 use serde_json::Value;
 use std::process::Command;
 
@@ -115,11 +116,7 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
 /// weights) land, the shape keys and the object's rotation.
 #[test]
 fn blender_imports_the_textured_glb_as_written() {
-    if Command::new("blender").arg("--version").output().is_err() {
-        eprintln!(
-            "\n\n*** SKIP blender_imports_the_textured_glb_as_written: `blender` is not on PATH \
-             (apt install blender) — only the pure-Rust importer check ran ***\n"
-        );
+    if !blender_available("blender_imports_the_textured_glb_as_written") {
         return;
     }
     let (dir, report) = textured_fit(&[]);
@@ -140,15 +137,14 @@ bpy.ops.import_scene.gltf(filepath={path:?})
 obj = bpy.data.objects['face']
 me = obj.data
 mw = obj.matrix_world
-lv = {lv}
 # The evaluated mesh: the Basis (glTF POSITION) plus the shape keys at the
 # values the importer set from the glb's default weights, what Blender shows.
 shown = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
 # Blender is +z up: glTF (x, y, z) is Blender (x, -z, y).
-world = [tuple(mw @ shown.vertices[i].co) for i in lv]
+world = [tuple(mw @ v.co) for v in shown.vertices]
 out = {{
     "vertices": len(me.vertices),
-    "landmarks": [[p[0], p[2], -p[1]] for p in world],
+    "positions": [[p[0], p[2], -p[1]] for p in world],
     "keys": [k.name for k in me.shape_keys.key_blocks] if me.shape_keys else [],
     "rotation": [list(r) for r in mw.to_3x3()],
     "materials": len(me.materials),
@@ -156,7 +152,6 @@ out = {{
 print("KFM:" + json.dumps(out))
 "#,
         path = dir.join("face.glb").display().to_string(),
-        lv = report["landmark_vertices"],
     );
     let Some(got) = run_blender(&script, "blender_imports_the_textured_glb_as_written") else {
         return;
@@ -167,13 +162,29 @@ print("KFM:" + json.dumps(out))
         Some(glb.raw_positions().len() as u64)
     );
     assert_eq!(got["materials"].as_u64(), Some(1));
-    // The 68 landmark vertices, in Blender's world, land on the fitted landmarks.
-    let mut scene = vec![[0.0; 3]; glb.raw_positions().len()];
-    let lv = numbers(&report["landmark_vertices"]);
-    for (k, &v) in lv.iter().enumerate() {
-        let p = numbers(&got["landmarks"][k]);
-        scene[v as usize] = [p[0], p[1], p[2]];
+    // Every vertex, in Blender's world, is the glb's vertex of the same index
+    // in the scene: an importer that dropped or reordered vertices would move
+    // the indices of `landmarkVertices` (and the report's) to other vertices.
+    let scene: Vec<[f64; 3]> = got["positions"]
+        .as_array()
+        .expect("positions")
+        .iter()
+        .map(|p| {
+            let p = numbers(p);
+            [p[0], p[1], p[2]]
+        })
+        .collect();
+    let want = glb.positions();
+    assert_eq!(scene.len(), want.len());
+    for (v, (a, b)) in scene.iter().zip(&want).enumerate() {
+        let d = (0..3)
+            .map(|c| (a[c] - f64::from(b[c])).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(d < 1e-5, "vertex {v}: Blender's {a:?}, the glb's {b:?}");
     }
+    // The landmark vertices (the jaw's outline vertices included), in
+    // Blender's world, land on the fitted landmarks.
     assert_positions_match_report(&scene, &report, "blender");
     // Shape keys: Blender's Basis, then the targets as named in the glb.
     let mut keys = vec![Value::from("Basis")];
@@ -303,9 +314,25 @@ fn arkit_morph_targets_reproduce_the_fitted_face() {
     );
 }
 
+/// Whether `blender` runs; when not, a loud skip naming `test` (a failure
+/// under `KFM_REQUIRE_ALL_CHECKS` or CI).
+#[track_caller]
+fn blender_available(test: &str) -> bool {
+    if Command::new("blender").arg("--version").output().is_ok() {
+        return true;
+    }
+    skipped(
+        test,
+        "`blender` is not on PATH; install it (Debian: apt-get install blender python3-numpy), \
+         or run .ci/run, which does",
+    );
+    false
+}
+
 /// Runs `script` in headless Blender; returns the JSON it printed after
-/// `KFM:`, or `None` (after a loud skip naming `test`) when Blender's glTF
-/// importer lacks numpy.
+/// `KFM:`, or `None` (after a loud skip naming `test`, a failure under
+/// `KFM_REQUIRE_ALL_CHECKS` or CI) when Blender's glTF importer lacks numpy.
+#[track_caller]
 fn run_blender(script: &str, test: &str) -> Option<Value> {
     let out = Command::new("blender")
         .args(["-b", "--factory-startup", "--python-expr", script])
@@ -314,9 +341,9 @@ fn run_blender(script: &str, test: &str) -> Option<Value> {
     let stdout = String::from_utf8_lossy(&out.stdout);
     if stdout.contains("No module named 'numpy'") {
         // Debian's blender package does not pull in its importer's numpy.
-        eprintln!(
-            "\n\n*** SKIP {test}: Blender's glTF importer needs numpy \
-             (apt install python3-numpy) ***\n"
+        skipped(
+            test,
+            "Blender's glTF importer needs numpy (Debian: apt-get install python3-numpy)",
         );
         return None;
     }
@@ -338,11 +365,7 @@ fn run_blender(script: &str, test: &str) -> Option<Value> {
 /// rotation and its shape keys are the frame's expression weights.
 #[test]
 fn blender_plays_a_tracked_take() {
-    if Command::new("blender").arg("--version").output().is_err() {
-        eprintln!(
-            "\n\n*** SKIP blender_plays_a_tracked_take: `blender` is not on PATH \
-             (apt install blender) ***\n"
-        );
+    if !blender_available("blender_plays_a_tracked_take") {
         return;
     }
     let dir = Dir::new();
