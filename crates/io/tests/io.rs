@@ -475,7 +475,13 @@ fn a_lock_file_is_never_followed_through_a_symlink() {
     assert!(LockFile::try_acquire(&d.join("y.lock")).is_err());
     assert_eq!(std::fs::read(d.join("precious")).unwrap(), b"keep");
     let fifo = d.join("z.lock");
-    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
     let e = LockFile::acquire(&fifo).unwrap_err();
     assert!(matches!(e, IoError::Lock { .. }), "{e}");
 }
