@@ -57,6 +57,7 @@ pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
 pub use ::track::{Frame, Stream, Take, TrackOptions, Tracker};
 pub use model::{Fit, FitError};
 pub use output::{
-    FaceSource, FitOutputs, FitReport, MorphTargetSet, OutputError, WrittenFit, caption, write_fit,
+    EXPRESSION_CONVENTION, FaceSource, FitOutputs, FitReport, MorphTargetSet, MorphTargetWeights,
+    OutputError, WrittenFit, caption, write_fit,
 };
 pub use regen::MeshFormat;

@@ -37,12 +37,47 @@ pub struct FitReport<'a> {
     /// are in the head frame with the pose on the node: apply the node's
     /// rotation first (its scene coordinates are the output mesh).
     pub image_from_model: regen::ImageFromModel,
+    /// How to read `expression_weights` ([`EXPRESSION_CONVENTION`]), in the
+    /// report itself: the first expression's weight (neutral) is implied by
+    /// the others and is negative when they sum above 1.
+    pub expression_convention: &'static str,
+    /// The weights of every expression but the first (neutral), by name, in
+    /// the template's order: the glb's morph target weights, the offsets
+    /// from the neutral face a viewer applies.
+    pub morph_target_weights: MorphTargetWeights<'a>,
     /// ARKit's 52 blendshape coefficients of the fitted expression, by ARKit
     /// name (`c_u = Σ_e β_e · w_eu`, exact for the default template, whose
     /// expressions are made of these units; absent for other templates, whose
     /// expressions have no such decomposition). See [`crate::arkit`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub arkit: Option<std::collections::BTreeMap<&'static str, f64>>,
+}
+
+/// What a report's `expression_convention` says.
+pub const EXPRESSION_CONVENTION: &str = "expression_weights sum to 1: the face is the first expression (neutral) \
+     plus, for each other expression e, weight_e × (expression_e − neutral); those weights are \
+     morph_target_weights, the glb's morph target weights. The neutral weight is 1 minus their sum, \
+     so it is negative when they sum above 1.";
+
+/// The weights of a fit's expressions but the first, by name, in order (a
+/// JSON object whose keys keep the template's order).
+#[derive(Debug, Clone, Copy)]
+pub struct MorphTargetWeights<'a> {
+    /// The expression names (the first is the base face).
+    pub names: &'a [String],
+    /// The weights, parallel to `names`.
+    pub weights: &'a [f64],
+}
+
+impl Serialize for MorphTargetWeights<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.names.len().saturating_sub(1)))?;
+        for (name, w) in self.names.iter().zip(self.weights).skip(1) {
+            map.serialize_entry(name, w)?;
+        }
+        map.end()
+    }
 }
 
 /// Which morph targets a glb gets.
@@ -242,6 +277,11 @@ pub fn write_fit(
             .and(mesh.as_ref())
             .map(|m| &m.landmark_vertices()[..]),
         image_from_model: regen::image_from_model(fit),
+        expression_convention: EXPRESSION_CONVENTION,
+        morph_target_weights: MorphTargetWeights {
+            names: &fit.expression_names,
+            weights: &fit.expression_weights,
+        },
         arkit: crate::arkit::fit_arkit(template, fit)
             .map(|c| crate::arkit::ARKIT_NAMES.iter().copied().zip(c).collect()),
     };

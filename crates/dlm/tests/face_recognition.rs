@@ -66,7 +66,10 @@ fn the_small_model_missing_parts_and_disagreeing_lips_are_refused_by_name() {
         "right_eye": [p[42], p[45]],
     });
     let e = read(&small).unwrap_err().to_string();
-    assert!(e.contains("fr.json") && e.contains("model=\"large\""), "{e}");
+    assert!(
+        e.contains("fr.json") && e.contains("model=\"large\""),
+        "{e}"
+    );
     let mut missing = parts(&p);
     missing.as_object_mut().unwrap().remove("bottom_lip");
     let e = read(&missing).unwrap_err().to_string();

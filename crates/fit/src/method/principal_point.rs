@@ -56,7 +56,11 @@ impl PrincipalPoint {
     /// known), and where it came from: `image_centre`, `landmark_centroid`,
     /// `landmark_centroid (no image size)` or `given`.
     #[must_use]
-    pub fn resolve(self, image: Option<ImageSize>, points: &[[f64; 2]]) -> ([f64; 2], &'static str) {
+    pub fn resolve(
+        self,
+        image: Option<ImageSize>,
+        points: &[[f64; 2]],
+    ) -> ([f64; 2], &'static str) {
         let centroid = || {
             let n = points.len().max(1) as f64;
             points
@@ -85,17 +89,38 @@ mod tests {
         });
         let points = [[10.0, 20.0], [30.0, 40.0]];
         for (text, want, with, without) in [
-            ("auto", PrincipalPoint::Auto, "image_centre", "landmark_centroid"),
-            ("center", PrincipalPoint::ImageCentre, "image_centre", "landmark_centroid (no image size)"),
-            ("landmarks", PrincipalPoint::Landmarks, "landmark_centroid", "landmark_centroid"),
+            (
+                "auto",
+                PrincipalPoint::Auto,
+                "image_centre",
+                "landmark_centroid",
+            ),
+            (
+                "center",
+                PrincipalPoint::ImageCentre,
+                "image_centre",
+                "landmark_centroid (no image size)",
+            ),
+            (
+                "landmarks",
+                PrincipalPoint::Landmarks,
+                "landmark_centroid",
+                "landmark_centroid",
+            ),
         ] {
             let p: PrincipalPoint = text.parse().unwrap();
             assert_eq!(p, want);
             assert_eq!(p.resolve(size, &points).1, with);
             assert_eq!(p.resolve(None, &points).1, without);
         }
-        assert_eq!(PrincipalPoint::Auto.resolve(size, &points).0, [200.0, 150.0]);
-        assert_eq!(PrincipalPoint::Landmarks.resolve(size, &points).0, [20.0, 30.0]);
+        assert_eq!(
+            PrincipalPoint::Auto.resolve(size, &points).0,
+            [200.0, 150.0]
+        );
+        assert_eq!(
+            PrincipalPoint::Landmarks.resolve(size, &points).0,
+            [20.0, 30.0]
+        );
         let given: PrincipalPoint = " 320.5, 240 ".parse().unwrap();
         assert_eq!(given.resolve(None, &points), ([320.5, 240.0], "given"));
         for bad in ["", "1", "1,2,3", "x,2", "nan,1", "middle"] {

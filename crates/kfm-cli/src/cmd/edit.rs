@@ -164,7 +164,24 @@ pub fn run(args: &EditArgs) -> CliResult<std::process::ExitCode> {
             .changes
             .iter()
             .filter(|c| (c.old - c.new).abs() >= 5e-4)
-            .map(|c| format!("{} {:.3} → {:.3}", c.name, c.old, c.new))
+            .map(|c| {
+                // Rounded to what is printed, so that no "-0.000" shows.
+                let shown = |w: f64| {
+                    let r = (w * 1000.0).round() / 1000.0;
+                    if r == 0.0 { 0.0 } else { r }
+                };
+                let implied = if edit.changes.first().is_some_and(|f| f.name == c.name) {
+                    " (the base face: 1 − the others)"
+                } else {
+                    ""
+                };
+                format!(
+                    "{} {:.3} → {:.3}{implied}",
+                    c.name,
+                    shown(c.old),
+                    shown(c.new)
+                )
+            })
             .collect();
         let mut line = format!(
             "kfm: {} edited (base: {}): {}",

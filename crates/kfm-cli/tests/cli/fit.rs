@@ -581,3 +581,53 @@ fn help_lists_the_methods() {
     }
     assert!(out.contains("--method"), "{out}");
 }
+
+/// The principal point is the image centre when the size is known, the
+/// landmarks' centroid or a given pixel on request, and the report says
+/// which; it moves the pose of an off-centre face.
+#[test]
+fn the_principal_point_is_chosen_and_reported() {
+    let dir = Dir::new();
+    let astronaut = std::fs::read(repo_root().join("examples/astronaut.json")).unwrap();
+    dir.write("face.json", &astronaut);
+    let fit = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["fit", "-t", TEMPLATE, "-l", "face.json", "--jsonl", "-"];
+        args.extend_from_slice(extra);
+        serde_json::from_str(dir.kfm(&args).ok().trim()).expect("one report line")
+    };
+    let source = |r: &serde_json::Value| r["details"]["principal_point_source"].clone();
+    let point = |r: &serde_json::Value| r["camera"]["perspective"]["principal_point"].clone();
+    // astronaut.json gives its image size (415×415).
+    let auto = fit(&[]);
+    assert_eq!(source(&auto), "image_centre");
+    assert_eq!(point(&auto), serde_json::json!([207.5, 207.5]));
+    assert_eq!(fit(&["--principal-point", "center"])["pose"], auto["pose"]);
+    let centroid = fit(&["--principal-point", "landmarks"]);
+    assert_eq!(source(&centroid), "landmark_centroid");
+    assert_ne!(centroid["pose"], auto["pose"], "the face is off-centre");
+    let given = fit(&["--principal-point", "100,120"]);
+    assert_eq!(source(&given), "given");
+    assert_eq!(point(&given), serde_json::json!([100.0, 120.0]));
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "face.json",
+        "--principal-point",
+        "middle",
+    ])
+    .bad_input(&["--principal-point middle"]);
+    dir.kfm(&[
+        "fit",
+        "-t",
+        TEMPLATE,
+        "-l",
+        "face.json",
+        "--method",
+        "psks",
+        "--principal-point",
+        "center",
+    ])
+    .bad_input(&["--principal-point is an option of --method psks-prior"]);
+}

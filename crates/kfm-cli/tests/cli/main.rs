@@ -16,6 +16,7 @@ mod fit;
 mod formats;
 mod inputs;
 mod pipes;
+mod readme;
 mod reliability;
 mod template;
 mod track;
