@@ -85,3 +85,16 @@ pub(crate) fn os_error(kind: std::io::ErrorKind, message: String) -> PyErr {
         _ => PyOSError::new_err(message),
     }
 }
+
+/// A photo that cannot be read (`Photo::open`): `OSError` (as the subclass
+/// Python raises) when the file cannot be opened, `ValueError` when it is
+/// not a regular file of at most the size limit, or not a PNG or JPEG that
+/// decodes.
+pub(crate) fn photo_error(path: &std::path::Path, e: kfm::regen::RegenError) -> PyErr {
+    // `Photo::open` keeps the reason as text: the file system's error kind
+    // comes from opening the file again.
+    match std::fs::File::open(path) {
+        Err(io) => os_error(io.kind(), e.to_string()),
+        Ok(_) => PyValueError::new_err(e.to_string()),
+    }
+}

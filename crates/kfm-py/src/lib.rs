@@ -156,7 +156,7 @@ impl PyFitter {
         let landmarks = read_face(points, &input, None)?;
         let fitter = &self.inner;
         let fit = py.detach(|| fitter.fit(&landmarks)).map_err(fit_error)?;
-        Ok(PyFitResult::new(fitter, &self.protected, fit))
+        Ok(PyFitResult::new(fitter, &self.protected, fit, landmarks))
     }
 
     /// Fits every face of a landmark file (any format `kfm fit` reads), in
@@ -198,7 +198,8 @@ impl PyFitter {
                         format,
                         normalised,
                     };
-                    Ok(PyFitResult::new(fitter, &self.protected, fit).with_source(source))
+                    Ok(PyFitResult::new(fitter, &self.protected, fit, face.landmarks)
+                        .with_source(source))
                 })
                 .collect()
         })
@@ -291,13 +292,18 @@ impl PyFitter {
             py.check_signals()?;
         }
         let mut out = Vec::with_capacity(fits.len());
-        for (index, fit) in fits.into_iter().enumerate() {
-            out.push(match fit {
-                Some(Ok(fit)) => Some(PyFitResult::new(fitter, &self.protected, fit)),
-                Some(Err(e)) if on_error == OnError::Raise => {
+        for (index, (fit, landmarks)) in fits.into_iter().zip(landmarks).enumerate() {
+            out.push(match (fit, landmarks) {
+                (Some(Ok(fit)), Ok(landmarks)) => Some(PyFitResult::new(
+                    fitter,
+                    &self.protected,
+                    fit,
+                    landmarks,
+                )),
+                (Some(Err(e)), _) if on_error == OnError::Raise => {
                     return Err(PyValueError::new_err(format!("face {index}: {e}")));
                 }
-                Some(Err(_)) | None => None,
+                _ => None,
             });
         }
         Ok(out)

@@ -1,16 +1,17 @@
 //! `kfm.FitResult`: one fit, its numbers as numpy arrays, its mesh and writers.
 
-use crate::errors::{guard_error, output_error, write_error};
+use crate::errors::{guard_error, output_error, photo_error, write_error};
+use kfm::dlm::Landmarks;
 use kfm::io::OutputGuard;
 use kfm::model::Fit;
-use kfm::regen::{Durability, FaceMesh, MeshFormat};
+use kfm::regen::{Durability, FaceMesh, MeshFormat, Photo};
 use kfm::template::TemplateDb;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyModule};
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
 /// The 52 ARKit blendshape coefficients of the fitted expression, by ARKit
@@ -60,8 +61,29 @@ impl Source {
     }
 }
 
+/// A photo of the face, read once: the texture of the glb and the
+/// background of the preview.
+#[derive(Debug, Clone)]
+struct PhotoSource {
+    /// The file, which no output may replace.
+    path: PathBuf,
+    photo: Arc<Photo>,
+}
+
+/// Reads the photo at `path` as `kfm fit --image` does.
+fn open_photo(py: Python<'_>, path: PathBuf) -> PyResult<PhotoSource> {
+    let photo = py
+        .detach(|| Photo::open(&path))
+        .map_err(|e| photo_error(&path, e))?;
+    Ok(PhotoSource {
+        path,
+        photo: Arc::new(photo),
+    })
+}
+
 /// One fitted face.
 #[pyclass(name = "FitResult", module = "kfm", frozen)]
+#[derive(Clone)]
 pub(crate) struct PyFitResult {
     template: Arc<TemplateDb>,
     /// What regenerates the mesh: the fitter's own face model (`psks-prior`'s
@@ -70,6 +92,11 @@ pub(crate) struct PyFitResult {
     fit: Fit,
     mesh: OnceLock<FaceMesh>,
     source: Option<Source>,
+    /// The landmarks fitted (with the image size they were given on): the
+    /// preview draws them, and a photo must be of that size.
+    landmarks: Landmarks,
+    /// The photo `write_glb` textures from unless told another.
+    photo: Option<PhotoSource>,
     /// The fitter's template files and kfm's cache, which no output may replace.
     protected: Arc<OutputGuard>,
 }
@@ -84,16 +111,47 @@ impl std::fmt::Debug for PyFitResult {
 }
 
 impl PyFitResult {
-    /// A fit of `fitter`, whose outputs may not replace what `protected` holds.
-    pub(crate) fn new(fitter: &kfm::Fitter, protected: &Arc<OutputGuard>, fit: Fit) -> Self {
+    /// A fit of `landmarks` by `fitter`, whose outputs may not replace what
+    /// `protected` holds.
+    pub(crate) fn new(
+        fitter: &kfm::Fitter,
+        protected: &Arc<OutputGuard>,
+        fit: Fit,
+        landmarks: Landmarks,
+    ) -> Self {
         Self {
             template: Arc::clone(fitter.template()),
             face_model: fitter.face_model(),
             fit,
             mesh: OnceLock::new(),
             source: None,
+            landmarks,
+            photo: None,
             protected: Arc::clone(protected),
         }
+    }
+
+    /// Refuses a photo whose size is not the image size the landmarks were
+    /// given on, as `kfm fit --image` does: the landmarks are pixels of one
+    /// picture, and texturing from another would put the face in the wrong place.
+    fn check_photo(&self, photo: &PhotoSource) -> PyResult<()> {
+        let Some(size) = self.landmarks.image_size() else {
+            return Ok(());
+        };
+        let (w, h) = (photo.photo.width(), photo.photo.height());
+        if (w, h) == (size.width, size.height) {
+            return Ok(());
+        }
+        let origin = match &self.source {
+            Some(s) => format!("{} gives landmarks", s.path.display()),
+            None => "the landmarks were fitted".to_owned(),
+        };
+        Err(PyValueError::new_err(format!(
+            "{}: the photo is {w}×{h} but {origin} on a {}×{} image",
+            photo.path.display(),
+            size.width,
+            size.height
+        )))
     }
 
     /// The same result, read from `source`.
@@ -191,6 +249,30 @@ impl PyFitResult {
         Ok(Some(
             PyModule::import(py, "json")?.call_method1("loads", (text,))?,
         ))
+    }
+
+    /// The photo `write_glb` textures from by default (`with_photo`,
+    /// `kfm.fit_photo`), else `None`.
+    #[getter]
+    fn photo(&self) -> Option<PathBuf> {
+        self.photo.as_ref().map(|p| p.path.clone())
+    }
+
+    /// The same fit, remembering the photo at `photo` (PNG or JPEG, read
+    /// now) for `write_glb`; `None` forgets it.
+    fn with_photo(&self, py: Python<'_>, photo: Option<PathBuf>) -> PyResult<Self> {
+        let photo = match photo {
+            None => None,
+            Some(path) => {
+                let photo = open_photo(py, path)?;
+                self.check_photo(&photo)?;
+                Some(photo)
+            }
+        };
+        Ok(Self {
+            photo,
+            ..self.clone()
+        })
     }
 
     /// The method that made the fit.
@@ -408,16 +490,22 @@ impl PyFitResult {
     }
 
     /// Writes the mesh as binary glTF, atomically; with `report`, the fit
-    /// report too, both or neither (one transaction, as `kfm fit` writes them:
-    /// for a face of `Fitter.fit_file` and no other `input`, the same report,
-    /// `source` included).
-    #[pyo3(signature = (path, report = None, *, input = None, sync = true))]
+    /// report too, and with `preview` a preview PNG, all or none (one
+    /// transaction, as `kfm fit` writes them: for a face of `Fitter.fit_file`
+    /// and no other `input`, the same report, `source` included). With
+    /// `photo` (or the photo the result remembers), the glb carries the
+    /// photo baked into its texture and the preview shows it, as
+    /// `kfm fit --image`.
+    #[pyo3(signature = (path, report = None, *, input = None, photo = None, preview = None, sync = true))]
+    #[allow(clippy::too_many_arguments)]
     fn write_glb(
         &self,
         py: Python<'_>,
         path: PathBuf,
         report: Option<PathBuf>,
         input: Option<PathBuf>,
+        photo: Option<PathBuf>,
+        preview: Option<PathBuf>,
         sync: bool,
     ) -> PyResult<()> {
         let durability = if sync {
@@ -425,45 +513,58 @@ impl PyFitResult {
         } else {
             Durability::NoSync
         };
+        let photo = match photo {
+            Some(path) => {
+                let photo = open_photo(py, path)?;
+                self.check_photo(&photo)?;
+                Some(photo)
+            }
+            None => self.photo.clone(),
+        };
         // What the outputs may not replace, as `kfm fit` refuses it: the
-        // template's files, kfm's cache, the landmark file read and `input`.
+        // template's files, kfm's cache, the landmark file read, `input`
+        // and the photo.
         let mut guard = (*self.protected)
             .clone()
-            .with_hint("give the mesh and the report other names");
+            .with_hint("give the mesh, the report and the preview other names");
         guard
             .inputs(self.source.as_ref().map(|s| s.path.as_path()))
-            .inputs(input.as_deref());
-        match report {
-            None => {
-                guard.output(&path).map_err(guard_error)?;
-                let mesh = self.mesh(py)?;
-                py.detach(|| kfm::regen::write_glb_with(&path, mesh, None, durability))
-                    .map_err(write_error)
-            }
-            Some(report) => {
-                // The face's place in its file, when the report names that file.
-                let source = self.source.as_ref().filter(|_| input.is_none());
-                let input = input
-                    .or_else(|| self.source.as_ref().map(|s| s.path.clone()))
-                    .unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
-                let outputs = kfm::FitOutputs {
-                    input: &input,
-                    source: source.map(Source::face_source),
-                    mesh: Some(&path),
-                    format: MeshFormat::Glb,
-                    report: Some(Path::new(&report)),
-                    preview: None,
-                    photo: None,
-                    durability,
-                    morph_targets: kfm::MorphTargetSet::default(),
-                    bake_pose: false,
-                    guard: Some(&guard),
-                };
-                py.detach(|| kfm::write_fit(&*self.face_model, &self.fit, &outputs))
-                    .map(drop)
-                    .map_err(output_error)
-            }
+            .inputs(input.as_deref())
+            .inputs(photo.as_ref().map(|p| p.path.as_path()));
+        if report.is_none() && preview.is_none() && photo.is_none() {
+            guard.output(&path).map_err(guard_error)?;
+            let mesh = self.mesh(py)?;
+            return py
+                .detach(|| kfm::regen::write_glb_with(&path, mesh, None, durability))
+                .map_err(write_error);
         }
+        // The face's place in its file, when the report names that file.
+        let source = self.source.as_ref().filter(|_| input.is_none());
+        let input = input
+            .or_else(|| self.source.as_ref().map(|s| s.path.clone()))
+            .unwrap_or_else(|| PathBuf::from(kfm::dlm::IN_MEMORY_ORIGIN));
+        let landmarks = self.landmarks.to_arrays();
+        let outputs = kfm::FitOutputs {
+            input: &input,
+            source: source.map(Source::face_source),
+            mesh: Some(&path),
+            format: MeshFormat::Glb,
+            report: report.as_deref(),
+            preview: preview.as_deref().map(|p| (p, &landmarks[..])),
+            photo: photo.as_ref().map(|p| &*p.photo),
+            durability,
+            morph_targets: kfm::MorphTargetSet::default(),
+            bake_pose: false,
+            guard: Some(&guard),
+        };
+        let written = py
+            .detach(|| kfm::write_fit(&*self.face_model, &self.fit, &outputs))
+            .map_err(output_error)?;
+        // The same mesh `vertices` would regenerate: kept, not made again.
+        if let Some(mesh) = written.mesh {
+            let _ = self.mesh.set(mesh);
+        }
+        Ok(())
     }
 
     fn __repr__(&self) -> String {

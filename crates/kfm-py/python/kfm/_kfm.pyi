@@ -132,6 +132,16 @@ class FitResult:
         """What the file says about the face (index, line, OpenFace frame,
         face_id, timestamp, confidence, points_in_file)."""
     @property
+    def photo(self) -> Optional[pathlib.Path]:
+        """The photo :meth:`write_glb` textures from by default
+        (:meth:`with_photo`, :func:`kfm.fit_photo`), else ``None``."""
+    def with_photo(self, photo: Optional[StrPath]) -> "FitResult":
+        """The same fit, remembering ``photo`` (PNG or JPEG, read now) for
+        :meth:`write_glb`; ``None`` forgets it. A photo whose size is not the
+        ``image_size`` the points were fitted with raises ``ValueError``; one
+        that cannot be read ``OSError`` (``FileNotFoundError``, …) or
+        ``ValueError`` (not a PNG or JPEG)."""
+    @property
     def method(self) -> str: ...
     @property
     def template(self) -> str: ...
@@ -220,14 +230,21 @@ class FitResult:
         report: Optional[StrPath] = None,
         *,
         input: Optional[StrPath] = None,
+        photo: Optional[StrPath] = None,
+        preview: Optional[StrPath] = None,
         sync: bool = True,
     ) -> None:
         """Writes the mesh as binary glTF, atomically (never a partial file).
-        With ``report``, also ``kfm fit``'s JSON report, both or neither;
-        ``input`` is the landmark file recorded in it (default: the file
-        :meth:`Fitter.fit_file` read, and then its ``source`` too: the same
-        report as ``kfm fit`` writes but for ``timings_ms``). ``sync=False`` skips
-        the fsync (batches). Raises ``OSError`` when a file cannot be written.
+        With ``report``, also ``kfm fit``'s JSON report, and with ``preview``
+        a preview PNG, all or none; ``input`` is the landmark file recorded
+        in the report (default: the file :meth:`Fitter.fit_file` read, and
+        then its ``source`` too: the same report as ``kfm fit`` writes but
+        for ``timings_ms``). ``photo`` (PNG or JPEG; default: :attr:`photo`)
+        is baked into the glb's texture and drawn behind the preview, as
+        ``kfm fit --image``; a photo whose size is not the ``image_size`` the
+        points were fitted with raises ``ValueError``, and no output may
+        replace it. ``sync=False`` skips the fsync (batches). Raises
+        ``OSError`` when a file cannot be read or written.
         """
 
 class Tracker:
