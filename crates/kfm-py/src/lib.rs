@@ -198,8 +198,10 @@ impl PyFitter {
                         format,
                         normalised,
                     };
-                    Ok(PyFitResult::new(fitter, &self.protected, fit, face.landmarks)
-                        .with_source(source))
+                    Ok(
+                        PyFitResult::new(fitter, &self.protected, fit, face.landmarks)
+                            .with_source(source),
+                    )
                 })
                 .collect()
         })
@@ -294,12 +296,9 @@ impl PyFitter {
         let mut out = Vec::with_capacity(fits.len());
         for (index, (fit, landmarks)) in fits.into_iter().zip(landmarks).enumerate() {
             out.push(match (fit, landmarks) {
-                (Some(Ok(fit)), Ok(landmarks)) => Some(PyFitResult::new(
-                    fitter,
-                    &self.protected,
-                    fit,
-                    landmarks,
-                )),
+                (Some(Ok(fit)), Ok(landmarks)) => {
+                    Some(PyFitResult::new(fitter, &self.protected, fit, landmarks))
+                }
                 (Some(Err(e)), _) if on_error == OnError::Raise => {
                     return Err(PyValueError::new_err(format!("face {index}: {e}")));
                 }

@@ -7,6 +7,9 @@
 >>> result.vertices, result.faces            # numpy arrays
 >>> result.write_glb("face.glb", "face.json")
 
+``kfm.fit_photo("photo.jpg")`` detects the faces of a photo and fits them
+(the ``detect`` extra: ``pip install 'kfm[detect]'``); each result's
+``write_glb(path, report, preview=png)`` textures the glb from the photo.
 ``kfm.Tracker().track(frames)`` tracks video landmarks (one identity,
 smooth curves, ``take.write_glb("take.glb")``); ``tracker.stream()`` does it
 frame by frame. ``fitter.fit_many(faces)`` fits many faces on all cores with the GIL
@@ -25,8 +28,10 @@ from ._kfm import (
     default_method,
     methods,
 )
+from .detection import DetectedFace, detect, fit_photo
 
 __all__ = [
+    "DetectedFace",
     "LANDMARK_COUNT",
     "MEDIAPIPE_TO_IBUG",
     "FitResult",
@@ -36,5 +41,7 @@ __all__ = [
     "Tracker",
     "__version__",
     "default_method",
+    "detect",
+    "fit_photo",
     "methods",
 ]
