@@ -2,6 +2,7 @@
 model). `.ci/run` installs the extra, so there these tests never skip."""
 
 import json
+import os
 import sys
 
 import numpy as np
@@ -114,3 +115,13 @@ def test_a_missing_extra_says_how_to_install_it(monkeypatch):
         kfm.detect(PHOTO)
     with pytest.raises(ImportError, match=r"pip install 'kfm\[detect\]'"):
         kfm.fit_photo(PHOTO)
+
+
+def test_the_model_is_found_without_pkg_resources(dlib, monkeypatch):
+    """face_recognition_models finds its file with pkg_resources, which a
+    Python without setuptools (a 3.12+ venv) lacks."""
+    monkeypatch.setitem(sys.modules, "pkg_resources", None)
+    monkeypatch.delitem(sys.modules, "face_recognition_models", raising=False)
+    path = kfm.detection._predictor_path()
+    assert path.endswith("shape_predictor_68_face_landmarks.dat")
+    assert os.path.isfile(path)
