@@ -180,12 +180,12 @@ fn files_that_share_a_stem_are_named_after_the_whole_name() {
     for name in ["astronaut.json", "astronaut.pts", "astronaut.png"] {
         dir.write(
             &format!("lm/{name}"),
-            &std::fs::read(examples.join(name)).expect("example"),
+            std::fs::read(examples.join(name)).expect("example"),
         );
     }
     dir.write(
         "photos/astronaut.png",
-        &std::fs::read(examples.join("astronaut.png")).unwrap(),
+        std::fs::read(examples.join("astronaut.png")).unwrap(),
     );
     let run = dir.kfm(&[
         "fit",
