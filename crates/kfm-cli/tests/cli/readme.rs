@@ -35,7 +35,7 @@ fn the_first_command_gives_what_the_readme_says() {
     for name in ["astronaut.json", "astronaut.png"] {
         dir.write(
             &format!("examples/{name}"),
-            &std::fs::read(examples.join(name)).expect("example"),
+            std::fs::read(examples.join(name)).expect("example"),
         );
     }
     // Exactly the README's command, as `kfm` instead of `cargo run --release --`.
