@@ -52,6 +52,7 @@ pub use template;
 
 pub mod arkit;
 mod output;
+pub mod verdict;
 
 pub use ::fit::{FitMethod, FitOptions, Fitter, Method, fit};
 pub use ::track::{Frame, Stream, Take, TrackOptions, Tracker};

@@ -27,9 +27,11 @@
 #![deny(missing_docs)]
 
 pub mod method;
+pub mod verdict;
 
 pub use method::FitMethod;
 pub use model::{Fit, FitError};
+pub use verdict::FaceLikeness;
 
 use std::fmt;
 use std::str::FromStr;
@@ -309,7 +311,9 @@ pub const MIRRORED_WARNING: &str = "the points look mirrored (left and right swa
 /// The warnings of a fit: strings in `details.warnings` (absent: none).
 /// [`Fitter::fit`] adds [`MIRRORED_WARNING`] for landmarks that
 /// [look mirrored](dlm::Landmarks::looks_mirrored): a mirrored image is
-/// legitimate input, so it is fitted, but the face comes out turned away.
+/// legitimate input, so it is fitted, but the face comes out turned away;
+/// and one starting with [`verdict::NOT_A_FACE_WARNING`] for points whose
+/// [verdict](verdict::FaceLikeness) is not a face.
 #[must_use]
 pub fn warnings(fit: &Fit) -> Vec<&str> {
     fit.details
@@ -319,24 +323,28 @@ pub fn warnings(fit: &Fit) -> Vec<&str> {
         .unwrap_or_default()
 }
 
-/// `fit` with the warnings about `landmarks` in `details.warnings` (a method
-/// without details gets an object holding only them).
+/// `fit` with its verdict in `details.face_likeness` and the warnings about
+/// `landmarks` in `details.warnings` (a method without details gets an
+/// object holding only them).
 fn with_warnings(mut fit: Fit, landmarks: &dlm::Landmarks) -> Fit {
-    if !landmarks.looks_mirrored() {
-        return fit;
-    }
-    if fit.details.is_null() {
-        fit.details = serde_json::Value::Object(serde_json::Map::new());
-    }
-    if let Some(details) = fit.details.as_object_mut() {
-        let list = details
-            .entry("warnings")
-            .or_insert_with(|| serde_json::Value::Array(Vec::new()));
-        if let Some(list) = list.as_array_mut() {
-            list.push(MIRRORED_WARNING.into());
+    let verdict = verdict::FaceLikeness::of(&fit, landmarks);
+    verdict::record(&mut fit, &verdict);
+    if landmarks.looks_mirrored() {
+        if let Some(details) = fit.details.as_object_mut() {
+            push_warning(details, MIRRORED_WARNING.into());
         }
     }
     fit
+}
+
+/// Appends `warning` to `details.warnings`.
+fn push_warning(details: &mut serde_json::Map<String, serde_json::Value>, warning: String) {
+    let list = details
+        .entry("warnings")
+        .or_insert_with(|| serde_json::Value::Array(Vec::new()));
+    if let Some(list) = list.as_array_mut() {
+        list.push(warning.into());
+    }
 }
 
 /// Threads per CPU that a batch may ask for at most ([`max_threads`]).

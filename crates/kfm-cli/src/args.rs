@@ -224,6 +224,12 @@ pub struct FitArgs {
     /// No progress bar, no summary, no per-face line (errors are still printed).
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    /// A face whose verdict is not "face" (the points do not look like a
+    /// face, or the photo does not agree with them) is an error, not a
+    /// warning: nothing is written for it, the batch goes on and exits 1, and
+    /// the summary names it (docs/verdict.md).
+    #[arg(long)]
+    pub reject_non_faces: bool,
     #[command(flatten)]
     pub template: TemplateArg,
     /// Fitting method (see METHODS below).

@@ -60,8 +60,10 @@ pub struct Fit {
     pub timings_ms: Timings,
     /// Method-specific details (PSKS: `psks::PsksDetails` — the path list,
     /// the energy history and whether the refinement was kept), plus
-    /// `warnings`, a list of strings, when the fit has any (`fit::warnings`:
-    /// mirrored points); `null` when there are neither.
+    /// `face_likeness`, the verdict of `fit::Fitter::fit` (`fit::verdict`:
+    /// whether the points look like a face), and `warnings`, a list of
+    /// strings, when the fit has any (`fit::warnings`: mirrored points,
+    /// points that are not a face, a photo that disagrees).
     #[serde(default)]
     pub details: serde_json::Value,
 }

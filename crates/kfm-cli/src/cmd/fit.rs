@@ -128,6 +128,8 @@ enum Outcome {
     },
     Damaged,
     Failed(CliError),
+    /// `--reject-non-faces` and a verdict that is not "face": nothing written.
+    Rejected(CliError),
 }
 
 impl<'a> Plan<'a> {
@@ -484,8 +486,10 @@ impl<'a> Plan<'a> {
                 let mut outcomes =
                     self.fit_part(part, options, &mut fitter, &mut repaired, &bar)?;
                 if alone {
-                    if let Some(Some(Outcome::Failed(_))) = outcomes.first() {
-                        let Some(Some(Outcome::Failed(e))) = outcomes.pop() else {
+                    if let Some(Some(Outcome::Failed(_) | Outcome::Rejected(_))) = outcomes.first()
+                    {
+                        let Some(Some(Outcome::Failed(e) | Outcome::Rejected(e))) = outcomes.pop()
+                        else {
                             unreachable!()
                         };
                         return Err(e);
@@ -848,10 +852,31 @@ impl<'a> Plan<'a> {
 
     /// Fits and writes one face.
     fn one(&self, task: &Task, fitter: &Fitter) -> Outcome {
-        let fit = match fitter.fit(&task.landmarks) {
+        let mut fit = match fitter.fit(&task.landmarks) {
             Ok(f) => f,
             Err(e) => return Outcome::Failed(fit_error(&task.doc.origin, e)),
         };
+        if let Some(photo) = task.doc.photo.as_deref() {
+            kfm::verdict::check_photo(&mut fit, &task.landmarks, photo);
+        }
+        if self.args.reject_non_faces {
+            if let Some(verdict) = kfm::fit::verdict::face_likeness(&fit).filter(|v| !v.is_face()) {
+                let why = kfm::fit::warnings(&fit)
+                    .into_iter()
+                    .find(|w| {
+                        w.starts_with(kfm::fit::verdict::NOT_A_FACE_WARNING)
+                            || w.starts_with(kfm::fit::verdict::NOT_THIS_PHOTO_WARNING)
+                    })
+                    .unwrap_or(&verdict.verdict)
+                    .to_owned();
+                return Outcome::Rejected(CliError::failure(anyhow!(
+                    "{}: face {}: {}, rejected (--reject-non-faces): {why}",
+                    task.doc.origin.display(),
+                    task.info.index,
+                    verdict.verdict
+                )));
+            }
+        }
         let landmarks = task.landmarks.to_arrays();
         let outputs = FitOutputs {
             input: &task.doc.input,
@@ -946,6 +971,24 @@ impl<'a> Plan<'a> {
             }
             (Item::Face(task), Some(Outcome::Failed(e))) => {
                 summary.failed += 1;
+                bar.println(&format!("kfm: failed: {e}"));
+                if lines {
+                    line(&error_line(
+                        &task.doc.input,
+                        task.doc.document,
+                        Some((&task.doc, &task.info)),
+                        "error",
+                        &e.to_string(),
+                    ))?;
+                }
+            }
+            (Item::Face(task), Some(Outcome::Rejected(e))) => {
+                summary.failed += 1;
+                summary.rejected.push(format!(
+                    "{} face {}",
+                    task.doc.origin.display(),
+                    task.info.index
+                ));
                 bar.println(&format!("kfm: failed: {e}"));
                 if lines {
                     line(&error_line(

@@ -14,6 +14,8 @@ pub struct Summary {
     /// Files whose outputs are named after their whole file name (another
     /// file of the batch has the same stem).
     pub renamed: Vec<String>,
+    /// Faces `--reject-non-faces` refused (counted in `failed` too).
+    pub rejected: Vec<String>,
     yaw: Vec<f64>,
     pitch: Vec<f64>,
     roll: Vec<f64>,
@@ -52,6 +54,22 @@ impl Summary {
             ));
         }
         let mut lines = vec![head];
+        if !self.rejected.is_empty() {
+            const SHOWN: usize = 10;
+            let mut names: Vec<&str> = self
+                .rejected
+                .iter()
+                .take(SHOWN)
+                .map(String::as_str)
+                .collect();
+            if self.rejected.len() > SHOWN {
+                names.push("…");
+            }
+            lines.push(format!(
+                "kfm: rejected by --reject-non-faces (not a face, or not the photo's): {} ({})",
+                names.join(", "),
+            ));
+        }
         if !self.renamed.is_empty() {
             const SHOWN: usize = 3;
             let mut names: Vec<&str> = self
