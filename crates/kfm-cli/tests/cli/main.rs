@@ -21,3 +21,4 @@ mod reliability;
 mod template;
 mod track;
 mod usage;
+mod verdict;

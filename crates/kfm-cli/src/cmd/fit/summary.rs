@@ -66,7 +66,8 @@ impl Summary {
                 names.push("…");
             }
             lines.push(format!(
-                "kfm: rejected by --reject-non-faces (not a face, or not the photo's): {} ({})",
+                "kfm: {} rejected by --reject-non-faces (not a face, or not the photo's): {}",
+                self.rejected.len(),
                 names.join(", "),
             ));
         }
