@@ -91,10 +91,12 @@ fn psks_methods_are_the_psks_fitter() {
         let a = Fitter::new(db(), &FitOptions::from(method)).unwrap();
         let b = psks::Fitter::new(db(), &options);
         for face in faces(2) {
-            assert_eq!(
-                untimed(a.fit(&face).unwrap()),
-                untimed(b.fit(&face).unwrap())
-            );
+            // `fit::Fitter` adds its verdict to psks's details; the rest is psks's.
+            let mut fit = untimed(a.fit(&face).unwrap());
+            if let Some(details) = fit.details.as_object_mut() {
+                assert!(details.remove("face_likeness").is_some());
+            }
+            assert_eq!(fit, untimed(b.fit(&face).unwrap()));
         }
     }
 }
