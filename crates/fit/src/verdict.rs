@@ -25,17 +25,20 @@
 
 use crate::Fit;
 
-/// The Kendall error (radians) above which points are not a face.
-pub const KENDALL_LIMIT: f64 = 0.10;
+/// The Kendall error (radians) above which points are not a face: above the
+/// 0.18 that faces of another face model reach (picked on the cross-model
+/// set, confirmed on the hold-out; `docs/verdict.md`), a sixth of what
+/// random points give.
+pub const KENDALL_LIMIT: f64 = 0.25;
 
 /// The largest landmark residual, as a share of the input's RMS radius (the
 /// root mean squared distance of the 68 points from their centroid), above
 /// which points are not a face.
-pub const RESIDUAL_LIMIT: f64 = 0.50;
+pub const RESIDUAL_LIMIT: f64 = 1.0;
 
 /// How far an expression weight may leave [0, 1] (below 0 or above 1) before
 /// the points are not a face.
-pub const EXPRESSION_LIMIT: f64 = 1.50;
+pub const EXPRESSION_LIMIT: f64 = 3.0;
 
 /// The verdict's plain values (`details.face_likeness.verdict`).
 pub mod verdicts {
