@@ -1106,28 +1106,31 @@ fn prior_options(args: &FitArgs, method: &mut Method) -> CliResult<()> {
             .map_err(|e| CliError::input(anyhow!("--jaw {jaw}: {e}")))?;
     }
     if let Some(f) = &args.focal_length {
-        let Some(o) = method.psks_prior_options_mut() else {
-            return Err(CliError::input(anyhow!(
-                "--focal-length is an option of --method psks-prior, not of --method {}",
-                args.method
-            )));
-        };
-        o.focal_length = f
+        psks_prior_options(args, method, "--focal-length")?.focal_length = f
             .parse()
             .map_err(|e| CliError::input(anyhow!("--focal-length {f}: {e}")))?;
     }
     if let Some(p) = &args.principal_point {
-        let Some(o) = method.psks_prior_options_mut() else {
-            return Err(CliError::input(anyhow!(
-                "--principal-point is an option of --method psks-prior, not of --method {}",
-                args.method
-            )));
-        };
-        o.principal_point = p
+        psks_prior_options(args, method, "--principal-point")?.principal_point = p
             .parse()
             .map_err(|e| CliError::input(anyhow!("--principal-point {p}: {e}")))?;
     }
     Ok(())
+}
+
+/// The psks-prior options that `flag` sets, or the error that `flag` is not
+/// an option of the method asked for.
+fn psks_prior_options<'m>(
+    args: &FitArgs,
+    method: &'m mut Method,
+    flag: &str,
+) -> CliResult<&'m mut kfm::fit::method::psks_prior::PsksPriorOptions> {
+    method.psks_prior_options_mut().ok_or_else(|| {
+        CliError::input(anyhow!(
+            "{flag} is an option of --method psks-prior, not of --method {}",
+            args.method
+        ))
+    })
 }
 
 fn new_fitter(db: &Arc<TemplateDb>, options: &FitOptions) -> CliResult<Fitter> {
