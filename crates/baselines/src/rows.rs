@@ -11,7 +11,7 @@ use template::TemplateDb;
 const JAW_POINTS: usize = bilinear::contour::JAW_POINTS;
 
 /// The vertices a baseline model is evaluated at and the jaw strips over them.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rows {
     /// The template vertex of each row: 68 landmarks, then strip candidates.
     vertices: Vec<u32>,

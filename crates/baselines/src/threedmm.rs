@@ -131,7 +131,10 @@ impl FitOptions {
 }
 
 /// A linear morphable model of a template (see the module docs).
-#[derive(Debug, Clone)]
+///
+/// `Serialize` so that a method can keep it between processes; its values
+/// round-trip exactly.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MorphableModel {
     template: String,
     identities: usize,
@@ -291,6 +294,20 @@ impl MorphableModel {
             sigma,
             coupling,
         })
+    }
+
+    /// Whether every value of the model is finite (a template with a
+    /// non-finite vertex builds a model that is not).
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        finite(&self.mean)
+            && finite(&self.shape)
+            && finite(&self.blendshapes)
+            && finite(self.to_identity.as_slice())
+            && finite(&self.sigma)
+            && self.coupling.is_finite()
+            && self.rows.inter_ocular().is_finite()
     }
 
     /// The template's name.

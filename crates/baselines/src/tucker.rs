@@ -138,7 +138,7 @@ impl FitOptions {
 
 /// The Gaussian prior of one mode: mean and variances of the template's rows
 /// of the mode factor.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct ModePrior {
     mean: Vec<f64>,
     /// `1/v_k`.
@@ -167,7 +167,10 @@ impl ModePrior {
 }
 
 /// A template as a Tucker-decomposed bilinear model (see the module docs).
-#[derive(Debug, Clone)]
+///
+/// `Serialize` so that a method can keep it between processes; its values
+/// round-trip exactly.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TuckerModel {
     template: String,
     rows: Rows,
@@ -299,6 +302,21 @@ impl TuckerModel {
             u_exp,
             core,
         })
+    }
+
+    /// Whether every value of the model is finite (a template with a
+    /// non-finite vertex builds a model that is not).
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        finite(self.u_id.as_slice())
+            && finite(self.u_exp.as_slice())
+            && finite(&self.core)
+            && finite(&self.core_rows)
+            && [&self.id_prior, &self.exp_prior]
+                .iter()
+                .all(|p| finite(&p.mean) && finite(&p.precision))
+            && self.rows.inter_ocular().is_finite()
     }
 
     /// The template's name.

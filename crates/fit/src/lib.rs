@@ -27,6 +27,7 @@
 #![deny(missing_docs)]
 
 pub mod method;
+pub mod model_cache;
 pub mod verdict;
 
 pub use method::FitMethod;

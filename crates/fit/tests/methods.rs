@@ -305,3 +305,56 @@ fn both_starts_keep_the_lower_energy_and_report_the_runner_up() {
         assert_eq!(untimed(both.fit(&face).unwrap()), untimed(b));
     }
 }
+
+#[test]
+fn the_baselines_read_back_the_models_they_stored_and_fit_the_same() {
+    use fit::method::bilinear_als::BilinearAlsOptions;
+    use fit::method::threedmm::ThreeDmmOptions;
+    use fit::model_cache::ModelCache;
+    let dir = tempfile::tempdir().unwrap();
+    let cache = ModelCache::Dir(dir.path().to_owned());
+    let stored = |ext: &str| {
+        std::fs::read_dir(dir.path().join("templates"))
+            .map(|d| {
+                d.filter_map(Result::ok)
+                    .filter(|e| e.path().extension().is_some_and(|x| x == ext))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let methods = [
+        (
+            Method::ThreeDmm(ThreeDmmOptions {
+                cache: cache.clone(),
+                ..ThreeDmmOptions::default()
+            }),
+            Method::ThreeDmm(ThreeDmmOptions {
+                cache: ModelCache::Off,
+                ..ThreeDmmOptions::default()
+            }),
+        ),
+        (
+            Method::Bilinear(BilinearAlsOptions {
+                cache: cache.clone(),
+                ..BilinearAlsOptions::default()
+            }),
+            Method::Bilinear(BilinearAlsOptions {
+                cache: ModelCache::Off,
+                ..BilinearAlsOptions::default()
+            }),
+        ),
+    ];
+    for (n, (cached, built)) in methods.into_iter().enumerate() {
+        let first = Fitter::new(db(), &FitOptions::from(cached.clone())).unwrap();
+        assert_eq!(stored(fit::model_cache::EXTENSION), n + 1, "{}", cached.name());
+        // A second process reads the file; a third builds without a cache.
+        let second = Fitter::new(db(), &FitOptions::from(cached)).unwrap();
+        let third = Fitter::new(db(), &FitOptions::from(built)).unwrap();
+        assert_eq!(stored(fit::model_cache::EXTENSION), n + 1);
+        for face in faces(3) {
+            let a = untimed(first.fit(&face).unwrap());
+            assert_eq!(untimed(second.fit(&face).unwrap()), a);
+            assert_eq!(untimed(third.fit(&face).unwrap()), a);
+        }
+    }
+}

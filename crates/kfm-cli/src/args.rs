@@ -353,7 +353,7 @@ pub enum TemplateCommand {
         #[arg(long)]
         force: bool,
     },
-    /// Remove kfm's prepared templates (`*.kfmt`, `*.kfmb`), downloaded anny
+    /// Remove kfm's prepared templates (`*.kfmt`, `*.kfmb`, `*.kfmm`), downloaded anny
     /// wheels and unused lock files from the cache directory ($KFM_CACHE_DIR);
     /// they are rebuilt or fetched again on next use. Nothing else is touched.
     Clean {

@@ -13,6 +13,7 @@
 use super::FitMethod;
 use super::psks_prior::Jaw;
 use super::threedmm::{BaselineResult, baseline_error, baseline_fit_method};
+use crate::model_cache::{self, ModelCache, ModelKey};
 use baselines::tucker::{FitOptions, ModelOptions, TuckerModel};
 use model::{Fit, FitError};
 use std::sync::Arc;
@@ -29,7 +30,17 @@ pub struct BilinearAlsOptions {
     pub fit: FitOptions,
     /// Jaw outline correspondences or fixed jaw vertices.
     pub jaw: Jaw,
+    /// Where the built model is kept between processes.
+    pub cache: ModelCache,
 }
+
+/// The kind of the stored `bilinear` model (`fit::model_cache`).
+const MODEL_KIND: &str = "tucker";
+
+/// The version of [`TuckerModel::try_from_template`]'s output: bump it when
+/// the build changes what it gives for the same template and options, so
+/// that stored models are rebuilt.
+const MODEL_VERSION: u32 = 1;
 
 /// What a `bilinear` fit records in `Fit::details`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -67,14 +78,24 @@ pub struct BilinearAls {
 }
 
 impl BilinearAls {
-    /// Builds the Tucker model of `db`.
+    /// The Tucker model of `db`: read from the [`ModelCache`] when it holds
+    /// a current one, otherwise built (≈ 0.4 s on the default template) and
+    /// stored there.
     ///
     /// # Errors
     /// [`FitError::InvalidOptions`] for out-of-range options (checked here,
     /// before any face); [`FitError::DegenerateTemplate`] when the template
     /// cannot carry the model.
     pub fn try_new(db: Arc<TemplateDb>, options: &BilinearAlsOptions) -> Result<Self, FitError> {
-        let model = TuckerModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
+        let key = ModelKey::new(MODEL_KIND, MODEL_VERSION, &db, &options.model);
+        let model = model_cache::cached(
+            &options.cache,
+            MODEL_KIND,
+            &key,
+            &db,
+            TuckerModel::is_finite,
+            || TuckerModel::try_from_template(&db, &options.model).map_err(baseline_error),
+        )?;
         let options = BilinearAlsOptions {
             fit: FitOptions {
                 jaw_outline: options.jaw == Jaw::Outline,

@@ -123,21 +123,7 @@ impl std::str::FromStr for FocalLength {
     }
 }
 
-/// Where the built bilinear model is kept between processes.
-#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelCache {
-    /// For a template opened from a prepared cache (memory-mapped): the
-    /// template cache's directory, `template::LoadOptions::from_env().cache_dir`
-    /// (`KFM_CACHE_DIR`, else the platform cache). In-memory templates
-    /// (synthetic, hand-built) are not cached.
-    #[default]
-    Auto,
-    /// This cache directory (the model goes to `DIR/templates/`, locks to `DIR/locks/`).
-    Dir(PathBuf),
-    /// Always build.
-    Off,
-}
+pub use crate::model_cache::ModelCache;
 
 /// Options of [`PsksPrior`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -691,40 +677,20 @@ fn cached_model(
     cache: &ModelCache,
 ) -> Result<BilinearModel, FitError> {
     let build = || BilinearModel::try_from_template(db, basis).map_err(bilinear_error);
-    let dir = match cache {
-        ModelCache::Off => return build(),
-        ModelCache::Dir(d) => d.clone(),
-        ModelCache::Auto if db.is_memory_mapped() => template::LoadOptions::from_env().cache_dir,
-        ModelCache::Auto => return build(),
+    let Some(dir) = cache.dir_for(db) else {
+        return build();
     };
     let path = cache_file(&dir, db, basis);
-    if let Some(m) = read_model(&path, db) {
-        return Ok(m);
-    }
-    // One builder at a time: the others wait and then read its file.
-    let lock = path.file_name().and_then(|name| {
-        let locks = dir.join("locks");
-        std::fs::create_dir_all(&locks).ok()?;
-        let mut name = name.to_owned();
-        name.push(".lock");
-        kfm_io::LockFile::acquire(&locks.join(name)).ok()
-    });
-    if lock.is_some() {
-        if let Some(m) = read_model(&path, db) {
-            return Ok(m);
-        }
-    }
-    let model = build()?;
-    let mut bytes = Vec::new();
-    // A damaged template (a non-finite vertex) gives a non-finite model: used
-    // once (regeneration then reports the damage), never stored.
-    if model.is_finite() && model.write_to(db, &mut bytes).is_ok() {
-        if let Some(parent) = path.parent() {
-            let _ = std::fs::create_dir_all(parent);
-        }
-        // Best effort: an unwritable cache only costs the next process the build.
-        let _ = kfm_io::write_bytes_atomically(&path, kfm_io::Durability::NoSync, &bytes);
-    }
-    drop(lock);
-    Ok(model)
+    crate::model_cache::load_or_build(
+        &dir,
+        &path,
+        || read_model(&path, db),
+        build,
+        |model| {
+            // A damaged template (a non-finite vertex) gives a non-finite model:
+            // used once (regeneration then reports the damage), never stored.
+            let mut bytes = Vec::new();
+            (model.is_finite() && model.write_to(db, &mut bytes).is_ok()).then_some(bytes)
+        },
+    )
 }

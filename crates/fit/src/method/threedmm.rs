@@ -18,6 +18,7 @@
 
 use super::FitMethod;
 use super::psks_prior::Jaw;
+use crate::model_cache::{self, ModelCache, ModelKey};
 use baselines::threedmm::{FitOptions, ModelOptions, MorphableModel};
 use model::{FIT_FORMAT_VERSION, Fit, FitError, Pose, Timings};
 use std::sync::Arc;
@@ -34,7 +35,17 @@ pub struct ThreeDmmOptions {
     pub fit: FitOptions,
     /// Jaw outline correspondences or fixed jaw vertices.
     pub jaw: Jaw,
+    /// Where the built model is kept between processes.
+    pub cache: ModelCache,
 }
+
+/// The kind of the stored `3dmm` model (`fit::model_cache`).
+const MODEL_KIND: &str = "3dmm";
+
+/// The version of [`MorphableModel::try_from_template`]'s output: bump it
+/// when the build changes what it gives for the same template and options,
+/// so that stored models are rebuilt.
+const MODEL_VERSION: u32 = 1;
 
 /// What a `3dmm` fit records in `Fit::details`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -198,15 +209,24 @@ pub struct ThreeDmm {
 }
 
 impl ThreeDmm {
-    /// Builds the morphable model of `db` (≈ 0.1 s on the default template).
+    /// The morphable model of `db`: read from the [`ModelCache`] when it
+    /// holds a current one, otherwise built (≈ 0.3 s on the default template,
+    /// most of it the whole-mesh Gram matrix) and stored there.
     ///
     /// # Errors
     /// [`FitError::InvalidOptions`] for out-of-range options (checked here,
     /// before any face); [`FitError::DegenerateTemplate`] when the template
     /// cannot carry the model.
     pub fn try_new(db: Arc<TemplateDb>, options: &ThreeDmmOptions) -> Result<Self, FitError> {
-        let model =
-            MorphableModel::try_from_template(&db, &options.model).map_err(baseline_error)?;
+        let key = ModelKey::new(MODEL_KIND, MODEL_VERSION, &db, &options.model);
+        let model = model_cache::cached(
+            &options.cache,
+            MODEL_KIND,
+            &key,
+            &db,
+            MorphableModel::is_finite,
+            || MorphableModel::try_from_template(&db, &options.model).map_err(baseline_error),
+        )?;
         let options = ThreeDmmOptions {
             fit: FitOptions {
                 jaw_outline: options.jaw == Jaw::Outline,

@@ -250,7 +250,7 @@ fn is_kfm_cache_file(sub: &str, name: &str) -> bool {
         "templates" => std::path::Path::new(name)
             .extension()
             .and_then(|e| e.to_str())
-            .is_some_and(|e| e == "kfmt" || e == "kfmb"),
+            .is_some_and(|e| e == "kfmt" || e == "kfmb" || e == kfm::fit::model_cache::EXTENSION),
         "wheels" => name.starts_with("anny-") && name.ends_with(".whl"),
         "locks" => name.ends_with(".lock"),
         _ => false,
