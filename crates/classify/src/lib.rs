@@ -59,7 +59,9 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod confusion;
+mod metric;
 pub use confusion::Confusion;
+use metric::{ExpressionCoordinates, PooledMetric};
 
 use kendall_core::{FrechetOptions, KendallError, Point, PreShape3};
 use model::{FaceModel, Fit, FitError};
@@ -203,6 +205,23 @@ pub fn expression_model(
     }
 }
 
+/// How the distance of a face to a label is measured.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Metric {
+    /// The paper's: ρ to the label's Fréchet mean (radians), every
+    /// direction of shape space alike.
+    Kendall,
+    /// Against the reference group's own spread (the default): Mahalanobis
+    /// distance in the tangent space at the neutral expression model,
+    /// restricted to the directions the template's expressions move, with
+    /// the group's pooled within-label covariance shrunk by Ledoit and
+    /// Wolf's estimate (dimensionless; see `metric` in the crate source and
+    /// docs/classify.md).
+    #[default]
+    Pooled,
+}
+
 /// Options of the built-in reference group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BuiltinOptions {
@@ -241,7 +260,9 @@ pub struct ReferenceModel {
 pub struct LabelDistance {
     /// The label.
     pub label: String,
-    /// `ρ(x, μ_label)`, radians (3D full Procrustes).
+    /// The distance by the group's [`Metric`]: `ρ(x, μ_label)` in radians
+    /// (3D full Procrustes) for [`Metric::Kendall`], the dimensionless
+    /// Mahalanobis distance for [`Metric::Pooled`].
     pub distance: f64,
 }
 
@@ -254,11 +275,14 @@ pub struct Classification {
     pub distances: Vec<LabelDistance>,
 }
 
-/// A reference group: one [`ReferenceModel`] per label, on one common identity.
+/// A reference group: one [`ReferenceModel`] per label, on one common
+/// identity, and the [`Metric`] faces are compared with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct References {
     common: Vec<f64>,
     models: Vec<ReferenceModel>,
+    pooled: PooledMetric,
+    metric: Metric,
 }
 
 fn normalise_name(s: &str) -> String {
@@ -343,6 +367,7 @@ impl References {
             return Err(ClassifyError::NoLabels);
         }
         let mut models: Vec<ReferenceModel> = Vec::with_capacity(groups.len());
+        let mut members_of: Vec<Vec<PreShape3>> = Vec::with_capacity(groups.len());
         for (label, members) in groups {
             if models.iter().any(|m| m.label == label) {
                 return Err(ClassifyError::DuplicateLabel(label));
@@ -373,8 +398,35 @@ impl References {
                 members: shapes.len(),
                 spread,
             });
+            members_of.push(shapes);
         }
-        Ok(Self { common, models })
+        let pooled = PooledMetric::new(expression_coordinates(model, &common)?, &members_of)?;
+        Ok(Self {
+            common,
+            models,
+            pooled,
+            metric: Metric::default(),
+        })
+    }
+
+    /// The group measuring with `metric`.
+    #[must_use]
+    pub fn with_metric(mut self, metric: Metric) -> Self {
+        self.metric = metric;
+        self
+    }
+
+    /// The metric faces are compared with.
+    #[must_use]
+    pub fn metric(&self) -> Metric {
+        self.metric
+    }
+
+    /// Ledoit–Wolf's shrinkage intensity of the pooled covariance
+    /// ([`Metric::Pooled`]): 1 for a group without spread.
+    #[must_use]
+    pub fn shrinkage(&self) -> f64 {
+        self.pooled.shrinkage()
     }
 
     /// A group from fits per label (the fits' expression weights; their
@@ -422,12 +474,21 @@ impl References {
         expression_weights: &[f64],
     ) -> Result<Classification, ClassifyError> {
         let x = try_expression_model(model, &self.common, expression_weights)?;
+        let values: Vec<f64> = match self.metric {
+            Metric::Kendall => self
+                .models
+                .iter()
+                .map(|m| kendall_core::distance(&x, &m.mean))
+                .collect(),
+            Metric::Pooled => self.pooled.distances(&x)?,
+        };
         let distances: Vec<LabelDistance> = self
             .models
             .iter()
-            .map(|m| LabelDistance {
+            .zip(values)
+            .map(|(m, distance)| LabelDistance {
                 label: m.label.clone(),
-                distance: kendall_core::distance(&x, &m.mean),
+                distance,
             })
             .collect();
         let best = distances
@@ -468,6 +529,27 @@ impl References {
     ) -> Result<Classification, ClassifyError> {
         self.try_classify_weights(model, &fit.expression_weights)
     }
+}
+
+/// The pooled metric's coordinates: at the common identity's first
+/// expression (neutral), along every other expression's model.
+fn expression_coordinates(
+    model: &dyn FaceModel,
+    common: &[f64],
+) -> Result<ExpressionCoordinates, ClassifyError> {
+    let ne = model.expression_count();
+    let onehot = |e: usize| {
+        let mut b = vec![0.0; ne];
+        b[e] = 1.0;
+        b
+    };
+    let directions = (1..ne)
+        .map(|e| try_expression_model(model, common, &onehot(e)))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| relabel(e, "expression directions"))?;
+    let base = try_expression_model(model, common, &onehot(0))
+        .map_err(|e| relabel(e, "expression directions"))?;
+    ExpressionCoordinates::new(base, &directions)
 }
 
 fn relabel(e: ClassifyError, label: &str) -> ClassifyError {
@@ -596,23 +678,117 @@ mod tests {
     }
 
     #[test]
-    fn builtin_labels_their_own_expressions() {
+    fn builtin_labels_their_own_expressions_by_either_metric() {
         let db = db();
-        let refs = References::builtin(&db, &BuiltinOptions::default()).unwrap();
-        let labels: Vec<_> = refs.labels().collect();
-        assert_eq!(labels, ["neutral", "happy", "negative", "exaggerated"]);
-        for (e, want) in [
-            (0, "neutral"),
-            (2, "happy"),
-            (17, "happy"),
-            (5, "negative"),
-            (1, "exaggerated"),
-        ] {
-            assert_eq!(
-                refs.classify_weights(&db, &onehot(20, e)).label,
-                want,
-                "expression {e}"
-            );
+        for metric in [Metric::Pooled, Metric::Kendall] {
+            let refs = References::builtin(&db, &BuiltinOptions::default())
+                .unwrap()
+                .with_metric(metric);
+            let labels: Vec<_> = refs.labels().collect();
+            assert_eq!(labels, ["neutral", "happy", "negative", "exaggerated"]);
+            for (e, want) in [
+                (0, "neutral"),
+                (2, "happy"),
+                (17, "happy"),
+                (5, "negative"),
+                (1, "exaggerated"),
+            ] {
+                assert_eq!(
+                    refs.classify_weights(&db, &onehot(20, e)).label,
+                    want,
+                    "expression {e}, {metric:?}"
+                );
+            }
+        }
+    }
+
+    /// `neutral + Σ t_e·e` for `(e, t_e)` pairs.
+    fn blend(pairs: &[(usize, f64)]) -> Vec<f64> {
+        let mut b = onehot(20, 0);
+        for &(e, t) in pairs {
+            b[e] += t;
+            b[0] -= t;
+        }
+        b
+    }
+
+    #[test]
+    fn the_pooled_metric_discounts_what_varies_within_the_labels() {
+        // Both labels spread along expression 5 (a nuisance, as identity
+        // residue or a label that is several expressions); expression 2 tells
+        // them apart. A face of label a, moved along the nuisance towards b's
+        // members, is nearer b's Fréchet mean in ρ but stays a's.
+        let db = db();
+        let spread = [-0.3, -0.1, 0.1, 0.3];
+        let a: Vec<_> = spread.iter().map(|&s| blend(&[(1, 0.3), (5, s)])).collect();
+        let b: Vec<_> = spread
+            .iter()
+            .map(|&s| blend(&[(1, 0.3), (2, 0.15), (5, 0.6 + s)]))
+            .collect();
+        let refs = References::from_weights(
+            &db,
+            CommonIdentity::Mean.weights(&db).unwrap(),
+            vec![("a".into(), a), ("b".into(), b)],
+        )
+        .unwrap();
+        let face = blend(&[(1, 0.3), (5, 0.6)]);
+        let kendall = refs.clone().with_metric(Metric::Kendall);
+        assert_eq!(kendall.classify_weights(&db, &face).label, "b");
+        let pooled = refs.classify_weights(&db, &face);
+        assert_eq!(pooled.label, "a", "{pooled:?}");
+        assert!(
+            refs.shrinkage() > 0.0 && refs.shrinkage() < 1.0,
+            "{}",
+            refs.shrinkage()
+        );
+    }
+
+    #[test]
+    fn a_reference_expression_on_an_unseen_identity_gets_its_label() {
+        // References from faces of identities 0–5; faces of identities 6–11
+        // wearing the labels' expressions at other intensities.
+        let db = db();
+        let groups: Vec<(String, Vec<Vec<f64>>)> = [("smile", 2), ("brows", 4), ("open", 1)]
+            .iter()
+            .map(|&(l, e)| {
+                let members = [0.4, 0.6, 0.8, 1.0]
+                    .iter()
+                    .map(|&t| blend(&[(e, t)]))
+                    .collect();
+                (l.to_owned(), members)
+            })
+            .collect();
+        let refs =
+            References::from_weights(&db, CommonIdentity::Mean.weights(&db).unwrap(), groups)
+                .unwrap();
+        for (want, e) in [("smile", 2), ("brows", 4), ("open", 1)] {
+            for i in 6..12 {
+                let fit = Fit {
+                    identity_weights: onehot(12, i),
+                    expression_weights: blend(&[(e, 0.5)]),
+                    ..fit_of(&db)
+                };
+                assert_eq!(refs.try_classify_fit(&db, &fit).unwrap().label, want);
+            }
+        }
+    }
+
+    fn fit_of(db: &template::TemplateDb) -> Fit {
+        Fit {
+            version: model::FIT_FORMAT_VERSION,
+            method: "test".into(),
+            template: db.name().into(),
+            identity_weights: onehot(12, 0),
+            expression_weights: onehot(20, 0),
+            identity_names: vec![],
+            expression_names: vec![],
+            camera: model::Camera::orthographic(nalgebra::Rotation3::identity(), 1.0, [0.0, 0.0]),
+            pose: model::Pose::of(&nalgebra::Rotation3::identity()),
+            fitted_landmarks: vec![],
+            kendall_error: 0.0,
+            nme: 0.0,
+            timings_ms: model::Timings::default(),
+            details: serde_json::Value::Null,
         }
     }
 

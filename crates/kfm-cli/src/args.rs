@@ -128,6 +128,11 @@ pub struct ClassifyArgs {
     /// One line of JSON per face (label, distance to every label, pose).
     #[arg(long)]
     pub json: bool,
+    /// How a face's distance to a label is measured: `pooled` (against the
+    /// reference group's own spread; docs/classify.md) or `kendall` (the
+    /// paper's Kendall distance to the label's Fréchet mean).
+    #[arg(long, value_name = "METRIC", default_value = "pooled")]
+    pub metric: String,
     /// Fitting method [default: `kfm fit`'s, psks-prior].
     #[arg(long, value_name = "METHOD")]
     pub method: Option<String>,

@@ -95,6 +95,15 @@ fn reference_group(
 }
 
 pub fn run(args: &ClassifyArgs) -> CliResult<std::process::ExitCode> {
+    let metric = match args.metric.trim().to_ascii_lowercase().as_str() {
+        "pooled" => classify::Metric::Pooled,
+        "kendall" => classify::Metric::Kendall,
+        m => {
+            return Err(CliError::input(anyhow!(
+                "--metric {m}: give \"pooled\" or \"kendall\""
+            )));
+        }
+    };
     let items = read(&args.landmarks, args.pixels)?;
     let method: kfm::Method = match &args.method {
         Some(m) => m
@@ -110,7 +119,7 @@ pub fn run(args: &ClassifyArgs) -> CliResult<std::process::ExitCode> {
         None => classify::References::builtin(&*db, &classify::BuiltinOptions::default())
             .map_err(CliError::input)?,
     };
-    let classifier = classify::Classifier::new(fitter, references);
+    let classifier = classify::Classifier::new(fitter, references.with_metric(metric));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs.map_or(0, super::capped_jobs))
         .build()
