@@ -25,6 +25,22 @@
 //! rotation-invariant and the models are made in the head frame, the head pose
 //! of the photo plays no part (beyond the fit's accuracy).
 //!
+//! # The metric
+//! That rule is [`Metric::Kendall`]. The default, [`Metric::Pooled`], keeps
+//! the identity removal and the expression models but measures against the
+//! reference group's own spread: coordinates `c(x) = Qᵀ log_{x₀}(x)` in the
+//! tangent space at the neutral model `x₀`, restricted to the directions the
+//! template's expressions move; per label the members' mean `m_ℓ`; the
+//! pooled within-label covariance shrunk toward isotropy by Ledoit and
+//! Wolf's estimate, `Σ`; and `d_ℓ = √((c − m_ℓ)ᵀ Σ⁻¹ (c − m_ℓ))`. Why: a
+//! fitted face's expression weights also carry what the identity basis
+//! cannot say of its shape (another face model's neutral faces get a median
+//! 0.92 weight beyond neutral), and a label may be several expressions
+//! (`negative`); both spread a label's members along a few directions, which
+//! the pooled metric discounts. On the cross-model set's own references it
+//! classifies 69.9 % where ρ gives 61.6 %, on the anny hold-out with the
+//! built-in group 91.2 % where ρ gives 89.0 % (docs/classify.md).
+//!
 //! # The common identity
 //! [`CommonIdentity::Mean`] (the default) is the mean identity `α_c,i = 1/N`;
 //! [`CommonIdentity::Index`] is one template identity (for the default
