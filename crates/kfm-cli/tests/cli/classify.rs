@@ -83,3 +83,34 @@ fn a_reference_folder_without_labels_is_bad_input() {
     dir.kfm(&["classify", "-l", "x.json", "--reference", "refs", "-t", T])
         .bad_input(&["refs", "no label folders"]);
 }
+
+#[test]
+fn the_papers_kendall_metric_gives_radians_and_an_unknown_metric_is_bad_input() {
+    let dir = Dir::new();
+    dir.write("x.json", json_points(&face_points(3)));
+    let pooled = lines(
+        &dir.kfm(&["classify", "-l", "x.json", "--json", "-t", T])
+            .ok(),
+    );
+    let kendall = lines(
+        &dir.kfm(&[
+            "classify", "-l", "x.json", "--json", "--metric", "kendall", "-t", T,
+        ])
+        .ok(),
+    );
+    // ρ to a Fréchet mean lies in [0, π/2]; the pooled distances are other
+    // numbers for the same fit.
+    let d = kendall[0]["distances"].as_object().unwrap();
+    assert_eq!(d.len(), 4, "{}", kendall[0]);
+    for v in d.values() {
+        let v = v.as_f64().unwrap();
+        assert!(
+            (0.0..=std::f64::consts::FRAC_PI_2).contains(&v),
+            "{}",
+            kendall[0]
+        );
+    }
+    assert_ne!(pooled[0]["distances"], kendall[0]["distances"]);
+    dir.kfm(&["classify", "-l", "x.json", "--metric", "nearest", "-t", T])
+        .bad_input(&["--metric nearest", "pooled", "kendall"]);
+}
