@@ -5,7 +5,7 @@
 //! method and classified with the built-in reference group; a confusion
 //! matrix per pose band (|yaw| ≤ 30°, > 30°) beside the paper's Table 1.
 //!
-//! `cargo run --release -p kfm-classify --example classify_benchmark -- [faces per label] [--seed S] [--json OUT] [--png OUT.png]`
+//! `cargo run --release -p kfm-classify --example classify_benchmark -- [faces per label] [--seed S] [--metric pooled|kendall] [--json OUT] [--png OUT.png]`
 //!
 //! The PNG's labels need a TrueType font: `KFM_PLOT_FONT` or DejaVu Sans at
 //! its Debian path.
@@ -30,7 +30,7 @@
     clippy::needless_range_loop
 )]
 
-use classify::{BuiltinOptions, References};
+use classify::{BuiltinOptions, Metric, References};
 use holdout::{Generator, HoldoutConfig, Jaw};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -144,7 +144,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(t) = intensities {
         builtin.intensities = t;
     }
-    let refs = References::builtin(&*db, &builtin)?;
+    let metric = match flag("--metric").as_deref() {
+        None | Some("pooled") => Metric::Pooled,
+        Some("kendall") => Metric::Kendall,
+        Some(m) => return Err(format!("--metric {m}: give pooled or kendall").into()),
+    };
+    let refs = References::builtin(&*db, &builtin)?.with_metric(metric);
     let fitter = fit::Fitter::new(Arc::clone(&db), &fit::FitOptions::default())?;
     let n = per_label * LABELS.len();
     let t0 = std::time::Instant::now();
