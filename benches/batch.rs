@@ -79,6 +79,7 @@ fn batch(c: &mut Criterion, name: &str, db: &Arc<TemplateDb>) {
                     durability: Durability::NoSync,
                     morph_targets: kfm::MorphTargetSet::Expressions,
                     bake_pose: false,
+                    glb_layout: kfm::regen::GlbLayout::default(),
                     guard: None,
                 };
                 kfm::write_fit(&*face_model, &fit, &outputs).expect("write");

@@ -141,6 +141,8 @@ pub struct FitOutputs<'a> {
     /// Write posed vertices instead of the head frame with the pose on the
     /// glb's node ([`regen::GlbOptions::bake_pose`]).
     pub bake_pose: bool,
+    /// How the glb stores its vertices ([`regen::GlbLayout`]).
+    pub glb_layout: regen::GlbLayout,
     /// What no output may replace besides `input` (which is always
     /// protected): the template's files and kfm's cache
     /// ([`crate::template::protect`]), other inputs. `None`: `input` only.
@@ -237,6 +239,7 @@ pub fn write_fit(
             MeshFormat::Glb => {
                 let options = regen::GlbOptions {
                     bake_pose: outputs.bake_pose,
+                    layout: outputs.glb_layout,
                 };
                 let glb = match outputs.morph_targets {
                     MorphTargetSet::Expressions => {

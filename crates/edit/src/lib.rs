@@ -251,6 +251,8 @@ pub struct EditOutputs<'a> {
     pub durability: Durability,
     /// Write posed vertices instead of the pose on the glb's node.
     pub bake_pose: bool,
+    /// How the glb stores its vertices.
+    pub glb_layout: regen::GlbLayout,
 }
 
 /// What the edit's report says about the photo.
@@ -402,6 +404,7 @@ pub fn write_edit(
     if let Some(path) = outputs.mesh {
         let options = regen::GlbOptions {
             bake_pose: outputs.bake_pose,
+            layout: outputs.glb_layout,
         };
         let bytes = match (outputs.photo, &original) {
             (Some((_, photo)), Some(original)) => {

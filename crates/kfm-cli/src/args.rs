@@ -101,6 +101,12 @@ pub struct TrackArgs {
     /// default template only).
     #[arg(long, value_name = "SET", default_value = "expressions", value_parser = ["expressions", "arkit"])]
     pub morph_targets: String,
+    /// How the glb stores its vertices: `quantized` (KHR_mesh_quantization:
+    /// a third of the size, the same picture to micrometres; three.js, Blender
+    /// 2.9+ and the Khronos validator read it) or `plain` (f32, for readers
+    /// without the extension).
+    #[arg(long, value_name = "LAYOUT", default_value = "quantized", value_parser = parse_glb_layout)]
+    pub glb_layout: kfm::regen::GlbLayout,
     /// The image size WxH, for normalised coordinates.
     #[arg(long, value_name = "WxH", value_parser = parse_image_size)]
     pub image_size: Option<kfm::dlm::ImageSize>,
@@ -286,6 +292,12 @@ pub struct FitArgs {
     /// head frame with the pose as the node's rotation.
     #[arg(long)]
     pub bake_pose: bool,
+    /// How the glb stores its vertices: `quantized` (KHR_mesh_quantization:
+    /// a third of the size, the same picture to micrometres; three.js, Blender
+    /// 2.9+ and the Khronos validator read it) or `plain` (f32, for readers
+    /// without the extension).
+    #[arg(long, value_name = "LAYOUT", default_value = "quantized", value_parser = parse_glb_layout)]
+    pub glb_layout: kfm::regen::GlbLayout,
     /// Mesh format for a batch, `glb` or `obj` [default: glb] (with --out, the
     /// extension says it).
     #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
@@ -301,6 +313,12 @@ fn parse_image_size(s: &str) -> Result<kfm::dlm::ImageSize, String> {
         return Err(format!("{s:?}: the width and height must be at least 1"));
     }
     Ok(kfm::dlm::ImageSize { width, height })
+}
+
+/// A `--glb-layout` (`quantized`, `plain`).
+pub fn parse_glb_layout(s: &str) -> Result<kfm::regen::GlbLayout, String> {
+    s.parse()
+        .map_err(|e: kfm::regen::ParseGlbLayoutError| e.to_string())
 }
 
 fn parse_format(s: &str) -> Result<MeshFormat, String> {

@@ -495,8 +495,9 @@ impl PyFitResult {
     /// and no other `input`, the same report, `source` included). With
     /// `photo` (or the photo the result remembers), the glb carries the
     /// photo baked into its texture and the preview shows it, as
-    /// `kfm fit --image`.
-    #[pyo3(signature = (path, report = None, *, input = None, photo = None, preview = None, sync = true))]
+    /// `kfm fit --image`. `layout` is `"quantized"` (KHR_mesh_quantization, a
+    /// third of the size) or `"plain"` (f32), as `kfm fit --glb-layout`.
+    #[pyo3(signature = (path, report = None, *, input = None, photo = None, preview = None, sync = true, layout = "quantized"))]
     #[allow(clippy::too_many_arguments)]
     fn write_glb(
         &self,
@@ -507,7 +508,11 @@ impl PyFitResult {
         photo: Option<PathBuf>,
         preview: Option<PathBuf>,
         sync: bool,
+        layout: &str,
     ) -> PyResult<()> {
+        let glb_layout: kfm::regen::GlbLayout = layout
+            .parse()
+            .map_err(|e: kfm::regen::ParseGlbLayoutError| PyValueError::new_err(e.to_string()))?;
         let durability = if sync {
             Durability::Sync
         } else {
@@ -535,7 +540,13 @@ impl PyFitResult {
             guard.output(&path).map_err(guard_error)?;
             let mesh = self.mesh(py)?;
             return py
-                .detach(|| kfm::regen::write_glb_with(&path, mesh, None, durability))
+                .detach(|| {
+                    let options = kfm::regen::GlbOptions {
+                        bake_pose: false,
+                        layout: glb_layout,
+                    };
+                    kfm::regen::write_glb_with(&path, mesh, None, &options, durability)
+                })
                 .map_err(write_error);
         }
         // The face's place in its file, when the report names that file.
@@ -555,6 +566,7 @@ impl PyFitResult {
             durability,
             morph_targets: kfm::MorphTargetSet::default(),
             bake_pose: false,
+            glb_layout,
             guard: Some(&guard),
         };
         let written = py

@@ -75,7 +75,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (t_write, r) = time(20, || write_glb(&path, &mesh, None));
             r?;
             let (t_nosync, r) = time(50, || {
-                write_glb_with(&path, &mesh, None, Durability::NoSync)
+                write_glb_with(&path, &mesh, None, &Default::default(), Durability::NoSync)
             });
             r?;
             println!(

@@ -52,8 +52,10 @@
 //! with neither buffer view nor sparse data, though the spec allows it).
 
 mod animation;
+mod layout;
 
-pub use animation::{Animation, animated_glb_bytes, write_animated_glb};
+pub use animation::{Animation, animated_glb_bytes, animated_glb_with, write_animated_glb};
+pub use layout::{GlbLayout, ParseGlbLayoutError};
 
 use crate::bake::{BakedTexture, bake_mesh};
 use crate::mesh::TargetDelta;
@@ -75,6 +77,8 @@ pub struct GlbOptions {
     /// Write the posed vertices (`R_head · X`) with no node transform, instead
     /// of the head-frame vertices with the pose on the node (module docs).
     pub bake_pose: bool,
+    /// How the vertex data are stored ([`GlbLayout`]: quantised unless told plain).
+    pub layout: GlbLayout,
 }
 
 /// The glb bytes of a mesh, textured with `photo` when given (see the module docs).
@@ -136,10 +140,11 @@ pub fn glb_with_texture(
 /// # Errors
 /// As [`glb_bytes`], and [`RegenError::Write`] naming `path`.
 pub fn write_glb(path: &Path, mesh: &FaceMesh, photo: Option<&Photo>) -> Result<(), RegenError> {
-    write_glb_with(path, mesh, photo, Durability::Sync)
+    write_glb_with(path, mesh, photo, &GlbOptions::default(), Durability::Sync)
 }
 
-/// [`write_glb`] with a choice of [`Durability`] (batch runs skip the fsync).
+/// [`write_glb`] with [`GlbOptions`] and a choice of [`Durability`] (batch
+/// runs skip the fsync).
 ///
 /// # Errors
 /// As [`write_glb`].
@@ -147,9 +152,10 @@ pub fn write_glb_with(
     path: &Path,
     mesh: &FaceMesh,
     photo: Option<&Photo>,
+    options: &GlbOptions,
     durability: Durability,
 ) -> Result<(), RegenError> {
-    let glb = glb_with(mesh, photo, &GlbOptions::default())?;
+    let glb = glb_with(mesh, photo, options)?;
     // Straight into the file: no copy of the whole asset in memory.
     Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
@@ -180,6 +186,9 @@ struct Bin {
         json::Index<json::buffer::View>,
         json::Index<json::buffer::View>,
     )>,
+    /// The quantisation grid of positions and deltas ([`GlbLayout::Quantized`]), or
+    /// `None` for plain `f32`.
+    grid: Option<layout::Grid>,
 }
 
 impl Bin {
@@ -189,6 +198,83 @@ impl Bin {
             root: json::Root::default(),
             zeros: BTreeMap::new(),
             zero_views: None,
+            grid: None,
+        }
+    }
+
+    /// The component type of positions and deltas: `f32`, or the grid's `i16`.
+    fn vec3_component(&self) -> json::accessor::ComponentType {
+        use json::accessor::ComponentType as C;
+        if self.grid.is_some() { C::I16 } else { C::F32 }
+    }
+
+    /// Bytes of one position or delta in a tightly packed view (sparse values).
+    fn vec3_size(&self) -> usize {
+        if self.grid.is_some() { 6 } else { 12 }
+    }
+
+    /// Bytes of one vertex's position or delta in a vertex buffer: a
+    /// quantised one is padded to 8, as glTF aligns vertex attributes to 4.
+    fn vec3_stride(&self) -> usize {
+        if self.grid.is_some() { 8 } else { 12 }
+    }
+
+    /// POSITION of `data` (as written: no unposing here) with its bounds.
+    fn positions(&mut self, data: &[[f32; 3]]) -> json::Index<json::Accessor> {
+        use json::accessor::Type as T;
+        let offset = self.aligned_len();
+        let bounds = self.put_vec3(data, None, true);
+        let stride = self.vec3_stride();
+        let v = self.push_view(
+            offset,
+            stride * data.len(),
+            Some(json::buffer::Target::ArrayBuffer),
+        );
+        self.strided(v, stride);
+        let c = self.vec3_component();
+        self.accessor(Some(v), data.len(), c, T::Vec3, Some(bounds), None)
+    }
+
+    /// NORMAL of `normals`: `f32`, or with a grid normalised `i8` (padded to 4).
+    fn normals(&mut self, normals: &[[f32; 3]]) -> json::Index<json::Accessor> {
+        use json::accessor::{ComponentType as C, Type as T};
+        let target = Some(json::buffer::Target::ArrayBuffer);
+        if self.grid.is_none() {
+            let v = self.view(&f32_bytes(normals), target);
+            return self.accessor(Some(v), normals.len(), C::F32, T::Vec3, None, None);
+        }
+        let offset = self.aligned_len();
+        append_encoded(&mut self.bytes, normals, |n| {
+            let [x, y, z] = layout::normal(n).map(|c| c.to_le_bytes()[0]);
+            [x, y, z, 0]
+        });
+        let v = self.push_view(offset, 4 * normals.len(), target);
+        self.strided(v, 4);
+        self.accessor(Some(v), normals.len(), C::I8, T::Vec3, None, None)
+    }
+
+    /// TEXCOORD_0 of `uvs`: `f32`, or with a grid normalised `u16` when
+    /// every coordinate is in `[0, 1]` ([`layout::fits_u16`]).
+    fn uvs(&mut self, uvs: &[[f32; 2]]) -> json::Index<json::Accessor> {
+        use json::accessor::{ComponentType as C, Type as T};
+        let target = Some(json::buffer::Target::ArrayBuffer);
+        if self.grid.is_none() || !layout::fits_u16(uvs) {
+            let v = self.view(&f32_bytes(uvs), target);
+            return self.accessor(Some(v), uvs.len(), C::F32, T::Vec2, None, None);
+        }
+        let offset = self.aligned_len();
+        append_encoded(&mut self.bytes, uvs, |t| {
+            let [u, v] = layout::uv(t).map(u16::to_le_bytes);
+            [u[0], u[1], v[0], v[1]]
+        });
+        let v = self.push_view(offset, 4 * uvs.len(), target);
+        self.accessor(Some(v), uvs.len(), C::U16, T::Vec2, None, None)
+    }
+
+    /// Gives vertex buffer `v` its `byteStride` when elements are padded.
+    fn strided(&mut self, v: json::Index<json::buffer::View>, stride: usize) {
+        if self.grid.is_some() {
+            self.root.buffer_views[v.value()].byte_stride = Some(json::buffer::Stride(stride));
         }
     }
 
@@ -219,19 +305,47 @@ impl Bin {
         self.accessor(Some(v), indices.len(), component, T::Scalar, None, None)
     }
 
-    /// Appends `Rᵀ·v` of each point as little-endian f32 (v without `rt`)
-    /// and returns their per-component bounds, in one pass over the points.
-    fn put_vec3(&mut self, data: &[[f32; 3]], rt: Option<&Matrix3<f32>>) -> ([f32; 3], [f32; 3]) {
+    /// Appends `Rᵀ·v` of each point (v without `rt`) as little-endian f32,
+    /// or on the grid as i16 (padded to 8 bytes when `padded`: a vertex
+    /// buffer), and returns their per-component bounds in the stored units,
+    /// in one pass over the points.
+    fn put_vec3(
+        &mut self,
+        data: &[[f32; 3]],
+        rt: Option<&Matrix3<f32>>,
+        padded: bool,
+    ) -> ([f32; 3], [f32; 3]) {
         let (mut lo, mut hi) = EMPTY_BOUNDS;
-        append_encoded(&mut self.bytes, data, |p| {
-            let v = unpose_one(p, rt);
-            widen(&mut lo, &mut hi, &v);
-            let mut out = [0u8; 12];
-            for (o, x) in out.chunks_exact_mut(4).zip(v) {
-                o.copy_from_slice(&x.to_le_bytes());
+        match self.grid {
+            None => append_encoded(&mut self.bytes, data, |p| {
+                let v = unpose_one(p, rt);
+                widen(&mut lo, &mut hi, &v);
+                let mut out = [0u8; 12];
+                for (o, x) in out.chunks_exact_mut(4).zip(v) {
+                    o.copy_from_slice(&x.to_le_bytes());
+                }
+                out
+            }),
+            Some(g) => {
+                let mut encode = |p: &[f32; 3]| {
+                    let q = g.position(&unpose_one(p, rt));
+                    widen(&mut lo, &mut hi, &q.map(f32::from));
+                    let mut out = [0u8; 8];
+                    for (o, x) in out.chunks_exact_mut(2).zip(q) {
+                        o.copy_from_slice(&x.to_le_bytes());
+                    }
+                    out
+                };
+                if padded {
+                    append_encoded(&mut self.bytes, data, encode);
+                } else {
+                    append_encoded(&mut self.bytes, data, |p| {
+                        let b = encode(p);
+                        [b[0], b[1], b[2], b[3], b[4], b[5]]
+                    });
+                }
             }
-            out
-        });
+        }
         (lo, hi)
     }
 
@@ -285,10 +399,18 @@ impl Bin {
         bounds: Option<([f32; 3], [f32; 3])>,
         sparse: Option<json::accessor::sparse::Sparse>,
     ) -> json::Index<json::Accessor> {
+        // Bounds are in the stored units: integers for an integer accessor.
+        let integer = component != json::accessor::ComponentType::F32;
         let (min, max) = match bounds {
+            Some((lo, hi)) if integer => (
+                Some(serde_json::json!(lo.map(|x| x as i32))),
+                Some(serde_json::json!(hi.map(|x| x as i32))),
+            ),
             Some((lo, hi)) => (Some(serde_json::json!(lo)), Some(serde_json::json!(hi))),
             None => (None, None),
         };
+        // Integer vertex data are normalised (KHR_mesh_quantization); indices are not.
+        let normalized = integer && type_ != json::accessor::Type::Scalar;
         self.root.push(json::Accessor {
             buffer_view: view,
             byte_offset: None,
@@ -300,7 +422,7 @@ impl Bin {
             min,
             max,
             name: None,
-            normalized: false,
+            normalized,
             sparse,
         })
     }
@@ -336,22 +458,13 @@ fn u32_bytes(data: &[u32]) -> Cow<'_, [u8]> {
     le_bytes(data)
 }
 
-/// Per-component min and max. The data are finite (checked upstream), so plain
-/// comparisons do; they compile to min/max instructions, where `f32::min`'s NaN
-/// handling costs several times more on this hot path.
-fn bounds(data: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
-    let (mut lo, mut hi) = EMPTY_BOUNDS;
-    for p in data {
-        widen(&mut lo, &mut hi, p);
-    }
-    (lo, hi)
-}
-
 /// The bounds of no point: every point widens them ([`widen`]).
 const EMPTY_BOUNDS: ([f32; 3], [f32; 3]) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
 
-/// Widens per-component bounds to hold the finite point `p` (plain
-/// comparisons, see [`bounds`]).
+/// Widens per-component bounds to hold the finite point `p`. Plain
+/// comparisons: the data are finite (checked upstream), and they compile to
+/// min/max instructions, where `f32::min`'s NaN handling costs several times
+/// more on this hot path.
 #[inline]
 fn widen(lo: &mut [f32; 3], hi: &mut [f32; 3], p: &[f32; 3]) {
     for k in 0..3 {
@@ -415,6 +528,8 @@ struct Prepared<'a> {
     parts: Vec<PreparedPart<'a>>,
     /// The colour of skin parts (the photo's skin when baked), sRGB.
     skin: [u8; 3],
+    /// How the vertex data are stored.
+    layout: GlbLayout,
 }
 
 /// One extra part as written: a primitive of the `parts` mesh.
@@ -562,6 +677,7 @@ fn prepare<'a>(
         rotation,
         parts,
         skin,
+        layout: options.layout,
     })
 }
 
@@ -579,8 +695,6 @@ type Built = (
 
 /// Builds [`Built`].
 fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError> {
-    use json::accessor::{ComponentType as C, Type as T};
-    use json::buffer::Target;
     if prep.triangles.is_empty() {
         return Err(RegenError::Gltf("the mesh has no triangles".to_owned()));
     }
@@ -613,22 +727,16 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
         + JSON_RESERVE;
     let mut bin = Bin::new(capacity);
     bin.root.asset.generator = Some(concat!("kfm-regen ", env!("CARGO_PKG_VERSION")).to_owned());
+    if prep.layout == GlbLayout::Quantized {
+        bin.grid = Some(grid_of(prep));
+        let name = "KHR_mesh_quantization".to_owned();
+        bin.root.extensions_used.push(name.clone());
+        bin.root.extensions_required.push(name);
+    }
 
-    let v = bin.view(&f32_bytes(&prep.positions), Some(Target::ArrayBuffer));
-    let positions = bin.accessor(
-        Some(v),
-        n,
-        C::F32,
-        T::Vec3,
-        Some(bounds(&prep.positions)),
-        None,
-    );
-    let v = bin.view(&f32_bytes(&prep.normals), Some(Target::ArrayBuffer));
-    let normals = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
-    let texcoords = prep.uvs.as_ref().map(|uv| {
-        let v = bin.view(&f32_bytes(uv), Some(Target::ArrayBuffer));
-        bin.accessor(Some(v), n, C::F32, T::Vec2, None, None)
-    });
+    let positions = bin.positions(&prep.positions);
+    let normals = bin.normals(&prep.normals);
+    let texcoords = prep.uvs.as_ref().map(|uv| bin.uvs(uv));
     let targets: Vec<json::mesh::MorphTarget> = prep
         .targets
         .iter()
@@ -709,6 +817,8 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
         mesh: Some(mesh_index),
         name: Some("face".to_owned()),
         rotation: prep.rotation.map(json::scene::UnitQuaternion),
+        // The grid's dequantisation (the parts node, a child, takes it too).
+        scale: bin.grid.map(|g| [g.scale; 3]),
         ..Default::default()
     });
     let parts_node = parts_mesh(&mut bin, prep).map(|m| {
@@ -737,8 +847,6 @@ fn build_root(prep: &Prepared<'_>, mesh: &FaceMesh) -> Result<Built, RegenError>
 /// material per [`model::PartMaterial`], the face's written targets when
 /// the parts have them (`None` without parts).
 fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Mesh>> {
-    use json::accessor::{ComponentType as C, Type as T};
-    use json::buffer::Target;
     if prep.parts.is_empty() {
         return None;
     }
@@ -746,17 +854,8 @@ fn parts_mesh(bin: &mut Bin, prep: &Prepared<'_>) -> Option<json::Index<json::Me
     let mut primitives = Vec::new();
     for part in prep.parts.iter().filter(|p| !p.triangles.is_empty()) {
         let n = part.positions.len();
-        let v = bin.view(&f32_bytes(&part.positions), Some(Target::ArrayBuffer));
-        let positions = bin.accessor(
-            Some(v),
-            n,
-            C::F32,
-            T::Vec3,
-            Some(bounds(&part.positions)),
-            None,
-        );
-        let v = bin.view(&f32_bytes(&part.normals), Some(Target::ArrayBuffer));
-        let normals = bin.accessor(Some(v), n, C::F32, T::Vec3, None, None);
+        let positions = bin.positions(&part.positions);
+        let normals = bin.normals(&part.normals);
         let idx = bin.indices(part.triangles, n);
         let targets: Vec<json::mesh::MorphTarget> = part
             .targets
@@ -925,6 +1024,17 @@ fn finish(mut bin: Bin) -> Result<Glb, RegenError> {
     Ok(Glb::new(&json, bin.bytes))
 }
 
+/// The grid holding every position and delta `prep` writes (rotation keeps
+/// lengths, so the posed deltas' lengths are the written ones').
+fn grid_of(prep: &Prepared<'_>) -> layout::Grid {
+    let face =
+        std::iter::once(&prep.positions[..]).chain(prep.targets.iter().map(|t| t.2.values()));
+    let parts = prep.parts.iter().flat_map(|p| {
+        std::iter::once(&p.positions[..]).chain(p.targets.iter().map(|t| t.values()))
+    });
+    layout::Grid::holding(face.chain(parts))
+}
+
 /// The all-zero VEC3 accessor of `n` vertices, shared by every zero target of
 /// that vertex count: sparse with no buffer view and one explicit zero at
 /// vertex 0 (glTF allows an accessor with neither, read as zeros, but
@@ -944,10 +1054,11 @@ fn zero_accessor(bin: &mut Bin, n: usize) -> json::Index<json::Accessor> {
             (iv, vv)
         }
     };
+    let c = bin.vec3_component();
     let a = bin.accessor(
         None,
         n,
-        C::F32,
+        c,
         T::Vec3,
         Some(([0.0; 3], [0.0; 3])),
         Some(sparse(1, iv, C::U16, vv)),
@@ -997,44 +1108,57 @@ fn morph_target(
     let k = delta.indices().len();
     let short = n <= usize::from(u16::MAX);
     let index_bytes = if short { 2 } else { 4 };
+    let (size, stride, component) = (bin.vec3_size(), bin.vec3_stride(), bin.vec3_component());
     let accessor = if k == 0 {
         zero_accessor(bin, n)
-    } else if k * (index_bytes + 12) + 4 < n * 12 {
+    } else if k * (index_bytes + size) + 4 < n * stride {
         let iv = if short {
             bin.u16_view(delta.indices(), None)
         } else {
             bin.view(&u32_bytes(delta.indices()), None)
         };
         let offset = bin.aligned_len();
-        let (lo, hi) = bin.put_vec3(delta.values(), unpose);
-        let vv = bin.push_view(offset, 12 * k, None);
-        let component = if short { C::U16 } else { C::U32 };
+        let (lo, hi) = bin.put_vec3(delta.values(), unpose, false);
+        let vv = bin.push_view(offset, size * k, None);
+        let index = if short { C::U16 } else { C::U32 };
         bin.accessor(
             None,
             n,
-            C::F32,
+            component,
             T::Vec3,
             Some(with_zero(lo, hi, k < n)),
-            Some(sparse(k, iv, component, vv)),
+            Some(sparse(k, iv, index, vv)),
         )
     } else {
         // Dense: the moved vertices' values scattered into zeros.
         let offset = bin.aligned_len();
-        bin.bytes.resize(offset + 12 * n, 0);
+        bin.bytes.resize(offset + stride * n, 0);
         let (mut lo, mut hi) = EMPTY_BOUNDS;
         for (&i, v) in delta.indices().iter().zip(delta.values()) {
             let v = unpose_one(v, unpose);
-            widen(&mut lo, &mut hi, &v);
-            let at = offset + 12 * i as usize;
-            for (c, x) in v.iter().enumerate() {
-                bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());
+            let at = offset + stride * i as usize;
+            match bin.grid {
+                None => {
+                    widen(&mut lo, &mut hi, &v);
+                    for (c, x) in v.iter().enumerate() {
+                        bin.bytes[at + 4 * c..at + 4 * c + 4].copy_from_slice(&x.to_le_bytes());
+                    }
+                }
+                Some(g) => {
+                    let q = g.position(&v);
+                    widen(&mut lo, &mut hi, &q.map(f32::from));
+                    for (c, x) in q.iter().enumerate() {
+                        bin.bytes[at + 2 * c..at + 2 * c + 2].copy_from_slice(&x.to_le_bytes());
+                    }
+                }
             }
         }
-        let v = bin.push_view(offset, 12 * n, Some(json::buffer::Target::ArrayBuffer));
+        let v = bin.push_view(offset, stride * n, Some(json::buffer::Target::ArrayBuffer));
+        bin.strided(v, stride);
         bin.accessor(
             Some(v),
             n,
-            C::F32,
+            component,
             T::Vec3,
             Some(with_zero(lo, hi, k < n)),
             None,

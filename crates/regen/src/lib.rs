@@ -29,8 +29,9 @@ pub mod render;
 pub use error::RegenError;
 pub use format::{MeshFormat, ParseMeshFormatError};
 pub use glb::{
-    Animation, Glb, GlbOptions, animated_glb_bytes, glb_bytes, glb_bytes_with, glb_with,
-    glb_with_texture, write_animated_glb, write_glb, write_glb_with, write_mesh_glb,
+    Animation, Glb, GlbLayout, GlbOptions, ParseGlbLayoutError, animated_glb_bytes,
+    animated_glb_with, glb_bytes, glb_bytes_with, glb_with, glb_with_texture, write_animated_glb,
+    write_glb, write_glb_with, write_mesh_glb,
 };
 /// How durable a write is (every writer goes through [`kfm_io`]).
 pub use kfm_io::Durability;

@@ -212,7 +212,15 @@ fn plain_glb_round_trips_and_validates() {
     validate(&path);
 
     // Baked pose: the posed vertices themselves, no node transform.
-    let bytes = glb_bytes_with(&mesh, None, &GlbOptions { bake_pose: true }).unwrap();
+    let bytes = glb_bytes_with(
+        &mesh,
+        None,
+        &GlbOptions {
+            bake_pose: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let doc = read_back(&bytes);
     assert!(doc.nodes().next().unwrap().rotation().is_none_or_identity());
     let p = doc.meshes().next().unwrap().primitives().next().unwrap();

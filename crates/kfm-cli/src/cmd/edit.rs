@@ -59,6 +59,12 @@ pub struct EditArgs {
     /// Write posed vertices, with no pose on the glb's node.
     #[arg(long)]
     pub bake_pose: bool,
+    /// How the glb stores its vertices: `quantized` (KHR_mesh_quantization:
+    /// a third of the size, the same picture to micrometres; three.js, Blender
+    /// 2.9+ and the Khronos validator read it) or `plain` (f32, for readers
+    /// without the extension).
+    #[arg(long, value_name = "LAYOUT", default_value = "quantized", value_parser = crate::args::parse_glb_layout)]
+    pub glb_layout: kfm::regen::GlbLayout,
     /// Print nothing but errors.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -156,6 +162,7 @@ pub fn run(args: &EditArgs) -> CliResult<std::process::ExitCode> {
             mask: args.out_mask.as_deref(),
             durability: kfm::regen::Durability::Sync,
             bake_pose: args.bake_pose,
+            glb_layout: args.glb_layout,
         },
     )
     .map_err(edit_error)?;

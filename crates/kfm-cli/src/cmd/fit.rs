@@ -894,6 +894,7 @@ impl<'a> Plan<'a> {
             durability: self.durability,
             morph_targets: morph_target_set(self.arkit.as_ref()),
             bake_pose: self.args.bake_pose,
+            glb_layout: self.args.glb_layout,
             guard: Some(&self.protected),
         };
         match kfm::write_fit(&*fitter.face_model(), &fit, &outputs) {

@@ -317,7 +317,8 @@ pub fn run(args: &TrackArgs) -> CliResult<std::process::ExitCode> {
         None => kfm::track::animation::to_gltf(&take, &*model, true),
     }
     .map_err(|e| CliError::failure(anyhow!("{}: {e}", args.out.display())))?;
-    let glb = kfm::regen::animated_glb_bytes(&mesh, &animation)
+    let glb = kfm::regen::animated_glb_with(&mesh, &animation, args.glb_layout)
+        .map(kfm::regen::Glb::into_vec)
         .map_err(|e| CliError::failure(anyhow!("{}: {e}", args.out.display())))?;
     super::clean_output_dirs(outputs.iter().copied());
     let mut tx = kfm::io::Transaction::new(kfm::io::Durability::Sync);

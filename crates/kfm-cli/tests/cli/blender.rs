@@ -82,13 +82,14 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
     assert_eq!(imported, (0..n as u32).collect::<Vec<_>>());
     let scene: Vec<[f64; 3]> = glb.positions().iter().map(|p| p.map(f64::from)).collect();
     assert_positions_match_report(&scene, &report, "glb");
-    // The node's rotation is the report's R_head; the vertices are unposed.
-    let m = glb.node_matrix();
+    // The node's rotation is the report's R_head (its scale the quantised
+    // layout's, uniform); the vertices are unposed.
+    let (m, rot) = (glb.node_matrix(), glb.node_rotation());
     let r = &report["camera"]["rotation"];
     for i in 0..3 {
         for j in 0..3 {
             let want = r[i][j].as_f64().expect("rotation entry");
-            assert!((f64::from(m[j][i]) - want).abs() < 1e-6, "R[{i}][{j}]");
+            assert!((f64::from(rot[j][i]) - want).abs() < 1e-6, "R[{i}][{j}]");
         }
         assert_eq!(m[3][i], 0.0, "no translation");
     }
@@ -102,8 +103,14 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
     // --bake-pose: posed vertices, no node transform, same scene.
     let (dir, _) = textured_fit(&["--bake-pose"]);
     let baked = read_glb(&dir.join("face.glb"));
-    assert_eq!(baked.node_matrix()[0], [1.0, 0.0, 0.0, 0.0]);
-    assert_eq!(baked.shown_positions(), baked.positions());
+    assert_eq!(baked.node_rotation()[0], [1.0, 0.0, 0.0]);
+    let s = baked.node_scale();
+    let unscaled: Vec<[f32; 3]> = baked
+        .shown_positions()
+        .iter()
+        .map(|p| p.map(|c| c * s))
+        .collect();
+    assert_eq!(unscaled, baked.positions());
     for (a, b) in baked.positions().iter().zip(&scene) {
         for c in 0..3 {
             assert!((f64::from(a[c]) - b[c]).abs() < 1e-6);
@@ -146,7 +153,8 @@ out = {{
     "vertices": len(me.vertices),
     "positions": [[p[0], p[2], -p[1]] for p in world],
     "keys": [k.name for k in me.shape_keys.key_blocks] if me.shape_keys else [],
-    "rotation": [list(r) for r in mw.to_3x3()],
+    # The rotation alone (the quantised layout's uniform scale is on the node too).
+    "rotation": [list(r) for r in mw.to_quaternion().to_matrix()],
     "materials": len(me.materials),
 }}
 print("KFM:" + json.dumps(out))
@@ -409,7 +417,7 @@ frames = []
 scene = bpy.context.scene
 for t in times:
     scene.frame_set(int(t), subframe=t - int(t))
-    m = obj.matrix_world.to_3x3()
+    m = obj.matrix_world.to_quaternion().to_matrix()
     # Blender (x, y, z) = glTF (x, -z, y): R_gltf = Cᵀ M C.
     c = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
     r = [[sum(c[a][i] * m[a][b] * c[b][j] for a in range(3) for b in range(3)) for j in range(3)] for i in range(3)]

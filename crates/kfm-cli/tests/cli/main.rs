@@ -14,6 +14,7 @@ mod edit;
 mod eval;
 mod fit;
 mod formats;
+mod glb_layout;
 mod inputs;
 mod pipes;
 mod readme;

@@ -306,10 +306,23 @@ pub struct Glb {
     pub blob: Vec<u8>,
 }
 
-/// Reads and parses a `.glb`.
+/// Reads and parses a `.glb`. The `gltf` crate refuses a required
+/// `KHR_mesh_quantization` (the default layout) though it parses the rest:
+/// such a file is read without that check, and [`Glb`]'s readers decode
+/// the quantised accessors themselves ([`Glb::vec3`]).
 pub fn read_glb(path: &Path) -> Glb {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let gltf = gltf::Gltf::from_slice(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let gltf = gltf::Gltf::from_slice(&bytes)
+        .or_else(|e| {
+            let g = gltf::Gltf::from_slice_without_validation(&bytes)?;
+            let required: Vec<&str> = g.extensions_required().collect();
+            if required == ["KHR_mesh_quantization"] {
+                Ok(g)
+            } else {
+                Err(e)
+            }
+        })
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let blob = gltf.blob.clone().expect("a glb binary chunk");
     Glb {
         doc: gltf.document,
@@ -351,12 +364,97 @@ impl Glb {
         out
     }
 
-    /// POSITION of the first primitive of the first mesh, as stored.
+    /// POSITION of the first primitive of the first mesh, as stored
+    /// (dequantised to the node's units, [`Glb::vec3`]).
     pub fn raw_positions(&self) -> Vec<[f32; 3]> {
         let mesh = self.doc.meshes().next().expect("a mesh");
         let prim = mesh.primitives().next().expect("a primitive");
-        let reader = prim.reader(|_| Some(&self.blob[..]));
-        reader.read_positions().expect("positions").collect()
+        self.vec3(&prim.get(&gltf::Semantic::Positions).expect("positions"))
+    }
+
+    /// Whether the file uses `KHR_mesh_quantization`.
+    pub fn quantized(&self) -> bool {
+        self.doc
+            .extensions_used()
+            .any(|e| e == "KHR_mesh_quantization")
+    }
+
+    /// The values of VEC2/VEC3 accessor `a` as f32: `f32` as stored,
+    /// normalised integers (KHR_mesh_quantization) as `max(q / q_max, −1)`,
+    /// sparse entries applied over the base (zeros without a view).
+    pub fn values<const N: usize>(&self, a: &gltf::Accessor<'_>) -> Vec<[f32; N]> {
+        use gltf::accessor::DataType as D;
+        assert_eq!(a.dimensions().multiplicity(), N, "components");
+        let (dt, normalized) = (a.data_type(), a.normalized());
+        let size = match dt {
+            D::I8 | D::U8 => 1,
+            D::I16 | D::U16 => 2,
+            D::U32 | D::F32 => 4,
+        };
+        let component = |b: &[u8]| -> f32 {
+            let (raw, max) = match dt {
+                D::F32 => return f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                D::I8 => (f32::from(b[0] as i8), 127.0),
+                D::U8 => (f32::from(b[0]), 255.0),
+                D::I16 => (f32::from(i16::from_le_bytes([b[0], b[1]])), 32767.0),
+                D::U16 => (f32::from(u16::from_le_bytes([b[0], b[1]])), 65535.0),
+                D::U32 => panic!("u32 vertex data"),
+            };
+            assert!(normalized, "integer vertex data must be normalised here");
+            (raw / max).max(-1.0)
+        };
+        let read = |view: &gltf::buffer::View<'_>, offset: usize, count: usize, stride: usize| {
+            let base = view.offset() + offset;
+            (0..count)
+                .map(|i| {
+                    let at = base + i * stride;
+                    std::array::from_fn(|c| component(&self.blob[at + c * size..]))
+                })
+                .collect::<Vec<[f32; N]>>()
+        };
+        let mut out = match a.view() {
+            Some(v) => read(&v, a.offset(), a.count(), v.stride().unwrap_or(N * size)),
+            None => vec![[0.0; N]; a.count()],
+        };
+        if let Some(sp) = a.sparse() {
+            let (iv, vv) = (sp.indices().view(), sp.values().view());
+            let at = iv.offset() + sp.indices().offset();
+            let indices: Vec<usize> = (0..sp.count())
+                .map(|i| match sp.indices().index_type() {
+                    gltf::accessor::sparse::IndexType::U8 => usize::from(self.blob[at + i]),
+                    gltf::accessor::sparse::IndexType::U16 => usize::from(u16::from_le_bytes([
+                        self.blob[at + 2 * i],
+                        self.blob[at + 2 * i + 1],
+                    ])),
+                    gltf::accessor::sparse::IndexType::U32 => {
+                        u32::from_le_bytes(std::array::from_fn(|k| self.blob[at + 4 * i + k]))
+                            as usize
+                    }
+                })
+                .collect();
+            let values = read(&vv, sp.values().offset(), sp.count(), N * size);
+            for (i, v) in indices.into_iter().zip(values) {
+                out[i] = v;
+            }
+        }
+        out
+    }
+
+    /// [`Glb::values`] of a VEC3 accessor.
+    pub fn vec3(&self, a: &gltf::Accessor<'_>) -> Vec<[f32; 3]> {
+        self.values::<3>(a)
+    }
+
+    /// The first node's uniform scale (the quantised layout's dequantisation; 1 without).
+    pub fn node_scale(&self) -> f32 {
+        let m = self.node_matrix();
+        (0..3).map(|r| m[0][r] * m[0][r]).sum::<f32>().sqrt()
+    }
+
+    /// The first node's rotation, column-major (its matrix without the scale).
+    pub fn node_rotation(&self) -> [[f32; 3]; 3] {
+        let (m, s) = (self.node_matrix(), self.node_scale());
+        std::array::from_fn(|c| std::array::from_fn(|r| m[c][r] / s))
     }
 
     /// The first node's transform, column-major (glTF's order).
@@ -369,14 +467,13 @@ impl Glb {
             .matrix()
     }
 
-    /// The POSITION deltas of every morph target of the first primitive, as stored.
+    /// The POSITION deltas of every morph target of the first primitive, as
+    /// stored (dequantised to the node's units, [`Glb::vec3`]).
     pub fn morph_targets(&self) -> Vec<Vec<[f32; 3]>> {
         let mesh = self.doc.meshes().next().expect("a mesh");
         let prim = mesh.primitives().next().expect("a primitive");
-        let reader = prim.reader(|_| Some(&self.blob[..]));
-        reader
-            .read_morph_targets()
-            .map(|(p, _, _)| p.expect("position deltas").collect())
+        prim.morph_targets()
+            .map(|t| self.vec3(&t.positions().expect("position deltas")))
             .collect()
     }
 

@@ -233,6 +233,7 @@ class FitResult:
         photo: Optional[StrPath] = None,
         preview: Optional[StrPath] = None,
         sync: bool = True,
+        layout: str = "quantized",
     ) -> None:
         """Writes the mesh as binary glTF, atomically (never a partial file).
         With ``report``, also ``kfm fit``'s JSON report, and with ``preview``
@@ -243,8 +244,10 @@ class FitResult:
         is baked into the glb's texture and drawn behind the preview, as
         ``kfm fit --image``; a photo whose size is not the ``image_size`` the
         points were fitted with raises ``ValueError``, and no output may
-        replace it. ``sync=False`` skips the fsync (batches). Raises
-        ``OSError`` when a file cannot be read or written.
+        replace it. ``sync=False`` skips the fsync (batches). ``layout`` is
+        ``"quantized"`` (KHR_mesh_quantization, a third of the size) or
+        ``"plain"`` (float32), as ``kfm fit --glb-layout``; another name raises
+        ``ValueError``. Raises ``OSError`` when a file cannot be read or written.
         """
 
 class Tracker:

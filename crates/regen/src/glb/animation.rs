@@ -9,11 +9,15 @@
 //! - `weights` of the `parts` node (its child: eyeballs, teeth, …), the
 //!   face's, when its mesh carries the same targets.
 //!
+//! The quantised layout's scale sits on the face node beside the animated
+//! rotation and translation (glTF animates each of them on its own), so it
+//! holds in every keyframe.
+//!
 //! All channels use `LINEAR` interpolation (glTF interpolates rotations
 //! spherically). Players such as three.js and Blender read the animation as
 //! shape-key and object keyframes.
 
-use super::{Bin, Glb, GlbOptions, build_root, finish, prepare};
+use super::{Bin, Glb, GlbLayout, GlbOptions, build_root, finish, prepare};
 use crate::{FaceMesh, RegenError};
 use gltf_json as json;
 use json::validation::Checked::Valid;
@@ -95,7 +99,19 @@ impl Animation {
 /// quaternion, a weight count other than the mesh's morph target count);
 /// otherwise as [`super::glb_bytes`].
 pub fn animated_glb_bytes(mesh: &FaceMesh, animation: &Animation) -> Result<Vec<u8>, RegenError> {
-    Ok(build(mesh, animation)?.into_vec())
+    Ok(animated_glb_with(mesh, animation, GlbLayout::default())?.into_vec())
+}
+
+/// [`animated_glb_bytes`] in a [`GlbLayout`], as its two pieces ([`Glb`]).
+///
+/// # Errors
+/// As [`animated_glb_bytes`].
+pub fn animated_glb_with(
+    mesh: &FaceMesh,
+    animation: &Animation,
+    layout: GlbLayout,
+) -> Result<Glb, RegenError> {
+    build(mesh, animation, layout)
 }
 
 /// Writes [`animated_glb_bytes`] to `path` atomically ([`kfm_io::write_atomically`]).
@@ -108,14 +124,19 @@ pub fn write_animated_glb(
     animation: &Animation,
     durability: Durability,
 ) -> Result<(), RegenError> {
-    let glb = build(mesh, animation)?;
+    let glb = build(mesh, animation, GlbLayout::default())?;
     Ok(write_atomically(path, durability, |w| glb.write_to(w))?)
 }
 
-fn build(mesh: &FaceMesh, animation: &Animation) -> Result<Glb, RegenError> {
+fn build(mesh: &FaceMesh, animation: &Animation, layout: GlbLayout) -> Result<Glb, RegenError> {
     let targets = mesh.morph_targets();
     animation.validate(targets.map_or(0, crate::MorphTargets::len))?;
-    let prep = prepare(mesh, None, &GlbOptions::default())?;
+    // The vertices stay in the head frame: the animation's rotations pose the node.
+    let options = GlbOptions {
+        bake_pose: false,
+        layout,
+    };
+    let prep = prepare(mesh, None, &options)?;
     // The targets `prepare` kept, in order.
     let kept: Vec<usize> = targets.map_or_else(Vec::new, |t| {
         t.names()
