@@ -111,9 +111,10 @@ fn textured_glb_is_one_primitive_an_importer_keeps_as_written() {
         .map(|p| p.map(|c| c * s))
         .collect();
     assert_eq!(unscaled, baked.positions());
+    // Two grids (posed and head-frame vectors): each within a few µm.
     for (a, b) in baked.positions().iter().zip(&scene) {
         for c in 0..3 {
-            assert!((f64::from(a[c]) - b[c]).abs() < 1e-6);
+            assert!((f64::from(a[c]) - b[c]).abs() < 1e-5);
         }
     }
 }

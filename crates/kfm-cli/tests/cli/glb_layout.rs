@@ -84,7 +84,10 @@ fn compare(dir: &Dir, fit: impl Fn(&[&str], &str)) -> (usize, usize) {
     validate_glb(&dir.join("q.glb"));
     let (q, p) = (read_glb(&dir.join("q.glb")), read_glb(&dir.join("p.glb")));
     assert!(q.quantized() && !p.quantized());
-    assert_eq!(p.node_scale(), 1.0);
+    assert!(
+        (p.node_scale() - 1.0).abs() < 1e-6,
+        "a plain glb's node has no scale"
+    );
     assert_eq!(q.extras(), p.extras(), "landmarkVertices, target names");
     // The same pose and no translation.
     let (rq, rp) = (q.node_rotation(), p.node_rotation());

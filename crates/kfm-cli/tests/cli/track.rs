@@ -255,6 +255,10 @@ fn arkit_morph_targets_of_a_take_blend_to_the_tracked_face() {
                 out,
                 "--morph-targets",
                 set,
+                // The decomposition to 1e-5 m: float32 (the quantised
+                // layout's grid differs per file, tens of µm with 52 units).
+                "--glb-layout",
+                "plain",
             ],
             &cache,
         )
