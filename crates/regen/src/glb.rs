@@ -172,7 +172,13 @@ pub fn write_mesh_glb(
     expression: usize,
 ) -> Result<(), RegenError> {
     let mesh = FaceMesh::try_from_template(template, identity, expression)?;
-    write_glb(path, &mesh, None)
+    // The template's own vertices, exactly: an export is for inspecting the
+    // model, not for shipping fits, so it keeps float32.
+    let options = GlbOptions {
+        layout: GlbLayout::Plain,
+        ..GlbOptions::default()
+    };
+    write_glb_with(path, &mesh, None, &options, Durability::Sync)
 }
 
 /// The BIN chunk under construction and the buffer views into it.

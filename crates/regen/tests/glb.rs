@@ -4,8 +4,8 @@
 mod common;
 
 use regen::{
-    GlbOptions, Photo, RegenOptions, glb_bytes, glb_bytes_with, glb_with, project, regenerate,
-    regenerate_with, write_glb, write_mesh_glb,
+    FaceMesh, GlbLayout, GlbOptions, Photo, RegenError, RegenOptions, glb_bytes_with, glb_with,
+    project, regenerate, regenerate_with, write_mesh_glb,
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -49,6 +49,32 @@ fn validate(file: &Path) {
     assert_eq!(json["errors"], 0, "{report}");
     // Warnings are not errors, but this writer should not produce any either.
     assert_eq!(json["warnings"], 0, "{report}");
+}
+
+/// The float32 layout. These tests read the glb back with the `gltf` crate,
+/// which refuses `KHR_mesh_quantization`; the quantised default is validated
+/// here (`quantized_glbs_validate`) and decoded and compared with this layout
+/// vertex by vertex in the CLI's `glb_layout` tests.
+fn plain() -> GlbOptions {
+    GlbOptions {
+        layout: GlbLayout::Plain,
+        ..GlbOptions::default()
+    }
+}
+
+fn glb_bytes(mesh: &FaceMesh, photo: Option<&Photo>) -> Result<Vec<u8>, RegenError> {
+    glb_bytes_with(mesh, photo, &plain())
+}
+
+fn write_glb(path: &Path, mesh: &FaceMesh, photo: Option<&Photo>) -> Result<(), RegenError> {
+    regen::write_glb_with(path, mesh, photo, &plain(), regen::Durability::Sync)
+}
+
+fn animated_glb_bytes(
+    mesh: &FaceMesh,
+    animation: &regen::Animation,
+) -> Result<Vec<u8>, RegenError> {
+    Ok(regen::animated_glb_with(mesh, animation, GlbLayout::Plain)?.into_vec())
 }
 
 fn read_back(bytes: &[u8]) -> gltf::Gltf {
@@ -217,7 +243,7 @@ fn plain_glb_round_trips_and_validates() {
         None,
         &GlbOptions {
             bake_pose: true,
-            ..Default::default()
+            ..plain()
         },
     )
     .unwrap();
@@ -566,7 +592,7 @@ fn perspective_fits_carry_a_gltf_camera() {
 
 #[test]
 fn an_animated_glb_has_one_keyframe_per_frame_on_the_kept_targets_and_validates() {
-    use regen::{Animation, animated_glb_bytes};
+    use regen::Animation;
     let db = common::template();
     let fit = common::typical_fit(&db);
     let mesh = regenerate(&db, &fit).unwrap();
@@ -745,7 +771,7 @@ fn a_glb_in_pieces_is_the_glb_in_one_buffer() {
     let db = common::template();
     let fit = common::typical_fit(&db);
     let mesh = regenerate(&db, &fit).unwrap();
-    let options = GlbOptions::default();
+    let options = plain();
     let whole = glb_bytes_with(&mesh, None, &options).unwrap();
     let glb = glb_with(&mesh, None, &options).unwrap();
     assert_eq!(glb.len(), whole.len());
@@ -765,4 +791,62 @@ fn a_glb_in_pieces_is_the_glb_in_one_buffer() {
     );
     assert_eq!(glb.clone().into_parts().concat(), whole);
     assert_eq!(glb.into_vec(), whole);
+}
+
+/// The default layout (`KHR_mesh_quantization`): a fit with and without a
+/// photo, one with a perspective camera, and an animated take all validate,
+/// declare the extension as required, and are smaller than float32.
+#[test]
+fn quantized_glbs_validate() {
+    let db = common::template();
+    let mut fit = common::typical_fit(&db);
+    let mesh = regenerate(&db, &fit).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let photo = Photo::from_rgb(common::photo_image(640, 480)).unwrap();
+    let quantized = GlbOptions::default();
+    assert_eq!(quantized.layout, GlbLayout::Quantized);
+    let mut written = Vec::new();
+    for (name, photo) in [("bare", None), ("photo", Some(&photo))] {
+        let q = glb_bytes_with(&mesh, photo, &quantized).unwrap();
+        let p = glb_bytes(&mesh, photo).unwrap();
+        assert!(q.len() < p.len(), "{name}: {} ≥ {} bytes", q.len(), p.len());
+        written.push((name.to_owned(), q));
+    }
+    fit.camera.scale = 1000.0 / 0.8;
+    fit.camera.perspective = Some(model::Perspective {
+        focal_px: 1000.0,
+        principal_point: [640.0, 480.0],
+        depth: 0.8,
+    });
+    let perspective = regenerate(&db, &fit).unwrap();
+    written.push((
+        "perspective".into(),
+        glb_bytes_with(&perspective, None, &quantized).unwrap(),
+    ));
+    let targets = mesh.morph_targets().unwrap().len();
+    let animation = regen::Animation {
+        name: "take".into(),
+        times: vec![0.0, 1.0 / 30.0],
+        rotations: vec![[0.0, 0.0, 0.0, 1.0], [0.0, 0.05, 0.0, 0.99875]],
+        translations: None,
+        weights: vec![vec![0.0; targets], vec![0.5; targets]],
+    };
+    written.push((
+        "take".into(),
+        regen::animated_glb_with(&mesh, &animation, GlbLayout::Quantized)
+            .unwrap()
+            .into_vec(),
+    ));
+    for (name, bytes) in written {
+        let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
+        assert_eq!(
+            json["extensionsRequired"],
+            serde_json::json!(["KHR_mesh_quantization"]),
+            "{name}"
+        );
+        let path = dir.path().join(format!("{name}.glb"));
+        std::fs::write(&path, &bytes).unwrap();
+        validate(&path);
+    }
 }

@@ -163,7 +163,9 @@ mod tests {
             }
         }
         // The longest vector is on the grid's edge, not beyond it.
-        assert!(g.position(&v[1])[1] <= 32767);
+        let q = g.position(&v[1]);
+        let length = q.iter().map(|&c| f64::from(c).powi(2)).sum::<f64>().sqrt();
+        assert!((32766.0..=32767.5).contains(&length), "{q:?}: {length}");
         assert_eq!(Grid::holding([&[[0.0; 3]][..]]).scale, 1.0);
         assert_eq!(normal(&[1.0, -1.0, 0.0]), [127, -127, 0]);
         assert_eq!(uv(&[0.0, 1.0]), [0, 65535]);
