@@ -346,7 +346,12 @@ fn the_baselines_read_back_the_models_they_stored_and_fit_the_same() {
     ];
     for (n, (cached, built)) in methods.into_iter().enumerate() {
         let first = Fitter::new(db(), &FitOptions::from(cached.clone())).unwrap();
-        assert_eq!(stored(fit::model_cache::EXTENSION), n + 1, "{}", cached.name());
+        assert_eq!(
+            stored(fit::model_cache::EXTENSION),
+            n + 1,
+            "{}",
+            cached.name()
+        );
         // A second process reads the file; a third builds without a cache.
         let second = Fitter::new(db(), &FitOptions::from(cached)).unwrap();
         let third = Fitter::new(db(), &FitOptions::from(built)).unwrap();
