@@ -147,6 +147,9 @@ pub struct BilinearModel {
     /// The 3D outer inter-ocular distance of the mean neutral face.
     pub(crate) iod: f64,
     pub(crate) mesh: Option<MeshBasis>,
+    /// The unit depth mode `d̂` (`crate::prior`), derived from `mean` and
+    /// `h0` when the model is built or read.
+    pub(crate) depth: Option<Vec<f64>>,
 }
 
 impl BilinearModel {
@@ -292,7 +295,7 @@ impl BilinearModel {
         } else {
             None
         };
-        Ok(Self {
+        Ok(Self::with_depth_mode(Self {
             template: db.name().to_owned(),
             identities: n,
             expressions: ne,
@@ -311,7 +314,8 @@ impl BilinearModel {
             q,
             iod,
             mesh,
-        })
+            depth: None,
+        }))
     }
 
     /// The template's name.

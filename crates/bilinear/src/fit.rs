@@ -100,6 +100,18 @@ pub struct FitOptions {
     /// 0.23° at |yaw| ≤ 30°, fixed jaw); docs/crossmodel.md. Earlier, on the
     /// hold-out alone: 1, 3, 6 and 12 tried, 3 best or within 0.02 points.
     pub expression_prior: f64,
+    /// `g`: the identity prior's variance along the depth mode, as a multiple
+    /// of the template's own (`crate::prior`): above 1 the fit may deepen or
+    /// flatten the face more cheaply than the template's identities vary.
+    /// 4 by default, with [`Self::jaw_robust_scale`] 4, chosen on the
+    /// cross-model set (`kfm eval crossmodel`; g 1, 2, 4, 8, 16, 50 × c 2,
+    /// 3, 4, 6) among the pairs that keep every anny hold-out cell (seeds
+    /// 2019, 7, 11, 23) within 0.2° of pose of the defaults before: the
+    /// reported pose fell 5.12 / 4.89 / 4.57 / 4.48° → 4.43 / 3.90 / 3.96 /
+    /// 3.86° (fixed, silhouette × |yaw| ≤ / > 30°). g 8 with c 3 did better
+    /// there (4.30 / 3.84 / 3.87 / 3.68°) but cost seed 2019 0.25° at
+    /// |yaw| ≤ 30°, fixed jaw; docs/crossmodel.md.
+    pub depth_mode_variance: f64,
     /// Keep the expression weights `β_{e≥1}` non-negative.
     pub expression_nonnegative: bool,
     /// Centre the expression prior on the initial β instead of the neutral
@@ -139,11 +151,15 @@ pub struct FitOptions {
     /// the model weighs less. Where detectors and face models put the jaw
     /// differs most between models (the outline's points are spaced along
     /// it by convention, not anatomy), and on another model's faces the
-    /// plain least squares let the jaw turn the face. 6 by default, chosen
-    /// on the anny hold-out (seeds 7 and 11; 4, 6 and 8 tried: 6 had the
+    /// plain least squares let the jaw turn the face. First 6, chosen on
+    /// the anny hold-out (seeds 7 and 11; 4, 6 and 8 tried: 6 had the
     /// lowest pose and 3D medians, also against none) and confirmed on the
     /// cross-model set (`kfm eval crossmodel`: pose at |yaw| > 30° 8.7° →
-    /// 5.2° with the fixed jaw, 6.4° → 4.8° on the silhouette); see
+    /// 5.2° with the fixed jaw, 6.4° → 4.8° on the silhouette). 4 since the
+    /// depth mode ([`Self::depth_mode_variance`], chosen with it): with a
+    /// face free to deepen, a tighter jaw turns it less on the cross-model
+    /// set (pose with g 4: 4.73 / 4.34 / 4.28 / 4.45° at c 6, 4.43 / 3.90 /
+    /// 3.96 / 3.86° at 4), within 0.13° on the hold-out; see
     /// docs/crossmodel.md. `None`: plain least squares.
     pub jaw_robust_scale: Option<f64>,
     /// `w_f`: weight of the prior on log f around its start for
@@ -185,12 +201,13 @@ impl Default for FitOptions {
             noise_iod: 0.01,
             identity_prior: 2.5,
             expression_prior: 8.0,
+            depth_mode_variance: 4.0,
             expression_nonnegative: true,
             expression_prior_initial: false,
             jaw_outline: true,
             jaw_pick: JawPick::Nearest,
             outline_weight: 0.6,
-            jaw_robust_scale: Some(6.0),
+            jaw_robust_scale: Some(4.0),
             focal_prior: 1.0,
             inverse_depth_prior: 4.0,
             camera: CameraModel::Orthographic,
@@ -214,6 +231,12 @@ impl FitOptions {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(format!("{name} = {v} must be finite and ≥ 0"));
             }
+        }
+        let g = self.depth_mode_variance;
+        if !(g > 0.0 && g.is_finite()) {
+            return bad(format!(
+                "depth_mode_variance = {g} must be positive and finite"
+            ));
         }
         if let Some(c) = self.jaw_robust_scale {
             if !(c > 0.0 && c.is_finite()) {
@@ -926,6 +949,8 @@ impl BilinearModel {
     ) -> Result<BilinearFit, BilinearError> {
         let sigma2 = (options.noise_iod * iod).powi(2);
         let lambda_a = options.identity_prior * self.identities as f64 * sigma2;
+        let identity_prior =
+            crate::prior::IdentityPrior::new(self, lambda_a, options.depth_mode_variance);
         let lambda_b = options.expression_prior * self.expressions as f64 * sigma2;
         let margin = 0.003 * iod;
         let observed = match options.jaw_pick {
@@ -975,7 +1000,7 @@ impl BilinearModel {
             (0..ne).map(|e| f64::from(u8::from(e == 0))).collect()
         };
         let prior = |a: &[f64], beta: &[f64]| {
-            lambda_a * a.iter().map(|x| x * x).sum::<f64>()
+            identity_prior.energy(a)
                 + lambda_b
                     * beta[1..]
                         .iter()
@@ -1092,10 +1117,7 @@ impl BilinearModel {
                 );
             normal.gemm(1.0, &jt, &j, 0.0);
             let mut grad = &jt * &res;
-            for k in 0..r {
-                normal[(pc + k, pc + k)] += lambda_a;
-                grad[pc + k] -= lambda_a * s.a[k];
-            }
+            identity_prior.add_to(&mut normal, &mut grad, pc, &s.a);
             for e in 1..ne {
                 normal[(pc - 1 + r + e, pc - 1 + r + e)] += lambda_b;
                 grad[pc - 1 + r + e] -= lambda_b * (s.beta[e] - centre[e]);

@@ -65,7 +65,9 @@
 //!   ([`FitOptions::jaw_robust_scale`]), fits run to convergence (eight
 //!   iterations, [`FitOptions::stop`]), `w_a = 2.5` and `w_β = 8`
 //!   ([`FitOptions::expression_prior`]); the template itself in the
-//!   canonical head frame (`template::frame`).
+//!   canonical head frame (`template::frame`); a weaker identity prior
+//!   along the depth mode ([`FitOptions::depth_mode_variance`], `prior`)
+//!   with the jaw's robust scale 4.
 #![deny(missing_docs)]
 // `!(x > t)` is deliberate throughout: it rejects NaN along with small values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -79,6 +81,7 @@ pub mod contour;
 mod error;
 pub mod face_model;
 pub mod fit;
+mod prior;
 pub mod regen;
 pub mod sequence;
 pub mod store;

@@ -288,7 +288,7 @@ impl BilinearModel {
             }
             _ => return Err(bad("mesh flag")),
         };
-        Ok(Self {
+        Ok(Self::with_depth_mode(Self {
             template,
             identities,
             expressions,
@@ -307,6 +307,7 @@ impl BilinearModel {
             q,
             iod,
             mesh,
-        })
+            depth: None,
+        }))
     }
 }

@@ -5,7 +5,9 @@
 //!    closest template face `(i, e)` and its view;
 //! 2. from there, `bilinear::BilinearModel::fit`: a joint Levenberg–Marquardt
 //!    over the camera, `r` identity coefficients of a reduced identity basis
-//!    (prior `a ~ N(0, I/(2.5n))`: the template's own covariance, weighted 2.5)
+//!    (prior `a ~ N(0, I/(2.5n))`: the template's own covariance, weighted
+//!    2.5, four times as wide along the identity direction that deepens the
+//!    face, `bilinear::FitOptions::depth_mode_variance`)
 //!    and the expression weights (non-negative, prior centred on the
 //!    neutral face, weighted 8; on expression e with
 //!    `expression_prior_initial`), with the jaw points 0–16 re-picked on the
