@@ -2,13 +2,21 @@
 //!
 //! A landmark file without an image size can be paired with any photo (a
 //! batch's `--images` folder, a mistyped `--image`), and the mesh then takes
-//! its texture from the wrong picture. The check is geometric only: the
-//! points must lie in the photo and span a plausible part of it. The photo's
-//! content (skin colours inside the face) is not checked: a face's colours
-//! vary too much with light, make-up and painted or printed faces to tell a
-//! wrong photo from a right one reliably (`docs/verdict.md`).
+//! its texture from the wrong picture. Two checks, size then content:
+//!
+//! - geometry ([`geometry_disagreement`]): the points must lie in the photo
+//!   and span a plausible part of it;
+//! - content ([`edges::edge_agreement`]): the points must sit on the photo's
+//!   edges better than the same shape elsewhere in the photo does.
+//!
+//! Skin colour is not used: a face's colours vary too much with light,
+//! make-up and painted or printed faces, and grayscale photos have none
+//! (`docs/verdict.md`).
+
+pub mod edges;
 
 use crate::regen::Photo;
+use image::RgbImage;
 
 /// The share of the 68 points that may lie outside the photo (beyond
 /// [`EDGE_MARGIN`]) before the photo disagrees: a face at the edge of a
@@ -24,10 +32,45 @@ pub const EDGE_MARGIN: f64 = 0.1;
 /// small are pixels of a smaller picture.
 pub const MIN_EXTENT_SHARE: f64 = 0.01;
 
-/// Why a `width` × `height` photo disagrees with `landmarks` (pixels), or
-/// `None` when it agrees.
+/// What the photo check found ([`photo_check`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhotoCheck {
+    /// Why the photo disagrees with the points (`None`: it agrees).
+    pub disagreement: Option<String>,
+    /// The edge test's result, when it ran and could say (the geometry
+    /// agreed, 68 points, room in the photo for copies of the face).
+    pub edges: Option<edges::EdgeAgreement>,
+}
+
+/// Whether `image` agrees with `landmarks` (pixels): its size first
+/// ([`geometry_disagreement`]), then its content ([`edges::edge_agreement`]).
 #[must_use]
-pub fn photo_disagreement(landmarks: &[[f64; 2]], width: u32, height: u32) -> Option<String> {
+pub fn photo_check(landmarks: &[[f64; 2]], image: &RgbImage) -> PhotoCheck {
+    if let Some(why) = geometry_disagreement(landmarks, image.width(), image.height()) {
+        return PhotoCheck {
+            disagreement: Some(why),
+            edges: None,
+        };
+    }
+    let edges = edges::edge_agreement(landmarks, image);
+    let disagreement = edges.as_ref().filter(|e| !e.agrees()).map(|e| {
+        format!(
+            "the points do not sit on the photo's edges (edge score {:.2}, faces score at least {}; weakest: {}): the landmarks are of another picture, or of no face",
+            e.score,
+            edges::EDGE_LIMIT,
+            e.weakest()
+        )
+    });
+    PhotoCheck {
+        disagreement,
+        edges,
+    }
+}
+
+/// Why a `width` × `height` photo's size disagrees with `landmarks`
+/// (pixels), or `None` when it agrees.
+#[must_use]
+pub fn geometry_disagreement(landmarks: &[[f64; 2]], width: u32, height: u32) -> Option<String> {
     if landmarks.is_empty() {
         return None;
     }
@@ -64,11 +107,16 @@ pub fn photo_disagreement(landmarks: &[[f64; 2]], width: u32, height: u32) -> Op
 }
 
 /// Records in `fit` whether `photo` agrees with the `landmarks` that were
-/// fitted ([`photo_disagreement`], [`fit::verdict::record_photo`]): a
+/// fitted ([`photo_check`], [`fit::verdict::record_photo`]): a
 /// disagreement makes the verdict "not this photo's face" and adds a warning.
 pub fn check_photo(fit: &mut crate::Fit, landmarks: &crate::dlm::Landmarks, photo: &Photo) {
-    let reason = photo_disagreement(&landmarks.to_arrays(), photo.width(), photo.height());
-    fit::verdict::record_photo(fit, landmarks, reason);
+    let check = photo_check(&landmarks.to_arrays(), photo.image());
+    fit::verdict::record_photo(
+        fit,
+        landmarks,
+        check.disagreement,
+        check.edges.map(|e| e.score),
+    );
 }
 
 #[cfg(test)]
@@ -87,22 +135,25 @@ mod tests {
     #[test]
     fn points_inside_a_photo_agree_with_it() {
         assert_eq!(
-            photo_disagreement(&face(200.0, 110.0, 80.0), 415, 415),
+            geometry_disagreement(&face(200.0, 110.0, 80.0), 415, 415),
             None
         );
         // A face cut by the edge: its jaw guessed a little beyond it.
-        assert_eq!(photo_disagreement(&face(30.0, 200.0, 80.0), 415, 415), None);
+        assert_eq!(
+            geometry_disagreement(&face(30.0, 200.0, 80.0), 415, 415),
+            None
+        );
     }
 
     #[test]
     fn points_of_a_larger_picture_disagree() {
-        let why = photo_disagreement(&face(600.0, 500.0, 200.0), 415, 415).expect("outside");
+        let why = geometry_disagreement(&face(600.0, 500.0, 200.0), 415, 415).expect("outside");
         assert!(why.contains("outside the 415×415 photo"), "{why}");
     }
 
     #[test]
     fn points_of_a_much_smaller_picture_disagree() {
-        let why = photo_disagreement(&face(20.0, 20.0, 10.0), 4000, 3000).expect("tiny");
+        let why = geometry_disagreement(&face(20.0, 20.0, 10.0), 4000, 3000).expect("tiny");
         assert!(why.contains("smaller picture"), "{why}");
     }
 }

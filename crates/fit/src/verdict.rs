@@ -20,7 +20,7 @@
 //! the command that measures them.
 //!
 //! The verdict reads only the landmarks and the fit. Whether a photo agrees
-//! with the points is the writer's check (`kfm::photo_agreement`), since the
+//! with the points is the writer's check (`kfm::verdict::photo_check`), since the
 //! fitter never sees the photo.
 
 use crate::Fit;
@@ -69,6 +69,13 @@ pub struct FaceLikeness {
     /// else the reason it does not (empty: it agrees).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub photo: Option<String>,
+    /// The photo edge test's score (`kfm::verdict::edges`): how well the
+    /// points sit on the photo's edges, the weakest face part's z-score
+    /// against copies of the shape elsewhere in the photo. `None` without a
+    /// photo, or when the test could not say (a photo of the wrong size, or
+    /// one the face fills).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub photo_edge_score: Option<f64>,
 }
 
 impl FaceLikeness {
@@ -121,6 +128,7 @@ impl FaceLikeness {
             max_residual_landmark,
             expression_excess,
             photo: None,
+            photo_edge_score: None,
         }
     }
 
@@ -185,16 +193,23 @@ pub fn record(fit: &mut Fit, verdict: &FaceLikeness) {
 }
 
 /// Records whether the photo agrees with the points: `disagreement` is the
-/// reason it does not (`None`: it agrees). A fit whose points are a face
+/// reason it does not (`None`: it agrees), `edge_score` the photo edge test's
+/// score when it ran. A fit whose points are a face
 /// becomes [`verdicts::NOT_THIS_PHOTO`]; a disagreement is warned of in
 /// `details.warnings` either way. A fit without a verdict gets one by
 /// [`FaceLikeness::of`].
-pub fn record_photo(fit: &mut Fit, landmarks: &dlm::Landmarks, disagreement: Option<String>) {
+pub fn record_photo(
+    fit: &mut Fit,
+    landmarks: &dlm::Landmarks,
+    disagreement: Option<String>,
+    edge_score: Option<f64>,
+) {
     let mut verdict = face_likeness(fit).unwrap_or_else(|| FaceLikeness::of(fit, landmarks));
     if disagreement.is_some() && verdict.verdict == verdicts::FACE {
         verdict.verdict = verdicts::NOT_THIS_PHOTO.to_owned();
     }
     verdict.photo = Some(disagreement.clone().unwrap_or_default());
+    verdict.photo_edge_score = edge_score;
     if let Some(details) = details_mut(fit) {
         insert(details, &verdict);
         if let Some(reason) = disagreement {

@@ -168,3 +168,63 @@ fn the_real_examples_are_faces_on_the_default_template() {
     }
     assert!(!run.stderr().contains("warning"), "{}", run.stderr());
 }
+
+#[test]
+fn a_photo_of_the_right_size_but_another_picture_is_flagged_and_rejected() {
+    let dir = Dir::new();
+    let root = repo_root();
+    dir.write(
+        "face.pts",
+        std::fs::read(root.join("examples/astronaut.pts")).unwrap(),
+    );
+    // The astronaut's own photo, upside down: the same size and colours, the
+    // same edges, but none where the points are.
+    let photo = image::open(root.join("examples/astronaut.png"))
+        .unwrap()
+        .to_rgb8();
+    image::imageops::flip_vertical(&photo)
+        .save(dir.join("wrong.png"))
+        .unwrap();
+    photo.save(dir.join("right.png")).unwrap();
+    let args = |photo: &'static str| {
+        vec![
+            "fit", "-t", TEMPLATE, "-l", "face.pts", "--image", photo, "--report", "r.json",
+        ]
+    };
+    let report = || -> Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap()
+    };
+    let run = dir.kfm_with_cache(&args("right.png"), &shared_cache());
+    run.ok();
+    assert!(!run.stderr().contains("does not agree"), "{}", run.stderr());
+    let right = report();
+    assert_eq!(right["details"]["face_likeness"]["photo"], "", "{right}");
+    assert!(
+        right["details"]["face_likeness"]["photo_edge_score"]
+            .as_f64()
+            .unwrap()
+            >= 0.25,
+        "{right}"
+    );
+
+    let run = dir.kfm_with_cache(&args("wrong.png"), &shared_cache());
+    run.ok();
+    let err = run.stderr();
+    assert!(
+        err.contains("the photo does not agree with the points")
+            && err.contains("do not sit on the photo's edges"),
+        "{err}"
+    );
+    let wrong = report();
+    assert_eq!(verdict_of(&wrong), "not this photo's face", "{wrong}");
+
+    let mut rejected = args("wrong.png");
+    rejected.push("--reject-non-faces");
+    let run = dir.kfm_with_cache(&rejected, &shared_cache());
+    assert_eq!(run.code(), 1, "{}", run.stderr());
+    assert!(
+        run.stderr().contains("not this photo's face"),
+        "{}",
+        run.stderr()
+    );
+}
