@@ -670,22 +670,9 @@ mod tests {
         let db = db();
         let refs = References::builtin(&db, &BuiltinOptions::default()).unwrap();
         let beta = onehot(20, 2);
-        let mut f1 = Fit {
-            version: model::FIT_FORMAT_VERSION,
-            method: "test".into(),
-            template: db.name().into(),
-            identity_weights: onehot(12, 1),
-            expression_weights: beta.clone(),
-            identity_names: vec![],
-            expression_names: vec![],
-            camera: model::Camera::orthographic(nalgebra::Rotation3::identity(), 1.0, [0.0, 0.0]),
-            pose: model::Pose::of(&nalgebra::Rotation3::identity()),
-            fitted_landmarks: vec![],
-            kendall_error: 0.0,
-            nme: 0.0,
-            timings_ms: model::Timings::default(),
-            details: serde_json::Value::Null,
-        };
+        let mut f1 = fit_of(&db);
+        f1.identity_weights = onehot(12, 1);
+        f1.expression_weights = beta.clone();
         let c1 = refs.try_classify_fit(&db, &f1).unwrap();
         f1.identity_weights = onehot(12, 7);
         let c2 = refs.try_classify_fit(&db, &f1).unwrap();

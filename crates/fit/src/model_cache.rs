@@ -141,16 +141,20 @@ impl ModelKey {
     /// `dir/templates/<kind>-<template name>-<key>.kfmm`.
     #[must_use]
     pub fn file(&self, dir: &Path, kind: &str, db: &TemplateDb) -> PathBuf {
-        let name: String = db
-            .name()
-            .chars()
-            .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
-            .take(40)
-            .collect();
         let key: String = self.0[..8].iter().map(|b| format!("{b:02x}")).collect();
         dir.join("templates")
-            .join(format!("{kind}-{name}-{key}.{EXTENSION}"))
+            .join(format!("{kind}-{}-{key}.{EXTENSION}", file_name_part(db)))
     }
+}
+
+/// The template's name as part of a file name: ASCII letters and digits,
+/// anything else `_`, at most 40 characters.
+pub(crate) fn file_name_part(db: &TemplateDb) -> String {
+    db.name()
+        .chars()
+        .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
+        .take(40)
+        .collect()
 }
 
 /// The extension of stored models.

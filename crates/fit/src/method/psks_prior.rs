@@ -651,12 +651,7 @@ fn cache_file(dir: &Path, db: &TemplateDb, basis: &BasisOptions) -> PathBuf {
         }
     }
     eat(serde_json::to_string(basis).unwrap_or_default().as_bytes());
-    let kind: String = db
-        .name()
-        .chars()
-        .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
-        .take(40)
-        .collect();
+    let kind = crate::model_cache::file_name_part(db);
     dir.join("templates")
         .join(format!("bilinear-{kind}-{h:016x}.kfmb"))
 }
