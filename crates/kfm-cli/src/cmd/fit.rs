@@ -938,6 +938,7 @@ impl<'a> Plan<'a> {
             v[key] = serde_json::Value::from(message);
             v.to_string()
         };
+        let rejected = matches!(outcome, Some(Outcome::Rejected(_)));
         match (item, outcome) {
             (Item::Face(task), Some(Outcome::Done { fit, line: report })) => {
                 summary.add(&fit);
@@ -970,26 +971,15 @@ impl<'a> Plan<'a> {
                     }
                 }
             }
-            (Item::Face(task), Some(Outcome::Failed(e))) => {
+            (Item::Face(task), Some(Outcome::Failed(e) | Outcome::Rejected(e))) => {
                 summary.failed += 1;
-                bar.println(&format!("kfm: failed: {e}"));
-                if lines {
-                    line(&error_line(
-                        &task.doc.input,
-                        task.doc.document,
-                        Some((&task.doc, &task.info)),
-                        "error",
-                        &e.to_string(),
-                    ))?;
+                if rejected {
+                    summary.rejected.push(format!(
+                        "{} face {}",
+                        task.doc.origin.display(),
+                        task.info.index
+                    ));
                 }
-            }
-            (Item::Face(task), Some(Outcome::Rejected(e))) => {
-                summary.failed += 1;
-                summary.rejected.push(format!(
-                    "{} face {}",
-                    task.doc.origin.display(),
-                    task.info.index
-                ));
                 bar.println(&format!("kfm: failed: {e}"));
                 if lines {
                     line(&error_line(
